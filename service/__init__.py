@@ -1,0 +1,1 @@
+"""ccfg.service."""
