@@ -15,6 +15,7 @@ from typing import Any
 import yaml
 
 from ccfg.kg import touch_code as tc
+from ccfg.kg.errors import CcfgError
 
 DATA_FILE = Path(__file__).with_name("data") / "ontology.yaml"
 SIMILARITY_KINDS: tuple[str, ...] = ("shape", "layout", "grasp_type")
@@ -37,7 +38,7 @@ PAPER_EXAMPLES: tuple[tuple[str, tuple[str, ...]], ...] = (
 )
 
 
-class OntologyError(ValueError):
+class OntologyError(CcfgError, ValueError):
     """Raised when the ontology data cannot be parsed."""
 
 
@@ -174,7 +175,10 @@ def load_ontology(path: str | Path | None = None) -> Ontology:
     except OSError as exc:
         raise OntologyError(f"cannot read ontology file {path}: {exc.strerror}") from exc
     except yaml.YAMLError as exc:
-        raise OntologyError(f"ontology file {path} is not valid YAML: {exc}") from exc
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or type(exc).__name__
+        raise OntologyError(f"ontology file {path} is not valid YAML{where}: {problem}") from exc
     if not isinstance(raw, dict):
         raise OntologyError(f"ontology file {path} must hold a mapping")
     return parse_ontology(raw)

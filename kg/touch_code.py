@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
+from ccfg.kg.errors import CcfgError
+
 FINGERS: tuple[str, ...] = ("thumb", "index", "middle", "ring", "little")
 SEGMENTS: tuple[str, ...] = ("distal", "middle", "proximal")
 #: The 16 hand parts in bit order, e.g. ``"index.distal"`` is bit 3 and ``"palm"`` bit 15.
@@ -20,7 +22,7 @@ MAX_CODE = (1 << N_BITS) - 1
 _GROUPS = (3, 3, 3, 3, 3, 1)
 
 
-class TouchCodeError(ValueError):
+class TouchCodeError(CcfgError, ValueError):
     """Raised for a malformed touch code or an unknown hand part."""
 
 

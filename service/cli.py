@@ -1,2 +1,37 @@
+"""The ``ccfg`` command line: one entry point for every stage (ontology, db, catalog, serve)."""
+
+from __future__ import annotations
+
+import os
+import sys
+
+import typer
+
+from ccfg.kg.cli import ontology_app
+from ccfg.kg.errors import CcfgError
+
+app = typer.Typer(help="ccfg: cross-category functional grasp transfer.", no_args_is_help=True,
+                  pretty_exceptions_enable=False)
+app.add_typer(ontology_app, name="ontology")
+
+
 def main() -> None:
-    print("ok")
+    """Run the CLI; a user error becomes one ``error:`` line and exit code 1, never a traceback."""
+    try:
+        app()
+    except CcfgError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        sys.exit(1)
+    except KeyboardInterrupt:
+        typer.echo("interrupted", err=True)
+        sys.exit(130)
+    except Exception as exc:  # noqa: BLE001 - last resort: no traceback for users
+        if os.environ.get("CCFG_DEBUG"):
+            raise
+        typer.echo(f"error: internal error ({type(exc).__name__}: {exc}); rerun with CCFG_DEBUG=1 for details",
+                   err=True)
+        sys.exit(2)
+
+
+if __name__ == "__main__":
+    main()

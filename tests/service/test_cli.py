@@ -1,0 +1,43 @@
+import json
+import subprocess
+import sys
+
+import pytest
+
+
+def ccfg(*args, env=None):
+    return subprocess.run([sys.executable, "-m", "ccfg.service.cli", *args], capture_output=True, text=True, env=env)
+
+
+def test_ontology_show_json():
+    r = ccfg("ontology", "show", "--json")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert {k: out[k] for k in ("categories", "groups", "seen_categories", "unseen_categories")} == {
+        "categories": 51, "groups": {"shape": 12, "layout": 17, "grasp_type": 9},
+        "seen_categories": 36, "unseen_categories": 15,
+    }
+
+
+def test_ontology_check_ok():
+    r = ccfg("ontology", "check")
+    assert r.returncode == 0 and "ontology ok" in r.stdout
+
+
+@pytest.mark.parametrize("content", ["categories: [", "version: 1\n"])
+def test_bad_file_is_one_line_error(tmp_path, content):
+    f = tmp_path / "o.yaml"
+    f.write_text(content)
+    r = ccfg("ontology", "check", "--file", str(f))
+    assert r.returncode != 0
+    assert r.stderr.startswith("error: ") and len(r.stderr.strip().splitlines()) == 1
+    assert "Traceback" not in r.stderr
+
+
+def test_check_fails_naming_the_problem(tmp_path):
+    from ccfg.kg.ontology import DATA_FILE
+    f = tmp_path / "o.yaml"
+    f.write_text(DATA_FILE.read_text().replace("    split: unseen\n    grasp_type: drill", "    split: seen\n    grasp_type: drill", 1))
+    r = ccfg("ontology", "check", "--file", str(f))
+    assert r.returncode == 1
+    assert "'drill' must be unseen" in r.stderr
