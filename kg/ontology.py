@@ -133,9 +133,30 @@ def _expand_touch(names: list[str], aliases: dict[str, list[str]]) -> int:
     return tc.from_parts(out)
 
 
+_ALLOWED_KEYS = {
+    "finger group": {"fingers", "action"},
+    "part": {"name", "touch", "required"},
+    "ycb entry": {"category", "note"},
+}
+
+
+def _check_keys(what: str, entry: dict[str, Any]) -> None:
+    extra = set(entry) - _ALLOWED_KEYS[what]
+    if extra:  # e.g. an unquoted comma in a flow mapping
+        raise ValueError(f"{what} {entry} has unknown keys {sorted(extra)} (quote text that holds commas)")
+
+
 def parse_ontology(raw: dict[str, Any]) -> Ontology:
     """Build an :class:`Ontology` from the parsed YAML mapping (raises :class:`OntologyError`)."""
     try:
+        for g in raw["grasp_types"].values():
+            for fg in g["finger_groups"]:
+                _check_keys("finger group", fg)
+        for c in raw["categories"].values():
+            for p in c["parts"]:
+                _check_keys("part", p)
+        for entry in raw.get("ycb", {}).values():
+            _check_keys("ycb entry", entry)
         aliases = raw.get("touch_aliases", {})
         grasp_types = {
             name: GraspType(

@@ -18,61 +18,61 @@ grasp_types:
     opposition: palm
     summary: power wrap; the whole hand closes round a handle and moves the tool as one
     finger_groups:
-      - {fingers: [thumb, index, middle, ring, little], action: wrap the handle together, closing it against the palm}
+      - {fingers: [thumb, index, middle, ring, little], action: "wrap the handle together, closing it against the palm"}
   electric_shaver:
     opposition: palm
     summary: thumb works a switch on the handle while four fingers hold it
     finger_groups:
-      - {fingers: [thumb], action: presses or slides the switch on the top face of the handle}
-      - {fingers: [index, middle, ring, little], action: wrap the handle against the palm}
+      - {fingers: [thumb], action: "presses or slides the switch on the top face of the handle"}
+      - {fingers: [index, middle, ring, little], action: "wrap the handle against the palm"}
   drill:
     opposition: palm
     summary: pistol grip; index pulls a trigger in front of the grip
     finger_groups:
-      - {fingers: [thumb], action: wraps over the top of the grip}
-      - {fingers: [index], action: pulls the trigger back toward the palm}
-      - {fingers: [middle, ring, little], action: wrap the grip below the trigger}
+      - {fingers: [thumb], action: "wraps over the top of the grip"}
+      - {fingers: [index], action: "pulls the trigger back toward the palm"}
+      - {fingers: [middle, ring, little], action: "wrap the grip below the trigger"}
   lotion_pump:
     opposition: palm
     summary: drill's grouping, but the index presses down on a top actuator
     finger_groups:
-      - {fingers: [thumb], action: opposes the fingers from the side of the body}
-      - {fingers: [index], action: presses the actuator on top downward}
-      - {fingers: [middle, ring, little], action: wrap the body against the palm}
+      - {fingers: [thumb], action: "opposes the fingers from the side of the body"}
+      - {fingers: [index], action: "presses the actuator on top downward"}
+      - {fingers: [middle, ring, little], action: "wrap the body against the palm"}
   mug:
     opposition: palm
     summary: handle hook; fingers curl through a side handle, thumb locks it from above
     finger_groups:
-      - {fingers: [thumb], action: rests on top of the handle and locks it}
-      - {fingers: [index, middle, ring], action: curl through and round the handle and lift}
-      - {fingers: [little], action: tucks under the handle or rests on the body}
+      - {fingers: [thumb], action: "rests on top of the handle and locks it"}
+      - {fingers: [index, middle, ring], action: "curl through and round the handle and lift"}
+      - {fingers: [little], action: "tucks under the handle or rests on the body"}
   mouse:
     opposition: pad
     summary: palm over the top; thumb and ring/little hold the sides, index and middle press
     finger_groups:
-      - {fingers: [thumb, ring, little], action: pinch the sides between their pads}
-      - {fingers: [index], action: presses the front-left button or surface}
-      - {fingers: [middle], action: presses the front-right button or surface}
+      - {fingers: [thumb, ring, little], action: "pinch the sides between their pads"}
+      - {fingers: [index], action: "presses the front-left button or surface"}
+      - {fingers: [middle], action: "presses the front-right button or surface"}
   pen:
     opposition: pad
     summary: tripod precision pinch near the working end of a slender shaft
     finger_groups:
-      - {fingers: [thumb, index, middle], action: pinch the shaft between their pads and steer the tip}
-      - {fingers: [ring, little], action: curl away, off the object}
+      - {fingers: [thumb, index, middle], action: "pinch the shaft between their pads and steer the tip"}
+      - {fingers: [ring, little], action: "curl away, off the object"}
   scissors:
     opposition: pad
     summary: two handles on a pivot, opened and closed actively by thumb against fingers
     finger_groups:
-      - {fingers: [thumb], action: drives one handle, opening and closing it}
-      - {fingers: [index, middle], action: hold and drive the other handle against the thumb}
-      - {fingers: [ring, little], action: curl under the other handle and steady it}
+      - {fingers: [thumb], action: "drives one handle, opening and closing it"}
+      - {fingers: [index, middle], action: "hold and drive the other handle against the thumb"}
+      - {fingers: [ring, little], action: "curl under the other handle and steady it"}
   key:
     opposition: side
     summary: lateral pinch; thumb pad presses a flat head against the side of the index
     finger_groups:
-      - {fingers: [thumb], action: presses the flat head with its pad}
-      - {fingers: [index], action: offers the radial side of its middle segment}
-      - {fingers: [middle, ring, little], action: curl into the palm, off the object}
+      - {fingers: [thumb], action: "presses the flat head with its pad"}
+      - {fingers: [index], action: "offers the radial side of its middle segment"}
+      - {fingers: [middle, ring, little], action: "curl into the palm, off the object"}
 
 shape_groups:
   handle_head: a handle with a compact heavy head across or at its end
@@ -690,9 +690,9 @@ categories:
 # The YCB scans in ../shared/meshes/ycb/ and where they fall. category: null marks an entirely new
 # category (not among the 51): the system must place it by its similarities alone.
 ycb:
-  006_mustard_bottle.ply: {category: bottle, note: squeeze bottle with a flip cap}
-  019_pitcher_base.ply: {category: pitcher, note: handled jug, lid removed}
-  021_bleach_cleanser.ply: {category: detergent_bottle, note: bottle without a moulded handle}
+  006_mustard_bottle.ply: {category: bottle, note: "squeeze bottle with a flip cap"}
+  019_pitcher_base.ply: {category: pitcher, note: "handled jug, lid removed"}
+  021_bleach_cleanser.ply: {category: detergent_bottle, note: "bottle without a moulded handle"}
   022_windex_bottle.ply: {category: trigger_sprayer}
   024_bowl.ply: {category: null, note: "new: bowl; nearest shape group open_vessel"}
   025_mug.ply: {category: mug}
@@ -703,7 +703,7 @@ ycb:
   033_spatula.ply: {category: spatula}
   035_power_drill.ply: {category: drill}
   037_scissors.ply: {category: scissors}
-  040_large_marker.ply: {category: pen, note: marker}
+  040_large_marker.ply: {category: pen, note: "marker"}
   042_adjustable_wrench.ply: {category: wrench}
   043_phillips_screwdriver.ply: {category: screwdriver}
   044_flat_screwdriver.ply: {category: screwdriver}

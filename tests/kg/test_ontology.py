@@ -119,3 +119,10 @@ def test_doc_is_up_to_date(onto):
     assert page == render_markdown(onto), "run `ccfg ontology doc` to regenerate docs/ontology.md"
     assert "022_windex_bottle.ply | trigger_sprayer" in page
     assert "entirely new category" in page
+
+
+def test_unknown_keys_are_refused(raw):
+    data = copy.deepcopy(raw)
+    data["ycb"]["025_mug.ply"] = {"category": "mug", "note": "a", "b": None}
+    with pytest.raises(ont.OntologyError, match="unknown keys"):
+        ont.parse_ontology(data)
