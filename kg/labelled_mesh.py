@@ -1,11 +1,45 @@
-"""A triangle mesh with a part label on every face."""
+"""A triangle mesh with a part label on every face, and its binary PLY form.
+
+PLY layout written by :meth:`LabelledMesh.to_ply_bytes` (binary little endian, deterministic bytes)::
+
+    ply
+    format binary_little_endian 1.0
+    comment ccfg labelled_mesh 1
+    comment parts <name0> <name1> ...
+    element vertex N
+    property double x
+    property double y
+    property double z
+    element face M
+    property list uchar int vertex_indices
+    property uchar part
+    end_header
+
+Vertices are float64 so a write/read round trip is exact. :func:`read_ply` reads this layout back, and
+also any binary little/big-endian or ASCII PLY of triangles with scalar vertex properties and an
+optional integer face property ``part`` (or ``label``); without one, every face gets part 0.
+"""
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import trimesh
+
+PLY_MAGIC_COMMENT = "ccfg labelled_mesh 1"
+
+_PLY_TYPES = {
+    "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": "i2", "int16": "i2",
+    "ushort": "u2", "uint16": "u2", "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
+    "float": "f4", "float32": "f4", "double": "f8", "float64": "f8",
+}
+
+
+class PlyError(ValueError):
+    """Raised when a PLY file cannot be read as a labelled triangle mesh."""
 
 
 @dataclass
@@ -28,3 +62,179 @@ class LabelledMesh:
             raise ValueError(f"face_part has shape {self.face_part.shape}, mesh has {len(self.mesh.faces)} faces")
         if len(self.face_part) and (self.face_part.min() < 0 or self.face_part.max() >= len(self.part_names)):
             raise ValueError("face_part holds an index outside part_names")
+
+    # ------------------------------------------------------------------------------------ derived
+    def part_area_fractions(self) -> dict[str, float]:
+        """Surface-area fraction of every part (0 for absent ones), in part order."""
+        area = self.mesh.area_faces
+        tot = float(area.sum()) or 1.0
+        per = np.bincount(self.face_part, weights=area, minlength=len(self.part_names))
+        return {n: float(per[i] / tot) for i, n in enumerate(self.part_names)}
+
+    def present_parts(self) -> list[str]:
+        """Names of the parts that own at least one face."""
+        idx = np.unique(self.face_part)
+        return [self.part_names[i] for i in idx]
+
+    # ---------------------------------------------------------------------------------------- PLY
+    def to_ply_bytes(self) -> bytes:
+        """The binary PLY encoding (same mesh -> same bytes)."""
+        if len(self.part_names) > 255:
+            raise ValueError("at most 255 parts fit the uchar part property")
+        for n in self.part_names:
+            if not n or any(c.isspace() for c in n):
+                raise ValueError(f"part name {n!r} must be non-empty without whitespace")
+        v = np.ascontiguousarray(self.mesh.vertices, dtype="<f8")
+        f = np.asarray(self.mesh.faces, dtype=np.int64)
+        if len(v) and len(f) and (f.min() < 0 or f.max() >= len(v)):
+            raise ValueError("face refers to a missing vertex")
+        header = (
+            "ply\nformat binary_little_endian 1.0\n"
+            f"comment {PLY_MAGIC_COMMENT}\n"
+            f"comment parts {' '.join(self.part_names)}\n"
+            f"element vertex {len(v)}\nproperty double x\nproperty double y\nproperty double z\n"
+            f"element face {len(f)}\nproperty list uchar int vertex_indices\nproperty uchar part\n"
+            "end_header\n"
+        ).encode("ascii")
+        rec = np.empty(len(f), dtype=[("n", "u1"), ("v", "<i4", (3,)), ("part", "u1")])
+        rec["n"] = 3
+        rec["v"] = f
+        rec["part"] = self.face_part
+        return header + v.tobytes() + rec.tobytes()
+
+    def sha256(self) -> str:
+        """Hex SHA-256 of :meth:`to_ply_bytes` (a content fingerprint)."""
+        return hashlib.sha256(self.to_ply_bytes()).hexdigest()
+
+    def write_ply(self, path: str | Path) -> str:
+        """Write the binary PLY to ``path``; returns the SHA-256 of the bytes written."""
+        data = self.to_ply_bytes()
+        Path(path).write_bytes(data)
+        return hashlib.sha256(data).hexdigest()
+
+    @classmethod
+    def from_ply_bytes(cls, data: bytes, part_names: list[str] | None = None) -> LabelledMesh:
+        """Parse PLY bytes (see the module docstring); ``part_names`` overrides the file's."""
+        return read_ply_bytes(data, part_names)
+
+    @classmethod
+    def read_ply(cls, path: str | Path, part_names: list[str] | None = None) -> LabelledMesh:
+        return read_ply(path, part_names)
+
+
+def read_ply(path: str | Path, part_names: list[str] | None = None) -> LabelledMesh:
+    """Read a labelled PLY file."""
+    try:
+        data = Path(path).read_bytes()
+    except OSError as exc:
+        raise PlyError(f"cannot read {path}: {exc.strerror}") from exc
+    return read_ply_bytes(data, part_names)
+
+
+def read_ply_bytes(data: bytes, part_names: list[str] | None = None) -> LabelledMesh:
+    """Parse a PLY of triangles with an optional face ``part`` property into a :class:`LabelledMesh`."""
+    end = data.find(b"end_header")
+    if not data.startswith(b"ply") or end < 0:
+        raise PlyError("not a PLY file (no 'ply' magic or no end_header)")
+    nl = data.find(b"\n", end)
+    body = data[nl + 1:] if nl >= 0 else b""
+    lines = data[:end].decode("ascii", errors="replace").replace("\r", "").split("\n")
+    fmt = None
+    file_parts: list[str] | None = None
+    elements: list[dict] = []
+    for line in lines[1:]:
+        tok = line.split()
+        if not tok:
+            continue
+        if tok[0] == "format":
+            fmt = tok[1]
+        elif tok[0] == "comment" and len(tok) >= 2 and tok[1] == "parts":
+            file_parts = tok[2:]
+        elif tok[0] == "element":
+            elements.append({"name": tok[1], "count": int(tok[2]), "props": []})
+        elif tok[0] == "property":
+            if not elements:
+                raise PlyError("property before any element")
+            if tok[1] == "list":
+                elements[-1]["props"].append((tok[4], "list", _ply_type(tok[2]), _ply_type(tok[3])))
+            else:
+                elements[-1]["props"].append((tok[2], "scalar", _ply_type(tok[1]), None))
+    if fmt not in ("binary_little_endian", "binary_big_endian", "ascii"):
+        raise PlyError(f"unsupported PLY format {fmt!r}")
+    order = "<" if fmt == "binary_little_endian" else ">"
+    values: dict[str, dict[str, np.ndarray]] = {}
+    if fmt == "ascii":
+        words = body.decode("ascii").split()
+        pos = 0
+        for el in elements:
+            cols: dict[str, list] = {name: [] for name, *_ in el["props"]}
+            for _ in range(el["count"]):
+                for name, kind, t, it in el["props"]:
+                    if kind == "list":
+                        k = int(words[pos])
+                        cols[name].append([float(w) for w in words[pos + 1:pos + 1 + k]])
+                        pos += 1 + k
+                    else:
+                        cols[name].append(float(words[pos]))
+                        pos += 1
+            values[el["name"]] = {k: np.asarray(v) for k, v in cols.items()}
+    else:
+        pos = 0
+        for el in elements:
+            lists = [p for p in el["props"] if p[1] == "list"]
+            if lists and len(lists) > 1:
+                raise PlyError(f"element {el['name']!r} has more than one list property")
+            if lists:
+                # assume triangles: read the first count to size the record, then check all counts
+                name, _, ct, it = lists[0]
+                pre = [p for p in el["props"][: el["props"].index(lists[0])]]
+                pre_size = sum(np.dtype(p[2]).itemsize for p in pre)
+                k = int(np.frombuffer(body, dtype=order + ct, count=1, offset=pos + pre_size)[0]) if el["count"] else 3
+                fields = []
+                for p in el["props"]:
+                    if p[1] == "list":
+                        fields += [("__n", order + ct), (p[0], order + it, (k,))]
+                    else:
+                        fields.append((p[0], order + p[2]))
+            else:
+                fields = [(p[0], order + p[2]) for p in el["props"]]
+            dt = np.dtype(fields)
+            need = dt.itemsize * el["count"]
+            if pos + need > len(body):
+                raise PlyError(f"PLY body too short for element {el['name']!r}")
+            rec = np.frombuffer(body, dtype=dt, count=el["count"], offset=pos)
+            pos += need
+            if lists and el["count"] and not (rec["__n"] == k).all():
+                raise PlyError("only PLY files whose faces all have the same vertex count are supported")
+            values[el["name"]] = {n: rec[n] for n in dt.names if n != "__n"}
+    if "vertex" not in values or "face" not in values:
+        raise PlyError("PLY needs vertex and face elements")
+    vx = values["vertex"]
+    try:
+        verts = np.column_stack([vx["x"], vx["y"], vx["z"]]).astype(np.float64)
+    except KeyError as exc:
+        raise PlyError("vertex element lacks x, y or z") from exc
+    fc = values["face"]
+    idx_name = "vertex_indices" if "vertex_indices" in fc else "vertex_index" if "vertex_index" in fc else None
+    if idx_name is None:
+        raise PlyError("face element lacks vertex_indices")
+    faces = np.asarray(fc[idx_name])
+    if faces.dtype == object or faces.ndim != 2:
+        raise PlyError("faces of mixed vertex counts are not supported")
+    if faces.shape[1] != 3 and len(faces):
+        raise PlyError(f"faces have {faces.shape[1]} vertices; only triangles are supported")
+    faces = faces.reshape(-1, 3).astype(np.int64)
+    label_name = "part" if "part" in fc else "label" if "label" in fc else None
+    labels = np.asarray(fc[label_name]).astype(np.int64) if label_name else np.zeros(len(faces), dtype=np.int64)
+    names = part_names or file_parts
+    if names is None:
+        names = [f"part{i}" for i in range(int(labels.max()) + 1 if len(labels) else 1)]
+    mesh = trimesh.Trimesh(verts, faces, process=False)
+    return LabelledMesh(mesh, labels, list(names))
+
+
+def _ply_type(t: str) -> str:
+    try:
+        return _PLY_TYPES[t]
+    except KeyError:
+        raise PlyError(f"unknown PLY type {t!r}") from None
