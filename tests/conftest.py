@@ -1,0 +1,139 @@
+"""Shared fixtures: a temporary ``CCFG_HOME``, SQLite and PostgreSQL databases, migrated stores.
+
+PostgreSQL tests need ``CCFG_TEST_POSTGRES_URL`` (a server URL whose user may create databases);
+a fresh, uniquely named database is created for the test session and dropped afterwards. Without
+the variable those tests skip, except under ``CI=true``, where a missing or unreachable server
+fails them. Tests that use PostgreSQL are marked ``postgres`` automatically.
+"""
+
+from __future__ import annotations
+
+import os
+import secrets
+from collections.abc import Iterator
+from pathlib import Path
+from typing import NoReturn
+
+import pytest
+import sqlalchemy as sa
+from sqlalchemy import exc
+from sqlalchemy.engine import Engine
+from sqlalchemy.orm import Session
+
+from ccfg.kg import db
+from ccfg.kg.settings import get_settings
+
+POSTGRES_ENV = "CCFG_TEST_POSTGRES_URL"
+POSTGRES_EXAMPLE = "postgresql+psycopg://postgres@127.0.0.1:5432/test"
+POSTGRES_FIXTURES = {"postgres_database", "postgres_url"}
+
+
+def in_ci() -> bool:
+    """Whether the environment says it is CI (``CI=true``)."""
+    return os.environ.get("CI", "").strip().lower() in {"1", "true", "yes"}
+
+
+def _unavailable(reason: str) -> NoReturn:
+    if in_ci():
+        pytest.fail(f"CI=true, so PostgreSQL tests must run: {reason}", pytrace=False)
+    pytest.skip(reason)
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Mark every test that uses a PostgreSQL fixture (directly or via ``db_url``) ``postgres``."""
+    for item in items:
+        params = getattr(getattr(item, "callspec", None), "params", {})
+        if POSTGRES_FIXTURES & set(getattr(item, "fixturenames", ())) or params.get("db_url") == "postgres":
+            item.add_marker(pytest.mark.postgres)
+
+
+@pytest.fixture
+def ccfg_home(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[Path]:
+    """A fresh ``CCFG_HOME`` (and no ``CCFG_DATABASE_URL``), with the settings re-read."""
+    home = tmp_path / "ccfg_home"
+    home.mkdir()
+    monkeypatch.setenv("CCFG_HOME", str(home))
+    monkeypatch.delenv("CCFG_DATABASE_URL", raising=False)
+    get_settings.cache_clear()
+    yield home
+    get_settings.cache_clear()
+
+
+@pytest.fixture
+def sqlite_url(ccfg_home: Path, monkeypatch: pytest.MonkeyPatch) -> str:
+    """URL of an empty SQLite file under ``ccfg_home``, also set as ``CCFG_DATABASE_URL``."""
+    url = f"sqlite:///{ccfg_home / 'ccfg.sqlite'}"
+    monkeypatch.setenv("CCFG_DATABASE_URL", url)
+    get_settings.cache_clear()
+    return url
+
+
+@pytest.fixture(scope="session")
+def postgres_database() -> Iterator[str]:
+    """URL of a PostgreSQL database created for this test session (dropped at the end)."""
+    server = os.environ.get(POSTGRES_ENV, "").strip()
+    if not server:
+        _unavailable(f"{POSTGRES_ENV} is not set (e.g. {POSTGRES_ENV}={POSTGRES_EXAMPLE})")
+    try:
+        server_url = sa.make_url(server)
+        admin = sa.create_engine(server_url, isolation_level="AUTOCOMMIT", poolclass=sa.pool.NullPool)
+    except exc.ArgumentError as err:
+        _unavailable(f"{POSTGRES_ENV}={server!r} is not a usable URL: {err}")
+    name = f"ccfg_test_{os.getpid()}_{secrets.token_hex(4)}"
+    try:
+        with admin.connect() as conn:
+            conn.execute(sa.text(f'CREATE DATABASE "{name}"'))
+    except (exc.OperationalError, exc.InterfaceError, exc.ProgrammingError) as err:
+        admin.dispose()
+        reason = str(getattr(err, "orig", err)).strip().splitlines()[0]
+        _unavailable(f"cannot create a database on {server_url.render_as_string()}: {reason}")
+    try:
+        yield server_url.set(database=name).render_as_string(hide_password=False)
+    finally:
+        with admin.connect() as conn:
+            conn.execute(
+                sa.text(
+                    "SELECT pg_terminate_backend(pid) FROM pg_stat_activity"
+                    " WHERE datname = :n AND pid <> pg_backend_pid()"
+                ),
+                {"n": name},
+            )
+            conn.execute(sa.text(f'DROP DATABASE IF EXISTS "{name}"'))
+        admin.dispose()
+
+
+@pytest.fixture
+def postgres_url(postgres_database: str, monkeypatch: pytest.MonkeyPatch) -> Iterator[str]:
+    """The session's PostgreSQL database with an empty ``public`` schema, set as ``CCFG_DATABASE_URL``."""
+    engine = sa.create_engine(postgres_database, poolclass=sa.pool.NullPool)
+    with engine.begin() as conn:
+        conn.execute(sa.text("DROP SCHEMA public CASCADE"))
+        conn.execute(sa.text("CREATE SCHEMA public"))
+    engine.dispose()
+    monkeypatch.setenv("CCFG_DATABASE_URL", postgres_database)
+    get_settings.cache_clear()
+    yield postgres_database
+    get_settings.cache_clear()
+
+
+@pytest.fixture(params=["sqlite", "postgres"])
+def db_url(request: pytest.FixtureRequest) -> str:
+    """An empty database, once on SQLite and once on PostgreSQL."""
+    return request.getfixturevalue("sqlite_url" if request.param == "sqlite" else "postgres_url")
+
+
+@pytest.fixture
+def db_engine(db_url: str) -> Iterator[Engine]:
+    """An engine on ``db_url`` migrated to the newest schema."""
+    db.upgrade(db_url)
+    engine = db.make_engine(db_url)
+    yield engine
+    engine.dispose()
+
+
+@pytest.fixture
+def db_session(db_engine: Engine) -> Iterator[Session]:
+    """A session on the migrated store (rolled back and closed at the end)."""
+    with db.session_factory(db_engine)() as session:
+        yield session
+        session.rollback()
