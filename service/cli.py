@@ -11,6 +11,7 @@ from ccfg.kg.cli import ontology_app
 from ccfg.kg.cli_catalog import catalog_app
 from ccfg.kg.cli_db import db_app, ontology_load
 from ccfg.kg.errors import CcfgError
+from ccfg.models.train_rotation_prior import rotation_prior_app
 from ccfg.service.cli_serve import register as register_serve
 
 app = typer.Typer(help="ccfg: cross-category functional grasp transfer.", no_args_is_help=True,
@@ -19,6 +20,7 @@ ontology_app.command("load")(ontology_load)
 app.add_typer(ontology_app, name="ontology")
 app.add_typer(db_app, name="db")
 app.add_typer(catalog_app, name="catalog")
+app.add_typer(rotation_prior_app, name="rotation-prior")
 register_serve(app)
 
 
