@@ -10,7 +10,7 @@ How to write a generator (see ``hand_tools.py`` for many examples)::
 
     import numpy as np
     from ccfg.kg.shapes import blocks as b
-    from ccfg.kg.shapes.registry import Generated, Params, generator
+    from ccfg.kg.shapes.registry import Generated, Params, finish, generator
 
     @generator("hammer")
     def hammer(rng: np.random.Generator) -> Generated:
@@ -22,14 +22,17 @@ How to write a generator (see ``hand_tools.py`` for many examples)::
         asm = b.Assembly("hammer")                        # the category's part list, YAML order
         asm.add("handle", b.handle((0, 0, 0), (0, 0, length), r))
         asm.add("head", b.cylinder(0.016, 0.11, axis="x", center=(0, 0, length)))
-        return Generated(asm.build(), p.values)
+        return finish(asm, p)       # = Generated(asm.build(), p.values) + records p["fit_scale"]
 
 Rules every generator follows:
 
 * signature ``fn(rng) -> Generated``; draw every random number from ``rng`` (through :class:`Params` so
   each draw is recorded in ``params``; JSON scalars only). Same rng state -> identical mesh bytes.
 * sizes are real, in metres; the longest bounding-box extent must lie inside the category's ``size_m``
-  (``generate`` checks it, so sample the overall length with a small margin inside the range).
+  (``generate`` checks it). Sample the overall length inside the range; where the longest extent is a
+  sum of several sampled sizes, ``build`` scales a result that falls outside to just inside the nearer
+  bound (``fit_scale`` in params), or pass ``build(longest=...)`` / ``finish(asm, p, longest=...)`` to
+  scale to a sampled size exactly.
 * vary at least four continuous parameters, and the structure where real objects do (optional parts
   of the YAML present in about half the objects: ``p.bool("has_battery", 0.5)`` and add the part or not).
 * frame (``generate`` recentres at the bounding-box centre afterwards, so build wherever is convenient):
@@ -53,17 +56,23 @@ Rules every generator follows:
 Blocks (all return a :data:`Solid`; angles in degrees):
 
 * primitives: :func:`box`, :func:`rounded_box`, :func:`cylinder`, :func:`sphere`, :func:`ellipsoid`,
-  :func:`capsule` (tapered, between two points), :func:`handle` (a grip with swelling/oval section),
-  :func:`torus`, :func:`hull`.
+  :func:`capsule` (tapered, between two points), :func:`handle` / :func:`grip` (a grip along a line or
+  path with swelling, taper, knob and oval section), :func:`torus`, :func:`ring` (elliptical loop),
+  :func:`hull`.
 * revolved profiles: :func:`lathe` (closed (r, z) polygon or open profile from the axis to the axis),
-  :func:`vessel` (hollow body from an outer profile and a wall thickness, rounded rim).
+  :func:`solid_of_revolution`, :func:`vessel` (hollow body from an outer profile and a wall thickness,
+  rounded rim) and :func:`vessel_cavity` (its inside, to cut again after adding handles/spouts),
+  :func:`smooth_profile` (Catmull-Rom through control points). Build along z, then :func:`frame_to`.
 * sweeps: :func:`sweep` (any 2-D section along a 3-D polyline, optional per-station scale, open or
   closed), :func:`tube` (circular sweep), sections :func:`circle`, :func:`ellipse`,
-  :func:`rounded_rect`, and paths :func:`arc_path`, :func:`bezier`, :func:`loop_handle`.
+  :func:`rounded_rect`, :func:`superellipse`, :func:`lobed`, and paths :func:`arc_path`, :func:`bezier`, :func:`loop_handle`.
 * plates: :func:`plate` (a 2-D outline extruded into a plate lying in the x-z plane, thin along y),
   :func:`round_outline` (round the corners of an outline).
 * transforms: :func:`move`, :func:`rotate`, :func:`scale`, :func:`mirror`, :func:`transform`,
-  :func:`frame_to`; booleans :func:`union`, :func:`difference`, :func:`intersection`.
+  :func:`frame_to`; booleans :func:`union`, :func:`difference`, :func:`intersection`, and
+  :func:`split` (cut by a plane into two pieces that re-union cleanly: label regions of one body).
+* labels on a region of one solid: prefer :func:`split` (exact boundary); :meth:`Assembly.paint`
+  relabels whole faces by their centroid (fine where the mesh is fine, jagged across long triangles).
 """
 
 from __future__ import annotations
@@ -200,6 +209,18 @@ def intersection(*solids: Solid | Iterable[Solid]) -> Solid:
     return Solid.batch_boolean(_flatten(solids), mf.OpType.Intersect)
 
 
+def split(s: Solid, normal: Sequence[float] | str, offset: float) -> tuple[Solid, Solid]:
+    """Cut a solid by the plane ``normal . x = offset`` into (the side the normal points to, the other).
+
+    The two pieces share their cut faces exactly, so adding them to an Assembly under different part
+    names unions them back into one clean body with a sharp label boundary along the plane (a cup's rim
+    band, a bottle's neck)."""
+    n = _vec(normal)
+    n = n / np.linalg.norm(n)
+    a, c = s.split_by_plane((float(n[0]), float(n[1]), float(n[2])), float(offset))
+    return a, c
+
+
 def hull(*solids: Solid | Iterable[Solid]) -> Solid:
     """Convex hull of solids (cheap way to make wedges, tapered bars, rounded slabs)."""
     return Solid.batch_hull(_flatten(solids))
@@ -312,31 +333,60 @@ def torus(major: float, minor: float, center: Sequence[float] = (0, 0, 0), axis:
     return transform(s, m)
 
 
-def handle(p0: Sequence[float], p1: Sequence[float], radius: float, *, swell: float = 0.0, swell_at: float = 0.5,
-           end_scale: float = 0.9, oval: float = 1.0, x_hint: Sequence[float] | str = "x", stations: int = 14,
-           seg: int = SEG, round_ends: bool = True) -> Solid:
-    """A straight grip from ``p0`` to ``p1``: circular/oval section (``oval`` = x/y radius ratio, x along
-    ``x_hint``), radius growing by ``swell`` (fraction) around ``swell_at`` (0..1 along the grip), ends at
-    ``end_scale`` of the radius and rounded off."""
+def handle(p0: Sequence[float], p1: Sequence[float], radius: float, **kw) -> Solid:
+    """A straight grip from ``p0`` to ``p1``; keywords as :func:`grip`."""
     p0, p1 = _vec(p0), _vec(p1)
-    t = np.linspace(0.0, 1.0, stations)
-    prof = 1.0 + swell * np.exp(-((t - swell_at) / 0.28) ** 2)
-    prof = prof * (end_scale + (1 - end_scale) * np.sin(np.pi * np.clip(t, 0, 1)) ** 0.3)
-    pts = p0[None] + (p1 - p0)[None] * t[:, None]
-    if round_ends:
-        d = (p1 - p0) / np.linalg.norm(p1 - p0)
-        k = 3
-        cap_r = radius * prof[0] * 0.55
-        ang = np.linspace(0, np.pi / 2, k + 1)[1:]
-        pre = [p0 - d * cap_r * np.sin(a) for a in ang[::-1]]
-        post = [p1 + d * cap_r * np.sin(a) for a in ang]
-        pre_s = [prof[0] * np.cos(a) ** 0.8 for a in ang[::-1]]
-        post_s = [prof[-1] * np.cos(a) ** 0.8 for a in ang]
-        pts = np.vstack([pre, pts, post])
-        prof = np.concatenate([pre_s, prof, post_s])
-        prof = np.maximum(prof, 0.25)
-    sec = ellipse(radius * oval, radius, seg)
-    return sweep(pts, sec, scale=prof, up=x_hint)
+    n = int(kw.pop("stations", 14))
+    t = np.linspace(0.0, 1.0, n)[:, None]
+    return grip(p0[None] + (p1 - p0)[None] * t, radius, **kw)
+
+
+def grip(path: np.ndarray, radius: float, *, swell: float = 0.0, swell_at: float = 0.5, swell_width: float = 0.28,
+         taper: float = 1.0, knob: float = 0.0, oval: float = 1.0, x_hint: Sequence[float] | str = "x",
+         seg: int = SEG, round_ends: bool | tuple[bool, bool] = True, section: np.ndarray | None = None) -> Solid:
+    """A handle along ``path`` (n, 3): oval section (``oval`` = radius ratio along ``x_hint`` / across),
+    radius ``radius`` at the start, scaled linearly to ``taper`` x at the end, bulging by ``swell`` (fraction)
+    round ``swell_at`` (0..1 of the length), with a ``knob`` (fraction) flare at the start, and rounded ends.
+    ``section`` replaces the ellipse (unit size: it is scaled by ``radius``)."""
+    P = np.asarray(path, dtype=float)
+    seglen = np.linalg.norm(np.diff(P, axis=0), axis=1)
+    t = np.r_[0, np.cumsum(seglen)] / seglen.sum()
+    prof = (1 + (taper - 1) * t) * (1 + swell * np.exp(-((t - swell_at) / swell_width) ** 2))
+    prof = prof + knob * np.exp(-((t / 0.07) ** 2))
+    sec = ellipse(radius * oval, radius, seg) if section is None else np.asarray(section, float) * radius
+    r_sec = float(np.sqrt(np.abs(sec).max(axis=0).prod()))  # a typical section radius
+    ends = (round_ends, round_ends) if isinstance(round_ends, bool) else round_ends
+    k = 3
+    ang = np.linspace(0, np.pi / 2, k + 1)[1:]
+    if ends[0]:
+        d = P[0] - P[1]
+        d /= np.linalg.norm(d)
+        cap = r_sec * prof[0] * 0.45
+        P = np.vstack([[P[0] + d * cap * np.sin(a) for a in ang[::-1]], P])
+        prof = np.r_[[max(prof[0] * np.cos(a) ** 0.7, 0.3 * prof[0]) for a in ang[::-1]], prof]
+    if ends[1]:
+        d = P[-1] - P[-2]
+        d /= np.linalg.norm(d)
+        cap = r_sec * prof[-1] * 0.45
+        P = np.vstack([P, [P[-1] + d * cap * np.sin(a) for a in ang]])
+        prof = np.r_[prof, [max(prof[-1] * np.cos(a) ** 0.7, 0.3 * prof[-1]) for a in ang]]
+    return sweep(P, sec, scale=prof, up=x_hint)
+
+
+def ring(a: float, b: float, tube: float, center: Sequence[float] = (0, 0, 0), plane: str = "xz", n: int = 32,
+         tube_seg: int = 12, thickness: float | None = None) -> Solid:
+    """Elliptical ring (scissor/handle loop): centre-line semi-axes ``a`` (first plane axis) and ``b``,
+    tube radius ``tube`` in the plane and ``thickness`` / 2 across it (default round)."""
+    path = arc_path(1.0, 0, 360, n, plane=plane, closed=True) * _plane_scale(plane, a, b)
+    half = tube if thickness is None else thickness / 2
+    normal = {"xy": "z", "xz": "y", "yz": "x"}[plane]
+    # u follows the plane normal (across the ring), v lies in the plane
+    sec = ellipse(half, tube, tube_seg)
+    return move(sweep(path, sec, closed=True, up=normal), center)
+
+
+def _plane_scale(plane: str, a: float, b: float) -> np.ndarray:
+    return {"xy": np.array([a, b, 1.0]), "xz": np.array([a, 1.0, b]), "yz": np.array([1.0, a, b])}[plane]
 
 
 # ----------------------------------------------------------------------------------------- sections
@@ -365,6 +415,13 @@ def rounded_rect(w: float, h: float, r: float, n_corner: int = 4) -> np.ndarray:
     pts = np.array(pts)
     keep = np.r_[True, np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-12]
     return pts[keep]
+
+
+def lobed(r: float, lobes: int, depth: float, n: int = 36) -> np.ndarray:
+    """Closed CCW section with ``lobes`` rounded ribs (screwdriver grips): r(t) = r (1 + depth cos(lobes t))."""
+    t = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    rr = r * (1 + depth * np.cos(lobes * t))
+    return np.column_stack([rr * np.cos(t), rr * np.sin(t)])
 
 
 def superellipse(a: float, b: float, power: float = 4.0, n: int = SEG) -> np.ndarray:
@@ -402,21 +459,23 @@ def loop_handle(top: Sequence[float], bottom: Sequence[float], reach: float, sha
                 n: int = 20, direction: Sequence[float] | str = (-1, 0, 0)) -> np.ndarray:
     """Path of a side handle (mug, teapot, pitcher) from attachment ``top`` to ``bottom`` bulging ``reach``
     metres out along ``direction``: 'round' (C-shaped arc), 'square' (D with flat back) or 'ear' (tall oval,
-    wider at the top). The ends extend a little into the body so the union holds."""
+    wider at the top). The path starts at ``top`` and ends at ``bottom`` with its ends normal to the wall:
+    give attachment points just inside the body's wall (e.g. half a wall thickness deep) so the union holds
+    and nothing pokes into a hollow body."""
     top, bot = _vec(top), _vec(bottom)
     d = _vec(direction)
     d = d / np.linalg.norm(d)
     if shape == "round":
-        ctrl = [top - d * reach * 0.15, top + d * reach * 1.2, bot + d * reach * 1.2, bot - d * reach * 0.15]
+        ctrl = [top, top + d * reach * 1.33, bot + d * reach * 1.33, bot]
     elif shape == "square":
         mid_t = top + d * reach
         mid_b = bot + d * reach
-        ctrl = [top - d * reach * 0.15, top + d * reach * 0.7, mid_t + (bot - top) * 0.05, mid_t + (bot - top) * 0.5,
-                mid_b + (top - bot) * 0.05, bot + d * reach * 0.7, bot - d * reach * 0.15]
+        ctrl = [top, top + d * reach * 0.3, top + d * reach * 0.7, mid_t + (bot - top) * 0.05, mid_t + (bot - top) * 0.5,
+                mid_b + (top - bot) * 0.05, bot + d * reach * 0.7, bot + d * reach * 0.3, bot]
         pts = _polyline_round(np.array(ctrl), n)
         return pts
     elif shape == "ear":
-        ctrl = [top - d * reach * 0.15, top + d * reach * 1.5 + (top - bot) * 0.15, bot + d * reach * 0.9, bot - d * reach * 0.15]
+        ctrl = [top, top + d * reach * 1.6 + (top - bot) * 0.15, bot + d * reach * 1.0, bot]
     else:
         raise ShapeError(f"unknown handle shape {shape!r}")
     return bezier(ctrl, n)
@@ -507,13 +566,9 @@ def sweep(path: np.ndarray, section: np.ndarray, scale: np.ndarray | Sequence[fl
     faces = [np.stack([a, b_, c_], -1).reshape(-1, 3), np.stack([a, c_, d], -1).reshape(-1, 3)]
     verts = [V]
     if not closed:
-        c0 = len(V)
-        c1 = c0 + 1
-        verts.append(P[[0]])
-        verts.append(P[[-1]])
-        jj = np.arange(m)
-        faces.append(np.column_stack([np.full(m, c0), (jj + 1) % m, jj]))
-        faces.append(np.column_stack([np.full(m, c1), (n - 1) * m + jj, (n - 1) * m + (jj + 1) % m]))
+        cap = np.asarray(mf.triangulate([S]), dtype=np.int64)  # CCW in (u, v): faces +T
+        faces.append(cap[:, ::-1])
+        faces.append(cap + (n - 1) * m)
     return from_arrays(np.vstack(verts), np.vstack(faces))
 
 
@@ -557,6 +612,45 @@ def _cs_sym(profile_rz: np.ndarray) -> mf.CrossSection:
     return mf.CrossSection([poly])
 
 
+def _vessel_sections(outer: np.ndarray, wall: float, round_rim: bool, bottom: float | None
+                     ) -> tuple[mf.CrossSection, mf.CrossSection]:
+    """(wall, cavity) half cross-sections (r >= 0) of :func:`vessel`; they share their common edges."""
+    o = np.asarray(outer, dtype=float)
+    z0 = o[0, 1]
+    solid = _cs_sym(np.vstack([[o[0, 0] * 0.999, z0], o]))
+    # extend above the rim so the offset cavity opens the top with the right wall thickness
+    top = o[-1]
+    ext_cs = _cs_sym(np.vstack([o, [top[0], top[1] + 4 * wall]]))
+    cavity = ext_cs.offset(-wall, mf.JoinType.Miter, 2.0, 12)
+    if bottom is not None and bottom > wall:
+        cut = mf.CrossSection([np.array([[-1.0, z0 + bottom], [1.0, z0 + bottom], [1.0, 10.0], [-1.0, 10.0]])])
+        cavity = cavity ^ cut
+    half = mf.CrossSection([np.array([[0.0, -10.0], [10.0, -10.0], [10.0, 10.0], [0.0, 10.0]])])
+    wall_cs = (solid - cavity) ^ half
+    zt = float(top[1])
+    if round_rim:
+        # round only the rim: reshape a band at the top, leave every other vertex where it is
+        e = wall * 0.45
+
+        def band(z_lo: float) -> mf.CrossSection:
+            return mf.CrossSection([np.array([[0.0, z_lo], [10.0, z_lo], [10.0, zt + 1.0], [0.0, zt + 1.0]])])
+
+        upper = (wall_cs ^ band(zt - 6 * wall)).offset(-e, mf.JoinType.Round, 2.0, 12).offset(e, mf.JoinType.Round, 2.0, 12)
+        wall_cs = (upper ^ band(zt - 3 * wall)) + (wall_cs - band(zt - 3 * wall))
+    # drop near-duplicate vertices and stray slivers
+    wall_cs = wall_cs.simplify(wall * 0.01)
+    keep = [c for c in wall_cs.decompose() if c.area() > wall * wall]
+    wall_cs = mf.CrossSection.batch_boolean(keep, mf.OpType.Add) if keep else wall_cs
+    r_in = max(float(top[0]) - wall * 1.02, 0.0)
+    clip = mf.CrossSection([np.array([[0.0, z0 - 1.0], [10.0, z0 - 1.0], [10.0, zt], [r_in, zt], [r_in, zt + 3 * wall],
+                                      [0.0, zt + 3 * wall]])])
+    cavity_cs = ((ext_cs ^ half) - wall_cs) ^ clip
+    # keep only the inside region (drop slivers outside the wall, if any)
+    pieces = [c for c in cavity_cs.decompose() if c.area() > wall * wall]
+    cavity_cs = mf.CrossSection.batch_boolean(pieces, mf.OpType.Add) if pieces else cavity_cs
+    return wall_cs, cavity_cs
+
+
 def vessel(outer: np.ndarray, wall: float, seg: int = LATHE_SEG, round_rim: bool = True,
            bottom: float | None = None) -> Solid:
     """Hollow open-top body of revolution.
@@ -565,24 +659,40 @@ def vessel(outer: np.ndarray, wall: float, seg: int = LATHE_SEG, round_rim: bool
     point); the body is closed at the bottom. ``wall``: wall thickness (uniform, measured normal to the
     wall); ``bottom``: thicker base (defaults to ``wall``). The rim is rounded when ``round_rim``.
     """
-    o = np.asarray(outer, dtype=float)
-    z0 = o[0, 1]
-    solid = _cs_sym(np.vstack([[o[0, 0] * 0.999, z0], o]))
-    # extend above the rim so the offset cavity opens the top with the right wall thickness
-    top = o[-1]
-    ext = np.vstack([o, [top[0], top[1] + 4 * wall], [0.0, top[1] + 4 * wall]])
-    ext_cs = _cs_sym(ext[:-1])
-    cavity = ext_cs.offset(-wall, mf.JoinType.Round, 2.0, 24)
-    if bottom is not None and bottom > wall:
-        cut = mf.CrossSection([np.array([[-1.0, z0 + bottom], [1.0, z0 + bottom], [1.0, 10.0], [-1.0, 10.0]])])
-        cavity = cavity ^ cut
-    wall_cs = solid - cavity
-    if round_rim:
-        e = wall * 0.45
-        wall_cs = wall_cs.offset(-e, mf.JoinType.Round, 2.0, 16).offset(e, mf.JoinType.Round, 2.0, 16)
-    half = mf.CrossSection([np.array([[0.0, -10.0], [10.0, -10.0], [10.0, 10.0], [0.0, 10.0]])])
-    wall_cs = wall_cs ^ half
+    wall_cs, _ = _vessel_sections(outer, wall, round_rim, bottom)
     return Solid.revolve(wall_cs, int(seg), 360.0)
+
+
+def vessel_cavity(outer: np.ndarray, wall: float, seg: int = LATHE_SEG, round_rim: bool = True,
+                  bottom: float | None = None) -> Solid:
+    """The inside of :func:`vessel` (same arguments: its surface coincides with the vessel's inner wall),
+    extended a little above the rim: cut it again after adding handles or spouts so nothing pokes into
+    the vessel."""
+    _, cavity_cs = _vessel_sections(outer, wall, round_rim, bottom)
+    return Solid.revolve(cavity_cs, int(seg), 360.0)
+
+
+def profile_radius(outer: np.ndarray, z: float) -> float:
+    """Outer radius of an (r, z) profile (z increasing) at height ``z``, linearly interpolated."""
+    o = np.asarray(outer, dtype=float)
+    return float(np.interp(z, o[:, 1], o[:, 0]))
+
+
+def smooth_profile(points: Sequence[Sequence[float]], n: int = 24) -> np.ndarray:
+    """A smooth (r, z) profile through control points (Catmull-Rom), ``n`` points, ends kept."""
+    c = np.asarray(points, dtype=float)
+    if len(c) < 3:
+        return resample(c, n)
+    ext = np.vstack([2 * c[0] - c[1], c, 2 * c[-1] - c[-2]])
+    out = []
+    per = max(2, int(np.ceil(n / (len(c) - 1))))
+    for i in range(1, len(ext) - 2):
+        p0, p1, p2, p3 = ext[i - 1], ext[i], ext[i + 1], ext[i + 2]
+        for t in np.linspace(0, 1, per, endpoint=False):
+            t2, t3 = t * t, t * t * t
+            out.append(0.5 * (2 * p1 + (-p0 + p2) * t + (2 * p0 - 5 * p1 + 4 * p2 - p3) * t2 + (-p0 + 3 * p1 - 3 * p2 + p3) * t3))
+    out.append(c[-1])
+    return resample(np.array(out), n)
 
 
 def solid_of_revolution(outer: np.ndarray, seg: int = LATHE_SEG) -> Solid:
@@ -663,13 +773,19 @@ class Assembly:
     """
 
     def __init__(self, category: str | None = None, part_names: Sequence[str] | None = None) -> None:
-        if part_names is None:
-            if category is None:
-                raise ShapeError("Assembly needs a category or part_names")
+        self.size_range: tuple[float, float] | None = None
+        if category is not None:
             from ccfg.kg.ontology import default_ontology
 
-            part_names = default_ontology().categories[category].part_names
+            cat = default_ontology().categories[category]
+            self.size_range = cat.size_m
+            if part_names is None:
+                part_names = cat.part_names
+        if part_names is None:
+            raise ShapeError("Assembly needs a category or part_names")
         self.part_names = list(part_names)
+        #: the uniform scale :meth:`build` applied (1.0 when none); record it: ``p.set("fit_scale", ...)``
+        self.fit_scale = 1.0
         self._index = {n: i for i, n in enumerate(self.part_names)}
         self._ops: list[tuple] = []
         self._paint: list[tuple[int, Callable, set[int] | None]] = []
@@ -720,11 +836,29 @@ class Assembly:
             raise ShapeError("empty assembly")
         return current, id_part
 
-    def build(self, single: bool = True) -> LabelledMesh:
-        """Union everything into one watertight labelled mesh (``single``: refuse disconnected pieces)."""
+    def build(self, single: bool = True, longest: float | None = None, fit: bool = True) -> LabelledMesh:
+        """Union everything into one watertight labelled mesh (``single``: refuse disconnected pieces).
+
+        ``longest``: scale the result uniformly (about the origin) so its longest bounding-box extent is
+        exactly this many metres. Otherwise, with ``fit`` and a category, a result whose longest extent
+        falls outside the category's ``size_m`` is scaled to just inside the nearer bound (sample sizes
+        so that this is rare and small). The factor used is left in :attr:`fit_scale`.
+        """
         s, id_part = self.solid()
         if s.is_empty():
             raise ShapeError("assembly is empty after booleans")
+        bb = np.asarray(s.bounding_box(), dtype=float)
+        ext = float((bb[3:] - bb[:3]).max())
+        target = longest
+        if target is None and fit and self.size_range is not None:
+            lo, hi = self.size_range
+            if ext < lo:
+                target = lo + 0.002 * (hi - lo)
+            elif ext > hi:
+                target = hi - 0.002 * (hi - lo)
+        if target is not None and ext > 0:
+            self.fit_scale = float(target / ext)
+            s = s.scale((self.fit_scale,) * 3)
         if single:
             n = len(s.decompose())
             if n != 1:

@@ -92,6 +92,14 @@ class Params:
         return self._put(name, value)
 
 
+def finish(asm: Any, p: Params, **build_kw: Any) -> Generated:
+    """Build an :class:`~ccfg.kg.shapes.blocks.Assembly` and wrap it with the recorded parameters
+    (adds ``fit_scale``, the size-fitting factor :meth:`Assembly.build` applied, 1.0 when none)."""
+    lm = asm.build(**build_kw)
+    p.set("fit_scale", float(asm.fit_scale))
+    return Generated(lm, p.values)
+
+
 def generator(category: str) -> Callable[[GeneratorFn], GeneratorFn]:
     """Register ``fn`` as the generator of ``category`` (must be an ontology category, once)."""
 

@@ -82,3 +82,100 @@ def test_vessel_is_hollow():
 def test_plate_frame():
     m = b.to_trimesh(b.plate(np.array([[0, 0], [0.02, 0], [0.02, 0.1], [0, 0.1]]), 0.002))
     assert np.allclose(m.bounds, [[0, -0.001, 0], [0.02, 0.001, 0.1]])
+
+
+# ------------------------------------------------------------------------------------- generators
+
+import json
+import subprocess
+import sys
+
+from ccfg.kg.labelled_mesh import read_ply_bytes
+from ccfg.kg.ontology import default_ontology
+from ccfg.kg.shapes import GenerationError, generate, registered
+from ccfg.kg.shapes.registry import check_generated
+
+FIRST_HALF = [
+    "hammer", "axe", "mallet", "wrench", "screwdriver", "saw", "regular_pliers", "self_opening_pliers", "scissors",
+    "drill", "glue_gun", "paint_roller", "utility_knife", "tape_measure", "key", "pan", "ladle", "knife", "spatula",
+    "peeler", "teapot", "electric_teapot", "pitcher", "mug", "cup", "wine_glass", "spoon", "fork",
+]
+SEEDS = (0, 1, 2)
+
+
+def test_first_half_registered():
+    assert set(FIRST_HALF) <= set(registered())
+
+
+@pytest.mark.parametrize("category", FIRST_HALF)
+def test_generator_rules(category):
+    cat = default_ontology().categories[category]
+    floats: dict[str, set] = {}
+    for seed in SEEDS:
+        g = generate(category, seed)
+        lm = g.mesh
+        assert lm.part_names == cat.part_names
+        assert lm.mesh.is_watertight
+        assert len(lm.mesh.faces) <= 9000
+        assert lm.face_part.min() >= 0 and lm.face_part.max() < len(cat.part_names)
+        frac = lm.part_area_fractions()
+        for p in cat.parts:
+            if p.required:
+                assert frac[p.name] >= 0.02, (seed, p.name, frac[p.name])
+        v = lm.mesh.vertices
+        ext = v.max(axis=0) - v.min(axis=0)
+        assert cat.size_m[0] <= ext.max() <= cat.size_m[1]
+        assert np.allclose((v.max(axis=0) + v.min(axis=0)) / 2, 0, atol=1e-9)
+        assert check_generated(g) == []
+        json.dumps(g.params)
+        for k, val in g.params.items():
+            if isinstance(val, float) and k != "fit_scale":
+                floats.setdefault(k, set()).add(round(val, 9))
+    varying = [k for k, vals in floats.items() if len(vals) == len(SEEDS)]
+    assert len(varying) >= 4, varying
+
+
+@pytest.mark.parametrize("category", FIRST_HALF)
+def test_deterministic_bytes(category):
+    a = generate(category, 7).mesh
+    b_ = generate(category, 7).mesh
+    assert a.to_ply_bytes() == b_.to_ply_bytes()
+    assert a.sha256() == b_.sha256()
+    back = read_ply_bytes(a.to_ply_bytes())
+    assert np.array_equal(back.mesh.vertices, a.mesh.vertices) and np.array_equal(back.face_part, a.face_part)
+    assert generate(category, 8).mesh.sha256() != a.sha256()
+
+
+def test_deterministic_across_processes():
+    code = ("from ccfg.kg.shapes import generate; "
+            "print(generate('mug', 3).mesh.sha256(), generate('drill', 5).mesh.sha256())")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    generate("hammer", 1)  # a different history of manifold ids in this process
+    assert out == [generate("mug", 3).mesh.sha256(), generate("drill", 5).mesh.sha256()]
+
+
+OPTIONAL = [("drill", "battery"), ("tape_measure", "belt_clip"), ("knife", "bolster"), ("electric_teapot", "base")]
+
+
+@pytest.mark.parametrize("category,part", OPTIONAL)
+def test_optional_parts_sometimes(category, part):
+    present = [generate(category, s).mesh.part_area_fractions()[part] > 0 for s in range(12)]
+    assert 2 <= sum(present) <= 10, present
+
+
+STRUCTURE = [("hammer", "style"), ("mug", "handle_shape"), ("scissors", "unequal_rings"), ("pan", "helper_handle"),
+             ("saw", "style"), ("knife", "style"), ("wine_glass", "style")]
+
+
+@pytest.mark.parametrize("category,param", STRUCTURE)
+def test_structural_variation(category, param):
+    assert len({generate(category, s).params[param] for s in range(12)}) >= 2
+
+
+def test_generate_errors():
+    with pytest.raises(KeyError):
+        generate("no_such_category", 0)
+    g = generate("mug", 0)
+    g.mesh.face_part[:] = 0  # the handle disappears
+    assert any("handle" in p for p in check_generated(g))
+    assert issubclass(GenerationError, RuntimeError)
