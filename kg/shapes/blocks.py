@@ -664,11 +664,15 @@ def vessel(outer: np.ndarray, wall: float, seg: int = LATHE_SEG, round_rim: bool
 
 
 def vessel_cavity(outer: np.ndarray, wall: float, seg: int = LATHE_SEG, round_rim: bool = True,
-                  bottom: float | None = None) -> Solid:
-    """The inside of :func:`vessel` (same arguments: its surface coincides with the vessel's inner wall),
-    extended a little above the rim: cut it again after adding handles or spouts so nothing pokes into
-    the vessel."""
+                  bottom: float | None = None, shrink: float | None = None) -> Solid:
+    """The inside of :func:`vessel` (same arguments), extended a little above the rim: cut it after adding
+    handles or spouts so nothing pokes into the vessel. It is shrunk by ``shrink`` (default a tenth of the
+    wall) so its surface does not coincide with the vessel's inner wall (coincident surfaces would leave
+    sliver faces); whatever pokes in less than that stays."""
     _, cavity_cs = _vessel_sections(outer, wall, round_rim, bottom)
+    d = wall * 0.1 if shrink is None else shrink
+    if d > 0:
+        cavity_cs = cavity_cs.offset(-d, mf.JoinType.Miter, 2.0, 12)
     return Solid.revolve(cavity_cs, int(seg), 360.0)
 
 

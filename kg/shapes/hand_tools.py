@@ -516,7 +516,7 @@ def drill(rng: np.random.Generator) -> Generated:
     tx = gx + grip_d * 0.5 - 0.002
     trig = b.sweep(b.bezier([(tx - 0.006, 0, tz), (tx + 0.026, 0, tz - th * 0.3), (tx + 0.022, 0, tz - th * 0.8),
                              (tx + 0.008, 0, tz - th)], 12),
-                   b.rounded_rect(0.02, 0.025, 0.007, 3), up="x")
+                   b.rounded_rect(0.022, 0.027, 0.007, 3), up="x")
     asm.add("trigger", trig)
     if battery:
         bw = p.uniform("battery_width", 0.065, 0.08)
@@ -621,7 +621,7 @@ def utility_knife(rng: np.random.Generator) -> Generated:
     L = p.uniform("body_length", 0.12, 0.16) if style == "retractable" else p.uniform("body_length", 0.125, 0.16)
     h = p.uniform("body_height", 0.026, 0.034) if style == "retractable" else p.uniform("body_height", 0.017, 0.022)
     t = p.uniform("body_thickness", 0.016, 0.022) if style == "retractable" else p.uniform("body_thickness", 0.011, 0.014)
-    blade_out = p.uniform("blade_extension", 0.016, 0.028)
+    blade_out = p.uniform("blade_extension", 0.018, 0.03)
     slider_at = p.uniform("slider_position", 0.55, 0.72)
     hump = p.uniform("grip_hump", 0.0, 0.25)
     asm = b.Assembly("utility_knife")

@@ -345,8 +345,8 @@ def electric_teapot(rng: np.random.Generator) -> Generated:
     asm.add("lid", b.rounded_box((0.022, 0.016, 0.01), 0.003, (-lid_r * 0.3, 0, z0 + H + 0.014)))
     # beak: a wedge at the top front
     rt = R * taper
-    beak_s = b.hull(b.box((0.02, rt * 0.7, 0.03), (rt - 0.012, 0, z0 + H - 0.015)),
-                    b.box((0.004, rt * 0.32, 0.006), (rt + beak, 0, z0 + H - 0.002)))
+    beak_s = b.hull(b.box((0.024, rt * 0.8, 0.04), (rt - 0.012, 0, z0 + H - 0.02)),
+                    b.box((0.004, rt * 0.4, 0.008), (rt + beak, 0, z0 + H - 0.002)))
     asm.add("spout", beak_s)
     # D handle: top arm, vertical grip, bottom arm
     zt, zb = z0 + H - 0.022, z0 + H * 0.18
@@ -378,7 +378,7 @@ def pitcher(rng: np.random.Generator) -> Generated:
     belly = p.uniform("belly", -0.12, 0.15)
     top_r = p.uniform("top_ratio", 0.78, 1.0)
     wall = p.uniform("wall", 0.003, 0.005)
-    lip = p.uniform("lip_length", 0.03, 0.05)
+    lip = p.uniform("lip_length", 0.035, 0.055)
     handle_shape = p.choice("handle_shape", ["round", "ear", "square"])
     reach = p.uniform("handle_reach", 0.035, 0.05)
     asm = b.Assembly("pitcher")
@@ -386,7 +386,7 @@ def pitcher(rng: np.random.Generator) -> Generated:
     asm.add("body", b.vessel(outer, wall, seg=40))
     rt = R * top_r
     # lip: a tapering trough leaving the rim toward +x and a little up, open on top
-    r0 = p.uniform("lip_radius", 0.03, 0.04)
+    r0 = p.uniform("lip_radius", 0.033, 0.043)
     x0 = rt - r0 * 0.9
     zc = H - r0 * 0.25
     tip = (rt + lip, 0, H + lip * 0.15)

@@ -179,3 +179,35 @@ def test_generate_errors():
     g.mesh.face_part[:] = 0  # the handle disappears
     assert any("handle" in p for p in check_generated(g))
     assert issubclass(GenerationError, RuntimeError)
+
+
+def test_split_regions_reunite_cleanly():
+    shell = b.vessel(np.array([[0.03, 0.0], [0.04, 0.1]]), 0.003)
+    top, bottom = b.split(shell, "z", 0.092)
+    asm = b.Assembly(part_names=["body", "rim"])
+    asm.add("body", bottom)
+    asm.add("rim", top)
+    lm = asm.build()
+    assert lm.mesh.is_watertight
+    c = lm.mesh.triangles_center
+    assert (c[lm.face_part == 1, 2] > 0.092 - 1e-9).all() and (c[lm.face_part == 0, 2] < 0.092 + 1e-9).all()
+    assert len(lm.mesh.split(only_watertight=False)) == 1
+
+
+def test_cavity_cut_leaves_no_slivers():
+    outer = np.array([[0.035, 0.0], [0.04, 0.05], [0.042, 0.1]])
+    asm = b.Assembly(part_names=["body", "handle"])
+    asm.add("body", b.vessel(outer, 0.004))
+    asm.add("handle", b.tube(b.loop_handle((-0.0405, 0, 0.08), (-0.038, 0, 0.02), 0.03), 0.006))
+    asm.cut(b.vessel_cavity(outer, 0.004), "body")
+    lm = asm.build()
+    assert lm.mesh.is_watertight and len(lm.mesh.split(only_watertight=False)) == 1
+
+
+def test_fit_to_size_range():
+    asm = b.Assembly("mug")
+    asm.add("body", b.cylinder(0.1, 0.3))
+    asm.add("handle", b.box((0.05, 0.05, 0.05), (-0.1, 0, 0)))
+    lm = asm.build()
+    ext = lm.mesh.extents.max()
+    assert 0.10 <= ext <= 0.16 and asm.fit_scale < 1
