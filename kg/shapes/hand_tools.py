@@ -48,14 +48,14 @@ def hammer(rng: np.random.Generator) -> Generated:
     claw (if any) toward -x curving down; origin at the bounding-box centre.
     """
     p = Params(rng)
-    style = p.choice("style", ["claw", "double_face"], [0.6, 0.4])
+    style = p.choice("style", ["claw", "double_face"], [0.65, 0.35])
     claw = style == "claw"
     size = p.uniform("length", 0.28, 0.37) if claw else p.uniform("length", 0.26, 0.33)
     r = p.uniform("handle_radius", 0.0105, 0.0135) * (1.0 if claw else 1.12)
-    oval = p.uniform("handle_oval", 1.2, 1.5)
+    oval = p.uniform("handle_oval", 1.15, 1.38)
     swell = p.uniform("grip_swell", 0.0, 0.22)
     swell_at = p.uniform("grip_swell_at", 0.15, 0.4)
-    taper = p.uniform("handle_taper", 0.72, 0.95)
+    taper = p.uniform("handle_taper", 0.66, 0.86)
     head_len = p.uniform("head_length", 0.095, 0.135)
     face_r = p.uniform("face_radius", 0.0115, 0.0155) * (1.0 if claw else 1.5)
     asm = b.Assembly("hammer")
@@ -68,7 +68,7 @@ def hammer(rng: np.random.Generator) -> Generated:
         prof = np.array([[face_r * 0.72, 0.0], [face_r * 0.72, front * 0.45], [face_r, front - 0.01],
                          [face_r, front - 0.002], [face_r * 0.9, front]])
         asm.add("head", _lathe_x(prof, (0.0, 0, head_z), seg=28))
-        asm.add("head", b.rounded_box((0.03, face_r * 1.7, face_r * 2.5), 0.004, (-0.002, 0, head_z - face_r * 0.2)))
+        asm.add("head", b.rounded_box((0.03, face_r * 1.7, face_r * 2.8), 0.004, (-0.002, 0, head_z - face_r * 0.35)))
         back = head_len - front
         drop = claw_curve * 0.035
         for side in (-1, 1):
