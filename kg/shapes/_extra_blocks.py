@@ -183,3 +183,16 @@ def finish(asm: b.Assembly, p, category: str) -> "object":
     k *= float(getattr(asm, "fit_scale", 1.0))
     p.set("fit_scale", round(float(k), 6))
     return Generated(lm, p.values)
+
+
+def smooth_polyline(ctrl: np.ndarray, n: int, iters: int = 3) -> np.ndarray:
+    """A smooth curve near a control polyline (Chaikin corner cutting, ends kept), ``n`` points evenly
+    spaced by arc length (handles that follow a body's outline)."""
+    pts = np.asarray(ctrl, dtype=float)
+    for _ in range(iters):
+        q = 0.75 * pts[:-1] + 0.25 * pts[1:]
+        r = 0.25 * pts[:-1] + 0.75 * pts[1:]
+        mid = np.empty((2 * (len(pts) - 1), pts.shape[1]))
+        mid[0::2], mid[1::2] = q, r
+        pts = np.vstack([pts[:1], mid, pts[-1:]])
+    return b.resample(pts, n)

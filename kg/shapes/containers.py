@@ -130,36 +130,35 @@ def detergent_bottle(rng: np.random.Generator) -> Generated:
     power = p.uniform("section_power", 2.4, 4.0)
     cap_r = p.uniform("cap_radius", 0.02, 0.028)
     cap_h = p.uniform("cap_height", 0.025, 0.04)
-    shoulder = p.uniform("shoulder", 0.28, 0.42)
+    shoulder = p.uniform("shoulder", 0.36, 0.48)
     handle_t = p.uniform("handle_thickness", 0.02, 0.026)
-    clear = p.uniform("handle_clearance", 0.032, 0.042)
+    clear = p.uniform("handle_clearance", 0.03, 0.045)
     cap_style = p.choice("cap_style", ["screw", "sport"], [0.7, 0.3])
     ax, ay = depth / 2, width / 2
     body_h = total - cap_h - 0.008
     r_sp = cap_r - 0.003
     x_sp = ax - r_sp - 0.006
-    body = _bottle_body(body_h, ax, ay, r_sp, shoulder=shoulder, cone=0.55, heel=0.006, waist=0.0,
+    body = _bottle_body(body_h, ax, ay, r_sp, shoulder=shoulder, cone=0.9, heel=0.006, waist=0.0,
                         waist_at=0.5, power=power, center_top_x=x_sp)
     spout = b.cylinder(r_sp, 0.014, center=(x_sp, 0, body_h + 0.003))
     asm = b.Assembly("detergent_bottle")
     asm.add("body", body, spout)
     asm.add("cap", _screw_cap(cap_r, cap_h, body_h + 0.006, cap_style, x=x_sp))
-    # handle: from the back of the spout, up and over the sloping shoulder, down into the back wall
+    # handle: the back wall rises into a vertical leg, a grip bar runs forward over the sloping shoulder
+    # (the hand passes through the gap between bar and shoulder) and dives into the base of the spout
     z_s = body_h * (1 - shoulder)
-    q1 = np.array([x_sp - r_sp, body_h - 0.004])
-    q0 = np.array([-ax, z_s])
-    slope = (q1 - q0) / np.linalg.norm(q1 - q0)
-    nrm = np.array([-slope[1], slope[0]])  # up-back normal of the shoulder line
-    off = clear + handle_t / 2
+    xl = -ax + handle_t * 0.55
+    z_bar = body_h + p.uniform("handle_rise", 0.008, 0.018)
+    x_end = x_sp - r_sp * 0.6
     ctrl = np.array([
-        q1 + np.array([0.004, -0.012]),
-        q1 + np.array([-0.002, 0.0]) + nrm * off * 0.6,
-        q1 - slope * 0.03 + nrm * off,
-        q0 + slope * 0.015 + nrm * off,
-        q0 + np.array([-off * 0.45, -0.03]),
-        q0 + np.array([0.012, -0.055]),
+        [xl + 0.003, z_s - 0.035],
+        [xl, z_s - 0.01],
+        [xl - 0.002, z_bar - handle_t * 0.3],
+        [xl + clear * 0.5, z_bar],
+        [x_end - 0.02, z_bar - 0.004],
+        [x_end, body_h - 0.018],
     ])
-    path2 = b.bezier(ctrl, 24)
+    path2 = xb.smooth_polyline(ctrl, 26)
     path = np.column_stack([path2[:, 0], np.zeros(len(path2)), path2[:, 1]])
     sec = b.rounded_rect(handle_t, min(width * 0.42, 0.034), handle_t * 0.45, 3)
     asm.add("handle", b.sweep(path, sec, up="y"))

@@ -144,7 +144,7 @@ def gun(rng: np.random.Generator) -> Generated:
         ws = p.uniform("slide_width", 0.022, 0.028)
         hf = p.uniform("frame_height", 0.009, 0.014)
         xf = xb_ + L - 0.006
-        slide = b.rounded_box((xf - xb_, ws, hs), 0.004, center=((xf + xb_) / 2, 0, hs / 2))
+        slide = b.rounded_box((xf - xb_, ws, hs), 0.004, center=((xf + xb_) / 2, 0, hs / 2), seg=20)
         muzzle = b.cylinder(0.0065, 0.012, axis="x", center=(xf, 0, hs * 0.45), seg=20)
         sights = [b.box((0.006, 0.004, 0.004), (xf - 0.01, 0, hs + 0.001)), b.box((0.007, 0.012, 0.004), (xb_ + 0.01, 0, hs + 0.001))]
         x_frame0 = xb_ + 0.01
@@ -173,14 +173,14 @@ def gun(rng: np.random.Generator) -> Generated:
         asm.add("barrel", frame, cyl, barrel, rib, ejector, back, hammer)
         z_bottom = 0.0
     top = np.array([-0.002, 0.0, z_bottom + 0.006])
-    grip, d, front = _pistol_grip(top, rake, grip_len, gd, gw, swell=0.05)
+    grip, d, front = _pistol_grip(top, rake, grip_len, gd, gw, swell=0.05, n=22, m=36)
     asm.add("grip", grip)
     grip_front_x = top[0] + gd / 2 * front[0]
     xt = grip_front_x + trig_gap + 0.004
     z0 = z_bottom + 0.004
-    trig_len = p.uniform("trigger_length", 0.024, 0.03)
-    trig_w = p.uniform("trigger_width", 0.012, 0.014)
-    trig = _curved_bar([[xt, z0], [xt - 0.007, z0 - trig_len * 0.55], [xt + 0.003, z0 - trig_len]], 0.0095, trig_w)
+    trig_len = p.uniform("trigger_length", 0.025, 0.031)
+    trig_w = p.uniform("trigger_width", 0.013, 0.015)
+    trig = _curved_bar([[xt, z0], [xt - 0.007, z0 - trig_len * 0.55], [xt + 0.003, z0 - trig_len]], 0.0105, trig_w)
     asm.add("trigger", trig)
     if has_guard:
         xg = xt + 0.017
@@ -328,13 +328,13 @@ def flashlight(rng: np.random.Generator) -> Generated:
         zc = g0 + (g1 - g0) * (k + 0.5) / max(grooves, 1)
         prof += [[rb, zc - 0.002], [rb - 0.0008, zc - 0.001], [rb - 0.0008, zc + 0.001], [rb, zc + 0.002]]
     prof += [[rb, zb + 0.003], [0, zb + 0.003]]
-    body = b.lathe(np.array(prof), 40)
+    body = b.lathe(np.array(prof), 56)
     flare = head_len * (0.45 if style == "flared" else 0.15)
     hp = [[0, zb - 0.002], [rb, zb - 0.002]]
     for t in np.linspace(0, 1, 7)[1:]:
         hp.append([rb + (rh - rb) * (0.5 - 0.5 * np.cos(np.pi * t)), zb + flare * t])
     hp += [[rh, L - 0.0015], [rh - 0.0012, L], [rh - 0.003, L], [rh - 0.003, L - 0.002], [0, L - 0.002]]
-    head = b.lathe(np.array(hp), 48)
+    head = b.lathe(np.array(hp), 64)
     asm = b.Assembly("flashlight")
     asm.add("body", body)
     asm.add("head", head)
@@ -490,7 +490,7 @@ def camera(rng: np.random.Generator) -> Generated:
     has_hump = p.bool("has_viewfinder_hump", 0.3)
     rl = min(rl, bh * 0.42)
     asm = b.Assembly("camera")
-    body = b.rounded_box((bw, bd, bh), rad, seg=28)
+    body = b.rounded_box((bw, bd, bh), rad, seg=36)
     parts = [body]
     if has_hump:
         parts.append(b.rounded_box((bw * 0.3, bd * 0.9, 0.012), 0.004, center=(lens_x, 0, bh / 2 + 0.002), seg=10))
@@ -508,7 +508,7 @@ def camera(rng: np.random.Generator) -> Generated:
         yy += l_
     rg = steps[-1][0] * 0.75
     prof += [[steps[-1][0] * 0.92, yy + 0.0008], [rg, yy + 0.0008], [rg, yy - 0.0012], [0, yy - 0.0012]]
-    lens = b.rotate(b.lathe(np.array(prof), 40), "x", -90)
+    lens = b.rotate(b.lathe(np.array(prof), 56), "x", -90)
     asm.add("lens", b.move(lens, (lens_x, y0, 0)))
     xg = bw / 2 - grip_w / 2 - 0.003
     grip = b.rounded_box((grip_w, grip_d + 0.002, bh - 0.02), grip_d * 0.45, center=(xg, y0 + grip_d / 2 - 0.001, -0.003), seg=16)

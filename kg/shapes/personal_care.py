@@ -189,8 +189,8 @@ def scratcher(rng: np.random.Generator) -> Generated:
     prof = [[0, 0], [rh * 0.8, 0], [rh, 0.006], [rh * 1.08, hl * 0.4], [rh, hl * 0.85], [rh * 1.1, hl * 0.92],
             [rh * 1.1, hl], [rs, hl + 0.006], [0, hl + 0.006]]
     asm = b.Assembly("scratcher")
-    asm.add("handle", b.lathe(np.array(prof), 32))
-    shaft = [b.cylinder(rs, zs1 - hl + 0.004, center=(0, 0, (zs1 + hl) / 2), seg=16)]
+    asm.add("handle", b.lathe(np.array(prof), 48))
+    shaft = [b.cylinder(rs, zs1 - hl + 0.004, center=(0, 0, (zs1 + hl) / 2), seg=28)]
     if bamboo:
         for k in range(1, 4):
             zk = hl + (zs1 - hl) * k / 4
@@ -338,16 +338,16 @@ def perfume(rng: np.random.Generator) -> Generated:
         tt = np.clip((zz - (1 - sh)) / sh, 0, 1)
         rr = np.where(top, rn * 1.3 + (rr - rn * 1.3) * np.cos(tt * np.pi / 2), rr)
         prof = np.r_[[[0, 0], [r * 0.9, 0], [r * 0.98, 0.002]], np.column_stack([rr, 0.004 + zz * (bh - 0.004)])[1:], [[0, bh]]]
-        body = b.lathe(prof, 48)
+        body = b.lathe(prof, 64)
     else:
         wb = p.uniform("body_width", 0.04, 0.075)
         db = p.uniform("body_depth", 0.022, 0.04)
         pw = p.uniform("section_power", 3.0, 6.0)
-        t = xb.end_stations(14, 0.05, 0.08)
+        t = xb.end_stations(18, 0.05, 0.08)
         z = t * bh
         env = xb.round_ends(t, 0.05, 0.08, floor=0.75)
         body = xb.loft(np.column_stack([np.zeros_like(z), np.zeros_like(z), z]), db / 2 * env, wb / 2 * env,
-                       u_axis="x", v_axis="y", power=pw, m=40)
+                       u_axis="x", v_axis="y", power=pw, m=56)
     neck_h = 0.006
     neck = b.cylinder(rn, neck_h + 0.004, center=(0, 0, bh + neck_h / 2 - 0.002), seg=28)
     asm.add("body", body, neck)
@@ -397,14 +397,14 @@ def tweezers(rng: np.random.Generator) -> Generated:
         x0 = sgn * (th / 2 + 0.0003)
         ctrl = np.array([[x0, jl * 0.4], [x0, jl + 0.01], [sgn * spread / 2, L * bulge_at], [sgn * spread / 2 * 0.85, L * 0.85],
                          [sgn * 0.0004, L]])
-        path2 = b.bezier(ctrl, 28)
+        path2 = b.bezier(ctrl, 40)
         path = np.column_stack([path2[:, 0], np.zeros(len(path2)), path2[:, 1]])
         s = np.r_[0, np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))]
         s /= s[-1]
         zt = path[:, 2]
         wv = np.where(zt < L - tip_len, w, w + (tip_w - w) * np.clip((zt - (L - tip_len)) / tip_len, 0, 1) ** 0.8)
         wv = np.where(zt > L - tip_len - 0.02, np.minimum(wv, w + (tip_w - w) * np.clip((zt - (L - tip_len - 0.02)) / (tip_len + 0.02), 0, 1)), wv)
-        sec = b.rounded_rect(1.0, 1.0, 0.3, 2)
+        sec = b.rounded_rect(1.0, 1.0, 0.3, 3)
         scl = np.column_stack([np.full(len(path), th), wv])
         k = int(np.searchsorted(zt, L - tip_len))
         arms.append(b.sweep(path[: k + 2], sec, scale=scl[: k + 2], up="x"))

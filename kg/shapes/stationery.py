@@ -39,11 +39,11 @@ def pen(rng: np.random.Generator) -> Generated:
     # barrel (with its back end)
     e = min(0.0015, rb * 0.3)
     prof = [[0, 0], [rb * (1 - taper) - e, 0], [rb * (1 - taper), e], [rb * (1 - taper * 0.3), zg0 * 0.7], [rb, zg0 + 0.002], [0, zg0 + 0.002]]
-    barrel = [b.lathe(np.array(prof), 56)]
+    barrel = [b.lathe(np.array(prof), 64)]
     if clicker:
         barrel.append(b.capsule((0, 0, 0.004), (0, 0, -0.007), rb * 0.5, seg=24))
     elif style == "marker":
-        barrel.append(b.lathe(np.array([[0, -0.004], [rb + 0.0006, -0.004], [rb + 0.0006, 0.022], [rb, 0.023], [0, 0.023]]), 56))
+        barrel.append(b.lathe(np.array([[0, -0.004], [rb + 0.0006, -0.004], [rb + 0.0006, 0.022], [rb, 0.023], [0, 0.023]]), 64))
     asm.add("barrel", barrel)
     # grip section
     gp = [[0, zg0], [rb, zg0], [rg, zg0 + 0.003]]
@@ -55,7 +55,7 @@ def pen(rng: np.random.Generator) -> Generated:
     else:
         gp += [[rg * 0.97, zg0 + grip_len * 0.55]]
     gp += [[rg, z_tip0 - 0.002], [rg * 0.9, z_tip0 + 0.001], [0, z_tip0 + 0.001]]
-    asm.add("grip", b.lathe(np.array(gp), 56))
+    asm.add("grip", b.lathe(np.array(gp), 64))
     # tip
     if style == "ballpoint":
         tp = [[0, z_tip0 - 0.001], [rg * 0.9, z_tip0 - 0.001], [rg * 0.55, z_tip0 + tip_len * 0.5], [0.0012, L - 0.0015],
@@ -64,7 +64,7 @@ def pen(rng: np.random.Generator) -> Generated:
         rf = p.uniform("felt_radius", 0.0018, 0.0028)
         tp = [[0, z_tip0 - 0.001], [rg * 0.9, z_tip0 - 0.001], [rg * 0.6, z_tip0 + tip_len * 0.45], [rf * 1.3, L - 0.005],
               [rf, L - 0.0045], [rf, L - 0.0012], [rf * 0.6, L], [0, L]]
-    asm.add("tip", b.lathe(np.array(tp), 56))
+    asm.add("tip", b.lathe(np.array(tp), 64))
     if has_clip:
         cl = p.uniform("clip_length", 0.03, 0.045)
         cw = p.uniform("clip_width", 0.003, 0.0042)
