@@ -22,7 +22,7 @@ def pen(rng: np.random.Generator) -> Generated:
     """Frame: long axis z, writing tip at +z, back end (click button or end cap) at z=0, the optional pocket
     clip on the -x side near the back. Styles: slim 'ballpoint' or thick 'marker' (felt tip)."""
     p = Params(rng)
-    style = p.choice("style", ["ballpoint", "marker"], [0.65, 0.35])
+    style = p.choice("style", ["ballpoint", "marker"], [0.6, 0.4])
     L = p.uniform("length", 0.125, 0.155)
     rb = p.uniform("barrel_radius", 0.0045, 0.006) if style == "ballpoint" else p.uniform("barrel_radius", 0.0075, 0.0095)
     grip_len = p.uniform("grip_length", 0.025, 0.04)

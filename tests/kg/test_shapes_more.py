@@ -123,3 +123,26 @@ def test_functional_parts_where_the_hand_is():
         g = generate("camera", seed)
         assert centroid(g, "shutter_button")[2] > centroid(g, "body")[2] + 0.02
         assert centroid(g, "grip")[0] > 0.02 and centroid(g, "lens")[1] > 0.01
+
+
+def test_deterministic_across_processes():
+    import subprocess
+    import sys
+
+    code = ("from ccfg.kg.shapes import generate; "
+            "print(generate('mouse', 3).mesh.sha256(), generate('hairbrush', 4).mesh.sha256())")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    generate("gun", 1)  # a different history of manifold ids in this process
+    assert out == [generate("mouse", 3).mesh.sha256(), generate("hairbrush", 4).mesh.sha256()]
+
+
+STRUCTURE = [("bottle", "has_neck"), ("bottle", "cap_style"), ("gun", "style"), ("hair_dryer", "nozzle_style"),
+             ("flashlight", "head_style"), ("microphone", "head_style"), ("camera", "lens_style"),
+             ("electric_shaver", "head_style"), ("electric_toothbrush", "head_style"), ("hairbrush", "head_style"),
+             ("perfume", "body_style"), ("tweezers", "tip_style"), ("pen", "style"), ("paintbrush", "style"),
+             ("usb_drive", "connector"), ("spray_can", "actuator_style"), ("remote_control", "has_dpad")]
+
+
+@pytest.mark.parametrize("category,param", STRUCTURE)
+def test_structural_variation(category, param):
+    assert len({generate(category, s).params[param] for s in range(10)}) >= 2
