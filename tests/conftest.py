@@ -137,3 +137,25 @@ def db_session(db_engine: Engine) -> Iterator[Session]:
     with db.session_factory(db_engine)() as session:
         yield session
         session.rollback()
+
+
+@pytest.fixture(scope="session")
+def make_store() -> Iterator:
+    """A factory: ``make_store(folder)`` -> engine on a migrated SQLite store in ``folder``, ontology loaded."""
+    from ccfg.kg.ontology import default_ontology
+    from ccfg.kg.ontology_store import load_into
+
+    engines: list[Engine] = []
+
+    def make(folder: Path) -> Engine:
+        url = f"sqlite:///{Path(folder) / 'ccfg.sqlite'}"
+        db.upgrade(url)
+        engine = db.make_engine(url)
+        with db.session_scope(engine) as s:
+            load_into(s, default_ontology())
+        engines.append(engine)
+        return engine
+
+    yield make
+    for engine in engines:
+        engine.dispose()

@@ -11,28 +11,17 @@ from ccfg.kg.catalog import build_catalog, catalog_stats, plan_tasks, samples_pa
 from ccfg.kg.catalog_plan import NO_TEST_CATEGORIES
 from ccfg.kg.labelled_mesh import read_ply
 from ccfg.kg.ontology import default_ontology
-from ccfg.kg.ontology_store import load_into
 
 SCALE = 0.02  # 2 objects per (category, split): 170 objects
 
 
-def _store(tmp_path):
-    url = f"sqlite:///{tmp_path / 'ccfg.sqlite'}"
-    db.upgrade(url)
-    engine = db.make_engine(url)
-    with db.session_scope(engine) as s:
-        load_into(s, default_ontology())
-    return engine
-
-
 @pytest.fixture(scope="module")
-def built(tmp_path_factory):
+def built(tmp_path_factory, make_store):
     home = tmp_path_factory.mktemp("catalog_home")
-    engine = _store(home)
+    engine = make_store(home)
     calls = []
     fp = build_catalog(engine, home, seed=0, scale=SCALE, workers=2, progress=lambda d, t, k: calls.append((d, t)))
     yield engine, home, fp, calls
-    engine.dispose()
 
 
 def test_counts_and_splits(built):
@@ -98,8 +87,8 @@ def test_rebuild_continues_and_changes_nothing(built):
         assert s.scalar(sa.select(sa.func.count()).select_from(store.Object)) == fp["objects"]
 
 
-def test_interrupted_build_leaves_no_half_object(tmp_path):
-    engine = _store(tmp_path)
+def test_interrupted_build_leaves_no_half_object(tmp_path, make_store):
+    engine = make_store(tmp_path)
 
     def stop_after_three(done, total, key):
         if done == 3:
@@ -122,8 +111,8 @@ def test_other_build_parameters_are_refused(built):
 
 
 @pytest.mark.slow
-def test_full_catalog(tmp_path):
-    engine = _store(tmp_path)
+def test_full_catalog(tmp_path, make_store):
+    engine = make_store(tmp_path)
     build_catalog(engine, tmp_path, seed=0, scale=1.0, workers=2)
     with db.session_scope(engine) as s:
         st = catalog_stats(s)

@@ -9,7 +9,6 @@ from ccfg.kg import db, store
 from ccfg.kg.catalog import CatalogError
 from ccfg.kg.catalog_io import export_dir, face_labels_from_vertices, import_dir
 from ccfg.kg.ontology import default_ontology
-from ccfg.kg.ontology_store import load_into
 
 
 def _hammer_mesh(scale=1.0):
@@ -30,14 +29,8 @@ def _write(folder, name, mesh, meta, suffix=".obj"):
 
 
 @pytest.fixture
-def engine(tmp_path):
-    url = f"sqlite:///{tmp_path / 'ccfg.sqlite'}"
-    db.upgrade(url)
-    e = db.make_engine(url)
-    with db.session_scope(e) as s:
-        load_into(s, default_ontology())
-    yield e
-    e.dispose()
+def engine(tmp_path, make_store):
+    return make_store(tmp_path)
 
 
 def _count(engine):
@@ -45,7 +38,7 @@ def _count(engine):
         return s.scalar(sa.select(sa.func.count()).select_from(store.Object))
 
 
-def test_import_mm_then_export_round_trip(engine, tmp_path):
+def test_import_mm_then_export_round_trip(engine, tmp_path, make_store):
     mesh, labels = _hammer_mesh(scale=1000.0)
     _write(tmp_path / "in", "my_hammer", mesh, {"category": "hammer", "units": "mm", "face_labels": labels})
     keys = import_dir(engine, tmp_path / "home", tmp_path / "in")
@@ -67,16 +60,11 @@ def test_import_mm_then_export_round_trip(engine, tmp_path):
     # into a second store: same mesh bytes
     other = tmp_path / "other"
     other.mkdir()
-    url = f"sqlite:///{other / 'ccfg.sqlite'}"
-    db.upgrade(url)
-    e2 = db.make_engine(url)
-    with db.session_scope(e2) as s:
-        load_into(s, default_ontology())
+    e2 = make_store(other)
     keys2 = import_dir(e2, other, tmp_path / "out")
     with db.session_scope(e2) as s:
         assert s.scalars(sa.select(store.Object.mesh_sha256)).one() == sha
     assert keys2 == keys
-    e2.dispose()
 
 
 def test_vertex_labels():
