@@ -41,3 +41,22 @@ def test_check_fails_naming_the_problem(tmp_path):
     r = ccfg("ontology", "check", "--file", str(f))
     assert r.returncode == 1
     assert "'drill' must be unseen" in r.stderr
+
+
+def test_up_prepares_store_and_catalog(tmp_path):
+    import os
+    env = dict(os.environ, CCFG_HOME=str(tmp_path / "home"))
+    env.pop("CCFG_DATABASE_URL", None)
+    r = ccfg("up", "--no-serve", "--scale", "0.02", env=env)
+    assert r.returncode == 0, r.stderr
+    assert "catalog: 170 objects" in r.stdout
+    stats = json.loads(ccfg("catalog", "stats", "--json", env=env).stdout)
+    assert stats["objects"] == 170 and stats["categories"] == 51
+    r = ccfg("catalog", "render", "--out", str(tmp_path / "mugs.png"), "--category", "mug", env=env)
+    assert r.returncode == 0 and (tmp_path / "mugs.png").stat().st_size > 10_000
+    r = ccfg("catalog", "export", str(tmp_path / "out"), "--key", "mug/0000", env=env)
+    assert r.returncode == 0 and (tmp_path / "out" / "mug__0000.json").exists()
+    r = ccfg("catalog", "export", str(tmp_path / "out"), "--key", "mug/9999", env=env)
+    assert r.returncode == 1 and r.stderr.startswith("error: no such object")
+    r = ccfg("catalog", "render", "--out", str(tmp_path / "x.png"), "--category", "spaceship", env=env)
+    assert r.returncode == 1 and "unknown category" in r.stderr
