@@ -38,8 +38,8 @@ _EXTRA = tuple(_rgba(h) for h in _EXTRA_HEX)
 _ALL = [f"{f}.{s}" for f in FINGERS for s in SEGMENTS] + ["palm"]
 _FOUR = ["index", "middle", "ring", "little"]
 
-#: The commonest codes, commonest first; the i-th gets the i-th palette colour (well separated).
-COMMON_CODES: dict[int, str] = {
+#: Generic common codes; the ontology's own codes come first in :data:`COMMON_CODES`.
+_GENERIC_CODES: dict[int, str] = {
     from_parts(_ALL): "whole hand",
     from_parts(["thumb.distal"]): "thumb distal",
     from_parts(["index.distal"]): "index distal",
@@ -63,8 +63,7 @@ COMMON_CODES: dict[int, str] = {
     from_parts(["thumb.distal", "thumb.middle"]): "thumb distal+middle",
     from_parts(["middle"]): "middle",
 }
-_COMMON_INDEX = {code: i for i, code in enumerate(COMMON_CODES)}
-assert len(_COMMON_INDEX) <= len(_PALETTE)
+
 
 
 def _mix32(x: int) -> int:
@@ -108,6 +107,26 @@ def describe_code(code: int) -> str:
     if "palm" in parts:
         words.append("palm")
     return ", ".join(words)
+
+
+
+def _ontology_codes() -> list[int]:
+    """Non-zero touch codes of the packaged ontology, most used first (then by value)."""
+    from collections import Counter
+
+    from ccfg.kg.ontology import default_ontology
+
+    uses = Counter(p.touch_code for c in default_ontology().categories.values() for p in c.parts if p.touch_code)
+    return sorted(uses, key=lambda code: (-uses[code], code))
+
+
+#: The commonest codes, commonest first; the i-th gets the i-th palette colour (well separated):
+#: the ontology's codes (so every part of the catalog gets a distinct colour), then generic ones.
+COMMON_CODES: dict[int, str] = dict(
+    list(({code: describe_code(code) for code in _ontology_codes()} | _GENERIC_CODES).items())[: len(_PALETTE)]
+)
+_COMMON_INDEX = {code: i for i, code in enumerate(COMMON_CODES)}
+assert len(_COMMON_INDEX) <= len(_PALETTE)
 
 
 def legend_for_codes(codes: Sequence[int]) -> list[tuple[tuple[float, float, float, float], str]]:

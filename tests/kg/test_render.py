@@ -171,16 +171,18 @@ def test_common_codes_are_pairwise_distinct():
         assert np.linalg.norm(labs[a] - labs[b]) > 15, (codes[a], codes[b])
     for lab in labs:
         assert np.linalg.norm(lab - grey) > 30
-    # the three commonest codes are far apart
-    top = [from_parts(["thumb", "index", "middle", "ring", "little", "palm"]), 1, from_text("000,100,000,000,000,0")]
+    # the three commonest codes of the ontology (wrap, index distal, trigger grip) are far apart
+    top = list(COMMON_CODES)[:3]
+    assert top == [from_text("110,111,111,111,111,1"), from_text("000,100,000,000,000,0"), from_text("110,000,111,111,111,1")]
     for a, b in itertools.combinations(top, 2):
         assert np.linalg.norm(srgb_to_lab(touch_code_color(a)[:3]) - srgb_to_lab(touch_code_color(b)[:3])) > 60
 
 
 def test_palette_is_fixed_and_valid_for_every_code():
     # pinned values: colours must not change between runs or releases
-    assert touch_code_color(8) == pytest.approx((0.0, 158 / 255, 115 / 255, 1.0))
-    assert touch_code_color(0xFFFF) == pytest.approx((0.0, 114 / 255, 178 / 255, 1.0))
+    assert touch_code_color(from_text("110,111,111,111,111,1")) == pytest.approx((0.0, 114 / 255, 178 / 255, 1.0))
+    assert touch_code_color(8) == pytest.approx((213 / 255, 94 / 255, 0.0, 1.0))
+    assert touch_code_color(1) == pytest.approx((240 / 255, 50 / 255, 230 / 255, 1.0))
     assert touch_code_color(from_parts(["index", "middle"])) == pytest.approx((126 / 255, 230 / 255, 92 / 255, 1.0))
     common = {touch_code_color(c) for c in COMMON_CODES}
     assert len(common) == len(COMMON_CODES)
@@ -258,7 +260,7 @@ def test_contact_sheet_layout():
     with_legend = contact_sheet(images, labels, 3, legend)
     assert with_legend.width == 3 * 80 and with_legend.height > plain.height
     strip = np.asarray(with_legend)[plain.height :]
-    assert np.any(np.all(strip == (0, 158, 115), axis=2))  # the code-8 swatch
+    assert np.any(np.all(strip == (213, 94, 0), axis=2))  # the code-8 swatch
     with pytest.raises(ValueError):
         contact_sheet(images, labels[:2], 3)
 
