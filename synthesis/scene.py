@@ -1,0 +1,232 @@
+"""Grasp scenes: an object coloured by touch code with the Shadow hand posed on it, as pictures and GLB.
+
+The object is a :class:`~ccfg.kg.labelled_mesh.LabelledMesh` in its object frame (metres, z up);
+each part is drawn in the colour of its touch code (:func:`ccfg.kg.render.touch_code_color`; code 0
+grey). The hand (:mod:`ccfg.synthesis.hand_render`) is posed by ``q [22]`` and the palm pose (4x4,
+object frame); by default its touch links are drawn in the colour of the code they belong to, so a
+thumb that should be on the switch and is on the switch shows the switch's colour on both, and the
+rest of the hand is metallic grey.
+
+Views: the named views of :data:`ccfg.kg.render.VIEWS` (object frame: ``"iso"``, ``"front"``,
+``"side"``, ``"top"``, ...) and three automatic views that follow the palm (:data:`HAND_VIEWS`):
+
+* ``"palm"``: from the palm's side (along the palm normal, a little toward the thumb and the
+  fingertips), looking into the grasp: fingertips curled round a handle, a thumb on a switch on the
+  handle's outer face and an index on a trigger all face this camera;
+* ``"thumb"``: from the thumb side and a little in front of the palm, the thumb-index profile
+  (pinches, the trigger finger);
+* ``"back"``: from behind the hand, for what the palm hides.
+
+Pictures and GLBs show the gymnasium-robotics Shadow hand meshes: a file that is *committed* must
+travel with that project's ``envs/assets/LICENSE.md``; pass ``license_copy=True`` to write it next to
+the output as ``<stem>.LICENSE.md``.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from ccfg.kg.labelled_mesh import LabelledMesh
+from ccfg.kg.render import (
+    VIEWS,
+    Piece,
+    contact_sheet,
+    export_glb,
+    legend_for_codes,
+    pieces_from_labelled,
+    render,
+)
+
+from .hand_render import HAND_GREY, hand_pieces, touch_highlight
+from .shadow_hand import ShadowHand, license_path
+
+__all__ = [
+    "DEFAULT_VIEWS",
+    "HAND_VIEWS",
+    "export_grasp_glb",
+    "grasp_pieces",
+    "render_grasp_png",
+    "view_angles",
+]
+
+#: Camera directions (target -> camera) of the automatic views, in the *palm* frame (fingers +z,
+#: palm normal -y, thumb +x); rotated into the object frame by the palm pose.
+HAND_VIEWS: dict[str, tuple[float, float, float]] = {
+    "palm": (0.35, -1.0, 0.25),
+    "thumb": (1.0, -0.45, 0.2),
+    "back": (-0.2, 1.0, 0.3),
+}
+#: Views of :func:`render_grasp_png`: the palm side first (where the functional contacts are), then
+#: the object-frame iso, front and side views.
+DEFAULT_VIEWS: tuple[str, ...] = ("palm", "iso", "front", "side")
+#: Prefixes of piece (GLB node) names.
+OBJECT_PREFIX, HAND_PREFIX = "object/", "hand/"
+
+
+def _pose(palm_pose) -> np.ndarray:
+    pose = np.eye(4) if palm_pose is None else np.asarray(palm_pose, dtype=np.float64)
+    if pose.shape != (4, 4):
+        raise ValueError("palm_pose must be a 4x4 transform")
+    return pose
+
+
+def view_angles(view: str, palm_pose=None) -> tuple[float, float]:
+    """``(azimuth, elevation)`` in degrees for :func:`ccfg.kg.render.render` of a named view.
+
+    Args:
+        view: a key of :data:`ccfg.kg.render.VIEWS` or of :data:`HAND_VIEWS`.
+        palm_pose: the palm pose (needed for the automatic views; default identity).
+    """
+    if view in VIEWS:
+        return VIEWS[view]
+    if view not in HAND_VIEWS:
+        raise ValueError(f"unknown view {view!r}; use one of {sorted(VIEWS) + sorted(HAND_VIEWS)}")
+    d = _pose(palm_pose)[:3, :3] @ np.asarray(HAND_VIEWS[view], dtype=np.float64)
+    d /= np.linalg.norm(d)
+    return float(np.degrees(np.arctan2(d[1], d[0]))), float(np.degrees(np.arcsin(np.clip(d[2], -1.0, 1.0))))
+
+
+def grasp_pieces(
+    hand: ShadowHand,
+    q,
+    palm_pose,
+    object_lm: LabelledMesh,
+    part_codes: Sequence[int],
+    *,
+    hand_color: Sequence[float] = HAND_GREY,
+    highlight: Mapping[str, Sequence[float]] | bool = True,
+    source: str = "visual",
+    wrist: bool = False,
+) -> list[Piece]:
+    """The object's parts (coloured by touch code) followed by the hand's links, as pieces.
+
+    Args:
+        hand: the hand model.
+        q: ``[22]`` joint angles (``hand.joint_names`` order).
+        palm_pose: 4x4 palm pose in the object frame, metres.
+        object_lm: the object, in its object frame.
+        part_codes: one touch code per entry of ``object_lm.part_names``.
+        hand_color: colour of the hand links that are not highlighted.
+        highlight: ``True`` colours each touch link named in a code in that code's colour
+            (:func:`~ccfg.synthesis.hand_render.touch_highlight`), ``False`` none, or an explicit
+            ``{link name: rgba}``.
+        source, wrist: as :func:`~ccfg.synthesis.hand_render.hand_meshes`.
+
+    Returns:
+        Pieces named ``object/<part>`` (parts with faces, in part order) then ``hand/<link>``.
+    """
+    codes = [int(c) for c in part_codes]
+    obj = pieces_from_labelled(object_lm, codes)
+    for pc in obj:
+        pc.name = f"{OBJECT_PREFIX}{pc.name}"
+    if highlight is True:
+        colours = touch_highlight(codes)
+    elif highlight is False or highlight is None:
+        colours = {}
+    else:
+        colours = dict(highlight)
+    return obj + hand_pieces(
+        hand, q, _pose(palm_pose), hand_color, colours, source=source, wrist=wrist, prefix=HAND_PREFIX
+    )
+
+
+def _copy_license(out: Path) -> None:
+    shutil.copyfile(license_path(), out.with_name(f"{out.stem}.LICENSE.md"))
+
+
+def render_grasp_png(
+    hand: ShadowHand,
+    q,
+    palm_pose,
+    object_lm: LabelledMesh,
+    part_codes: Sequence[int],
+    out: str | os.PathLike[str],
+    views: Sequence[str] = DEFAULT_VIEWS,
+    tile: int = 320,
+    *,
+    title: str | None = None,
+    ncols: int | None = None,
+    legend: bool = True,
+    license_copy: bool = False,
+    **piece_options,
+) -> Path:
+    """Write a labelled multi-view PNG of a grasp (object by touch code + hand).
+
+    Args:
+        hand, q, palm_pose, object_lm, part_codes: as :func:`grasp_pieces`.
+        out: the PNG path (parent folders are created).
+        views: view names (see :func:`view_angles`), one tile each.
+        tile: tile size in pixels (square).
+        title: prefix of every tile label (e.g. the category and grasp type).
+        ncols: tiles per row (default: all in one row).
+        legend: add the touch-code colour legend (codes present on the object) and the hand colour.
+        license_copy: also write the gymnasium-robotics licence as ``<stem>.LICENSE.md`` beside it.
+        piece_options: passed to :func:`grasp_pieces` (``highlight``, ``hand_color``, ``source``,
+            ``wrist``).
+
+    Returns:
+        The PNG path.
+    """
+    if not views:
+        raise ValueError("at least one view is needed")
+    pose = _pose(palm_pose)
+    pieces = grasp_pieces(hand, q, pose, object_lm, part_codes, **piece_options)
+    images, labels = [], []
+    for v in views:
+        az, el = view_angles(v, pose)
+        images.append(render(pieces, tile, tile, azimuth=az, elevation=el))
+        labels.append(f"{title} - {v}" if title else v)
+    entries = None
+    if legend:
+        present = sorted({int(part_codes[k]) for k in np.unique(object_lm.face_part)})
+        entries = legend_for_codes(present) + [(tuple(piece_options.get("hand_color", HAND_GREY)), "hand")]
+    sheet = contact_sheet(images, labels, ncols or len(images), entries)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    sheet.save(out, format="PNG")
+    if license_copy:
+        _copy_license(out)
+    return out
+
+
+def export_grasp_glb(
+    hand: ShadowHand,
+    q,
+    palm_pose,
+    object_lm: LabelledMesh,
+    part_codes: Sequence[int],
+    out: str | os.PathLike[str],
+    *,
+    y_up: bool = False,
+    license_copy: bool = False,
+    **piece_options,
+) -> Path:
+    """Write the grasp as a GLB: one named node per object part (``object/<part>``) and per hand link
+    (``hand/<link>``), in the object frame (metres; ``y_up`` turns it to glTF's y-up).
+
+    Args:
+        hand, q, palm_pose, object_lm, part_codes, piece_options: as :func:`grasp_pieces`.
+        out: the ``.glb`` path (parent folders are created).
+        y_up: rotate z-up to y-up for viewers that expect it.
+        license_copy: also write the gymnasium-robotics licence as ``<stem>.LICENSE.md`` beside it.
+
+    Returns:
+        The GLB path.
+    """
+    pieces = grasp_pieces(hand, q, palm_pose, object_lm, part_codes, **piece_options)
+    path = export_glb(pieces, out, y_up=y_up)
+    if license_copy:
+        _copy_license(path)
+    return path
+
+
+def load_glb_nodes(path: str | os.PathLike[str]) -> list[str]:
+    """Names of the geometry nodes of a GLB (for checks), sorted."""
+    scene = trimesh.load(str(path), force="scene")
+    return sorted(scene.graph.nodes_geometry)
