@@ -29,6 +29,8 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from ccfg.kg.errors import CcfgError
+
 PLY_MAGIC_COMMENT = "ccfg labelled_mesh 1"
 
 _PLY_TYPES = {
@@ -38,7 +40,7 @@ _PLY_TYPES = {
 }
 
 
-class PlyError(ValueError):
+class PlyError(CcfgError, ValueError):
     """Raised when a PLY file cannot be read as a labelled triangle mesh."""
 
 
@@ -122,16 +124,16 @@ class LabelledMesh:
         return read_ply(path, part_names)
 
 
-def read_ply(path: str | Path, part_names: list[str] | None = None) -> LabelledMesh:
-    """Read a labelled PLY file."""
+def read_ply(path: str | Path, part_names: list[str] | None = None, require_labels: bool = False) -> LabelledMesh:
+    """Read a labelled PLY file (``require_labels``: refuse one without a face ``part``/``label`` property)."""
     try:
         data = Path(path).read_bytes()
     except OSError as exc:
         raise PlyError(f"cannot read {path}: {exc.strerror}") from exc
-    return read_ply_bytes(data, part_names)
+    return read_ply_bytes(data, part_names, require_labels)
 
 
-def read_ply_bytes(data: bytes, part_names: list[str] | None = None) -> LabelledMesh:
+def read_ply_bytes(data: bytes, part_names: list[str] | None = None, require_labels: bool = False) -> LabelledMesh:
     """Parse a PLY of triangles with an optional face ``part`` property into a :class:`LabelledMesh`."""
     end = data.find(b"end_header")
     if not data.startswith(b"ply") or end < 0:
@@ -225,6 +227,8 @@ def read_ply_bytes(data: bytes, part_names: list[str] | None = None) -> Labelled
         raise PlyError(f"faces have {faces.shape[1]} vertices; only triangles are supported")
     faces = faces.reshape(-1, 3).astype(np.int64)
     label_name = "part" if "part" in fc else "label" if "label" in fc else None
+    if require_labels and label_name is None:
+        raise PlyError("the PLY has no face property 'part' (or 'label') giving each face's part")
     labels = np.asarray(fc[label_name]).astype(np.int64) if label_name else np.zeros(len(faces), dtype=np.int64)
     names = part_names or file_parts
     if names is None:

@@ -1,0 +1,100 @@
+"""Where a grasp request's object comes from: a stored object key, or a labelled mesh file.
+
+Both give a :class:`GraspInput`: the labelled mesh in the caller's units, the per-part touch codes,
+the grasp type and the frame handling (``"canonical"`` for catalog objects, which are already in
+their canonical frame; ``None`` for meshes from elsewhere, which are put in a PCA frame).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import sqlalchemy as sa
+
+from ccfg.kg import store
+from ccfg.kg.db import make_engine, session_scope
+from ccfg.kg.errors import CcfgError
+from ccfg.kg.labelled_mesh import LabelledMesh, PlyError, read_ply
+from ccfg.kg.ontology import default_ontology
+from ccfg.kg.settings import get_settings
+
+
+class GraspInputError(CcfgError):
+    """The object of a grasp request cannot be used (one-line message)."""
+
+
+@dataclass
+class GraspInput:
+    """A labelled object to grasp.
+
+    Attributes:
+        name: object key or file name.
+        category: ontology category.
+        mesh: labelled mesh in the caller's units and frame.
+        touch_codes: one touch code per part of ``mesh.part_names``.
+        grasp_type: functional grasp type (from the ontology).
+        units: ``"m"`` or ``"mm"``.
+        frame: ``"canonical"`` (catalog objects) or ``None`` (normalise by PCA).
+    """
+
+    name: str
+    category: str
+    mesh: LabelledMesh
+    touch_codes: list[int]
+    grasp_type: str
+    units: str = "m"
+    frame: str | None = None
+
+
+def _category(name: str | None) -> str:
+    onto = default_ontology()
+    if name is None:
+        raise GraspInputError("a mesh needs --category so that its part labels can be read")
+    if name not in onto.categories:
+        raise GraspInputError(f"unknown category {name!r}")
+    return name
+
+
+def from_store(key: str, home: Path | None = None) -> GraspInput:
+    """A stored object (catalog, import, upload) by key, e.g. ``drill/0031``."""
+    home = Path(home or get_settings().home)
+    engine = make_engine()
+    try:
+        with session_scope(engine) as s:
+            row = s.execute(
+                sa.select(store.Object.mesh_path, store.Category.name, store.Object.source)
+                .join(store.Category).where(store.Object.key == key)
+            ).first()
+    finally:
+        engine.dispose()
+    if row is None:
+        raise GraspInputError(f"no object {key!r} in the store (see `ccfg catalog stats`)")
+    mesh_path, category, source = row
+    cat = default_ontology().categories[category]
+    try:
+        lm = read_ply(home / mesh_path, cat.part_names)
+    except PlyError as exc:
+        raise GraspInputError(f"object {key!r}: {exc}") from exc
+    frame = "canonical" if source == "catalog" else None
+    return GraspInput(key, category, lm, [p.touch_code for p in cat.parts], cat.grasp_type, "m", frame)
+
+
+def from_mesh_file(path: Path, category: str | None, units: str = "m") -> GraspInput:
+    """A mesh file with part labels: a PLY with a face property ``part`` (index into the category's parts)."""
+    path = Path(path)
+    if not path.exists():
+        raise GraspInputError(f"no such file: {path}")
+    unlabelled = (f"{path.name} has no part labels: a PLY with a face property 'part' and --category are "
+                  "needed (touch-code prediction for unlabelled meshes is not available yet)")
+    if path.suffix.lower() != ".ply":
+        raise GraspInputError(unlabelled)
+    name = _category(category)
+    cat = default_ontology().categories[name]
+    try:
+        lm = read_ply(path, cat.part_names, require_labels=True)
+    except PlyError as exc:
+        raise GraspInputError(unlabelled if "no face property" in str(exc) else f"{path.name}: {exc}") from exc
+    except ValueError as exc:  # labels outside the category's part list
+        raise GraspInputError(f"{path.name}: {exc} (the category {name} has parts {', '.join(cat.part_names)})") from exc
+    return GraspInput(path.name, name, lm, [p.touch_code for p in cat.parts], cat.grasp_type, units, None)
