@@ -13,6 +13,7 @@ from ccfg.kg.cli_db import db_app, ontology_load
 from ccfg.kg.errors import CcfgError
 from ccfg.models.train_rotation_prior import rotation_prior_app
 from ccfg.service.cli_serve import register as register_serve
+from ccfg.synthesis.cli import bench_app, grasp, synthesis_app
 
 app = typer.Typer(help="ccfg: cross-category functional grasp transfer.", no_args_is_help=True,
                   pretty_exceptions_enable=False)
@@ -21,6 +22,9 @@ app.add_typer(ontology_app, name="ontology")
 app.add_typer(db_app, name="db")
 app.add_typer(catalog_app, name="catalog")
 app.add_typer(rotation_prior_app, name="rotation-prior")
+app.add_typer(synthesis_app, name="synthesis")
+app.add_typer(bench_app, name="bench")
+app.command("grasp")(grasp)
 register_serve(app)
 
 
