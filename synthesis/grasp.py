@@ -1,0 +1,149 @@
+"""The synthesised grasp: a JSON-ready record of one optimised Shadow-hand grasp.
+
+Every field is plain JSON data (str, int, float, bool, None, lists, dicts), so
+``Grasp.from_json(g.to_json()) == g`` holds exactly (Python's float repr round-trips). Lengths are
+metres, angles radians, quaternions ``(w, x, y, z)``, matrices 4x4 row-major.
+
+Poses are of the ``robot0:palm`` body frame (fingers +z, palm normal -y, thumb +x). ``palm_pose`` is
+in the caller's *original* object frame (the frame of the mesh or points passed in, with lengths
+converted to metres); ``palm_pose_normalised`` in the normalised frame the optimiser worked in;
+``object_frame`` gives the map between the two (``x_norm = R @ (scale_to_m * x_orig - centre_m)``).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+import numpy as np
+
+SCHEMA_VERSION = 1
+
+
+class GraspSchemaError(ValueError):
+    """A grasp JSON document of another schema version or with missing / unknown fields."""
+
+
+def matrix_to_quaternion(rot: np.ndarray) -> np.ndarray:
+    """Unit quaternion ``(w, x, y, z)`` with ``w >= 0`` of a rotation matrix (Shepperd's method)."""
+    m = np.asarray(rot, dtype=np.float64)
+    tr = np.trace(m)
+    if tr > 0:
+        s = 2.0 * np.sqrt(1.0 + tr)
+        q = [0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s]
+    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
+        s = 2.0 * np.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
+        q = [(m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s]
+    elif m[1, 1] > m[2, 2]:
+        s = 2.0 * np.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
+        q = [(m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s]
+    else:
+        s = 2.0 * np.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
+        q = [(m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s]
+    q = np.asarray(q)
+    q /= np.linalg.norm(q)
+    return -q if q[0] < 0 else q
+
+
+def pose_dict(matrix: np.ndarray, **extra: Any) -> dict[str, Any]:
+    """``{"position", "quaternion_wxyz", "matrix", **extra}`` of a 4x4 pose (rotation re-orthonormalised)."""
+    m = np.asarray(matrix, dtype=np.float64)
+    u, _, vt = np.linalg.svd(m[:3, :3])
+    rot = u @ vt
+    out = np.eye(4)
+    out[:3, :3], out[:3, 3] = rot, m[:3, 3]
+    return {"position": [float(v) for v in m[:3, 3]],
+            "quaternion_wxyz": [float(v) for v in matrix_to_quaternion(rot)],
+            "matrix": [[float(v) for v in row] for row in out], **extra}
+
+
+@dataclass
+class Grasp:
+    """One synthesised grasp (see the module docstring for frames and units).
+
+    Attributes:
+        schema_version: :data:`SCHEMA_VERSION`.
+        grasp_type, seed: the request.
+        rank: 0 for the best of its batch (successes first, then by energy).
+        success: every required link within 1 cm of its part and penetration <= 5 mm; ``reason``
+            says why not (``None`` on success).
+        joint_names, joint_positions: the 22 MJCF finger joints (``robot0:FFJ3`` ...), radians.
+        real_joint_names: the same joints under the real hand's names (``FFJ4`` ...: MJCF + 1).
+        actuator_names, actuator_targets: the 20 MJCF actuators and their position targets.
+        real_actuator_names, real_actuator_targets: the real hand's 20 (coupled ``J1 + J2`` as ``J0``).
+        palm_pose: pose of ``robot0:palm`` in the caller's original frame (m): ``position``,
+            ``quaternion_wxyz``, ``matrix``, ``link``, ``frame``, ``units``, ``object_frame``.
+        palm_pose_normalised: the same in the normalised frame.
+        approach_pose: the pre-grasp before closing, backed off along the palm normal: pose in the
+            caller's frame plus ``offset_m``, ``joint_positions``.
+        energy: weighted final terms and ``total``; energy_terms: unweighted; energy_weights.
+        link_distances: per touch link (bit order): ``link``, ``hand_part``, ``bit``, ``required``,
+            ``parts`` (object parts carrying the bit), ``distance_m`` to them (``None`` if not
+            required), ``touching``, ``clearance_m`` to its repulsion set, ``clear``.
+        touch_satisfaction: fraction of required links touching and of links required nowhere clear.
+        penetration_m: deepest hand point (or self-collision sphere) inside the object.
+        rotation_candidate: ``index`` (0..23), ``description``, ``source`` (``"rotation_prior"``,
+            ``"heuristic"``, ``"given"``), ``score``.
+        timings: seconds (``total``, ``object``, ``rank``, ``stage1``, ``stage2``, ``evaluate``).
+    """
+
+    schema_version: int
+    grasp_type: str
+    seed: int
+    rank: int
+    success: bool
+    reason: str | None
+    joint_names: list[str]
+    joint_positions: list[float]
+    real_joint_names: list[str]
+    actuator_names: list[str]
+    actuator_targets: list[float]
+    real_actuator_names: list[str]
+    real_actuator_targets: list[float]
+    palm_pose: dict[str, Any]
+    palm_pose_normalised: dict[str, Any]
+    approach_pose: dict[str, Any]
+    energy: dict[str, float]
+    energy_terms: dict[str, float]
+    energy_weights: dict[str, float]
+    link_distances: list[dict[str, Any]]
+    touch_satisfaction: float
+    penetration_m: float
+    rotation_candidate: dict[str, Any]
+    timings: dict[str, float]
+
+    # ------------------------------------------------------------------------------ JSON
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    def to_json(self, indent: int | None = None) -> str:
+        return json.dumps(self.to_dict(), indent=indent, allow_nan=False)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Grasp:
+        version = data.get("schema_version")
+        if version != SCHEMA_VERSION:
+            raise GraspSchemaError(f"grasp schema_version {version!r} is not {SCHEMA_VERSION}")
+        names = {f.name for f in fields(cls)}
+        missing, unknown = names - set(data), set(data) - names
+        if missing or unknown:
+            raise GraspSchemaError(f"grasp JSON: missing {sorted(missing)}, unknown {sorted(unknown)}")
+        return cls(**data)
+
+    @classmethod
+    def from_json(cls, text: str | bytes | dict[str, Any]) -> Grasp:
+        return cls.from_dict(text if isinstance(text, dict) else json.loads(text))
+
+    # ------------------------------------------------------------------------- accessors
+    def q(self) -> np.ndarray:
+        """``[22]`` joint angles (rad) in ``joint_names`` order."""
+        return np.asarray(self.joint_positions, dtype=np.float64)
+
+    def palm_matrix(self, normalised: bool = False) -> np.ndarray:
+        """4x4 palm pose in the caller's frame (or the normalised one)."""
+        return np.asarray((self.palm_pose_normalised if normalised else self.palm_pose)["matrix"])
+
+    def approach_matrix(self) -> np.ndarray:
+        """4x4 approach palm pose in the caller's frame."""
+        return np.asarray(self.approach_pose["matrix"])

@@ -1,0 +1,394 @@
+"""Grasp energy terms, batched over ``B`` candidates, in the normalised object frame (metres, radians).
+
+Two implementations of the same terms:
+
+* the *reference* functions (:func:`attraction`, :func:`repulsion`, :func:`penetration`,
+  :func:`self_collision`, :func:`joint_limits`, :func:`support_plane`): plain autograd, one term each,
+  each returning ``[B]`` (unweighted); readable and used by the tests;
+* :class:`GraspEnergy`, the optimiser's fast path: every term and the analytic gradient of the
+  weighted total with respect to the hand points in one no-grad pass (~70 small tensor ops, no
+  autograd graph), sharing one nearest-sample look-up among attraction, repulsion and penetration.
+  The tests check it against the reference functions, values and gradients.
+
+Nearest samples come from the object's :class:`~ccfg.synthesis.object_model.NearestField` (a grid
+of precomputed nearest-sample indices, one channel per distinct sample subset), so a look-up costs
+O(1) per query point instead of a ``[B, H, N]`` distance matrix (which cost 0.5 ms at batch 1 and
+3.5 ms at batch 8 for 340 hand points and only 512 object points here); the distance to the sample
+found is then computed exactly and differentiably (the index itself carries no gradient).
+
+Terms (distances in metres; "hand points" = :class:`HandLayout`: ``P`` surface samples per touch
+link, plus the self-collision spheres):
+
+* **attraction** ``sum_l w_l f(d_l)``, ``f(d) = d + d^2 / s`` (``s`` = ``attraction_scale``, 1 mm),
+  over the links ``l`` with a required region (some object point carries bit ``l``); ``d_l`` is the
+  min over the link's points of ``relu(|x - q| - a)``, ``q`` the nearest region sample and ``a`` the
+  sampling spacing (a point that sits between samples counts as touching). The quadratic part makes
+  the farthest links dominate, which is what "every required link within 1 cm" needs (with a
+  linear ``f`` the links already touching held the hand where one link stayed 2-4 cm away). ``w_l``
+  by finger after the lineage (thumb 10, index 8, middle 5, ring 2, little 2; palm 5), divided by 10
+  (:data:`LINK_ATTRACTION_WEIGHTS`).
+* **repulsion** ``sum relu(margin - |x - q|)`` over the links' points, ``q`` the nearest sample of
+  the link's *repulsion set*: the points without the link's bit that lie more than 1 cm from the
+  link's own required region (:meth:`ObjectModel.masks`; the whole object for a link required
+  nowhere). The 1 cm exclusion band lets a link required on part A sit at the seam with part B; the
+  margin is 1 cm (:data:`REPULSION_MARGIN_M`).
+* **penetration** ``sum g(depth)``, ``g(p) = p + p^2 / s_p`` (``penetration_scale``, 3 mm), by the
+  oriented nearest-sample inside test: a surface point at ``x`` with nearest sample ``q`` (outward
+  normal ``n``) is ``depth = relu(-(x - q).n)`` inside; a sphere of radius ``r`` at ``c`` has
+  ``depth = relu(r - sign((c - q).n) |c - q|)``. Only outward normals are needed, so open scans work
+  too; a wall thinner than about a grid cell can give the wrong sign.
+* **self_collision** ``sum relu(r_i + r_j - |c_i - c_j|)`` over the hand's sphere pairs
+  (``ShadowHand.self_collision_pairs``).
+* **joint_limits** ``sum relu(q - upper) + relu(lower - q)`` (rad).
+* **support_plane** ``sum relu(r - (n.x - offset))`` over the hand points (spheres of radius ``r``,
+  surface points ``r = 0``): nothing below the plane ``n.x = offset`` the object rests on.
+"""
+
+from __future__ import annotations
+
+import weakref
+from dataclasses import asdict, dataclass
+
+import torch
+from torch import Tensor
+
+from ccfg.kg import touch_code as tc
+
+from .object_model import NearestField
+from .shadow_hand import ShadowHand
+
+#: Attraction weight of each finger (lineage: thumb 10, index 8, middle 5, ring 2, little 2) and of
+#: the palm, divided by 10.
+FINGER_ATTRACTION: dict[str, float] = {"thumb": 1.0, "index": 0.8, "middle": 0.5, "ring": 0.2, "little": 0.2,
+                                       "palm": 0.5}
+#: ``[16]`` attraction weight per touch link (bit order).
+LINK_ATTRACTION_WEIGHTS: tuple[float, ...] = tuple(FINGER_ATTRACTION[p.split(".")[0]] for p in tc.HAND_PARTS)
+#: Repulsion margin (m): links stay this far from their repulsion set.
+REPULSION_MARGIN_M = 0.01
+#: Surface points per touch link used by the distance terms (a farthest-point prefix of the 64;
+#: the palm gets a grid on its front face instead, see :meth:`HandLayout.from_hand`).
+POINTS_PER_LINK = 12
+#: The energy terms in report order.
+TERMS: tuple[str, ...] = ("attraction", "repulsion", "penetration", "self_collision", "joint_limits", "support_plane")
+_EPS = 1e-12
+
+
+@dataclass(frozen=True)
+class EnergyWeights:
+    """Weights of the terms in the total energy, and the scales of the two quadratic terms (m)."""
+
+    attraction: float = 1.0
+    repulsion: float = 0.5
+    penetration: float = 5.0
+    self_collision: float = 5.0
+    joint_limits: float = 10.0
+    support_plane: float = 10.0
+    attraction_scale: float = 0.001
+    penetration_scale: float = 0.003
+
+    def as_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+
+def _quad(d: Tensor, scale: float) -> Tensor:
+    return d + d.square() / scale if scale else d
+
+
+# ------------------------------------------------------------------- reference terms (autograd)
+def sample_distance(x: Tensor, q: Tensor, allowance: float = 0.0) -> Tensor:
+    """``relu(|x - q| - allowance)``, ``[...]``: distance to a sample, forgiving ``allowance``."""
+    return torch.relu(torch.sqrt((x - q).square().sum(-1) + _EPS) - allowance)
+
+
+def signed_distance(x: Tensor, q: Tensor, n: Tensor, radius: Tensor | None = None) -> Tensor:
+    """Signed distance (outside positive) of ``x`` to the oriented sample ``q, n``, ``[...]``.
+
+    Where ``radius`` is 0 (or ``None``): point-to-plane ``(x - q).n``; where positive (sphere
+    centres): ``sign((x - q).n) * |x - q|``.
+    """
+    diff = x - q
+    dn = (diff * n).sum(-1)
+    if radius is None:
+        return dn
+    euclid = torch.sqrt(diff.square().sum(-1) + _EPS)
+    return torch.where(radius > 0, torch.copysign(euclid, dn), dn)
+
+
+def attraction(field: NearestField, link_points: Tensor, weights: Tensor | None = None,
+               scale: float = EnergyWeights.attraction_scale) -> tuple[Tensor, Tensor]:
+    """``(energy [B], distance [B, 16])`` of the links' points ``[B, 16, P, 3]`` to their regions.
+
+    ``distance`` is set for the links with a required region (``field.attract_channel >= 0``), 0
+    elsewhere; ``weights [16]`` default to :data:`LINK_ATTRACTION_WEIGHTS`.
+    """
+    ch = field.attract_channel
+    active = ch >= 0
+    idx = field.nearest(link_points, ch.clamp_min(0)[:, None])
+    d = sample_distance(link_points, field.points[idx], field.spacing).amin(-1)
+    d = torch.where(active, d, torch.zeros_like(d))
+    w = link_points.new_tensor(LINK_ATTRACTION_WEIGHTS) if weights is None else weights
+    return (_quad(d, scale) * w).sum(-1), d
+
+
+def repulsion(field: NearestField, link_points: Tensor, margin: float = REPULSION_MARGIN_M) -> Tensor:
+    """``[B]``: sum over the links' points ``[B, 16, P, 3]`` of ``relu(margin - d)`` to their repulsion sets."""
+    ch = field.repel_channel
+    idx = field.nearest(link_points, ch.clamp_min(0)[:, None])
+    d = sample_distance(link_points, field.points[idx])
+    return (torch.relu(margin - d) * (ch >= 0)[:, None]).sum((-1, -2))
+
+
+def penetration(field: NearestField, points: Tensor, radius: Tensor | None = None,
+                scale: float = EnergyWeights.penetration_scale) -> tuple[Tensor, Tensor]:
+    """``(energy [B], depth [B, M])`` of hand points ``[B, M, 3]`` (sphere radii ``[M]``, 0 for surface
+    points) inside the object, by the oriented nearest-sample test."""
+    idx = field.nearest(points, 0)
+    s = signed_distance(points, field.points[idx], field.normals[idx], radius)
+    depth = torch.relu(-s if radius is None else radius - s)
+    return _quad(depth, scale).sum(-1), depth
+
+
+def self_collision(centres: Tensor, radii: Tensor, pairs: Tensor) -> Tensor:
+    """``[B]``: overlap of the sphere pairs ``pairs [K, 2]`` (centres ``[B, S, 3]``, radii ``[S]``)."""
+    a, b = pairs[:, 0], pairs[:, 1]
+    d = torch.sqrt((centres[:, a] - centres[:, b]).square().sum(-1) + _EPS)
+    return torch.relu(radii[a] + radii[b] - d).sum(-1)
+
+
+def joint_limits(q: Tensor, lower: Tensor, upper: Tensor) -> Tensor:
+    """``[B]``: how far (rad, summed) the joints ``q [B, J]`` lie outside ``[lower, upper]``."""
+    return (torch.relu(q - upper) + torch.relu(lower - q)).sum(-1)
+
+
+def support_plane(points: Tensor, normal: Tensor, offset: float, radius: Tensor | None = None) -> Tensor:
+    """``[B]``: how far hand points ``[B, M, 3]`` (spheres of ``radius [M]``) reach below ``n.x = offset``."""
+    height = (points * normal).sum(-1) - offset
+    return torch.relu((0.0 if radius is None else radius) - height).sum(-1)
+
+
+# ---------------------------------------------------------------------------- hand layout
+def palm_front_grid(hand: ShadowHand, n: int, inset: float = 0.005) -> Tensor:
+    """``[n, 3]`` points on a regular grid over the palm's front face (palm frame, normal -y)."""
+    pts, nrm = hand.surface_points_local[-1], hand.surface_normals_local[-1]
+    front = pts[nrm[:, 1] < -0.9]
+    lo, hi = front.min(0).values, front.max(0).values
+    nx = max(1, int(round((n * float(hi[0] - lo[0]) / float(hi[2] - lo[2])) ** 0.5)))
+    nz = -(-n // nx)
+    xs = torch.linspace(float(lo[0]) + inset, float(hi[0]) - inset, nx)
+    zs = torch.linspace(float(lo[2]) + inset, float(hi[2]) - inset, nz)
+    grid = torch.stack(torch.meshgrid(xs, zs, indexing="ij"), -1).reshape(-1, 2)[:n]
+    if len(grid) < n:
+        grid = torch.cat((grid, grid[: n - len(grid)]))
+    y = torch.full((n, 1), float(front[:, 1].mean()))
+    return torch.cat((grid[:, :1], y, grid[:, 1:]), 1).to(pts.dtype)
+
+
+_PAIRS_CACHE: "weakref.WeakKeyDictionary[ShadowHand, Tensor]" = weakref.WeakKeyDictionary()
+#: Self-collision pairs are kept if they come this close (m) in :data:`PAIR_SAMPLES` random poses.
+PAIR_MARGIN_M, PAIR_SAMPLES = 0.02, 1024
+
+
+def reachable_pairs(hand: ShadowHand) -> Tensor:
+    """The self-collision sphere pairs that can come near each other: ``hand.self_collision_pairs``
+    whose spheres get within :data:`PAIR_MARGIN_M` of touching in some of :data:`PAIR_SAMPLES`
+    seeded random joint configurations (1046 of 2368; the others are kept apart by the kinematics).
+    Cached per hand."""
+    if hand not in _PAIRS_CACHE:
+        pairs = hand.self_collision_pairs
+        with torch.no_grad():
+            q = hand.random_q(PAIR_SAMPLES, generator=torch.Generator().manual_seed(0))
+            c = hand.sphere_points(q)
+            gap = (c[:, pairs[:, 0]] - c[:, pairs[:, 1]]).norm(dim=-1) - hand.sphere_radii[pairs].sum(-1)
+        _PAIRS_CACHE[hand] = pairs[gap.amin(0) < PAIR_MARGIN_M]
+    return _PAIRS_CACHE[hand]
+
+
+@dataclass(eq=False)
+class HandLayout:
+    """The hand points the energy uses: ``P`` surface points per touch link, then the spheres.
+
+    Attributes:
+        points_local: ``[H, 3]`` link-frame coordinates (``H = 16 P + S``).
+        link: ``[H]`` index into ``hand.link_names`` of the link carrying each point.
+        radius: ``[H]`` 0 for surface points, the sphere radius for sphere centres.
+        n_per_link: ``P``; the first ``16 P`` rows are the surface points, link-major in bit order.
+        pairs: ``[K, 2]`` self-collision sphere pairs, indices into the sphere block.
+    """
+
+    points_local: Tensor
+    link: Tensor
+    radius: Tensor
+    n_per_link: int
+    pairs: Tensor
+
+    @classmethod
+    def from_hand(cls, hand: ShadowHand, n_per_link: int = POINTS_PER_LINK) -> HandLayout:
+        """Finger links: the first ``P`` of their 64 farthest-point surface samples. Palm: a regular
+        grid of ``P`` points on its front face (the face that touches; farthest-point samples of the
+        whole box are mostly edges and corners), inset 5 mm from its edges."""
+        surf = hand.surface_points_local[:, :n_per_link].clone()
+        surf[-1] = palm_front_grid(hand, n_per_link)
+        n_links = surf.shape[0]
+        points = torch.cat((surf.reshape(-1, 3), hand.sphere_centres_local))
+        link = torch.cat((hand.touch_link_index.repeat_interleave(n_per_link), hand.sphere_link))
+        radius = torch.cat((surf.new_zeros(n_links * n_per_link), hand.sphere_radii))
+        return cls(points, link, radius, n_per_link, reachable_pairs(hand))
+
+    @property
+    def n_surface(self) -> int:
+        return 16 * self.n_per_link
+
+    def split(self, world: Tensor) -> tuple[Tensor, Tensor]:
+        """``(link points [B, 16, P, 3], sphere centres [B, S, 3])`` of world points ``[B, H, 3]``."""
+        surf = world[:, : self.n_surface].reshape(world.shape[0], 16, self.n_per_link, 3)
+        return surf, world[:, self.n_surface :]
+
+
+# ---------------------------------------------------------------------------- fused energy
+class GraspEnergy:
+    """The weighted total of the terms for one object, hand layout and (optional) support plane.
+
+    :meth:`evaluate` returns every term and the gradient of the weighted total with respect to the
+    hand points, from one no-grad pass; :meth:`__call__` wraps it as an autograd function of the
+    hand points. Joint limits are not part of it (they are a function of the joints, and the
+    optimiser keeps the joints inside their limits by projection; see :func:`joint_limits`).
+
+    Args:
+        field: the object's nearest-sample field.
+        layout: the hand points.
+        weights: term weights and scales.
+        margin: repulsion margin (m).
+        plane: optional ``(normal [3], offset)`` of the support plane in the normalised frame.
+    """
+
+    def __init__(self, field: NearestField, layout: HandLayout, weights: EnergyWeights | None = None,
+                 margin: float = REPULSION_MARGIN_M, plane: tuple[Tensor, float] | None = None) -> None:
+        self.field, self.layout = field, layout
+        self.weights = weights or EnergyWeights()
+        self.margin, self.plane = margin, plane
+        p, g, dtype = layout.n_per_link, field.n_nodes, field.points.dtype
+        att, rep = field.attract_channel, field.repel_channel
+        self.att_off = (att.clamp_min(0) * g).repeat_interleave(p)
+        self.rep_off = (rep.clamp_min(0) * g).repeat_interleave(p)
+        self.att_active = (att >= 0).to(dtype)
+        self.w_att = torch.tensor(LINK_ATTRACTION_WEIGHTS, dtype=dtype) * self.att_active
+        self.rep_active = (rep >= 0).to(dtype).repeat_interleave(p)
+        n_s = layout.n_surface
+        self.sphere_radius = layout.radius[n_s:]
+        self.pairs = layout.pairs + n_s
+        self.pair_radius = layout.radius[self.pairs].sum(-1)
+        self._arange_p = torch.arange(p)
+        self.last_terms: dict[str, Tensor] = {}
+
+    def evaluate(self, world: Tensor, hand_terms: bool = True, need_grad: bool = True
+                 ) -> tuple[dict[str, Tensor], Tensor | None]:
+        """``(terms, grad)``: the unweighted terms ``{name: [B]}`` (plus ``"link_distance" [B, 16]``
+        and ``"depth" [B]``, the deepest penetration) for hand points ``world [B, H, 3]`` in layout
+        order, and the gradient ``[B, H, 3]`` of the weighted total (``None`` without ``need_grad``).
+
+        ``hand_terms=False`` skips self-collision (constant while the fingers are fixed).
+        ``joint_limits`` is reported as 0 (see the class docstring).
+        """
+        with torch.no_grad():
+            return self._evaluate(world, hand_terms, need_grad)
+
+    def _evaluate(self, world, hand_terms, need_grad):
+        f, w = self.field, self.weights
+        b, n_s, p = world.shape[0], self.layout.n_surface, self.layout.n_per_link
+        node = f.node(world)
+        ns = node[:, :n_s]
+        idx = f.table.index_select(0, torch.cat((ns + self.att_off, ns + self.rep_off, node), 1).view(-1))
+        surf = world[:, :n_s]
+        q_pts = f.points.index_select(0, idx).view(b, -1, 3)
+        diff = torch.cat((surf, surf, world), 1) - q_pts  # [B, 2 n_s + H, 3]
+        idx = idx.view(b, -1)
+        r = torch.sqrt(diff.square().sum(-1) + _EPS)
+        zero = world.new_zeros(b)
+        terms = dict.fromkeys(TERMS, zero)
+
+        # attraction: per link, min over its points of relu(|x - q| - spacing) to the region
+        ra = r[:, :n_s]
+        da = (ra - f.spacing).clamp_min(0.0)
+        d, arg = da.view(b, 16, p).min(-1)
+        d = d * self.att_active
+        sa = w.attraction_scale
+        terms["attraction"] = (self.w_att * (d + d.square() / sa if sa else d)).sum(-1)
+        terms["link_distance"] = d
+        # repulsion: relu(margin - |x - q|) to the nearest sample of the link's repulsion set
+        rr = r[:, n_s : 2 * n_s]
+        viol = (self.margin - rr).clamp_min(0.0) * self.rep_active
+        terms["repulsion"] = viol.sum(-1)
+        # penetration: oriented nearest-sample test (surface points point-to-plane, spheres signed)
+        dpen = diff[:, 2 * n_s :]
+        nrm = f.normals.index_select(0, idx[:, 2 * n_s :].reshape(-1)).view(b, -1, 3)
+        dn = (dpen * nrm).sum(-1)
+        depth_s = (-dn[:, :n_s]).clamp_min(0.0)
+        rc = r[:, 2 * n_s + n_s :]
+        depth_c = (self.sphere_radius - torch.copysign(rc, dn[:, n_s:])).clamp_min(0.0)
+        sp = w.penetration_scale
+        pen = depth_s.sum(-1) + depth_c.sum(-1)
+        if sp:
+            pen = pen + (depth_s.square().sum(-1) + depth_c.square().sum(-1)) / sp
+        terms["penetration"] = pen
+        terms["depth"] = torch.maximum(depth_s.amax(-1), depth_c.amax(-1))
+
+        grad = None
+        if need_grad:
+            # attraction: only each link's nearest point moves
+            coef = (w.attraction * self.w_att) * (1.0 + (2.0 / sa) * d if sa else 1.0)  # [B, 16]
+            pick = (self._arange_p == arg[..., None]) * torch.sign(da.view(b, 16, p)) * coef[..., None]
+            ga = diff[:, :n_s] * (pick.view(b, n_s) / ra)[..., None]
+            # repulsion
+            gr = diff[:, n_s : 2 * n_s] * (torch.sign(viol) * (-w.repulsion) / rr)[..., None]
+            grad = ga + gr
+            # penetration
+            cs = torch.sign(depth_s) * (-w.penetration)
+            cc = torch.sign(depth_c) * (-w.penetration)
+            if sp:
+                cs = cs * (1.0 + (2.0 / sp) * depth_s)
+                cc = cc * (1.0 + (2.0 / sp) * depth_c)
+            gs = nrm[:, :n_s] * cs[..., None]
+            gc = dpen[:, n_s:] * (torch.copysign(1.0 / rc, dn[:, n_s:]) * cc)[..., None]
+            grad = torch.cat((grad + gs, gc), 1)
+        if self.plane is not None:
+            normal, offset = self.plane
+            viol = (self.layout.radius - ((world * normal).sum(-1) - offset)).clamp_min(0.0)
+            terms["support_plane"] = viol.sum(-1)
+            if need_grad:
+                grad = grad - (torch.sign(viol) * w.support_plane)[..., None] * normal
+        if hand_terms:
+            dij = world.index_select(1, self.pairs[:, 0]) - world.index_select(1, self.pairs[:, 1])
+            dist = torch.sqrt(dij.square().sum(-1) + _EPS)
+            over = (self.pair_radius - dist).clamp_min(0.0)
+            terms["self_collision"] = over.sum(-1)
+            if need_grad and bool(over.any()):  # few pairs overlap: scatter only those
+                bi, k = torch.nonzero(over, as_tuple=True)
+                g = dij[bi, k] * (-w.self_collision / dist[bi, k])[:, None]
+                flat = grad.view(-1, 3)
+                rows = bi * world.shape[1]
+                flat.index_add_(0, rows + self.pairs[k, 0], g).index_add_(0, rows + self.pairs[k, 1], -g)
+        return terms, grad
+
+    def total(self, terms: dict[str, Tensor]) -> Tensor:
+        """``[B]`` weighted sum of the terms."""
+        w = self.weights
+        return sum(getattr(w, name) * terms[name] for name in TERMS)
+
+    def __call__(self, world: Tensor, hand_terms: bool = True) -> Tensor:
+        """``[B]`` weighted total, differentiable in ``world`` (analytic gradient); the terms of the
+        call are kept in ``self.last_terms``."""
+        return _Energy.apply(world, self, hand_terms)
+
+
+class _Energy(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx, world, energy: GraspEnergy, hand_terms: bool):  # noqa: D102
+        terms, grad = energy.evaluate(world, hand_terms, need_grad=True)
+        energy.last_terms = terms
+        ctx.save_for_backward(grad)
+        return energy.total(terms)
+
+    @staticmethod
+    def backward(ctx, grad_out):  # noqa: D102
+        (grad,) = ctx.saved_tensors
+        return grad * grad_out[:, None, None], None, None

@@ -1,0 +1,438 @@
+"""Two-stage grasp optimiser (paper Sec. III-D), batched over K candidates, on one CPU thread.
+
+Parameterisation
+----------------
+* Pose: the palm rotation ``R`` (kept as a matrix, re-based after every step: ``R <- R exp(w)``
+  with the Adam step ``w`` an axis-angle residual in the palm frame) and the position ``c`` of a
+  *pivot*: the weighted centroid of the required links' points in the pre-grasp, palm frame, so
+  ``T = c - R pivot``. Rotating about the contact region instead of the palm origin (fingertips are
+  0.19 m away) decouples rotation from translation. ``R`` starts at the candidate rotation ``R0``
+  (the rotation prior's or the geometric heuristic's pick), ``c`` at the object's weighted contact
+  centroid backed off along the approach axis by the object's extent there (within a 3 cm tube)
+  plus a 1 cm gap between it and the palm.
+* Joints: the 18 free joints as fractions ``u`` of their ranges (``free_lower/free_upper``),
+  ``q = expand_free(lo + (hi - lo) u)`` (each J0 follows its J1 at the tendon band's centre);
+  projected onto ``[0, 1]`` after every step, so the joints never leave their limits and the
+  coupling bands, and the final clamp/projection changes nothing.
+* Gradients are written out, not traced: the energy's analytic ``dE/dx`` for the hand points
+  (:class:`~ccfg.synthesis.losses.GraspEnergy`), the kinematics' analytic backward for
+  ``dE/dq, dE/dR, dE/dT``, then by hand to ``(c, w, u)``. Stage 1 keeps the fingers fixed: the hand
+  points are computed once in the palm frame and only moved rigidly (no FK in the loop).
+
+Stages, steps and rates (Adam, betas 0.9/0.99; Adam moves a parameter by about its rate per step;
+cosine decay to 10 % over each stage)
+===========================  ==========================  ==========================================
+                             paper                       here (:class:`OptimizerConfig` defaults)
+===========================  ==========================  ==========================================
+stage 1: pose only           100 steps, lr 1e-3          100 steps; translation 4 mm, rotation 0.04 rad
+stage 2: joints + pose       200 steps, lr 1e-3 joints,  200 steps; joints 0.03 of their range
+                             1e-4 translation/rotation   (~0.05 rad), translation 1.5 mm,
+                                                         rotation 0.015 rad
+===========================  ==========================  ==========================================
+
+The paper's rates cannot close a hand in these units: 1e-3 rad per step moves a joint 0.2 rad in
+200 steps, 1e-4 m per step the palm 2 cm; here a joint can sweep its range 6 times and the palm can
+travel 40 cm in stage 1.
+
+Loss weights (:class:`~ccfg.synthesis.losses.EnergyWeights`): attraction 1 (per link: thumb 1.0,
+index 0.8, middle 0.5, ring 0.2, little 0.2, palm 0.5; ``d + d^2 / 1 mm``), repulsion 0.5 (1 cm
+margin), penetration 5 (``p + p^2 / 3 mm``), self-collision 5, support plane 10; joint limits 10
+(reported; the projection keeps them at 0).
+
+Candidates
+----------
+``K`` candidates run as one batch: the top-``K`` rotations, the first unjittered, the others with
+their pre-grasp jittered (joints 4 % of range, rotation 0.06 rad, translation 5 mm; repeats of a
+rotation 2.5x), all from one seeded ``torch.Generator``. :meth:`GraspOptimizer.evaluate` measures
+the result exactly (64 points per link, every object sample, KD-trees): the contact criterion is
+every required link within 1 cm of its region; success adds penetration <= 5 mm.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from ccfg.kg import touch_code as tc
+from ccfg.models.rotation_prior import candidate_rotations
+
+from .losses import (
+    LINK_ATTRACTION_WEIGHTS,
+    POINTS_PER_LINK,
+    REPULSION_MARGIN_M,
+    TERMS,
+    EnergyWeights,
+    GraspEnergy,
+    HandLayout,
+    joint_limits,
+    signed_distance,
+)
+from .object_model import ObjectModel
+from .shadow_hand import ShadowHand
+
+#: A required link counts as touching when it is this close (m) to its region.
+CONTACT_TOL_M = 0.01
+#: Deepest penetration (m) a grasp may have to count as a success.
+PENETRATION_TOL_M = 0.005
+#: A forbidden link counts as clear when at least this far (m) from its repulsion set.
+CLEAR_TOL_M = 0.005
+#: Gap (m) between the palm and the object's extent at the start.
+BACKOFF_GAP_M = 0.01
+#: Radius (m) of the tube around the approach line in which the object's extent is measured.
+EXTENT_TUBE_M = 0.03
+#: Slides (m) along the approach axis at which :meth:`GraspOptimizer.score_candidates` scores.
+SLIDE_STEPS_M: tuple[float, ...] = (-0.06, -0.045, -0.03, -0.015, 0.0, 0.015, 0.03, 0.045, 0.06)
+#: Back-off (m) of the approach pose along the palm normal.
+APPROACH_OFFSET_M = 0.06
+
+
+@dataclass(frozen=True)
+class OptimizerConfig:
+    """Steps, Adam rates (per step: Adam moves a parameter by about its rate) and jitter.
+
+    Translation in metres, rotation residual in radians (axis-angle about the pivot), joints as the
+    fraction ``u`` of each free joint's range.
+    """
+
+    steps1: int = 100
+    steps2: int = 200
+    lr_translation1: float = 0.004
+    lr_rotation1: float = 0.04
+    lr_joints2: float = 0.03
+    lr_translation2: float = 0.0015
+    lr_rotation2: float = 0.015
+    final_lr_fraction: float = 0.1
+    betas: tuple[float, float] = (0.9, 0.99)
+    points_per_link: int = POINTS_PER_LINK
+    weights: EnergyWeights = field(default_factory=EnergyWeights)
+    margin: float = REPULSION_MARGIN_M
+    jitter_joints: float = 0.04
+    jitter_rotation: float = 0.06
+    jitter_translation: float = 0.005
+
+    def with_steps(self, steps: int | tuple[int, int] | None) -> OptimizerConfig:
+        """``steps``: ``(stage1, stage2)``, or a total split 1:2 like the paper's 100 + 200."""
+        if steps is None:
+            return self
+        if isinstance(steps, int):
+            s1 = max(1, round(steps / 3))
+            return replace(self, steps1=s1, steps2=max(1, steps - s1))
+        s1, s2 = steps
+        return replace(self, steps1=int(s1), steps2=int(s2))
+
+
+# ------------------------------------------------------------------------------- rotations
+def so3_exp(w: Tensor) -> Tensor:
+    """Rotation matrices ``[B, 3, 3]`` of axis-angle vectors ``[B, 3]`` (Rodrigues, smooth at 0)."""
+    theta2 = w.square().sum(-1, keepdim=True) + 1e-12
+    theta = torch.sqrt(theta2)
+    a = (torch.sin(theta) / theta)[..., None]
+    b = ((1.0 - torch.cos(theta)) / theta2)[..., None]
+    x, y, z = w.unbind(-1)
+    o = torch.zeros_like(x)
+    k = torch.stack((o, -z, y, z, o, -x, -y, x, o), -1).view(-1, 3, 3)
+    eye = torch.eye(3, dtype=w.dtype, device=w.device)
+    return eye + a * k + b * torch.bmm(k, k)
+
+
+def _random_rotations(n: int, sigma: float, gen: torch.Generator) -> Tensor:
+    return so3_exp(torch.randn(n, 3, generator=gen) * sigma)
+
+
+# --------------------------------------------------------------------------------- Adam
+class _Adam:
+    """Adam on one ``[B, D]`` tensor with a per-column rate ``[D]`` (a few in-place ops per step)."""
+
+    def __init__(self, x: Tensor, lr: Tensor, betas: tuple[float, float], eps: float = 1e-8) -> None:
+        self.x, self.lr, self.betas, self.eps = x, lr, betas, eps
+        self.m, self.v = torch.zeros_like(x), torch.zeros_like(x)
+        self.t = 0
+
+    def step(self, grad: Tensor, scale: float) -> None:
+        b1, b2 = self.betas
+        self.t += 1
+        self.m.mul_(b1).add_(grad, alpha=1 - b1)
+        self.v.mul_(b2).addcmul_(grad, grad, value=1 - b2)
+        denom = (self.v / (1 - b2**self.t)).sqrt_().add_(self.eps)
+        self.x.sub_(self.m / denom * (self.lr * (scale / (1 - b1**self.t))))
+
+
+def _cosine(i: int, n: int, final: float) -> float:
+    return final + (1.0 - final) * 0.5 * (1.0 + math.cos(math.pi * i / max(1, n)))
+
+
+# ------------------------------------------------------------------------------ results
+@dataclass
+class OptimResult:
+    """Final state of every candidate (normalised frame), in input order.
+
+    Attributes:
+        q: ``[B, 22]`` joints (inside the limits and the tendon bands exactly).
+        rotation ``[B, 3, 3]``, translation ``[B, 3]``: palm pose.
+        q_start, rotation_start, translation_start: the (jittered) pre-grasp each candidate started
+            from, placed at its initial pose.
+        terms: ``{name: [B]}`` final unweighted terms; ``energy [B]`` the weighted total.
+        candidate: ``[B]`` index (0..23) of each candidate's rotation.
+        timings: seconds for ``prepare``, ``stage1``, ``stage2``.
+    """
+
+    q: Tensor
+    rotation: Tensor
+    translation: Tensor
+    q_start: Tensor
+    rotation_start: Tensor
+    translation_start: Tensor
+    terms: dict[str, Tensor]
+    energy: Tensor
+    candidate: list[int]
+    timings: dict[str, float]
+    history: list[Tensor] = field(default_factory=list)
+
+
+@dataclass
+class Evaluation:
+    """Exact measurements of the final grasps (all 64 surface points per link, all object samples).
+
+    Attributes:
+        link_distance: ``[B, 16]`` distance (m) of each link to its required region (``nan``: none).
+        clear_distance: ``[B, 16]`` distance (m) of each link to its repulsion set (``nan``: empty).
+        penetration: ``[B]`` deepest hand point or sphere inside the object (m).
+        contact_ok: ``[B]`` every required link within :data:`CONTACT_TOL_M`.
+        success: ``[B]`` contact_ok and penetration <= :data:`PENETRATION_TOL_M`.
+        touch_satisfaction: ``[B]`` fraction of required links touching and forbidden links clear.
+    """
+
+    link_distance: np.ndarray
+    clear_distance: np.ndarray
+    penetration: np.ndarray
+    contact_ok: np.ndarray
+    success: np.ndarray
+    touch_satisfaction: np.ndarray
+
+
+# ---------------------------------------------------------------------------- optimiser
+class GraspOptimizer:
+    """Optimises K candidate grasps of one object at once (see the module docstring).
+
+    Args:
+        hand: the hand model (float32).
+        obj: the object (normalised frame).
+        config: steps, rates, weights.
+        plane: optional support plane ``(normal [3], offset)`` in the normalised frame.
+    """
+
+    def __init__(self, hand: ShadowHand, obj: ObjectModel, config: OptimizerConfig | None = None,
+                 plane: tuple[np.ndarray, float] | None = None) -> None:
+        self.hand, self.obj = hand, obj
+        self.config = config or OptimizerConfig()
+        self.layout = HandLayout.from_hand(hand, self.config.points_per_link)
+        self.field = obj.field(exclusion=0.01)
+        plane_t = None if plane is None else (torch.as_tensor(plane[0], dtype=torch.float32), float(plane[1]))
+        self.plane = plane_t
+        self.energy = GraspEnergy(self.field, self.layout, self.config.weights, self.config.margin, plane_t)
+        w = torch.tensor(LINK_ATTRACTION_WEIGHTS) * obj.required.float()
+        self._link_w = w / w.sum()
+        self._target = (self._link_w[:, None] * obj.region_centroid).sum(0)  # weighted contact centroid
+        self._palm_front = float(-hand.surface_points_local[-1, :, 1].min())
+        self._ratio = torch.as_tensor(hand.coupling.ratio, dtype=hand.lower.dtype)
+
+    # ------------------------------------------------------------------------ set-up
+    def _pivot(self, local: Tensor) -> Tensor:
+        """``[B, 3]`` weighted centroid (palm frame) of the required links' points."""
+        surf, _ = self.layout.split(local)
+        return (self._link_w[None, :, None] * surf.mean(2)).sum(1)
+
+    def _extent_along(self, axis: Tensor) -> Tensor:
+        """``[B]`` how far the object reaches from the contact centroid along each axis ``[B, 3]``,
+        measured among the points within :data:`EXTENT_TUBE_M` of the line (all points if none)."""
+        rel = self.obj.points - self._target  # [N, 3]
+        along = rel @ axis.t()  # [N, B]
+        lateral = (rel.square().sum(-1, keepdim=True) - along.square()).clamp_min(0).sqrt()
+        in_tube = lateral < EXTENT_TUBE_M
+        far = torch.where(in_tube, along, torch.full_like(along, -1.0)).amax(0)
+        return torch.where(in_tube.any(0), far, along.amax(0))
+
+    def start(self, q_start: Tensor, candidates: list[int], gen: torch.Generator,
+              jitter: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        """Initial ``(R0 [B,3,3], c0 [B,3], pivot [B,3], local [B,H,3])`` for pre-grasps ``q_start``.
+
+        ``R0`` is the candidate rotation (turned by a random rotation of ``jitter [B]`` rad scale);
+        the pivot (centroid of the required links) is aligned with the object's contact centroid and
+        the palm backed off along the approach axis to the object's extent there plus a gap.
+        """
+        cfg = self.config
+        n = len(candidates)
+        rot = torch.as_tensor(candidate_rotations(np.float32))[candidates]
+        noise = torch.randn(n, 3, generator=gen) * jitter[:, None]
+        rot = torch.bmm(rot, so3_exp(noise))
+        with torch.no_grad():
+            local = self.hand.points(q_start, self.layout.points_local, self.layout.link)
+        pivot = self._pivot(local)
+        approach = rot[:, :, 1]
+        backoff = self._extent_along(approach) + BACKOFF_GAP_M + self._palm_front + pivot[:, 1]
+        shift = torch.randn(n, 3, generator=gen) * cfg.jitter_translation * (jitter > 0)[:, None]
+        centre = self._target + approach * backoff[:, None] + shift
+        return rot, centre, pivot, local
+
+    def score_candidates(self, q_pre: Tensor, candidates: list[int] | None = None,
+                         slide: tuple[float, ...] = SLIDE_STEPS_M, penetration_weight: float = 1.0) -> Tensor:
+        """Cheap geometric score ``[len(candidates)]`` (lower is better) of candidate rotations.
+
+        Each candidate's pre-grasp ``q_pre [22]`` is placed rigidly at its start pose and slid in along
+        the approach axis by each of ``slide`` (m); the score is the lowest weighted energy
+        (attraction, repulsion, penetration, support plane) along that line. One batched no-grad
+        energy evaluation of ``len(candidates) * len(slide)`` placements, no optimisation.
+        """
+        cands = list(range(24)) if candidates is None else list(candidates)
+        n, m = len(cands), len(slide)
+        q = q_pre.reshape(1, -1).expand(n, -1)
+        rot, centre, pivot, local = self.start(q, cands, torch.Generator().manual_seed(0), torch.zeros(n))
+        steps = torch.tensor(slide, dtype=centre.dtype)
+        centre = (centre[:, None, :] - rot[:, None, :, 1] * steps[None, :, None]).reshape(n * m, 3)
+        rel = (local - pivot[:, None, :]).repeat_interleave(m, 0)
+        world = torch.baddbmm(centre[:, None, :], rel, rot.repeat_interleave(m, 0).transpose(1, 2))
+        terms, _ = self.energy.evaluate(world, hand_terms=False, need_grad=False)
+        terms["penetration"] = terms["penetration"] * penetration_weight
+        return self.energy.total(terms).view(n, m).amin(1)
+
+    # -------------------------------------------------------------------------- stages
+    def _q(self, u: Tensor) -> Tensor:
+        lo, hi = self.hand.free_lower, self.hand.free_upper
+        return self.hand.expand_free(lo + (hi - lo) * u)
+
+    def _free_grad(self, g22: Tensor, q: Tensor) -> Tensor:
+        """``dE/du [B, 18]`` from ``dE/dq [B, 22]`` through :meth:`_q` (each follower J0 = ratio * J1,
+        clamped to its limits)."""
+        hand = self.hand
+        g = g22[:, hand.free_joint_index]
+        follower = hand._c_follower
+        qf = q[:, follower]
+        free = (qf > hand.lower[follower]) & (qf < hand.upper[follower])
+        g = g.index_add(1, hand._c_driver_free, g22[:, follower] * self._ratio * free)
+        return g * (hand.free_upper - hand.free_lower)
+
+    @staticmethod
+    def _rotation_grad(rot: Tensor, g_rot: Tensor) -> Tensor:
+        """``dE/dw [B, 3]`` at ``w = 0`` of ``E(R exp(w))`` from ``dE/dR [B, 3, 3]``."""
+        m = torch.bmm(rot.transpose(1, 2), g_rot)
+        return torch.stack((m[:, 2, 1] - m[:, 1, 2], m[:, 0, 2] - m[:, 2, 0], m[:, 1, 0] - m[:, 0, 1]), -1)
+
+    def run(self, q_start: Tensor, candidates: list[int], seed: int = 0, jitter: Tensor | None = None,
+            record: bool = False) -> OptimResult:
+        """Optimise candidates with pre-grasps ``q_start [B, 22]`` and rotations ``candidates`` (0..23).
+
+        ``jitter [B]``: rotation jitter scale (rad) of each candidate (default: the config's for all
+        but the first, which also keeps its joints and translation unjittered). ``record`` keeps the
+        total energy after every step (``history``).
+        """
+        torch.set_num_threads(1)
+        with torch.no_grad():
+            return self._run(q_start, candidates, seed, jitter, record)
+
+    def _run(self, q_start, candidates, seed, jitter, record) -> OptimResult:
+        cfg, hand, energy = self.config, self.hand, self.energy
+        t0 = time.perf_counter()
+        gen = torch.Generator().manual_seed(int(seed))
+        n = len(candidates)
+        if jitter is None:
+            jitter = torch.full((n,), cfg.jitter_rotation)
+            jitter[0] = 0.0
+        lo, hi = hand.free_lower, hand.free_upper
+        u = (q_start[:, hand.free_joint_index] - lo) / (hi - lo)
+        u = (u + torch.randn(u.shape, generator=gen) * cfg.jitter_joints * (jitter > 0)[:, None]).clamp(0, 1)
+        q_start = self._q(u)
+        rot, centre, pivot, local = self.start(q_start, candidates, gen, jitter)
+        rot_start, trans_start = rot.clone(), centre - torch.bmm(rot, pivot[:, :, None])[..., 0]
+        history: list[Tensor] = []
+        t1 = time.perf_counter()
+
+        # stage 1: rigid (translation + rotation about the pivot), fingers fixed at the pre-grasp:
+        # world = R (x - pivot) + c with the hand points x precomputed in the palm frame
+        rel = local - pivot[:, None, :]
+        x = torch.zeros(n, 6)  # [dc, dw]: Adam state lives here; R is re-based after every step
+        lr = torch.tensor([cfg.lr_translation1] * 3 + [cfg.lr_rotation1] * 3)
+        opt = _Adam(x, lr, cfg.betas)
+        for i in range(cfg.steps1):
+            world = torch.baddbmm(centre[:, None, :], rel, rot.transpose(1, 2))
+            terms, g = energy.evaluate(world, hand_terms=False)
+            grad = torch.cat((g.sum(1), self._rotation_grad(rot, torch.bmm(g.transpose(1, 2), rel))), 1)
+            x.zero_()
+            opt.step(grad, _cosine(i, cfg.steps1, cfg.final_lr_fraction))
+            centre = centre + x[:, :3]
+            rot = torch.bmm(rot, so3_exp(x[:, 3:]))
+            if record:
+                history.append(energy.total(terms))
+        t2 = time.perf_counter()
+
+        # stage 2: joints (fraction of each free joint's range) with pose refinement; the FK's
+        # analytic backward gives dE/dq, dE/dR, dE/dT from the energy's dE/dx
+        x = torch.cat((torch.zeros(n, 6), u), 1)
+        lr = torch.tensor([cfg.lr_translation2] * 3 + [cfg.lr_rotation2] * 3 + [cfg.lr_joints2] * u.shape[1])
+        opt = _Adam(x, lr, cfg.betas)
+        pts, link = self.layout.points_local, self.layout.link
+        for i in range(cfg.steps2):
+            q = self._q(x[:, 6:])
+            trans = centre - torch.bmm(rot, pivot[:, :, None])[..., 0]
+            with torch.enable_grad():
+                q_, r_, t_ = (v.detach().requires_grad_(True) for v in (q, rot, trans))
+                world = hand.points(q_, pts, link, t_, r_)
+                terms, g = energy.evaluate(world.detach())
+                g_q, g_r, g_t = torch.autograd.grad(world, (q_, r_, t_), g)
+            g_r = g_r - g_t[:, :, None] * pivot[:, None, :]  # T = c - R pivot
+            grad = torch.cat((g_t, self._rotation_grad(rot, g_r), self._free_grad(g_q, q)), 1)
+            x[:, :6].zero_()
+            opt.step(grad, _cosine(i, cfg.steps2, cfg.final_lr_fraction))
+            x[:, 6:].clamp_(0.0, 1.0)  # projected: the joints stay inside their limits
+            centre = centre + x[:, :3]
+            rot = torch.bmm(rot, so3_exp(x[:, 3:6]))
+            if record:
+                history.append(energy.total(terms))
+        q = hand.project_coupling(hand.clamp(self._q(x[:, 6:])))
+        trans = centre - torch.bmm(rot, pivot[:, :, None])[..., 0]
+        world = hand.points(q, pts, link, trans, rot)
+        terms, _ = energy.evaluate(world, need_grad=False)
+        terms["joint_limits"] = joint_limits(q, hand.lower, hand.upper)
+        total = energy.total(terms)
+        t3 = time.perf_counter()
+        return OptimResult(q, rot, trans, q_start, rot_start, trans_start,
+                           {k: terms[k] for k in TERMS}, total, list(candidates),
+                           {"prepare": t1 - t0, "stage1": t2 - t1, "stage2": t3 - t2}, history)
+
+    # -------------------------------------------------------------------------- measure
+    def evaluate(self, q: Tensor, rotation: Tensor, translation: Tensor) -> Evaluation:
+        """Exact contact, clearance and penetration figures of grasps (see :class:`Evaluation`)."""
+        hand, obj = self.hand, self.obj
+        with torch.no_grad():
+            surf = hand.surface_points(q, translation, rotation).numpy().astype(np.float64)  # [B,16,P,3]
+            spheres = hand.sphere_points(q, translation, rotation).numpy().astype(np.float64)
+        b = surf.shape[0]
+        attract, repel = obj.masks(0.01)
+        pts = obj.points.numpy().astype(np.float64)
+        link_d = np.full((b, 16), np.nan)
+        clear_d = np.full((b, 16), np.nan)
+        for masks, out in ((attract.numpy(), link_d), (repel.numpy(), clear_d)):
+            for link in range(16):
+                if masks[link].any():
+                    d, _ = obj.subset_tree(masks[link]).query(surf[:, link].reshape(-1, 3))
+                    out[:, link] = d.reshape(b, -1).min(1)
+        nrm = obj.normals.numpy().astype(np.float64)
+        radius = np.concatenate((np.zeros(surf.shape[1] * surf.shape[2]), hand.sphere_radii.numpy()))
+        allp = np.concatenate((surf.reshape(b, -1, 3), spheres), 1)
+        _, idx = obj._tree.query(allp.reshape(-1, 3))
+        idx = idx.reshape(b, -1)
+        s = signed_distance(torch.as_tensor(allp), torch.as_tensor(pts[idx]), torch.as_tensor(nrm[idx]),
+                            torch.as_tensor(radius)).numpy()
+        depth = np.maximum(radius - s, 0.0).max(1)
+        required = obj.required.numpy()
+        forbidden = ~np.isnan(clear_d[0])
+        touch = np.where(required, link_d <= CONTACT_TOL_M, False)
+        clear = np.where(forbidden & ~required, clear_d >= CLEAR_TOL_M, False)
+        n_checked = required.sum() + (forbidden & ~required).sum()
+        contact_ok = touch.sum(1) == required.sum()
+        sat = (touch.sum(1) + clear.sum(1)) / max(1, n_checked)
+        return Evaluation(link_d, clear_d, depth, contact_ok, contact_ok & (depth <= PENETRATION_TOL_M), sat)

@@ -1,0 +1,292 @@
+"""The public grasp-synthesis API: :func:`synthesize`.
+
+::
+
+    from ccfg.synthesis.synthesize import synthesize
+    grasps = synthesize(lm, part_codes, "drill", k=8, seed=0, frame="canonical")
+    best = grasps[0]            # successes first, then by final energy
+    best.palm_pose["matrix"]    # robot0:palm in the caller's frame, metres
+    best.to_json()
+
+Objects: a :class:`~ccfg.kg.labelled_mesh.LabelledMesh` with one touch code per part (a list in
+``part_names`` order or a ``{part: code}`` dict), an :class:`~ccfg.synthesis.object_model.ObjectModel`
+(already normalised; ``touch_codes`` is ignored), or ``(points (N, 3), normals (N, 3), codes (N,))``
+in the caller's frame. Frames (``frame=``): ``None`` puts a mesh or point set from elsewhere in its
+PCA frame (:func:`~ccfg.synthesis.object_frame.pca_frame`), ``"canonical"`` (or
+``ObjectFrame.identity()``) keeps the caller's axes and origin as they are (catalog objects; lengths
+still scaled by ``units``), an :class:`~ccfg.synthesis.object_frame.ObjectFrame` is used as given.
+Every pose comes back in the caller's original frame, in metres.
+
+Rotation candidates: with ``rotation_prior=None`` the 24 axis-aligned palm rotations are ranked by
+:meth:`~ccfg.synthesis.optimizer.GraspOptimizer.score_candidates` (each candidate's pre-grasp placed
+rigidly in front of the touched parts and slid in along its approach axis; the lowest energy along
+the slide, ~8 ms for all 24); ``"default"`` uses the checkpoint ``models/weights/rotation_prior.pt``
+when it exists (else the heuristic, noted in ``rotation_candidate.source``); a path or a loaded
+:class:`~ccfg.models.rotation_prior.RotationPrior` is used directly. With a support plane, candidates
+approaching from below the table go last.
+"""
+
+from __future__ import annotations
+
+import functools
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from ccfg.kg import touch_code as tc
+from ccfg.kg.labelled_mesh import LabelledMesh
+from ccfg.models.rotation_prior import RotationPrior, describe_candidate
+
+from .grasp import SCHEMA_VERSION, Grasp, pose_dict
+from .object_frame import UNIT_SCALE, ObjectFrame, ObjectFrameError, pca_frame
+from .object_model import N_MODEL_POINTS, ObjectModel, ObjectModelError
+from .optimizer import (
+    APPROACH_OFFSET_M,
+    CLEAR_TOL_M,
+    CONTACT_TOL_M,
+    PENETRATION_TOL_M,
+    GraspOptimizer,
+    OptimizerConfig,
+)
+from .shadow_hand import TOUCH_LINKS, ShadowHand
+
+#: Where the rotation-prior checkpoint lives when one has been trained and committed.
+DEFAULT_PRIOR_PATH = Path(__file__).resolve().parents[1] / "models" / "weights" / "rotation_prior.pt"
+#: A candidate whose approach axis points this much into the support plane's normal goes last.
+BELOW_TABLE_COS = -0.5
+
+
+class SynthesisError(ObjectModelError):
+    """Bad input to :func:`synthesize`."""
+
+
+@functools.lru_cache(maxsize=1)
+def default_hand() -> ShadowHand:
+    """The float32 hand model shared by all calls."""
+    return ShadowHand()
+
+
+@functools.lru_cache(maxsize=4)
+def _load_prior(path: str) -> RotationPrior:
+    return RotationPrior.load(path)
+
+
+def _resolve_frame(frame, units: str, points: np.ndarray, weights: np.ndarray | None = None) -> ObjectFrame:
+    if units not in UNIT_SCALE:
+        raise ObjectFrameError(f"units must be 'm' or 'mm', got {units!r}")
+    if frame is None or frame == "pca":
+        return pca_frame(points, units, weights)
+    if isinstance(frame, str):
+        if frame in ("canonical", "identity"):
+            return ObjectFrame(UNIT_SCALE[units], np.eye(3), np.zeros(3))
+        raise SynthesisError(f"frame must be None, 'pca', 'canonical' or an ObjectFrame, got {frame!r}")
+    if isinstance(frame, ObjectFrame):
+        return frame
+    raise SynthesisError(f"frame must be None, 'pca', 'canonical' or an ObjectFrame, got {type(frame).__name__}")
+
+
+def object_model(mesh_or_points, touch_codes=None, *, frame=None, units: str = "m", seed: int = 0,
+                 n_points: int = N_MODEL_POINTS) -> ObjectModel:
+    """The :class:`ObjectModel` :func:`synthesize` builds from its first arguments (see the module
+    docstring); useful to build once and synthesise many times."""
+    if isinstance(mesh_or_points, ObjectModel):
+        return mesh_or_points
+    if isinstance(mesh_or_points, LabelledMesh):
+        if touch_codes is None:
+            raise SynthesisError("a LabelledMesh needs touch_codes: one per part, or {part: code}")
+        lm = mesh_or_points
+        tri = lm.mesh.vertices[lm.mesh.faces]
+        fr = _resolve_frame(frame, units, tri.mean(1), lm.mesh.area_faces)
+        return ObjectModel.from_mesh(lm, touch_codes, n_points=n_points, seed=seed, frame=fr)
+    if isinstance(mesh_or_points, (tuple, list)) and len(mesh_or_points) in (3, 4):
+        points, normals, codes, *part = mesh_or_points
+        pts = np.asarray(points, dtype=np.float64)
+        fr = _resolve_frame(frame, units, pts)
+        return ObjectModel.from_points(pts, normals, codes, part=part[0] if part else None, frame=fr,
+                                       n_points=n_points)
+    raise SynthesisError("mesh_or_points must be a LabelledMesh, an ObjectModel or (points, normals, codes)")
+
+
+def _support_plane(obj: ObjectModel, z) -> tuple[np.ndarray, float] | None:
+    """The plane ``z = support_plane_z`` of the caller's frame (caller units) in the normalised frame."""
+    if z is None:
+        return None
+    fr = obj.frame
+    normal = fr.rotation @ np.array([0.0, 0.0, 1.0])
+    point = fr.to_normalised(np.array([[0.0, 0.0, float(z)]]))[0]
+    return normal, float(normal @ point)
+
+
+def _rank_candidates(opt: GraspOptimizer, q_pre: torch.Tensor, obj: ObjectModel, grasp_type: str,
+                     rotation_prior, plane) -> tuple[list[int], np.ndarray, str]:
+    """``(order best first, score per candidate, source)``."""
+    prior = None
+    source = "heuristic"
+    if isinstance(rotation_prior, RotationPrior):
+        prior = rotation_prior
+    elif rotation_prior == "default":
+        if DEFAULT_PRIOR_PATH.is_file():
+            prior = _load_prior(str(DEFAULT_PRIOR_PATH))
+        else:
+            source = "heuristic (no rotation-prior checkpoint)"
+    elif isinstance(rotation_prior, (str, Path)):
+        prior = _load_prior(str(rotation_prior))
+    elif rotation_prior is not None:
+        raise SynthesisError("rotation_prior must be None, 'default', a checkpoint path or a RotationPrior")
+    if prior is not None:
+        normal = obj.normals.numpy() if prior.config.use_normals else None
+        order, probs = prior.rank(obj.points.numpy(), obj.codes.numpy(), grasp_type, normal)
+        score, source = -np.asarray(probs), "rotation_prior"
+    else:
+        score = opt.score_candidates(q_pre).numpy().astype(np.float64)
+        order = [int(i) for i in np.argsort(score, kind="stable")]
+    if plane is not None:
+        from ccfg.models.rotation_prior import candidate_rotations
+
+        below = {k for k in range(24) if candidate_rotations()[k][:, 1] @ plane[0] < BELOW_TABLE_COS}
+        order = [k for k in order if k not in below] + [k for k in order if k in below]
+    return order, score, source
+
+
+def _pregrasp(hand: ShadowHand, grasp_type: str) -> torch.Tensor:
+    from .pregrasp import pregrasp_q
+
+    return pregrasp_q(hand, grasp_type)
+
+
+def synthesize(mesh_or_points, touch_codes=None, grasp_type: str | None = None, k: int = 8, seed: int = 0, *,
+               frame=None, units: str = "m", rotation_prior=None, support_plane_z: float | None = None,
+               steps: int | tuple[int, int] | None = None, hand: ShadowHand | None = None,
+               pregrasp: torch.Tensor | None = None, config: OptimizerConfig | None = None,
+               candidates: list[int] | None = None) -> list[Grasp]:
+    """Synthesise ``k`` functional grasps, best first (successes first, then by final energy).
+
+    Args:
+        mesh_or_points: a LabelledMesh, an ObjectModel or ``(points, normals, codes)`` (see module docs).
+        touch_codes: for a LabelledMesh, one code per part (list in part order, or ``{part: code}``).
+        grasp_type: one of the nine grasp types (selects the pre-grasp).
+        k: candidates optimised together (the top ``k`` rotations; beyond 24 they repeat, jittered).
+        seed: seeds jitter and sampling (same inputs and seed, same grasps).
+        frame: ``None`` (PCA frame), ``"canonical"``, or an ObjectFrame (caller -> normalised).
+        units: ``"m"`` or ``"mm"``, the caller's length unit.
+        rotation_prior: ``None`` (geometric heuristic), ``"default"``, a checkpoint path or a RotationPrior.
+        support_plane_z: the object rests on the plane ``z = support_plane_z`` of the caller's frame
+            (caller units); no hand point goes below it.
+        steps: ``(stage1, stage2)`` steps, or a total split 1:2; default the config's.
+        hand: the hand model (default: a shared float32 one).
+        pregrasp: ``[22]`` pre-grasp joints overriding the grasp type's.
+        config: optimiser settings.
+        candidates: explicit rotation candidates (0..23) instead of the ranked top ``k``.
+
+    Returns:
+        ``k`` (or ``len(candidates)``) :class:`Grasp` objects; ``success`` is false, with a
+        ``reason``, for those missing the contact criterion (the best attempt still comes back).
+    """
+    t0 = time.perf_counter()
+    torch.set_num_threads(1)
+    if grasp_type is None:
+        raise SynthesisError("grasp_type is required (one of the nine grasp types)")
+    if k < 1:
+        raise SynthesisError(f"k must be >= 1, got {k}")
+    hand = default_hand() if hand is None else hand
+    obj = object_model(mesh_or_points, touch_codes, frame=frame, units=units, seed=seed)
+    if not bool(obj.required.any()):
+        raise SynthesisError("no hand part touches the object: every touch code is 0")
+    plane = _support_plane(obj, support_plane_z)
+    cfg = (config or OptimizerConfig()).with_steps(steps)
+    opt = GraspOptimizer(hand, obj, cfg, plane)
+    q_pre = (_pregrasp(hand, grasp_type) if pregrasp is None else torch.as_tensor(pregrasp)).to(hand.lower.dtype)
+    t1 = time.perf_counter()
+    if candidates is not None:
+        cands = [int(c) for c in candidates]
+        if not cands or any(not 0 <= c < 24 for c in cands):
+            raise SynthesisError("candidates must be indices 0..23")
+        order, score, source = cands, np.zeros(24), "given"
+    else:
+        order, score, source = _rank_candidates(opt, q_pre, obj, grasp_type, rotation_prior, plane)
+        cands = [order[i % len(order)] for i in range(k)]
+    jitter = torch.full((len(cands),), cfg.jitter_rotation)
+    jitter[0] = 0.0
+    for i in range(len(cands)):  # repeats of a rotation get a stronger turn
+        if cands[i] in cands[:i]:
+            jitter[i] = 2.5 * cfg.jitter_rotation
+    t2 = time.perf_counter()
+    res = opt.run(q_pre[None].expand(len(cands), -1), cands, seed=seed, jitter=jitter)
+    t3 = time.perf_counter()
+    ev = opt.evaluate(res.q, res.rotation, res.translation)
+    t4 = time.perf_counter()
+    timings = {"object": t1 - t0, "rank": t2 - t1, "stage1": res.timings["stage1"],
+               "stage2": res.timings["stage2"], "evaluate": t4 - t3}
+    grasps = [_grasp(hand, obj, opt, res, ev, b, grasp_type, seed, score, source) for b in range(len(cands))]
+    key = [(not g.success, g.energy["total"]) for g in grasps]
+    ranked = [grasps[i] for i in sorted(range(len(grasps)), key=lambda i: key[i])]
+    total = time.perf_counter() - t0
+    for r, g in enumerate(ranked):
+        g.rank = r
+        g.timings = {"total": total, **timings}
+    return ranked
+
+
+def _grasp(hand, obj: ObjectModel, opt: GraspOptimizer, res, ev, b: int, grasp_type: str, seed: int,
+           score: np.ndarray, source: str) -> Grasp:
+    q = res.q[b : b + 1]
+    fr = obj.frame
+    pose_n = np.eye(4)
+    pose_n[:3, :3], pose_n[:3, 3] = res.rotation[b].double().numpy(), res.translation[b].double().numpy()
+    approach_n = pose_n.copy()
+    approach_n[:3, 3] += APPROACH_OFFSET_M * pose_n[:3, 1]  # back along the palm normal (-y)
+    frame_info = {"link": "robot0:palm", "units": "m"}
+    caller = {**frame_info, "frame": "caller: the input's own frame, lengths in metres",
+              "object_frame": fr.to_json()}
+    w = opt.config.weights.as_dict()
+    terms = {k: float(v[b]) for k, v in res.terms.items()}
+    energy = {k: w[k] * v for k, v in terms.items()}
+    energy["total"] = float(res.energy[b])
+    required = obj.required.numpy()
+    parts_with = [[n for n, c in zip(obj.part_names, obj.part_codes) if (c >> l) & 1] for l in range(16)]
+    links = []
+    far = []
+    for l in range(16):
+        d = ev.link_distance[b, l]
+        cl = ev.clear_distance[b, l]
+        req = bool(required[l])
+        links.append({
+            "link": TOUCH_LINKS[l], "hand_part": tc.HAND_PARTS[l], "bit": l, "required": req,
+            "parts": parts_with[l],
+            "distance_m": float(d) if req else None,
+            "touching": bool(d <= CONTACT_TOL_M) if req else None,
+            "clearance_m": None if np.isnan(cl) else float(cl),
+            "clear": None if np.isnan(cl) else bool(cl >= CLEAR_TOL_M),
+        })
+        if req and d > CONTACT_TOL_M:
+            far.append(f"{tc.HAND_PARTS[l]} {d * 1000:.0f} mm")
+    reasons = []
+    if far:
+        reasons.append(f"required links farther than {CONTACT_TOL_M * 1000:.0f} mm from their parts: " + ", ".join(far))
+    if ev.penetration[b] > PENETRATION_TOL_M:
+        reasons.append(f"penetration {ev.penetration[b] * 1000:.1f} mm > {PENETRATION_TOL_M * 1000:.0f} mm")
+    k = int(res.candidate[b])
+    with torch.no_grad():
+        act = hand.actuator_targets(q)[0].tolist()
+        act_real = hand.actuator_targets(q, real=True)[0].tolist()
+    return Grasp(
+        schema_version=SCHEMA_VERSION, grasp_type=grasp_type, seed=int(seed), rank=0,
+        success=bool(ev.success[b]), reason="; ".join(reasons) or None,
+        joint_names=list(hand.joint_names), joint_positions=[float(v) for v in res.q[b].double()],
+        real_joint_names=list(hand.real_joint_names),
+        actuator_names=list(hand.actuator_names), actuator_targets=[float(v) for v in act],
+        real_actuator_names=list(hand.real_actuator_names), real_actuator_targets=[float(v) for v in act_real],
+        palm_pose=pose_dict(fr.pose_to_original(pose_n), **caller),
+        palm_pose_normalised=pose_dict(pose_n, **frame_info, frame="normalised object frame"),
+        approach_pose=pose_dict(fr.pose_to_original(approach_n), **caller, offset_m=APPROACH_OFFSET_M,
+                                joint_positions=[float(v) for v in res.q_start[b].double()]),
+        energy=energy, energy_terms=terms, energy_weights={k2: float(v) for k2, v in w.items()},
+        link_distances=links, touch_satisfaction=float(ev.touch_satisfaction[b]),
+        penetration_m=float(ev.penetration[b]),
+        rotation_candidate={"index": k, "description": describe_candidate(k), "source": source,
+                            "score": float(score[k])},
+        timings={},
+    )

@@ -1,0 +1,194 @@
+"""The public synthesize() API: valid outputs, the caller-frame round trip (rotated, moved, mm),
+point-set input, the support plane, rotation-prior selection and input errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+import trimesh
+from scipy.spatial.transform import Rotation
+
+from ccfg.kg.labelled_mesh import LabelledMesh
+from ccfg.kg.ontology import default_ontology
+from ccfg.kg.sampling import sample_surface
+from ccfg.kg.shapes import generate
+from ccfg.models.rotation_prior import RotationPrior
+from ccfg.synthesis.grasp import Grasp
+from ccfg.synthesis.object_frame import ObjectFrame
+from ccfg.synthesis.synthesize import SynthesisError, default_hand, synthesize
+
+STEPS = (50, 100)
+CATEGORY, GRASP_TYPE = "hammer", "hammer"
+
+
+def _pregrasp(hand):
+    try:
+        from ccfg.synthesis.pregrasp import pregrasp_q
+    except ImportError:  # until the pre-grasp module lands: a slightly flexed open hand
+        q = torch.zeros(1, hand.n_joints)
+        for f in ("FF", "MF", "RF", "LF"):
+            q[0, hand.joint_names.index(f"robot0:{f}J2")] = 0.5
+            q[0, hand.joint_names.index(f"robot0:{f}J1")] = 0.6
+        for name, v in {"THJ4": 0.6, "THJ3": 1.0, "THJ1": 0.2}.items():
+            q[0, hand.joint_names.index(f"robot0:{name}")] = v
+        return hand.tie_coupled(q)[0]
+    return pregrasp_q(hand, GRASP_TYPE)
+
+
+@pytest.fixture(scope="module")
+def hand():
+    return default_hand()
+
+
+@pytest.fixture(scope="module")
+def hammer():
+    lm = generate(CATEGORY, 0).mesh
+    cat = default_ontology().categories[CATEGORY]
+    return lm, [cat.part(n).touch_code for n in lm.part_names]
+
+
+def _run(hand, obj, codes=None, **kw):
+    kw.setdefault("k", 3)
+    kw.setdefault("steps", STEPS)
+    return synthesize(obj, codes, GRASP_TYPE, pregrasp=_pregrasp(hand), **kw)
+
+
+@pytest.fixture(scope="module")
+def canonical(hand, hammer):
+    lm, codes = hammer
+    return _run(hand, lm, codes, frame="canonical")
+
+
+def _moved(lm: LabelledMesh):
+    """A rotated, translated copy in millimetres, and the pose P (m) with x_caller = P x_canonical."""
+    rot = Rotation.from_euler("xyz", [35, -60, 110], degrees=True).as_matrix()
+    shift = np.array([0.25, -0.4, 0.1])
+    verts = (lm.mesh.vertices @ rot.T + shift) * 1000.0
+    moved = LabelledMesh(trimesh.Trimesh(verts, lm.mesh.faces, process=False), lm.face_part, list(lm.part_names))
+    pose = np.eye(4)
+    pose[:3, :3], pose[:3, 3] = rot, shift
+    return moved, pose
+
+
+def _link_distances(hand, grasp: Grasp, points_m: np.ndarray, codes: np.ndarray) -> dict[int, float]:
+    """Distance of each required link of ``grasp`` (posed in the caller frame) to the caller's samples
+    carrying its bit."""
+    m = torch.tensor(grasp.palm_matrix(), dtype=torch.float32)
+    q = torch.tensor([grasp.joint_positions], dtype=torch.float32)
+    with torch.no_grad():
+        surf = hand.surface_points(q, m[None, :3, 3], m[None, :3, :3])[0].numpy()
+    out = {}
+    for link in range(16):
+        sel = (codes >> link) & 1 == 1
+        if sel.any():
+            d = np.linalg.norm(surf[link][:, None] - points_m[sel][None], axis=-1)
+            out[link] = float(d.min())
+    return out
+
+
+def test_outputs_are_valid(hand, canonical):
+    grasps = canonical
+    assert len(grasps) == 3 and [g.rank for g in grasps] == [0, 1, 2]
+    keys = [(not g.success, g.energy["total"]) for g in grasps]
+    assert keys == sorted(keys)  # successes first, then by energy
+    best = grasps[0]
+    assert best.success and best.reason is None
+    assert best.touch_satisfaction >= 0.9 and best.penetration_m <= 0.005
+    for g in grasps:
+        assert g.joint_names == list(hand.joint_names) and len(g.joint_names) == 22
+        assert g.joint_names[0] == "robot0:FFJ3" and g.real_joint_names[0] == "FFJ4"
+        assert len(g.actuator_names) == len(g.actuator_targets) == 20
+        assert len(g.real_actuator_names) == len(g.real_actuator_targets) == 20
+        q = torch.tensor([g.joint_positions], dtype=torch.float32)
+        assert (q >= hand.lower).all() and (q <= hand.upper).all()
+        assert hand.coupling_violation(q).max() <= 1e-5
+        for pose in (g.palm_pose, g.palm_pose_normalised, g.approach_pose):
+            quat, m = np.asarray(pose["quaternion_wxyz"]), np.asarray(pose["matrix"])
+            assert abs(np.linalg.norm(quat) - 1) < 1e-9
+            x, y, z, w = Rotation.from_matrix(m[:3, :3]).as_quat()
+            assert abs(abs(quat @ [w, x, y, z]) - 1) < 1e-9  # matrix rotation == quaternion
+            np.testing.assert_allclose(m[:3, 3], pose["position"])
+            np.testing.assert_allclose(m[3], [0, 0, 0, 1])
+            np.testing.assert_allclose(m[:3, :3] @ m[:3, :3].T, np.eye(3), atol=1e-9)
+        assert g.palm_pose["link"] == "robot0:palm" and g.palm_pose["units"] == "m"
+        # the approach pose: 6 cm back along the palm normal (-y), with the pre-grasp joints
+        palm = g.palm_matrix()
+        np.testing.assert_allclose(g.approach_matrix()[:3, 3] - palm[:3, 3], 0.06 * palm[:3, 1], atol=1e-6)
+        assert len(g.approach_pose["joint_positions"]) == 22
+        assert [d["hand_part"] for d in g.link_distances][:3] == ["thumb.distal", "thumb.middle", "thumb.proximal"]
+        assert all(d["distance_m"] is not None for d in g.link_distances if d["required"])
+        assert set(g.energy) >= {"attraction", "repulsion", "penetration", "self_collision", "total"}
+        assert 0 <= g.rotation_candidate["index"] < 24 and g.rotation_candidate["source"] == "heuristic"
+        assert g.timings["total"] > 0
+        assert Grasp.from_json(g.to_json()) == g
+
+
+def test_caller_frame_round_trip_rotated_moved_mm(hand, hammer, canonical):
+    lm, codes = hammer
+    moved, pose = _moved(lm)
+    # with the exact frame the optimiser sees the same object: the pose maps back onto the canonical one
+    frame = ObjectFrame(1e-3, pose[:3, :3].T, pose[:3, 3])
+    again = _run(hand, moved, codes, frame=frame)
+    ref, got = canonical[0], again[0]
+    np.testing.assert_allclose(got.palm_matrix(), pose @ ref.palm_matrix(), atol=3e-3)
+    np.testing.assert_allclose(got.palm_matrix(normalised=True), ref.palm_matrix(normalised=True), atol=3e-3)
+    np.testing.assert_allclose(got.joint_positions, ref.joint_positions, atol=0.03)
+    # with its own PCA frame (frame=None) the grasp differs, but posed in the caller's frame its
+    # required links touch their parts there
+    pca = _run(hand, moved, codes, units="mm")[0]
+    assert pca.success
+    samples = sample_surface(moved, codes, 4096, seed=1)
+    dist = _link_distances(hand, pca, samples["xyz"] * 1e-3, samples["touch_code"].astype(np.int64))
+    assert max(dist.values()) <= 0.011
+    reported = {d["bit"]: d["distance_m"] for d in pca.link_distances if d["required"]}
+    assert reported.keys() == dist.keys()
+
+
+def test_point_set_input_and_support_plane(hand, hammer):
+    lm, codes = hammer
+    s = sample_surface(lm, codes, 2048, seed=0)
+    rot = np.diag([1.0, -1.0, -1.0])  # caller frame: the hammer stands on its head (+z canonical)
+    points, normals = s["xyz"] @ rot.T, s["normal"] @ rot.T
+    floor = float(points[:, 2].min())  # the table under the head
+    grasps = _run(hand, (points, normals, s["touch_code"]), frame="canonical", support_plane_z=floor)
+    assert len(grasps) == 3
+    for g in grasps:
+        m = torch.tensor(g.palm_matrix(), dtype=torch.float32)
+        q = torch.tensor([g.joint_positions], dtype=torch.float32)
+        with torch.no_grad():
+            spheres = hand.sphere_points(q, m[None, :3, 3], m[None, :3, :3])[0]
+        lowest = (spheres[:, 2] - hand.sphere_radii).min().item()
+        assert lowest >= floor - 0.004, g.rank
+    assert grasps[0].success
+
+
+def test_rotation_prior_choice(hand, hammer):
+    lm, codes = hammer
+    prior = RotationPrior()
+    order, _ = prior.rank(sample_surface(lm, codes, 512, 0)["xyz"], sample_surface(lm, codes, 512, 0)["touch_code"],
+                          GRASP_TYPE)
+    grasps = _run(hand, lm, codes, frame="canonical", rotation_prior=prior, k=2, steps=(5, 5))
+    assert {g.rotation_candidate["source"] for g in grasps} == {"rotation_prior"}
+    default = _run(hand, lm, codes, frame="canonical", rotation_prior="default", k=1, steps=(5, 5))[0]
+    assert default.rotation_candidate["source"].startswith(("rotation_prior", "heuristic"))
+    given = _run(hand, lm, codes, frame="canonical", candidates=[5, 7], steps=(5, 5))
+    assert sorted(g.rotation_candidate["index"] for g in given) == [5, 7]
+    assert all(g.rotation_candidate["source"] == "given" for g in given)
+    assert order  # the prior ranks all 24
+
+
+def test_input_errors(hand, hammer):
+    lm, codes = hammer
+    with pytest.raises(SynthesisError, match="grasp_type"):
+        synthesize(lm, codes)
+    with pytest.raises(SynthesisError, match="touch_codes"):
+        synthesize(lm, None, GRASP_TYPE)
+    with pytest.raises(SynthesisError, match="frame"):
+        synthesize(lm, codes, GRASP_TYPE, frame="sideways")
+    with pytest.raises(ValueError, match="touch codes for"):
+        synthesize(lm, codes[:1], GRASP_TYPE, frame="canonical")
+    with pytest.raises(ValueError, match="across"):  # metres given as millimetres
+        synthesize(lm, codes, GRASP_TYPE, units="mm")
+    with pytest.raises(ValueError, match="every touch code is 0"):
+        synthesize(lm, [0] * len(codes), GRASP_TYPE, frame="canonical")
