@@ -4,22 +4,27 @@ An :class:`ObjectModel` lives in the *normalised* object frame (metres; see
 :mod:`ccfg.synthesis.object_frame`) and keeps the :class:`~ccfg.synthesis.object_frame.ObjectFrame`
 that maps it back to the caller's frame. It holds
 
-* ``points [N, 3]``, ``normals [N, 3]`` (outward unit), float32, in farthest-point order, so that any
-  prefix is an even subsample (the optimiser uses the first :data:`N_OPT_POINTS`, the final
-  measurements all ``N``);
-* ``codes [N]`` the 16-bit touch code of each point (int32) and ``part [N]`` the part index (or -1);
+* ``points [N, 3]``, ``normals [N, 3]`` (outward unit), float32, in farthest-point order (any prefix
+  is an even subsample; a mesh gives :data:`N_MODEL_POINTS` = 2048);
+* ``codes [N]`` the 16-bit touch code of each point (int32) and ``part [N]`` the part index;
 * per part: ``part_names``, ``part_codes``, ``part_centroids [P, 3]``;
 * per touch link ``l`` (bit order, :data:`ccfg.kg.touch_code.HAND_PARTS`): ``required [16]`` (some
-  point carries bit ``l``), ``region_centroid [16, 3]`` and the masks of :meth:`masks`.
+  point carries bit ``l``), ``region_centroid [16, 3]`` and the masks of :meth:`ObjectModel.masks`;
+* :meth:`ObjectModel.field`: the :class:`NearestField`, a grid of precomputed nearest-sample
+  indices (one channel for all samples, one per distinct attraction region and repulsion set), so
+  that the optimiser finds the nearest sample of any subset in O(1) per query point and never forms
+  a hand-by-object distance matrix. The grid covers the bounding box plus 3 cm; its cell is the
+  thinnest touched wall / 1.5, clamped to 2-6 mm, and coarsened to at most 40 000 nodes. Built once
+  per object (30-120 ms with scipy's KD-tree) and cached.
 
 Build one with :meth:`ObjectModel.from_mesh` (a :class:`~ccfg.kg.labelled_mesh.LabelledMesh` and one
 code per part), :meth:`ObjectModel.from_samples` (a sample cache of :mod:`ccfg.kg.sampling`) or
 :meth:`ObjectModel.from_points` (points, normals and per-point codes, any order).
 
-Repulsion set (:meth:`masks`): link ``l`` is kept away from the points whose bit ``l`` is 0 *and*
-that lie farther than :data:`REPEL_EXCLUSION_M` (1 cm) from every point of the link's own required
-region. The exclusion band lets a link that must touch part A next to part B sit at the seam; a link
-with no required region is repelled from the whole object.
+Repulsion sets (:meth:`ObjectModel.masks`): link ``l`` is kept away from the points whose bit ``l``
+is 0 *and* that lie farther than :data:`REPEL_EXCLUSION_M` (1 cm) from every point of the link's
+own required region. The exclusion band lets a link that must touch part A next to part B sit at the
+seam; a link with no required region is repelled from the whole object.
 """
 
 from __future__ import annotations

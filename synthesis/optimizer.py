@@ -21,18 +21,32 @@ Parameterisation
 
 Stages, steps and rates (Adam, betas 0.9/0.99; Adam moves a parameter by about its rate per step;
 cosine decay to 10 % over each stage)
+
 ===========================  ==========================  ==========================================
                              paper                       here (:class:`OptimizerConfig` defaults)
 ===========================  ==========================  ==========================================
-stage 1: pose only           100 steps, lr 1e-3          100 steps; translation 4 mm, rotation 0.04 rad
-stage 2: joints + pose       200 steps, lr 1e-3 joints,  200 steps; joints 0.03 of their range
+stage 1: pose only           100 steps, lr 1e-3          60 steps; translation 6 mm, rotation 0.06 rad
+stage 2: joints + pose       200 steps, lr 1e-3 joints,  150 steps; joints 0.03 of their range
                              1e-4 translation/rotation   (~0.05 rad), translation 1.5 mm,
                                                          rotation 0.015 rad
 ===========================  ==========================  ==========================================
 
 The paper's rates cannot close a hand in these units: 1e-3 rad per step moves a joint 0.2 rad in
-200 steps, 1e-4 m per step the palm 2 cm; here a joint can sweep its range 6 times and the palm can
-travel 40 cm in stage 1.
+200 steps, 1e-4 m per step the palm 2 cm. Fewer steps than the paper's held the quality on the
+catalog (best-of-8 success on 204 objects, 4 per category: 100 + 200 steps 91.5 %, 60 + 150 steps
+90 %, 50 + 100 steps 84 % on one seed) at 30 % less time.
+
+Speed (2 shared CPU cores, one torch thread, float32; ``ccfg bench grasp --rotation-prior none``:
+whole :func:`~ccfg.synthesis.synthesize.synthesize` calls on 10 bench objects x 5 runs, the object
+model prebuilt): one grasp p50 0.25 s (p90 0.26), a batch of 8 p50 0.39 s (p90 0.49); the
+optimiser alone 0.23 s / 0.36 s (paper's 100 + 200 steps: 0.35 s / 0.48 s). Building the object model
+costs another ~0.02 s of sampling plus 0.03-0.12 s for the nearest-sample grid (cached on the
+:class:`~ccfg.synthesis.object_model.ObjectModel`). A stage-2 step at batch 1 / 8: kinematics
+forward 0.23 / 0.35 ms, energy with gradient 0.3-0.47 / 0.6-0.76 ms (look-up 55 / 130 us,
+penetration 85 / 110, self-collision 35 / 120, attraction 50 / 55, repulsion 20 / 25, plane 20 / 40),
+kinematics backward 0.28 / 0.45 ms, chain rule and Adam 0.25 / 0.3 ms; a stage-1 step skips the
+kinematics (0.45 / 0.75 ms). A ``[B, H, N]`` distance matrix (the obvious nearest neighbour) alone cost
+0.5 / 3.4 ms for 340 hand points against just 512 object points, hence the grid.
 
 Loss weights (:class:`~ccfg.synthesis.losses.EnergyWeights`): attraction 1 (per link: thumb 1.0,
 index 0.8, middle 0.5, ring 0.2, little 0.2, palm 0.5; ``d + d^2 / 1 mm``), repulsion 0.5 (1 cm
@@ -58,7 +72,6 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from ccfg.kg import touch_code as tc
 from ccfg.models.rotation_prior import candidate_rotations
 
 from .losses import (
@@ -72,7 +85,7 @@ from .losses import (
     joint_limits,
     signed_distance,
 )
-from .object_model import ObjectModel
+from .object_model import REPEL_EXCLUSION_M, ObjectModel
 from .shadow_hand import ShadowHand
 
 #: A required link counts as touching when it is this close (m) to its region.
@@ -99,10 +112,10 @@ class OptimizerConfig:
     fraction ``u`` of each free joint's range.
     """
 
-    steps1: int = 100
-    steps2: int = 200
-    lr_translation1: float = 0.004
-    lr_rotation1: float = 0.04
+    steps1: int = 60
+    steps2: int = 150
+    lr_translation1: float = 0.006
+    lr_rotation1: float = 0.06
     lr_joints2: float = 0.03
     lr_translation2: float = 0.0015
     lr_rotation2: float = 0.015
@@ -231,7 +244,7 @@ class GraspOptimizer:
         self.hand, self.obj = hand, obj
         self.config = config or OptimizerConfig()
         self.layout = HandLayout.from_hand(hand, self.config.points_per_link)
-        self.field = obj.field(exclusion=0.01)
+        self.field = obj.field(exclusion=REPEL_EXCLUSION_M)
         plane_t = None if plane is None else (torch.as_tensor(plane[0], dtype=torch.float32), float(plane[1]))
         self.plane = plane_t
         self.energy = GraspEnergy(self.field, self.layout, self.config.weights, self.config.margin, plane_t)
@@ -411,7 +424,7 @@ class GraspOptimizer:
             surf = hand.surface_points(q, translation, rotation).numpy().astype(np.float64)  # [B,16,P,3]
             spheres = hand.sphere_points(q, translation, rotation).numpy().astype(np.float64)
         b = surf.shape[0]
-        attract, repel = obj.masks(0.01)
+        attract, repel = obj.masks(REPEL_EXCLUSION_M)
         pts = obj.points.numpy().astype(np.float64)
         link_d = np.full((b, 16), np.nan)
         clear_d = np.full((b, 16), np.nan)

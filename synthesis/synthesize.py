@@ -31,7 +31,6 @@ from __future__ import annotations
 import functools
 import time
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import torch

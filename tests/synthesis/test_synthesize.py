@@ -192,3 +192,23 @@ def test_input_errors(hand, hammer):
         synthesize(lm, codes, GRASP_TYPE, units="mm")
     with pytest.raises(ValueError, match="every touch code is 0"):
         synthesize(lm, [0] * len(codes), GRASP_TYPE, frame="canonical")
+
+
+def test_object_model_builders(hand, hammer):
+    from ccfg.synthesis.object_model import ObjectModel
+
+    lm, codes = hammer
+    from_mesh = ObjectModel.from_mesh(lm, codes, n_points=1024, seed=0)
+    cache = sample_surface(lm, codes, 1024, seed=0)
+    from_cache = ObjectModel.from_samples(cache, lm.part_names, codes)
+    torch.testing.assert_close(from_cache.points, from_mesh.points)
+    assert from_cache.part_names == from_mesh.part_names == tuple(lm.part_names)
+    assert from_cache.part_codes == tuple(codes)
+    head, handle = from_cache.part_centroids
+    assert head[2] > 0.09 and handle[2] < head[2]  # the head is at the top of the canonical hammer
+    assert from_cache.required.sum() == bin(codes[1]).count("1")
+    # a point set without parts gets one pseudo-part per distinct code
+    from_pts = ObjectModel.from_points(cache["xyz"], cache["normal"], cache["touch_code"], n_points=512)
+    assert from_pts.n_points == 512 and len(from_pts.part_names) == 2
+    grasps = synthesize(from_cache, grasp_type=GRASP_TYPE, k=1, steps=(5, 5), pregrasp=_pregrasp(hand))
+    assert len(grasps) == 1 and grasps[0].link_distances[3]["parts"] == ["handle"]
