@@ -33,8 +33,10 @@ stage 2: joints + pose       200 steps, lr 1e-3 joints,  150 steps; joints 0.03 
 
 The paper's rates cannot close a hand in these units: 1e-3 rad per step moves a joint 0.2 rad in
 200 steps, 1e-4 m per step the palm 2 cm. Fewer steps than the paper's held the quality on the
-catalog (best-of-8 success on 204 objects, 4 per category: 100 + 200 steps 91.5 %, 60 + 150 steps
-90 %, 50 + 100 steps 84 % on one seed) at 30 % less time.
+catalog at 30 % less time: success of the best of 8 on 204 generated objects (4 of each of the 51
+categories, ground-truth codes, no rotation prior): 100 + 200 steps 91.7 %, 60 + 150 steps 90.7 %
+(every required link within 1 cm: 92.2 %; 98.7 % of all required links), 50 + 100 steps 84 % (51
+objects).
 
 Speed (2 shared CPU cores, one torch thread, float32; ``ccfg bench grasp --rotation-prior none``:
 whole :func:`~ccfg.synthesis.synthesize.synthesize` calls on 10 bench objects x 5 runs, the object
