@@ -1,8 +1,8 @@
 """``ccfg bench grasp``: how long one grasp and a batch of 8 take, on a fixed set of test objects.
 
 Ten catalog test objects of different categories and grasp types are generated from their
-generators (no store needed). Per object, building the optimiser's object model (sampling and
-frame, "preprocessing") is timed apart; then, after one warm-up, each object is synthesised
+generators (no store needed). Per object, building the optimiser's object model (sampling, frame
+and the nearest-sample grid the energy looks points up in: "preprocessing") is timed apart; then, after one warm-up, each object is synthesised
 ``runs`` times with one candidate and with eight, and every run is timed whole (ranking the
 rotation candidates, both optimisation stages, evaluation). Reported: medians (p50) and p90 over
 all runs, and per object.
@@ -52,15 +52,18 @@ def _stats(times: list[float]) -> dict[str, float]:
 def bench_grasp(runs: int = 5, rotation_prior: str | None = "default",
                 progress: Callable[[int, int, str], None] | None = None) -> dict[str, Any]:
     """Time the synthesis of the bench objects; returns the JSON-able result."""
-    from ccfg.synthesis.synthesize import object_model, synthesize
+    from ccfg.synthesis.optimizer import GraspOptimizer
+    from ccfg.synthesis.synthesize import default_hand, object_model, synthesize
 
     torch.set_num_threads(1)
+    hand = default_hand()  # built once, outside the timings
     objects = bench_objects()
     pre, single, batch8 = [], [], []
     per_object: dict[str, Any] = {}
     for i, (key, lm, codes, grasp_type) in enumerate(objects):
         t0 = time.perf_counter()
         obj = object_model(lm, codes, frame="canonical")
+        GraspOptimizer(hand, obj)  # builds and caches the object's nearest-sample grid
         pre.append(time.perf_counter() - t0)
         times: dict[int, list[float]] = {1: [], 8: []}
         for k in (1, 8):

@@ -146,10 +146,27 @@ def report_markdown(report: dict[str, Any], bench: dict[str, Any] | None = None)
         for f in report["failures"]:
             lines.append(f"- {f['key']} ({f['grasp_type']}): {', '.join(f['links_far']) or 'contact ok'}; "
                          f"penetration {1000 * f['penetration_m']:.1f} mm")
+    lines += ["", "## Against the goals", "",
+              "| goal | measured |", "|---|---|",
+              f"| every required link within 1 cm in >= 90 % of grasps | {o['contact_rate']:.0%} |",
+              f"| penetration <= 5 mm | {o['penetration_ok_rate']:.0%} of grasps (median {o['median_penetration_mm']:.1f} mm, "
+              f"max {o['max_penetration_mm']:.1f} mm) |",
+              f"| no joint beyond its limits | {o['joints_within_limits_rate']:.0%} of grasps |"]
+    if bench:
+        lines += [f"| one grasp p50 <= 0.3 s (2 CPU cores; paper 0.65 s on a GPU) | {bench['single']['p50_s']:.3f} s |",
+                  f"| batch of 8 p50 <= 0.6 s | {bench['batch8']['p50_s']:.3f} s |"]
+    lines += ["", "Penetration is the optimiser's own estimate from oriented surface samples (the deepest hand "
+              "point or collision sphere behind the nearest sample's tangent plane); on walls thinner than the "
+              "nearest-sample grid cell (cups, glasses) it can take the wrong side, which is where most "
+              "penetration failures are. Made by `ccfg synthesis evaluate --per-category 3 --out "
+              "reports/grasp_synthesis.json --bench reports/grasp_bench.json` on the seed-0 catalog."]
     if bench:
         lines += ["", "## Speed (`ccfg bench grasp`)", "",
                   f"p50 one grasp: {bench['single']['p50_s']:.3f} s; batch of 8: {bench['batch8']['p50_s']:.3f} s "
                   f"(preprocessing per object, reported apart: p50 {bench['preprocess']['p50_s']:.3f} s); "
-                  f"{bench['machine']}."]
+                  f"{bench['machine']}; {bench['settings']['runs_per_object']} runs per object after "
+                  f"{bench['settings']['warmup_runs']} warm-up, 10 objects, rotation prior "
+                  f"{bench['settings']['rotation_prior']}. Made by `ccfg bench grasp --runs 5 --out "
+                  "reports/grasp_bench.json`."]
     return "\n".join(lines) + "\n"
 
