@@ -132,8 +132,8 @@ def report_markdown(report: dict[str, Any], bench: dict[str, Any] | None = None)
     ]
 
     def row(name: str, s: dict[str, Any]) -> str:
-        return (f"| {name} | {s['objects']} | {s['contact_rate']:.0%} | {s['penetration_ok_rate']:.0%} | "
-                f"{s['joints_within_limits_rate']:.0%} | {s['all_criteria_rate']:.0%} | "
+        return (f"| {name} | {s['objects']} | {s['contact_rate']:.1%} | {s['penetration_ok_rate']:.1%} | "
+                f"{s['joints_within_limits_rate']:.1%} | {s['all_criteria_rate']:.1%} | "
                 f"{s['median_penetration_mm']:.1f} | {s['max_penetration_mm']:.1f} | {s['median_seconds']:.2f} |")
 
     lines.append(row("**all**", o))
@@ -148,8 +148,8 @@ def report_markdown(report: dict[str, Any], bench: dict[str, Any] | None = None)
                          f"penetration {1000 * f['penetration_m']:.1f} mm")
     lines += ["", "## Against the goals", "",
               "| goal | measured |", "|---|---|",
-              f"| every required link within 1 cm in >= 90 % of grasps | {o['contact_rate']:.0%} |",
-              f"| penetration <= 5 mm | {o['penetration_ok_rate']:.0%} of grasps (median {o['median_penetration_mm']:.1f} mm, "
+              f"| every required link within 1 cm in >= 90 % of grasps | {o['contact_rate']:.1%} |",
+              f"| penetration <= 5 mm | {o['penetration_ok_rate']:.1%} of grasps (median {o['median_penetration_mm']:.1f} mm, "
               f"max {o['max_penetration_mm']:.1f} mm) |",
               f"| no joint beyond its limits | {o['joints_within_limits_rate']:.0%} of grasps |"]
     if bench:

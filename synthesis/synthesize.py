@@ -22,7 +22,8 @@ Rotation candidates: with ``rotation_prior=None`` the 24 axis-aligned palm rotat
 rigidly in front of the touched parts and slid in along its approach axis; the lowest energy along
 the slide, ~8 ms for all 24); ``"default"`` uses the checkpoint ``models/weights/rotation_prior.pt``
 when it exists (else the heuristic, noted in ``rotation_candidate.source``); a path or a loaded
-:class:`~ccfg.models.rotation_prior.RotationPrior` is used directly. With a support plane, candidates
+:class:`~ccfg.models.rotation_prior.RotationPrior` is used directly. With a prior, R0 is the prior's
+first choice and the other K - 1 candidates follow the heuristic's ranking (:func:`prior_first`). With a support plane, candidates
 approaching from below the table go last.
 """
 
@@ -119,29 +120,47 @@ def _support_plane(obj: ObjectModel, z) -> tuple[np.ndarray, float] | None:
     return normal, float(normal @ point)
 
 
+def prior_first(prior_order: list[int], heuristic_order: list[int]) -> list[int]:
+    """R0 = the prior's first choice, then the geometric heuristic's ranking.
+
+    Measured on 147 catalog test objects (best of 8, contact criterion): heuristic order 93.2 %,
+    prior order 89.8 %, the two interleaved 89.8 %; the prior's *first* pick succeeds more often than
+    the heuristic's (72 % vs 56 % on the rotation-label validation set, models/weights/README.md).
+    """
+    return [prior_order[0]] + [c for c in heuristic_order if c != prior_order[0]]
+
+
 def _rank_candidates(opt: GraspOptimizer, q_pre: torch.Tensor, obj: ObjectModel, grasp_type: str,
-                     rotation_prior, plane) -> tuple[list[int], np.ndarray, str]:
-    """``(order best first, score per candidate, source)``."""
+                     rotation_prior, plane, k: int = 1) -> tuple[list[int], np.ndarray, str]:
+    """``(order best first, score per candidate, source)``.
+
+    ``"default"`` uses the committed prior where it was measured to help: for a single candidate
+    (its first pick succeeds more often, 72 % vs 56 %); a batch (``k > 1``) keeps the heuristic's
+    top-K, which gave the better best-of-8 (contact 93.2 % vs 88.4 % with the prior's R0 first on 147
+    test objects, seed 0; 92.5 % vs 90.5 % at seed 1). An explicit prior is always used for R0.
+    """
     prior = None
     source = "heuristic"
     if isinstance(rotation_prior, RotationPrior):
         prior = rotation_prior
     elif rotation_prior == "default":
-        if DEFAULT_PRIOR_PATH.is_file():
+        if not DEFAULT_PRIOR_PATH.is_file():
+            source = "heuristic (no rotation-prior checkpoint)"
+        elif k == 1:
             prior = _load_prior(str(DEFAULT_PRIOR_PATH))
         else:
-            source = "heuristic (no rotation-prior checkpoint)"
+            source = "heuristic (batch; the default prior picks R0 for single-candidate requests)"
     elif isinstance(rotation_prior, (str, Path)):
         prior = _load_prior(str(rotation_prior))
     elif rotation_prior is not None:
         raise SynthesisError("rotation_prior must be None, 'default', a checkpoint path or a RotationPrior")
+    score = opt.score_candidates(q_pre).numpy().astype(np.float64)
+    order = [int(i) for i in np.argsort(score, kind="stable")]
     if prior is not None:
         normal = obj.normals.numpy() if prior.config.use_normals else None
-        order, probs = prior.rank(obj.points.numpy(), obj.codes.numpy(), grasp_type, normal)
-        score, source = -np.asarray(probs), "rotation_prior"
-    else:
-        score = opt.score_candidates(q_pre).numpy().astype(np.float64)
-        order = [int(i) for i in np.argsort(score, kind="stable")]
+        prior_order, probs = prior.rank(obj.points.numpy(), obj.codes.numpy(), grasp_type, normal)
+        order = prior_first(prior_order, order)
+        score, source = -np.asarray(probs), "rotation_prior (R0) + heuristic"
     if plane is not None:
         from ccfg.models.rotation_prior import candidate_rotations
 
@@ -205,7 +224,7 @@ def synthesize(mesh_or_points, touch_codes=None, grasp_type: str | None = None, 
             raise SynthesisError("candidates must be indices 0..23")
         order, score, source = cands, np.zeros(24), "given"
     else:
-        order, score, source = _rank_candidates(opt, q_pre, obj, grasp_type, rotation_prior, plane)
+        order, score, source = _rank_candidates(opt, q_pre, obj, grasp_type, rotation_prior, plane, k)
         cands = [order[i % len(order)] for i in range(k)]
     jitter = torch.full((len(cands),), cfg.jitter_rotation)
     jitter[0] = 0.0

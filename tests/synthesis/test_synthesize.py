@@ -169,9 +169,11 @@ def test_rotation_prior_choice(hand, hammer):
     order, _ = prior.rank(sample_surface(lm, codes, 512, 0)["xyz"], sample_surface(lm, codes, 512, 0)["touch_code"],
                           GRASP_TYPE)
     grasps = _run(hand, lm, codes, frame="canonical", rotation_prior=prior, k=2, steps=(5, 5))
-    assert {g.rotation_candidate["source"] for g in grasps} == {"rotation_prior"}
+    assert {g.rotation_candidate["source"] for g in grasps} == {"rotation_prior (R0) + heuristic"}
     default = _run(hand, lm, codes, frame="canonical", rotation_prior="default", k=1, steps=(5, 5))[0]
     assert default.rotation_candidate["source"].startswith(("rotation_prior", "heuristic"))
+    batch = _run(hand, lm, codes, frame="canonical", rotation_prior="default", k=2, steps=(5, 5))
+    assert all(g.rotation_candidate["source"].startswith("heuristic") for g in batch)
     given = _run(hand, lm, codes, frame="canonical", candidates=[5, 7], steps=(5, 5))
     assert sorted(g.rotation_candidate["index"] for g in given) == [5, 7]
     assert all(g.rotation_candidate["source"] == "given" for g in given)
@@ -212,3 +214,9 @@ def test_object_model_builders(hand, hammer):
     assert from_pts.n_points == 512 and len(from_pts.part_names) == 2
     grasps = synthesize(from_cache, grasp_type=GRASP_TYPE, k=1, steps=(5, 5), pregrasp=_pregrasp(hand))
     assert len(grasps) == 1 and grasps[0].link_distances[3]["parts"] == ["handle"]
+
+
+def test_prior_picks_r0_then_the_heuristic_ranks():
+    from ccfg.synthesis.synthesize import prior_first
+    assert prior_first([3, 1, 2], [0, 3, 1, 2]) == [3, 0, 1, 2]
+    assert prior_first([5, 4], [4, 5, 6]) == [5, 4, 6]
