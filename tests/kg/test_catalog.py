@@ -112,8 +112,12 @@ def test_other_build_parameters_are_refused(built):
 
 @pytest.mark.slow
 def test_full_catalog(tmp_path, make_store):
+    from pathlib import Path
     engine = make_store(tmp_path)
-    build_catalog(engine, tmp_path, seed=0, scale=1.0, workers=2)
+    fp = build_catalog(engine, tmp_path, seed=0, scale=1.0, workers=2)
+    # same seed and pinned versions -> the very meshes the committed rotation prior was trained on
+    sidecar = Path(__file__).resolve().parents[2] / "models" / "weights" / "rotation_prior.json"
+    assert fp["sha256"] == json.loads(sidecar.read_text())["catalog_fingerprint"]
     with db.session_scope(engine) as s:
         st = catalog_stats(s)
     assert {k: st[k] for k in ("objects", "categories", "train_objects", "test_objects",
