@@ -8,13 +8,13 @@ from pathlib import Path
 from typing import Annotated, Optional
 
 import typer
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
 from ccfg.kg import db
 from ccfg.kg.catalog import build_catalog, catalog_stats
 from ccfg.kg.catalog_io import export_dir, import_dir
 from ccfg.kg.ontology import default_ontology
 from ccfg.kg.ontology_store import load_into
+from ccfg.kg.progress import progress_bar
 from ccfg.kg.settings import get_settings
 
 catalog_app = typer.Typer(help="The procedural object catalog.", no_args_is_help=True)
@@ -40,14 +40,7 @@ def build(
         raise typer.BadParameter("must be > 0", param_hint="--scale")
     engine = prepared_engine()
     t0 = time.perf_counter()
-    columns = (TextColumn("catalog"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-               TimeRemainingColumn(), TextColumn("{task.description}"))
-    with Progress(*columns, transient=False) as bar:
-        task = bar.add_task("", total=None)
-
-        def progress(done: int, total: int, key: str) -> None:
-            bar.update(task, completed=done, total=total, description=key)
-
+    with progress_bar("catalog") as progress:
         fp = build_catalog(engine, get_settings().home, seed=seed, scale=scale, workers=workers, progress=progress)
     typer.echo(f"catalog: {fp['objects']} objects, fingerprint {fp['sha256'][:16]}…, "
                f"{time.perf_counter() - t0:.1f} s")

@@ -38,7 +38,6 @@ import math
 import shlex
 import sys
 import time
-from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from datetime import datetime, timezone
 from pathlib import Path
@@ -49,12 +48,12 @@ import torch
 import typer
 
 from ccfg.kg.errors import CcfgError
+from ccfg.kg.progress import ProgressFn
 from ccfg.kg.sampling import load_samples
 from ccfg.models.rotation_prior import (
     N_CANDIDATES,
     RotationPrior,
     RotationPriorConfig,
-    normalise_points,
     top_k_accuracy,
     touch_bits_torch,
 )
@@ -370,9 +369,6 @@ def sidecar_path(out: Path) -> Path:
 # ------------------------------------------------------------------------------------ train
 
 
-ProgressFn = Callable[[int, int, str], None]
-
-
 def train_rotation_prior(labels: Path | str, out: Path | str, fingerprint: str,
                          model_config: RotationPriorConfig | None = None,
                          train_config: TrainConfig | None = None,
@@ -491,7 +487,7 @@ def train_cmd(
     quiet: Annotated[Optional[bool], typer.Option("--quiet", help="no progress bar")] = False,
 ) -> None:
     """Train the rotation prior and write the checkpoint and its .json sidecar."""
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+    from ccfg.kg.progress import progress_bar
 
     command = "ccfg rotation-prior " + " ".join(shlex.quote(a) for a in sys.argv[sys.argv.index("train"):]) \
         if "train" in sys.argv else None
@@ -501,14 +497,7 @@ def train_cmd(
                            patience=patience, target=target, tau=tau, threads=threads)
         tcfg.check()
         load_labels(labels, mcfg.grasp_types)  # report a bad file before any progress bar is drawn
-        columns = (TextColumn("rotation prior"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                   TimeRemainingColumn(), TextColumn("{task.description}"))
-        with Progress(*columns, transient=False, disable=bool(quiet)) as bar:
-            task = bar.add_task("", total=None)
-
-            def progress(step: int, total: int, desc: str) -> None:
-                bar.update(task, completed=step, total=total, description=desc)
-
+        with progress_bar("rotation prior", disable=bool(quiet)) as progress:
             side = train_rotation_prior(labels, out, fingerprint, mcfg, tcfg, progress=progress, command=command)
     except CcfgError as exc:
         typer.echo(f"error: {exc}", err=True)

@@ -11,6 +11,7 @@ import typer
 
 from ccfg.kg.errors import CcfgError
 from ccfg.kg.labelled_mesh import LabelledMesh
+from ccfg.kg.progress import progress_bar
 from ccfg.synthesis.inputs import GraspInput, GraspInputError, from_mesh_file, from_store
 from ccfg.synthesis.object_frame import UNIT_SCALE
 
@@ -111,15 +112,6 @@ synthesis_app = typer.Typer(help="Grasp-synthesis tooling: rotation labels, eval
 bench_app = typer.Typer(help="Speed benchmarks (JSON out).", no_args_is_help=True)
 
 
-def _progress(label: str):
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-    bar = Progress(TextColumn(label), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                   TextColumn("{task.description}"), transient=False)
-    task = bar.add_task("", total=None)
-    return bar, lambda done, total, key: bar.update(task, completed=done, total=total, description=key)
-
-
 @synthesis_app.command("label-rotations")
 def label_rotations_cmd(
     out: Annotated[Path, typer.Option("--out", help="JSONL labels file (appended to; resumable)")] = Path(
@@ -130,8 +122,7 @@ def label_rotations_cmd(
     """Run the optimiser from all 24 candidate rotations on training objects; write the best per object."""
     from ccfg.synthesis.label_rotations import label_rotations
 
-    bar, progress = _progress("labels")
-    with bar:
+    with progress_bar("labels") as progress:
         added = label_rotations(out, per_category=per_category, seed=seed, progress=progress)
     typer.echo(f"{out}: {added} object(s) labelled")
 
@@ -147,8 +138,7 @@ def evaluate_cmd(
     """Contact, penetration and limits of the best grasp on catalog test objects (ground-truth codes)."""
     from ccfg.synthesis.evaluate import evaluate, report_markdown
 
-    bar, progress = _progress("evaluate")
-    with bar:
+    with progress_bar("evaluate") as progress:
         report = evaluate(per_category, candidates, rotation_prior=None if rotation_prior == "none" else rotation_prior,
                           progress=progress)
     bench = json.loads(bench_json.read_text()) if bench_json else None
@@ -167,12 +157,12 @@ def figure_cmd(
     candidates: Annotated[int, typer.Option(min=1)] = 8,
 ) -> None:
     """Render the best grasp on the first test object of each category."""
-    from ccfg.synthesis.evaluate import test_keys
+    from ccfg.kg.catalog import first_objects
     from ccfg.synthesis.figure import grasp_sheet
 
     names = [c.strip() for c in categories.split(",") if c.strip()]
     entries = []
-    for key, _, _ in test_keys(1, names):
+    for key, _, _ in first_objects("test", 1, names):
         gi = from_store(key)
         entries.append((gi, grasp_request(gi, candidates, 0)[0]))
     grasp_sheet(entries, out)
