@@ -231,3 +231,32 @@ def catalog_stats(session: Session) -> dict[str, Any]:
         "fingerprint": store.get_meta(session, FINGERPRINT_META),
         "per_category": {c: per[c] for c in order},
     }
+
+
+def first_objects(split: str, per_category: int, categories: list[str] | None = None,
+                  engine: Engine | None = None) -> list[tuple[str, str, str]]:
+    """``(key, category, category split)`` of the first ``per_category`` catalog objects of ``split``
+    in every category (or those of ``categories``), in ontology then key order."""
+    from ccfg.kg.db import make_engine
+
+    own = engine is None
+    engine = make_engine() if own else engine
+    try:
+        with session_scope(engine) as s:
+            rows = s.execute(
+                sa.select(store.Object.key, store.Category.name, store.Category.split)
+                .join(store.Category).where(store.Object.split == split, store.Object.source == "catalog")
+                .order_by(store.Category.position, store.Object.key)
+            ).all()
+    finally:
+        if own:
+            engine.dispose()
+    taken: dict[str, int] = {}
+    out = []
+    for key, cat, cat_split in rows:
+        if (categories is None or cat in categories) and taken.get(cat, 0) < per_category:
+            taken[cat] = taken.get(cat, 0) + 1
+            out.append((key, cat, cat_split))
+    if not out:
+        raise CatalogError(f"no {split} objects in the store: run `ccfg catalog build` first")
+    return out

@@ -14,38 +14,13 @@ from collections import defaultdict
 from collections.abc import Callable
 from typing import Any
 
-import sqlalchemy as sa
 import torch
 
-from ccfg.kg import store
-from ccfg.kg.db import make_engine, session_scope
-from ccfg.kg.errors import CcfgError
+from ccfg.kg.catalog import first_objects
 from ccfg.synthesis.inputs import from_store
 
 CONTACT_M = 0.01
 PENETRATION_M = 0.005
-
-
-def test_keys(per_category: int, categories: list[str] | None = None) -> list[tuple[str, str, str]]:
-    """``(key, category, category split)`` of the first test objects of each category."""
-    engine = make_engine()
-    try:
-        with session_scope(engine) as s:
-            q = (sa.select(store.Object.key, store.Category.name, store.Category.split)
-                 .join(store.Category).where(store.Object.split == "test", store.Object.source == "catalog")
-                 .order_by(store.Category.position, store.Object.key))
-            rows = s.execute(q).all()
-    finally:
-        engine.dispose()
-    taken: dict[str, int] = defaultdict(int)
-    out = []
-    for key, cat, split in rows:
-        if (categories is None or cat in categories) and taken[cat] < per_category:
-            taken[cat] += 1
-            out.append((key, cat, split))
-    if not out:
-        raise CcfgError("no test objects in the store: run `ccfg catalog build` first")
-    return out
 
 
 def judge(grasp: Any) -> dict[str, Any]:
@@ -89,7 +64,7 @@ def evaluate(per_category: int = 2, k: int = 8, seed: int = 0, categories: list[
     """Run the evaluation; returns the report (overall, per grasp type, per split, per object)."""
     from ccfg.synthesis.synthesize import synthesize
 
-    keys = test_keys(per_category, categories)
+    keys = first_objects("test", per_category, categories)
     rows = []
     for i, (key, cat, split) in enumerate(keys):
         gi = from_store(key)

@@ -18,39 +18,11 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-import sqlalchemy as sa
-
-from ccfg.kg import store
-from ccfg.kg.catalog import samples_path
-from ccfg.kg.db import make_engine, session_scope
-from ccfg.kg.errors import CcfgError
+from ccfg.kg.catalog import first_objects, samples_path
 from ccfg.kg.settings import get_settings
 from ccfg.synthesis.inputs import from_store
 
 N_CANDIDATES = 24
-
-
-def training_keys(per_category: int) -> list[str]:
-    """The first ``per_category`` training objects of every seen category, in key order."""
-    engine = make_engine()
-    try:
-        with session_scope(engine) as s:
-            rows = s.execute(
-                sa.select(store.Object.key, store.Category.name)
-                .join(store.Category).where(store.Object.split == "train", store.Object.source == "catalog")
-                .order_by(store.Category.position, store.Object.key)
-            ).all()
-    finally:
-        engine.dispose()
-    if not rows:
-        raise CcfgError("no training objects in the store: run `ccfg catalog build` first")
-    taken: dict[str, int] = {}
-    keys = []
-    for key, cat in rows:
-        if taken.get(cat, 0) < per_category:
-            taken[cat] = taken.get(cat, 0) + 1
-            keys.append(key)
-    return keys
 
 
 def drop_partial_line(path: Path) -> None:
@@ -100,7 +72,7 @@ def label_object(key: str, seed: int = 0, steps: int | None = None) -> dict:
 def label_rotations(out: Path, per_category: int = 4, seed: int = 0, steps: int | None = None,
                     progress: Callable[[int, int, str], None] | None = None) -> int:
     """Label the selected training objects into ``out`` (resuming); returns how many were added."""
-    keys = training_keys(per_category)
+    keys = [key for key, _, _ in first_objects("train", per_category)]
     drop_partial_line(out)
     have = done_keys(out)
     todo = [k for k in keys if k not in have]

@@ -300,8 +300,6 @@ def saw(rng: np.random.Generator) -> Generated:
         ho = np.array([[-hw / 2, 0.0], [hw / 2 - 0.01, 0.0], [hw / 2 + 0.005, hh * 0.35], [hw / 2, hh],
                        [-hw / 2 + 0.015, hh + 0.005], [-hw / 2 - 0.012, hh * 0.55]])
         hole = np.array([[-hw / 2 + 0.028, 0.022], [hw / 2 - 0.03, 0.022], [hw / 2 - 0.02, hh - 0.028], [-hw / 2 + 0.03, hh - 0.03]])
-        import manifold3d as mf
-
         cs = b.round_outline(ho, 0.012) - b.round_outline(hole, 0.009)
         asm.add("handle", b.plate(cs, 0.022))
     else:
