@@ -10,7 +10,6 @@ import numpy as np
 import typer
 
 from ccfg.kg.errors import CcfgError
-from ccfg.kg.labelled_mesh import LabelledMesh
 from ccfg.kg.progress import progress_bar
 from ccfg.synthesis.inputs import GraspInput, GraspInputError, from_mesh_file, from_store
 from ccfg.synthesis.object_frame import UNIT_SCALE
@@ -29,23 +28,6 @@ def parse_support_plane(text: str | None) -> float | None:
         raise GraspInputError(f"--support-plane must look like z=0.0, got {text!r}") from None
 
 
-def in_metres(gi: GraspInput) -> LabelledMesh:
-    """The input mesh in the caller's frame, scaled to metres (the frame every answer is given in)."""
-    import trimesh
-
-    mesh = trimesh.Trimesh(gi.mesh.mesh.vertices * UNIT_SCALE[gi.units], gi.mesh.mesh.faces, process=False)
-    return LabelledMesh(mesh, gi.mesh.face_part, gi.mesh.part_names)
-
-
-def grasp_request(gi: GraspInput, k: int, seed: int, support_plane_z: float | None = None,
-                  rotation_prior: str | None = "default", steps: int | None = None) -> list[Any]:
-    """Run :func:`~ccfg.synthesis.synthesize.synthesize` on a grasp input."""
-    from ccfg.synthesis.synthesize import synthesize
-
-    return synthesize(gi.mesh, gi.touch_codes, gi.grasp_type, k=k, seed=seed, frame=gi.frame, units=gi.units,
-                      rotation_prior=rotation_prior, support_plane_z=support_plane_z, steps=steps)
-
-
 def grasp_document(gi: GraspInput, grasps: list[Any]) -> dict[str, Any]:
     """The JSON answer: the object, then the grasps best first."""
     return {
@@ -61,7 +43,7 @@ def render_outputs(gi: GraspInput, grasp: Any, png: Path | None, glb: Path | Non
     from ccfg.synthesis.scene import export_grasp_glb, render_grasp_png
     from ccfg.synthesis.synthesize import default_hand
 
-    hand, lm = default_hand(), in_metres(gi)
+    hand, lm = default_hand(), gi.mesh_in_metres()
     args = (hand, grasp.q(), grasp.palm_matrix(), lm, gi.touch_codes)
     title = f"{gi.name} ({gi.category}, {gi.grasp_type} grasp): " + (
         "success" if grasp.success else f"FAILED: {grasp.reason}")
@@ -94,7 +76,8 @@ def grasp(
         raise GraspInputError(f"--units must be m or mm, got {units!r}")
     gi = from_store(object_key) if object_key else from_mesh_file(mesh, category, units)
     prior = None if rotation_prior == "none" else rotation_prior
-    grasps = grasp_request(gi, candidates, seed, parse_support_plane(support_plane), prior)
+    grasps = gi.synthesize(k=candidates, seed=seed, rotation_prior=prior,
+                            support_plane_z=parse_support_plane(support_plane))
     best = grasps[0]
     if render or scene:
         render_outputs(gi, best, render, scene)
@@ -164,7 +147,7 @@ def figure_cmd(
     entries = []
     for key, _, _ in first_objects("test", 1, names):
         gi = from_store(key)
-        entries.append((gi, grasp_request(gi, candidates, 0)[0]))
+        entries.append((gi, gi.synthesize(k=candidates, seed=0, rotation_prior="default")[0]))
     grasp_sheet(entries, out)
     typer.echo(f"wrote {out} ({len(entries)} grasps)")
 

@@ -62,15 +62,12 @@ def evaluate(per_category: int = 2, k: int = 8, seed: int = 0, categories: list[
              rotation_prior: str | None = "default",
              progress: Callable[[int, int, str], None] | None = None) -> dict[str, Any]:
     """Run the evaluation; returns the report (overall, per grasp type, per split, per object)."""
-    from ccfg.synthesis.synthesize import synthesize
-
     keys = first_objects("test", per_category, categories)
     rows = []
     for i, (key, cat, split) in enumerate(keys):
         gi = from_store(key)
         t0 = time.perf_counter()
-        best = synthesize(gi.mesh, gi.touch_codes, gi.grasp_type, k=k, seed=seed, frame=gi.frame,
-                          rotation_prior=rotation_prior)[0]
+        best = gi.synthesize(k=k, seed=seed, rotation_prior=rotation_prior)[0]
         row = {"key": key, "category": cat, "split": split, "grasp_type": gi.grasp_type,
                "seconds": time.perf_counter() - t0, **judge(best)}
         rows.append(row)

@@ -21,13 +21,12 @@ def grasp_sheet(entries: list[tuple[Any, Any]], out: Path, views: tuple[str, ...
 
     The PNG shows the gymnasium-robotics hand meshes, so their licence is written beside it.
     """
-    from ccfg.synthesis.cli import in_metres
     from ccfg.synthesis.synthesize import default_hand
 
     hand = default_hand()
     images, labels, codes = [], [], set()
     for gi, g in entries:
-        lm = in_metres(gi)
+        lm = gi.mesh_in_metres()
         pose = g.palm_matrix()
         pieces = grasp_pieces(hand, g.q(), pose, lm, gi.touch_codes)
         codes |= {int(gi.touch_codes[k]) for k in np.unique(lm.face_part)}

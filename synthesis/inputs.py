@@ -9,8 +9,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import sqlalchemy as sa
+import trimesh
 
 from ccfg.kg import store
 from ccfg.kg.db import make_engine, session_scope
@@ -18,6 +20,7 @@ from ccfg.kg.errors import CcfgError
 from ccfg.kg.labelled_mesh import LabelledMesh, PlyError, read_ply
 from ccfg.kg.ontology import default_ontology
 from ccfg.kg.settings import get_settings
+from ccfg.synthesis.object_frame import UNIT_SCALE
 
 
 class GraspInputError(CcfgError):
@@ -45,6 +48,17 @@ class GraspInput:
     grasp_type: str
     units: str = "m"
     frame: str | None = None
+
+    def synthesize(self, **kwargs: Any) -> list[Any]:
+        """:func:`~ccfg.synthesis.synthesize.synthesize` on this object (``kwargs``: k, seed, ...)."""
+        from ccfg.synthesis.synthesize import synthesize
+
+        return synthesize(self.mesh, self.touch_codes, self.grasp_type, frame=self.frame, units=self.units, **kwargs)
+
+    def mesh_in_metres(self) -> LabelledMesh:
+        """The mesh in the caller's frame, scaled to metres (the frame every answer is given in)."""
+        mesh = trimesh.Trimesh(self.mesh.mesh.vertices * UNIT_SCALE[self.units], self.mesh.mesh.faces, process=False)
+        return LabelledMesh(mesh, self.mesh.face_part, self.mesh.part_names)
 
 
 def _category(name: str | None) -> str:

@@ -48,12 +48,9 @@ def done_keys(path: Path) -> set[str]:
 
 def label_object(key: str, seed: int = 0, steps: int | None = None) -> dict:
     """Run all 24 candidates on one stored object; returns its label line (a dict)."""
-    from ccfg.synthesis.synthesize import synthesize
-
     gi = from_store(key)
     t0 = time.perf_counter()
-    grasps = synthesize(gi.mesh, gi.touch_codes, gi.grasp_type, seed=seed, frame=gi.frame,
-                        candidates=list(range(N_CANDIDATES)), steps=steps)
+    grasps = gi.synthesize(seed=seed, candidates=list(range(N_CANDIDATES)), steps=steps)
     energies: list[float | None] = [None] * N_CANDIDATES
     success = [False] * N_CANDIDATES
     for g in grasps:
