@@ -26,11 +26,10 @@ from sqlalchemy.engine import Engine
 from ccfg.kg import store
 from ccfg.kg.catalog import CatalogError, Made, Task, existing_keys, insert_object, part_rows, write_object_files
 from ccfg.kg.db import session_scope
-from ccfg.kg.labelled_mesh import LabelledMesh, PlyError, read_ply
+from ccfg.kg.labelled_mesh import UNIT_SCALE, LabelledMesh, PlyError, read_ply
 from ccfg.kg.ontology import Category, default_ontology
 
 MESH_SUFFIXES = (".ply", ".obj", ".stl", ".off", ".glb")
-UNIT_SCALE = {"m": 1.0, "mm": 0.001}
 #: An imported object's longest extent may lie this factor outside its category's size range.
 SIZE_SLACK = 2.0
 

@@ -32,6 +32,8 @@ import trimesh
 from ccfg.kg.errors import CcfgError
 
 PLY_MAGIC_COMMENT = "ccfg labelled_mesh 1"
+#: Length units a caller may give meshes in, and their factor to metres.
+UNIT_SCALE: dict[str, float] = {"m": 1.0, "mm": 1e-3}
 
 _PLY_TYPES = {
     "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": "i2", "int16": "i2",
