@@ -1,6 +1,6 @@
 """Alembic environment of the ccfg store.
 
-Run programmatically by :mod:`ccfg.kg.db`, which hands over an open connection in
+Run programmatically by :mod:`ccfg.kg.store.db`, which hands over an open connection in
 ``config.attributes["connection"]``; from the ``alembic`` command line (``alembic -c
 migrations/alembic.ini ...``) it connects to ``CCFG_DATABASE_URL`` (the settings' database).
 """
@@ -11,7 +11,8 @@ from alembic import context
 from sqlalchemy import pool
 from sqlalchemy.engine import Connection
 
-from ccfg.kg import db, store
+from ccfg.kg import store
+from ccfg.kg.store import db
 from ccfg.kg.settings import get_settings
 
 config = context.config

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from fastapi import FastAPI
 
-from ccfg.kg.db import make_engine
+from ccfg.kg.store.db import make_engine
 from ccfg.kg.settings import Settings, get_settings
 from ccfg.service import problems
 from ccfg.service.routes import catalog, health, ontology

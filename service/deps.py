@@ -9,7 +9,7 @@ from fastapi import Depends, Request
 from sqlalchemy.engine import Engine
 from sqlalchemy.orm import Session
 
-from ccfg.kg.db import session_scope
+from ccfg.kg.store.db import session_scope
 from ccfg.kg.settings import Settings
 
 

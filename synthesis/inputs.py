@@ -15,9 +15,9 @@ import sqlalchemy as sa
 import trimesh
 
 from ccfg.kg import store
-from ccfg.kg.db import make_engine, session_scope
+from ccfg.kg.store.db import make_engine, session_scope
 from ccfg.kg.errors import CcfgError
-from ccfg.kg.labelled_mesh import LabelledMesh, PlyError, read_ply
+from ccfg.kg.mesh.labelled import LabelledMesh, PlyError, read_ply
 from ccfg.kg.ontology import default_ontology
 from ccfg.kg.settings import get_settings
 from ccfg.synthesis.object_frame import UNIT_SCALE

@@ -54,8 +54,8 @@ from torch import Tensor
 
 from ccfg.kg import touch_code as tc
 
-from .object_model import NearestField
-from .shadow_hand import ShadowHand
+from ccfg.synthesis.object_model import NearestField
+from ccfg.synthesis.hand.shadow_hand import ShadowHand
 
 #: Attraction weight of each finger (lineage: thumb 10, index 8, middle 5, ring 2, little 2) and of
 #: the palm, divided by 10.

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ccfg.kg.errors import CcfgError
-from ccfg.kg.labelled_mesh import UNIT_SCALE
+from ccfg.kg.mesh.labelled import UNIT_SCALE
 
 #: Longest extent (m) of an object a Shadow hand can grasp: a 1 cm bead to a 1 m tool.
 MIN_EXTENT_M, MAX_EXTENT_M = 0.01, 1.0

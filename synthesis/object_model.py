@@ -17,8 +17,8 @@ that maps it back to the caller's frame. It holds
   thinnest touched wall / 1.5, clamped to 2-6 mm, and coarsened to at most 40 000 nodes. Built once
   per object (30-120 ms with scipy's KD-tree) and cached.
 
-Build one with :meth:`ObjectModel.from_mesh` (a :class:`~ccfg.kg.labelled_mesh.LabelledMesh` and one
-code per part), :meth:`ObjectModel.from_samples` (a sample cache of :mod:`ccfg.kg.sampling`) or
+Build one with :meth:`ObjectModel.from_mesh` (a :class:`~ccfg.kg.mesh.labelled.LabelledMesh` and one
+code per part), :meth:`ObjectModel.from_samples` (a sample cache of :mod:`ccfg.kg.mesh.sampling`) or
 :meth:`ObjectModel.from_points` (points, normals and per-point codes, any order).
 
 Repulsion sets (:meth:`ObjectModel.masks`): link ``l`` is kept away from the points whose bit ``l``
@@ -37,10 +37,10 @@ import torch
 from torch import Tensor
 
 from ccfg.kg import touch_code as tc
-from ccfg.kg.labelled_mesh import LabelledMesh
-from ccfg.kg.sampling import farthest_point_order, sample_surface
+from ccfg.kg.mesh.labelled import LabelledMesh
+from ccfg.kg.mesh.sampling import farthest_point_order, sample_surface
 
-from .object_frame import ObjectFrame, ObjectFrameError, check_extent
+from ccfg.synthesis.object_frame import ObjectFrame, ObjectFrameError, check_extent
 
 #: Surface samples drawn from a mesh.
 N_MODEL_POINTS = 2048

@@ -74,9 +74,9 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from ccfg.models.rotation_prior import candidate_rotations
+from ccfg.models.rotation_prior.model import candidate_rotations
 
-from .losses import (
+from ccfg.synthesis.losses import (
     LINK_ATTRACTION_WEIGHTS,
     POINTS_PER_LINK,
     REPULSION_MARGIN_M,
@@ -87,8 +87,8 @@ from .losses import (
     joint_limits,
     signed_distance,
 )
-from .object_model import REPEL_EXCLUSION_M, ObjectModel
-from .shadow_hand import ShadowHand
+from ccfg.synthesis.object_model import REPEL_EXCLUSION_M, ObjectModel
+from ccfg.synthesis.hand.shadow_hand import ShadowHand
 
 #: A required link counts as touching when it is this close (m) to its region.
 CONTACT_TOL_M = 0.01

@@ -37,7 +37,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from .shadow_hand import ShadowHand, license_path
+from ccfg.synthesis.hand.shadow_hand import ShadowHand, license_path
 
 __all__ = [
     "COUPLING_RATIO", "GRASP_TYPES_ORDER", "PREGRASPS", "SHEET_VIEWS", "SUMMARIES", "describe", "pregrasp_q",
@@ -241,15 +241,15 @@ def render_pregrasp_sheet(
         out: the PNG to write (parent folders are created).
         tile: tile size in pixels.
         hand: the hand model (default: a new float64 :class:`ShadowHand`).
-        wrist: also draw the wrist stub (see :mod:`ccfg.synthesis.hand_render`).
+        wrist: also draw the wrist stub (see :mod:`ccfg.synthesis.hand.meshes`).
 
     Returns:
         The PNG path.
     """
     from ccfg.kg.ontology import default_ontology
-    from ccfg.kg.render import contact_sheet, render
+    from ccfg.kg.render.raster import contact_sheet, render
 
-    from .hand_render import GROUP_COLORS, finger_highlight, hand_pieces
+    from ccfg.synthesis.hand.meshes import GROUP_COLORS, finger_highlight, hand_pieces
 
     hand = ShadowHand(dtype=torch.float64) if hand is None else hand
     onto = default_ontology()

@@ -1,13 +1,13 @@
 """Grasp scenes: an object coloured by touch code with the Shadow hand posed on it, as pictures and GLB.
 
-The object is a :class:`~ccfg.kg.labelled_mesh.LabelledMesh` in its object frame (metres, z up);
-each part is drawn in the colour of its touch code (:func:`ccfg.kg.render.touch_code_color`; code 0
-grey). The hand (:mod:`ccfg.synthesis.hand_render`) is posed by ``q [22]`` and the palm pose (4x4,
+The object is a :class:`~ccfg.kg.mesh.labelled.LabelledMesh` in its object frame (metres, z up);
+each part is drawn in the colour of its touch code (:func:`ccfg.kg.render.raster.touch_code_color`; code 0
+grey). The hand (:mod:`ccfg.synthesis.hand.meshes`) is posed by ``q [22]`` and the palm pose (4x4,
 object frame); by default its touch links are drawn in the colour of the code they belong to, so a
 thumb that should be on the switch and is on the switch shows the switch's colour on both, and the
 rest of the hand is metallic grey.
 
-Views: the named views of :data:`ccfg.kg.render.VIEWS` (object frame: ``"iso"``, ``"front"``,
+Views: the named views of :data:`ccfg.kg.render.raster.VIEWS` (object frame: ``"iso"``, ``"front"``,
 ``"side"``, ``"top"``, ...) and three automatic views that follow the palm (:data:`HAND_VIEWS`):
 
 * ``"palm"``: from the palm's side (along the palm normal, a little toward the thumb and the
@@ -32,8 +32,8 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from ccfg.kg.labelled_mesh import LabelledMesh
-from ccfg.kg.render import (
+from ccfg.kg.mesh.labelled import LabelledMesh
+from ccfg.kg.render.raster import (
     VIEWS,
     Piece,
     contact_sheet,
@@ -43,8 +43,8 @@ from ccfg.kg.render import (
     render,
 )
 
-from .hand_render import HAND_GREY, hand_pieces, touch_highlight
-from .shadow_hand import ShadowHand, license_path
+from ccfg.synthesis.hand.meshes import HAND_GREY, hand_pieces, touch_highlight
+from ccfg.synthesis.hand.shadow_hand import ShadowHand, license_path
 
 __all__ = [
     "DEFAULT_VIEWS",
@@ -77,10 +77,10 @@ def _pose(palm_pose) -> np.ndarray:
 
 
 def view_angles(view: str, palm_pose=None) -> tuple[float, float]:
-    """``(azimuth, elevation)`` in degrees for :func:`ccfg.kg.render.render` of a named view.
+    """``(azimuth, elevation)`` in degrees for :func:`ccfg.kg.render.raster.render` of a named view.
 
     Args:
-        view: a key of :data:`ccfg.kg.render.VIEWS` or of :data:`HAND_VIEWS`.
+        view: a key of :data:`ccfg.kg.render.raster.VIEWS` or of :data:`HAND_VIEWS`.
         palm_pose: the palm pose (needed for the automatic views; default identity).
     """
     if view in VIEWS:
@@ -114,9 +114,9 @@ def grasp_pieces(
         part_codes: one touch code per entry of ``object_lm.part_names``.
         hand_color: colour of the hand links that are not highlighted.
         highlight: ``True`` colours each touch link named in a code in that code's colour
-            (:func:`~ccfg.synthesis.hand_render.touch_highlight`), ``False`` none, or an explicit
+            (:func:`~ccfg.synthesis.hand.meshes.touch_highlight`), ``False`` none, or an explicit
             ``{link name: rgba}``.
-        source, wrist: as :func:`~ccfg.synthesis.hand_render.hand_meshes`.
+        source, wrist: as :func:`~ccfg.synthesis.hand.meshes.hand_meshes`.
 
     Returns:
         Pieces named ``object/<part>`` (parts with faces, in part order) then ``hand/<link>``.

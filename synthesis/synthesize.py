@@ -8,7 +8,7 @@
     best.palm_pose["matrix"]    # robot0:palm in the caller's frame, metres
     best.to_json()
 
-Objects: a :class:`~ccfg.kg.labelled_mesh.LabelledMesh` with one touch code per part (a list in
+Objects: a :class:`~ccfg.kg.mesh.labelled.LabelledMesh` with one touch code per part (a list in
 ``part_names`` order or a ``{part: code}`` dict), an :class:`~ccfg.synthesis.object_model.ObjectModel`
 (already normalised; ``touch_codes`` is ignored), or ``(points (N, 3), normals (N, 3), codes (N,))``
 in the caller's frame. Frames (``frame=``): ``None`` puts a mesh or point set from elsewhere in its
@@ -22,7 +22,7 @@ Rotation candidates: with ``rotation_prior=None`` the 24 axis-aligned palm rotat
 rigidly in front of the touched parts and slid in along its approach axis; the lowest energy along
 the slide, ~8 ms for all 24); ``"default"`` uses the checkpoint ``models/weights/rotation_prior.pt``
 when it exists (else the heuristic, noted in ``rotation_candidate.source``); a path or a loaded
-:class:`~ccfg.models.rotation_prior.RotationPrior` is used directly. With a prior, R0 is the prior's
+:class:`~ccfg.models.rotation_prior.model.RotationPrior` is used directly. With a prior, R0 is the prior's
 first choice and the other K - 1 candidates follow the heuristic's ranking (:func:`prior_first`). With a support plane, candidates
 approaching from below the table go last.
 """
@@ -37,13 +37,14 @@ import numpy as np
 import torch
 
 from ccfg.kg import touch_code as tc
-from ccfg.kg.labelled_mesh import LabelledMesh
-from ccfg.models.rotation_prior import RotationPrior, describe_candidate
+from ccfg.kg.mesh.labelled import LabelledMesh
+from ccfg.models.rotation_prior.model import RotationPrior, describe_candidate
+from ccfg.models.weights import weight_path
 
-from .grasp import SCHEMA_VERSION, Grasp, pose_dict
-from .object_frame import UNIT_SCALE, ObjectFrame, ObjectFrameError, pca_frame
-from .object_model import N_MODEL_POINTS, ObjectModel, ObjectModelError
-from .optimizer import (
+from ccfg.synthesis.grasp import SCHEMA_VERSION, Grasp, pose_dict
+from ccfg.synthesis.object_frame import UNIT_SCALE, ObjectFrame, ObjectFrameError, pca_frame
+from ccfg.synthesis.object_model import N_MODEL_POINTS, ObjectModel, ObjectModelError
+from ccfg.synthesis.optimizer import (
     APPROACH_OFFSET_M,
     CLEAR_TOL_M,
     CONTACT_TOL_M,
@@ -51,10 +52,10 @@ from .optimizer import (
     GraspOptimizer,
     OptimizerConfig,
 )
-from .shadow_hand import TOUCH_LINKS, ShadowHand
+from ccfg.synthesis.hand.shadow_hand import TOUCH_LINKS, ShadowHand
 
 #: Where the rotation-prior checkpoint lives when one has been trained and committed.
-DEFAULT_PRIOR_PATH = Path(__file__).resolve().parents[1] / "models" / "weights" / "rotation_prior.pt"
+DEFAULT_PRIOR_PATH = weight_path("rotation_prior.pt")
 #: A candidate whose approach axis points this much into the support plane's normal goes last.
 BELOW_TABLE_COS = -0.5
 
@@ -162,7 +163,7 @@ def _rank_candidates(opt: GraspOptimizer, q_pre: torch.Tensor, obj: ObjectModel,
         order = prior_first(prior_order, order)
         score, source = -np.asarray(probs), "rotation_prior (R0) + heuristic"
     if plane is not None:
-        from ccfg.models.rotation_prior import candidate_rotations
+        from ccfg.models.rotation_prior.model import candidate_rotations
 
         below = {k for k in range(24) if candidate_rotations()[k][:, 1] @ plane[0] < BELOW_TABLE_COS}
         order = [k for k in order if k not in below] + [k for k in order if k in below]
@@ -170,7 +171,7 @@ def _rank_candidates(opt: GraspOptimizer, q_pre: torch.Tensor, obj: ObjectModel,
 
 
 def _pregrasp(hand: ShadowHand, grasp_type: str) -> torch.Tensor:
-    from .pregrasp import pregrasp_q
+    from ccfg.synthesis.pregrasp import pregrasp_q
 
     return pregrasp_q(hand, grasp_type)
 

@@ -20,7 +20,7 @@ from sqlalchemy import exc
 from sqlalchemy.engine import Engine
 from sqlalchemy.orm import Session
 
-from ccfg.kg import db
+from ccfg.kg.store import db
 from ccfg.kg.settings import get_settings
 
 POSTGRES_ENV = "CCFG_TEST_POSTGRES_URL"
@@ -143,7 +143,7 @@ def db_session(db_engine: Engine) -> Iterator[Session]:
 def make_store() -> Iterator:
     """A factory: ``make_store(folder)`` -> engine on a migrated SQLite store in ``folder``, ontology loaded."""
     from ccfg.kg.ontology import default_ontology
-    from ccfg.kg.ontology_store import load_into
+    from ccfg.kg.ontology.sync import load_into
 
     engines: list[Engine] = []
 

@@ -10,7 +10,7 @@ from sqlalchemy.orm import selectinload
 
 from ccfg.kg import store
 from ccfg.kg import touch_code as tc
-from ccfg.kg.catalog import catalog_stats
+from ccfg.kg.catalog.build import catalog_stats
 from ccfg.service.deps import SessionDep
 from ccfg.service.problems import Problem
 

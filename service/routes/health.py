@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
-from ccfg.kg import db, store
+from ccfg.kg import store
+from ccfg.kg.store import db
 from ccfg.service.deps import SessionDep, SettingsDep
 
 router = APIRouter(tags=["health"])

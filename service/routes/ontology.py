@@ -6,7 +6,7 @@ from fastapi import APIRouter
 
 from ccfg.kg import touch_code as tc
 from ccfg.kg.ontology import default_ontology
-from ccfg.kg.ontology_doc import summary_json
+from ccfg.kg.ontology.doc import summary_json
 from ccfg.service.problems import Problem
 
 router = APIRouter(tags=["ontology"])

@@ -132,8 +132,8 @@ def test_nearest_field_is_close_to_the_exact_nearest_sample(patch):
 
 def test_fused_energy_matches_the_reference_terms():
     from ccfg.kg.ontology import default_ontology
-    from ccfg.kg.shapes import generate
-    from ccfg.synthesis.shadow_hand import ShadowHand
+    from ccfg.kg.catalog.shapes import generate
+    from ccfg.synthesis.hand.shadow_hand import ShadowHand
 
     hand = ShadowHand()
     lm = generate("drill", 0).mesh

@@ -9,10 +9,10 @@ import torch
 from scipy.spatial.transform import Rotation
 
 from ccfg.kg.ontology import default_ontology
-from ccfg.kg.shapes import generate
+from ccfg.kg.catalog.shapes import generate
 from ccfg.synthesis.object_model import ObjectModel
 from ccfg.synthesis.optimizer import GraspOptimizer, OptimizerConfig, so3_exp
-from ccfg.synthesis.shadow_hand import ShadowHand
+from ccfg.synthesis.hand.shadow_hand import ShadowHand
 
 
 def pregrasp(hand: ShadowHand, grasp_type: str) -> torch.Tensor:

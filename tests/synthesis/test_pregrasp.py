@@ -20,7 +20,7 @@ from ccfg.synthesis.pregrasp import (
     pregrasp_q,
     render_pregrasp_sheet,
 )
-from ccfg.synthesis.shadow_hand import ShadowHand
+from ccfg.synthesis.hand.shadow_hand import ShadowHand
 
 T, I, M, R, L = range(5)  # fingertip rows of ShadowHand.fingertips
 

@@ -9,11 +9,11 @@ import torch
 import trimesh
 from scipy.spatial.transform import Rotation
 
-from ccfg.kg.labelled_mesh import LabelledMesh
+from ccfg.kg.mesh.labelled import LabelledMesh
 from ccfg.kg.ontology import default_ontology
-from ccfg.kg.sampling import sample_surface
-from ccfg.kg.shapes import generate
-from ccfg.models.rotation_prior import RotationPrior
+from ccfg.kg.mesh.sampling import sample_surface
+from ccfg.kg.catalog.shapes import generate
+from ccfg.models.rotation_prior.model import RotationPrior
 from ccfg.synthesis.grasp import Grasp
 from ccfg.synthesis.object_frame import ObjectFrame
 from ccfg.synthesis.synthesize import SynthesisError, default_hand, synthesize

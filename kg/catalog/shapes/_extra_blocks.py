@@ -1,0 +1,198 @@
+"""Extra shape blocks used by the containers / electronics / personal-care / stationery generators.
+
+Candidates for :mod:`ccfg.kg.catalog.shapes.blocks` (kept here so that module stays with its owner):
+
+* :func:`loft` - a solid through a list of superellipse stations along a path (per-station half-axes,
+  a separate half-height below the centre for flat-bottomed bodies, per-station exponent), flat caps.
+  Together with :func:`round_ends` it makes rounded bodies (mouse, shaver, remote, pump head) that
+  neither a lathe nor a constant-section sweep can.
+* :func:`round_ends` - a 0..1 envelope that closes a loft smoothly at one or both ends.
+* :func:`saddle` - a partial ring (switch housing) hugging a cylinder, centred on a given azimuth.
+* :func:`grid_pins` - many small cylinders (bristles, buttons) unioned at once.
+* :func:`inflate_patch` - a raised shell conforming to a body: the body made bigger, cut to a box region
+  (mouse buttons, switch pads on curved handles).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from ccfg.kg.catalog.shapes import blocks as b
+
+Solid = b.Solid
+
+
+def superellipse_uv(a: float, bp: float, bn: float, power: float, m: int) -> tuple[np.ndarray, np.ndarray]:
+    """(u, v) of a closed CCW superellipse ring: half-axis ``a`` along u, ``bp`` above / ``bn`` below v=0."""
+    t = np.linspace(0, 2 * np.pi, m, endpoint=False)
+    c, s = np.cos(t), np.sin(t)
+    e = 2.0 / power
+    u = a * np.sign(c) * np.abs(c) ** e
+    v = np.where(s >= 0, bp, bn) * np.sign(s) * np.abs(s) ** e
+    return u, v
+
+
+def loft(centers: np.ndarray, a: Sequence[float], bp: Sequence[float], bn: Sequence[float] | None = None,
+         u_axis: Sequence[float] | str = "x", v_axis: Sequence[float] | str = "y",
+         power: float | Sequence[float] = 2.0, m: int = 32) -> Solid:
+    """A solid through superellipse stations.
+
+    ``centers`` (n, 3): station centres (the path); station i is the ring ``centers[i] + u*U + v*V`` with
+    half-axis ``a[i]`` along ``u_axis`` and ``bp[i]`` (v > 0) / ``bn[i]`` (v < 0, defaults to ``bp``) along
+    ``v_axis``; ``power`` (scalar or per station) 2 = ellipse, larger = boxier. ``u_axis``/``v_axis`` are
+    fixed world directions (not transported), so keep the path roughly normal to them. Ends are capped
+    flat; give the end stations small half-axes (see :func:`round_ends`) for a rounded closure.
+    """
+    P = np.asarray(centers, dtype=float)
+    n = len(P)
+    A = np.broadcast_to(np.asarray(a, float), (n,))
+    BP = np.broadcast_to(np.asarray(bp, float), (n,))
+    BN = BP if bn is None else np.broadcast_to(np.asarray(bn, float), (n,))
+    PW = np.broadcast_to(np.asarray(power, float), (n,))
+    U = b._vec(u_axis) / np.linalg.norm(b._vec(u_axis))
+    V = b._vec(v_axis) / np.linalg.norm(b._vec(v_axis))
+    rings = []
+    for i in range(n):
+        u, v = superellipse_uv(max(A[i], 1e-5), max(BP[i], 1e-5), max(BN[i], 1e-5), PW[i], m)
+        rings.append(P[i] + u[:, None] * U + v[:, None] * V)
+    return rings_solid(rings)
+
+
+def rings_solid(rings: Sequence[np.ndarray]) -> Solid:
+    """Close a stack of rings (each (m, 3), same m, same winding) into a solid with flat end caps."""
+    R = np.asarray(rings, dtype=float)
+    n, m = R.shape[0], R.shape[1]
+    V = R.reshape(-1, 3)
+    i = np.arange(n - 1)[:, None]
+    j = np.arange(m)[None, :]
+    a = i * m + j
+    b_ = i * m + (j + 1) % m
+    c_ = (i + 1) * m + (j + 1) % m
+    d = (i + 1) * m + j
+    faces = [np.stack([a, b_, c_], -1).reshape(-1, 3), np.stack([a, c_, d], -1).reshape(-1, 3)]
+    c0, c1 = len(V), len(V) + 1
+    jj = np.arange(m)
+    faces.append(np.column_stack([np.full(m, c0), (jj + 1) % m, jj]))
+    faces.append(np.column_stack([np.full(m, c1), (n - 1) * m + jj, (n - 1) * m + (jj + 1) % m]))
+    verts = np.vstack([V, R[0].mean(axis=0), R[-1].mean(axis=0)])
+    return b.from_arrays(verts, np.vstack(faces))
+
+
+def round_ends(t: np.ndarray, r0: float = 0.15, r1: float = 0.15, floor: float = 0.06) -> np.ndarray:
+    """Envelope over t in [0, 1]: 1 in the middle, closing like a quarter ellipse over the first ``r0`` and
+    the last ``r1`` of the length (0 = a square end), never below ``floor``."""
+    t = np.asarray(t, float)
+    f = np.ones_like(t)
+    if r0 > 0:
+        k = t < r0
+        f[k] = np.sqrt(np.clip(1 - ((r0 - t[k]) / r0) ** 2, 0, 1))
+    if r1 > 0:
+        k = t > 1 - r1
+        f[k] = np.minimum(f[k], np.sqrt(np.clip(1 - ((t[k] - (1 - r1)) / r1) ** 2, 0, 1)))
+    return np.maximum(f, floor)
+
+
+def end_stations(n: int, r0: float = 0.15, r1: float = 0.15) -> np.ndarray:
+    """``n`` stations over [0, 1], denser inside the rounded ends (so the closure looks round)."""
+    k0 = max(3, int(n * 0.25)) if r0 > 0 else 1
+    k1 = max(3, int(n * 0.25)) if r1 > 0 else 1
+    mid = n - k0 - k1
+    parts = []
+    if r0 > 0:
+        parts.append(r0 * (1 - np.cos(np.linspace(0, np.pi / 2, k0, endpoint=False))))
+    else:
+        parts.append(np.array([0.0]))
+    parts.append(np.linspace(r0, 1 - r1, max(mid, 2), endpoint=False))
+    if r1 > 0:
+        parts.append(1 - r1 * np.cos(np.linspace(0, np.pi / 2, k1)))
+    else:
+        parts.append(np.array([1.0]))
+    t = np.concatenate(parts)
+    return np.unique(np.round(t, 12))
+
+
+def saddle(r_in: float, r_out: float, z0: float, z1: float, arc_deg: float, azimuth_deg: float = 0.0,
+           seg: int = 12, edge: float = 0.0) -> Solid:
+    """Partial ring between radii ``r_in``/``r_out`` and heights ``z0``/``z1`` round the z axis, spanning
+    ``arc_deg`` centred on ``azimuth_deg`` (0 = +x); ``edge`` chamfers the outer corners."""
+    e = min(edge, (r_out - r_in) * 0.8, (z1 - z0) * 0.3)
+    prof = np.array([[r_in, z0], [r_out - e, z0], [r_out, z0 + e], [r_out, z1 - e], [r_out - e, z1], [r_in, z1]])
+    s = b.lathe(prof, seg, arc_deg)
+    return b.rotate(s, "z", azimuth_deg - arc_deg / 2)
+
+
+def grid_pins(points: np.ndarray, directions: np.ndarray, length: float, radius: float, seg: int = 6,
+              tip: float = 0.0) -> Solid:
+    """Union of small cylinders starting at ``points`` along unit ``directions`` (bristles); ``tip`` > 0 adds
+    a ball of that radius at the free end."""
+    pins = []
+    for p, d in zip(np.asarray(points, float), np.asarray(directions, float)):
+        d = d / np.linalg.norm(d)
+        c = b.cylinder(radius, length, axis=d, center=p + d * length / 2, seg=seg)
+        pins.append(c)
+        if tip > 0:
+            pins.append(b.sphere(tip, p + d * length, seg=4))
+    return b.union(pins)
+
+
+def inflate_patch(body: Solid, center: Sequence[float], factor: float | Sequence[float], region: Solid) -> Solid:
+    """A raised shell that follows ``body``: the body scaled by ``factor`` about ``center``, cut to ``region``."""
+    c = np.asarray(center, float)
+    big = b.move(b.scale(b.move(body, -c), factor), c)
+    return b.intersection(big, region)
+
+
+def fit_size(lm, lo: float, hi: float, margin: float = 0.005):
+    """Scale a :class:`LabelledMesh` uniformly (about the origin) so its longest extent lies inside
+    [lo, hi] shrunk by ``margin`` (relative); returns (mesh, factor). A safety net for generators whose
+    overall size follows from several sampled lengths: factors stay close to 1."""
+    from ccfg.kg.mesh.labelled import LabelledMesh
+    import trimesh
+
+    v = np.asarray(lm.mesh.vertices, float)
+    ext = float((v.max(axis=0) - v.min(axis=0)).max())
+    lo_m, hi_m = lo * (1 + margin), hi * (1 - margin)
+    k = 1.0
+    if ext < lo_m:
+        k = lo_m / ext
+    elif ext > hi_m:
+        k = hi_m / ext
+    if k == 1.0:
+        return lm, 1.0
+    mesh = trimesh.Trimesh(v * k, np.asarray(lm.mesh.faces), process=False)
+    return LabelledMesh(mesh, lm.face_part, lm.part_names), k
+
+
+def size_range(category: str) -> tuple[float, float]:
+    """The category's ``size_m`` range from the ontology."""
+    from ccfg.kg.ontology import default_ontology
+
+    lo, hi = default_ontology().categories[category].size_m
+    return float(lo), float(hi)
+
+
+def finish(asm: b.Assembly, p, category: str) -> "object":
+    """Build the assembly, pull its longest extent into the category's size range (recording the total
+    factor as ``fit_scale``, 1.0 when none; includes any fitting ``Assembly.build`` itself applies) and wrap
+    it in a :class:`Generated`."""
+    from ccfg.kg.catalog.shapes.registry import Generated
+
+    lm, k = fit_size(asm.build(), *size_range(category))
+    k *= float(getattr(asm, "fit_scale", 1.0))
+    p.set("fit_scale", round(float(k), 6))
+    return Generated(lm, p.values)
+
+
+def smooth_polyline(ctrl: np.ndarray, n: int, iters: int = 3) -> np.ndarray:
+    """A smooth curve near a control polyline (Chaikin corner cutting, ends kept), ``n`` points evenly
+    spaced by arc length (handles that follow a body's outline)."""
+    pts = np.asarray(ctrl, dtype=float)
+    for _ in range(iters):
+        q = 0.75 * pts[:-1] + 0.25 * pts[1:]
+        r = 0.25 * pts[:-1] + 0.75 * pts[1:]
+        mid = np.empty((2 * (len(pts) - 1), pts.shape[1]))
+        mid[0::2], mid[1::2] = q, r
+        pts = np.vstack([pts[:1], mid, pts[-1:]])
+    return b.resample(pts, n)

@@ -1,0 +1,5 @@
+"""``python -m ccfg.service.cli``."""
+
+from ccfg.service.cli import main
+
+main()

@@ -1,0 +1,144 @@
+"""Grasp-synthesis quality on catalog test objects with their ground-truth touch codes.
+
+For each selected test object, :func:`~ccfg.synthesis.synthesize.synthesize` makes ``k`` candidates
+and the best is judged: every required link within 1 cm of its part (contact), penetration at most
+5 mm, every joint inside its limits and the tendon band. Figures are reported overall, per grasp
+type and per seen / unseen category, with the failures named.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from collections import defaultdict
+from collections.abc import Callable
+from typing import Any
+
+import torch
+
+from ccfg.kg.catalog.build import first_objects
+from ccfg.synthesis.inputs import from_store
+
+CONTACT_M = 0.01
+PENETRATION_M = 0.005
+
+
+def judge(grasp: Any) -> dict[str, Any]:
+    """The quality criteria of one grasp (the best of its batch)."""
+    from ccfg.synthesis.synthesize import default_hand
+
+    hand = default_hand()
+    q = torch.as_tensor(grasp.q(), dtype=torch.float64)
+    lower, upper = hand.lower.double(), hand.upper.double()
+    within = bool(((q >= lower - 1e-6) & (q <= upper + 1e-6)).all())
+    coupling = float(hand.coupling_violation(q[None].to(hand.lower.dtype)).abs().max())
+    required = [d for d in grasp.link_distances if d["required"]]
+    far = [d["link"] for d in required if d["distance_m"] > CONTACT_M]
+    return {
+        "contact": not far, "links_far": far,
+        "max_required_distance_m": max(d["distance_m"] for d in required),
+        "penetration_m": grasp.penetration_m, "penetration_ok": grasp.penetration_m <= PENETRATION_M,
+        "joints_within_limits": within, "coupling_violation_rad": coupling,
+        "touch_satisfaction": grasp.touch_satisfaction, "success": grasp.success,
+    }
+
+
+def _summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    n = len(rows)
+    return {
+        "objects": n,
+        "contact_rate": sum(r["contact"] for r in rows) / n,
+        "penetration_ok_rate": sum(r["penetration_ok"] for r in rows) / n,
+        "joints_within_limits_rate": sum(r["joints_within_limits"] for r in rows) / n,
+        "all_criteria_rate": sum(r["contact"] and r["penetration_ok"] and r["joints_within_limits"] for r in rows) / n,
+        "median_penetration_mm": 1000 * statistics.median(r["penetration_m"] for r in rows),
+        "max_penetration_mm": 1000 * max(r["penetration_m"] for r in rows),
+        "median_touch_satisfaction": statistics.median(r["touch_satisfaction"] for r in rows),
+        "median_seconds": statistics.median(r["seconds"] for r in rows),
+    }
+
+
+def evaluate(per_category: int = 2, k: int = 8, seed: int = 0, categories: list[str] | None = None,
+             rotation_prior: str | None = "default",
+             progress: Callable[[int, int, str], None] | None = None) -> dict[str, Any]:
+    """Run the evaluation; returns the report (overall, per grasp type, per split, per object)."""
+    keys = first_objects("test", per_category, categories)
+    rows = []
+    for i, (key, cat, split) in enumerate(keys):
+        gi = from_store(key)
+        t0 = time.perf_counter()
+        best = gi.synthesize(k=k, seed=seed, rotation_prior=rotation_prior)[0]
+        row = {"key": key, "category": cat, "split": split, "grasp_type": gi.grasp_type,
+               "seconds": time.perf_counter() - t0, **judge(best)}
+        rows.append(row)
+        if progress:
+            progress(i + 1, len(keys), key)
+    by_type: dict[str, list] = defaultdict(list)
+    by_split: dict[str, list] = defaultdict(list)
+    for r in rows:
+        by_type[r["grasp_type"]].append(r)
+        by_split[r["split"]].append(r)
+    return {
+        "criteria": {"contact_m": CONTACT_M, "penetration_m": PENETRATION_M,
+                     "judged": "the best of k candidates per object, ground-truth touch codes"},
+        "settings": {"per_category": per_category, "k": k, "seed": seed, "rotation_prior": rotation_prior},
+        "overall": _summary(rows),
+        "per_grasp_type": {t: _summary(v) for t, v in sorted(by_type.items())},
+        "per_split": {s: _summary(v) for s, v in sorted(by_split.items())},
+        "failures": [{k_: r[k_] for k_ in ("key", "grasp_type", "links_far", "penetration_m")}
+                     for r in rows if not (r["contact"] and r["penetration_ok"] and r["joints_within_limits"])],
+        "objects": rows,
+    }
+
+
+def report_markdown(report: dict[str, Any], bench: dict[str, Any] | None = None) -> str:
+    """The human-readable report (reports/grasp_synthesis.md)."""
+    o = report["overall"]
+    lines = [
+        "# Grasp synthesis: contact, penetration, limits and speed", "",
+        f"Best of k={report['settings']['k']} candidates per object, {o['objects']} catalog test objects "
+        f"({report['settings']['per_category']} per category), ground-truth touch codes; "
+        f"contact = every required link within {CONTACT_M * 100:.0f} cm of its part.", "",
+        "| group | objects | contact | penetration ≤ 5 mm | joints in limits | all three | median pen. (mm) | max pen. (mm) | median s |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+
+    def row(name: str, s: dict[str, Any]) -> str:
+        return (f"| {name} | {s['objects']} | {s['contact_rate']:.1%} | {s['penetration_ok_rate']:.1%} | "
+                f"{s['joints_within_limits_rate']:.1%} | {s['all_criteria_rate']:.1%} | "
+                f"{s['median_penetration_mm']:.1f} | {s['max_penetration_mm']:.1f} | {s['median_seconds']:.2f} |")
+
+    lines.append(row("**all**", o))
+    for name, s in report["per_split"].items():
+        lines.append(row(f"{name} categories", s))
+    for name, s in report["per_grasp_type"].items():
+        lines.append(row(f"grasp type {name}", s))
+    if report["failures"]:
+        lines += ["", "Failures (links farther than 1 cm from their part, or penetration):", ""]
+        for f in report["failures"]:
+            lines.append(f"- {f['key']} ({f['grasp_type']}): {', '.join(f['links_far']) or 'contact ok'}; "
+                         f"penetration {1000 * f['penetration_m']:.1f} mm")
+    lines += ["", "## Against the goals", "",
+              "| goal | measured |", "|---|---|",
+              f"| every required link within 1 cm in >= 90 % of grasps | {o['contact_rate']:.1%} |",
+              f"| penetration <= 5 mm | {o['penetration_ok_rate']:.1%} of grasps (median {o['median_penetration_mm']:.1f} mm, "
+              f"max {o['max_penetration_mm']:.1f} mm) |",
+              f"| no joint beyond its limits | {o['joints_within_limits_rate']:.0%} of grasps |"]
+    if bench:
+        lines += [f"| one grasp p50 <= 0.3 s (2 CPU cores; paper 0.65 s on a GPU) | {bench['single']['p50_s']:.3f} s |",
+                  f"| batch of 8 p50 <= 0.6 s | {bench['batch8']['p50_s']:.3f} s |"]
+    lines += ["", "Penetration is the optimiser's own estimate from oriented surface samples (the deepest hand "
+              "point or collision sphere behind the nearest sample's tangent plane); on walls thinner than the "
+              "nearest-sample grid cell (cups, glasses) it can take the wrong side, which is where most "
+              "penetration failures are. Made by `ccfg synthesis evaluate --per-category 3 --out "
+              "reports/grasp_synthesis.json --bench reports/grasp_bench.json` on the seed-0 catalog."]
+    if bench:
+        lines += ["", "## Speed (`ccfg bench grasp`)", "",
+                  f"p50 one grasp: {bench['single']['p50_s']:.3f} s; batch of 8: {bench['batch8']['p50_s']:.3f} s "
+                  f"(preprocessing per object, reported apart: p50 {bench['preprocess']['p50_s']:.3f} s); "
+                  f"{bench['machine']}; {bench['settings']['runs_per_object']} runs per object after "
+                  f"{bench['settings']['warmup_runs']} warm-up, 10 objects, rotation prior "
+                  f"{bench['settings']['rotation_prior']}. Made by `ccfg bench grasp --runs 5 --out "
+                  "reports/grasp_bench.json`."]
+    return "\n".join(lines) + "\n"
+
