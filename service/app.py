@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from fastapi import FastAPI
 
-from ccfg.kg.store.db import make_engine
 from ccfg.kg.settings import Settings, get_settings
+from ccfg.kg.store.db import make_engine
 from ccfg.service import problems
 from ccfg.service.routes import catalog, health, ontology
 

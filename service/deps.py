@@ -9,8 +9,8 @@ from fastapi import Depends, Request
 from sqlalchemy.engine import Engine
 from sqlalchemy.orm import Session
 
-from ccfg.kg.store.db import session_scope
 from ccfg.kg.settings import Settings
+from ccfg.kg.store.db import session_scope
 
 
 def get_settings_dep(request: Request) -> Settings:

@@ -15,12 +15,11 @@ import sqlalchemy as sa
 import trimesh
 
 from ccfg.kg import store
-from ccfg.kg.store.db import make_engine, session_scope
 from ccfg.kg.errors import CcfgError
-from ccfg.kg.mesh.labelled import LabelledMesh, PlyError, read_ply
+from ccfg.kg.mesh.labelled import UNIT_SCALE, LabelledMesh, PlyError, read_ply
 from ccfg.kg.ontology import default_ontology
 from ccfg.kg.settings import get_settings
-from ccfg.synthesis.object_frame import UNIT_SCALE
+from ccfg.kg.store.db import make_engine, session_scope
 
 
 class GraspInputError(CcfgError):

@@ -53,9 +53,8 @@ import torch
 from torch import Tensor
 
 from ccfg.kg import touch_code as tc
-
-from ccfg.synthesis.object_model import NearestField
 from ccfg.synthesis.hand.shadow_hand import ShadowHand
+from ccfg.synthesis.object_model import NearestField
 
 #: Attraction weight of each finger (lineage: thumb 10, index 8, middle 5, ring 2, little 2) and of
 #: the palm, divided by 10.

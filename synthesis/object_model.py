@@ -1,7 +1,7 @@
 """The object as the grasp optimiser sees it: oriented surface samples with per-point touch masks.
 
 An :class:`ObjectModel` lives in the *normalised* object frame (metres; see
-:mod:`ccfg.synthesis.object_frame`) and keeps the :class:`~ccfg.synthesis.object_frame.ObjectFrame`
+:mod:`ccfg.kg.mesh.frame`) and keeps the :class:`~ccfg.kg.mesh.frame.ObjectFrame`
 that maps it back to the caller's frame. It holds
 
 * ``points [N, 3]``, ``normals [N, 3]`` (outward unit), float32, in farthest-point order (any prefix
@@ -37,10 +37,9 @@ import torch
 from torch import Tensor
 
 from ccfg.kg import touch_code as tc
+from ccfg.kg.mesh.frame import ObjectFrame, ObjectFrameError, check_extent
 from ccfg.kg.mesh.labelled import LabelledMesh
 from ccfg.kg.mesh.sampling import farthest_point_order, sample_surface
-
-from ccfg.synthesis.object_frame import ObjectFrame, ObjectFrameError, check_extent
 
 #: Surface samples drawn from a mesh.
 N_MODEL_POINTS = 2048

@@ -75,7 +75,7 @@ import torch
 from torch import Tensor
 
 from ccfg.models.rotation_prior.model import candidate_rotations
-
+from ccfg.synthesis.hand.shadow_hand import ShadowHand
 from ccfg.synthesis.losses import (
     LINK_ATTRACTION_WEIGHTS,
     POINTS_PER_LINK,
@@ -88,7 +88,6 @@ from ccfg.synthesis.losses import (
     signed_distance,
 )
 from ccfg.synthesis.object_model import REPEL_EXCLUSION_M, ObjectModel
-from ccfg.synthesis.hand.shadow_hand import ShadowHand
 
 #: A required link counts as touching when it is this close (m) to its region.
 CONTACT_TOL_M = 0.01

@@ -248,7 +248,6 @@ def render_pregrasp_sheet(
     """
     from ccfg.kg.ontology import default_ontology
     from ccfg.kg.render.raster import contact_sheet, render
-
     from ccfg.synthesis.hand.meshes import GROUP_COLORS, finger_highlight, hand_pieces
 
     hand = ShadowHand(dtype=torch.float64) if hand is None else hand

@@ -42,7 +42,6 @@ from ccfg.kg.render.raster import (
     pieces_from_labelled,
     render,
 )
-
 from ccfg.synthesis.hand.meshes import HAND_GREY, hand_pieces, touch_highlight
 from ccfg.synthesis.hand.shadow_hand import ShadowHand, license_path
 

@@ -12,9 +12,9 @@ Objects: a :class:`~ccfg.kg.mesh.labelled.LabelledMesh` with one touch code per 
 ``part_names`` order or a ``{part: code}`` dict), an :class:`~ccfg.synthesis.object_model.ObjectModel`
 (already normalised; ``touch_codes`` is ignored), or ``(points (N, 3), normals (N, 3), codes (N,))``
 in the caller's frame. Frames (``frame=``): ``None`` puts a mesh or point set from elsewhere in its
-PCA frame (:func:`~ccfg.synthesis.object_frame.pca_frame`), ``"canonical"`` (or
+PCA frame (:func:`~ccfg.kg.mesh.frame.pca_frame`), ``"canonical"`` (or
 ``ObjectFrame.identity()``) keeps the caller's axes and origin as they are (catalog objects; lengths
-still scaled by ``units``), an :class:`~ccfg.synthesis.object_frame.ObjectFrame` is used as given.
+still scaled by ``units``), an :class:`~ccfg.kg.mesh.frame.ObjectFrame` is used as given.
 Every pose comes back in the caller's original frame, in metres.
 
 Rotation candidates: with ``rotation_prior=None`` the 24 axis-aligned palm rotations are ranked by
@@ -37,12 +37,12 @@ import numpy as np
 import torch
 
 from ccfg.kg import touch_code as tc
-from ccfg.kg.mesh.labelled import LabelledMesh
+from ccfg.kg.mesh.frame import ObjectFrame, ObjectFrameError, pca_frame
+from ccfg.kg.mesh.labelled import UNIT_SCALE, LabelledMesh
 from ccfg.models.rotation_prior.model import RotationPrior, describe_candidate
 from ccfg.models.weights import weight_path
-
 from ccfg.synthesis.grasp import SCHEMA_VERSION, Grasp, pose_dict
-from ccfg.synthesis.object_frame import UNIT_SCALE, ObjectFrame, ObjectFrameError, pca_frame
+from ccfg.synthesis.hand.shadow_hand import TOUCH_LINKS, ShadowHand
 from ccfg.synthesis.object_model import N_MODEL_POINTS, ObjectModel, ObjectModelError
 from ccfg.synthesis.optimizer import (
     APPROACH_OFFSET_M,
@@ -52,7 +52,6 @@ from ccfg.synthesis.optimizer import (
     GraspOptimizer,
     OptimizerConfig,
 )
-from ccfg.synthesis.hand.shadow_hand import TOUCH_LINKS, ShadowHand
 
 #: Where the rotation-prior checkpoint lives when one has been trained and committed.
 DEFAULT_PRIOR_PATH = weight_path("rotation_prior.pt")

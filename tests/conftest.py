@@ -20,8 +20,8 @@ from sqlalchemy import exc
 from sqlalchemy.engine import Engine
 from sqlalchemy.orm import Session
 
-from ccfg.kg.store import db
 from ccfg.kg.settings import get_settings
+from ccfg.kg.store import db
 
 POSTGRES_ENV = "CCFG_TEST_POSTGRES_URL"
 POSTGRES_EXAMPLE = "postgresql+psycopg://postgres@127.0.0.1:5432/test"

@@ -25,9 +25,9 @@ from sqlalchemy.engine import Engine
 
 from ccfg.kg import store
 from ccfg.kg.catalog.build import CatalogError, Made, Task, existing_keys, insert_object, part_rows, write_object_files
-from ccfg.kg.store.db import session_scope
 from ccfg.kg.mesh.labelled import UNIT_SCALE, LabelledMesh, PlyError, read_ply
 from ccfg.kg.ontology import Category, default_ontology
+from ccfg.kg.store.db import session_scope
 
 MESH_SUFFIXES = (".ply", ".obj", ".stl", ".off", ".glb")
 #: An imported object's longest extent may lie this factor outside its category's size range.

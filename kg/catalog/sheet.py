@@ -9,10 +9,10 @@ from sqlalchemy.engine import Engine
 
 from ccfg.kg import store
 from ccfg.kg.catalog.build import CatalogError
-from ccfg.kg.store.db import session_scope
 from ccfg.kg.mesh.labelled import read_ply
 from ccfg.kg.ontology import default_ontology
 from ccfg.kg.render.raster import render_labelled_sheet
+from ccfg.kg.store.db import session_scope
 
 
 def _pick(engine: Engine, category: str | None, limit: int) -> list[tuple[str, str, str, str]]:

@@ -7,13 +7,13 @@ import sys
 
 import typer
 
-from ccfg.service.cli.ontology import ontology_app
-from ccfg.service.cli.catalog import catalog_app
-from ccfg.service.cli.db import db_app, ontology_load
 from ccfg.kg.errors import CcfgError
 from ccfg.models.rotation_prior.train import rotation_prior_app
-from ccfg.service.cli.serve import register as register_serve
+from ccfg.service.cli.catalog import catalog_app
+from ccfg.service.cli.db import db_app, ontology_load
 from ccfg.service.cli.grasp import bench_app, grasp, synthesis_app
+from ccfg.service.cli.ontology import ontology_app
+from ccfg.service.cli.serve import register as register_serve
 
 app = typer.Typer(help="ccfg: cross-category functional grasp transfer.", no_args_is_help=True,
                   pretty_exceptions_enable=False)

@@ -9,13 +9,13 @@ from typing import Annotated, Optional
 
 import typer
 
-from ccfg.kg.store import db
 from ccfg.kg.catalog.build import build_catalog, catalog_stats
 from ccfg.kg.catalog.io import export_dir, import_dir
 from ccfg.kg.ontology import default_ontology
 from ccfg.kg.ontology.sync import load_into
 from ccfg.kg.progress import progress_bar
 from ccfg.kg.settings import get_settings
+from ccfg.kg.store import db
 
 catalog_app = typer.Typer(help="The procedural object catalog.", no_args_is_help=True)
 

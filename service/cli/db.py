@@ -13,9 +13,9 @@ from typing import Annotated, Optional
 
 import typer
 
-from ccfg.kg.store import db
 from ccfg.kg.ontology import OntologyError, check, load_ontology
 from ccfg.kg.ontology.sync import OntologyLoadError, load_into
+from ccfg.kg.store import db
 
 db_app = typer.Typer(help="The SQL store's schema: Alembic migrations.", no_args_is_help=True)
 

@@ -10,9 +10,9 @@ import numpy as np
 import typer
 
 from ccfg.kg.errors import CcfgError
+from ccfg.kg.mesh.labelled import UNIT_SCALE
 from ccfg.kg.progress import progress_bar
 from ccfg.synthesis.inputs import GraspInput, GraspInputError, from_mesh_file, from_store
-from ccfg.synthesis.object_frame import UNIT_SCALE
 
 
 def parse_support_plane(text: str | None) -> float | None:

@@ -34,7 +34,6 @@ import trimesh
 
 from ccfg.kg.render.raster import Piece, touch_code_color
 from ccfg.kg.touch_code import HAND_PARTS, to_parts
-
 from ccfg.synthesis.hand.kinematics import homogeneous_np, quat_to_matrix_np
 from ccfg.synthesis.hand.shadow_hand import (
     FINGER_PREFIX,

@@ -28,7 +28,6 @@ import torch
 from torch import Tensor
 
 from ccfg.kg.touch_code import FINGERS, HAND_PARTS
-
 from ccfg.synthesis.hand.kinematics import ForwardKinematics, quat_to_matrix_np, tree_from_mjmodel
 
 #: Root body of the finger chain.

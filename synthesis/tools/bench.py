@@ -20,8 +20,8 @@ from typing import Any
 import torch
 
 from ccfg.kg.catalog.build import plan_tasks
-from ccfg.kg.ontology import default_ontology
 from ccfg.kg.catalog.shapes import generate
+from ccfg.kg.ontology import default_ontology
 
 #: Ten categories spanning the nine grasp types, seen and unseen.
 BENCH_CATEGORIES = ("hammer", "drill", "flashlight", "trigger_sprayer", "mug", "mouse", "pen", "scissors",

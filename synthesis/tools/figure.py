@@ -9,8 +9,8 @@ from typing import Any
 import numpy as np
 
 from ccfg.kg.render.raster import contact_sheet, legend_for_codes, render
-from ccfg.synthesis.scene import grasp_pieces, view_angles
 from ccfg.synthesis.hand.shadow_hand import license_path
+from ccfg.synthesis.scene import grasp_pieces, view_angles
 
 FIGURE_VIEWS = ("palm", "thumb")
 

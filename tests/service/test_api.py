@@ -1,11 +1,11 @@
 import pytest
 from fastapi.testclient import TestClient
 
-from ccfg.kg.store import db
 from ccfg.kg.catalog.build import Made, Task, insert_object
 from ccfg.kg.ontology import default_ontology
 from ccfg.kg.ontology.sync import load_into
 from ccfg.kg.settings import get_settings
+from ccfg.kg.store import db
 from ccfg.service.app import create_app
 
 

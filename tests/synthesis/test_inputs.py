@@ -1,11 +1,11 @@
 import pytest
 import trimesh
 
-from ccfg.kg.catalog.build import make, plan_tasks, insert_object
-from ccfg.kg.store.db import session_scope
+from ccfg.kg.catalog.build import insert_object, make, plan_tasks
+from ccfg.kg.catalog.shapes import generate
 from ccfg.kg.ontology import default_ontology
 from ccfg.kg.settings import get_settings
-from ccfg.kg.catalog.shapes import generate
+from ccfg.kg.store.db import session_scope
 from ccfg.synthesis.inputs import GraspInputError, from_mesh_file, from_store
 
 

@@ -131,8 +131,8 @@ def test_nearest_field_is_close_to_the_exact_nearest_sample(patch):
 
 
 def test_fused_energy_matches_the_reference_terms():
-    from ccfg.kg.ontology import default_ontology
     from ccfg.kg.catalog.shapes import generate
+    from ccfg.kg.ontology import default_ontology
     from ccfg.synthesis.hand.shadow_hand import ShadowHand
 
     hand = ShadowHand()

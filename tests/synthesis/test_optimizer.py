@@ -8,11 +8,11 @@ import pytest
 import torch
 from scipy.spatial.transform import Rotation
 
-from ccfg.kg.ontology import default_ontology
 from ccfg.kg.catalog.shapes import generate
+from ccfg.kg.ontology import default_ontology
+from ccfg.synthesis.hand.shadow_hand import ShadowHand
 from ccfg.synthesis.object_model import ObjectModel
 from ccfg.synthesis.optimizer import GraspOptimizer, OptimizerConfig, so3_exp
-from ccfg.synthesis.hand.shadow_hand import ShadowHand
 
 
 def pregrasp(hand: ShadowHand, grasp_type: str) -> torch.Tensor:

@@ -11,6 +11,7 @@ import pytest
 import torch
 
 from ccfg.kg.ontology import default_ontology
+from ccfg.synthesis.hand.shadow_hand import ShadowHand
 from ccfg.synthesis.pregrasp import (
     COUPLING_RATIO,
     GRASP_TYPES_ORDER,
@@ -20,7 +21,6 @@ from ccfg.synthesis.pregrasp import (
     pregrasp_q,
     render_pregrasp_sheet,
 )
-from ccfg.synthesis.hand.shadow_hand import ShadowHand
 
 T, I, M, R, L = range(5)  # fingertip rows of ShadowHand.fingertips
 

@@ -9,13 +9,13 @@ import torch
 import trimesh
 from scipy.spatial.transform import Rotation
 
-from ccfg.kg.mesh.labelled import LabelledMesh
-from ccfg.kg.ontology import default_ontology
-from ccfg.kg.mesh.sampling import sample_surface
 from ccfg.kg.catalog.shapes import generate
+from ccfg.kg.mesh.frame import ObjectFrame
+from ccfg.kg.mesh.labelled import LabelledMesh
+from ccfg.kg.mesh.sampling import sample_surface
+from ccfg.kg.ontology import default_ontology
 from ccfg.models.rotation_prior.model import RotationPrior
 from ccfg.synthesis.grasp import Grasp
-from ccfg.synthesis.object_frame import ObjectFrame
 from ccfg.synthesis.synthesize import SynthesisError, default_hand, synthesize
 
 STEPS = (50, 100)

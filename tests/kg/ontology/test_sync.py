@@ -10,9 +10,9 @@ from sqlalchemy.orm import Session
 from typer.testing import CliRunner
 
 from ccfg.kg import store
-from ccfg.service.cli.db import ontology_load
 from ccfg.kg.ontology import DATA_FILE, Category, Ontology, default_ontology
 from ccfg.kg.ontology.sync import OntologyConflictError, load_into
+from ccfg.service.cli.db import ontology_load
 
 
 def dump(session: Session) -> dict[str, list[tuple]]:

@@ -11,8 +11,8 @@ import pytest
 import trimesh
 from PIL import Image
 
-from ccfg.kg.render import raster as R
 from ccfg.kg.mesh.labelled import LabelledMesh
+from ccfg.kg.render import raster as R
 from ccfg.kg.render.raster import (
     COMMON_CODES,
     GREY,

@@ -8,9 +8,9 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from ccfg.kg import store
-from ccfg.kg.store import db
 from ccfg.kg.ontology import default_ontology
 from ccfg.kg.ontology.sync import load_into
+from ccfg.kg.store import db
 
 
 @pytest.fixture

@@ -12,8 +12,8 @@ import pytest
 import torch
 from typer.testing import CliRunner
 
-from ccfg.kg.ontology import default_ontology
 from ccfg.kg.mesh.sampling import farthest_point_order, save_samples
+from ccfg.kg.ontology import default_ontology
 from ccfg.models.rotation_prior.model import (
     N_CANDIDATES,
     RotationPrior,
@@ -24,7 +24,6 @@ from ccfg.models.rotation_prior.model import (
     touch_bits,
 )
 from ccfg.models.rotation_prior.train import (
-    LabelsError,
     TrainConfig,
     load_labels,
     rotation_prior_app,

@@ -5,14 +5,14 @@ import sys
 import pytest
 
 from ccfg.kg.catalog.build import insert_object, make, plan_tasks
-from ccfg.kg.store.db import session_scope
-from ccfg.kg.ontology import default_ontology
 from ccfg.kg.catalog.shapes import generate
+from ccfg.kg.ontology import default_ontology
+from ccfg.kg.store.db import session_scope
+from ccfg.service.cli.grasp import parse_support_plane
+from ccfg.synthesis.inputs import GraspInputError
 from ccfg.synthesis.tools import label_rotations as lr
 from ccfg.synthesis.tools.bench import BENCH_CATEGORIES, bench_objects
-from ccfg.service.cli.grasp import parse_support_plane
 from ccfg.synthesis.tools.evaluate import evaluate, report_markdown
-from ccfg.synthesis.inputs import GraspInputError
 
 
 def ccfg(*args, env=None):

@@ -20,6 +20,7 @@ from ccfg.synthesis.hand.meshes import (
     link_local_meshes,
     touch_highlight,
 )
+from ccfg.synthesis.hand.shadow_hand import ShadowHand
 from ccfg.synthesis.pregrasp import pregrasp_q
 from ccfg.synthesis.scene import (
     HAND_VIEWS,
@@ -29,7 +30,6 @@ from ccfg.synthesis.scene import (
     render_grasp_png,
     view_angles,
 )
-from ccfg.synthesis.hand.shadow_hand import ShadowHand
 
 N_DRAWN_LINKS = 21  # 23 links less thbase and thhub, which carry only 1 mm placeholder boxes
 N_COLLISION_LINKS = 17  # ... and less the four knuckles, which have no collision geoms

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from ccfg.synthesis.object_frame import ObjectFrame, ObjectFrameError, pca_frame
+from ccfg.kg.mesh.frame import ObjectFrame, ObjectFrameError, pca_frame
 
 
 def _asymmetric_points(n=3000, seed=0):
