@@ -18,32 +18,13 @@ from typing import Any
 
 import numpy as np
 
+from ccfg.synthesis.rotation import matrix_to_quat_wxyz
+
 SCHEMA_VERSION = 1
 
 
 class GraspSchemaError(ValueError):
     """A grasp JSON document of another schema version or with missing / unknown fields."""
-
-
-def matrix_to_quaternion(rot: np.ndarray) -> np.ndarray:
-    """Unit quaternion ``(w, x, y, z)`` with ``w >= 0`` of a rotation matrix (Shepperd's method)."""
-    m = np.asarray(rot, dtype=np.float64)
-    tr = np.trace(m)
-    if tr > 0:
-        s = 2.0 * np.sqrt(1.0 + tr)
-        q = [0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s]
-    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-        q = [(m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s]
-    elif m[1, 1] > m[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-        q = [(m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s]
-    else:
-        s = 2.0 * np.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-        q = [(m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s]
-    q = np.asarray(q)
-    q /= np.linalg.norm(q)
-    return -q if q[0] < 0 else q
 
 
 def pose_dict(matrix: np.ndarray, **extra: Any) -> dict[str, Any]:
@@ -54,7 +35,7 @@ def pose_dict(matrix: np.ndarray, **extra: Any) -> dict[str, Any]:
     out = np.eye(4)
     out[:3, :3], out[:3, 3] = rot, m[:3, 3]
     return {"position": [float(v) for v in m[:3, 3]],
-            "quaternion_wxyz": [float(v) for v in matrix_to_quaternion(rot)],
+            "quaternion_wxyz": [float(v) for v in matrix_to_quat_wxyz(rot)],
             "matrix": [[float(v) for v in row] for row in out], **extra}
 
 

@@ -182,7 +182,7 @@ def palm_front_grid(hand: ShadowHand, n: int, inset: float = 0.005) -> Tensor:
     return torch.cat((grid[:, :1], y, grid[:, 1:]), 1).to(pts.dtype)
 
 
-_PAIRS_CACHE: "weakref.WeakKeyDictionary[ShadowHand, Tensor]" = weakref.WeakKeyDictionary()
+_PAIRS_CACHE: weakref.WeakKeyDictionary[ShadowHand, Tensor] = weakref.WeakKeyDictionary()
 #: Self-collision pairs are kept if they come this close (m) in :data:`PAIR_SAMPLES` random poses.
 PAIR_MARGIN_M, PAIR_SAMPLES = 0.02, 1024
 

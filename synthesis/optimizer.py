@@ -88,6 +88,7 @@ from ccfg.synthesis.losses import (
     signed_distance,
 )
 from ccfg.synthesis.object_model import REPEL_EXCLUSION_M, ObjectModel
+from ccfg.synthesis.rotation import so3_exp
 
 #: A required link counts as touching when it is this close (m) to its region.
 CONTACT_TOL_M = 0.01
@@ -138,20 +139,6 @@ class OptimizerConfig:
             return replace(self, steps1=s1, steps2=max(1, steps - s1))
         s1, s2 = steps
         return replace(self, steps1=int(s1), steps2=int(s2))
-
-
-# ------------------------------------------------------------------------------- rotations
-def so3_exp(w: Tensor) -> Tensor:
-    """Rotation matrices ``[B, 3, 3]`` of axis-angle vectors ``[B, 3]`` (Rodrigues, smooth at 0)."""
-    theta2 = w.square().sum(-1, keepdim=True) + 1e-12
-    theta = torch.sqrt(theta2)
-    a = (torch.sin(theta) / theta)[..., None]
-    b = ((1.0 - torch.cos(theta)) / theta2)[..., None]
-    x, y, z = w.unbind(-1)
-    o = torch.zeros_like(x)
-    k = torch.stack((o, -z, y, z, o, -x, -y, x, o), -1).view(-1, 3, 3)
-    eye = torch.eye(3, dtype=w.dtype, device=w.device)
-    return eye + a * k + b * torch.bmm(k, k)
 
 
 def _random_rotations(n: int, sigma: float, gen: torch.Generator) -> Tensor:

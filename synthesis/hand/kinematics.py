@@ -12,7 +12,7 @@ A :class:`KinematicTree` is read from a compiled MuJoCo model (:func:`tree_from_
   records no autograd graph; surface points can be transformed inside the same pass.
 
 Measured here (2 shared CPU cores, load ~1.2 from other jobs, torch 2.13 CPU, float32, one thread;
-:func:`benchmark`, median of 7 runs of 200 steps; a step = world positions of the 16 touch links x 64
+:func:`ccfg.synthesis.tools.bench.bench_fk` (``ccfg bench fk``), median of 7 runs of 200 steps; a step = world positions of the 16 touch links x 64
 surface points from a palm pose (translation + 6-D rotation) and 22 joints, a scalar loss and
 ``backward``):
 
@@ -34,16 +34,15 @@ parent (or world) frame. Quaternions are ``(w, x, y, z)`` as in MuJoCo.
 
 from __future__ import annotations
 
-import statistics
-import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 from torch import Tensor
+
+from ccfg.synthesis.rotation import homogeneous, quat_wxyz_to_matrix, rotation_6d_to_matrix
 
 OptTensor = Tensor | None
 #: MuJoCo's ``mjJNT_HINGE`` (``mujoco.mjtJoint.mjJNT_HINGE``), kept as an int to avoid enum hashing.
@@ -104,27 +103,6 @@ def limit_threads(n: int | None) -> Iterator[None]:
         torch.set_num_threads(prev)
 
 
-def quat_to_matrix_np(quat_wxyz: np.ndarray) -> np.ndarray:
-    """Rotation matrix ``[..., 3, 3]`` of unit quaternions ``[..., 4]`` in ``(w, x, y, z)`` order."""
-    w, x, y, z = np.moveaxis(np.asarray(quat_wxyz, dtype=np.float64), -1, 0)
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        -2,
-    )
-
-
-def homogeneous_np(rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
-    """``4x4`` transform from a ``3x3`` rotation and a translation."""
-    out = np.eye(4)
-    out[:3, :3] = rotation
-    out[:3, 3] = translation
-    return out
-
-
 def tree_from_mjmodel(model, root: str) -> KinematicTree:
     """The subtree of a compiled ``mujoco.MjModel`` below body ``root`` (which becomes the origin).
 
@@ -152,7 +130,7 @@ def tree_from_mjmodel(model, root: str) -> KinematicTree:
             continue
         if nj > 1:
             raise ValueError(f"body {model.body(b).name!r} has {nj} joints; one hinge at most is supported")
-        offsets.append(homogeneous_np(quat_to_matrix_np(model.body_quat[b]), model.body_pos[b]))
+        offsets.append(homogeneous(quat_wxyz_to_matrix(model.body_quat[b]), model.body_pos[b]))
         if nj == 0:
             link_joint.append(-1)
             axes.append(np.zeros(3))
@@ -195,58 +173,6 @@ def hinge_bases(offset: np.ndarray, axis: np.ndarray, anchor: np.ndarray) -> np.
     e1[:3, :3], e1[:3, 3] = k, -k @ anchor
     e2[:3, :3], e2[:3, 3] = -k2, k2 @ anchor
     return np.stack([offset @ e for e in (e0, e1, e2)])
-
-
-def rotation_6d_to_matrix(d6: Tensor, analytic_grad: bool = True) -> Tensor:
-    """Rotation matrices ``[..., 3, 3]`` from the 6-D representation ``[..., 6]`` (Zhou et al. 2019).
-
-    The 6 numbers are the first two *rows* of the matrix (Gram-Schmidt), the convention of pytorch3d
-    and ``pytorch_kinematics.transforms.rotation_6d_to_matrix``. ``analytic_grad`` uses a hand-written
-    backward (:class:`_Rotation6d`, about a third of the autograd cost at batch 1; no double backward).
-    """
-    if analytic_grad:
-        return _Rotation6d.apply(d6)
-    a1, a2 = d6[..., :3], d6[..., 3:]
-    b1 = F.normalize(a1, dim=-1)
-    b2 = F.normalize(a2 - (b1 * a2).sum(-1, keepdim=True) * b1, dim=-1)
-    return torch.stack((b1, b2, torch.linalg.cross(b1, b2, dim=-1)), dim=-2)
-
-
-def _dot(a: Tensor, b: Tensor) -> Tensor:
-    return (a * b).sum(-1, keepdim=True)
-
-
-class _Rotation6d(torch.autograd.Function):
-    """Gram-Schmidt of :func:`rotation_6d_to_matrix` with its vector-Jacobian product written out."""
-
-    @staticmethod
-    def forward(ctx, d6):  # noqa: D102
-        a1, a2 = d6[..., :3], d6[..., 3:]
-        n1 = a1.norm(dim=-1, keepdim=True)
-        b1 = a1 / n1
-        u = a2 - _dot(b1, a2) * b1
-        n2 = u.norm(dim=-1, keepdim=True)
-        b2 = u / n2
-        ctx.save_for_backward(a2, b1, b2, n1, n2)
-        return torch.stack((b1, b2, torch.linalg.cross(b1, b2, dim=-1)), dim=-2)
-
-    @staticmethod
-    def backward(ctx, grad):  # noqa: D102
-        a2, b1, b2, n1, n2 = ctx.saved_tensors
-        g1, g2, g3 = grad.unbind(-2)
-        g_b1 = g1 + torch.linalg.cross(b2, g3, dim=-1)
-        g_b2 = g2 + torch.linalg.cross(g3, b1, dim=-1)
-        g_u = (g_b2 - _dot(g_b2, b2) * b2) / n2
-        g_ub1 = _dot(g_u, b1)
-        g_a2 = g_u - g_ub1 * b1
-        g_b1 = g_b1 - g_ub1 * a2 - _dot(b1, a2) * g_u
-        g_a1 = (g_b1 - _dot(g_b1, b1) * b1) / n1
-        return torch.cat((g_a1, g_a2), -1)
-
-
-def matrix_to_rotation_6d(matrix: Tensor) -> Tensor:
-    """Inverse of :func:`rotation_6d_to_matrix`: the first two rows, ``[..., 6]``."""
-    return matrix[..., :2, :].reshape(*matrix.shape[:-2], 6)
 
 
 def pose_matrix(translation: OptTensor, rotation: OptTensor) -> OptTensor:
@@ -491,70 +417,3 @@ def transform_points(transforms: Tensor, points: Tensor) -> Tensor:
     """Apply per-link transforms ``[B, K, 4, 4]`` to link-local points ``[K, P, 3]`` -> ``[B, K, P, 3]``."""
     rot, trans = transforms[..., :3, :3], transforms[..., :3, 3]
     return torch.matmul(points, rot.transpose(-1, -2)) + trans.unsqueeze(-2)
-
-
-def build_pk_chain(mjcf_xml: str, root: str, dtype: torch.dtype = torch.float32):
-    """A ``pytorch_kinematics`` chain of the MJCF string ``mjcf_xml`` rooted at body ``root``.
-
-    pytorch-kinematics 0.10.0 keys its MuJoCo joint-type map by ``mjtJoint`` members, which the
-    ``numpy.int32`` joint types of mujoco 4 do not compare equal to; the map is replaced by one keyed
-    by plain ints first (idempotent). The root frame keeps its
-    MJCF offset to its parent, so compare transforms relative to the root's.
-    """
-    import pytorch_kinematics as pk
-    import pytorch_kinematics.mjcf as pk_mjcf
-
-    pk_mjcf.JOINT_TYPE_MAP = {int(k): v for k, v in pk_mjcf.JOINT_TYPE_MAP.items()}
-    return pk.build_chain_from_mjcf(mjcf_xml, body=root).to(dtype=dtype)
-
-
-def median_step_ms(step: Callable[[], None], n_steps: int = 200, repeats: int = 7) -> float:
-    """Median over ``repeats`` of the mean wall time (ms) of ``step`` over ``n_steps`` calls."""
-    for _ in range(10):
-        step()
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        for _ in range(n_steps):
-            step()
-        times.append((time.perf_counter() - t0) / n_steps * 1e3)
-    return statistics.median(times)
-
-
-def benchmark(batch_sizes: Sequence[int] = (1, 8), n_steps: int = 200, repeats: int = 7) -> dict[str, float]:
-    """Time FK + backward of the Shadow hand's surface points for this module and pytorch-kinematics.
-
-    Returns:
-        ``{"native_b1": ms, "pk_b1": ms, ...}``: median ms per step.
-    """
-    from ccfg.synthesis.hand.shadow_hand import ROOT_BODY, ShadowHand, mjcf_xml
-
-    hand = ShadowHand()
-    chain = build_pk_chain(mjcf_xml(), ROOT_BODY)
-    frames = [chain.frame_to_idx[n] for n in hand.touch_links]
-    root_inv = torch.linalg.inv(chain.forward_kinematics_tensor(torch.zeros(1, 22))[chain.frame_to_idx[ROOT_BODY], 0])
-    points = hand.surface_points_local
-    out: dict[str, float] = {}
-    for batch in batch_sizes:
-        gen = torch.Generator().manual_seed(0)
-        q = hand.random_q(batch, generator=gen).requires_grad_(True)
-        t = torch.zeros(batch, 3, requires_grad=True)
-        r6 = matrix_to_rotation_6d(torch.eye(3).expand(batch, 3, 3)).clone().requires_grad_(True)
-
-        def native() -> None:
-            hand.surface_points(q, t, r6).square().sum().backward()
-
-        def reference() -> None:
-            tf = chain.forward_kinematics_tensor(q)[frames].transpose(0, 1)  # [B, 16, 4, 4]
-            world = torch.matmul(pose_matrix(t, r6).unsqueeze(1), root_inv @ tf)
-            transform_points(world, points).square().sum().backward()
-
-        out[f"native_b{batch}"] = median_step_ms(native, n_steps, repeats)
-        out[f"pk_b{batch}"] = median_step_ms(reference, n_steps, repeats)
-    return out
-
-
-if __name__ == "__main__":  # pragma: no cover - manual benchmark
-    torch.set_num_threads(1)
-    for key, value in benchmark().items():
-        print(f"{key}: {value:.3f} ms/step")

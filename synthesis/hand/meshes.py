@@ -34,7 +34,6 @@ import trimesh
 
 from ccfg.kg.render.raster import Piece, touch_code_color
 from ccfg.kg.touch_code import HAND_PARTS, to_parts
-from ccfg.synthesis.hand.kinematics import homogeneous_np, quat_to_matrix_np
 from ccfg.synthesis.hand.shadow_hand import (
     FINGER_PREFIX,
     GEOM_BOX,
@@ -47,6 +46,7 @@ from ccfg.synthesis.hand.shadow_hand import (
     ShadowHand,
     load_mjmodel,
 )
+from ccfg.synthesis.rotation import homogeneous, quat_wxyz_to_matrix
 
 __all__ = [
     "FINGER_LINKS",
@@ -113,7 +113,7 @@ def _geom_mesh(model, g: int, source: str) -> trimesh.Trimesh | None:
         mesh = trimesh.creation.icosphere(subdivisions=_SPHERE_SUBDIV, radius=size[0])
     else:
         return None
-    mesh.apply_transform(homogeneous_np(quat_to_matrix_np(model.geom_quat[g]), np.asarray(model.geom_pos[g])))
+    mesh.apply_transform(homogeneous(quat_wxyz_to_matrix(model.geom_quat[g]), np.asarray(model.geom_pos[g])))
     return mesh
 
 
@@ -137,7 +137,7 @@ def link_local_meshes(source: str = "visual") -> dict[str, trimesh.Trimesh]:
             out[model.body(b).name] = trimesh.util.concatenate(parts) if len(parts) > 1 else parts[0]
     palm = model.body(ROOT_BODY)
     if WRIST_LINK in out:  # wrist frame -> palm frame: inverse of the palm's pose in the wrist
-        palm_in_wrist = homogeneous_np(quat_to_matrix_np(palm.quat), np.asarray(palm.pos, dtype=np.float64))
+        palm_in_wrist = homogeneous(quat_wxyz_to_matrix(palm.quat), np.asarray(palm.pos, dtype=np.float64))
         out[WRIST_LINK] = out[WRIST_LINK].copy()
         out[WRIST_LINK].apply_transform(np.linalg.inv(palm_in_wrist))
     keep = {model.body(b).name for b in range(model.nbody)} - {"robot0:forearm", "robot0:hand mount", "world"}

@@ -9,7 +9,7 @@ and self-collision spheres are drawn.
 Frames and units: metres, radians. The *palm frame* is the ``robot0:palm`` body frame; at zero joints
 the fingers point along its +z, the palm normal is -y and the thumb is on +x. A palm pose is the
 world pose of that frame: ``translation [B, 3]`` and ``rotation [B, 3, 3]`` (or the 6-D form of
-:func:`~ccfg.synthesis.hand.kinematics.rotation_6d_to_matrix`, the first two rows). Quaternions are wxyz.
+:func:`~ccfg.synthesis.rotation.rotation_6d_to_matrix`, the first two rows). Quaternions are wxyz.
 
 Joint names: the MJCF numbers each finger's joints from 0 (J0 distal) while the real hand numbers
 from 1 (J1 distal), i.e. real = MJCF + 1 (``robot0:FFJ3`` is the real ``FFJ4``); see
@@ -28,7 +28,8 @@ import torch
 from torch import Tensor
 
 from ccfg.kg.touch_code import FINGERS, HAND_PARTS
-from ccfg.synthesis.hand.kinematics import ForwardKinematics, quat_to_matrix_np, tree_from_mjmodel
+from ccfg.synthesis.hand.kinematics import ForwardKinematics, tree_from_mjmodel
+from ccfg.synthesis.rotation import quat_wxyz_to_matrix
 
 #: Root body of the finger chain.
 ROOT_BODY = "robot0:palm"
@@ -283,7 +284,7 @@ def _collision_geoms(model, body_id: int) -> list[_Geom]:
             mesh = (np.array(model.mesh_vert[va : va + vn], np.float64), np.array(model.mesh_face[fa : fa + fn]))
         elif size.max() < MIN_GEOM_SIZE:
             continue
-        out.append(_Geom(gtype, size, quat_to_matrix_np(model.geom_quat[g]), np.array(model.geom_pos[g]), mesh))
+        out.append(_Geom(gtype, size, quat_wxyz_to_matrix(model.geom_quat[g]), np.array(model.geom_pos[g]), mesh))
     return out
 
 

@@ -32,9 +32,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
-from ccfg.synthesis.hand.kinematics import quat_to_matrix_np
 from ccfg.synthesis.hand.shadow_hand import (
     GEOM_BOX,
     GEOM_CAPSULE,
@@ -45,6 +43,7 @@ from ccfg.synthesis.hand.shadow_hand import (
     license_path,
     load_mjmodel,
 )
+from ccfg.synthesis.rotation import quat_wxyz_to_matrix, urdf_rpy
 
 #: MuJoCo's cylinder type (the others come from :mod:`.shadow_hand`).
 GEOM_CYLINDER = 5
@@ -63,14 +62,8 @@ def _fmt(values) -> str:
     return " ".join(f"{float(v):.12g}" for v in np.atleast_1d(values))
 
 
-def _rpy(quat_wxyz: np.ndarray) -> np.ndarray:
-    """URDF roll-pitch-yaw (``R = Rz(y) Ry(p) Rx(r)``) of a wxyz quaternion."""
-    w, x, y, z = quat_wxyz
-    return Rotation.from_quat([x, y, z, w]).as_euler("xyz")
-
-
 def _origin(parent: ET.Element, xyz, quat_wxyz) -> None:
-    ET.SubElement(parent, "origin", xyz=_fmt(xyz), rpy=_fmt(_rpy(quat_wxyz)))
+    ET.SubElement(parent, "origin", xyz=_fmt(xyz), rpy=_fmt(urdf_rpy(quat_wxyz)))
 
 
 def subtree(model, root: str = ROOT_BODY) -> list[int]:
@@ -185,7 +178,7 @@ def write_urdf(out_dir: str | Path, model=None, root: str = ROOT_BODY) -> Path:
             continue
         parent = int(model.body_parentid[b])
         joint = ET.SubElement(robot, "joint", name=model.joint(j).name, type="revolute")
-        offset = model.body_pos[b] + quat_to_matrix_np(model.body_quat[b]) @ anchors[b] - anchors[parent]
+        offset = model.body_pos[b] + quat_wxyz_to_matrix(model.body_quat[b]) @ anchors[b] - anchors[parent]
         _origin(joint, offset, model.body_quat[b])
         ET.SubElement(joint, "parent", link=model.body(parent).name)
         ET.SubElement(joint, "child", link=model.body(b).name)

@@ -1,4 +1,5 @@
-"""``ccfg bench grasp``: how long one grasp and a batch of 8 take, on a fixed set of test objects.
+"""``ccfg bench grasp`` and ``ccfg bench fk``: how long one grasp and a batch of 8 take on a fixed set
+of test objects, and how fast the hand's forward kinematics is against pytorch-kinematics.
 
 Ten catalog test objects of different categories and grasp types are generated from their
 generators (no store needed). Per object, building the optimiser's object model (sampling, frame
@@ -14,7 +15,7 @@ import os
 import platform
 import statistics
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import torch
@@ -22,6 +23,9 @@ import torch
 from ccfg.kg.catalog.build import plan_tasks
 from ccfg.kg.catalog.shapes import generate
 from ccfg.kg.ontology import default_ontology
+from ccfg.synthesis.hand.kinematics import pose_matrix, transform_points
+from ccfg.synthesis.hand.shadow_hand import ROOT_BODY, ShadowHand, mjcf_xml
+from ccfg.synthesis.rotation import matrix_to_rotation_6d
 
 #: Ten categories spanning the nine grasp types, seen and unseen.
 BENCH_CATEGORIES = ("hammer", "drill", "flashlight", "trigger_sprayer", "mug", "mouse", "pen", "scissors",
@@ -85,3 +89,62 @@ def bench_grasp(runs: int = 5, rotation_prior: str | None = "default",
                      "torch_threads": torch.get_num_threads()},
         "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPU cores, torch {torch.__version__}",
     }
+
+
+def build_pk_chain(mjcf_xml: str, root: str, dtype: torch.dtype = torch.float32):
+    """A ``pytorch_kinematics`` chain of the MJCF string ``mjcf_xml`` rooted at body ``root``.
+
+    pytorch-kinematics 0.10.0 keys its MuJoCo joint-type map by ``mjtJoint`` members, which the
+    ``numpy.int32`` joint types of mujoco 4 do not compare equal to; the map is replaced by one keyed
+    by plain ints first (idempotent). The root frame keeps its
+    MJCF offset to its parent, so compare transforms relative to the root's.
+    """
+    import pytorch_kinematics as pk
+    import pytorch_kinematics.mjcf as pk_mjcf
+
+    pk_mjcf.JOINT_TYPE_MAP = {int(k): v for k, v in pk_mjcf.JOINT_TYPE_MAP.items()}
+    return pk.build_chain_from_mjcf(mjcf_xml, body=root).to(dtype=dtype)
+
+
+def median_step_ms(step: Callable[[], None], n_steps: int = 200, repeats: int = 7) -> float:
+    """Median over ``repeats`` of the mean wall time (ms) of ``step`` over ``n_steps`` calls."""
+    for _ in range(10):
+        step()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(n_steps):
+            step()
+        times.append((time.perf_counter() - t0) / n_steps * 1e3)
+    return statistics.median(times)
+
+
+def bench_fk(batch_sizes: Sequence[int] = (1, 8), n_steps: int = 200, repeats: int = 7) -> dict[str, float]:
+    """Time FK + backward of the Shadow hand's surface points for this module and pytorch-kinematics.
+
+    Returns:
+        ``{"native_b1": ms, "pk_b1": ms, ...}``: median ms per step.
+    """
+    hand = ShadowHand()
+    chain = build_pk_chain(mjcf_xml(), ROOT_BODY)
+    frames = [chain.frame_to_idx[n] for n in hand.touch_links]
+    root_inv = torch.linalg.inv(chain.forward_kinematics_tensor(torch.zeros(1, 22))[chain.frame_to_idx[ROOT_BODY], 0])
+    points = hand.surface_points_local
+    out: dict[str, float] = {}
+    for batch in batch_sizes:
+        gen = torch.Generator().manual_seed(0)
+        q = hand.random_q(batch, generator=gen).requires_grad_(True)
+        t = torch.zeros(batch, 3, requires_grad=True)
+        r6 = matrix_to_rotation_6d(torch.eye(3).expand(batch, 3, 3)).clone().requires_grad_(True)
+
+        def native() -> None:
+            hand.surface_points(q, t, r6).square().sum().backward()
+
+        def reference() -> None:
+            tf = chain.forward_kinematics_tensor(q)[frames].transpose(0, 1)  # [B, 16, 4, 4]
+            world = torch.matmul(pose_matrix(t, r6).unsqueeze(1), root_inv @ tf)
+            transform_points(world, points).square().sum().backward()
+
+        out[f"native_b{batch}"] = median_step_ms(native, n_steps, repeats)
+        out[f"pk_b{batch}"] = median_step_ms(reference, n_steps, repeats)
+    return out

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from ccfg.synthesis.grasp import SCHEMA_VERSION, Grasp, GraspSchemaError, matrix_to_quaternion, pose_dict
+from ccfg.synthesis.grasp import SCHEMA_VERSION, Grasp, GraspSchemaError, pose_dict
+from ccfg.synthesis.rotation import matrix_to_quat_wxyz
 
 
 def _quat_matrix(q):
@@ -27,8 +28,8 @@ def _quat_matrix(q):
     Rotation.from_rotvec([0, 0, np.pi]), Rotation.from_rotvec([np.pi / np.sqrt(2)] * 2 + [0.0]),
     Rotation.identity(),
 ])
-def test_matrix_to_quaternion(rot):
-    q = matrix_to_quaternion(rot.as_matrix())
+def test_matrix_to_quat_wxyz(rot):
+    q = matrix_to_quat_wxyz(rot.as_matrix())
     assert q[0] >= 0 and math.isclose(np.linalg.norm(q), 1.0, abs_tol=1e-12)
     np.testing.assert_allclose(_quat_matrix(q), rot.as_matrix(), atol=1e-12)
     x, y, z, w = rot.as_quat()

@@ -12,7 +12,8 @@ from ccfg.kg.catalog.shapes import generate
 from ccfg.kg.ontology import default_ontology
 from ccfg.synthesis.hand.shadow_hand import ShadowHand
 from ccfg.synthesis.object_model import ObjectModel
-from ccfg.synthesis.optimizer import GraspOptimizer, OptimizerConfig, so3_exp
+from ccfg.synthesis.optimizer import GraspOptimizer, OptimizerConfig
+from ccfg.synthesis.rotation import so3_exp
 
 
 def pregrasp(hand: ShadowHand, grasp_type: str) -> torch.Tensor:

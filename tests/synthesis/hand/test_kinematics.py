@@ -9,15 +9,10 @@ import numpy as np
 import pytest
 import torch
 
-from ccfg.synthesis.hand.kinematics import (
-    ForwardKinematics,
-    build_pk_chain,
-    matrix_to_rotation_6d,
-    pose_matrix,
-    rotation_6d_to_matrix,
-    tree_from_mjmodel,
-)
+from ccfg.synthesis.hand.kinematics import ForwardKinematics, pose_matrix, tree_from_mjmodel
 from ccfg.synthesis.hand.shadow_hand import ROOT_BODY, ShadowHand, load_mjmodel, mjcf_xml
+from ccfg.synthesis.rotation import matrix_to_rotation_6d, rotation_6d_to_matrix
+from ccfg.synthesis.tools.bench import build_pk_chain
 
 N_CONFIGS = 20
 
