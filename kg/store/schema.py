@@ -240,6 +240,9 @@ class Object(Base):
     split: Mapped[str] = mapped_column(sa.String(8))
     mesh_path: Mapped[str] = mapped_column(sa.String(1024))
     mesh_sha256: Mapped[str] = mapped_column(sa.String(64))
+    #: digest of the mesh content (key, vertices to the micrometre, faces, labels): see
+    #: :mod:`ccfg.kg.catalog.fingerprint`; NULL for rows older than migration 0002 until refilled
+    content_sha256: Mapped[str | None] = mapped_column(sa.String(64))
     units: Mapped[str] = mapped_column(sa.String(4), default="m")
     generator_params: Mapped[dict[str, Any] | None]
     created_at: Mapped[datetime] = _timestamp()

@@ -5,6 +5,7 @@ import sqlalchemy as sa
 import typer
 from alembic.autogenerate import compare_metadata
 from alembic.runtime.migration import MigrationContext
+from alembic.script import ScriptDirectory
 from typer.testing import CliRunner
 
 from ccfg.kg import store
@@ -12,6 +13,15 @@ from ccfg.kg.store import db
 from ccfg.service.cli.db import db_app
 
 STORE_TABLES = set(store.Base.metadata.tables)
+HEAD = db.head_revision()
+
+
+def previous(revision: str) -> str | None:
+    """The revision one step below ``revision`` (``None`` below the first)."""
+    script = ScriptDirectory.from_config(db.alembic_config("sqlite://"))
+    down = script.get_revision(revision).down_revision
+    assert down is None or isinstance(down, str)  # one straight chain, no merges
+    return down
 
 
 def tables(url: str) -> set[str]:
@@ -32,9 +42,17 @@ def test_store_has_the_designed_tables():
 
 def test_upgrade_creates_every_table(db_url):
     assert db.current_revision(db_url) is None
-    assert db.upgrade(db_url) == db.head_revision() == "0001"
+    assert db.upgrade(db_url) == HEAD
     assert tables(db_url) == STORE_TABLES | {"alembic_version"}
-    assert db.current_revision(db_url) == "0001"
+    assert db.current_revision(db_url) == HEAD
+
+
+def test_revisions_form_one_chain():
+    chain, rev = [], HEAD
+    while rev is not None:
+        chain.append(rev)
+        rev = previous(rev)
+    assert chain[-2:] == ["0002", "0001"]
 
 
 def test_models_match_the_migration(db_engine):
@@ -61,10 +79,79 @@ def test_round_trip_to_base_and_back(db_url):
     db.upgrade(db_url)
     assert db.downgrade(db_url, "base") is None
     assert tables(db_url) <= {"alembic_version"}
-    assert db.upgrade(db_url) == "0001"
+    assert db.upgrade(db_url) == HEAD
     assert tables(db_url) == STORE_TABLES | {"alembic_version"}
-    assert db.downgrade(db_url) is None  # default: one step, and there is one revision
+    assert db.downgrade(db_url) == previous(HEAD)  # default: one step
+    assert db.downgrade(db_url, "base") is None
     assert tables(db_url) <= {"alembic_version"}
+
+
+def _objects_table(url: str) -> tuple[list, set[str]]:
+    """Columns (name, type, nullable) and constraint/index names of ``objects``."""
+    engine = db.make_engine(url)
+    try:
+        with engine.connect() as conn:
+            insp = sa.inspect(conn)
+            cols = [(c["name"], str(c["type"]), c["nullable"]) for c in insp.get_columns("objects")]
+            names = ({insp.get_pk_constraint("objects")["name"]}
+                     | {c["name"] for c in insp.get_foreign_keys("objects") + insp.get_unique_constraints("objects")}
+                     | {c["name"] for c in insp.get_check_constraints("objects")}
+                     | {i["name"] for i in insp.get_indexes("objects") if "duplicates_constraint" not in i})
+            return cols, names
+    finally:
+        engine.dispose()
+
+
+def _rows(url: str, sql: str) -> list[tuple]:
+    engine = db.make_engine(url)
+    try:
+        with engine.connect() as conn:
+            return [tuple(r) for r in conn.execute(sa.text(sql))]
+    finally:
+        engine.dispose()
+
+
+def test_0002_content_digest_up_and_down_keeps_rows(db_url):
+    """0002 adds the nullable objects.content_sha256 and drops it again; rows, parts, constraints stay."""
+    assert db.upgrade(db_url, "0001") == "0001"
+    at_0001 = _objects_table(db_url)
+    engine = db.make_engine(db_url)
+    with engine.begin() as conn:
+        def one(sql: str, **kw: object) -> int:
+            return conn.execute(sa.text(sql + " RETURNING id"), kw).scalar_one()
+
+        gt = one("INSERT INTO grasp_types (name, opposition, summary, finger_groups)"
+                 " VALUES ('power', 'palm', '', '[]')")
+        sg = one("INSERT INTO similarity_groups (kind, name, description) VALUES ('shape', 'cylinder', '')")
+        lg = one("INSERT INTO similarity_groups (kind, name, description) VALUES ('layout', 'one_part', '')")
+        cat = one("INSERT INTO categories (name, parent, split, grasp_type_id, shape_group_id, layout_group_id,"
+                  " size_min_m, size_max_m, position) VALUES ('mug', 'vessel', 'seen', :g, :s, :l, 0.1, 0.2, 0)",
+                  g=gt, s=sg, l=lg)
+        pt = one("INSERT INTO part_templates (category_id, name, position, touch_code, required)"
+                 " VALUES (:c, 'body', 0, 1, true)", c=cat)
+        obj = one("INSERT INTO objects (key, category_id, source, split, mesh_path, mesh_sha256, units)"
+                  " VALUES ('mug/0000', :c, 'catalog', 'train', 'catalog/meshes/mug/0000.ply', :h, 'm')",
+                  c=cat, h="a" * 64)
+        conn.execute(sa.text("INSERT INTO object_parts (object_id, part_template_id, touch_code) VALUES (:o, :p, 1)"),
+                     {"o": obj, "p": pt})
+    engine.dispose()
+
+    assert db.upgrade(db_url, "0002") == "0002"
+    cols, names = _objects_table(db_url)
+    assert [c for c in cols if c[0] == "content_sha256"] == [("content_sha256", "VARCHAR(64)", True)]
+    assert [c for c in cols if c[0] != "content_sha256"] == at_0001[0] and names == at_0001[1]
+    assert _rows(db_url, "SELECT key, content_sha256 FROM objects") == [("mug/0000", None)]
+    engine = db.make_engine(db_url)
+    with engine.begin() as conn:
+        conn.execute(sa.text("UPDATE objects SET content_sha256 = :h"), {"h": "b" * 64})
+    engine.dispose()
+
+    assert db.downgrade(db_url, "0001") == "0001"
+    assert _objects_table(db_url) == at_0001
+    assert _rows(db_url, "SELECT key, mesh_sha256 FROM objects") == [("mug/0000", "a" * 64)]
+    assert _rows(db_url, "SELECT object_id FROM object_parts") == [(obj,)]
+    assert db.upgrade(db_url) == HEAD
+    assert _rows(db_url, "SELECT content_sha256 FROM objects") == [(None,)]
 
 
 def test_postgres_downgrade_leaves_no_types_or_sequences(postgres_url):
@@ -99,7 +186,7 @@ def test_unreachable_database_is_a_database_error():
 
 def test_migrations_do_not_depend_on_the_working_directory(sqlite_url, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    assert db.upgrade(sqlite_url) == "0001"
+    assert db.upgrade(sqlite_url) == HEAD
 
 
 # ------------------------------------------------------------------------------------ the CLI
@@ -123,14 +210,16 @@ def assert_one_line_error(result, *words: str):
 
 def test_cli_upgrade_current_downgrade(sqlite_url):
     r = run("upgrade")
-    assert r.exit_code == 0 and "revision 0001 (head)" in r.stdout, r.output
-    assert "0001 (head)" in run("current").stdout
+    assert r.exit_code == 0 and f"revision {HEAD} (head)" in r.stdout, r.output
+    assert f"{HEAD} (head)" in run("current").stdout
     r = run("downgrade", "-1")
+    assert r.exit_code == 0 and f"revision {previous(HEAD)}" in r.stdout and "(head)" not in r.stdout, r.output
+    assert f"head is {HEAD}" in run("current").stdout
+    assert run("upgrade").exit_code == 0
+    r = run("downgrade", "base")
     assert r.exit_code == 0 and "base" in r.stdout, r.output
     assert tables(sqlite_url) <= {"alembic_version"}
-    assert run("upgrade").exit_code == 0
-    assert run("downgrade", "base").exit_code == 0
-    assert "head is 0001" in run("current").stdout
+    assert f"head is {HEAD}" in run("current").stdout
 
 
 def test_cli_unknown_revision(sqlite_url):
