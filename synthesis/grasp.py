@@ -13,10 +13,10 @@ converted to metres); ``palm_pose_normalised`` in the normalised frame the optim
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass, fields
 from typing import Any
 
 import numpy as np
+from pydantic import BaseModel, ConfigDict, SerializerFunctionWrapHandler, ValidationError, model_serializer
 
 from ccfg.synthesis.rotation import matrix_to_quat_wxyz
 
@@ -25,6 +25,70 @@ SCHEMA_VERSION = 1
 
 class GraspSchemaError(ValueError):
     """A grasp JSON document of another schema version or with missing / unknown fields."""
+
+
+class _Record(BaseModel):
+    """Strict JSON records: unknown fields refused, no NaN or infinity."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+class _OmitNone(_Record):
+    """A record whose optional fields are left out of the JSON when unset (``None``)."""
+
+    @model_serializer(mode="wrap")
+    def _omit_none(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        return {k: v for k, v in handler(self).items() if v is not None}
+
+
+class ObjectFrameRecord(_Record):
+    """The map ``x_norm = rotation @ (scale_to_m * x_orig - centre_m)`` (see :class:`~ccfg.kg.mesh.frame.ObjectFrame`)."""
+
+    scale_to_m: float
+    rotation: list[list[float]]
+    centre_m: list[float]
+    convention: str | None = None
+
+
+class Pose(_OmitNone):
+    """A pose of ``link``: position (m), unit quaternion ``(w, x, y, z)``, 4x4 row-major matrix.
+
+    ``object_frame`` is given for poses in the caller's frame; an approach pose adds ``offset_m`` (how
+    far it is backed off along the palm normal) and the ``joint_positions`` it starts from (rad).
+    """
+
+    position: list[float]
+    quaternion_wxyz: list[float]
+    matrix: list[list[float]]
+    link: str | None = None
+    units: str | None = None
+    frame: str | None = None
+    object_frame: ObjectFrameRecord | None = None
+    offset_m: float | None = None
+    joint_positions: list[float] | None = None
+
+
+class LinkDistance(_Record):
+    """How one of the 16 touch links (bit order) ends up relative to the object's parts."""
+
+    link: str
+    hand_part: str
+    bit: int
+    required: bool
+    parts: list[str]
+    distance_m: float | None
+    touching: bool | None
+    clearance_m: float | None
+    clear: bool | None
+
+
+class RotationCandidate(_Record):
+    """Which of the 24 candidate palm rotations the grasp started from, and who ranked it."""
+
+    index: int
+    description: str
+    source: str
+    score: float
 
 
 def pose_dict(matrix: np.ndarray, **extra: Any) -> dict[str, Any]:
@@ -39,8 +103,7 @@ def pose_dict(matrix: np.ndarray, **extra: Any) -> dict[str, Any]:
             "matrix": [[float(v) for v in row] for row in out], **extra}
 
 
-@dataclass
-class Grasp:
+class Grasp(_Record):
     """One synthesised grasp (see the module docstring for frames and units).
 
     Attributes:
@@ -82,21 +145,22 @@ class Grasp:
     actuator_targets: list[float]
     real_actuator_names: list[str]
     real_actuator_targets: list[float]
-    palm_pose: dict[str, Any]
-    palm_pose_normalised: dict[str, Any]
-    approach_pose: dict[str, Any]
+    palm_pose: Pose
+    palm_pose_normalised: Pose
+    approach_pose: Pose
     energy: dict[str, float]
     energy_terms: dict[str, float]
     energy_weights: dict[str, float]
-    link_distances: list[dict[str, Any]]
+    link_distances: list[LinkDistance]
     touch_satisfaction: float
     penetration_m: float
-    rotation_candidate: dict[str, Any]
+    rotation_candidate: RotationCandidate
     timings: dict[str, float]
 
     # ------------------------------------------------------------------------------ JSON
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        """The grasp as plain JSON data (the one serialisation: CLI, API and files use it)."""
+        return self.model_dump(mode="json")
 
     def to_json(self, indent: int | None = None) -> str:
         return json.dumps(self.to_dict(), indent=indent, allow_nan=False)
@@ -106,11 +170,16 @@ class Grasp:
         version = data.get("schema_version")
         if version != SCHEMA_VERSION:
             raise GraspSchemaError(f"grasp schema_version {version!r} is not {SCHEMA_VERSION}")
-        names = {f.name for f in fields(cls)}
+        names = set(cls.model_fields)
         missing, unknown = names - set(data), set(data) - names
         if missing or unknown:
             raise GraspSchemaError(f"grasp JSON: missing {sorted(missing)}, unknown {sorted(unknown)}")
-        return cls(**data)
+        try:
+            return cls.model_validate(data)
+        except ValidationError as exc:
+            raise GraspSchemaError(f"grasp JSON: {exc.error_count()} invalid field(s): "
+                                   + "; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']}"
+                                               for e in exc.errors()[:5])) from None
 
     @classmethod
     def from_json(cls, text: str | bytes | dict[str, Any]) -> Grasp:
@@ -123,8 +192,8 @@ class Grasp:
 
     def palm_matrix(self, normalised: bool = False) -> np.ndarray:
         """4x4 palm pose in the caller's frame (or the normalised one)."""
-        return np.asarray((self.palm_pose_normalised if normalised else self.palm_pose)["matrix"])
+        return np.asarray((self.palm_pose_normalised if normalised else self.palm_pose).matrix)
 
     def approach_matrix(self) -> np.ndarray:
         """4x4 approach palm pose in the caller's frame."""
-        return np.asarray(self.approach_pose["matrix"])
+        return np.asarray(self.approach_pose.matrix)

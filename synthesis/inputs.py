@@ -2,14 +2,14 @@
 
 Both give a :class:`GraspInput`: the labelled mesh in the caller's units, the per-part touch codes,
 the grasp type and the frame handling (``"canonical"`` for catalog objects, which are already in
-their canonical frame; ``None`` for meshes from elsewhere, which are put in a PCA frame).
+their canonical frame; ``"pca"`` for meshes from elsewhere, which are put in a PCA frame).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Literal
 
 import sqlalchemy as sa
 import trimesh
@@ -20,6 +20,8 @@ from ccfg.kg.mesh.labelled import UNIT_SCALE, LabelledMesh, PlyError, read_ply
 from ccfg.kg.ontology import default_ontology
 from ccfg.kg.settings import get_settings
 from ccfg.kg.store.db import make_engine, session_scope
+from ccfg.synthesis.grasp import Grasp
+from ccfg.synthesis.synthesize import RotationPriorChoice, synthesize
 
 
 class GraspInputError(CcfgError):
@@ -37,7 +39,7 @@ class GraspInput:
         touch_codes: one touch code per part of ``mesh.part_names``.
         grasp_type: functional grasp type (from the ontology).
         units: ``"m"`` or ``"mm"``.
-        frame: ``"canonical"`` (catalog objects) or ``None`` (normalise by PCA).
+        frame: ``"canonical"`` (catalog objects, already in their canonical frame) or ``"pca"``.
     """
 
     name: str
@@ -46,13 +48,15 @@ class GraspInput:
     touch_codes: list[int]
     grasp_type: str
     units: str = "m"
-    frame: str | None = None
+    frame: Literal["pca", "canonical"] = "pca"
 
-    def synthesize(self, **kwargs: Any) -> list[Any]:
-        """:func:`~ccfg.synthesis.synthesize.synthesize` on this object (``kwargs``: k, seed, ...)."""
-        from ccfg.synthesis.synthesize import synthesize
-
-        return synthesize(self.mesh, self.touch_codes, self.grasp_type, frame=self.frame, units=self.units, **kwargs)
+    def synthesize(self, k: int = 8, seed: int = 0, *, rotation_prior: RotationPriorChoice = "none",
+                   support_plane_z: float | None = None, steps: int | tuple[int, int] | None = None,
+                   candidates: list[int] | None = None) -> list[Grasp]:
+        """:func:`~ccfg.synthesis.synthesize.synthesize` on this object, in its frame and units."""
+        return synthesize(self.mesh, self.touch_codes, self.grasp_type, k, seed, frame=self.frame, units=self.units,
+                          rotation_prior=rotation_prior, support_plane_z=support_plane_z, steps=steps,
+                          candidates=candidates)
 
     def mesh_in_metres(self) -> LabelledMesh:
         """The mesh in the caller's frame, scaled to metres (the frame every answer is given in)."""
@@ -89,7 +93,7 @@ def from_store(key: str, home: Path | None = None) -> GraspInput:
         lm = read_ply(home / mesh_path, cat.part_names)
     except PlyError as exc:
         raise GraspInputError(f"object {key!r}: {exc}") from exc
-    frame = "canonical" if source == "catalog" else None
+    frame: Literal["pca", "canonical"] = "canonical" if source == "catalog" else "pca"
     return GraspInput(key, category, lm, [p.touch_code for p in cat.parts], cat.grasp_type, "m", frame)
 
 
@@ -110,4 +114,4 @@ def from_mesh_file(path: Path, category: str | None, units: str = "m") -> GraspI
         raise GraspInputError(unlabelled if "no face property" in str(exc) else f"{path.name}: {exc}") from exc
     except ValueError as exc:  # labels outside the category's part list
         raise GraspInputError(f"{path.name}: {exc} (the category {name} has parts {', '.join(cat.part_names)})") from exc
-    return GraspInput(path.name, name, lm, [p.touch_code for p in cat.parts], cat.grasp_type, units, None)
+    return GraspInput(path.name, name, lm, [p.touch_code for p in cat.parts], cat.grasp_type, units, "pca")

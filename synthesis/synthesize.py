@@ -5,23 +5,25 @@
     from ccfg.synthesis.synthesize import synthesize
     grasps = synthesize(lm, part_codes, "drill", k=8, seed=0, frame="canonical")
     best = grasps[0]            # successes first, then by final energy
-    best.palm_pose["matrix"]    # robot0:palm in the caller's frame, metres
+    best.palm_pose.matrix      # robot0:palm in the caller's frame, metres
     best.to_json()
 
 Objects: a :class:`~ccfg.kg.mesh.labelled.LabelledMesh` with one touch code per part (a list in
 ``part_names`` order or a ``{part: code}`` dict), an :class:`~ccfg.synthesis.object_model.ObjectModel`
 (already normalised; ``touch_codes`` is ignored), or ``(points (N, 3), normals (N, 3), codes (N,))``
-in the caller's frame. Frames (``frame=``): ``None`` puts a mesh or point set from elsewhere in its
-PCA frame (:func:`~ccfg.kg.mesh.frame.pca_frame`), ``"canonical"`` (or
-``ObjectFrame.identity()``) keeps the caller's axes and origin as they are (catalog objects; lengths
-still scaled by ``units``), an :class:`~ccfg.kg.mesh.frame.ObjectFrame` is used as given.
+in the caller's frame (a :class:`PointSet`). Frames (``frame=``, a :data:`FrameChoice`): ``"pca"`` (the
+default) puts a mesh or point set from elsewhere in its PCA frame (:func:`~ccfg.kg.mesh.frame.pca_frame`),
+``"canonical"`` keeps the caller's axes and origin as they are (catalog objects; lengths still scaled by
+``units``), an :class:`~ccfg.kg.mesh.frame.ObjectFrame` is used as given.
 Every pose comes back in the caller's original frame, in metres.
 
-Rotation candidates: with ``rotation_prior=None`` the 24 axis-aligned palm rotations are ranked by
+Rotation candidates (``rotation_prior=``, a :data:`RotationPriorChoice`, resolved once by
+:func:`resolve_rotation_prior`): with ``"none"`` the 24 axis-aligned palm rotations are ranked by
 :meth:`~ccfg.synthesis.optimizer.GraspOptimizer.score_candidates` (each candidate's pre-grasp placed
 rigidly in front of the touched parts and slid in along its approach axis; the lowest energy along
-the slide, ~8 ms for all 24); ``"default"`` uses the checkpoint ``models/weights/rotation_prior.pt``
-when it exists (else the heuristic, noted in ``rotation_candidate.source``); a path or a loaded
+the slide, ~8 ms for all 24); ``"default"`` uses the committed checkpoint ``rotation_prior.pt`` of
+:mod:`ccfg.models.weights` when it exists (else the heuristic, noted in ``rotation_candidate.source``),
+for single-candidate requests; a path or a loaded
 :class:`~ccfg.models.rotation_prior.model.RotationPrior` is used directly. With a prior, R0 is the prior's
 first choice and the other K - 1 candidates follow the heuristic's ranking (:func:`prior_first`). With a support plane, candidates
 approaching from below the table go last.
@@ -31,7 +33,10 @@ from __future__ import annotations
 
 import functools
 import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal, TypeAlias
 
 import numpy as np
 import torch
@@ -39,7 +44,7 @@ import torch
 from ccfg.kg import touch_code as tc
 from ccfg.kg.mesh.frame import ObjectFrame, ObjectFrameError, pca_frame
 from ccfg.kg.mesh.labelled import UNIT_SCALE, LabelledMesh
-from ccfg.models.rotation_prior.model import RotationPrior, describe_candidate
+from ccfg.models.rotation_prior.model import RotationPrior, candidate_rotations, describe_candidate
 from ccfg.models.weights import weight_path
 from ccfg.synthesis.grasp import SCHEMA_VERSION, Grasp, pose_dict
 from ccfg.synthesis.hand.shadow_hand import TOUCH_LINKS, ShadowHand
@@ -74,40 +79,106 @@ def _load_prior(path: str) -> RotationPrior:
     return RotationPrior.load(path)
 
 
-def _resolve_frame(frame, units: str, points: np.ndarray, weights: np.ndarray | None = None) -> ObjectFrame:
+#: How the caller's frame becomes the normalised frame grasps are made in (see the module docstring).
+FrameChoice: TypeAlias = Literal["pca", "canonical"] | ObjectFrame
+#: Which rotation prior ranks the 24 candidates: the committed one, none (geometric heuristic), a
+#: checkpoint file or a loaded model.
+RotationPriorChoice: TypeAlias = Literal["default", "none"] | Path | RotationPrior
+#: Touch codes of a labelled mesh: one per part in ``part_names`` order, or ``{part: code}``.
+PartCodes: TypeAlias = Sequence[int] | Mapping[str, int]
+
+
+@dataclass(frozen=True)
+class PointSet:
+    """Points with normals and a touch code per point, in the caller's frame and units.
+
+    Attributes:
+        points: ``(N, 3)`` positions.
+        normals: ``(N, 3)`` outward unit normals.
+        codes: ``(N,)`` 16-bit touch codes.
+        part: optional ``(N,)`` part index per point.
+    """
+
+    points: np.ndarray
+    normals: np.ndarray
+    codes: np.ndarray
+    part: np.ndarray | None = None
+
+
+#: What :func:`synthesize` grasps.
+ObjectInput: TypeAlias = LabelledMesh | ObjectModel | PointSet
+
+
+@dataclass(frozen=True)
+class ResolvedPrior:
+    """A :data:`RotationPriorChoice` resolved: the model to rank with (``None``: the heuristic) and why."""
+
+    prior: RotationPrior | None
+    source: str
+
+
+def resolve_frame(frame: FrameChoice, units: str, points: np.ndarray,
+                  weights: np.ndarray | None = None) -> ObjectFrame:
+    """The :class:`ObjectFrame` of ``frame`` for points in the caller's ``units``."""
     if units not in UNIT_SCALE:
         raise ObjectFrameError(f"units must be 'm' or 'mm', got {units!r}")
-    if frame is None or frame == "pca":
-        return pca_frame(points, units, weights)
-    if isinstance(frame, str):
-        if frame in ("canonical", "identity"):
-            return ObjectFrame(UNIT_SCALE[units], np.eye(3), np.zeros(3))
-        raise SynthesisError(f"frame must be None, 'pca', 'canonical' or an ObjectFrame, got {frame!r}")
     if isinstance(frame, ObjectFrame):
         return frame
-    raise SynthesisError(f"frame must be None, 'pca', 'canonical' or an ObjectFrame, got {type(frame).__name__}")
+    if frame == "pca":
+        return pca_frame(points, units, weights)
+    if frame == "canonical":
+        return ObjectFrame(UNIT_SCALE[units], np.eye(3), np.zeros(3))
+    raise SynthesisError(f"frame must be 'pca', 'canonical' or an ObjectFrame, got {frame!r}")
 
 
-def object_model(mesh_or_points, touch_codes=None, *, frame=None, units: str = "m", seed: int = 0,
-                 n_points: int = N_MODEL_POINTS) -> ObjectModel:
+def resolve_rotation_prior(choice: RotationPriorChoice, k: int = 1) -> ResolvedPrior:
+    """Resolve ``choice`` for a request of ``k`` candidates.
+
+    ``"default"`` uses the committed prior where it was measured to help: for a single candidate
+    (its first pick succeeds more often, 72 % vs 56 %); a batch (``k > 1``) keeps the heuristic's
+    top-K, which gave the better best-of-8 (contact 93.2 % vs 88.4 % with the prior's R0 first on 147
+    test objects, seed 0; 92.5 % vs 90.5 % at seed 1). An explicit prior is always used for R0.
+    """
+    if isinstance(choice, RotationPrior):
+        return ResolvedPrior(choice, "rotation_prior (R0) + heuristic")
+    if isinstance(choice, Path):
+        if not choice.is_file():
+            raise SynthesisError(f"no rotation-prior checkpoint at {choice}")
+        return ResolvedPrior(_load_prior(str(choice)), "rotation_prior (R0) + heuristic")
+    if choice == "none":
+        return ResolvedPrior(None, "heuristic")
+    if choice == "default":
+        if not DEFAULT_PRIOR_PATH.is_file():
+            return ResolvedPrior(None, "heuristic (no rotation-prior checkpoint)")
+        if k > 1:
+            return ResolvedPrior(None, "heuristic (batch; the default prior picks R0 for single-candidate requests)")
+        return ResolvedPrior(_load_prior(str(DEFAULT_PRIOR_PATH)), "rotation_prior (R0) + heuristic")
+    raise SynthesisError(f"rotation_prior must be 'default', 'none', a checkpoint Path or a RotationPrior, "
+                         f"got {choice!r}")
+
+
+def parse_rotation_prior(text: str) -> RotationPriorChoice:
+    """A rotation-prior choice from text (command line, API): ``"default"``, ``"none"`` or a checkpoint path."""
+    return text if text in ("default", "none") else Path(text)  # type: ignore[return-value]
+
+
+def object_model(obj: ObjectInput, touch_codes: PartCodes | None = None, *, frame: FrameChoice = "pca",
+                 units: str = "m", seed: int = 0, n_points: int = N_MODEL_POINTS) -> ObjectModel:
     """The :class:`ObjectModel` :func:`synthesize` builds from its first arguments (see the module
     docstring); useful to build once and synthesise many times."""
-    if isinstance(mesh_or_points, ObjectModel):
-        return mesh_or_points
-    if isinstance(mesh_or_points, LabelledMesh):
+    if isinstance(obj, ObjectModel):
+        return obj
+    if isinstance(obj, LabelledMesh):
         if touch_codes is None:
             raise SynthesisError("a LabelledMesh needs touch_codes: one per part, or {part: code}")
-        lm = mesh_or_points
-        tri = lm.mesh.vertices[lm.mesh.faces]
-        fr = _resolve_frame(frame, units, tri.mean(1), lm.mesh.area_faces)
-        return ObjectModel.from_mesh(lm, touch_codes, n_points=n_points, seed=seed, frame=fr)
-    if isinstance(mesh_or_points, (tuple, list)) and len(mesh_or_points) in (3, 4):
-        points, normals, codes, *part = mesh_or_points
-        pts = np.asarray(points, dtype=np.float64)
-        fr = _resolve_frame(frame, units, pts)
-        return ObjectModel.from_points(pts, normals, codes, part=part[0] if part else None, frame=fr,
-                                       n_points=n_points)
-    raise SynthesisError("mesh_or_points must be a LabelledMesh, an ObjectModel or (points, normals, codes)")
+        tri = obj.mesh.vertices[obj.mesh.faces]
+        fr = resolve_frame(frame, units, tri.mean(1), obj.mesh.area_faces)
+        return ObjectModel.from_mesh(obj, touch_codes, n_points=n_points, seed=seed, frame=fr)
+    if isinstance(obj, PointSet):
+        pts = np.asarray(obj.points, dtype=np.float64)
+        fr = resolve_frame(frame, units, pts)
+        return ObjectModel.from_points(pts, obj.normals, obj.codes, part=obj.part, frame=fr, n_points=n_points)
+    raise SynthesisError("the object must be a LabelledMesh, an ObjectModel or a PointSet")
 
 
 def _support_plane(obj: ObjectModel, z) -> tuple[np.ndarray, float] | None:
@@ -131,42 +202,21 @@ def prior_first(prior_order: list[int], heuristic_order: list[int]) -> list[int]
 
 
 def _rank_candidates(opt: GraspOptimizer, q_pre: torch.Tensor, obj: ObjectModel, grasp_type: str,
-                     rotation_prior, plane, k: int = 1) -> tuple[list[int], np.ndarray, str]:
-    """``(order best first, score per candidate, source)``.
-
-    ``"default"`` uses the committed prior where it was measured to help: for a single candidate
-    (its first pick succeeds more often, 72 % vs 56 %); a batch (``k > 1``) keeps the heuristic's
-    top-K, which gave the better best-of-8 (contact 93.2 % vs 88.4 % with the prior's R0 first on 147
-    test objects, seed 0; 92.5 % vs 90.5 % at seed 1). An explicit prior is always used for R0.
-    """
-    prior = None
-    source = "heuristic"
-    if isinstance(rotation_prior, RotationPrior):
-        prior = rotation_prior
-    elif rotation_prior == "default":
-        if not DEFAULT_PRIOR_PATH.is_file():
-            source = "heuristic (no rotation-prior checkpoint)"
-        elif k == 1:
-            prior = _load_prior(str(DEFAULT_PRIOR_PATH))
-        else:
-            source = "heuristic (batch; the default prior picks R0 for single-candidate requests)"
-    elif isinstance(rotation_prior, (str, Path)):
-        prior = _load_prior(str(rotation_prior))
-    elif rotation_prior is not None:
-        raise SynthesisError("rotation_prior must be None, 'default', a checkpoint path or a RotationPrior")
+                     resolved: ResolvedPrior, plane: tuple[np.ndarray, float] | None
+                     ) -> tuple[list[int], np.ndarray, str]:
+    """``(order best first, score per candidate, source)``."""
     score = opt.score_candidates(q_pre).numpy().astype(np.float64)
     order = [int(i) for i in np.argsort(score, kind="stable")]
+    prior = resolved.prior
     if prior is not None:
         normal = obj.normals.numpy() if prior.config.use_normals else None
         prior_order, probs = prior.rank(obj.points.numpy(), obj.codes.numpy(), grasp_type, normal)
         order = prior_first(prior_order, order)
-        score, source = -np.asarray(probs), "rotation_prior (R0) + heuristic"
+        score = -np.asarray(probs)
     if plane is not None:
-        from ccfg.models.rotation_prior.model import candidate_rotations
-
         below = {k for k in range(24) if candidate_rotations()[k][:, 1] @ plane[0] < BELOW_TABLE_COS}
         order = [k for k in order if k not in below] + [k for k in order if k in below]
-    return order, score, source
+    return order, score, resolved.source
 
 
 def _pregrasp(hand: ShadowHand, grasp_type: str) -> torch.Tensor:
@@ -175,22 +225,23 @@ def _pregrasp(hand: ShadowHand, grasp_type: str) -> torch.Tensor:
     return pregrasp_q(hand, grasp_type)
 
 
-def synthesize(mesh_or_points, touch_codes=None, grasp_type: str | None = None, k: int = 8, seed: int = 0, *,
-               frame=None, units: str = "m", rotation_prior=None, support_plane_z: float | None = None,
+def synthesize(obj: ObjectInput, touch_codes: PartCodes | None = None, grasp_type: str | None = None,
+               k: int = 8, seed: int = 0, *, frame: FrameChoice = "pca", units: str = "m",
+               rotation_prior: RotationPriorChoice = "none", support_plane_z: float | None = None,
                steps: int | tuple[int, int] | None = None, hand: ShadowHand | None = None,
                pregrasp: torch.Tensor | None = None, config: OptimizerConfig | None = None,
                candidates: list[int] | None = None) -> list[Grasp]:
     """Synthesise ``k`` functional grasps, best first (successes first, then by final energy).
 
     Args:
-        mesh_or_points: a LabelledMesh, an ObjectModel or ``(points, normals, codes)`` (see module docs).
+        obj: a LabelledMesh, an ObjectModel or a PointSet (see the module docstring).
         touch_codes: for a LabelledMesh, one code per part (list in part order, or ``{part: code}``).
         grasp_type: one of the nine grasp types (selects the pre-grasp).
         k: candidates optimised together (the top ``k`` rotations; beyond 24 they repeat, jittered).
         seed: seeds jitter and sampling (same inputs and seed, same grasps).
-        frame: ``None`` (PCA frame), ``"canonical"``, or an ObjectFrame (caller -> normalised).
+        frame: ``"pca"``, ``"canonical"``, or an ObjectFrame (caller -> normalised).
         units: ``"m"`` or ``"mm"``, the caller's length unit.
-        rotation_prior: ``None`` (geometric heuristic), ``"default"``, a checkpoint path or a RotationPrior.
+        rotation_prior: ``"none"`` (geometric heuristic), ``"default"``, a checkpoint Path or a RotationPrior.
         support_plane_z: the object rests on the plane ``z = support_plane_z`` of the caller's frame
             (caller units); no hand point goes below it.
         steps: ``(stage1, stage2)`` steps, or a total split 1:2; default the config's.
@@ -210,12 +261,12 @@ def synthesize(mesh_or_points, touch_codes=None, grasp_type: str | None = None, 
     if k < 1:
         raise SynthesisError(f"k must be >= 1, got {k}")
     hand = default_hand() if hand is None else hand
-    obj = object_model(mesh_or_points, touch_codes, frame=frame, units=units, seed=seed)
-    if not bool(obj.required.any()):
+    model = object_model(obj, touch_codes, frame=frame, units=units, seed=seed)
+    if not bool(model.required.any()):
         raise SynthesisError("no hand part touches the object: every touch code is 0")
-    plane = _support_plane(obj, support_plane_z)
+    plane = _support_plane(model, support_plane_z)
     cfg = (config or OptimizerConfig()).with_steps(steps)
-    opt = GraspOptimizer(hand, obj, cfg, plane)
+    opt = GraspOptimizer(hand, model, cfg, plane)
     q_pre = (_pregrasp(hand, grasp_type) if pregrasp is None else torch.as_tensor(pregrasp)).to(hand.lower.dtype)
     t1 = time.perf_counter()
     if candidates is not None:
@@ -224,7 +275,8 @@ def synthesize(mesh_or_points, touch_codes=None, grasp_type: str | None = None, 
             raise SynthesisError("candidates must be indices 0..23")
         order, score, source = cands, np.zeros(24), "given"
     else:
-        order, score, source = _rank_candidates(opt, q_pre, obj, grasp_type, rotation_prior, plane, k)
+        resolved = resolve_rotation_prior(rotation_prior, k)
+        order, score, source = _rank_candidates(opt, q_pre, model, grasp_type, resolved, plane)
         cands = [order[i % len(order)] for i in range(k)]
     jitter = torch.full((len(cands),), cfg.jitter_rotation)
     jitter[0] = 0.0
@@ -238,7 +290,7 @@ def synthesize(mesh_or_points, touch_codes=None, grasp_type: str | None = None, 
     t4 = time.perf_counter()
     timings = {"object": t1 - t0, "rank": t2 - t1, "stage1": res.timings["stage1"],
                "stage2": res.timings["stage2"], "evaluate": t4 - t3}
-    grasps = [_grasp(hand, obj, opt, res, ev, b, grasp_type, seed, score, source) for b in range(len(cands))]
+    grasps = [_grasp(hand, model, opt, res, ev, b, grasp_type, seed, score, source) for b in range(len(cands))]
     key = [(not g.success, g.energy["total"]) for g in grasps]
     ranked = [grasps[i] for i in sorted(range(len(grasps)), key=lambda i: key[i])]
     total = time.perf_counter() - t0

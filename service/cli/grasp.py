@@ -13,6 +13,7 @@ from ccfg.kg.errors import CcfgError
 from ccfg.kg.mesh.labelled import UNIT_SCALE
 from ccfg.kg.progress import progress_bar
 from ccfg.synthesis.inputs import GraspInput, GraspInputError, from_mesh_file, from_store
+from ccfg.synthesis.synthesize import parse_rotation_prior
 
 
 def parse_support_plane(text: str | None) -> float | None:
@@ -75,8 +76,7 @@ def grasp(
     if units not in UNIT_SCALE:
         raise GraspInputError(f"--units must be m or mm, got {units!r}")
     gi = from_store(object_key) if object_key else from_mesh_file(mesh, category, units)
-    prior = None if rotation_prior == "none" else rotation_prior
-    grasps = gi.synthesize(k=candidates, seed=seed, rotation_prior=prior,
+    grasps = gi.synthesize(k=candidates, seed=seed, rotation_prior=parse_rotation_prior(rotation_prior),
                             support_plane_z=parse_support_plane(support_plane))
     best = grasps[0]
     if render or scene:
@@ -84,7 +84,7 @@ def grasp(
     if as_json:
         typer.echo(json.dumps(grasp_document(gi, grasps), indent=2))
         return
-    pos = np.round(best.palm_pose["position"], 4).tolist()
+    pos = np.round(best.palm_pose.position, 4).tolist()
     typer.echo(f"{gi.name}: {gi.grasp_type} grasp, {'success' if best.success else 'no success: ' + str(best.reason)}; "
                f"touch satisfaction {best.touch_satisfaction:.2f}, penetration {best.penetration_m * 1000:.1f} mm, "
                f"palm at {pos} m, {best.timings['total']:.2f} s")
@@ -122,7 +122,7 @@ def evaluate_cmd(
     from ccfg.synthesis.tools.evaluate import evaluate, report_markdown
 
     with progress_bar("evaluate") as progress:
-        report = evaluate(per_category, candidates, rotation_prior=None if rotation_prior == "none" else rotation_prior,
+        report = evaluate(per_category, candidates, rotation_prior=parse_rotation_prior(rotation_prior),
                           progress=progress)
     bench = json.loads(bench_json.read_text()) if bench_json else None
     if out:
@@ -162,7 +162,7 @@ def bench_grasp_cmd(
     """p50 time of one grasp and of a batch of 8 on ten fixed test objects (2 CPU cores here)."""
     from ccfg.synthesis.tools.bench import bench_grasp
 
-    result = bench_grasp(runs, None if rotation_prior == "none" else rotation_prior)
+    result = bench_grasp(runs, parse_rotation_prior(rotation_prior))
     text = json.dumps(result, indent=2)
     if out:
         out.parent.mkdir(parents=True, exist_ok=True)

@@ -26,6 +26,7 @@ from ccfg.kg.ontology import default_ontology
 from ccfg.synthesis.hand.kinematics import pose_matrix, transform_points
 from ccfg.synthesis.hand.shadow_hand import ROOT_BODY, ShadowHand, mjcf_xml
 from ccfg.synthesis.rotation import matrix_to_rotation_6d
+from ccfg.synthesis.synthesize import RotationPriorChoice
 
 #: Ten categories spanning the nine grasp types, seen and unseen.
 BENCH_CATEGORIES = ("hammer", "drill", "flashlight", "trigger_sprayer", "mug", "mouse", "pen", "scissors",
@@ -53,7 +54,7 @@ def _stats(times: list[float]) -> dict[str, float]:
             "min_s": s[0], "runs": len(s)}
 
 
-def bench_grasp(runs: int = 5, rotation_prior: str | None = "default",
+def bench_grasp(runs: int = 5, rotation_prior: RotationPriorChoice = "default",
                 progress: Callable[[int, int, str], None] | None = None) -> dict[str, Any]:
     """Time the synthesis of the bench objects; returns the JSON-able result."""
     from ccfg.synthesis.optimizer import GraspOptimizer
@@ -85,7 +86,7 @@ def bench_grasp(runs: int = 5, rotation_prior: str | None = "default",
     return {
         "single": _stats(single), "batch8": _stats(batch8), "preprocess": _stats(pre),
         "per_object": per_object,
-        "settings": {"runs_per_object": runs, "warmup_runs": 1, "rotation_prior": rotation_prior,
+        "settings": {"runs_per_object": runs, "warmup_runs": 1, "rotation_prior": str(rotation_prior),
                      "torch_threads": torch.get_num_threads()},
         "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPU cores, torch {torch.__version__}",
     }

@@ -18,6 +18,7 @@ import torch
 
 from ccfg.kg.catalog.build import first_objects
 from ccfg.synthesis.inputs import from_store
+from ccfg.synthesis.synthesize import RotationPriorChoice
 
 CONTACT_M = 0.01
 PENETRATION_M = 0.005
@@ -32,11 +33,11 @@ def judge(grasp: Any) -> dict[str, Any]:
     lower, upper = hand.lower.double(), hand.upper.double()
     within = bool(((q >= lower - 1e-6) & (q <= upper + 1e-6)).all())
     coupling = float(hand.coupling_violation(q[None].to(hand.lower.dtype)).abs().max())
-    required = [d for d in grasp.link_distances if d["required"]]
-    far = [d["link"] for d in required if d["distance_m"] > CONTACT_M]
+    required = [d for d in grasp.link_distances if d.required]
+    far = [d.link for d in required if d.distance_m > CONTACT_M]
     return {
         "contact": not far, "links_far": far,
-        "max_required_distance_m": max(d["distance_m"] for d in required),
+        "max_required_distance_m": max(d.distance_m for d in required),
         "penetration_m": grasp.penetration_m, "penetration_ok": grasp.penetration_m <= PENETRATION_M,
         "joints_within_limits": within, "coupling_violation_rad": coupling,
         "touch_satisfaction": grasp.touch_satisfaction, "success": grasp.success,
@@ -59,7 +60,7 @@ def _summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def evaluate(per_category: int = 2, k: int = 8, seed: int = 0, categories: list[str] | None = None,
-             rotation_prior: str | None = "default",
+             rotation_prior: RotationPriorChoice = "default",
              progress: Callable[[int, int, str], None] | None = None) -> dict[str, Any]:
     """Run the evaluation; returns the report (overall, per grasp type, per split, per object)."""
     keys = first_objects("test", per_category, categories)

@@ -54,13 +54,13 @@ def label_object(key: str, seed: int = 0, steps: int | None = None) -> dict:
     energies: list[float | None] = [None] * N_CANDIDATES
     success = [False] * N_CANDIDATES
     for g in grasps:
-        k = g.rotation_candidate["index"]
+        k = g.rotation_candidate.index
         energies[k], success[k] = g.energy["total"], g.success
     if any(success):
         energies = [e if ok else None for e, ok in zip(energies, success)]
     return {
         "key": key, "category": gi.category, "grasp_type": gi.grasp_type,
-        "best": grasps[0].rotation_candidate["index"], "energies": energies, "success": success,
+        "best": grasps[0].rotation_candidate.index, "energies": energies, "success": success,
         "samples": str(samples_path(get_settings().home, key).resolve()),
         "seconds": round(time.perf_counter() - t0, 3),
     }

@@ -13,7 +13,7 @@ def test_labelled_ply(tmp_path):
     g = generate("drill", 3)
     g.mesh.write_ply(tmp_path / "drill.ply")
     gi = from_mesh_file(tmp_path / "drill.ply", "drill")
-    assert gi.grasp_type == "drill" and gi.frame is None
+    assert gi.grasp_type == "drill" and gi.frame == "pca"
     assert gi.touch_codes[gi.mesh.part_names.index("trigger")] == 8
     assert (gi.mesh.face_part == g.mesh.face_part).all()
 

@@ -16,7 +16,7 @@ from ccfg.kg.mesh.sampling import sample_surface
 from ccfg.kg.ontology import default_ontology
 from ccfg.models.rotation_prior.model import RotationPrior
 from ccfg.synthesis.grasp import Grasp
-from ccfg.synthesis.synthesize import SynthesisError, default_hand, synthesize
+from ccfg.synthesis.synthesize import PointSet, SynthesisError, default_hand, synthesize
 
 STEPS = (50, 100)
 CATEGORY, GRASP_TYPE = "hammer", "hammer"
@@ -104,22 +104,22 @@ def test_outputs_are_valid(hand, canonical):
         assert (q >= hand.lower).all() and (q <= hand.upper).all()
         assert hand.coupling_violation(q).max() <= 1e-5
         for pose in (g.palm_pose, g.palm_pose_normalised, g.approach_pose):
-            quat, m = np.asarray(pose["quaternion_wxyz"]), np.asarray(pose["matrix"])
+            quat, m = np.asarray(pose.quaternion_wxyz), np.asarray(pose.matrix)
             assert abs(np.linalg.norm(quat) - 1) < 1e-9
             x, y, z, w = Rotation.from_matrix(m[:3, :3]).as_quat()
             assert abs(abs(quat @ [w, x, y, z]) - 1) < 1e-9  # matrix rotation == quaternion
-            np.testing.assert_allclose(m[:3, 3], pose["position"])
+            np.testing.assert_allclose(m[:3, 3], pose.position)
             np.testing.assert_allclose(m[3], [0, 0, 0, 1])
             np.testing.assert_allclose(m[:3, :3] @ m[:3, :3].T, np.eye(3), atol=1e-9)
-        assert g.palm_pose["link"] == "robot0:palm" and g.palm_pose["units"] == "m"
+        assert g.palm_pose.link == "robot0:palm" and g.palm_pose.units == "m"
         # the approach pose: 6 cm back along the palm normal (-y), with the pre-grasp joints
         palm = g.palm_matrix()
         np.testing.assert_allclose(g.approach_matrix()[:3, 3] - palm[:3, 3], 0.06 * palm[:3, 1], atol=1e-6)
-        assert len(g.approach_pose["joint_positions"]) == 22
-        assert [d["hand_part"] for d in g.link_distances][:3] == ["thumb.distal", "thumb.middle", "thumb.proximal"]
-        assert all(d["distance_m"] is not None for d in g.link_distances if d["required"])
+        assert len(g.approach_pose.joint_positions) == 22
+        assert [d.hand_part for d in g.link_distances][:3] == ["thumb.distal", "thumb.middle", "thumb.proximal"]
+        assert all(d.distance_m is not None for d in g.link_distances if d.required)
         assert set(g.energy) >= {"attraction", "repulsion", "penetration", "self_collision", "total"}
-        assert 0 <= g.rotation_candidate["index"] < 24 and g.rotation_candidate["source"] == "heuristic"
+        assert 0 <= g.rotation_candidate.index < 24 and g.rotation_candidate.source == "heuristic"
         assert g.timings["total"] > 0
         assert Grasp.from_json(g.to_json()) == g
 
@@ -134,14 +134,14 @@ def test_caller_frame_round_trip_rotated_moved_mm(hand, hammer, canonical):
     np.testing.assert_allclose(got.palm_matrix(), pose @ ref.palm_matrix(), atol=3e-3)
     np.testing.assert_allclose(got.palm_matrix(normalised=True), ref.palm_matrix(normalised=True), atol=3e-3)
     np.testing.assert_allclose(got.joint_positions, ref.joint_positions, atol=0.03)
-    # with its own PCA frame (frame=None) the grasp differs, but posed in the caller's frame its
+    # with its own PCA frame (frame="pca") the grasp differs, but posed in the caller's frame its
     # required links touch their parts there
     pca = _run(hand, moved, codes, units="mm")[0]
     assert pca.success
     samples = sample_surface(moved, codes, 4096, seed=1)
     dist = _link_distances(hand, pca, samples["xyz"] * 1e-3, samples["touch_code"].astype(np.int64))
     assert max(dist.values()) <= 0.011
-    reported = {d["bit"]: d["distance_m"] for d in pca.link_distances if d["required"]}
+    reported = {d.bit: d.distance_m for d in pca.link_distances if d.required}
     assert reported.keys() == dist.keys()
 
 
@@ -151,7 +151,7 @@ def test_point_set_input_and_support_plane(hand, hammer):
     rot = np.diag([1.0, -1.0, -1.0])  # caller frame: the hammer stands on its head (+z canonical)
     points, normals = s["xyz"] @ rot.T, s["normal"] @ rot.T
     floor = float(points[:, 2].min())  # the table under the head
-    grasps = _run(hand, (points, normals, s["touch_code"]), frame="canonical", support_plane_z=floor)
+    grasps = _run(hand, PointSet(points, normals, s["touch_code"]), frame="canonical", support_plane_z=floor)
     assert len(grasps) == 3
     for g in grasps:
         m = torch.tensor(g.palm_matrix(), dtype=torch.float32)
@@ -169,14 +169,14 @@ def test_rotation_prior_choice(hand, hammer):
     order, _ = prior.rank(sample_surface(lm, codes, 512, 0)["xyz"], sample_surface(lm, codes, 512, 0)["touch_code"],
                           GRASP_TYPE)
     grasps = _run(hand, lm, codes, frame="canonical", rotation_prior=prior, k=2, steps=(5, 5))
-    assert {g.rotation_candidate["source"] for g in grasps} == {"rotation_prior (R0) + heuristic"}
+    assert {g.rotation_candidate.source for g in grasps} == {"rotation_prior (R0) + heuristic"}
     default = _run(hand, lm, codes, frame="canonical", rotation_prior="default", k=1, steps=(5, 5))[0]
-    assert default.rotation_candidate["source"].startswith(("rotation_prior", "heuristic"))
+    assert default.rotation_candidate.source.startswith(("rotation_prior", "heuristic"))
     batch = _run(hand, lm, codes, frame="canonical", rotation_prior="default", k=2, steps=(5, 5))
-    assert all(g.rotation_candidate["source"].startswith("heuristic") for g in batch)
+    assert all(g.rotation_candidate.source.startswith("heuristic") for g in batch)
     given = _run(hand, lm, codes, frame="canonical", candidates=[5, 7], steps=(5, 5))
-    assert sorted(g.rotation_candidate["index"] for g in given) == [5, 7]
-    assert all(g.rotation_candidate["source"] == "given" for g in given)
+    assert sorted(g.rotation_candidate.index for g in given) == [5, 7]
+    assert all(g.rotation_candidate.source == "given" for g in given)
     assert order  # the prior ranks all 24
 
 
@@ -213,7 +213,7 @@ def test_object_model_builders(hand, hammer):
     from_pts = ObjectModel.from_points(cache["xyz"], cache["normal"], cache["touch_code"], n_points=512)
     assert from_pts.n_points == 512 and len(from_pts.part_names) == 2
     grasps = synthesize(from_cache, grasp_type=GRASP_TYPE, k=1, steps=(5, 5), pregrasp=_pregrasp(hand))
-    assert len(grasps) == 1 and grasps[0].link_distances[3]["parts"] == ["handle"]
+    assert len(grasps) == 1 and grasps[0].link_distances[3].parts == ["handle"]
 
 
 def test_prior_picks_r0_then_the_heuristic_ranks():
