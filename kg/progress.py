@@ -5,8 +5,6 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
-
 #: ``progress(done, total, description)``, as the long-running functions call it.
 ProgressFn = Callable[[int, int, str], None]
 
@@ -14,6 +12,15 @@ ProgressFn = Callable[[int, int, str], None]
 @contextmanager
 def progress_bar(label: str, disable: bool = False) -> Iterator[ProgressFn]:
     """A rich bar labelled ``label``; yields the ``progress(done, total, description)`` callback."""
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
     columns = (TextColumn(label), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                TimeRemainingColumn(), TextColumn("{task.description}"))
     with Progress(*columns, transient=False, disable=disable) as bar:

@@ -28,10 +28,12 @@ import os
 import shutil
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import trimesh
 
+from ccfg.kg.errors import CcfgError
 from ccfg.kg.mesh.labelled import LabelledMesh
 from ccfg.kg.render.raster import (
     VIEWS,
@@ -44,6 +46,10 @@ from ccfg.kg.render.raster import (
 )
 from ccfg.synthesis.hand.meshes import HAND_GREY, hand_pieces, touch_highlight
 from ccfg.synthesis.hand.shadow_hand import ShadowHand, license_path
+
+if TYPE_CHECKING:
+    from ccfg.synthesis.grasp import Grasp
+    from ccfg.synthesis.inputs import GraspInput
 
 __all__ = [
     "DEFAULT_VIEWS",
@@ -229,3 +235,23 @@ def load_glb_nodes(path: str | os.PathLike[str]) -> list[str]:
     """Names of the geometry nodes of a GLB (for checks), sorted."""
     scene = trimesh.load(str(path), force="scene")
     return sorted(scene.graph.nodes_geometry)
+
+
+def write_grasp_outputs(gi: GraspInput, grasp: Grasp, png: Path | None = None, glb: Path | None = None) -> None:
+    """Write the picture and/or the GLB scene of one grasp of ``gi`` (its frame, metres).
+
+    An unwritable path becomes a one-line :class:`~ccfg.kg.errors.CcfgError`.
+    """
+    from ccfg.synthesis.synthesize import default_hand
+
+    hand, lm = default_hand(), gi.mesh_in_metres()
+    args = (hand, grasp.q(), grasp.palm_matrix(), lm, gi.touch_codes)
+    title = f"{gi.name} ({gi.category}, {gi.grasp_type} grasp): " + (
+        "success" if grasp.success else f"FAILED: {grasp.reason}")
+    try:
+        if png:
+            render_grasp_png(*args, png, title=title)
+        if glb:
+            export_grasp_glb(*args, glb)
+    except OSError as exc:
+        raise CcfgError(f"cannot write {exc.filename}: {exc.strerror}") from exc

@@ -11,9 +11,11 @@ from __future__ import annotations
 from collections import Counter
 from collections.abc import Iterable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, TypeVar
 
 from sqlalchemy import func, or_, select
+from sqlalchemy.engine import Engine
 from sqlalchemy.orm import Session, selectinload
 
 from ccfg.kg import store
@@ -260,3 +262,43 @@ def _uses(objects: int, links: int) -> str:
     words = [f"{objects} stored object{'s' * (objects != 1)}"] if objects else []
     words += [f"{links} similarity link{'s' * (links != 1)}"] if links else []
     return " and ".join(words)
+
+
+def load_checked(path: str | Path | None = None, url: str | None = None) -> tuple[Ontology, LoadReport]:
+    """Load the ontology file ``path`` (default: the packaged one) into the store at ``url``.
+
+    Refuses, with a one-line :class:`OntologyLoadError` or ``DatabaseError``, an ontology that breaks a
+    rule (see ``ccfg ontology check``) and a database whose schema is not at the newest revision.
+    """
+    from ccfg.kg.ontology import check, load_ontology
+    from ccfg.kg.store import db
+
+    onto = load_ontology(path)
+    problems = check(onto)
+    if problems:
+        more = f" (and {len(problems) - 1} more; see `ccfg ontology check`)" if len(problems) > 1 else ""
+        raise OntologyLoadError(f"ontology {path or 'data'} is invalid: {problems[0]}{more}")
+    revision, head = db.current_revision(url), db.head_revision()
+    if revision != head:
+        at = f"revision {revision}" if revision else "base (empty schema)"
+        raise db.DatabaseError(f"database schema is at {at}, not {head}: run `ccfg db upgrade`")
+    engine = db.make_engine(url)
+    try:
+        with db.session_scope(engine) as session:
+            report = load_into(session, onto)
+    finally:
+        engine.dispose()
+    return onto, report
+
+
+def prepare_store(url: str | None = None) -> Engine:
+    """An engine on the store at ``url`` (default: the configured one), migrated to the newest schema
+    with the packaged ontology loaded (idempotent)."""
+    from ccfg.kg.ontology import default_ontology
+    from ccfg.kg.store import db
+
+    db.upgrade(url, "head")
+    engine = db.make_engine(url)
+    with db.session_scope(engine) as s:
+        load_into(s, default_ontology())
+    return engine

@@ -1,6 +1,6 @@
 """Train the rotation prior (:mod:`ccfg.models.rotation_prior.model`) on best-candidate labels.
 
-Input: the JSONL written by ``ccfg synthesis label-rotations``, one object a line::
+Input: the JSONL written by ``ccfg train rotation-labels``, one object a line::
 
     {"key": "hammer/0003", "category": "hammer", "grasp_type": "hammer", "best": 17,
      "energies": [24 floats or null, lower is better], "samples": "<sample cache .npz>"}
@@ -35,21 +35,18 @@ import copy
 import hashlib
 import json
 import math
-import shlex
-import sys
 import time
 from dataclasses import asdict, dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
-from typing import Annotated, Any, Optional
+from typing import Any
 
 import numpy as np
 import torch
-import typer
 
 from ccfg.kg.errors import CcfgError
-from ccfg.kg.progress import ProgressFn
 from ccfg.kg.mesh.sampling import load_samples
+from ccfg.kg.progress import ProgressFn
 from ccfg.models.rotation_prior.model import (
     N_CANDIDATES,
     RotationPrior,
@@ -443,7 +440,7 @@ def train_rotation_prior(labels: Path | str, out: Path | str, fingerprint: str,
     info = _clean({
         "metrics": metrics, "catalog_fingerprint": fingerprint, "train": asdict(cfg),
         "labels": str(labels), "labels_sha256": labels_sha, "command": command,
-        "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "created": datetime.now(UTC).isoformat(timespec="seconds"),
         "torch": str(torch.__version__),
     })
     model.save(out, **info, history=_clean(history))
@@ -454,59 +451,3 @@ def train_rotation_prior(labels: Path | str, out: Path | str, fingerprint: str,
     tmp.write_text(json.dumps(sidecar, indent=2) + "\n")
     tmp.replace(side)
     return sidecar
-
-
-# --------------------------------------------------------------------------------------- CLI
-
-
-rotation_prior_app = typer.Typer(help="The rotation prior R0 over the 24 candidate palm rotations.",
-                                 no_args_is_help=True)
-
-
-@rotation_prior_app.callback()
-def _group() -> None:
-    """The rotation prior R0 over the 24 candidate palm rotations."""
-
-
-@rotation_prior_app.command("train")
-def train_cmd(
-    labels: Annotated[Path, typer.Option("--labels", help="JSONL from `ccfg synthesis label-rotations`")],
-    out: Annotated[Path, typer.Option("--out", help="checkpoint .pt to write (plus a .json sidecar)")],
-    fingerprint: Annotated[str, typer.Option("--fingerprint", help="catalog fingerprint the labels came from")],
-    epochs: Annotated[int, typer.Option(help="maximum epochs (early stopping may end sooner)")] = 20,
-    seed: Annotated[int, typer.Option(help="seeds initialisation, batches and augmentation")] = 0,
-    target: Annotated[str, typer.Option(help="soft (from the energies) or hard (one-hot best)")] = "soft",
-    tau: Annotated[float, typer.Option(help="soft-target temperature, relative to each object's energy spread")] = 0.1,
-    batch_size: Annotated[int, typer.Option(help="objects per step")] = 32,
-    lr: Annotated[float, typer.Option(help="Adam learning rate")] = 1e-3,
-    val_fraction: Annotated[float, typer.Option(help="share of keys (by hash) held out")] = 0.2,
-    patience: Annotated[int, typer.Option(help="epochs without val improvement before stopping")] = 8,
-    points: Annotated[int, typer.Option(help="points per object")] = 512,
-    normals: Annotated[bool, typer.Option("--normals/--no-normals", help="feed point normals too")] = False,
-    threads: Annotated[int, typer.Option(help="torch CPU threads (0: torch's default)")] = 0,
-    quiet: Annotated[Optional[bool], typer.Option("--quiet", help="no progress bar")] = False,
-) -> None:
-    """Train the rotation prior and write the checkpoint and its .json sidecar."""
-    from ccfg.kg.progress import progress_bar
-
-    command = "ccfg rotation-prior " + " ".join(shlex.quote(a) for a in sys.argv[sys.argv.index("train"):]) \
-        if "train" in sys.argv else None
-    try:
-        mcfg = RotationPriorConfig(n_points=points, use_normals=normals)
-        tcfg = TrainConfig(epochs=epochs, seed=seed, batch_size=batch_size, lr=lr, val_fraction=val_fraction,
-                           patience=patience, target=target, tau=tau, threads=threads)
-        tcfg.check()
-        load_labels(labels, mcfg.grasp_types)  # report a bad file before any progress bar is drawn
-        with progress_bar("rotation prior", disable=bool(quiet)) as progress:
-            side = train_rotation_prior(labels, out, fingerprint, mcfg, tcfg, progress=progress, command=command)
-    except CcfgError as exc:
-        typer.echo(f"error: {exc}", err=True)
-        raise typer.Exit(1) from None
-    m = side["metrics"]
-
-    def pct(v: float | None) -> str:
-        return "n/a" if v is None else f"{100 * v:.1f}%"
-
-    typer.echo(f"rotation prior: val top-1 {pct(m['val_top1'])}, top-3 {pct(m['val_top3'])} "
-               f"(frequency baseline {pct(m['frequency_top1'])}/{pct(m['frequency_top3'])}; "
-               f"{m['n_train']} train / {m['n_val']} val, best epoch {m['best_epoch']}) -> {out}")

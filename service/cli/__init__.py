@@ -1,4 +1,9 @@
-"""The ``ccfg`` command line: one entry point for every stage (ontology, db, catalog, serve)."""
+"""The ``ccfg`` command line: one entry point for every stage, each command a thin layer over a library.
+
+Command modules import only the standard library and typer at module level; a command imports what
+it needs (torch, trimesh, the store) when it runs, so ``ccfg --help`` stays fast. Tooling follows one
+naming: ``ccfg train <what>``, ``ccfg eval <what>``, ``ccfg bench <what>``, ``ccfg figure <what>``.
+"""
 
 from __future__ import annotations
 
@@ -7,29 +12,33 @@ import sys
 
 import typer
 
-from ccfg.kg.errors import CcfgError
-from ccfg.models.rotation_prior.train import rotation_prior_app
+from ccfg.service.cli import serve
+from ccfg.service.cli.bench import bench_app
 from ccfg.service.cli.catalog import catalog_app
-from ccfg.service.cli.db import db_app, ontology_load
-from ccfg.service.cli.grasp import bench_app, grasp, synthesis_app
+from ccfg.service.cli.common import new_app
+from ccfg.service.cli.db import db_app
+from ccfg.service.cli.evaluate import eval_app
+from ccfg.service.cli.figure import figure_app
+from ccfg.service.cli.grasp import grasp
 from ccfg.service.cli.ontology import ontology_app
-from ccfg.service.cli.serve import register as register_serve
+from ccfg.service.cli.train import train_app
 
-app = typer.Typer(help="ccfg: cross-category functional grasp transfer.", no_args_is_help=True,
-                  pretty_exceptions_enable=False)
-ontology_app.command("load")(ontology_load)
+app = new_app("ccfg: cross-category functional grasp transfer.")
 app.add_typer(ontology_app, name="ontology")
 app.add_typer(db_app, name="db")
 app.add_typer(catalog_app, name="catalog")
-app.add_typer(rotation_prior_app, name="rotation-prior")
-app.add_typer(synthesis_app, name="synthesis")
-app.add_typer(bench_app, name="bench")
 app.command("grasp")(grasp)
-register_serve(app)
+serve.register(app)
+app.add_typer(train_app, name="train")
+app.add_typer(eval_app, name="eval")
+app.add_typer(bench_app, name="bench")
+app.add_typer(figure_app, name="figure")
 
 
 def main() -> None:
     """Run the CLI; a user error becomes one ``error:`` line and exit code 1, never a traceback."""
+    from ccfg.kg.errors import CcfgError
+
     try:
         app()
     except CcfgError as exc:

@@ -1,28 +1,30 @@
-"""``ccfg ontology ...``: show, check and document the grasp ontology."""
+"""``ccfg ontology ...``: show, check, document and load the grasp ontology."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
-from ccfg.kg.errors import CcfgError
-from ccfg.kg.ontology import check, load_ontology
-from ccfg.kg.ontology.doc import render_markdown, summary_json
+from ccfg.service.cli.common import JsonOpt, emit_json, new_app, write_text
 
-ontology_app = typer.Typer(help="The grasp ontology: categories, parts, touch codes, groups.", no_args_is_help=True)
-PathOpt = Annotated[Optional[Path], typer.Option("--file", help="ontology YAML (default: the packaged one)")]
+ontology_app = new_app("The grasp ontology: categories, parts, touch codes, groups.")
+PathOpt = Annotated[Path | None, typer.Option("--file", help="ontology YAML (default: the packaged one)")]
+UrlOpt = Annotated[
+    str | None, typer.Option("--url", help="database URL (default: CCFG_DATABASE_URL, else SQLite under CCFG_HOME)")
+]
 
 
 @ontology_app.command("show")
-def show(file: PathOpt = None, as_json: Annotated[bool, typer.Option("--json")] = False) -> None:
+def show(file: PathOpt = None, as_json: JsonOpt = False) -> None:
     """Counts of categories, groups and split."""
-    onto = load_ontology(file)
-    s = summary_json(onto)
+    from ccfg.kg.ontology import load_ontology
+    from ccfg.kg.ontology.doc import summary_json
+
+    s = summary_json(load_ontology(file))
     if as_json:
-        typer.echo(json.dumps(s, indent=2))
+        emit_json(s)
         return
     typer.echo(f"{s['categories']} categories: {s['seen_categories']} seen, {s['unseen_categories']} unseen")
     for kind, n in s["groups"].items():
@@ -32,6 +34,8 @@ def show(file: PathOpt = None, as_json: Annotated[bool, typer.Option("--json")] 
 @ontology_app.command("check")
 def check_cmd(file: PathOpt = None) -> None:
     """Validate every ontology rule; exits 1 naming each violation."""
+    from ccfg.kg.ontology import check, load_ontology
+
     errors = check(load_ontology(file))
     for e in errors:
         typer.echo(f"error: {e}", err=True)
@@ -46,10 +50,21 @@ def doc(
     out: Annotated[Path, typer.Option("--out", help="Markdown file to write")] = Path("docs/ontology.md"),
 ) -> None:
     """Write the review page (docs/ontology.md)."""
-    text = render_markdown(load_ontology(file))
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(text)
-    except OSError as exc:
-        raise CcfgError(f"cannot write {out}: {exc.strerror}") from exc
+    from ccfg.kg.ontology import load_ontology
+    from ccfg.kg.ontology.doc import render_markdown
+
+    write_text(out, render_markdown(load_ontology(file)))
     typer.echo(f"wrote {out}")
+
+
+@ontology_app.command("load")
+def load(
+    path: Annotated[Path | None, typer.Argument(help="ontology YAML (default: the packaged one)")] = None,
+    url: UrlOpt = None,
+) -> None:
+    """Upsert the ontology into the store (idempotent; refuses to orphan stored objects)."""
+    from ccfg.kg.ontology.sync import load_checked
+
+    onto, report = load_checked(path, url)
+    what = f"loaded: {report.summary()}" if report.changed else "already loaded, nothing changed"
+    typer.echo(f"ontology v{onto.version} {what}; knowledge-graph version {report.version}")

@@ -1,4 +1,4 @@
-"""``ccfg serve`` (the API) and ``ccfg up`` (prepare the store, then serve)."""
+"""``ccfg serve`` (the API) and ``ccfg up`` (prepare the store and the catalog, then serve)."""
 
 from __future__ import annotations
 
@@ -6,13 +6,11 @@ from typing import Annotated
 
 import typer
 
-from ccfg.kg.settings import get_settings
+HostOpt = Annotated[str, typer.Option(help="bind address")]
+PortOpt = Annotated[int, typer.Option(help="TCP port")]
 
 
-def serve(
-    host: Annotated[str, typer.Option(help="bind address")] = "127.0.0.1",
-    port: Annotated[int, typer.Option(help="TCP port")] = 8000,
-) -> None:
+def serve(host: HostOpt = "127.0.0.1", port: PortOpt = 8000) -> None:
     """Serve the API with uvicorn."""
     import uvicorn
 
@@ -22,21 +20,22 @@ def serve(
 
 
 def up(
-    host: Annotated[str, typer.Option(help="bind address")] = "127.0.0.1",
-    port: Annotated[int, typer.Option(help="TCP port")] = 8000,
+    host: HostOpt = "127.0.0.1",
+    port: PortOpt = 8000,
     scale: Annotated[float, typer.Option(help="catalog scale (1.0: the full 1768 objects)")] = 1.0,
     no_serve: Annotated[bool, typer.Option("--no-serve", help="prepare only")] = False,
 ) -> None:
     """The main job: migrate the store, load the ontology, build the catalog, serve."""
-    from ccfg.service.cli.catalog import build, prepared_engine
+    from ccfg.kg.settings import get_settings
+    from ccfg.service.cli.catalog import build_with_progress
 
-    prepared_engine().dispose()
-    typer.echo(f"store ready at {get_settings().database_url}")
-    build(seed=0, scale=scale, workers=2)
+    typer.echo(f"store: {get_settings().database_url}")
+    build_with_progress(seed=0, scale=scale, workers=2)
     if not no_serve:
         serve(host=host, port=port)
 
 
 def register(app: typer.Typer) -> None:
+    """Add ``serve`` and ``up`` to the root app."""
     app.command("serve")(serve)
     app.command("up")(up)

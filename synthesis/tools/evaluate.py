@@ -8,10 +8,12 @@ type and per seen / unseen category, with the failures named.
 
 from __future__ import annotations
 
+import json
 import statistics
 import time
 from collections import defaultdict
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import torch
@@ -131,7 +133,7 @@ def report_markdown(report: dict[str, Any], bench: dict[str, Any] | None = None)
     lines += ["", "Penetration is the optimiser's own estimate from oriented surface samples (the deepest hand "
               "point or collision sphere behind the nearest sample's tangent plane); on walls thinner than the "
               "nearest-sample grid cell (cups, glasses) it can take the wrong side, which is where most "
-              "penetration failures are. Made by `ccfg synthesis evaluate --per-category 3 --out "
+              "penetration failures are. Made by `ccfg eval synthesis --per-category 3 --out "
               "reports/grasp_synthesis.json --bench reports/grasp_bench.json` on the seed-0 catalog."]
     if bench:
         lines += ["", "## Speed (`ccfg bench grasp`)", "",
@@ -143,3 +145,10 @@ def report_markdown(report: dict[str, Any], bench: dict[str, Any] | None = None)
                   "reports/grasp_bench.json`."]
     return "\n".join(lines) + "\n"
 
+
+
+def write_report(out: Path, report: dict[str, Any], bench: dict[str, Any] | None = None) -> None:
+    """Write ``report`` (plus ``bench`` when given) as JSON to ``out`` and as Markdown beside it."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(report | ({"bench": bench} if bench else {}), indent=2))
+    out.with_suffix(".md").write_text(report_markdown(report, bench))

@@ -41,3 +41,16 @@ def grasp_sheet(entries: list[tuple[Any, Any]], out: Path, views: tuple[str, ...
     sheet.save(out, format="PNG")
     shutil.copyfile(license_path(), out.with_name(f"{out.stem}.LICENSE.md"))
     return out
+
+
+def grasp_figure(out: Path, categories: list[str], candidates: int = 8) -> int:
+    """``docs/grasps.png``: the best of ``candidates`` grasps on the first test object of each category."""
+    from ccfg.kg.catalog.build import first_objects
+    from ccfg.synthesis.inputs import from_store
+
+    entries = []
+    for key, _, _ in first_objects("test", 1, categories):
+        gi = from_store(key)
+        entries.append((gi, gi.synthesize(k=candidates, seed=0, rotation_prior="default")[0]))
+    grasp_sheet(entries, out)
+    return len(entries)

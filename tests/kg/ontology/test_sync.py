@@ -5,14 +5,11 @@ from collections import Counter
 
 import pytest
 import sqlalchemy as sa
-import typer
 from sqlalchemy.orm import Session
-from typer.testing import CliRunner
 
 from ccfg.kg import store
-from ccfg.kg.ontology import DATA_FILE, Category, Ontology, default_ontology
+from ccfg.kg.ontology import Category, Ontology, default_ontology
 from ccfg.kg.ontology.sync import OntologyConflictError, load_into
-from ccfg.service.cli.db import ontology_load
 
 
 def dump(session: Session) -> dict[str, list[tuple]]:
@@ -148,29 +145,3 @@ def test_removing_unused_categories_and_parts_works(loaded, onto):
                            .where(store.Category.name == "hammer")).all()
     assert names == ["handle"]
     assert load_into(loaded, onto).version == 3  # and back
-
-
-# ------------------------------------------------------------------------------------ the CLI
-
-app = typer.Typer()
-app.command()(ontology_load)
-
-
-def test_cli_load_twice(sqlite_url):
-    from ccfg.kg.store import db
-
-    db.upgrade(sqlite_url)
-    first = CliRunner().invoke(app, [])
-    assert first.exit_code == 0 and "knowledge-graph version 1" in first.stdout, first.output
-    second = CliRunner().invoke(app, [str(DATA_FILE)])
-    assert second.exit_code == 0 and "nothing changed" in second.stdout, second.output
-
-
-@pytest.mark.parametrize("case", ["missing file", "not migrated"])
-def test_cli_errors_are_one_line(sqlite_url, tmp_path, case):
-    args = [str(tmp_path / "nope.yaml")] if case == "missing file" else []
-    r = CliRunner().invoke(app, args)
-    assert r.exit_code == 1
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: ") and "Traceback" not in r.output
-    assert ("nope.yaml" if case == "missing file" else "ccfg db upgrade") in lines[0]

@@ -26,12 +26,12 @@ from ccfg.models.rotation_prior.model import (
 from ccfg.models.rotation_prior.train import (
     TrainConfig,
     load_labels,
-    rotation_prior_app,
     sidecar_path,
     soft_targets,
     split_keys,
     train_rotation_prior,
 )
+from ccfg.service.cli import app
 
 torch.set_num_threads(1)
 AXES = np.eye(3)
@@ -261,6 +261,9 @@ def test_duplicate_key_keeps_last_line(tmp_path):
     assert [r.key for r in recs] == ["box/0001", "box/0000"] and recs[1].best == 3 and recs[1].line == 4
 
 
+# ------------------------------------------------- the command line (ccfg train rotation-prior)
+
+
 @pytest.mark.parametrize(("mutate", "message"), [
     (lambda ls: ls[:2] + ['{"key": "box/9", "best": ', *ls[2:]], "line 3: not valid JSON"),
     (lambda ls: ls[:1] + [json.dumps({**json.loads(ls[1]), "best": 24})], "line 2: 'best' must be"),
@@ -271,7 +274,7 @@ def test_duplicate_key_keeps_last_line(tmp_path):
 def test_cli_malformed_labels_is_one_line_error(tmp_path, mutate, message):
     labels = _write_dataset(tmp_path, 4)
     labels.write_text("\n".join(mutate(labels.read_text().splitlines())) + "\n")
-    r = CliRunner().invoke(rotation_prior_app, ["train", "--labels", str(labels), "--out", str(tmp_path / "p.pt"),
+    r = CliRunner().invoke(app, ["train", "rotation-prior", "--labels", str(labels), "--out", str(tmp_path / "p.pt"),
                                                 "--fingerprint", "x", "--quiet"])
     assert r.exit_code == 1, r.output
     assert r.stderr.startswith("error: ") and len(r.stderr.strip().splitlines()) == 1, r.stderr
@@ -280,7 +283,7 @@ def test_cli_malformed_labels_is_one_line_error(tmp_path, mutate, message):
 
 
 def test_cli_missing_labels_file(tmp_path):
-    r = CliRunner().invoke(rotation_prior_app, ["train", "--labels", str(tmp_path / "none.jsonl"),
+    r = CliRunner().invoke(app, ["train", "rotation-prior", "--labels", str(tmp_path / "none.jsonl"),
                                                 "--out", str(tmp_path / "p.pt"), "--fingerprint", "x"])
     assert r.exit_code == 1 and r.stderr.strip() == f"error: labels file not found: {tmp_path / 'none.jsonl'}"
 
@@ -288,7 +291,7 @@ def test_cli_missing_labels_file(tmp_path):
 def test_cli_train_writes_checkpoint_and_sidecar(tmp_path):
     labels = _write_dataset(tmp_path, 8)
     out = tmp_path / "w" / "prior.pt"
-    r = CliRunner().invoke(rotation_prior_app, ["train", "--labels", str(labels), "--out", str(out),
+    r = CliRunner().invoke(app, ["train", "rotation-prior", "--labels", str(labels), "--out", str(out),
                                                 "--fingerprint", "abc123", "--epochs", "2", "--seed", "1",
                                                 "--points", "64", "--batch-size", "4", "--threads", "1"])
     assert r.exit_code == 0, r.output

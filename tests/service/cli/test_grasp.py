@@ -6,10 +6,10 @@ import pytest
 
 from ccfg.kg.catalog.build import insert_object, make, plan_tasks
 from ccfg.kg.catalog.shapes import generate
+from ccfg.kg.errors import CcfgError
 from ccfg.kg.ontology import default_ontology
 from ccfg.kg.store.db import session_scope
-from ccfg.service.cli.grasp import parse_support_plane
-from ccfg.synthesis.inputs import GraspInputError
+from ccfg.service.cli.common import parse_support_plane
 from ccfg.synthesis.tools import label_rotations as lr
 from ccfg.synthesis.tools.bench import BENCH_CATEGORIES, bench_objects
 from ccfg.synthesis.tools.evaluate import evaluate, report_markdown
@@ -72,7 +72,7 @@ def test_grasp_bad_input_is_one_line(tmp_path, run_cli, args, message):
 
 def test_support_plane_parsing():
     assert parse_support_plane("z=-0.05") == -0.05 and parse_support_plane(None) is None
-    with pytest.raises(GraspInputError):
+    with pytest.raises(CcfgError, match="z=0.0"):
         parse_support_plane("z=low")
 
 

@@ -1,0 +1,34 @@
+"""``ccfg figure <what>``: the committed pictures (grasp sheet, pre-grasp sheet)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from ccfg.service.cli.common import new_app
+
+figure_app = new_app("Regenerate the documentation figures.")
+
+
+@figure_app.command("grasps")
+def grasps(
+    out: Annotated[Path, typer.Option("--out", help="PNG to write")] = Path("docs/grasps.png"),
+    categories: Annotated[str, typer.Option(help="comma-separated categories (first test object of each)")] = (
+        "drill,flashlight,trigger_sprayer,electric_teapot,spatula,mouse,gun,mug,knife,bottle,scissors,pen"),
+    candidates: Annotated[int, typer.Option(min=1)] = 8,
+) -> None:
+    """The best grasp on the first test object of each category (docs/grasps.png)."""
+    from ccfg.synthesis.tools.figure import grasp_figure
+
+    n = grasp_figure(out, [c.strip() for c in categories.split(",") if c.strip()], candidates)
+    typer.echo(f"wrote {out} ({n} grasps)")
+
+
+@figure_app.command("pregrasps")
+def pregrasps(out: Annotated[Path, typer.Option("--out", help="PNG to write")] = Path("docs/pregrasps.png")) -> None:
+    """The nine pre-grasp poses (docs/pregrasps.png)."""
+    from ccfg.synthesis.pregrasp import render_pregrasp_sheet
+
+    typer.echo(f"wrote {render_pregrasp_sheet(out)}")
