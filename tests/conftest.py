@@ -159,3 +159,17 @@ def make_store() -> Iterator:
     yield make
     for engine in engines:
         engine.dispose()
+
+
+@pytest.fixture
+def small_store(ccfg_home: Path, sqlite_url: str, make_store) -> Path:
+    """``CCFG_HOME`` with a migrated SQLite store holding the scale-0.02 catalog objects of mug and hammer."""
+    from ccfg.kg.catalog.build import insert_object, make, plan_tasks
+    from ccfg.kg.ontology import default_ontology
+
+    engine = make_store(ccfg_home)
+    tasks = [t for t in plan_tasks(default_ontology(), scale=0.02) if t.category in ("mug", "hammer")]
+    with db.session_scope(engine) as s:
+        for t in tasks:
+            insert_object(s, make(t, ccfg_home))
+    return ccfg_home

@@ -27,6 +27,23 @@ def test_health(client):
     assert r.status_code == 200
     body = r.json()
     assert body["database"] == "sqlite" and body["schema_is_head"] and body["kg_version"] == 2
+    assert body["catalog_fingerprint"] is None and body["warnings"] == []
+
+
+def test_health_warns_of_checkpoints_of_another_catalog(client, sqlite_url):
+    from ccfg.kg import store
+    from ccfg.kg.catalog.build import FINGERPRINT_META
+    from ccfg.models.weights import sidecars
+
+    engine = db.make_engine(sqlite_url)
+    with db.session_scope(engine) as s:
+        store.set_meta(s, FINGERPRINT_META, {"sha256": "0" * 64, "objects": 1})
+    engine.dispose()
+    body = client.get("/health").json()
+    assert body["status"] == "ok" and body["catalog_fingerprint"] == "0" * 64
+    cited = [n for n, side in sidecars().items() if side.get("catalog_fingerprint")]
+    assert cited and len(body["warnings"]) == len(cited)
+    assert all("trained on catalog" in w and "000000000000" in w for w in body["warnings"])
 
 
 def test_categories(client):
