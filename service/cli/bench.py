@@ -47,3 +47,21 @@ def fk(
     if not as_json:
         for key, value in result.items():
             typer.echo(f"{key}: {value:.3f} ms/step")
+
+
+@bench_app.command("startup")
+def startup(
+    key: Annotated[str, typer.Option("--object", help="stored object to grasp")] = "drill/0000",
+    runs: Annotated[int, typer.Option(min=1, help="fresh processes per measurement")] = 5,
+    as_json: JsonOpt = False,
+    out: OutOpt = None,
+) -> None:
+    """Start-up cost of the CLI: `ccfg --help`, and a cold `ccfg grasp` beyond its synthesis time."""
+    from ccfg.service.startup import bench_startup
+
+    result = bench_startup(key, runs)
+    emit_json(result, out=out, echo=as_json)
+    if not as_json:
+        g = result["grasp"]
+        typer.echo(f"ccfg --help p50 {result['help_s']['p50']:.2f} s; cold grasp p50 {g['wall_p50_s']:.2f} s "
+                   f"of which synthesis {g['synthesis_p50_s']:.2f} s, overhead {g['overhead_p50_s']:.2f} s")
