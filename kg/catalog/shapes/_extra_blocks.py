@@ -20,6 +20,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from ccfg.kg.catalog.shapes import blocks as b
+from ccfg.kg.catalog.shapes import exact as ex
 
 Solid = b.Solid
 
@@ -27,10 +28,10 @@ Solid = b.Solid
 def superellipse_uv(a: float, bp: float, bn: float, power: float, m: int) -> tuple[np.ndarray, np.ndarray]:
     """(u, v) of a closed CCW superellipse ring: half-axis ``a`` along u, ``bp`` above / ``bn`` below v=0."""
     t = np.linspace(0, 2 * np.pi, m, endpoint=False)
-    c, s = np.cos(t), np.sin(t)
+    c, s = ex.cos(t), ex.sin(t)
     e = 2.0 / power
-    u = a * np.sign(c) * np.abs(c) ** e
-    v = np.where(s >= 0, bp, bn) * np.sign(s) * np.abs(s) ** e
+    u = a * np.sign(c) * ex.power(np.abs(c), e)
+    v = np.where(s >= 0, bp, bn) * np.sign(s) * ex.power(np.abs(s), e)
     return u, v
 
 
@@ -51,8 +52,8 @@ def loft(centers: np.ndarray, a: Sequence[float], bp: Sequence[float], bn: Seque
     BP = np.broadcast_to(np.asarray(bp, float), (n,))
     BN = BP if bn is None else np.broadcast_to(np.asarray(bn, float), (n,))
     PW = np.broadcast_to(np.asarray(power, float), (n,))
-    U = b._vec(u_axis) / np.linalg.norm(b._vec(u_axis))
-    V = b._vec(v_axis) / np.linalg.norm(b._vec(v_axis))
+    U = b._vec(u_axis) / ex.norm(b._vec(u_axis))
+    V = b._vec(v_axis) / ex.norm(b._vec(v_axis))
     rings = []
     for i in range(n):
         u, v = superellipse_uv(max(A[i], 1e-5), max(BP[i], 1e-5), max(BN[i], 1e-5), PW[i], m)
@@ -101,12 +102,12 @@ def end_stations(n: int, r0: float = 0.15, r1: float = 0.15) -> np.ndarray:
     mid = n - k0 - k1
     parts = []
     if r0 > 0:
-        parts.append(r0 * (1 - np.cos(np.linspace(0, np.pi / 2, k0, endpoint=False))))
+        parts.append(r0 * (1 - ex.cos(np.linspace(0, np.pi / 2, k0, endpoint=False))))
     else:
         parts.append(np.array([0.0]))
     parts.append(np.linspace(r0, 1 - r1, max(mid, 2), endpoint=False))
     if r1 > 0:
-        parts.append(1 - r1 * np.cos(np.linspace(0, np.pi / 2, k1)))
+        parts.append(1 - r1 * ex.cos(np.linspace(0, np.pi / 2, k1)))
     else:
         parts.append(np.array([1.0]))
     t = np.concatenate(parts)
@@ -129,7 +130,7 @@ def grid_pins(points: np.ndarray, directions: np.ndarray, length: float, radius:
     a ball of that radius at the free end."""
     pins = []
     for p, d in zip(np.asarray(points, float), np.asarray(directions, float)):
-        d = d / np.linalg.norm(d)
+        d = d / ex.norm(d)
         c = b.cylinder(radius, length, axis=d, center=p + d * length / 2, seg=seg)
         pins.append(c)
         if tip > 0:
@@ -148,8 +149,9 @@ def fit_size(lm, lo: float, hi: float, margin: float = 0.005):
     """Scale a :class:`LabelledMesh` uniformly (about the origin) so its longest extent lies inside
     [lo, hi] shrunk by ``margin`` (relative); returns (mesh, factor). A safety net for generators whose
     overall size follows from several sampled lengths: factors stay close to 1."""
-    from ccfg.kg.mesh.labelled import LabelledMesh
     import trimesh
+
+    from ccfg.kg.mesh.labelled import LabelledMesh
 
     v = np.asarray(lm.mesh.vertices, float)
     ext = float((v.max(axis=0) - v.min(axis=0)).max())

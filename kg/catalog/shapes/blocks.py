@@ -83,6 +83,7 @@ import manifold3d as mf
 import numpy as np
 import trimesh
 
+from ccfg.kg.catalog.shapes import exact as ex
 from ccfg.kg.mesh.labelled import LabelledMesh
 
 Solid = mf.Manifold
@@ -110,27 +111,27 @@ def _vec(v: Sequence[float] | str) -> np.ndarray:
 def rotation_matrix(axis: Sequence[float] | str, degrees: float) -> np.ndarray:
     """3x3 rotation about ``axis`` (a vector or 'x'/'y'/'z') by ``degrees`` (right hand)."""
     a = _vec(axis)
-    a = a / np.linalg.norm(a)
+    a = a / ex.norm(a)
     t = np.radians(degrees)
     k = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
-    return np.eye(3) + np.sin(t) * k + (1 - np.cos(t)) * (k @ k)
+    return np.eye(3) + ex.sin(t) * k + (1 - ex.cos(t)) * ex.matmul(k, k)
 
 
 def align_matrix(src: Sequence[float] | str, dst: Sequence[float] | str) -> np.ndarray:
     """The smallest rotation taking direction ``src`` to direction ``dst``."""
-    s = _vec(src) / np.linalg.norm(_vec(src))
-    d = _vec(dst) / np.linalg.norm(_vec(dst))
-    c = float(np.dot(s, d))
+    s = _vec(src) / ex.norm(_vec(src))
+    d = _vec(dst) / ex.norm(_vec(dst))
+    c = float(ex.dot(s, d))
     v = np.cross(s, d)
-    if np.linalg.norm(v) < 1e-12:
+    if ex.norm(v) < 1e-12:
         if c > 0:
             return np.eye(3)
         perp = np.cross(s, [1.0, 0, 0])
-        if np.linalg.norm(perp) < 1e-6:
+        if ex.norm(perp) < 1e-6:
             perp = np.cross(s, [0, 1.0, 0])
         return rotation_matrix(perp, 180.0)
     k = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-    return np.eye(3) + k + k @ k * (1.0 / (1.0 + c))
+    return np.eye(3) + k + ex.matmul(k, k) * (1.0 / (1.0 + c))
 
 
 def transform(s: Solid, matrix: np.ndarray) -> Solid:
@@ -151,7 +152,7 @@ def rotate(s: Solid, axis: Sequence[float] | str, degrees: float, about: Sequenc
     c = _vec(about)
     m = np.eye(4)
     m[:3, :3] = r
-    m[:3, 3] = c - r @ c
+    m[:3, 3] = c - ex.matmul(r, c)
     return transform(s, m)
 
 
@@ -170,12 +171,12 @@ def mirror(s: Solid, normal: Sequence[float] | str) -> Solid:
 def frame_to(s: Solid, origin: Sequence[float], z_axis: Sequence[float] | str, x_hint: Sequence[float] | str = "x") -> Solid:
     """Place a solid built along local +z so local z points along ``z_axis`` and local x toward ``x_hint``."""
     z = _vec(z_axis)
-    z = z / np.linalg.norm(z)
+    z = z / ex.norm(z)
     x = _vec(x_hint)
-    x = x - np.dot(x, z) * z
-    if np.linalg.norm(x) < 1e-9:
+    x = x - ex.dot(x, z) * z
+    if ex.norm(x) < 1e-9:
         x = np.cross(z, [0, 1.0, 0]) if abs(z[1]) < 0.9 else np.cross(z, [1.0, 0, 0])
-    x = x / np.linalg.norm(x)
+    x = x / ex.norm(x)
     y = np.cross(z, x)
     m = np.eye(4)
     m[:3, 0], m[:3, 1], m[:3, 2] = x, y, z
@@ -216,7 +217,7 @@ def split(s: Solid, normal: Sequence[float] | str, offset: float) -> tuple[Solid
     names unions them back into one clean body with a sharp label boundary along the plane (a cup's rim
     band, a bottle's neck)."""
     n = _vec(normal)
-    n = n / np.linalg.norm(n)
+    n = n / ex.norm(n)
     a, c = s.split_by_plane((float(n[0]), float(n[1]), float(n[2])), float(offset))
     return a, c
 
@@ -251,7 +252,7 @@ def from_arrays(vertices: np.ndarray, faces: np.ndarray) -> Solid:
     v = np.ascontiguousarray(vertices, dtype=np.float64)
     f = np.ascontiguousarray(faces, dtype=np.int64)
     tri = v[f]
-    vol = np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum()
+    vol = ex.dot(tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum()
     if vol < 0:
         f = np.ascontiguousarray(f[:, ::-1])
     s = Solid(mf.Mesh64(vert_properties=v, tri_verts=f.astype(np.uint64)))
@@ -349,10 +350,10 @@ def grip(path: np.ndarray, radius: float, *, swell: float = 0.0, swell_at: float
     round ``swell_at`` (0..1 of the length), with a ``knob`` (fraction) flare at the start, and rounded ends.
     ``section`` replaces the ellipse (unit size: it is scaled by ``radius``)."""
     P = np.asarray(path, dtype=float)
-    seglen = np.linalg.norm(np.diff(P, axis=0), axis=1)
+    seglen = ex.norm(np.diff(P, axis=0), axis=1)
     t = np.r_[0, np.cumsum(seglen)] / seglen.sum()
-    prof = (1 + (taper - 1) * t) * (1 + swell * np.exp(-((t - swell_at) / swell_width) ** 2))
-    prof = prof + knob * np.exp(-((t / 0.07) ** 2))
+    prof = (1 + (taper - 1) * t) * (1 + swell * ex.exp(-((t - swell_at) / swell_width) ** 2))
+    prof = prof + knob * ex.exp(-((t / 0.07) ** 2))
     sec = ellipse(radius * oval, radius, seg) if section is None else np.asarray(section, float) * radius
     r_sec = float(np.sqrt(np.abs(sec).max(axis=0).prod()))  # a typical section radius
     ends = (round_ends, round_ends) if isinstance(round_ends, bool) else round_ends
@@ -360,16 +361,16 @@ def grip(path: np.ndarray, radius: float, *, swell: float = 0.0, swell_at: float
     ang = np.linspace(0, np.pi / 2, k + 1)[1:]
     if ends[0]:
         d = P[0] - P[1]
-        d /= np.linalg.norm(d)
+        d /= ex.norm(d)
         cap = r_sec * prof[0] * 0.45
-        P = np.vstack([[P[0] + d * cap * np.sin(a) for a in ang[::-1]], P])
-        prof = np.r_[[max(prof[0] * np.cos(a) ** 0.7, 0.3 * prof[0]) for a in ang[::-1]], prof]
+        P = np.vstack([[P[0] + d * cap * ex.sin(a) for a in ang[::-1]], P])
+        prof = np.r_[[max(prof[0] * ex.power(ex.cos(a), 0.7), 0.3 * prof[0]) for a in ang[::-1]], prof]
     if ends[1]:
         d = P[-1] - P[-2]
-        d /= np.linalg.norm(d)
+        d /= ex.norm(d)
         cap = r_sec * prof[-1] * 0.45
-        P = np.vstack([P, [P[-1] + d * cap * np.sin(a) for a in ang]])
-        prof = np.r_[prof, [max(prof[-1] * np.cos(a) ** 0.7, 0.3 * prof[-1]) for a in ang]]
+        P = np.vstack([P, [P[-1] + d * cap * ex.sin(a) for a in ang]])
+        prof = np.r_[prof, [max(prof[-1] * ex.power(ex.cos(a), 0.7), 0.3 * prof[-1]) for a in ang]]
     return sweep(P, sec, scale=prof, up=x_hint)
 
 
@@ -400,7 +401,7 @@ def circle(r: float, n: int = SEG) -> np.ndarray:
 def ellipse(a: float, b: float, n: int = SEG) -> np.ndarray:
     """Closed CCW ellipse section with semi-axes ``a`` (u) and ``b`` (v)."""
     t = np.linspace(0, 2 * np.pi, n, endpoint=False)
-    return np.column_stack([a * np.cos(t), b * np.sin(t)])
+    return np.column_stack([a * ex.cos(t), b * ex.sin(t)])
 
 
 def rounded_rect(w: float, h: float, r: float, n_corner: int = 4) -> np.ndarray:
@@ -411,25 +412,25 @@ def rounded_rect(w: float, h: float, r: float, n_corner: int = 4) -> np.ndarray:
     for k, (sx, sy) in enumerate(((1, 1), (-1, 1), (-1, -1), (1, -1))):
         a0 = k * np.pi / 2
         for a in np.linspace(a0, a0 + np.pi / 2, n_corner + 1):
-            pts.append((sx * cx + r * np.cos(a), sy * cy + r * np.sin(a)))
+            pts.append((sx * cx + r * ex.cos(a), sy * cy + r * ex.sin(a)))
     pts = np.array(pts)
-    keep = np.r_[True, np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-12]
+    keep = np.r_[True, ex.norm(np.diff(pts, axis=0), axis=1) > 1e-12]
     return pts[keep]
 
 
 def lobed(r: float, lobes: int, depth: float, n: int = 36) -> np.ndarray:
     """Closed CCW section with ``lobes`` rounded ribs (screwdriver grips): r(t) = r (1 + depth cos(lobes t))."""
     t = np.linspace(0, 2 * np.pi, n, endpoint=False)
-    rr = r * (1 + depth * np.cos(lobes * t))
-    return np.column_stack([rr * np.cos(t), rr * np.sin(t)])
+    rr = r * (1 + depth * ex.cos(lobes * t))
+    return np.column_stack([rr * ex.cos(t), rr * ex.sin(t)])
 
 
 def superellipse(a: float, b: float, power: float = 4.0, n: int = SEG) -> np.ndarray:
     """Closed CCW superellipse |u/a|^p + |v/b|^p = 1 (p=2 ellipse, large p a rounded rectangle)."""
     t = np.linspace(0, 2 * np.pi, n, endpoint=False)
-    c, s = np.cos(t), np.sin(t)
+    c, s = ex.cos(t), ex.sin(t)
     e = 2.0 / power
-    return np.column_stack([a * np.sign(c) * np.abs(c) ** e, b * np.sign(s) * np.abs(s) ** e])
+    return np.column_stack([a * np.sign(c) * ex.power(np.abs(c), e), b * np.sign(s) * ex.power(np.abs(s), e)])
 
 
 # -------------------------------------------------------------------------------------------- paths
@@ -439,7 +440,7 @@ def arc_path(radius: float, start_deg: float, end_deg: float, n: int = 16, cente
              plane: str = "xy", closed: bool = False) -> np.ndarray:
     """Points on a circular arc in ``plane`` ('xy', 'xz' or 'yz'); angles from the plane's first axis."""
     ang = np.radians(np.linspace(start_deg, end_deg, n, endpoint=not closed))
-    u, v = radius * np.cos(ang), radius * np.sin(ang)
+    u, v = radius * ex.cos(ang), radius * ex.sin(ang)
     z = np.zeros_like(u)
     pts = {"xy": (u, v, z), "xz": (u, z, v), "yz": (z, u, v)}[plane]
     return np.column_stack(pts) + _vec(center)
@@ -464,7 +465,7 @@ def loop_handle(top: Sequence[float], bottom: Sequence[float], reach: float, sha
     and nothing pokes into a hollow body."""
     top, bot = _vec(top), _vec(bottom)
     d = _vec(direction)
-    d = d / np.linalg.norm(d)
+    d = d / ex.norm(d)
     if shape == "round":
         ctrl = [top, top + d * reach * 1.33, bot + d * reach * 1.33, bot]
     elif shape == "square":
@@ -496,7 +497,7 @@ def _polyline_round(ctrl: np.ndarray, n: int) -> np.ndarray:
 def resample(path: np.ndarray, n: int) -> np.ndarray:
     """``n`` points evenly spaced by arc length along a polyline."""
     p = np.asarray(path, dtype=float)
-    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    seg = ex.norm(np.diff(p, axis=0), axis=1)
     s = np.r_[0, np.cumsum(seg)]
     t = np.linspace(0, s[-1], n)
     return np.column_stack([np.interp(t, s, p[:, k]) for k in range(p.shape[1])])
@@ -528,27 +529,27 @@ def sweep(path: np.ndarray, section: np.ndarray, scale: np.ndarray | Sequence[fl
         T[1:-1] = P[2:] - P[:-2]
         T[0] = P[1] - P[0]
         T[-1] = P[-1] - P[-2]
-    T /= np.linalg.norm(T, axis=1, keepdims=True)
+    T /= ex.norm(T, axis=1, keepdims=True)
     u0 = _vec(up)
-    u0 = u0 - np.dot(u0, T[0]) * T[0]
-    if np.linalg.norm(u0) < 1e-6:
+    u0 = u0 - ex.dot(u0, T[0]) * T[0]
+    if ex.norm(u0) < 1e-6:
         alt = np.array([1.0, 0, 0]) if abs(T[0][0]) < 0.9 else np.array([0, 1.0, 0])
-        u0 = alt - np.dot(alt, T[0]) * T[0]
+        u0 = alt - ex.dot(alt, T[0]) * T[0]
     N = np.empty_like(P)
-    N[0] = u0 / np.linalg.norm(u0)
+    N[0] = u0 / ex.norm(u0)
     for i in range(1, n):
-        N[i] = align_matrix(T[i - 1], T[i]) @ N[i - 1] if np.dot(T[i - 1], T[i]) > -0.999 else N[i - 1]
-        N[i] -= np.dot(N[i], T[i]) * T[i]
-        N[i] /= np.linalg.norm(N[i])
+        N[i] = ex.matmul(align_matrix(T[i - 1], T[i]), N[i - 1]) if ex.dot(T[i - 1], T[i]) > -0.999 else N[i - 1]
+        N[i] -= ex.dot(N[i], T[i]) * T[i]
+        N[i] /= ex.norm(N[i])
     twist = np.radians(twist_deg) * np.linspace(0, 1, n)
     if closed:
-        back = align_matrix(T[-1], T[0]) @ N[-1]
-        back -= np.dot(back, T[0]) * T[0]
-        ang = np.arctan2(np.dot(np.cross(back, N[0]), T[0]), np.dot(back, N[0]))
+        back = ex.matmul(align_matrix(T[-1], T[0]), N[-1])
+        back -= ex.dot(back, T[0]) * T[0]
+        ang = ex.arctan2(ex.dot(np.cross(back, N[0]), T[0]), ex.dot(back, N[0]))
         twist = twist + ang * np.arange(n) / n
     B = np.cross(T, N)
     if twist.any():
-        c, s = np.cos(twist)[:, None], np.sin(twist)[:, None]
+        c, s = ex.cos(twist)[:, None], ex.sin(twist)[:, None]
         N, B = c * N + s * B, -s * N + c * B
     if scale is None:
         sc = np.ones((n, 2))
@@ -581,7 +582,7 @@ def tube(path: np.ndarray, radius: float | np.ndarray, seg: int = 16, closed: bo
 
 def _signed_area(pts: np.ndarray) -> float:
     x, y = pts[:, 0], pts[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+    return 0.5 * float(ex.dot(x, np.roll(y, -1)) - ex.dot(np.roll(x, -1), y))
 
 
 # -------------------------------------------------------------------------------------------- lathes
@@ -883,7 +884,7 @@ class Assembly:
             tri = v[f]
             cen = tri.mean(axis=1)
             nrm = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-            nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-300)
+            nrm /= np.maximum(ex.norm(nrm, axis=1, keepdims=True), 1e-300)
             for idx, where, only in self._paint:
                 mask = np.asarray(where(cen, nrm), dtype=bool)
                 if only is not None:

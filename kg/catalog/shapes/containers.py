@@ -11,6 +11,7 @@ import numpy as np
 
 from ccfg.kg.catalog.shapes import _extra_blocks as xb
 from ccfg.kg.catalog.shapes import blocks as b
+from ccfg.kg.catalog.shapes import exact as ex
 from ccfg.kg.catalog.shapes.registry import Generated, Params, generator
 
 
@@ -22,24 +23,24 @@ def _bottle_body(height: float, ax: float, ay: float, top_r: float, *, shoulder:
     cone) whose centre moves to x = ``center_top_x``; rounded heel of ``heel`` metres, optional grip
     ``waist`` (fraction of the half-axes) centred at ``waist_at`` (fraction of the straight part)."""
     z_s = height * (1 - shoulder)
-    z_low = np.r_[heel * (1 - np.cos(np.linspace(0, np.pi / 2, 5))), np.linspace(heel, z_s, 10)[1:]]
+    z_low = np.r_[heel * (1 - ex.cos(np.linspace(0, np.pi / 2, 5))), np.linspace(heel, z_s, 10)[1:]]
     t = np.linspace(0, 1, max(n - len(z_low), 6) + 1)[1:]
     ang = t * np.pi / 2
-    fz = (1 - cone) * np.sin(ang) + cone * t
-    fr = (1 - cone) * np.cos(ang) + cone * (1 - t)
+    fz = (1 - cone) * ex.sin(ang) + cone * t
+    fr = (1 - cone) * ex.cos(ang) + cone * (1 - t)
     # lower part: heel rounding (quarter circle of radius heel) and grip waist
     hz = np.clip(z_low / max(heel, 1e-9), 0, 1)
     heel_in = heel * (1 - np.sqrt(np.clip(1 - (1 - hz) ** 2, 0, 1)))
     wz = np.clip((z_low - heel) / max(z_s - heel, 1e-9), 0, 1)
-    waist_f = 1 - waist * np.exp(-((wz - waist_at) / 0.25) ** 2) * np.sin(np.pi * wz) ** 0.5
+    waist_f = 1 - waist * ex.exp(-((wz - waist_at) / 0.25) ** 2) * ex.sin(np.pi * wz) ** 0.5
     ax_low = ax * waist_f - heel_in
     ay_low = ay * waist_f - heel_in
     # shoulder: blend the section into a circle of radius top_r
     ax_up = top_r + (ax - top_r) * fr
     ay_up = top_r + (ay - top_r) * fr
     z = np.r_[z_low, z_s + (height - z_s) * fz]
-    pw = np.r_[np.full(len(z_low), power), power + (2.0 - power) * t ** 0.7]
-    cx = np.r_[np.zeros(len(z_low)), center_top_x * t ** 1.5]
+    pw = np.r_[np.full(len(z_low), power), power + (2.0 - power) * ex.power(t, 0.7)]
+    cx = np.r_[np.zeros(len(z_low)), center_top_x * ex.power(t, 1.5)]
     centers = np.column_stack([cx, np.zeros_like(z), z])
     return xb.loft(centers, np.r_[ax_low, ax_up], np.r_[ay_low, ay_up], u_axis="x", v_axis="y", power=pw, m=m)
 
@@ -56,9 +57,9 @@ def _screw_cap(r: float, h: float, z0: float, style: str, x: float = 0.0, seg: i
                 [r2 * 0.7, h]]
     cap = b.lathe(np.array([[0, 0]] + prof + [[0, prof[-1][1]]]), seg)
     if style == "screw":
-        ribs = [b.box((0.0016, 0.0016, h * 0.7), (r * np.cos(a), r * np.sin(a), h * 0.45))
+        ribs = [b.box((0.0016, 0.0016, h * 0.7), (r * ex.cos(a), r * ex.sin(a), h * 0.45))
                 for a in np.linspace(0, 2 * np.pi, 18, endpoint=False)]
-        cap = b.union([cap, *[b.rotate(rb, "z", np.degrees(a), about=(r * np.cos(a), r * np.sin(a), 0))
+        cap = b.union([cap, *[b.rotate(rb, "z", np.degrees(a), about=(r * ex.cos(a), r * ex.sin(a), 0))
                               for rb, a in zip(ribs, np.linspace(0, 2 * np.pi, 18, endpoint=False))]])
     elif style == "flip":
         cut = b.rotate(b.box((4 * r, 4 * r, 2 * h), (0, 0, h + h * 0.35 + h)), "y", -16, about=(0, 0, h * 1.0))
@@ -211,7 +212,7 @@ def lotion_pump(rng: np.random.Generator) -> Generated:
         head = b.move(b.lathe(prof, 40), (0, 0, zh))
     zn = zh + head_h * 0.55
     x0 = head_r * 0.5
-    d = np.array([np.cos(np.radians(nozzle_drop)), 0, -np.sin(np.radians(nozzle_drop))])
+    d = np.array([ex.cos(np.radians(nozzle_drop)), 0, -ex.sin(np.radians(nozzle_drop))])
     tip = np.array([x0, 0, zn]) + d * (nozzle_len + head_r * 0.5)
     nozzle_r = min(0.0045, head_h * 0.28)
     nozzle = b.union(b.capsule((x0, 0, zn), tip, nozzle_r, nozzle_r * 0.85, seg=16),
@@ -244,11 +245,11 @@ def spray_can(rng: np.random.Generator) -> Generated:
                              [r * 0.97, body_h + 0.002], [0, body_h + 0.002]]), 56)
     t = np.linspace(0, 1, 12)
     if dome == "dome":
-        rr = r_cup + (r * 0.97 - r_cup) * np.cos(t * np.pi / 2)
-        zz = body_h + sh * np.sin(t * np.pi / 2)
+        rr = r_cup + (r * 0.97 - r_cup) * ex.cos(t * np.pi / 2)
+        zz = body_h + sh * ex.sin(t * np.pi / 2)
     else:
-        rr = r_cup + (r * 0.97 - r_cup) * (1 - t) ** 1.2
-        zz = body_h + sh * (0.15 * np.sin(t * np.pi / 2) + 0.85 * t)
+        rr = r_cup + (r * 0.97 - r_cup) * ex.power(1 - t, 1.2)
+        zz = body_h + sh * (0.15 * ex.sin(t * np.pi / 2) + 0.85 * t)
     prof = np.r_[[[0, body_h - 0.002], [r * 0.97, body_h - 0.002]], np.column_stack([rr, zz])[1:],
                  [[r_cup + 0.0012, zz[-1] + 0.0005], [r_cup + 0.0012, zz[-1] + 0.003], [r_cup, zz[-1] + 0.004],
                   [0, zz[-1] + 0.004]]]

@@ -14,13 +14,14 @@ import numpy as np
 
 from ccfg.kg.catalog.shapes import _extra_blocks as xb
 from ccfg.kg.catalog.shapes import blocks as b
+from ccfg.kg.catalog.shapes import exact as ex
 from ccfg.kg.catalog.shapes.registry import Generated, Params, generator
 
 
 def _dir_xz(deg_from_down: float) -> np.ndarray:
     """Unit vector pointing down (-z), tilted back toward -x by ``deg_from_down``."""
     t = np.radians(deg_from_down)
-    return np.array([-np.sin(t), 0.0, -np.cos(t)])
+    return np.array([-ex.sin(t), 0.0, -ex.cos(t)])
 
 
 def _pistol_grip(top: np.ndarray, rake_deg: float, length: float, depth: float, width: float, *,
@@ -34,7 +35,7 @@ def _pistol_grip(top: np.ndarray, rake_deg: float, length: float, depth: float, 
     front = front if front[0] > 0 else -front
     t = xb.end_stations(n, 0.0, 0.1)
     env = xb.round_ends(t, 0.0, 0.1, floor=0.35)
-    prof = (1 + swell * np.sin(np.pi * np.clip(t / 0.9, 0, 1)) + bottom_flare * np.clip((t - 0.8) / 0.2, 0, 1) ** 2)
+    prof = (1 + swell * ex.sin(np.pi * np.clip(t / 0.9, 0, 1)) + bottom_flare * np.clip((t - 0.8) / 0.2, 0, 1) ** 2)
     prof = prof * (1 - (1 - taper) * t)
     centers = top[None, :] + (t * length)[:, None] * d[None, :]
     s = xb.loft(centers, depth / 2 * prof * env + delta, width / 2 * prof * env + delta, u_axis=front, v_axis="y",
@@ -80,10 +81,10 @@ def mouse(rng: np.random.Generator) -> Generated:
     gap = p.uniform("button_gap", 0.0012, 0.0025)
     t = xb.end_stations(34, 0.16, 0.12)
     x = -L / 2 + t * L
-    taper = 1 - (1 - front_w) * np.clip((t - 0.4) / 0.6, 0, 1) ** 1.3
+    taper = 1 - (1 - front_w) * ex.power(np.clip((t - 0.4) / 0.6, 0, 1), 1.3)
     env = xb.round_ends(t, 0.16, 0.12, floor=0.05)
     w = W / 2 * taper * env
-    h = np.where(t < hump, 0.5 + 0.5 * np.sin(np.pi / 2 * t / hump), 0.4 + 0.6 * np.clip(np.cos(np.pi / 2 * np.clip((t - hump) / (1 - hump), 0, 1)), 0, 1) ** 0.9)
+    h = np.where(t < hump, 0.5 + 0.5 * ex.sin(np.pi / 2 * t / hump), 0.4 + 0.6 * ex.power(np.clip(ex.cos(np.pi / 2 * np.clip((t - hump) / (1 - hump), 0, 1)), 0, 1), 0.9))
     h = H * h * np.sqrt(env) - 0.004
     bot = 0.004
     centers = np.column_stack([x, np.zeros_like(x), np.full_like(x, bot)])
@@ -160,7 +161,7 @@ def gun(rng: np.random.Generator) -> Generated:
         zc = frame_h / 2 - 0.004
         frame = b.rounded_box((lc + 0.03, gw * 0.9, frame_h), 0.004, center=(xc0 + lc / 2 - 0.006, 0, zc))
         cyl = b.cylinder(rc, lc, axis="x", center=(xc0 + lc / 2, 0, zc), seg=28)
-        flutes = [b.cylinder(rc * 0.22, lc * 0.7, axis="x", center=(xc0 + lc / 2, rc * np.cos(a), zc + rc * np.sin(a)), seg=10)
+        flutes = [b.cylinder(rc * 0.22, lc * 0.7, axis="x", center=(xc0 + lc / 2, rc * ex.cos(a), zc + rc * ex.sin(a)), seg=10)
                   for a in np.linspace(0, 2 * np.pi, 6, endpoint=False)]
         cyl = b.difference(cyl, flutes)
         xf = xb_ + L - 0.004
@@ -219,10 +220,10 @@ def barcode_scanner(rng: np.random.Generator) -> Generated:
     t = xb.end_stations(22, 0.14, 0.05)
     x = -0.03 + t * head_len
     env = xb.round_ends(t, 0.14, 0.05, floor=0.3)
-    g = t ** 1.6
+    g = ex.power(t, 1.6)
     wy = (head_w0 + (head_w1 - head_w0) * g) / 2
     hz = (head_h0 + (head_h1 - head_h0) * g) / 2
-    zc = head_h0 / 2 + np.tan(np.radians(tilt)) * (x - x[0])
+    zc = head_h0 / 2 + ex.tan(np.radians(tilt)) * (x - x[0])
     centers = np.column_stack([x, np.zeros_like(x), zc])
     head = xb.loft(centers, wy * env, hz * env, u_axis="y", v_axis="z", power=power, m=32)
     asm = b.Assembly("barcode_scanner")
@@ -261,7 +262,7 @@ def hair_dryer(rng: np.random.Generator) -> Generated:
     two_sliders = p.bool("two_sliders", 0.5)
     # body of revolution along z, then turned to x
     zz = np.linspace(0, 1, 14)
-    rr = rb * (1 + bulge * np.sin(np.pi * zz)) * (1 - 0.18 * zz ** 3)
+    rr = rb * (1 + bulge * ex.sin(np.pi * zz)) * (1 - 0.18 * ex.power(zz, 3))
     e = 0.006
     prof = np.r_[[[0, 0.004], [rb * 0.72, 0.004], [rb * 0.72, 0.0], [rb * 0.9, 0.0], [rb - e * 0.3, e * 0.2]],
                  np.column_stack([rr, e + zz * (Lb - e)])[1:], [[0, Lb]]]
@@ -275,8 +276,8 @@ def hair_dryer(rng: np.random.Generator) -> Generated:
         nh = p.uniform("slot_height", 0.011, 0.017) / 2
         t = np.linspace(0, 1, 12)
         x = Lb - 0.006 + t * Ln
-        a = r_end * 0.95 + (nw - r_end * 0.95) * t ** 0.8
-        bb = r_end * 0.95 + (nh - r_end * 0.95) * np.sin(t * np.pi / 2)
+        a = r_end * 0.95 + (nw - r_end * 0.95) * ex.power(t, 0.8)
+        bb = r_end * 0.95 + (nh - r_end * 0.95) * ex.sin(t * np.pi / 2)
         pw = 2.0 + 2.5 * t
         noz = xb.loft(np.column_stack([x, np.zeros_like(x), np.zeros_like(x)]), a, bb, u_axis="y", v_axis="z", power=pw, m=40)
     else:
@@ -332,7 +333,7 @@ def flashlight(rng: np.random.Generator) -> Generated:
     flare = head_len * (0.45 if style == "flared" else 0.15)
     hp = [[0, zb - 0.002], [rb, zb - 0.002]]
     for t in np.linspace(0, 1, 7)[1:]:
-        hp.append([rb + (rh - rb) * (0.5 - 0.5 * np.cos(np.pi * t)), zb + flare * t])
+        hp.append([rb + (rh - rb) * (0.5 - 0.5 * ex.cos(np.pi * t)), zb + flare * t])
     hp += [[rh, L - 0.0015], [rh - 0.0012, L], [rh - 0.003, L], [rh - 0.003, L - 0.002], [0, L - 0.002]]
     head = b.lathe(np.array(hp), 64)
     asm = b.Assembly("flashlight")
@@ -366,7 +367,7 @@ def microphone(rng: np.random.Generator) -> Generated:
     sw_at = p.uniform("switch_at", 0.45, 0.65)
     concave = p.uniform("concave", 0.0, 0.12)
     zz = np.linspace(0, 1, 16)
-    rr = r0 + (r1 - r0) * zz ** 1.3 - concave * (r1 - r0) * np.sin(np.pi * zz)
+    rr = r0 + (r1 - r0) * ex.power(zz, 1.3) - concave * (r1 - r0) * ex.sin(np.pi * zz)
     prof = np.r_[[[0, 0], [r0 * 0.8, 0], [r0, 0.003]], np.column_stack([rr, zz * hl])[1:], [[0, hl]]]
     handle = b.lathe(prof, 40)
     asm = b.Assembly("microphone")
@@ -382,7 +383,7 @@ def microphone(rng: np.random.Generator) -> Generated:
     asm.add("head", band, grille)
     zs = hl * sw_at
     sw_l = p.uniform("switch_length", 0.03, 0.04)
-    r_at = r0 + (r1 - r0) * sw_at ** 1.3 - concave * (r1 - r0) * np.sin(np.pi * sw_at)
+    r_at = r0 + (r1 - r0) * sw_at ** 1.3 - concave * (r1 - r0) * ex.sin(np.pi * sw_at)
     arc = p.uniform("switch_arc_deg", 60.0, 85.0)
     plate = xb.saddle(r_at - 0.003, r_at + 0.0025, zs - sw_l / 2, zs + sw_l / 2, arc, 0.0, seg=10, edge=0.001)
     knob = b.rounded_box((0.008, r_at * 0.6, 0.011), 0.002, center=(r_at + 0.0035, 0, zs + sw_l * 0.15), seg=8)
@@ -412,7 +413,7 @@ def remote_control(rng: np.random.Generator) -> Generated:
     t = np.unique(np.r_[xb.end_stations(24, 0.04, 0.05), np.linspace(zw / L, 1, 8)])
     z = t * L
     env = xb.round_ends(t, 0.04, 0.05, floor=0.5)
-    wf = 1 - waist * np.sin(np.pi * np.clip((t - 0.2) / 0.6, 0, 1)) ** 2
+    wf = 1 - waist * ex.sin(np.pi * np.clip((t - 0.2) / 0.6, 0, 1)) ** 2
     th = T / 2 * (1 + 0.15 * (1 - t))
     centers = np.column_stack([np.zeros_like(z), np.zeros_like(z), z])
     lo = z <= zw + 1e-9
@@ -427,7 +428,7 @@ def remote_control(rng: np.random.Generator) -> Generated:
     def face_x(y: float, zq: float) -> float:
         a = np.interp(zq, z, th * env)
         bb = np.interp(zq, z, W / 2 * wf * env)
-        return float(a * max(1 - abs(y / bb) ** power, 0.0) ** (1 / power))
+        return float(a * ex.power(max(1 - ex.power(abs(y / bb), power), 0.0), 1 / power))
 
     keys = []
 

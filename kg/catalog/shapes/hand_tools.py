@@ -19,6 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from ccfg.kg.catalog.shapes import blocks as b
+from ccfg.kg.catalog.shapes import exact as ex
 from ccfg.kg.catalog.shapes.registry import Generated, Params, finish, generator
 
 
@@ -29,7 +30,7 @@ def _lathe_x(profile: np.ndarray, origin=(0, 0, 0), seg: int = b.SEG, axis="x") 
 
 def _teeth(p0: np.ndarray, p1: np.ndarray, pitch: float, depth: float, outward: np.ndarray) -> np.ndarray:
     """Zig-zag points from p0 to p1 (2-D), teeth sticking out along ``outward`` by ``depth``."""
-    L = float(np.linalg.norm(p1 - p0))
+    L = float(ex.norm(p1 - p0))
     n = max(2, int(L / pitch))
     t = np.linspace(0, 1, 2 * n + 1)
     pts = p0[None] + (p1 - p0)[None] * t[:, None]
@@ -118,7 +119,7 @@ def axe(rng: np.random.Generator) -> Generated:
 
     def bit(sign: float, length: float, height: float, beard: float) -> b.Solid:
         base = b.box((0.01, cheek * 0.85, eye_h * 0.92), (sign * 0.017, 0, hz))
-        edge_pts = [(sign * length + sign * 0.008 * np.cos(a), -0.0, hz + (height / 2) * np.sin(a)) for a in np.linspace(-1.2, 1.2, 9)]
+        edge_pts = [(sign * length + sign * 0.008 * ex.cos(a), -0.0, hz + (height / 2) * ex.sin(a)) for a in np.linspace(-1.2, 1.2, 9)]
         edges = [b.box((0.0016, 0.0016, 0.0016), e) for e in edge_pts]
         upper = b.hull([base, *edges])
         if beard <= 0:
@@ -221,7 +222,7 @@ def wrench(rng: np.random.Generator) -> Generated:
     asm.add("head", b.plate(b.round_outline(head_cs, 0.0015), head_t))
     if style == "adjustable":
         worm_r = p.uniform("worm_radius", 0.0045, 0.007)
-        asm.add("head", b.cylinder(worm_r, head_r * 0.9, axis=b.rotation_matrix("y", angle) @ np.array([1.0, 0, 0]),
+        asm.add("head", b.cylinder(worm_r, head_r * 0.9, axis=ex.matmul(b.rotation_matrix("y", angle), [1.0, 0, 0]),
                                    center=(0.0, head_t * 0.1, hz - head_r * 0.35), seg=14))
         asm.cut(b.cylinder(w * 0.22, t * 4, axis="y", center=(0, 0, w * 0.9), seg=20), "handle")
     else:
@@ -320,7 +321,7 @@ def saw(rng: np.random.Generator) -> Generated:
         bend = 0.03 if style == "pruning" else 0.0
         t = (zz - z0) / bl
         spine = -heel / 2 + bend * t ** 2
-        edge_x = spine + heel + (toe - heel) * t ** 1.2
+        edge_x = spine + heel + (toe - heel) * ex.power(t, 1.2)
         edge = []
         for k in range(n - 1):
             seg_pts = _teeth(np.array([edge_x[k], zz[k]]), np.array([edge_x[k + 1], zz[k + 1]]), pitch, depth, np.array([1.0, 0]))
@@ -413,7 +414,7 @@ def self_opening_pliers(rng: np.random.Generator) -> Generated:
         t = np.linspace(0, 1, n)
         ang = 2 * np.pi * turns * t
         xs = -xh + 2 * xh * t
-        path = np.column_stack([xs, w * np.cos(ang), z + w * np.sin(ang)])
+        path = np.column_stack([xs, w * ex.cos(ang), z + w * ex.sin(ang)])
         asm.add("spring", b.tube(path, 0.0013, seg=8, up="y"))
     return finish(asm, p)
 
@@ -466,7 +467,7 @@ def scissors(rng: np.random.Generator) -> Generated:
 def _pistol_grip(asm: b.Assembly, top_x: float, top_z: float, length: float, depth: float, width: float,
                  rake_deg: float) -> tuple[np.ndarray, np.ndarray]:
     """A raked pistol grip from (top_x, top_z) down; returns its bottom point and its down direction."""
-    d = b.rotation_matrix("y", -rake_deg) @ np.array([0.0, 0, -1.0])
+    d = ex.matmul(b.rotation_matrix("y", -rake_deg), [0.0, 0, -1.0])
     p0 = np.array([top_x, 0, top_z])
     p1 = p0 + d * length
     sec = b.superellipse(depth / 2, width / 2, 2.6, 28)
@@ -553,7 +554,7 @@ def glue_gun(rng: np.random.Generator) -> Generated:
     if stick:
         asm.add("body", b.cylinder(0.0056, 0.05, axis="x", center=(x0 - 0.018, 0, 0), seg=16))
     nx = x0 + body_len - 0.006
-    axis = b.rotation_matrix("y", nozzle_droop) @ np.array([1.0, 0, 0])
+    axis = ex.matmul(b.rotation_matrix("y", nozzle_droop), [1.0, 0, 0])
     nprof = np.array([[body_r * 0.5, 0], [body_r * 0.45, nozzle_len * 0.3], [0.0045, nozzle_len * 0.85], [0.0025, nozzle_len]])
     asm.add("nozzle", b.frame_to(b.solid_of_revolution(nprof, 20), (nx, 0, 0), axis, "z"))
     asm.add("nozzle", b.cylinder(body_r * 0.62, 0.008, axis="x", center=(nx, 0, 0), seg=24))
@@ -626,7 +627,7 @@ def utility_knife(rng: np.random.Generator) -> Generated:
     n = 16
     zs = np.linspace(0, L, n)
     s = zs / L
-    height = h * (1 + hump * np.sin(np.pi * s) ** 2) * np.interp(s, [0, 0.08, 0.85, 1.0], [0.8, 1.0, 1.0, 0.72])
+    height = h * (1 + hump * ex.sin(np.pi * s) ** 2) * np.interp(s, [0, 0.08, 0.85, 1.0], [0.8, 1.0, 1.0, 0.72])
     # keep the top edge (+x) straight-ish, the belly bulging down (-x)
     xc = h / 2 - height / 2
     path = np.column_stack([xc, np.zeros(n), zs])
@@ -671,7 +672,7 @@ def tape_measure(rng: np.random.Generator) -> Generated:
     lock_len = p.uniform("lock_length", 0.018, 0.026)
     asm = b.Assembly("tape_measure")
     e = min(0.007, w * 0.2)
-    disc = b.frame_to(b.lathe(np.array([[0, -w / 2], [R - e, -w / 2], *[(R - e + e * np.sin(a), -(w / 2 - e) * np.cos(a) * (1 if a < 0 else 1) if False else 0.0) for a in []],
+    disc = b.frame_to(b.lathe(np.array([[0, -w / 2], [R - e, -w / 2], *[(R - e + e * ex.sin(a), -(w / 2 - e) * ex.cos(a) * (1 if a < 0 else 1) if False else 0.0) for a in []],
                                         [R, -w / 2 + e], [R, w / 2 - e], [R - e, w / 2], [0, w / 2]]), 40), (0, 0, 0), "y", "x")
     cx = R * corner
     cornerbox = b.rounded_box((R * 0.9, w, R * 0.9), e, (cx - R * 0.45 + 0.001, 0, -R + R * 0.45))
@@ -684,7 +685,7 @@ def tape_measure(rng: np.random.Generator) -> Generated:
     asm.add("tape", b.rounded_box((0.006, tape_w * 1.2, 0.007), 0.0015, (front - 0.001, 0, tz + 0.001)))
     # lock button on the top front
     ang = np.radians(p.uniform("lock_angle_deg", 25.0, 55.0))
-    lx, lz = R * np.sin(ang), R * np.cos(ang)
+    lx, lz = R * ex.sin(ang), R * ex.cos(ang)
     lock = b.rounded_box((lock_len, w * 0.42, 0.012), 0.003)
     lock = b.rotate(lock, "y", np.degrees(ang))
     asm.add("lock_button", b.move(lock, (lx, 0, lz)))

@@ -15,8 +15,8 @@ import manifold3d as mf
 import numpy as np
 
 from ccfg.kg.catalog.shapes import blocks as b
+from ccfg.kg.catalog.shapes import exact as ex
 from ccfg.kg.catalog.shapes.registry import Generated, Params, finish, generator
-
 
 # --------------------------------------------------------------------------------------------- pan
 
@@ -45,7 +45,7 @@ def pan(rng: np.random.Generator) -> Generated:
     asm.add("pan", b.vessel(outer, wall, seg=56))
     zh = depth * 0.75
     x_wall = -b.profile_radius(outer, zh)
-    d = np.array([-np.cos(np.radians(rise)), 0, np.sin(np.radians(rise))])
+    d = np.array([-ex.cos(np.radians(rise)), 0, ex.sin(np.radians(rise))])
     start = np.array([x_wall + wall * 0.5, 0, zh])
     path = np.linspace(start, start + d * hl, 14)
     asm.add("handle", b.grip(path, hr, taper=1.25, swell=0.08, swell_at=0.75, oval=0.72, x_hint="z",
@@ -80,14 +80,14 @@ def ladle(rng: np.random.Generator) -> Generated:
     asm = b.Assembly("ladle")
     wall = 0.0022
     ang = np.linspace(0, np.pi / 2, 9)
-    outer = np.column_stack([br * np.sin(ang), br * bd * (1 - np.cos(ang))])
+    outer = np.column_stack([br * ex.sin(ang), br * bd * (1 - ex.cos(ang))])
     outer[0, 0] = br * 0.25
     bowl = b.vessel(outer, wall, seg=32)
     # bowl built upright (opening +z); turn it so the opening faces +x, tilted back toward -z, and hang it
     # so its rim point nearest the handle sits on the handle's top end
     rot = b.rotation_matrix("y", 90 - tilt)
     rim_local = np.array([br - wall * 0.6, 0, br * bd - wall * 0.3])
-    bowl_at = np.array([0.0, 0, hl]) - rot @ rim_local
+    bowl_at = np.array([0.0, 0, hl]) - ex.matmul(rot, rim_local)
     bowl = b.rotate(bowl, "y", 90 - tilt)
     asm.add("bowl", b.move(bowl, bowl_at))
     # the handle: a flat strip rising to the bowl's rim, leaning back a little (-x) at its middle
@@ -96,7 +96,7 @@ def ladle(rng: np.random.Generator) -> Generated:
     # ... then follows the bowl's outside down from the rim (welded on, like a real ladle)
     zz = np.linspace(br * bd * 0.97, br * bd * 0.55, 5)
     rr = np.interp(zz, outer[:, 1], outer[:, 0]) + ht * 0.5 - wall * 0.5
-    down = np.array([rot @ np.array([r_, 0, z_]) + bowl_at for r_, z_ in zip(rr, zz)])
+    down = np.array([ex.matmul(rot, [r_, 0, z_]) + bowl_at for r_, z_ in zip(rr, zz)])
     path = np.vstack([path, down[1:]])
     t = np.linspace(0, 1, len(path))
     sc = np.column_stack([np.ones_like(t), np.interp(t, [0, 0.15, 0.8, 1.0], [1.3, 1.1, 0.75, 0.9])])
@@ -140,11 +140,11 @@ def knife(rng: np.random.Generator) -> Generated:
     z = z0 + bl * t
     if style == "santoku":
         spine_x = spine + np.where(t > 0.6, (bw * 0.55) * ((t - 0.6) / 0.4) ** 2, 0)
-        edge_x = spine + bw - (bw - 0.0) * np.clip((t - 0.85) / 0.15, 0, 1) ** 1.5 * 0.45 - belly * 0.002 * t
+        edge_x = spine + bw - (bw - 0.0) * ex.power(np.clip((t - 0.85) / 0.15, 0, 1), 1.5) * 0.45 - belly * 0.002 * t
     else:
-        spine_x = spine + (bw * 0.1 if style == "chef" else bw * 0.2) * t ** 4
+        spine_x = spine + (bw * 0.1 if style == "chef" else bw * 0.2) * ex.power(t, 4)
         curve_from = 0.45 + 0.25 * (1 - belly)
-        edge_x = spine + bw - (bw - bw * 0.08) * np.clip((t - curve_from) / (1 - curve_from), 0, 1) ** (1.4 + belly)
+        edge_x = spine + bw - (bw - bw * 0.08) * ex.power(np.clip((t - curve_from) / (1 - curve_from), 0, 1), 1.4 + belly)
     edge_x[-1] = spine_x[-1] + 0.0008
     outline = np.vstack([[[spine, z0 - 0.01], [spine + bw * 0.96, z0 - 0.01]], np.column_stack([edge_x, z]),
                          np.column_stack([spine_x, z])[::-1]])
@@ -186,7 +186,7 @@ def spatula(rng: np.random.Generator) -> Generated:
     # neck: a flat bar bending toward +x, then the head continues along the neck's end direction
     ang = np.radians(bend)
     nz = hl + neck_l
-    neck = b.bezier([(0, 0, hl - 0.01), (0, 0, hl + neck_l * 0.5), (neck_l * 0.5 * np.sin(ang), 0, nz)], 12)
+    neck = b.bezier([(0, 0, hl - 0.01), (0, 0, hl + neck_l * 0.5), (neck_l * 0.5 * ex.sin(ang), 0, nz)], 12)
     neck_w = p.uniform("neck_width", 0.014, 0.022)
     asm.add("blade", b.sweep(neck, b.rounded_rect(0.005, neck_w, 0.002, 2), up="x",
                              scale=np.column_stack([np.ones(len(neck)), np.linspace(0.8, 1.6, len(neck))])))

@@ -13,6 +13,7 @@ import numpy as np
 
 from ccfg.kg.catalog.shapes import _extra_blocks as xb
 from ccfg.kg.catalog.shapes import blocks as b
+from ccfg.kg.catalog.shapes import exact as ex
 from ccfg.kg.catalog.shapes.registry import Generated, Params, generator
 
 
@@ -55,8 +56,8 @@ def electric_shaver(rng: np.random.Generator) -> Generated:
     t = xb.end_stations(22, 0.08, 0.0)
     z = t * Lb
     env = xb.round_ends(t, 0.08, 0.0, floor=0.4)
-    prof = (1 + flare * t ** 2) * (1 - waist * np.sin(np.pi * t) ** 2)
-    ax = D / 2 * env * (1 + 0.5 * flare * t ** 2) * (1 - waist * np.sin(np.pi * t) ** 2)
+    prof = (1 + flare * t ** 2) * (1 - waist * ex.sin(np.pi * t) ** 2)
+    ax = D / 2 * env * (1 + 0.5 * flare * t ** 2) * (1 - waist * ex.sin(np.pi * t) ** 2)
     ay = W / 2 * env * prof
     asm = b.Assembly("electric_shaver")
     asm.add("body", _handle_loft(z, ax, ay, power))
@@ -77,7 +78,7 @@ def electric_shaver(rng: np.random.Generator) -> Generated:
         tilt = p.uniform("head_tilt_deg", 12.0, 32.0)
         rc = p.uniform("cutter_radius", 0.0105, 0.013)
         rp = rc * 1.2  # cutter centres from the platform centre
-        centres = [(rp * np.cos(a), rp * np.sin(a)) for a in np.radians([0, 120, 240])]
+        centres = [(rp * ex.cos(a), rp * ex.sin(a)) for a in np.radians([0, 120, 240])]
         plat = b.hull([b.cylinder(rc + 0.0035, 0.01, center=(cx, cy, 0.0), seg=28) for cx, cy in centres])
         cutters = [b.cylinder(rc, 0.006, center=(cx, cy, 0.007), seg=28) for cx, cy in centres]
         rings = [b.cylinder(rc * 0.45, 0.0072, center=(cx, cy, 0.0075), seg=16) for cx, cy in centres]
@@ -118,7 +119,7 @@ def electric_toothbrush(rng: np.random.Generator) -> Generated:
     t = xb.end_stations(22, 0.06, 0.12)
     z = t * Lh
     env = xb.round_ends(t, 0.06, 0.12, floor=0.45)
-    sh = 1 - (1 - taper) * np.clip((t - 0.55) / 0.45, 0, 1) ** 1.5
+    sh = 1 - (1 - taper) * ex.power(np.clip((t - 0.55) / 0.45, 0, 1), 1.5)
     ax, ay = rx * sh * env, ry * sh * env
     asm = b.Assembly("electric_toothbrush")
     asm.add("handle", _handle_loft(z, ax, ay, power))
@@ -134,7 +135,7 @@ def electric_toothbrush(rng: np.random.Generator) -> Generated:
         zc = z1 + rh * 0.75
         disc = b.cylinder(rh, 0.006, axis="x", center=(xh, 0, zc), seg=28)
         back = b.capsule((xh - 0.001, 0, z1 - 0.004), (xh - 0.001, 0, zc), rn * 1.1, seg=16)
-        tufts = [(0.0, 0.0)] + [(rh * 0.6 * np.cos(a), rh * 0.6 * np.sin(a)) for a in np.linspace(0, 2 * np.pi, 8, endpoint=False)]
+        tufts = [(0.0, 0.0)] + [(rh * 0.6 * ex.cos(a), rh * 0.6 * ex.sin(a)) for a in np.linspace(0, 2 * np.pi, 8, endpoint=False)]
         pts = np.array([[xh + 0.0028, y, zc + zz] for y, zz in tufts])
         brist = xb.grid_pins(pts, np.tile([1.0, 0, 0], (len(pts), 1)), bristle_len, 0.0013, seg=8)
         asm.add("brush_head", disc, back, brist)
@@ -200,28 +201,28 @@ def scratcher(rng: np.random.Generator) -> Generated:
     # slightly cupped (concave toward +x); fingers continue the curl on a tighter arc
     z0 = zs1 - 0.006
     th = np.radians(np.linspace(0, curl_deg, 12))
-    path = np.column_stack([curl_r * (1 - np.cos(th)), np.zeros_like(th), z0 + curl_r * np.sin(th)])
+    path = np.column_stack([curl_r * (1 - ex.cos(th)), np.zeros_like(th), z0 + curl_r * ex.sin(th)])
     path = np.vstack([[0, 0, zs1 - 0.016], path])
     g = np.r_[0.0, np.clip(np.linspace(0, 1, len(th)) / 0.6, 0, 1)]
-    wsc = rs * 2.2 + (palm_w - rs * 2.2) * np.sin(g * np.pi / 2)
+    wsc = rs * 2.2 + (palm_w - rs * 2.2) * ex.sin(g * np.pi / 2)
     # a shallow cupped section: a rounded rectangle bowed along u
     sec = b.rounded_rect(1.0, 1.0, 0.3, 3)
     sec = np.column_stack([sec[:, 0] - (cup / 0.0045) * 0.5 * (2 * sec[:, 1]) ** 2, sec[:, 1]])
     palm = b.sweep(path, sec, scale=np.column_stack([np.full(len(path), 0.0045), wsc]), up="x")
     fingers = []
     t1 = np.radians(curl_deg)
-    p1 = np.array([curl_r * (1 - np.cos(t1)), z0 + curl_r * np.sin(t1)])
+    p1 = np.array([curl_r * (1 - ex.cos(t1)), z0 + curl_r * ex.sin(t1)])
     rf_arc = finger_len / np.radians(finger_deg)
-    c2 = p1 + rf_arc * np.array([np.cos(t1), -np.sin(t1)])
+    c2 = p1 + rf_arc * np.array([ex.cos(t1), -ex.sin(t1)])
     phi = t1 + np.radians(np.linspace(0, finger_deg, 7))
-    fp2 = c2[None, :] + rf_arc * np.column_stack([-np.cos(phi), np.sin(phi)])
-    back = np.array([curl_r * (1 - np.cos(t1 - 0.12)), z0 + curl_r * np.sin(t1 - 0.12)])
+    fp2 = c2[None, :] + rf_arc * np.column_stack([-ex.cos(phi), ex.sin(phi)])
+    back = np.array([curl_r * (1 - ex.cos(t1 - 0.12)), z0 + curl_r * ex.sin(t1 - 0.12)])
     fp2 = np.vstack([back, fp2])
     for k in range(n_f):
         y = (k - (n_f - 1) / 2) * (palm_w - 0.007) / max(n_f - 1, 1)
         fp = np.column_stack([fp2[:, 0] - (cup / 0.0045) * 0.5 * 0.0045 * (2 * y / palm_w) ** 2 * 2, np.full(len(fp2), y), fp2[:, 1]])
         fl = finger_len * (1 - 0.25 * abs(2 * k / max(n_f - 1, 1) - 1))
-        keep = np.r_[0, np.cumsum(np.linalg.norm(np.diff(fp, axis=0), axis=1))] <= fl + 0.004
+        keep = np.r_[0, np.cumsum(ex.norm(np.diff(fp, axis=0), axis=1))] <= fl + 0.004
         fp = fp[keep]
         fingers.append(b.tube(fp, np.linspace(0.0032, 0.0025, len(fp)), seg=10, up="x"))
         fingers.append(b.sphere(0.0027, fp[-1], seg=10))
@@ -252,12 +253,12 @@ def hairbrush(rng: np.random.Generator) -> Generated:
         t = np.linspace(0, 1, 20)
         z = Lh - 0.015 + t * (Lp + 0.015)
         u = np.clip(2 * t - 1, -1, 1)
-        plan = np.maximum((1 - np.abs(u) ** squareness), 0.0) ** (1 / squareness)
+        plan = ex.power(np.maximum(1 - ex.power(np.abs(u), squareness), 0.0), 1 / squareness)
         plan = np.maximum(plan, 0.12)
         neck_w = hw / 2 / (Wp / 2)
         plan = np.where(t < 0.5, np.maximum(plan, neck_w * (1 - t)), plan)
         ay = Wp / 2 * plan
-        ax = np.full_like(z, Tp / 2) * np.maximum(plan, 0.6) ** 0.3
+        ax = np.full_like(z, Tp / 2) * ex.power(np.maximum(plan, 0.6), 0.3)
         head = _handle_loft(z, ax, ay, 3.0, m=40)
         asm.add("head", head)
         # cushion: a lower oval pad on the +x face
@@ -266,7 +267,7 @@ def hairbrush(rng: np.random.Generator) -> Generated:
         tc = np.linspace(0, 1, 14)
         zc = zc0 + tc * (zc1 - zc0)
         uc = 2 * tc - 1
-        planc = np.maximum((1 - np.abs(uc) ** squareness), 0.02) ** (1 / squareness)
+        planc = ex.power(np.maximum(1 - ex.power(np.abs(uc), squareness), 0.02), 1 / squareness)
         cush_w = np.interp(zc, z, ay) * 0.86 * np.maximum(planc, 0.25)
         xc = Tp / 2 * 0.8
         cush = xb.loft(np.column_stack([np.full_like(zc, xc), np.zeros_like(zc), zc]), np.full_like(zc, 0.0025),
@@ -299,7 +300,7 @@ def hairbrush(rng: np.random.Generator) -> Generated:
             zq = zb0 + 0.016 + (Lr - 0.024) * i / max(n_al - 1, 1)
             for j in range(n_ar):
                 a = 2 * np.pi * (j + 0.5 * (i % 2)) / n_ar
-                d = np.array([np.cos(a), np.sin(a), 0.0])
+                d = np.array([ex.cos(a), ex.sin(a), 0.0])
                 pts.append(d * (rr - 0.001) + np.array([0, 0, zq]))
                 dirs.append(d)
         pins = xb.grid_pins(np.array(pts), np.array(dirs), pin_len + 0.001, 0.0009, seg=6, tip=0.0016 if ball_tips else 0.0)
@@ -307,7 +308,7 @@ def hairbrush(rng: np.random.Generator) -> Generated:
     t = xb.end_stations(18, 0.06, 0.0)
     zh = t * Lh
     env = xb.round_ends(t, 0.06, 0.0, floor=0.5)
-    sw = 1 + 0.12 * np.sin(np.pi * np.clip(t / 0.8, 0, 1)) - 0.15 * t ** 2
+    sw = 1 + 0.12 * ex.sin(np.pi * np.clip(t / 0.8, 0, 1)) - 0.15 * t ** 2
     asm.add("handle", _handle_loft(zh, ht / 2 * env * sw, hw / 2 * env * sw, 2.4))
     return xb.finish(asm, p, "hairbrush")
 
@@ -333,10 +334,10 @@ def perfume(rng: np.random.Generator) -> Generated:
         bulge = p.uniform("bulge", -0.05, 0.3)
         sh = p.uniform("shoulder", 0.12, 0.35)
         zz = np.linspace(0, 1, 16)
-        rr = r * (1 + bulge * np.sin(np.pi * zz) - 0.0 * zz)
+        rr = r * (1 + bulge * ex.sin(np.pi * zz) - 0.0 * zz)
         top = zz > 1 - sh
         tt = np.clip((zz - (1 - sh)) / sh, 0, 1)
-        rr = np.where(top, rn * 1.3 + (rr - rn * 1.3) * np.cos(tt * np.pi / 2), rr)
+        rr = np.where(top, rn * 1.3 + (rr - rn * 1.3) * ex.cos(tt * np.pi / 2), rr)
         prof = np.r_[[[0, 0], [r * 0.9, 0], [r * 0.98, 0.002]], np.column_stack([rr, 0.004 + zz * (bh - 0.004)])[1:], [[0, bh]]]
         body = b.lathe(prof, 64)
     else:
@@ -399,10 +400,10 @@ def tweezers(rng: np.random.Generator) -> Generated:
                          [sgn * 0.0004, L]])
         path2 = b.bezier(ctrl, 40)
         path = np.column_stack([path2[:, 0], np.zeros(len(path2)), path2[:, 1]])
-        s = np.r_[0, np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))]
+        s = np.r_[0, np.cumsum(ex.norm(np.diff(path, axis=0), axis=1))]
         s /= s[-1]
         zt = path[:, 2]
-        wv = np.where(zt < L - tip_len, w, w + (tip_w - w) * np.clip((zt - (L - tip_len)) / tip_len, 0, 1) ** 0.8)
+        wv = np.where(zt < L - tip_len, w, w + (tip_w - w) * ex.power(np.clip((zt - (L - tip_len)) / tip_len, 0, 1), 0.8))
         wv = np.where(zt > L - tip_len - 0.02, np.minimum(wv, w + (tip_w - w) * np.clip((zt - (L - tip_len - 0.02)) / (tip_len + 0.02), 0, 1)), wv)
         sec = b.rounded_rect(1.0, 1.0, 0.3, 3)
         scl = np.column_stack([np.full(len(path), th), wv])

@@ -35,7 +35,7 @@ ParamValue = float | int | str | bool
 GeneratorFn = Callable[[np.random.Generator], "Generated"]
 
 _GENERATORS: dict[str, GeneratorFn] = {}
-_NOT_GENERATORS = {"blocks", "registry"}
+_NOT_GENERATORS = {"blocks", "exact", "registry"}
 _loaded = False
 
 

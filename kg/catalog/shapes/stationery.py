@@ -11,8 +11,8 @@ import numpy as np
 
 from ccfg.kg.catalog.shapes import _extra_blocks as xb
 from ccfg.kg.catalog.shapes import blocks as b
+from ccfg.kg.catalog.shapes import exact as ex
 from ccfg.kg.catalog.shapes.registry import Generated, Params, generator
-
 
 # ---------------------------------------------------------------------------------------------------- pen
 
@@ -95,8 +95,8 @@ def paintbrush(rng: np.random.Generator) -> Generated:
     Lb = p.uniform("bristle_length", 0.014, 0.03)
     rf = min(rf, r_max * 0.95)
     zz = np.linspace(0, 1, 22)
-    rr = np.where(zz < swell_at, r_max * (0.45 + 0.55 * np.sin(np.pi / 2 * zz / swell_at)),
-                  rf + (r_max - rf) * np.cos(np.pi / 2 * (zz - swell_at) / (1 - swell_at)))
+    rr = np.where(zz < swell_at, r_max * (0.45 + 0.55 * ex.sin(np.pi / 2 * zz / swell_at)),
+                  rf + (r_max - rf) * ex.cos(np.pi / 2 * (zz - swell_at) / (1 - swell_at)))
     prof = np.r_[[[0, 0], [rr[0] * 0.8, 0]], np.column_stack([rr, zz * Lh])[1:], [[0, Lh]]]
     asm = b.Assembly("paintbrush")
     asm.add("handle", b.lathe(prof, 44))
@@ -109,7 +109,7 @@ def paintbrush(rng: np.random.Generator) -> Generated:
         rt = rf * 0.9
         belly = p.uniform("belly", 0.0, 0.2)
         t = np.linspace(0, 1, 12)
-        rb_ = rt * (1 + belly * np.sin(np.pi * np.clip(t / 0.7, 0, 1))) * np.cos(t * np.pi / 2) ** 0.9
+        rb_ = rt * (1 + belly * ex.sin(np.pi * np.clip(t / 0.7, 0, 1))) * ex.power(ex.cos(t * np.pi / 2), 0.9)
         rb_[-1] = 0.0
         bp = np.r_[[[0, z1 - 0.003]], np.column_stack([np.maximum(rb_, 0), z1 - 0.003 + t * (Lb + 0.003)])]
         asm.add("bristles", b.lathe(bp, 44))
@@ -127,7 +127,7 @@ def paintbrush(rng: np.random.Generator) -> Generated:
         asm.add("ferrule", fer)
         t2 = np.linspace(0, 1, 10)
         zb2 = z1 - 0.003 + t2 * (Lb + 0.003)
-        ax2 = tf / 2 * 0.92 * (1 - 0.75 * t2 ** 1.5)
+        ax2 = tf / 2 * 0.92 * (1 - 0.75 * ex.power(t2, 1.5))
         if filbert:
             ay2 = wf / 2 * 0.97 * np.sqrt(np.clip(1 - np.clip((t2 - 0.55) / 0.45, 0, 1) ** 2, 0.04, 1))
         else:
@@ -175,7 +175,7 @@ def stapler(rng: np.random.Generator) -> Generated:
     xa = xa0 + ta * (xa1 - xa0)
     enva = xb.round_ends(ta, 0.08, 0.0, floor=0.5)
     z_under = tb + rise - 0.001 * ta
-    top_h = ha + hump * np.sin(np.pi * np.clip(ta / 0.85, 0, 1)) - 0.002 * ta
+    top_h = ha + hump * ex.sin(np.pi * np.clip(ta / 0.85, 0, 1)) - 0.002 * ta
     centers = np.column_stack([xa, np.zeros_like(xa), z_under + 0.003])
     arm = xb.loft(centers, wa / 2 * (1 - 0.08 * ta) * np.sqrt(enva), (top_h - 0.003) * enva, np.full_like(xa, 0.003),
                   u_axis="y", v_axis="z", power=2.6, m=32)

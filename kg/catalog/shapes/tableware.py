@@ -13,6 +13,7 @@ import manifold3d as mf
 import numpy as np
 
 from ccfg.kg.catalog.shapes import blocks as b
+from ccfg.kg.catalog.shapes import exact as ex
 from ccfg.kg.catalog.shapes.registry import Generated, Params, finish, generator
 
 
@@ -120,7 +121,7 @@ def _utensil_handle(p: Params, hl: float, neck_z: float) -> tuple[np.ndarray, np
     z = np.linspace(0.0, neck_z, n)
     curve = p.uniform("handle_curve", -0.008, 0.004)
     t = z / neck_z
-    x = curve * np.sin(np.pi * t) + 0.003 * t ** 3
+    x = curve * ex.sin(np.pi * t) + 0.003 * ex.power(t, 3)
     return np.column_stack([x, np.zeros(n), z]), t, x
 
 
@@ -203,7 +204,7 @@ def fork(rng: np.random.Generator) -> Generated:
     def bend(v: np.ndarray) -> np.ndarray:
         out = np.array(v, dtype=float)
         s = np.clip(out[:, 2] / head_l, 0, 1)
-        out[:, 0] += x0 + lift * s * s - 0.003 * np.sin(np.pi * np.clip(out[:, 1] / head_w + 0.5, 0, 1)) * 0.4
+        out[:, 0] += x0 + lift * s * s - 0.003 * ex.sin(np.pi * np.clip(out[:, 1] / head_w + 0.5, 0, 1)) * 0.4
         out[:, 2] += z_start
         return out
 
