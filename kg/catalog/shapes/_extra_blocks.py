@@ -175,7 +175,7 @@ def size_range(category: str) -> tuple[float, float]:
     return float(lo), float(hi)
 
 
-def finish(asm: b.Assembly, p, category: str) -> "object":
+def finish(asm: b.Assembly, p, category: str) -> object:
     """Build the assembly, pull its longest extent into the category's size range (recording the total
     factor as ``fit_scale``, 1.0 when none; includes any fitting ``Assembly.build`` itself applies) and wrap
     it in a :class:`Generated`."""

@@ -65,7 +65,8 @@ Blocks (all return a :data:`Solid`; angles in degrees):
   :func:`smooth_profile` (Catmull-Rom through control points). Build along z, then :func:`frame_to`.
 * sweeps: :func:`sweep` (any 2-D section along a 3-D polyline, optional per-station scale, open or
   closed), :func:`tube` (circular sweep), sections :func:`circle`, :func:`ellipse`,
-  :func:`rounded_rect`, :func:`superellipse`, :func:`lobed`, and paths :func:`arc_path`, :func:`bezier`, :func:`loop_handle`.
+  :func:`rounded_rect`, :func:`superellipse`, :func:`lobed`, and paths :func:`arc_path`, :func:`bezier`,
+  :func:`loop_handle`.
 * plates: :func:`plate` (a 2-D outline extruded into a plate lying in the x-z plane, thin along y),
   :func:`round_outline` (round the corners of an outline).
 * transforms: :func:`move`, :func:`rotate`, :func:`scale`, :func:`mirror`, :func:`transform`,
@@ -168,7 +169,9 @@ def mirror(s: Solid, normal: Sequence[float] | str) -> Solid:
     return s.mirror((float(n[0]), float(n[1]), float(n[2])))
 
 
-def frame_to(s: Solid, origin: Sequence[float], z_axis: Sequence[float] | str, x_hint: Sequence[float] | str = "x") -> Solid:
+def frame_to(
+    s: Solid, origin: Sequence[float], z_axis: Sequence[float] | str, x_hint: Sequence[float] | str = "x"
+) -> Solid:
     """Place a solid built along local +z so local z points along ``z_axis`` and local x toward ``x_hint``."""
     z = _vec(z_axis)
     z = z / ex.norm(z)
@@ -300,7 +303,9 @@ def rounded_box(size: Sequence[float], radius: float, center: Sequence[float] = 
     sz = _vec(size)
     r = float(min(radius, sz.min() / 2 * 0.999))
     h = sz / 2 - r
-    corners = [sphere(r, (sx * h[0], sy * h[1], sz_ * h[2]), seg) for sx in (-1, 1) for sy in (-1, 1) for sz_ in (-1, 1)]
+    corners = [
+        sphere(r, (sx * h[0], sy * h[1], sz_ * h[2]), seg) for sx in (-1, 1) for sy in (-1, 1) for sz_ in (-1, 1)
+    ]
     return move(hull(corners), center)
 
 
@@ -471,8 +476,17 @@ def loop_handle(top: Sequence[float], bottom: Sequence[float], reach: float, sha
     elif shape == "square":
         mid_t = top + d * reach
         mid_b = bot + d * reach
-        ctrl = [top, top + d * reach * 0.3, top + d * reach * 0.7, mid_t + (bot - top) * 0.05, mid_t + (bot - top) * 0.5,
-                mid_b + (top - bot) * 0.05, bot + d * reach * 0.7, bot + d * reach * 0.3, bot]
+        ctrl = [
+            top,
+            top + d * reach * 0.3,
+            top + d * reach * 0.7,
+            mid_t + (bot - top) * 0.05,
+            mid_t + (bot - top) * 0.5,
+            mid_b + (top - bot) * 0.05,
+            bot + d * reach * 0.7,
+            bot + d * reach * 0.3,
+            bot,
+        ]
         pts = _polyline_round(np.array(ctrl), n)
         return pts
     elif shape == "ear":
@@ -636,7 +650,9 @@ def _vessel_sections(outer: np.ndarray, wall: float, round_rim: bool, bottom: fl
         def band(z_lo: float) -> mf.CrossSection:
             return mf.CrossSection([np.array([[0.0, z_lo], [10.0, z_lo], [10.0, zt + 1.0], [0.0, zt + 1.0]])])
 
-        upper = (wall_cs ^ band(zt - 6 * wall)).offset(-e, mf.JoinType.Round, 2.0, 12).offset(e, mf.JoinType.Round, 2.0, 12)
+        upper = (
+            (wall_cs ^ band(zt - 6 * wall)).offset(-e, mf.JoinType.Round, 2.0, 12).offset(e, mf.JoinType.Round, 2.0, 12)
+        )
         wall_cs = (upper ^ band(zt - 3 * wall)) + (wall_cs - band(zt - 3 * wall))
     # drop near-duplicate vertices and stray slivers
     wall_cs = wall_cs.simplify(wall * 0.01)
@@ -695,7 +711,10 @@ def smooth_profile(points: Sequence[Sequence[float]], n: int = 24) -> np.ndarray
         p0, p1, p2, p3 = ext[i - 1], ext[i], ext[i + 1], ext[i + 2]
         for t in np.linspace(0, 1, per, endpoint=False):
             t2, t3 = t * t, t * t * t
-            out.append(0.5 * (2 * p1 + (-p0 + p2) * t + (2 * p0 - 5 * p1 + 4 * p2 - p3) * t2 + (-p0 + 3 * p1 - 3 * p2 + p3) * t3))
+            out.append(
+                0.5
+                * (2 * p1 + (-p0 + p2) * t + (2 * p0 - 5 * p1 + 4 * p2 - p3) * t2 + (-p0 + 3 * p1 - 3 * p2 + p3) * t3)
+            )
     out.append(c[-1])
     return resample(np.array(out), n)
 

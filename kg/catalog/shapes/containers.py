@@ -205,7 +205,9 @@ def lotion_pump(rng: np.random.Generator) -> Generated:
     asm.add("stem", collar, ribs, tube)
     zh = zt + stem_len
     if square_head:
-        head = b.rounded_box((head_r * 2.1, head_r * 1.7, head_h), min(head_h * 0.35, 0.005), center=(head_r * 0.2, 0, zh + head_h / 2))
+        head = b.rounded_box(
+            (head_r * 2.1, head_r * 1.7, head_h), min(head_h * 0.35, 0.005), center=(head_r * 0.2, 0, zh + head_h / 2)
+        )
     else:
         prof = np.array([[0, 0], [head_r * 0.9, 0], [head_r, head_h * 0.25], [head_r, head_h * 0.7],
                          [head_r * 0.9, head_h * 0.92], [head_r * 0.6, head_h], [0, head_h]])
@@ -235,7 +237,11 @@ def spray_can(rng: np.random.Generator) -> Generated:
     sh = p.uniform("shoulder_height", 0.45, 0.8) * r
     r_cup = p.uniform("valve_cup_radius", 0.0115, 0.0135)
     act_style = p.choice("actuator_style", ["button", "hood"], [0.55, 0.45])
-    act_r = p.uniform("actuator_radius", 0.011, 0.016) if act_style == "button" else p.uniform("actuator_radius", 0.016, 0.021)
+    act_r = (
+        p.uniform("actuator_radius", 0.011, 0.016)
+        if act_style == "button"
+        else p.uniform("actuator_radius", 0.016, 0.021)
+    )
     act_h = p.uniform("actuator_height", 0.014, 0.022)
     pad_slope = p.uniform("pad_slope_deg", 6.0, 20.0)
     body_h = total - sh - act_h - 0.004
@@ -259,7 +265,9 @@ def spray_can(rng: np.random.Generator) -> Generated:
     asm.add("shoulder", shoulder)
     z0 = zz[-1] + 0.002
     act = b.lathe(np.array([[0, 0], [act_r * 0.92, 0], [act_r, 0.003], [act_r, act_h * 1.6], [0, act_h * 1.6]]), 40)
-    cut = b.rotate(b.box((8 * act_r, 8 * act_r, act_h * 2), (0, 0, act_h + act_h)), "y", -pad_slope, about=(0, 0, act_h))
+    cut = b.rotate(
+        b.box((8 * act_r, 8 * act_r, act_h * 2), (0, 0, act_h + act_h)), "y", -pad_slope, about=(0, 0, act_h)
+    )
     act = b.difference(act, cut)
     orifice = b.cylinder(0.003, 0.005, axis="x", center=(act_r, 0, act_h * 0.62), seg=16)
     asm.add("actuator", b.move(b.union(act, orifice), (0, 0, z0)))
@@ -315,8 +323,14 @@ def trigger_sprayer(rng: np.random.Generator) -> Generated:
     # trigger: pivots under the head in front of the shroud; concave front, lower end flicked forward
     xp = rn + 0.006 + 0.004
     ztop = z1 + 0.004
-    ctrl = np.array([[xp, ztop], [xp - trig_curve, ztop - trig_len * 0.55], [xp + trig_curve * 0.2, ztop - trig_len * 0.9],
-                     [xp + 0.008, ztop - trig_len]])
+    ctrl = np.array(
+        [
+            [xp, ztop],
+            [xp - trig_curve, ztop - trig_len * 0.55],
+            [xp + trig_curve * 0.2, ztop - trig_len * 0.9],
+            [xp + 0.008, ztop - trig_len],
+        ]
+    )
     path2 = b.bezier(ctrl, 14)
     path = np.column_stack([path2[:, 0], np.zeros(len(path2)), path2[:, 1]])
     sec = b.rounded_rect(0.0095, trig_w, 0.003, 3)

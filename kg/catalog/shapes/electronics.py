@@ -84,7 +84,11 @@ def mouse(rng: np.random.Generator) -> Generated:
     taper = 1 - (1 - front_w) * ex.power(np.clip((t - 0.4) / 0.6, 0, 1), 1.3)
     env = xb.round_ends(t, 0.16, 0.12, floor=0.05)
     w = W / 2 * taper * env
-    h = np.where(t < hump, 0.5 + 0.5 * ex.sin(np.pi / 2 * t / hump), 0.4 + 0.6 * ex.power(np.clip(ex.cos(np.pi / 2 * np.clip((t - hump) / (1 - hump), 0, 1)), 0, 1), 0.9))
+    h = np.where(
+        t < hump,
+        0.5 + 0.5 * ex.sin(np.pi / 2 * t / hump),
+        0.4 + 0.6 * ex.power(np.clip(ex.cos(np.pi / 2 * np.clip((t - hump) / (1 - hump), 0, 1)), 0, 1), 0.9),
+    )
     h = H * h * np.sqrt(env) - 0.004
     bot = 0.004
     centers = np.column_stack([x, np.zeros_like(x), np.full_like(x, bot)])
@@ -147,9 +151,16 @@ def gun(rng: np.random.Generator) -> Generated:
         xf = xb_ + L - 0.006
         slide = b.rounded_box((xf - xb_, ws, hs), 0.004, center=((xf + xb_) / 2, 0, hs / 2), seg=20)
         muzzle = b.cylinder(0.0065, 0.012, axis="x", center=(xf, 0, hs * 0.45), seg=20)
-        sights = [b.box((0.006, 0.004, 0.004), (xf - 0.01, 0, hs + 0.001)), b.box((0.007, 0.012, 0.004), (xb_ + 0.01, 0, hs + 0.001))]
+        sights = [
+            b.box((0.006, 0.004, 0.004), (xf - 0.01, 0, hs + 0.001)),
+            b.box((0.007, 0.012, 0.004), (xb_ + 0.01, 0, hs + 0.001)),
+        ]
         x_frame0 = xb_ + 0.01
-        frame = b.rounded_box((xf - 0.012 - x_frame0, ws * 0.92, hf + 0.006), 0.003, center=((xf - 0.012 + x_frame0) / 2, 0, -hf / 2 + 0.002))
+        frame = b.rounded_box(
+            (xf - 0.012 - x_frame0, ws * 0.92, hf + 0.006),
+            0.003,
+            center=((xf - 0.012 + x_frame0) / 2, 0, -hf / 2 + 0.002),
+        )
         asm.add("barrel", slide, muzzle, sights, frame)
         z_bottom = -hf
     else:
@@ -161,16 +172,27 @@ def gun(rng: np.random.Generator) -> Generated:
         zc = frame_h / 2 - 0.004
         frame = b.rounded_box((lc + 0.03, gw * 0.9, frame_h), 0.004, center=(xc0 + lc / 2 - 0.006, 0, zc))
         cyl = b.cylinder(rc, lc, axis="x", center=(xc0 + lc / 2, 0, zc), seg=28)
-        flutes = [b.cylinder(rc * 0.22, lc * 0.7, axis="x", center=(xc0 + lc / 2, rc * ex.cos(a), zc + rc * ex.sin(a)), seg=10)
-                  for a in np.linspace(0, 2 * np.pi, 6, endpoint=False)]
+        flutes = [
+            b.cylinder(
+                rc * 0.22, lc * 0.7, axis="x", center=(xc0 + lc / 2, rc * ex.cos(a), zc + rc * ex.sin(a)), seg=10
+            )
+            for a in np.linspace(0, 2 * np.pi, 6, endpoint=False)
+        ]
         cyl = b.difference(cyl, flutes)
         xf = xb_ + L - 0.004
         x0b = xc0 + lc - 0.004
         barrel = b.cylinder(rb, xf - x0b, axis="x", center=((xf + x0b) / 2, 0, zc + rc - rb - 0.002), seg=24)
         rib = b.box((xf - x0b, rb * 0.9, 0.005), ((xf + x0b) / 2, 0, zc + rc - 0.002))
-        ejector = b.cylinder(rb * 0.6, (xf - x0b) * 0.6, axis="x", center=(x0b + (xf - x0b) * 0.3, 0, zc + rc - 2 * rb - 0.002), seg=16)
+        ejector = b.cylinder(
+            rb * 0.6, (xf - x0b) * 0.6, axis="x", center=(x0b + (xf - x0b) * 0.3, 0, zc + rc - 2 * rb - 0.002), seg=16
+        )
         back = b.rounded_box((0.03, gw * 0.85, frame_h * 0.8), 0.005, center=(xb_ + 0.017, 0, zc - frame_h * 0.05))
-        hammer = b.rotate(b.box((0.008, 0.006, 0.016), (xb_ + 0.006, 0, zc + frame_h * 0.45)), "y", -25, about=(xb_ + 0.01, 0, zc + frame_h * 0.3))
+        hammer = b.rotate(
+            b.box((0.008, 0.006, 0.016), (xb_ + 0.006, 0, zc + frame_h * 0.45)),
+            "y",
+            -25,
+            about=(xb_ + 0.01, 0, zc + frame_h * 0.3),
+        )
         asm.add("barrel", frame, cyl, barrel, rib, ejector, back, hammer)
         z_bottom = 0.0
     top = np.array([-0.002, 0.0, z_bottom + 0.006])
@@ -190,7 +212,9 @@ def gun(rng: np.random.Generator) -> Generated:
         # where the guard meets the grip front at height zb_
         s = (top[2] - zb_) / -d[2]
         xgrip = top[0] + s * d[0] + gd / 2 * front[0] - 0.005
-        guard = _curved_bar([[xg, z0 + 0.003], [xg + 0.004, zg - 0.004], [xg - 0.01, zb_ - 0.003], [xgrip, zb_]], 0.005, 0.009, n=18)
+        guard = _curved_bar(
+            [[xg, z0 + 0.003], [xg + 0.004, zg - 0.004], [xg - 0.01, zb_ - 0.003], [xgrip, zb_]], 0.005, 0.009, n=18
+        )
         asm.add("trigger_guard", guard)
     return xb.finish(asm, p, "gun")
 
@@ -234,7 +258,9 @@ def barcode_scanner(rng: np.random.Generator) -> Generated:
     asm.add("grip", grip)
     xt = top[0] + gd / 2 * front[0] - 0.002
     z0 = 0.006
-    trig = _curved_bar([[xt, z0], [xt + 0.008, z0 - trig_len * 0.5], [xt + 0.001, z0 - trig_len]], 0.011, min(gw * 0.75, 0.024))
+    trig = _curved_bar(
+        [[xt, z0], [xt + 0.008, z0 - trig_len * 0.5], [xt + 0.001, z0 - trig_len]], 0.011, min(gw * 0.75, 0.024)
+    )
     asm.add("trigger", trig)
     return xb.finish(asm, p, "barcode_scanner")
 
@@ -279,10 +305,14 @@ def hair_dryer(rng: np.random.Generator) -> Generated:
         a = r_end * 0.95 + (nw - r_end * 0.95) * ex.power(t, 0.8)
         bb = r_end * 0.95 + (nh - r_end * 0.95) * ex.sin(t * np.pi / 2)
         pw = 2.0 + 2.5 * t
-        noz = xb.loft(np.column_stack([x, np.zeros_like(x), np.zeros_like(x)]), a, bb, u_axis="y", v_axis="z", power=pw, m=40)
+        noz = xb.loft(
+            np.column_stack([x, np.zeros_like(x), np.zeros_like(x)]), a, bb, u_axis="y", v_axis="z", power=pw, m=40
+        )
     else:
         rtip = p.uniform("nozzle_tip_radius", 0.55, 0.75) * r_end
-        prof = np.array([[0, 0], [r_end * 0.95, 0], [rtip, Ln - 0.004], [rtip + 0.002, Ln - 0.003], [rtip + 0.002, Ln], [0, Ln]])
+        prof = np.array(
+            [[0, 0], [r_end * 0.95, 0], [rtip, Ln - 0.004], [rtip + 0.002, Ln - 0.003], [rtip + 0.002, Ln], [0, Ln]]
+        )
         noz = b.move(b.rotate(b.lathe(prof, 40), "y", 90), (Lb - 0.006, 0, 0))
     asm.add("nozzle", noz)
     top = np.array([h_at * Lb + hd * 0.2, 0.0, -rb * 0.6])
@@ -299,7 +329,9 @@ def hair_dryer(rng: np.random.Generator) -> Generated:
     sw_w = min(hw * 0.5, 0.016)
     for k in range(n_k):
         sk = s0 + sw_len * ((0.3 + 0.4 * k) if n_k == 2 else 0.45)
-        knob = _local_box(top, front, d, (hd / 2 - 0.001, -sw_w / 2, sk - 0.005), (hd / 2 + 0.0055, sw_w / 2, sk + 0.005))
+        knob = _local_box(
+            top, front, d, (hd / 2 - 0.001, -sw_w / 2, sk - 0.005), (hd / 2 + 0.0055, sw_w / 2, sk + 0.005)
+        )
         parts.append(knob)
     asm.add("switch", parts)
     return xb.finish(asm, p, "hair_dryer")
@@ -374,7 +406,9 @@ def microphone(rng: np.random.Generator) -> Generated:
     asm.add("handle", handle)
     zb = hl - 0.004
     rband = max(r1 + 0.002, rg * 0.82)
-    band = b.lathe(np.array([[0, zb], [r1, zb], [rband, zb + band_h * 0.4], [rband, zb + band_h], [0, zb + band_h]]), 40)
+    band = b.lathe(
+        np.array([[0, zb], [r1, zb], [rband, zb + band_h * 0.4], [rband, zb + band_h], [0, zb + band_h]]), 40
+    )
     if head_style == "ball":
         grille = b.sphere(rg, (0, 0, zb + band_h + rg * 0.72), seg=40)
     else:
@@ -512,12 +546,19 @@ def camera(rng: np.random.Generator) -> Generated:
     lens = b.rotate(b.lathe(np.array(prof), 56), "x", -90)
     asm.add("lens", b.move(lens, (lens_x, y0, 0)))
     xg = bw / 2 - grip_w / 2 - 0.003
-    grip = b.rounded_box((grip_w, grip_d + 0.002, bh - 0.02), grip_d * 0.45, center=(xg, y0 + grip_d / 2 - 0.001, -0.003), seg=16)
+    grip = b.rounded_box(
+        (grip_w, grip_d + 0.002, bh - 0.02), grip_d * 0.45, center=(xg, y0 + grip_d / 2 - 0.001, -0.003), seg=16
+    )
     asm.add("grip", grip)
     xs = bw / 2 - max(grip_w / 2, sh_r + 0.004) - 0.004
     ys = 0.0
     zt = bh / 2 - 0.001
-    collar = b.lathe(np.array([[sh_r * 0.9, 0], [sh_r + 0.0055, 0], [sh_r + 0.0055, 0.004], [sh_r + 0.004, 0.0052], [sh_r * 0.9, 0.0052]]), 32)
+    collar = b.lathe(
+        np.array(
+            [[sh_r * 0.9, 0], [sh_r + 0.0055, 0], [sh_r + 0.0055, 0.004], [sh_r + 0.004, 0.0052], [sh_r * 0.9, 0.0052]]
+        ),
+        32,
+    )
     button = b.lathe(np.array([[0, 0], [sh_r, 0], [sh_r, 0.0058], [sh_r * 0.75, 0.0075], [0, 0.0078]]), 32)
     # a small lever lug on the collar (zoom rocker)
     lug = b.rounded_box((0.004, 0.005, 0.0035), 0.0012, center=(sh_r + 0.005, 0, 0.0018), seg=6)

@@ -77,13 +77,22 @@ def hammer(rng: np.random.Generator) -> Generated:
             path = b.bezier([(-0.005, y, head_z), (-0.45 * back, y * 1.1, head_z + 0.004),
                              (-0.8 * back, y * 1.25, head_z - drop * 0.45), (-back, y * 1.3, head_z - drop)], 12)
             sc = np.linspace(1.0, 0.32, len(path))
-            asm.add("head", b.sweep(path, b.ellipse(face_r * 0.85, face_r * 0.42, 14), scale=np.column_stack([sc, 0.6 + 0.4 * sc]),
-                                    up="z"))
+            asm.add(
+                "head",
+                b.sweep(
+                    path,
+                    b.ellipse(face_r * 0.85, face_r * 0.42, 14),
+                    scale=np.column_stack([sc, 0.6 + 0.4 * sc]),
+                    up="z",
+                ),
+            )
         p.set("claw_drop", drop)
     else:
         octagonal = p.bool("octagonal_head", 0.5)
         half = head_len / 2
-        prof = np.array([[face_r * 0.88, -half], [face_r, -half + 0.006], [face_r, half - 0.006], [face_r * 0.88, half]])
+        prof = np.array(
+            [[face_r * 0.88, -half], [face_r, -half + 0.006], [face_r, half - 0.006], [face_r * 0.88, half]]
+        )
         seg = 8 if octagonal else 28
         head = b.frame_to(b.lathe(np.vstack([[0, -half], prof, [0, half]]), seg), (0, 0, head_z), "x", "z")
         asm.add("head", head)
@@ -119,15 +128,24 @@ def axe(rng: np.random.Generator) -> Generated:
 
     def bit(sign: float, length: float, height: float, beard: float) -> b.Solid:
         base = b.box((0.01, cheek * 0.85, eye_h * 0.92), (sign * 0.017, 0, hz))
-        edge_pts = [(sign * length + sign * 0.008 * ex.cos(a), -0.0, hz + (height / 2) * ex.sin(a)) for a in np.linspace(-1.2, 1.2, 9)]
+        edge_pts = [
+            (sign * length + sign * 0.008 * ex.cos(a), -0.0, hz + (height / 2) * ex.sin(a))
+            for a in np.linspace(-1.2, 1.2, 9)
+        ]
         edges = [b.box((0.0016, 0.0016, 0.0016), e) for e in edge_pts]
         upper = b.hull([base, *edges])
         if beard <= 0:
             return upper
-        lower = b.hull([b.box((0.01, cheek * 0.8, eye_h * 0.4), (sign * 0.017, 0, hz - eye_h * 0.25)),
-                        b.box((0.0016, 0.0016, beard), (sign * (length - 0.004), 0, hz - height / 2 - beard / 2 + 0.01))])
+        lower = b.hull(
+            [
+                b.box((0.01, cheek * 0.8, eye_h * 0.4), (sign * 0.017, 0, hz - eye_h * 0.25)),
+                b.box((0.0016, 0.0016, beard), (sign * (length - 0.004), 0, hz - height / 2 - beard / 2 + 0.01)),
+            ]
+        )
         s = b.union(upper, lower)
-        scoop = b.cylinder(beard * 1.1, cheek * 3, axis="y", center=(sign * 0.025, 0, hz - eye_h / 2 - beard * 1.05), seg=28)
+        scoop = b.cylinder(
+            beard * 1.1, cheek * 3, axis="y", center=(sign * 0.025, 0, hz - eye_h / 2 - beard * 1.05), seg=28
+        )
         return b.difference(s, scoop)
 
     if style == "bearded":
@@ -166,14 +184,25 @@ def mallet(rng: np.random.Generator) -> Generated:
     if style == "rubber":
         half = head_len / 2
         ch = p.uniform("face_chamfer", 0.003, 0.009)
-        prof = np.array([[0, -half], [head_r - ch, -half], [head_r, -half + ch], [head_r, half - ch], [head_r - ch, half], [0, half]])
+        prof = np.array(
+            [
+                [0, -half],
+                [head_r - ch, -half],
+                [head_r, -half + ch],
+                [head_r, half - ch],
+                [head_r - ch, half],
+                [0, half],
+            ]
+        )
         asm.add("head", b.frame_to(b.lathe(prof, 32), (0, 0, hz), "x", "z"))
     else:
         flare = p.uniform("face_flare", 1.0, 1.2)
         h = head_r * 2
         w = head_r * 1.6
         core = b.rounded_box((head_len * 0.3, w, h), 0.004, (0, 0, hz))
-        faces = [b.rounded_box((0.004, w * flare, h * flare), 0.002, (s * (head_len / 2 - 0.002), 0, hz)) for s in (-1, 1)]
+        faces = [
+            b.rounded_box((0.004, w * flare, h * flare), 0.002, (s * (head_len / 2 - 0.002), 0, hz)) for s in (-1, 1)
+        ]
         asm.add("head", b.hull([core, *faces]))
     return finish(asm, p)
 
@@ -295,12 +324,16 @@ def saw(rng: np.random.Generator) -> Generated:
         blade_len = L - hh * 0.8
         z0 = hh * 0.8
         edge = _teeth(np.array([heel / 2, z0]), np.array([toe / 2, z0 + blade_len]), pitch, depth, np.array([1.0, 0]))
-        outline = np.vstack([[[-heel / 2, z0 - 0.02], [heel / 2, z0 - 0.02]], edge, [[-heel / 2 + (heel - toe), z0 + blade_len]]])
+        outline = np.vstack(
+            [[[-heel / 2, z0 - 0.02], [heel / 2, z0 - 0.02]], edge, [[-heel / 2 + (heel - toe), z0 + blade_len]]]
+        )
         asm.add("blade", b.plate(outline, bt))
         # closed handle: a thick plate with a hand hole, grip inclined
         ho = np.array([[-hw / 2, 0.0], [hw / 2 - 0.01, 0.0], [hw / 2 + 0.005, hh * 0.35], [hw / 2, hh],
                        [-hw / 2 + 0.015, hh + 0.005], [-hw / 2 - 0.012, hh * 0.55]])
-        hole = np.array([[-hw / 2 + 0.028, 0.022], [hw / 2 - 0.03, 0.022], [hw / 2 - 0.02, hh - 0.028], [-hw / 2 + 0.03, hh - 0.03]])
+        hole = np.array(
+            [[-hw / 2 + 0.028, 0.022], [hw / 2 - 0.03, 0.022], [hw / 2 - 0.02, hh - 0.028], [-hw / 2 + 0.03, hh - 0.03]]
+        )
         cs = b.round_outline(ho, 0.012) - b.round_outline(hole, 0.009)
         asm.add("handle", b.plate(cs, 0.022))
     else:
@@ -310,7 +343,9 @@ def saw(rng: np.random.Generator) -> Generated:
         heel = p.uniform("blade_heel_width", 0.022, 0.035) * (1.4 if style == "pruning" else 1.0)
         toe = p.uniform("blade_toe_width", 0.003, 0.008) * (3.0 if style == "pruning" else 1.0)
         p.set("handle_height", 0.0)
-        path = b.bezier([(0, 0, 0), (0.004, 0, hl * 0.4), (-0.006 if style == "pruning" else 0.0, 0, hl * 0.8), (0, 0, hl)], 14)
+        path = b.bezier(
+            [(0, 0, 0), (0.004, 0, hl * 0.4), (-0.006 if style == "pruning" else 0.0, 0, hl * 0.8), (0, 0, hl)], 14
+        )
         asm.add("handle", b.grip(path, r, swell=0.12, swell_at=0.45, taper=0.9, knob=0.1 if style == "pruning" else 0.0,
                                  oval=1.35, x_hint="x", round_ends=(True, False)))
         asm.add("handle", b.rounded_box((r * 2.4, r * 1.6, 0.016), 0.004, (0.0, 0, hl)))
@@ -324,7 +359,9 @@ def saw(rng: np.random.Generator) -> Generated:
         edge_x = spine + heel + (toe - heel) * ex.power(t, 1.2)
         edge = []
         for k in range(n - 1):
-            seg_pts = _teeth(np.array([edge_x[k], zz[k]]), np.array([edge_x[k + 1], zz[k + 1]]), pitch, depth, np.array([1.0, 0]))
+            seg_pts = _teeth(
+                np.array([edge_x[k], zz[k]]), np.array([edge_x[k + 1], zz[k + 1]]), pitch, depth, np.array([1.0, 0])
+            )
             edge.append(seg_pts[:-1])
         edge = np.vstack(edge + [[[edge_x[-1], zz[-1]]]])
         outline = np.vstack([[[-heel / 2, z0]], edge, np.column_stack([spine, zz])[::-1][:-1]])
@@ -399,7 +436,12 @@ def self_opening_pliers(rng: np.random.Generator) -> Generated:
     tt = np.linspace(0, 1, 200)
     bow = float(p.values["handle_bow"])
     ctrl = np.array([(0.003, -0.0), (spread * 0.45 + bow, -hl * 0.3), (spread + bow, -hl * 0.7), (spread * 0.9, -hl)])
-    curve = np.array([(1 - t) ** 3 * ctrl[0] + 3 * (1 - t) ** 2 * t * ctrl[1] + 3 * (1 - t) * t ** 2 * ctrl[2] + t ** 3 * ctrl[3] for t in tt])
+    curve = np.array(
+        [
+            (1 - t) ** 3 * ctrl[0] + 3 * (1 - t) ** 2 * t * ctrl[1] + 3 * (1 - t) * t**2 * ctrl[2] + t**3 * ctrl[3]
+            for t in tt
+        ]
+    )
     xh = float(np.interp(-z, -curve[:, 1], curve[:, 0])) - float(p.values["handle_width"]) * 0.3
     if spring == "leaf":
         w = p.uniform("spring_width", 0.006, 0.009)
@@ -452,8 +494,11 @@ def scissors(rng: np.random.Generator) -> Generated:
         bz = a * (finger_len if sgn > 0 else 1.0)
         rz = -hl + bz + tube
         ring = b.ring(a, bz, tube, center=(rx, y * 2, rz), plane="xz", n=32, thickness=tube * 2.2)
-        shank = b.sweep(b.bezier([(0, y * 2, -0.004), (rx * 0.3, y * 2, rz * 0.45), (rx * 0.75, y * 2, rz + bz * 0.8)], 10),
-                        b.rounded_rect(0.0065, tube * 2, tube * 0.8, 2), up="x")
+        shank = b.sweep(
+            b.bezier([(0, y * 2, -0.004), (rx * 0.3, y * 2, rz * 0.45), (rx * 0.75, y * 2, rz + bz * 0.8)], 10),
+            b.rounded_rect(0.0065, tube * 2, tube * 0.8, 2),
+            up="x",
+        )
         lever_blade = b.rotate(blade, "y", -sgn * opening / 2)
         asm.add("blades", lever_blade)
         asm.add(ring_name, b.rotate(b.union(ring, shank), "y", -sgn * opening / 2))
@@ -501,8 +546,15 @@ def drill(rng: np.random.Generator) -> Generated:
     asm.add("body", _lathe_x(prof, (x0, 0, 0), seg=32))
     vents = b.rounded_box((0.03, body_r * 2.1, body_r * 0.9), 0.006, (x0 + 0.03, 0, body_r * 0.2))
     asm.add("body", vents)
-    cprof = np.array([[chuck_r * 0.75, 0], [chuck_r, chuck_len * 0.15], [chuck_r, chuck_len * 0.6], [chuck_r * 0.8, chuck_len * 0.85],
-                      [chuck_r * 0.45, chuck_len]])
+    cprof = np.array(
+        [
+            [chuck_r * 0.75, 0],
+            [chuck_r, chuck_len * 0.15],
+            [chuck_r, chuck_len * 0.6],
+            [chuck_r * 0.8, chuck_len * 0.85],
+            [chuck_r * 0.45, chuck_len],
+        ]
+    )
     asm.add("chuck", _lathe_x(cprof, (x1 - 0.004, 0, 0), seg=24))
     bit = p.bool("has_bit", 0.5)
     if bit:
@@ -525,7 +577,9 @@ def drill(rng: np.random.Generator) -> Generated:
         p.set("battery_width", 0.0)
         p.set("battery_height", 0.0)
         asm.add("handle", b.rounded_box((grip_d * 1.25, grip_d * 0.9, 0.018), 0.006, (bot[0], 0, bot[2])))
-        asm.add("handle", b.capsule((bot[0] - 0.01, 0, bot[2] - 0.004), (bot[0] - 0.03, 0, bot[2] - 0.014), 0.006, 0.004))
+        asm.add(
+            "handle", b.capsule((bot[0] - 0.01, 0, bot[2] - 0.004), (bot[0] - 0.03, 0, bot[2] - 0.014), 0.006, 0.004)
+        )
     return finish(asm, p, longest=size)
 
 
@@ -548,14 +602,23 @@ def glue_gun(rng: np.random.Generator) -> Generated:
     stick = p.bool("glue_stick", 0.6)
     asm = b.Assembly("glue_gun")
     x0 = -body_len * 0.5
-    prof = np.array([[body_r * 0.6, 0], [body_r * 0.95, 0.01], [body_r, body_len * 0.35], [body_r * 0.9, body_len * 0.75],
-                     [body_r * 0.55, body_len]])
+    prof = np.array(
+        [
+            [body_r * 0.6, 0],
+            [body_r * 0.95, 0.01],
+            [body_r, body_len * 0.35],
+            [body_r * 0.9, body_len * 0.75],
+            [body_r * 0.55, body_len],
+        ]
+    )
     asm.add("body", _lathe_x(prof, (x0, 0, 0), seg=32))
     if stick:
         asm.add("body", b.cylinder(0.0056, 0.05, axis="x", center=(x0 - 0.018, 0, 0), seg=16))
     nx = x0 + body_len - 0.006
     axis = ex.matmul(b.rotation_matrix("y", nozzle_droop), [1.0, 0, 0])
-    nprof = np.array([[body_r * 0.5, 0], [body_r * 0.45, nozzle_len * 0.3], [0.0045, nozzle_len * 0.85], [0.0025, nozzle_len]])
+    nprof = np.array(
+        [[body_r * 0.5, 0], [body_r * 0.45, nozzle_len * 0.3], [0.0045, nozzle_len * 0.85], [0.0025, nozzle_len]]
+    )
     asm.add("nozzle", b.frame_to(b.solid_of_revolution(nprof, 20), (nx, 0, 0), axis, "z"))
     asm.add("nozzle", b.cylinder(body_r * 0.62, 0.008, axis="x", center=(nx, 0, 0), seg=24))
     gx = x0 + body_len * 0.3
@@ -563,8 +626,13 @@ def glue_gun(rng: np.random.Generator) -> Generated:
     _pistol_grip(asm, gx, -body_r * 0.4, grip_len + body_r * 0.4, gd, gd * 0.75, rake)
     tx = gx + gd * 0.5 + 0.004
     z_top = -body_r * 0.6
-    trig = b.sweep(b.bezier([(tx - 0.01, 0, z_top), (tx + 0.014, 0, z_top - trig_len * 0.4), (tx + 0.008, 0, z_top - trig_len)], 10),
-                   b.rounded_rect(0.016, 0.019, 0.006, 3), up="x")
+    trig = b.sweep(
+        b.bezier(
+            [(tx - 0.01, 0, z_top), (tx + 0.014, 0, z_top - trig_len * 0.4), (tx + 0.008, 0, z_top - trig_len)], 10
+        ),
+        b.rounded_rect(0.016, 0.019, 0.006, 3),
+        up="x",
+    )
     asm.add("trigger", trig)
     return finish(asm, p, longest=size)
 
@@ -593,12 +661,18 @@ def paint_roller(rng: np.random.Generator) -> Generated:
     asm.add("handle", b.cylinder(hr * 0.55, 0.016, center=(0, 0, hl + 0.004), r_top=hr * 0.4, seg=20))
     zr = hl + rise + rr
     side = -(width / 2 + offset)
-    path = np.vstack([
-        [[0, 0, hl - 0.01], [0, 0, hl + rise * 0.3]],
-        b.bezier([(0, 0, hl + rise * 0.3), (0, 0, hl + rise * 0.8), (0, side, zr - rr - 0.01), (0, side, zr)], 12)[1:],
-        b.bezier([(0, side, zr), (0, side, zr + 0.012), (0, side + offset * 0.6, zr), (0, -width / 2 + 0.01, zr)], 8)[1:],
-        [[0, width / 2 - 0.01, zr]],
-    ])
+    path = np.vstack(
+        [
+            [[0, 0, hl - 0.01], [0, 0, hl + rise * 0.3]],
+            b.bezier([(0, 0, hl + rise * 0.3), (0, 0, hl + rise * 0.8), (0, side, zr - rr - 0.01), (0, side, zr)], 12)[
+                1:
+            ],
+            b.bezier(
+                [(0, side, zr), (0, side, zr + 0.012), (0, side + offset * 0.6, zr), (0, -width / 2 + 0.01, zr)], 8
+            )[1:],
+            [[0, width / 2 - 0.01, zr]],
+        ]
+    )
     asm.add("frame", b.tube(b.resample(path, 40), wire, seg=10, up="x"))
     asm.add("frame", b.cylinder(rr * 0.5, 0.006, axis="y", center=(0, -width / 2 - 0.001, zr), seg=20))
     asm.add("roller", b.cylinder(rr, width, axis="y", center=(0, 0, zr), seg=36))
@@ -619,7 +693,11 @@ def utility_knife(rng: np.random.Generator) -> Generated:
     style = p.choice("style", ["retractable", "snap_off"])
     L = p.uniform("body_length", 0.12, 0.16) if style == "retractable" else p.uniform("body_length", 0.125, 0.16)
     h = p.uniform("body_height", 0.026, 0.034) if style == "retractable" else p.uniform("body_height", 0.017, 0.022)
-    t = p.uniform("body_thickness", 0.016, 0.022) if style == "retractable" else p.uniform("body_thickness", 0.011, 0.014)
+    t = (
+        p.uniform("body_thickness", 0.016, 0.022)
+        if style == "retractable"
+        else p.uniform("body_thickness", 0.011, 0.014)
+    )
     blade_out = p.uniform("blade_extension", 0.018, 0.03)
     slider_at = p.uniform("slider_position", 0.55, 0.72)
     hump = p.uniform("grip_hump", 0.0, 0.25)
@@ -646,7 +724,9 @@ def utility_knife(rng: np.random.Generator) -> Generated:
     sz = L * slider_at
     sl = 0.02
     slider = b.rounded_box((0.008, t * 0.62, sl), 0.0025, (h / 2 + 0.002, 0, sz))
-    ribs = [b.box((0.0022, t * 0.5, 0.0016), (h / 2 + 0.0062, 0, sz + dz)) for dz in np.linspace(-sl * 0.32, sl * 0.32, 4)]
+    ribs = [
+        b.box((0.0022, t * 0.5, 0.0016), (h / 2 + 0.0062, 0, sz + dz)) for dz in np.linspace(-sl * 0.32, sl * 0.32, 4)
+    ]
     asm.add("slider", slider, ribs)
     return finish(asm, p)
 
@@ -672,8 +752,28 @@ def tape_measure(rng: np.random.Generator) -> Generated:
     lock_len = p.uniform("lock_length", 0.018, 0.026)
     asm = b.Assembly("tape_measure")
     e = min(0.007, w * 0.2)
-    disc = b.frame_to(b.lathe(np.array([[0, -w / 2], [R - e, -w / 2], *[(R - e + e * ex.sin(a), -(w / 2 - e) * ex.cos(a) * (1 if a < 0 else 1) if False else 0.0) for a in []],
-                                        [R, -w / 2 + e], [R, w / 2 - e], [R - e, w / 2], [0, w / 2]]), 40), (0, 0, 0), "y", "x")
+    disc = b.frame_to(
+        b.lathe(
+            np.array(
+                [
+                    [0, -w / 2],
+                    [R - e, -w / 2],
+                    *[
+                        (R - e + e * ex.sin(a), -(w / 2 - e) * ex.cos(a) * (1 if a < 0 else 1) if False else 0.0)
+                        for a in []
+                    ],
+                    [R, -w / 2 + e],
+                    [R, w / 2 - e],
+                    [R - e, w / 2],
+                    [0, w / 2],
+                ]
+            ),
+            40,
+        ),
+        (0, 0, 0),
+        "y",
+        "x",
+    )
     cx = R * corner
     cornerbox = b.rounded_box((R * 0.9, w, R * 0.9), e, (cx - R * 0.45 + 0.001, 0, -R + R * 0.45))
     asm.add("case", b.hull(disc, cornerbox))
@@ -724,9 +824,19 @@ def key(rng: np.random.Generator) -> Generated:
     elif bow_shape == "square":
         out = b.rounded_rect(bow, bow * 0.9, bow * 0.2, 5)
     else:
-        out = np.array([[-bow * 0.6, bow * 0.1], [-bow * 0.35, -bow * 0.45], [bow * 0.35, -bow * 0.45], [bow * 0.6, bow * 0.1],
-                        [bow * 0.25, bow * 0.45], [-bow * 0.25, bow * 0.45]])
-    bow_cs = b.round_outline(out, bow * 0.08) - mf.CrossSection([b.circle(bow * 0.14, 20)]).translate((0.0, -bow * 0.22))
+        out = np.array(
+            [
+                [-bow * 0.6, bow * 0.1],
+                [-bow * 0.35, -bow * 0.45],
+                [bow * 0.35, -bow * 0.45],
+                [bow * 0.6, bow * 0.1],
+                [bow * 0.25, bow * 0.45],
+                [-bow * 0.25, bow * 0.45],
+            ]
+        )
+    bow_cs = b.round_outline(out, bow * 0.08) - mf.CrossSection([b.circle(bow * 0.14, 20)]).translate(
+        (0.0, -bow * 0.22)
+    )
     bow_cs = bow_cs + mf.CrossSection([b.rounded_rect(bw * 1.8, 0.006, 0.001, 2)]).translate((0.0, bow * 0.45))
     asm.add("bow", b.plate(bow_cs.translate((0.0, -bow / 2)), t * 1.15))
     z0 = -0.002
@@ -738,7 +848,11 @@ def key(rng: np.random.Generator) -> Generated:
     step = (blade_len * 0.82) / cuts
     for k, c in enumerate(rng_cuts):
         zc = z0 + step * (k + 0.5) + 0.002
-        edge += [(bw / 2 - cut_depth * c, zc - step * 0.2), (bw / 2 - cut_depth * c, zc + step * 0.05), (bw / 2, zc + step * 0.45)]
+        edge += [
+            (bw / 2 - cut_depth * c, zc - step * 0.2),
+            (bw / 2 - cut_depth * c, zc + step * 0.05),
+            (bw / 2, zc + step * 0.45),
+        ]
     edge += [(bw / 2, z1 - bw * 0.55), (0.0, z1)]
     outline = np.array([(spine, z0), *edge, (spine, z1 - bw * 0.2)])
     asm.add("blade", b.plate(outline, t))

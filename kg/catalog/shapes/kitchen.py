@@ -107,7 +107,9 @@ def ladle(rng: np.random.Generator) -> Generated:
         asm.cut(b.cylinder(hw * 0.4, ht * 4, axis="x", center=(0, 0, hw * 0.2), seg=16), "handle")
     else:
         hook = b.arc_path(0.012, 180, 360, 10, center=(0.012, 0, 0.0), plane="xz")[::-1]
-        asm.add("handle", b.sweep(np.vstack([[[0, 0, 0.01]], hook]), b.rounded_rect(ht, hw * 1.2, ht * 0.45, 3), up="x"))
+        asm.add(
+            "handle", b.sweep(np.vstack([[[0, 0, 0.01]], hook]), b.rounded_rect(ht, hw * 1.2, ht * 0.45, 3), up="x")
+        )
     return finish(asm, p)
 
 
@@ -144,7 +146,9 @@ def knife(rng: np.random.Generator) -> Generated:
     else:
         spine_x = spine + (bw * 0.1 if style == "chef" else bw * 0.2) * ex.power(t, 4)
         curve_from = 0.45 + 0.25 * (1 - belly)
-        edge_x = spine + bw - (bw - bw * 0.08) * ex.power(np.clip((t - curve_from) / (1 - curve_from), 0, 1), 1.4 + belly)
+        edge_x = (
+            spine + bw - (bw - bw * 0.08) * ex.power(np.clip((t - curve_from) / (1 - curve_from), 0, 1), 1.4 + belly)
+        )
     edge_x[-1] = spine_x[-1] + 0.0008
     outline = np.vstack([[[spine, z0 - 0.01], [spine + bw * 0.96, z0 - 0.01]], np.column_stack([edge_x, z]),
                          np.column_stack([spine_x, z])[::-1]])
@@ -152,10 +156,15 @@ def knife(rng: np.random.Generator) -> Generated:
     # tang inside the handle keeps the blade attached
     asm.add("blade", b.box((bw * 0.3, bt, 0.03), (spine + bw * 0.35, 0, z0 - 0.012)))
     if bolster:
-        asm.add("bolster", b.rounded_box((bw * 0.55 + hr * 0.6, hr * 1.25, 0.014), 0.003, (spine + bw * 0.26, 0, hl + 0.005)))
+        asm.add(
+            "bolster",
+            b.rounded_box((bw * 0.55 + hr * 0.6, hr * 1.25, 0.014), 0.003, (spine + bw * 0.26, 0, hl + 0.005)),
+        )
     else:
         p.set("bolster_length", 0.0)
-    path = b.bezier([(spine + hr * 0.9, 0, hl + 0.002), (spine + hr * 0.9, 0, hl * 0.5), (spine + hr * 1.1, 0, 0.0)], 14)[::-1]
+    path = b.bezier(
+        [(spine + hr * 0.9, 0, hl + 0.002), (spine + hr * 0.9, 0, hl * 0.5), (spine + hr * 1.1, 0, 0.0)], 14
+    )[::-1]
     asm.add("handle", b.grip(path, hr, swell=0.1, swell_at=0.55, taper=0.9, knob=0.1, oval=1.3, x_hint="x",
                              round_ends=(True, False)))
     return finish(asm, p)
@@ -201,7 +210,9 @@ def spatula(rng: np.random.Generator) -> Generated:
     if style == "slotted":
         for k in range(4):
             ux = (k - 1.5) * head_w * 0.2
-            cs = cs - mf.CrossSection([b.rounded_rect(head_w * 0.07, head_l * 0.55, head_w * 0.03, 3)]).translate((ux, head_l * 0.52))
+            cs = cs - mf.CrossSection([b.rounded_rect(head_w * 0.07, head_l * 0.55, head_w * 0.03, 3)]).translate(
+                (ux, head_l * 0.52)
+            )
     head = b.plate(cs, ht, plane="yz")
     head = b.rotate(head, "y", bend)
     end = neck[-1]
@@ -246,12 +257,22 @@ def peeler(rng: np.random.Generator) -> Generated:
         half = blade_l / 2 + prong
         top = hl + yoke_h
         for sy in (-1, 1):
-            path = b.bezier([(0, 0, hl - 0.008), (0, sy * half * 0.3, hl + 0.004), (0, sy * half, hl + yoke_h * 0.4), (0, sy * half, top)], 14)
+            path = b.bezier(
+                [
+                    (0, 0, hl - 0.008),
+                    (0, sy * half * 0.3, hl + 0.004),
+                    (0, sy * half, hl + yoke_h * 0.4),
+                    (0, sy * half, top),
+                ],
+                14,
+            )
             asm.add("handle", b.tube(path, prong * 1.2, seg=10, up="x"))
         slot_y = mf.CrossSection([b.rounded_rect(blade_l * 0.78, blade_w * 0.25, blade_w * 0.1, 3)])
         blade = b.plate(b._cs(b.rounded_rect(blade_l, blade_w, blade_w * 0.3, 3)) - slot_y, 0.0012, plane="yz")
         asm.add("blade", b.move(blade, (0, 0, top - blade_w * 0.15)))
-        asm.add("blade", b.cylinder(0.002, blade_l + prong * 2.4, axis="y", center=(0, 0, top - blade_w * 0.15), seg=10))
+        asm.add(
+            "blade", b.cylinder(0.002, blade_l + prong * 2.4, axis="y", center=(0, 0, top - blade_w * 0.15), seg=10)
+        )
     if hole:
         asm.cut(b.cylinder(hr * 0.35, hr * 4, axis="x", center=(0, 0, hr * 1.2), seg=16), "handle")
     return finish(asm, p)
@@ -286,13 +307,21 @@ def teapot(rng: np.random.Generator) -> Generated:
     knob = p.choice("knob", ["ball", "button", "loop"])
     reach = p.uniform("handle_reach", 0.03, 0.045)
     asm = b.Assembly("teapot")
-    ctrl = [(R * 0.55, 0.0), (R * 0.85, H * 0.1), (R, H * belly_at), (R * (shoulder + 0.2), H * 0.85), (R * shoulder, H)]
+    ctrl = [
+        (R * 0.55, 0.0),
+        (R * 0.85, H * 0.1),
+        (R, H * belly_at),
+        (R * (shoulder + 0.2), H * 0.85),
+        (R * shoulder, H),
+    ]
     outer = b.smooth_profile(ctrl, 22)
     body = b.solid_of_revolution(np.vstack([[R * 0.5, 0.0], outer[1:]]), seg=48)
     asm.add("body", body)
     lid_r = R * shoulder
     asm.add("body", b.cylinder(lid_r * 1.02, 0.006, center=(0, 0, H - 0.002), seg=48))
-    dome = b.solid_of_revolution(np.array([[lid_r * 0.98, H], [lid_r * 0.85, H + 0.012], [lid_r * 0.4, H + 0.02], [0.006, H + 0.022]]), 40)
+    dome = b.solid_of_revolution(
+        np.array([[lid_r * 0.98, H], [lid_r * 0.85, H + 0.012], [lid_r * 0.4, H + 0.02], [0.006, H + 0.022]]), 40
+    )
     asm.add("lid", dome)
     kz = H + 0.021
     if knob == "ball":
@@ -305,7 +334,15 @@ def teapot(rng: np.random.Generator) -> Generated:
     zs = H * 0.3
     xs = b.profile_radius(np.vstack([[R * 0.5, 0], outer[1:]]), zs) - 0.012
     tip = np.array([xs + 0.012 + spout_len, 0, zs + spout_len * spout_rise + H * 0.15])
-    path = b.bezier([(xs, 0, zs), (xs + spout_len * 0.6, 0, zs + 0.004), (tip[0] - spout_len * 0.2, 0, tip[2] - spout_len * 0.4), tuple(tip)], 16)
+    path = b.bezier(
+        [
+            (xs, 0, zs),
+            (xs + spout_len * 0.6, 0, zs + 0.004),
+            (tip[0] - spout_len * 0.2, 0, tip[2] - spout_len * 0.4),
+            tuple(tip),
+        ],
+        16,
+    )
     rad = np.linspace(0.016, 0.0055, len(path))
     asm.add("spout", b.tube(path, rad, seg=16, up="y"))
     # handle on -x
@@ -340,8 +377,20 @@ def electric_teapot(rng: np.random.Generator) -> Generated:
     outer = np.array([[R * 0.96, z0], [R, z0 + 0.01], [R * (0.5 * (1 + taper)), z0 + H * 0.55], [R * taper, z0 + H]])
     asm.add("body", b.solid_of_revolution(outer, 56))
     lid_r = R * taper * 0.85
-    asm.add("lid", b.solid_of_revolution(np.array([[lid_r, z0 + H - 0.004], [lid_r * 0.95, z0 + H + 0.008], [lid_r * 0.5, z0 + H + 0.012],
-                                                   [0, z0 + H + 0.012]]), 40))
+    asm.add(
+        "lid",
+        b.solid_of_revolution(
+            np.array(
+                [
+                    [lid_r, z0 + H - 0.004],
+                    [lid_r * 0.95, z0 + H + 0.008],
+                    [lid_r * 0.5, z0 + H + 0.012],
+                    [0, z0 + H + 0.012],
+                ]
+            ),
+            40,
+        ),
+    )
     asm.add("lid", b.rounded_box((0.022, 0.016, 0.01), 0.003, (-lid_r * 0.3, 0, z0 + H + 0.014)))
     # beak: a wedge at the top front
     rt = R * taper
@@ -361,7 +410,9 @@ def electric_teapot(rng: np.random.Generator) -> Generated:
     arm = b.resample(np.vstack([[xt + 0.004, 0, zt], arm[1:]]), 10) + np.array([0, 0, 0.003])
     asm.add("switch", b.sweep(arm, b.rounded_rect(0.035, hthick + 0.004, 0.008, 4), up="y"))
     if base:
-        asm.add("base", b.solid_of_revolution(np.array([[R * 1.12, 0.0], [R * 1.14, 0.012], [R * 1.05, z0 + 0.004]]), 48))
+        asm.add(
+            "base", b.solid_of_revolution(np.array([[R * 1.12, 0.0], [R * 1.14, 0.012], [R * 1.05, z0 + 0.004]]), 48)
+        )
     return finish(asm, p)
 
 
@@ -382,7 +433,9 @@ def pitcher(rng: np.random.Generator) -> Generated:
     handle_shape = p.choice("handle_shape", ["round", "ear", "square"])
     reach = p.uniform("handle_reach", 0.035, 0.05)
     asm = b.Assembly("pitcher")
-    outer = b.smooth_profile([(R * 0.9, 0.0), (R * (1 + belly), H * 0.4), (R * top_r * (1 + belly * 0.3), H * 0.8), (R * top_r, H)], 16)
+    outer = b.smooth_profile(
+        [(R * 0.9, 0.0), (R * (1 + belly), H * 0.4), (R * top_r * (1 + belly * 0.3), H * 0.8), (R * top_r, H)], 16
+    )
     asm.add("body", b.vessel(outer, wall, seg=40))
     rt = R * top_r
     # lip: a tapering trough leaving the rim toward +x and a little up, open on top

@@ -72,7 +72,11 @@ def electric_shaver(rng: np.random.Generator) -> Generated:
         foils = []
         for k in range(n_f):
             xk = (k - (n_f - 1) / 2) * (hd - 2 * rf) / max(n_f - 1, 1) * 0.9
-            foils.append(b.capsule((xk, -hw / 2 + rf + 0.002, zt + hh - 0.002), (xk, hw / 2 - rf - 0.002, zt + hh - 0.002), rf, seg=20))
+            foils.append(
+                b.capsule(
+                    (xk, -hw / 2 + rf + 0.002, zt + hh - 0.002), (xk, hw / 2 - rf - 0.002, zt + hh - 0.002), rf, seg=20
+                )
+            )
         head = b.union(frame, *foils)
     else:
         tilt = p.uniform("head_tilt_deg", 12.0, 32.0)
@@ -83,7 +87,10 @@ def electric_shaver(rng: np.random.Generator) -> Generated:
         cutters = [b.cylinder(rc, 0.006, center=(cx, cy, 0.007), seg=28) for cx, cy in centres]
         rings = [b.cylinder(rc * 0.45, 0.0072, center=(cx, cy, 0.0075), seg=16) for cx, cy in centres]
         h = b.union(plat, *cutters, *rings)
-        neck = b.hull(b.cylinder(max(ax[-1], ay[-1]) * 0.9, 0.002, center=(0, 0, -0.014)), b.cylinder(rp + rc * 0.6, 0.002, center=(0, 0, -0.004)))
+        neck = b.hull(
+            b.cylinder(max(ax[-1], ay[-1]) * 0.9, 0.002, center=(0, 0, -0.014)),
+            b.cylinder(rp + rc * 0.6, 0.002, center=(0, 0, -0.004)),
+        )
         h = b.union(h, b.scale(neck, (ax[-1] / max(ax[-1], ay[-1]), 1.0, 1.0)))
         h = b.rotate(h, "z", 180.0)
         head = b.move(b.rotate(h, "y", tilt), (0, 0, zt + 0.012))
@@ -135,7 +142,9 @@ def electric_toothbrush(rng: np.random.Generator) -> Generated:
         zc = z1 + rh * 0.75
         disc = b.cylinder(rh, 0.006, axis="x", center=(xh, 0, zc), seg=28)
         back = b.capsule((xh - 0.001, 0, z1 - 0.004), (xh - 0.001, 0, zc), rn * 1.1, seg=16)
-        tufts = [(0.0, 0.0)] + [(rh * 0.6 * ex.cos(a), rh * 0.6 * ex.sin(a)) for a in np.linspace(0, 2 * np.pi, 8, endpoint=False)]
+        tufts = [(0.0, 0.0)] + [
+            (rh * 0.6 * ex.cos(a), rh * 0.6 * ex.sin(a)) for a in np.linspace(0, 2 * np.pi, 8, endpoint=False)
+        ]
         pts = np.array([[xh + 0.0028, y, zc + zz] for y, zz in tufts])
         brist = xb.grid_pins(pts, np.tile([1.0, 0, 0], (len(pts), 1)), bristle_len, 0.0013, seg=8)
         asm.add("brush_head", disc, back, brist)
@@ -160,7 +169,11 @@ def electric_toothbrush(rng: np.random.Generator) -> Generated:
     btns = [b.scale(b.sphere(1.0, (0, 0, 0), seg=16), (0.003, btn_r, btn_r))]
     btns[0] = b.move(btns[0], (xs, 0, zs + (sw_l / 2 - btn_r - 0.002 if has_mode else 0.0)))
     if has_mode:
-        btns.append(b.rounded_box((0.004, btn_r * 1.4, btn_r * 0.9), 0.0015, center=(xs, 0, zs - sw_l / 2 + btn_r * 0.6 + 0.002), seg=6))
+        btns.append(
+            b.rounded_box(
+                (0.004, btn_r * 1.4, btn_r * 0.9), 0.0015, center=(xs, 0, zs - sw_l / 2 + btn_r * 0.6 + 0.002), seg=6
+            )
+        )
     asm.add("switch", pad, btns)
     return xb.finish(asm, p, "electric_toothbrush")
 
@@ -220,7 +233,9 @@ def scratcher(rng: np.random.Generator) -> Generated:
     fp2 = np.vstack([back, fp2])
     for k in range(n_f):
         y = (k - (n_f - 1) / 2) * (palm_w - 0.007) / max(n_f - 1, 1)
-        fp = np.column_stack([fp2[:, 0] - (cup / 0.0045) * 0.5 * 0.0045 * (2 * y / palm_w) ** 2 * 2, np.full(len(fp2), y), fp2[:, 1]])
+        fp = np.column_stack(
+            [fp2[:, 0] - (cup / 0.0045) * 0.5 * 0.0045 * (2 * y / palm_w) ** 2 * 2, np.full(len(fp2), y), fp2[:, 1]]
+        )
         fl = finger_len * (1 - 0.25 * abs(2 * k / max(n_f - 1, 1) - 1))
         keep = np.r_[0, np.cumsum(ex.norm(np.diff(fp, axis=0), axis=1))] <= fl + 0.004
         fp = fp[keep]
@@ -303,7 +318,9 @@ def hairbrush(rng: np.random.Generator) -> Generated:
                 d = np.array([ex.cos(a), ex.sin(a), 0.0])
                 pts.append(d * (rr - 0.001) + np.array([0, 0, zq]))
                 dirs.append(d)
-        pins = xb.grid_pins(np.array(pts), np.array(dirs), pin_len + 0.001, 0.0009, seg=6, tip=0.0016 if ball_tips else 0.0)
+        pins = xb.grid_pins(
+            np.array(pts), np.array(dirs), pin_len + 0.001, 0.0009, seg=6, tip=0.0016 if ball_tips else 0.0
+        )
         asm.add("bristles", pins)
     t = xb.end_stations(18, 0.06, 0.0)
     zh = t * Lh
@@ -338,7 +355,9 @@ def perfume(rng: np.random.Generator) -> Generated:
         top = zz > 1 - sh
         tt = np.clip((zz - (1 - sh)) / sh, 0, 1)
         rr = np.where(top, rn * 1.3 + (rr - rn * 1.3) * ex.cos(tt * np.pi / 2), rr)
-        prof = np.r_[[[0, 0], [r * 0.9, 0], [r * 0.98, 0.002]], np.column_stack([rr, 0.004 + zz * (bh - 0.004)])[1:], [[0, bh]]]
+        prof = np.r_[
+            [[0, 0], [r * 0.9, 0], [r * 0.98, 0.002]], np.column_stack([rr, 0.004 + zz * (bh - 0.004)])[1:], [[0, bh]]
+        ]
         body = b.lathe(prof, 64)
     else:
         wb = p.uniform("body_width", 0.04, 0.075)
@@ -396,15 +415,28 @@ def tweezers(rng: np.random.Generator) -> Generated:
     arms, tips = [], []
     for sgn in (1.0, -1.0):
         x0 = sgn * (th / 2 + 0.0003)
-        ctrl = np.array([[x0, jl * 0.4], [x0, jl + 0.01], [sgn * spread / 2, L * bulge_at], [sgn * spread / 2 * 0.85, L * 0.85],
-                         [sgn * 0.0004, L]])
+        ctrl = np.array(
+            [
+                [x0, jl * 0.4],
+                [x0, jl + 0.01],
+                [sgn * spread / 2, L * bulge_at],
+                [sgn * spread / 2 * 0.85, L * 0.85],
+                [sgn * 0.0004, L],
+            ]
+        )
         path2 = b.bezier(ctrl, 40)
         path = np.column_stack([path2[:, 0], np.zeros(len(path2)), path2[:, 1]])
         s = np.r_[0, np.cumsum(ex.norm(np.diff(path, axis=0), axis=1))]
         s /= s[-1]
         zt = path[:, 2]
-        wv = np.where(zt < L - tip_len, w, w + (tip_w - w) * ex.power(np.clip((zt - (L - tip_len)) / tip_len, 0, 1), 0.8))
-        wv = np.where(zt > L - tip_len - 0.02, np.minimum(wv, w + (tip_w - w) * np.clip((zt - (L - tip_len - 0.02)) / (tip_len + 0.02), 0, 1)), wv)
+        wv = np.where(
+            zt < L - tip_len, w, w + (tip_w - w) * ex.power(np.clip((zt - (L - tip_len)) / tip_len, 0, 1), 0.8)
+        )
+        wv = np.where(
+            zt > L - tip_len - 0.02,
+            np.minimum(wv, w + (tip_w - w) * np.clip((zt - (L - tip_len - 0.02)) / (tip_len + 0.02), 0, 1)),
+            wv,
+        )
         sec = b.rounded_rect(1.0, 1.0, 0.3, 3)
         scl = np.column_stack([np.full(len(path), th), wv])
         k = int(np.searchsorted(zt, L - tip_len))

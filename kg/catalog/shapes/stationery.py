@@ -24,7 +24,11 @@ def pen(rng: np.random.Generator) -> Generated:
     p = Params(rng)
     style = p.choice("style", ["ballpoint", "marker"], [0.6, 0.4])
     L = p.uniform("length", 0.125, 0.155)
-    rb = p.uniform("barrel_radius", 0.0045, 0.006) if style == "ballpoint" else p.uniform("barrel_radius", 0.0075, 0.0095)
+    rb = (
+        p.uniform("barrel_radius", 0.0045, 0.006)
+        if style == "ballpoint"
+        else p.uniform("barrel_radius", 0.0075, 0.0095)
+    )
     grip_len = p.uniform("grip_length", 0.025, 0.04)
     grip_extra = p.uniform("grip_extra_radius", 0.0005, 0.0012)
     tip_len = p.uniform("tip_length", 0.01, 0.017)
@@ -38,12 +42,21 @@ def pen(rng: np.random.Generator) -> Generated:
     asm = b.Assembly("pen")
     # barrel (with its back end)
     e = min(0.0015, rb * 0.3)
-    prof = [[0, 0], [rb * (1 - taper) - e, 0], [rb * (1 - taper), e], [rb * (1 - taper * 0.3), zg0 * 0.7], [rb, zg0 + 0.002], [0, zg0 + 0.002]]
+    prof = [
+        [0, 0],
+        [rb * (1 - taper) - e, 0],
+        [rb * (1 - taper), e],
+        [rb * (1 - taper * 0.3), zg0 * 0.7],
+        [rb, zg0 + 0.002],
+        [0, zg0 + 0.002],
+    ]
     barrel = [b.lathe(np.array(prof), 64)]
     if clicker:
         barrel.append(b.capsule((0, 0, 0.004), (0, 0, -0.007), rb * 0.5, seg=24))
     elif style == "marker":
-        barrel.append(b.lathe(np.array([[0, -0.004], [rb + 0.0006, -0.004], [rb + 0.0006, 0.022], [rb, 0.023], [0, 0.023]]), 64))
+        barrel.append(
+            b.lathe(np.array([[0, -0.004], [rb + 0.0006, -0.004], [rb + 0.0006, 0.022], [rb, 0.023], [0, 0.023]]), 64)
+        )
     asm.add("barrel", barrel)
     # grip section
     gp = [[0, zg0], [rb, zg0], [rg, zg0 + 0.003]]
@@ -58,12 +71,27 @@ def pen(rng: np.random.Generator) -> Generated:
     asm.add("grip", b.lathe(np.array(gp), 64))
     # tip
     if style == "ballpoint":
-        tp = [[0, z_tip0 - 0.001], [rg * 0.9, z_tip0 - 0.001], [rg * 0.55, z_tip0 + tip_len * 0.5], [0.0012, L - 0.0015],
-              [0.0006, L - 0.0008], [0.0004, L], [0, L]]
+        tp = [
+            [0, z_tip0 - 0.001],
+            [rg * 0.9, z_tip0 - 0.001],
+            [rg * 0.55, z_tip0 + tip_len * 0.5],
+            [0.0012, L - 0.0015],
+            [0.0006, L - 0.0008],
+            [0.0004, L],
+            [0, L],
+        ]
     else:
         rf = p.uniform("felt_radius", 0.0018, 0.0028)
-        tp = [[0, z_tip0 - 0.001], [rg * 0.9, z_tip0 - 0.001], [rg * 0.6, z_tip0 + tip_len * 0.45], [rf * 1.3, L - 0.005],
-              [rf, L - 0.0045], [rf, L - 0.0012], [rf * 0.6, L], [0, L]]
+        tp = [
+            [0, z_tip0 - 0.001],
+            [rg * 0.9, z_tip0 - 0.001],
+            [rg * 0.6, z_tip0 + tip_len * 0.45],
+            [rf * 1.3, L - 0.005],
+            [rf, L - 0.0045],
+            [rf, L - 0.0012],
+            [rf * 0.6, L],
+            [0, L],
+        ]
     asm.add("tip", b.lathe(np.array(tp), 64))
     if has_clip:
         cl = p.uniform("clip_length", 0.03, 0.045)
@@ -103,8 +131,16 @@ def paintbrush(rng: np.random.Generator) -> Generated:
     z0 = Lh - 0.003
     z1 = Lh + Lf
     if style == "round":
-        fp = [[0, z0], [rf, z0], [rf, z0 + Lf * 0.3], [rf * 1.06, z0 + Lf * 0.33], [rf * 1.06, z0 + Lf * 0.4], [rf, z0 + Lf * 0.43],
-              [rf * 0.93, z1], [0, z1]]
+        fp = [
+            [0, z0],
+            [rf, z0],
+            [rf, z0 + Lf * 0.3],
+            [rf * 1.06, z0 + Lf * 0.33],
+            [rf * 1.06, z0 + Lf * 0.4],
+            [rf, z0 + Lf * 0.43],
+            [rf * 0.93, z1],
+            [0, z1],
+        ]
         asm.add("ferrule", b.lathe(np.array(fp), 44))
         rt = rf * 0.9
         belly = p.uniform("belly", 0.0, 0.2)
@@ -123,7 +159,9 @@ def paintbrush(rng: np.random.Generator) -> Generated:
         ax = rf + (tf / 2 - rf) * g
         ay = rf + (wf / 2 - rf) * g
         pw = 2.0 + 2.5 * g
-        fer = xb.loft(np.column_stack([np.zeros_like(z), np.zeros_like(z), z]), ax, ay, u_axis="x", v_axis="y", power=pw, m=44)
+        fer = xb.loft(
+            np.column_stack([np.zeros_like(z), np.zeros_like(z), z]), ax, ay, u_axis="x", v_axis="y", power=pw, m=44
+        )
         asm.add("ferrule", fer)
         t2 = np.linspace(0, 1, 10)
         zb2 = z1 - 0.003 + t2 * (Lb + 0.003)
@@ -132,8 +170,15 @@ def paintbrush(rng: np.random.Generator) -> Generated:
             ay2 = wf / 2 * 0.97 * np.sqrt(np.clip(1 - np.clip((t2 - 0.55) / 0.45, 0, 1) ** 2, 0.04, 1))
         else:
             ay2 = wf / 2 * 0.97 * (1 + 0.04 * t2)
-        brist = xb.loft(np.column_stack([np.zeros_like(zb2), np.zeros_like(zb2), zb2]), ax2, ay2, u_axis="x", v_axis="y",
-                        power=4.0, m=44)
+        brist = xb.loft(
+            np.column_stack([np.zeros_like(zb2), np.zeros_like(zb2), zb2]),
+            ax2,
+            ay2,
+            u_axis="x",
+            v_axis="y",
+            power=4.0,
+            m=44,
+        )
         asm.add("bristles", brist)
     return xb.finish(asm, p, "paintbrush")
 
@@ -162,11 +207,22 @@ def stapler(rng: np.random.Generator) -> Generated:
     t = xb.end_stations(18, 0.05, 0.08)
     x = x_b + t * Lb
     env = xb.round_ends(t, 0.05, 0.08, floor=0.6)
-    base = xb.loft(np.column_stack([x, np.zeros_like(x), np.full_like(x, tb / 2)]), wb / 2 * env, tb / 2 * np.ones_like(x),
-                   u_axis="y", v_axis="z", power=4.0, m=28)
+    base = xb.loft(
+        np.column_stack([x, np.zeros_like(x), np.full_like(x, tb / 2)]),
+        wb / 2 * env,
+        tb / 2 * np.ones_like(x),
+        u_axis="y",
+        v_axis="z",
+        power=4.0,
+        m=28,
+    )
     hp = rise + 0.004
-    post = b.rounded_box((post_len, wa * 0.9, hp + 0.004), 0.003, center=(x_b + post_len / 2 + 0.004, 0, tb + hp / 2 - 0.001), seg=8)
-    anvil = b.rounded_box((head_len * 0.8, wa * 0.6, 0.0016), 0.0006, center=(x_f - head_len * 0.5 - 0.004, 0, tb + 0.0006), seg=4)
+    post = b.rounded_box(
+        (post_len, wa * 0.9, hp + 0.004), 0.003, center=(x_b + post_len / 2 + 0.004, 0, tb + hp / 2 - 0.001), seg=8
+    )
+    anvil = b.rounded_box(
+        (head_len * 0.8, wa * 0.6, 0.0016), 0.0006, center=(x_f - head_len * 0.5 - 0.004, 0, tb + 0.0006), seg=4
+    )
     asm.add("base", base, post, anvil)
     # top arm: from the hinge to the head, its underside at tb + rise, the top with a gentle hump
     xa0 = x_b + 0.003
@@ -183,7 +239,12 @@ def stapler(rng: np.random.Generator) -> Generated:
     zt = tb + rise + ha * 0.85
     zb_ = tb + slot
     hw = wa * 1.02
-    head = b.rounded_box((head_len, hw, zt - zb_), min(0.005, head_len * 0.2), center=(x_f - head_len / 2 - 0.003, 0, (zt + zb_) / 2), seg=10)
+    head = b.rounded_box(
+        (head_len, hw, zt - zb_),
+        min(0.005, head_len * 0.2),
+        center=(x_f - head_len / 2 - 0.003, 0, (zt + zb_) / 2),
+        seg=10,
+    )
     asm.add("head", head)
     return xb.finish(asm, p, "stapler")
 
@@ -245,8 +306,10 @@ def usb_drive(rng: np.random.Generator) -> Generated:
             sl = p.uniform("cap_length", lz * 0.7, lz * 0.95)
             zp = lz * 0.3
             bw = wx * 0.85
-            plates = [b.rounded_box((bw, 0.0007, sl), 0.0003, center=(0, s * (ty / 2 + 0.0002), zp - sl / 2 + 0.003), seg=4)
-                      for s in (-1, 1)]
+            plates = [
+                b.rounded_box((bw, 0.0007, sl), 0.0003, center=(0, s * (ty / 2 + 0.0002), zp - sl / 2 + 0.003), seg=4)
+                for s in (-1, 1)
+            ]
             end = b.rounded_box((bw, ty + 0.0011, 0.0012), 0.0003, center=(0, 0, zp - sl + 0.0036), seg=4)
             pivot = b.cylinder(0.003, ty + 0.0012, axis="y", center=(0, 0, zp), seg=16)
             asm.add("cap", plates, end, pivot)

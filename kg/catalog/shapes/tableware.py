@@ -108,8 +108,21 @@ def wine_glass(rng: np.random.Generator) -> Generated:
         ctrl = [(stem_r * 1.5, 0.0), (Rb * 0.85, hb * 0.22), (Rb, hb * 0.5), (Rb * mouth, hb)]
     outer = b.smooth_profile(ctrl, 16) + np.array([0, z0])
     asm.add("bowl", b.vessel(outer, wall, seg=48, bottom=0.008))
-    asm.add("stem", b.solid_of_revolution(np.array([[stem_r * 1.6, foot_t - 0.001], [stem_r, foot_t + 0.012], [stem_r * 0.9, foot_t + stem_l * 0.5],
-                                                    [stem_r, z0 - 0.006], [stem_r * 1.4, z0 + 0.002]]), 28))
+    asm.add(
+        "stem",
+        b.solid_of_revolution(
+            np.array(
+                [
+                    [stem_r * 1.6, foot_t - 0.001],
+                    [stem_r, foot_t + 0.012],
+                    [stem_r * 0.9, foot_t + stem_l * 0.5],
+                    [stem_r, z0 - 0.006],
+                    [stem_r * 1.4, z0 + 0.002],
+                ]
+            ),
+            28,
+        ),
+    )
     asm.add("foot", b.solid_of_revolution(np.array([[foot_r, 0.0], [foot_r, 0.0015], [foot_r * 0.5, foot_t * 0.8],
                                                     [stem_r * 1.8, foot_t + 0.0025]]), 48))
     return finish(asm, p)
@@ -192,7 +205,11 @@ def fork(rng: np.random.Generator) -> Generated:
     for k in range(tines - 1, -1, -1):
         y_right = -head_w / 2 + (k + 1) * tw + k * gap
         y_left = y_right - tw
-        poly += [(y_right, palm_l + tine_l - tw * 0.3), (y_right - tw * 0.5, palm_l + tine_l), (y_left, palm_l + tine_l - tw * 0.3)]
+        poly += [
+            (y_right, palm_l + tine_l - tw * 0.3),
+            (y_right - tw * 0.5, palm_l + tine_l),
+            (y_left, palm_l + tine_l - tw * 0.3),
+        ]
         if k > 0:
             poly += [(y_left, palm_l + gap * 0.6), (y_left - gap / 2, palm_l), (y_left - gap, palm_l + gap * 0.6)]
     poly += [(-head_w / 2, palm_l)]
