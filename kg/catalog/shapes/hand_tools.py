@@ -438,7 +438,8 @@ def self_opening_pliers(rng: np.random.Generator) -> Generated:
     ctrl = np.array([(0.003, -0.0), (spread * 0.45 + bow, -hl * 0.3), (spread + bow, -hl * 0.7), (spread * 0.9, -hl)])
     curve = np.array(
         [
-            (1 - t) ** 3 * ctrl[0] + 3 * (1 - t) ** 2 * t * ctrl[1] + 3 * (1 - t) * t**2 * ctrl[2] + t**3 * ctrl[3]
+            ex.power(1 - t, 3) * ctrl[0] + 3 * (1 - t) ** 2 * t * ctrl[1] + 3 * (1 - t) * t**2 * ctrl[2]
+            + ex.power(t, 3) * ctrl[3]
             for t in tt
         ]
     )
