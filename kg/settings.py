@@ -23,7 +23,7 @@ class Settings(BaseSettings):
     database_url: str = ""
 
     @model_validator(mode="after")
-    def _default_database(self) -> "Settings":
+    def _default_database(self) -> Settings:
         if not self.database_url:
             self.database_url = f"sqlite:///{(self.home / 'ccfg.sqlite').resolve()}"
         return self

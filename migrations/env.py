@@ -12,8 +12,8 @@ from sqlalchemy import pool
 from sqlalchemy.engine import Connection
 
 from ccfg.kg import store
-from ccfg.kg.store import db
 from ccfg.kg.settings import get_settings
+from ccfg.kg.store import db
 
 config = context.config
 target_metadata = store.Base.metadata

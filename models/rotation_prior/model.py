@@ -151,7 +151,7 @@ class RotationPriorConfig:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "RotationPriorConfig":
+    def from_dict(cls, d: dict[str, Any]) -> RotationPriorConfig:
         known = {f.name for f in fields(cls)}
         unknown = set(d) - known
         if unknown:
@@ -317,7 +317,7 @@ class RotationPrior(nn.Module):
         tmp.replace(path)
 
     @classmethod
-    def load(cls, path: Path | str, map_location: str | torch.device = "cpu") -> "RotationPrior":
+    def load(cls, path: Path | str, map_location: str | torch.device = "cpu") -> RotationPrior:
         """Load a checkpoint written by :meth:`save` (safe ``weights_only`` unpickling), in eval mode."""
         path = Path(path)
         if not path.is_file():
