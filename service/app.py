@@ -19,7 +19,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         title="ccfg",
         version="0.1.0",
         summary="Cross-category functional grasp transfer: touch codes and Shadow-hand grasps.",
-        description="All lengths in metres, in the object frame; quaternions are (w, x, y, z); joint angles in radians by name.",
+        description=(
+            "All lengths in metres, in the object frame; quaternions are (w, x, y, z); joint angles in radians by name."
+        ),
     )
     app.state.settings = settings
     app.state.engine = make_engine(settings.database_url)

@@ -42,7 +42,9 @@ class _OmitNone(_Record):
 
 
 class ObjectFrameRecord(_Record):
-    """The map ``x_norm = rotation @ (scale_to_m * x_orig - centre_m)`` (see :class:`~ccfg.kg.mesh.frame.ObjectFrame`)."""
+    # two adjacent literals: one docstring, the same text as before (it is the JSON-schema description)
+    """The map ``x_norm = rotation @ (scale_to_m * x_orig - centre_m)`` """ \
+        """(see :class:`~ccfg.kg.mesh.frame.ObjectFrame`)."""
 
     scale_to_m: float
     rotation: list[list[float]]

@@ -113,5 +113,6 @@ def from_mesh_file(path: Path, category: str | None, units: str = "m") -> GraspI
     except PlyError as exc:
         raise GraspInputError(unlabelled if "no face property" in str(exc) else f"{path.name}: {exc}") from exc
     except ValueError as exc:  # labels outside the category's part list
-        raise GraspInputError(f"{path.name}: {exc} (the category {name} has parts {', '.join(cat.part_names)})") from exc
+        parts = ", ".join(cat.part_names)
+        raise GraspInputError(f"{path.name}: {exc} (the category {name} has parts {parts})") from exc
     return GraspInput(path.name, name, lm, [p.touch_code for p in cat.parts], cat.grasp_type, units, "pca")

@@ -256,7 +256,7 @@ def render_pregrasp_sheet(
     for g in GRASP_TYPES_ORDER:
         groups = [fg.fingers for fg in onto.grasp_types[g].finger_groups]
         pieces = hand_pieces(hand, pregrasp_q(hand, g), highlight=finger_highlight(groups), wrist=wrist)
-        for label, az, el in SHEET_VIEWS:
+        for _label, az, el in SHEET_VIEWS:
             images.append(
                 render(pieces, tile, tile, azimuth=az, elevation=el, center=_SHEET_CENTER, radius=_SHEET_RADIUS)
             )

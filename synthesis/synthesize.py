@@ -25,8 +25,8 @@ the slide, ~8 ms for all 24); ``"default"`` uses the committed checkpoint ``rota
 :mod:`ccfg.models.weights` when it exists (else the heuristic, noted in ``rotation_candidate.source``),
 for single-candidate requests; a path or a loaded
 :class:`~ccfg.models.rotation_prior.model.RotationPrior` is used directly. With a prior, R0 is the prior's
-first choice and the other K - 1 candidates follow the heuristic's ranking (:func:`prior_first`). With a support plane, candidates
-approaching from below the table go last.
+first choice and the other K - 1 candidates follow the heuristic's ranking (:func:`prior_first`). With a
+support plane, candidates approaching from below the table go last.
 """
 
 from __future__ import annotations

@@ -177,5 +177,6 @@ def export_dir(engine: Engine, home: Path, folder: Path, keys: list[str] | None 
         stem = key.replace("/", "__")
         lm.write_ply(folder / f"{stem}.ply")
         labels = [lm.part_names[i] for i in lm.face_part]
-        (folder / f"{stem}.json").write_text(json.dumps({"key": key, "category": cat, "units": "m", "face_labels": labels}))
+        meta = {"key": key, "category": cat, "units": "m", "face_labels": labels}
+        (folder / f"{stem}.json").write_text(json.dumps(meta))
     return [r[0] for r in rows]

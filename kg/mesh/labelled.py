@@ -173,7 +173,7 @@ def read_ply_bytes(data: bytes, part_names: list[str] | None = None, require_lab
         for el in elements:
             cols: dict[str, list] = {name: [] for name, *_ in el["props"]}
             for _ in range(el["count"]):
-                for name, kind, t, it in el["props"]:
+                for name, kind, _t, _it in el["props"]:
                     if kind == "list":
                         k = int(words[pos])
                         cols[name].append([float(w) for w in words[pos + 1:pos + 1 + k]])

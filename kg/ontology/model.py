@@ -204,7 +204,9 @@ def parse_ontology(raw: dict[str, Any]) -> Ontology:
             "layout": dict(raw["layout_groups"]),
             "grasp_type": {n: g.summary for n, g in grasp_types.items()},
         }
-        return Ontology(int(raw["version"]), categories, grasp_types, groups, dict(raw["parents"]), dict(raw.get("ycb", {})))
+        return Ontology(
+            int(raw["version"]), categories, grasp_types, groups, dict(raw["parents"]), dict(raw.get("ycb", {}))
+        )
     except (KeyError, TypeError, ValueError) as exc:
         raise OntologyError(f"malformed ontology data: {type(exc).__name__}: {exc}") from exc
 

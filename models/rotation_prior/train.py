@@ -136,7 +136,7 @@ def load_labels(path: Path | str, grasp_types: tuple[str, ...] | list[str] | Non
         if not raw.strip():
             continue
 
-        def bad(msg: str) -> LabelsError:
+        def bad(msg: str, no: int = no) -> LabelsError:
             return LabelsError(f"{path} line {no}: {msg}")
 
         try:

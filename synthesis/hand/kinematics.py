@@ -12,9 +12,9 @@ A :class:`KinematicTree` is read from a compiled MuJoCo model (:func:`tree_from_
   records no autograd graph; surface points can be transformed inside the same pass.
 
 Measured here (2 shared CPU cores, load ~1.2 from other jobs, torch 2.13 CPU, float32, one thread;
-:func:`ccfg.synthesis.tools.bench.bench_fk` (``ccfg bench fk``), median of 7 runs of 200 steps; a step = world positions of the 16 touch links x 64
-surface points from a palm pose (translation + 6-D rotation) and 22 joints, a scalar loss and
-``backward``):
+:func:`ccfg.synthesis.tools.bench.bench_fk` (``ccfg bench fk``), median of 7 runs of 200 steps; a step =
+world positions of the 16 touch links x 64 surface points from a palm pose (translation + 6-D
+rotation) and 22 joints, a scalar loss and ``backward``):
 
 ====================  ==============  ==============
 backend               batch 1         batch 8

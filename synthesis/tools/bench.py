@@ -3,10 +3,10 @@ of test objects, and how fast the hand's forward kinematics is against pytorch-k
 
 Ten catalog test objects of different categories and grasp types are generated from their
 generators (no store needed). Per object, building the optimiser's object model (sampling, frame
-and the nearest-sample grid the energy looks points up in: "preprocessing") is timed apart; then, after one warm-up, each object is synthesised
-``runs`` times with one candidate and with eight, and every run is timed whole (ranking the
-rotation candidates, both optimisation stages, evaluation). Reported: medians (p50) and p90 over
-all runs, and per object.
+and the nearest-sample grid the energy looks points up in: "preprocessing") is timed apart; then,
+after one warm-up, each object is synthesised ``runs`` times with one candidate and with eight, and
+every run is timed whole (ranking the rotation candidates, both optimisation stages, evaluation).
+Reported: medians (p50) and p90 over all runs, and per object.
 """
 
 from __future__ import annotations
@@ -88,7 +88,8 @@ def bench_grasp(runs: int = 5, rotation_prior: RotationPriorChoice = "default",
         "per_object": per_object,
         "settings": {"runs_per_object": runs, "warmup_runs": 1, "rotation_prior": str(rotation_prior),
                      "torch_threads": torch.get_num_threads()},
-        "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPU cores, torch {torch.__version__}",
+        "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPU cores, "
+                   f"torch {torch.__version__}",
     }
 
 
@@ -138,10 +139,10 @@ def bench_fk(batch_sizes: Sequence[int] = (1, 8), n_steps: int = 200, repeats: i
         t = torch.zeros(batch, 3, requires_grad=True)
         r6 = matrix_to_rotation_6d(torch.eye(3).expand(batch, 3, 3)).clone().requires_grad_(True)
 
-        def native() -> None:
+        def native(q: torch.Tensor = q, t: torch.Tensor = t, r6: torch.Tensor = r6) -> None:
             hand.surface_points(q, t, r6).square().sum().backward()
 
-        def reference() -> None:
+        def reference(q: torch.Tensor = q, t: torch.Tensor = t, r6: torch.Tensor = r6) -> None:
             tf = chain.forward_kinematics_tensor(q)[frames].transpose(0, 1)  # [B, 16, 4, 4]
             world = torch.matmul(pose_matrix(t, r6).unsqueeze(1), root_inv @ tf)
             transform_points(world, points).square().sum().backward()

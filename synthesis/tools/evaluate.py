@@ -102,7 +102,8 @@ def report_markdown(report: dict[str, Any], bench: dict[str, Any] | None = None)
         f"Best of k={report['settings']['k']} candidates per object, {o['objects']} catalog test objects "
         f"({report['settings']['per_category']} per category), ground-truth touch codes; "
         f"contact = every required link within {CONTACT_M * 100:.0f} cm of its part.", "",
-        "| group | objects | contact | penetration ≤ 5 mm | joints in limits | all three | median pen. (mm) | max pen. (mm) | median s |",
+        "| group | objects | contact | penetration ≤ 5 mm | joints in limits | all three "
+        "| median pen. (mm) | max pen. (mm) | median s |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
 
@@ -124,7 +125,8 @@ def report_markdown(report: dict[str, Any], bench: dict[str, Any] | None = None)
     lines += ["", "## Against the goals", "",
               "| goal | measured |", "|---|---|",
               f"| every required link within 1 cm in >= 90 % of grasps | {o['contact_rate']:.1%} |",
-              f"| penetration <= 5 mm | {o['penetration_ok_rate']:.1%} of grasps (median {o['median_penetration_mm']:.1f} mm, "
+              f"| penetration <= 5 mm | {o['penetration_ok_rate']:.1%} of grasps "
+              f"(median {o['median_penetration_mm']:.1f} mm, "
               f"max {o['max_penetration_mm']:.1f} mm) |",
               f"| no joint beyond its limits | {o['joints_within_limits_rate']:.0%} of grasps |"]
     if bench:

@@ -173,7 +173,9 @@ def test_common_codes_are_pairwise_distinct():
         assert np.linalg.norm(lab - grey) > 30
     # the three commonest codes of the ontology (wrap, index distal, trigger grip) are far apart
     top = list(COMMON_CODES)[:3]
-    assert top == [from_text("110,111,111,111,111,1"), from_text("000,100,000,000,000,0"), from_text("110,000,111,111,111,1")]
+    assert top == [
+        from_text("110,111,111,111,111,1"), from_text("000,100,000,000,000,0"), from_text("110,000,111,111,111,1")
+    ]
     for a, b in itertools.combinations(top, 2):
         assert np.linalg.norm(srgb_to_lab(touch_code_color(a)[:3]) - srgb_to_lab(touch_code_color(b)[:3])) > 60
 

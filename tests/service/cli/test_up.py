@@ -37,7 +37,8 @@ def test_bad_file_is_one_line_error(tmp_path, content):
 def test_check_fails_naming_the_problem(tmp_path):
     from ccfg.kg.ontology import DATA_FILE
     f = tmp_path / "o.yaml"
-    f.write_text(DATA_FILE.read_text().replace("    split: unseen\n    grasp_type: drill", "    split: seen\n    grasp_type: drill", 1))
+    text = DATA_FILE.read_text()
+    f.write_text(text.replace("    split: unseen\n    grasp_type: drill", "    split: seen\n    grasp_type: drill", 1))
     r = ccfg("ontology", "check", "--file", str(f))
     assert r.returncode == 1
     assert "'drill' must be unseen" in r.stderr
