@@ -145,48 +145,6 @@ def inflate_patch(body: Solid, center: Sequence[float], factor: float | Sequence
     return b.intersection(big, region)
 
 
-def fit_size(lm, lo: float, hi: float, margin: float = 0.005):
-    """Scale a :class:`LabelledMesh` uniformly (about the origin) so its longest extent lies inside
-    [lo, hi] shrunk by ``margin`` (relative); returns (mesh, factor). A safety net for generators whose
-    overall size follows from several sampled lengths: factors stay close to 1."""
-    import trimesh
-
-    from ccfg.kg.mesh.labelled import LabelledMesh
-
-    v = np.asarray(lm.mesh.vertices, float)
-    ext = float((v.max(axis=0) - v.min(axis=0)).max())
-    lo_m, hi_m = lo * (1 + margin), hi * (1 - margin)
-    k = 1.0
-    if ext < lo_m:
-        k = lo_m / ext
-    elif ext > hi_m:
-        k = hi_m / ext
-    if k == 1.0:
-        return lm, 1.0
-    mesh = trimesh.Trimesh(v * k, np.asarray(lm.mesh.faces), process=False)
-    return LabelledMesh(mesh, lm.face_part, lm.part_names), k
-
-
-def size_range(category: str) -> tuple[float, float]:
-    """The category's ``size_m`` range from the ontology."""
-    from ccfg.kg.ontology import default_ontology
-
-    lo, hi = default_ontology().categories[category].size_m
-    return float(lo), float(hi)
-
-
-def finish(asm: b.Assembly, p, category: str) -> object:
-    """Build the assembly, pull its longest extent into the category's size range (recording the total
-    factor as ``fit_scale``, 1.0 when none; includes any fitting ``Assembly.build`` itself applies) and wrap
-    it in a :class:`Generated`."""
-    from ccfg.kg.catalog.shapes.registry import Generated
-
-    lm, k = fit_size(asm.build(), *size_range(category))
-    k *= float(getattr(asm, "fit_scale", 1.0))
-    p.set("fit_scale", round(float(k), 6))
-    return Generated(lm, p.values)
-
-
 def smooth_polyline(ctrl: np.ndarray, n: int, iters: int = 3) -> np.ndarray:
     """A smooth curve near a control polyline (Chaikin corner cutting, ends kept), ``n`` points evenly
     spaced by arc length (handles that follow a body's outline)."""

@@ -22,7 +22,7 @@ How to write a generator (see ``hand_tools.py`` for many examples)::
         asm = b.Assembly("hammer")                        # the category's part list, YAML order
         asm.add("handle", b.handle((0, 0, 0), (0, 0, length), r))
         asm.add("head", b.cylinder(0.016, 0.11, axis="x", center=(0, 0, length)))
-        return finish(asm, p)       # = Generated(asm.build(), p.values) + records p["fit_scale"]
+        return finish(asm, p)       # build, fit to size_m, record p["fit_scale"], wrap in Generated
 
 Rules every generator follows:
 
@@ -30,9 +30,10 @@ Rules every generator follows:
   each draw is recorded in ``params``; JSON scalars only). Same rng state -> identical mesh bytes.
 * sizes are real, in metres; the longest bounding-box extent must lie inside the category's ``size_m``
   (``generate`` checks it). Sample the overall length inside the range; where the longest extent is a
-  sum of several sampled sizes, ``build`` scales a result that falls outside to just inside the nearer
-  bound (``fit_scale`` in params), or pass ``build(longest=...)`` / ``finish(asm, p, longest=...)`` to
-  scale to a sampled size exactly.
+  sum of several sampled sizes, ``finish`` scales a result that falls outside to just inside the nearer
+  bound (``fit_scale`` in params; :func:`~ccfg.kg.catalog.shapes.registry.fit_size`), or pass
+  ``finish(asm, p, longest=...)`` to scale to a sampled size exactly. Every generator ends with
+  ``finish``: it is the one place sizes are fitted.
 * vary at least four continuous parameters, and the structure where real objects do (optional parts
   of the YAML present in about half the objects: ``p.bool("has_battery", 0.5)`` and add the part or not).
 * frame (``generate`` recentres at the bounding-box centre afterwards, so build wherever is convenient):
@@ -797,6 +798,7 @@ class Assembly:
     """
 
     def __init__(self, category: str | None = None, part_names: Sequence[str] | None = None) -> None:
+        #: the category's ``size_m`` (lo, hi) that ``registry.finish`` fits the result to (None without one)
         self.size_range: tuple[float, float] | None = None
         if category is not None:
             from ccfg.kg.ontology import default_ontology
@@ -808,8 +810,6 @@ class Assembly:
         if part_names is None:
             raise ShapeError("Assembly needs a category or part_names")
         self.part_names = list(part_names)
-        #: the uniform scale :meth:`build` applied (1.0 when none); record it: ``p.set("fit_scale", ...)``
-        self.fit_scale = 1.0
         self._index = {n: i for i, n in enumerate(self.part_names)}
         self._ops: list[tuple] = []
         self._paint: list[tuple[int, Callable, set[int] | None]] = []
@@ -860,29 +860,13 @@ class Assembly:
             raise ShapeError("empty assembly")
         return current, id_part
 
-    def build(self, single: bool = True, longest: float | None = None, fit: bool = True) -> LabelledMesh:
-        """Union everything into one watertight labelled mesh (``single``: refuse disconnected pieces).
-
-        ``longest``: scale the result uniformly (about the origin) so its longest bounding-box extent is
-        exactly this many metres. Otherwise, with ``fit`` and a category, a result whose longest extent
-        falls outside the category's ``size_m`` is scaled to just inside the nearer bound (sample sizes
-        so that this is rare and small). The factor used is left in :attr:`fit_scale`.
-        """
+    def build(self, single: bool = True) -> LabelledMesh:
+        """Union everything into one watertight labelled mesh (``single``: refuse disconnected pieces), in
+        the coordinates the solids were built in: size fitting is
+        :func:`~ccfg.kg.catalog.shapes.registry.finish`'s job (it uses :attr:`size_range`)."""
         s, id_part = self.solid()
         if s.is_empty():
             raise ShapeError("assembly is empty after booleans")
-        bb = np.asarray(s.bounding_box(), dtype=float)
-        ext = float((bb[3:] - bb[:3]).max())
-        target = longest
-        if target is None and fit and self.size_range is not None:
-            lo, hi = self.size_range
-            if ext < lo:
-                target = lo + 0.002 * (hi - lo)
-            elif ext > hi:
-                target = hi - 0.002 * (hi - lo)
-        if target is not None and ext > 0:
-            self.fit_scale = float(target / ext)
-            s = s.scale((self.fit_scale,) * 3)
         if single:
             n = len(s.decompose())
             if n != 1:

@@ -12,7 +12,7 @@ import numpy as np
 from ccfg.kg.catalog.shapes import _extra_blocks as xb
 from ccfg.kg.catalog.shapes import blocks as b
 from ccfg.kg.catalog.shapes import exact as ex
-from ccfg.kg.catalog.shapes.registry import Generated, Params, generator
+from ccfg.kg.catalog.shapes.registry import Generated, Params, finish, generator
 
 
 def _bottle_body(height: float, ax: float, ay: float, top_r: float, *, shoulder: float, cone: float,
@@ -113,7 +113,7 @@ def bottle(rng: np.random.Generator) -> Generated:
         finish_ring = b.cylinder(rm * 0.92, 0.012, center=(0, 0, body_h - 0.002))
         asm.add("body", body, finish_ring)
         asm.add("cap", _screw_cap(rm * 1.04, cap_h, body_h - 0.005, cap_style))
-    return xb.finish(asm, p, "bottle")
+    return finish(asm, p)
 
 
 # -------------------------------------------------------------------------------------- detergent_bottle
@@ -163,7 +163,7 @@ def detergent_bottle(rng: np.random.Generator) -> Generated:
     path = np.column_stack([path2[:, 0], np.zeros(len(path2)), path2[:, 1]])
     sec = b.rounded_rect(handle_t, min(width * 0.42, 0.034), handle_t * 0.45, 3)
     asm.add("handle", b.sweep(path, sec, up="y"))
-    return xb.finish(asm, p, "detergent_bottle")
+    return finish(asm, p)
 
 
 # ------------------------------------------------------------------------------------------- lotion_pump
@@ -220,7 +220,7 @@ def lotion_pump(rng: np.random.Generator) -> Generated:
     nozzle = b.union(b.capsule((x0, 0, zn), tip, nozzle_r, nozzle_r * 0.85, seg=16),
                      b.capsule(tip, tip + np.array([0.002, 0, -0.006]), nozzle_r * 0.85, seg=16))
     asm.add("pump_head", head, nozzle)
-    return xb.finish(asm, p, "lotion_pump")
+    return finish(asm, p)
 
 
 # --------------------------------------------------------------------------------------------- spray_can
@@ -271,7 +271,7 @@ def spray_can(rng: np.random.Generator) -> Generated:
     act = b.difference(act, cut)
     orifice = b.cylinder(0.003, 0.005, axis="x", center=(act_r, 0, act_h * 0.62), seg=16)
     asm.add("actuator", b.move(b.union(act, orifice), (0, 0, z0)))
-    return xb.finish(asm, p, "spray_can")
+    return finish(asm, p)
 
 
 # --------------------------------------------------------------------------------------- trigger_sprayer
@@ -335,4 +335,4 @@ def trigger_sprayer(rng: np.random.Generator) -> Generated:
     path = np.column_stack([path2[:, 0], np.zeros(len(path2)), path2[:, 1]])
     sec = b.rounded_rect(0.0095, trig_w, 0.003, 3)
     asm.add("trigger", b.sweep(path, sec, up="x"))
-    return xb.finish(asm, p, "trigger_sprayer")
+    return finish(asm, p)

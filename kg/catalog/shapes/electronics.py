@@ -15,7 +15,7 @@ import numpy as np
 from ccfg.kg.catalog.shapes import _extra_blocks as xb
 from ccfg.kg.catalog.shapes import blocks as b
 from ccfg.kg.catalog.shapes import exact as ex
-from ccfg.kg.catalog.shapes.registry import Generated, Params, generator
+from ccfg.kg.catalog.shapes.registry import Generated, Params, finish, generator
 
 
 def _dir_xz(deg_from_down: float) -> np.ndarray:
@@ -122,7 +122,7 @@ def mouse(rng: np.random.Generator) -> Generated:
                          [r_w - e, wheel_w / 2], [0, wheel_w / 2]])
         wheel = b.rotate(b.lathe(prof, 28), "x", 90)
         asm.add("wheel", b.move(wheel, (xw, 0, zt + 0.0045 - r_w)))
-    return xb.finish(asm, p, "mouse")
+    return finish(asm, p)
 
 
 # --------------------------------------------------------------------------------------------------- gun
@@ -216,7 +216,7 @@ def gun(rng: np.random.Generator) -> Generated:
             [[xg, z0 + 0.003], [xg + 0.004, zg - 0.004], [xg - 0.01, zb_ - 0.003], [xgrip, zb_]], 0.005, 0.009, n=18
         )
         asm.add("trigger_guard", guard)
-    return xb.finish(asm, p, "gun")
+    return finish(asm, p)
 
 
 # ------------------------------------------------------------------------------------------ barcode_scanner
@@ -262,7 +262,7 @@ def barcode_scanner(rng: np.random.Generator) -> Generated:
         [[xt, z0], [xt + 0.008, z0 - trig_len * 0.5], [xt + 0.001, z0 - trig_len]], 0.011, min(gw * 0.75, 0.024)
     )
     asm.add("trigger", trig)
-    return xb.finish(asm, p, "barcode_scanner")
+    return finish(asm, p)
 
 
 # ----------------------------------------------------------------------------------------------- hair_dryer
@@ -334,7 +334,7 @@ def hair_dryer(rng: np.random.Generator) -> Generated:
         )
         parts.append(knob)
     asm.add("switch", parts)
-    return xb.finish(asm, p, "hair_dryer")
+    return finish(asm, p)
 
 
 # ----------------------------------------------------------------------------------------------- flashlight
@@ -379,7 +379,7 @@ def flashlight(rng: np.random.Generator) -> Generated:
     button = b.scale(b.sphere(1.0, seg=16), (0.004, btn_r, btn_r))
     button = b.move(button, (rb + 0.003, 0, zs))
     asm.add("switch", housing, button)
-    return xb.finish(asm, p, "flashlight")
+    return finish(asm, p)
 
 
 # ----------------------------------------------------------------------------------------------- microphone
@@ -422,7 +422,7 @@ def microphone(rng: np.random.Generator) -> Generated:
     plate = xb.saddle(r_at - 0.003, r_at + 0.0025, zs - sw_l / 2, zs + sw_l / 2, arc, 0.0, seg=10, edge=0.001)
     knob = b.rounded_box((0.008, r_at * 0.6, 0.011), 0.002, center=(r_at + 0.0035, 0, zs + sw_l * 0.15), seg=8)
     asm.add("switch", plate, knob)
-    return xb.finish(asm, p, "microphone")
+    return finish(asm, p)
 
 
 # ------------------------------------------------------------------------------------------- remote_control
@@ -500,7 +500,7 @@ def remote_control(rng: np.random.Generator) -> Generated:
         for cidx in (-1, 0, 1):
             rect_key(cidx * pitch_y, zq, key, key * 0.72)
     asm.add("buttons", keys)
-    return xb.finish(asm, p, "remote_control")
+    return finish(asm, p)
 
 
 # --------------------------------------------------------------------------------------------------- camera
@@ -563,4 +563,4 @@ def camera(rng: np.random.Generator) -> Generated:
     # a small lever lug on the collar (zoom rocker)
     lug = b.rounded_box((0.004, 0.005, 0.0035), 0.0012, center=(sh_r + 0.005, 0, 0.0018), seg=6)
     asm.add("shutter_button", b.move(b.union(collar, button, lug), (xs, ys, zt)))
-    return xb.finish(asm, p, "camera")
+    return finish(asm, p)

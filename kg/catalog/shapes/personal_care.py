@@ -14,7 +14,7 @@ import numpy as np
 from ccfg.kg.catalog.shapes import _extra_blocks as xb
 from ccfg.kg.catalog.shapes import blocks as b
 from ccfg.kg.catalog.shapes import exact as ex
-from ccfg.kg.catalog.shapes.registry import Generated, Params, generator
+from ccfg.kg.catalog.shapes.registry import Generated, Params, finish, generator
 
 
 def _handle_loft(z: np.ndarray, ax: np.ndarray, ay: np.ndarray, power: float, delta: float = 0.0,
@@ -101,7 +101,7 @@ def electric_shaver(rng: np.random.Generator) -> Generated:
     x_s = _surface_x(z, ax, zs) + 0.0025
     btn = b.rounded_box((0.007, half_w * 1.2, sw_len * 0.45), 0.0022, center=(x_s, 0, zs + sw_len * 0.08), seg=8)
     asm.add("switch", pad, btn)
-    return xb.finish(asm, p, "electric_shaver")
+    return finish(asm, p)
 
 
 # --------------------------------------------------------------------------------------- electric_toothbrush
@@ -175,7 +175,7 @@ def electric_toothbrush(rng: np.random.Generator) -> Generated:
             )
         )
     asm.add("switch", pad, btns)
-    return xb.finish(asm, p, "electric_toothbrush")
+    return finish(asm, p)
 
 
 # ------------------------------------------------------------------------------------------------- scratcher
@@ -242,7 +242,7 @@ def scratcher(rng: np.random.Generator) -> Generated:
         fingers.append(b.tube(fp, np.linspace(0.0032, 0.0025, len(fp)), seg=10, up="x"))
         fingers.append(b.sphere(0.0027, fp[-1], seg=10))
     asm.add("claw", palm, fingers)
-    return xb.finish(asm, p, "scratcher")
+    return finish(asm, p)
 
 
 # ------------------------------------------------------------------------------------------------- hairbrush
@@ -327,7 +327,7 @@ def hairbrush(rng: np.random.Generator) -> Generated:
     env = xb.round_ends(t, 0.06, 0.0, floor=0.5)
     sw = 1 + 0.12 * ex.sin(np.pi * np.clip(t / 0.8, 0, 1)) - 0.15 * t ** 2
     asm.add("handle", _handle_loft(zh, ht / 2 * env * sw, hw / 2 * env * sw, 2.4))
-    return xb.finish(asm, p, "hairbrush")
+    return finish(asm, p)
 
 
 # --------------------------------------------------------------------------------------------------- perfume
@@ -387,7 +387,7 @@ def perfume(rng: np.random.Generator) -> Generated:
                             [0, za + ah + 0.0005]]), 36)
     nozzle = b.cylinder(0.0018, 0.002, axis="x", center=(ra, 0, za + ah * 0.6), seg=12)
     asm.add("atomizer", stem, btn, nozzle)
-    return xb.finish(asm, p, "perfume")
+    return finish(asm, p)
 
 
 # -------------------------------------------------------------------------------------------------- tweezers
@@ -449,4 +449,4 @@ def tweezers(rng: np.random.Generator) -> Generated:
     asm.add("arms", arms)
     asm.add("tips", tips)
     del e, s
-    return xb.finish(asm, p, "tweezers")
+    return finish(asm, p)

@@ -30,6 +30,8 @@ GENERATOR_VERSION = 1
 MIN_PART_AREA = 0.02
 #: Tolerance on the size range (the recentring and boolean rounding never move extents by more).
 SIZE_TOL = 1e-6
+#: :func:`fit_size` pulls an object outside its size range this fraction of the range inside the nearer bound.
+FIT_MARGIN = 0.002
 
 ParamValue = float | int | str | bool
 GeneratorFn = Callable[[np.random.Generator], "Generated"]
@@ -92,11 +94,36 @@ class Params:
         return self._put(name, value)
 
 
-def finish(asm: Any, p: Params, **build_kw: Any) -> Generated:
-    """Build an :class:`~ccfg.kg.catalog.shapes.blocks.Assembly` and wrap it with the recorded parameters
-    (adds ``fit_scale``, the size-fitting factor :meth:`Assembly.build` applied, 1.0 when none)."""
-    lm = asm.build(**build_kw)
-    p.set("fit_scale", float(asm.fit_scale))
+def fit_size(lm: LabelledMesh, size_range: tuple[float, float] | None,
+             longest: float | None = None) -> tuple[LabelledMesh, float]:
+    """Scale ``lm`` uniformly about the origin to fit a size; returns (mesh, factor).
+
+    With ``longest``, its longest bounding-box extent becomes exactly ``longest`` metres. Otherwise a mesh
+    whose longest extent falls outside ``size_range`` (lo, hi) is scaled to :data:`FIT_MARGIN` of the
+    range inside the nearer bound, and one inside it is returned as it is (factor 1.0). A safety net:
+    generators sample their sizes so that factors stay rare and close to 1."""
+    v = np.asarray(lm.mesh.vertices, dtype=np.float64)
+    ext = float((v.max(axis=0) - v.min(axis=0)).max()) if len(v) else 0.0
+    target = longest
+    if target is None and size_range is not None:
+        lo, hi = size_range
+        if ext < lo:
+            target = lo + FIT_MARGIN * (hi - lo)
+        elif ext > hi:
+            target = hi - FIT_MARGIN * (hi - lo)
+    if target is None or ext <= 0:
+        return lm, 1.0
+    k = float(target / ext)
+    mesh = trimesh.Trimesh(v * k, np.asarray(lm.mesh.faces, dtype=np.int64), process=False)
+    return LabelledMesh(mesh, lm.face_part, lm.part_names), k
+
+
+def finish(asm: Any, p: Params, longest: float | None = None) -> Generated:
+    """How every generator ends: build the :class:`~ccfg.kg.catalog.shapes.blocks.Assembly`, fit it to its
+    category's ``size_m`` (or to ``longest``) with :func:`fit_size`, record the factor as ``fit_scale``
+    (1.0 when none) and wrap the mesh with the recorded parameters."""
+    lm, k = fit_size(asm.build(), asm.size_range, longest)
+    p.set("fit_scale", k)
     return Generated(lm, p.values)
 
 

@@ -12,7 +12,7 @@ import numpy as np
 from ccfg.kg.catalog.shapes import _extra_blocks as xb
 from ccfg.kg.catalog.shapes import blocks as b
 from ccfg.kg.catalog.shapes import exact as ex
-from ccfg.kg.catalog.shapes.registry import Generated, Params, generator
+from ccfg.kg.catalog.shapes.registry import Generated, Params, finish, generator
 
 # ---------------------------------------------------------------------------------------------------- pen
 
@@ -103,7 +103,7 @@ def pen(rng: np.random.Generator) -> Generated:
         bead = b.scale(b.sphere(1.0, seg=12), (0.0012, cw * 0.55, 0.0025))
         bead = b.move(bead, (xc + 0.0005, 0, z_top + cl - 0.002))
         asm.add("clip", strip, bridge, bead)
-    return xb.finish(asm, p, "pen")
+    return finish(asm, p)
 
 
 # --------------------------------------------------------------------------------------------- paintbrush
@@ -180,7 +180,7 @@ def paintbrush(rng: np.random.Generator) -> Generated:
             m=44,
         )
         asm.add("bristles", brist)
-    return xb.finish(asm, p, "paintbrush")
+    return finish(asm, p)
 
 
 # -------------------------------------------------------------------------------------------------- stapler
@@ -246,7 +246,7 @@ def stapler(rng: np.random.Generator) -> Generated:
         seg=10,
     )
     asm.add("head", head)
-    return xb.finish(asm, p, "stapler")
+    return finish(asm, p)
 
 
 # ------------------------------------------------------------------------------------------------ usb_drive
@@ -313,4 +313,4 @@ def usb_drive(rng: np.random.Generator) -> Generated:
             end = b.rounded_box((bw, ty + 0.0011, 0.0012), 0.0003, center=(0, 0, zp - sl + 0.0036), seg=4)
             pivot = b.cylinder(0.003, ty + 0.0012, axis="y", center=(0, 0, zp), seg=16)
             asm.add("cap", plates, end, pivot)
-    return xb.finish(asm, p, "usb_drive")
+    return finish(asm, p)

@@ -1,9 +1,17 @@
 """Shape building blocks (labels through booleans) and the per-category generators."""
 
+import json
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
+from ccfg.kg.catalog.shapes import GenerationError, generate, registered
 from ccfg.kg.catalog.shapes import blocks as b
+from ccfg.kg.catalog.shapes.registry import FIT_MARGIN, Params, check_generated, finish, fit_size
+from ccfg.kg.mesh.labelled import read_ply_bytes
+from ccfg.kg.ontology import default_ontology
 
 
 def _areas(lm):
@@ -85,15 +93,6 @@ def test_plate_frame():
 
 
 # ------------------------------------------------------------------------------------- generators
-
-import json
-import subprocess
-import sys
-
-from ccfg.kg.mesh.labelled import read_ply_bytes
-from ccfg.kg.ontology import default_ontology
-from ccfg.kg.catalog.shapes import GenerationError, generate, registered
-from ccfg.kg.catalog.shapes.registry import check_generated
 
 FIRST_HALF = [
     "hammer", "axe", "mallet", "wrench", "screwdriver", "saw", "regular_pliers", "self_opening_pliers", "scissors",
@@ -208,6 +207,24 @@ def test_fit_to_size_range():
     asm = b.Assembly("mug")
     asm.add("body", b.cylinder(0.1, 0.3))
     asm.add("handle", b.box((0.05, 0.05, 0.05), (-0.1, 0, 0)))
-    lm = asm.build()
-    ext = lm.mesh.extents.max()
-    assert 0.10 <= ext <= 0.16 and asm.fit_scale < 1
+    raw = asm.build()
+    assert raw.mesh.extents.max() == pytest.approx(0.3)  # build itself never scales
+    p = Params(np.random.default_rng(0))
+    g = finish(asm, p)
+    lo, hi = default_ontology().categories["mug"].size_m
+    assert g.mesh.mesh.extents.max() == pytest.approx(hi - FIT_MARGIN * (hi - lo))
+    assert g.params["fit_scale"] == pytest.approx(g.mesh.mesh.extents.max() / 0.3) and g.params["fit_scale"] < 1
+    np.testing.assert_array_equal(g.mesh.face_part, raw.face_part)
+    small, k = fit_size(raw, (0.5, 0.6))
+    assert k > 1 and small.mesh.extents.max() == pytest.approx(0.5 + FIT_MARGIN * 0.1)
+    same, k = fit_size(raw, (0.2, 0.4))
+    assert same is raw and k == 1.0
+    exact, k = fit_size(raw, (0.5, 0.6), longest=0.25)
+    assert exact.mesh.extents.max() == pytest.approx(0.25) and k == pytest.approx(0.25 / 0.3)
+
+
+def test_every_generator_ends_with_the_one_size_fit():
+    """``fit_scale`` is recorded by ``registry.finish`` for every category (there is no other fitting)."""
+    for category in registered():
+        g = generate(category, 0)
+        assert isinstance(g.params["fit_scale"], float) and 0.5 < g.params["fit_scale"] < 2, category
