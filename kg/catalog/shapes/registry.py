@@ -25,7 +25,8 @@ from ccfg.kg.mesh.labelled import LabelledMesh
 from ccfg.kg.ontology import default_ontology
 
 #: Bump whenever any generator (or a block it uses) changes its output for some seed.
-GENERATOR_VERSION = 1
+#: 2: numerics pinned (:mod:`~ccfg.kg.catalog.shapes.exact`) and one size fit (:func:`finish`).
+GENERATOR_VERSION = 2
 #: Least surface-area fraction of every required part (and of an optional part that is present).
 MIN_PART_AREA = 0.02
 #: Tolerance on the size range (the recentring and boolean rounding never move extents by more).
