@@ -1,0 +1,173 @@
+"""Contact sheet of the labelled YCB scans, faces coloured by their part's touch code (docs/ycb_labels.png).
+
+Every labelled scan is drawn in its labelling frame (see ``ycb_labels.yaml``): a scan lying flat on the
+table from above (a double-width view, so long tools fill it) and obliquely; a standing one from the
+front, obliquely and from behind. Parts are outlined where they meet, so parts nobody touches (grey)
+stay apart. Regenerate with::
+
+    python -m ccfg.kg.scans.sheet --out docs/ycb_labels.png --md docs/ycb_labels.md
+
+``--md`` also writes the review page: every scan's rules with what each captures, and the area each
+part ends up with.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import trimesh
+from PIL import Image
+
+from ccfg.kg.errors import CcfgError
+from ccfg.kg.mesh.labelled import LabelledMesh
+from ccfg.kg.render.raster import contact_sheet, legend_for_codes, pieces_from_labelled, render
+from ccfg.kg.scans.rules import TESTS
+from ccfg.kg.scans.ycb import LABELS_FILE, LabelledScan, labelled_scans, rule_frame, scan_specs, unlabelled_names
+
+__all__ = ["FLAT_VIEWS", "STANDING_VIEWS", "scan_views", "render_scan", "render_ycb_sheet", "labels_page", "main"]
+
+#: ``(name, azimuth, elevation)`` for scans lying on the table (height < half their length); the first
+#: is drawn two tiles wide.
+FLAT_VIEWS: tuple[tuple[str, float, float], ...] = (("top", -90.0, 90.0), ("iso", -45.0, 30.0))
+#: ... and for standing ones, one tile each.
+STANDING_VIEWS: tuple[tuple[str, float, float], ...] = (
+    ("front", -90.0, 5.0),
+    ("iso", -45.0, 25.0),
+    ("back", 135.0, 20.0),
+)
+
+
+def _in_frame(scan: LabelledScan) -> LabelledMesh:
+    """The scan's labelled mesh moved into its labelling frame (for pictures only)."""
+    mesh = scan.mesh.mesh
+    frame = rule_frame(scan.name, mesh)
+    moved = trimesh.Trimesh(frame.to_local(mesh.vertices), np.asarray(mesh.faces), process=False)
+    return LabelledMesh(moved, scan.mesh.face_part, scan.mesh.part_names)
+
+
+def scan_views(lm: LabelledMesh) -> tuple[tuple[str, float, float], ...]:
+    """The views of a mesh in its labelling frame: flat ones from above, standing ones from the side."""
+    ext = np.ptp(np.asarray(lm.mesh.vertices), axis=0)
+    return FLAT_VIEWS if ext[2] < 0.5 * max(ext[0], ext[1]) else STANDING_VIEWS
+
+
+def render_scan(scan: LabelledScan, tile: int = 240) -> np.ndarray:
+    """The scan's views side by side, ``(tile, 3 * tile, 3)`` uint8."""
+    lm = _in_frame(scan)
+    pieces = pieces_from_labelled(lm, scan.touch_codes)
+    views = scan_views(lm)
+    if views is STANDING_VIEWS:
+        shots = [render(pieces, tile, tile, azimuth=az, elevation=el) for _, az, el in views]
+        return np.concatenate(shots, axis=1)
+    (_, az0, el0), (_, az1, el1) = views
+    v = np.asarray(lm.mesh.vertices)
+    lo, hi = v.min(0), v.max(0)
+    half = (hi - lo) / 2
+    # from above, fit the bounding box (not the sphere) into a 2:1 frame so a long tool spans its width
+    top = render(pieces, 2 * tile, tile, azimuth=az0, elevation=el0, center=(lo + hi) / 2,
+                 radius=float(max(half[0] / 2, half[1], 1e-3)) * 1.04)
+    return np.concatenate([top, render(pieces, tile, tile, azimuth=az1, elevation=el1)], axis=1)
+
+
+def _label(scan: LabelledScan) -> str:
+    frac = scan.mesh.part_area_fractions()
+    parts = ", ".join(f"{n} {100 * frac[n]:.0f}%" for n in scan.mesh.part_names if frac[n] > 0)
+    missing = [n for n in scan.mesh.part_names if frac[n] == 0]
+    tail = f" (none: {', '.join(missing)})" if missing else ""
+    return f"{scan.name} - {scan.category}\n{parts}{tail}"
+
+
+def render_ycb_sheet(out: str | os.PathLike[str], folder: str | os.PathLike[str] | None = None, tile: int = 240,
+                     ncols: int = 3, scans: Sequence[LabelledScan] | None = None) -> Image.Image:
+    """Write the contact sheet of the labelled scans (``scans``, default all 17 from ``folder``) to ``out``."""
+    scans = list(scans) if scans is not None else labelled_scans(folder)
+    images, labels, codes = [], [], set()
+    for scan in scans:
+        images.append(render_scan(scan, tile))
+        labels.append(_label(scan))
+        codes |= {int(scan.touch_codes[k]) for k in np.unique(scan.mesh.face_part)}
+    sheet = contact_sheet(images, labels, max(1, min(ncols, len(images))), legend_for_codes(sorted(codes)))
+    path = Path(out)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    sheet.save(path, format="PNG")
+    return sheet
+
+
+def _words(text: object) -> str:
+    return " ".join(str(text or "").split())
+
+
+def labels_page(scans: Sequence[LabelledScan]) -> str:
+    """The markdown review page of the labels: per scan its frame, rules, absent parts and part areas."""
+    specs = scan_specs()
+    out = [
+        "# Ground-truth part labels of the YCB scans",
+        "",
+        "Generated by `python -m ccfg.kg.scans.sheet --out docs/ycb_labels.png --md docs/ycb_labels.md` from",
+        f"`kg/scans/{LABELS_FILE.name}` (edit the rules there, not this page). Every face of a scan gets the part of",
+        "the first rule its centroid passes, else the scan's default part. The rules come from the scans' geometry",
+        "alone (cross-section profiles, circle fits, pictures), never from a model's prediction; coordinates are",
+        "metres in the scan's `table` frame (z up from the table; x the horizontal principal axis signed toward",
+        "`x_toward`, or `x_axis`; origin at the bounding-box middle in x and y). Areas are shares of the scan's",
+        "surface.",
+        "",
+        "![labels](ycb_labels.png)",
+        "",
+        "| scan | category | parts (area) | not labelled |",
+        "|---|---|---|---|",
+    ]
+    for scan in scans:
+        frac = scan.mesh.part_area_fractions()
+        parts = ", ".join(f"{n} {100 * frac[n]:.1f}%" for n in scan.mesh.part_names if frac[n] > 0)
+        none = ", ".join(n for n in scan.mesh.part_names if frac[n] == 0) or "-"
+        out.append(f"| {scan.name} | {scan.category} | {parts} | {none} |")
+    for name in unlabelled_names():
+        out.append(f"| {name} | - (new category) | no labels: {_words(specs[name].get('note'))} | |")
+    for scan in scans:
+        spec = specs[scan.name]
+        out += ["", f"## {scan.name} ({scan.category})", ""]
+        frame = spec.get("frame") or {"kind": "scan"}
+        out.append("Frame: " + ", ".join(f"{k} {v}" for k, v in frame.items()) + ".")
+        out.append("")
+        for i, rule in enumerate(spec.get("rules") or []):
+            tests = json.dumps({k: v for k, v in rule.items() if k in TESTS}, separators=(", ", ": "))
+            out.append(f"{i + 1}. **{rule['part']}**: {_words(rule['why'])} `{tests}`")
+        out.append(f"- default: **{spec['default']}** (every face no rule claims)")
+        for part, why in (spec.get("absent") or {}).items():
+            out.append(f"- not labelled, **{part}**: {_words(why)}")
+        if spec.get("caveat"):
+            out.append(f"- note: {_words(spec['caveat'])}")
+    return "\n".join(out) + "\n"
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m ccfg.kg.scans.sheet", description=__doc__.splitlines()[0])
+    ap.add_argument("--out", required=True, help="PNG to write, e.g. docs/ycb_labels.png")
+    ap.add_argument("--folder", default=None, help="the YCB scan folder (default: $CCFG_YCB_DIR, else "
+                                                   "shared/meshes/ycb next to the repository)")
+    ap.add_argument("--tile", type=int, default=240, help="pixels per view (default 240)")
+    ap.add_argument("--cols", type=int, default=3, help="scans per row (default 3)")
+    ap.add_argument("--md", default=None, help="also write the review page here, e.g. docs/ycb_labels.md")
+    args = ap.parse_args(argv)
+    try:
+        scans = labelled_scans(args.folder)
+        sheet = render_ycb_sheet(args.out, tile=args.tile, ncols=args.cols, scans=scans)
+    except CcfgError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    print(f"wrote {args.out} ({sheet.width}x{sheet.height})")
+    if args.md:
+        Path(args.md).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.md).write_text(labels_page(scans), encoding="utf-8")
+        print(f"wrote {args.md}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
