@@ -3,12 +3,14 @@
 ``build_catalog`` generates every object of :func:`ccfg.kg.catalog.plan.catalog_plan`, writes its
 mesh as binary PLY (face property ``part``) under ``$CCFG_HOME/catalog/meshes/``, its sample cache
 under ``$CCFG_HOME/catalog/samples/<key>.npz`` and its rows into the store, one transaction per
-object: an interrupted build leaves no half object and a rerun continues where it stopped.
+object: an interrupted build leaves no half object and a rerun continues where it stopped. Each
+object row carries the SHA-256 of its PLY bytes (``mesh_sha256``) and its content digest
+(``content_sha256``, :mod:`ccfg.kg.catalog.fingerprint`); the catalog fingerprint in ``meta`` is
+built from the content digests, so it is the same on every machine that builds the same catalog.
 """
 
 from __future__ import annotations
 
-import hashlib
 import zlib
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor
@@ -22,13 +24,14 @@ from sqlalchemy.engine import Engine
 from sqlalchemy.orm import Session
 
 from ccfg.kg import store
+from ccfg.kg.catalog.fingerprint import catalog_fingerprint, object_digest
 from ccfg.kg.catalog.plan import catalog_plan
-from ccfg.kg.store.db import session_scope
-from ccfg.kg.errors import CcfgError
-from ccfg.kg.mesh.labelled import LabelledMesh
-from ccfg.kg.ontology import Category, Ontology, default_ontology
-from ccfg.kg.mesh.sampling import sample_surface, save_samples
 from ccfg.kg.catalog.shapes import GENERATOR_VERSION, generate
+from ccfg.kg.errors import CcfgError
+from ccfg.kg.mesh.labelled import LabelledMesh, read_ply
+from ccfg.kg.mesh.sampling import sample_surface, save_samples
+from ccfg.kg.ontology import Category, Ontology, default_ontology
+from ccfg.kg.store.db import session_scope
 
 BUILD_META = "catalog_build"
 FINGERPRINT_META = "catalog_fingerprint"
@@ -57,6 +60,7 @@ class Made:
     sha256: str
     params: dict[str, Any]
     parts: list[tuple[str, int, int, float]]  # (part name, touch code, face count, area fraction)
+    content_sha256: str | None = None  # fingerprint.object_digest(key, mesh); None: not known (yet)
 
 
 def catalog_dir(home: Path) -> Path:
@@ -112,7 +116,7 @@ def make(task: Task, home: Path) -> Made:
     category = default_ontology().categories[task.category]
     rel, sha = write_object_files(home, task.key, g.mesh, category, task.seed)
     params = dict(g.params) | {"seed": task.seed, "generator_version": g.version}
-    return Made(task, rel, sha, params, part_rows(g.mesh, category))
+    return Made(task, rel, sha, params, part_rows(g.mesh, category), object_digest(task.key, g.mesh))
 
 
 def _make_star(args: tuple[Task, Path]) -> Made:
@@ -127,7 +131,8 @@ def insert_object(session: Session, made: Made, source: str = "catalog", units: 
     templates = {t.name: t for t in cat.part_templates}
     obj = store.Object(
         key=made.task.key, category_id=cat.id, source=source, split=made.task.split,
-        mesh_path=made.mesh_path, mesh_sha256=made.sha256, units=units, generator_params=made.params,
+        mesh_path=made.mesh_path, mesh_sha256=made.sha256, content_sha256=made.content_sha256, units=units,
+        generator_params=made.params,
     )
     obj.parts = [
         store.ObjectPart(part_template_id=templates[name].id, touch_code=code, face_count=n, area_fraction=frac)
@@ -182,7 +187,7 @@ def build_catalog(engine: Engine, home: Path, seed: int = 0, scale: float = 1.0,
         if progress:
             progress(n_done, len(tasks), made.task.key)
     with session_scope(engine) as s:
-        return update_fingerprint(s, params)
+        return update_fingerprint(s, params, home)
 
 
 def _run(tasks: list[Task], home: Path, workers: int) -> Iterable[Made]:
@@ -193,14 +198,26 @@ def _run(tasks: list[Task], home: Path, workers: int) -> Iterable[Made]:
         yield from pool.map(_make_star, [(t, home) for t in tasks], chunksize=2)
 
 
-def update_fingerprint(session: Session, params: dict[str, Any]) -> dict[str, Any]:
-    """Recompute the catalog fingerprint (sha256 over every catalog mesh) and store it in meta."""
+def update_fingerprint(session: Session, params: dict[str, Any], home: Path | None = None) -> dict[str, Any]:
+    """Recompute the catalog fingerprint from the content digests of the catalog objects (see
+    :mod:`ccfg.kg.catalog.fingerprint`) and store it in meta.
+
+    A catalog row without a digest (written before migration 0002) gets one from its mesh file under
+    ``home``; without ``home`` such a row is an error."""
     rows = session.execute(
-        sa.select(store.Object.key, store.Object.mesh_sha256).where(store.Object.source == "catalog")
-        .order_by(store.Object.key)
+        sa.select(store.Object.id, store.Object.key, store.Object.content_sha256, store.Object.mesh_path)
+        .where(store.Object.source == "catalog").order_by(store.Object.key)
     ).all()
-    digest = hashlib.sha256("".join(f"{k} {h}\n" for k, h in rows).encode()).hexdigest()
-    fp = params | {"objects": len(rows), "sha256": digest}
+    digests = []
+    for oid, key, digest, mesh_path in rows:
+        if digest is None:
+            if home is None:
+                raise CatalogError(f"catalog object {key} has no content digest: rebuild the fingerprint with "
+                                   "`ccfg catalog build` (it reads the meshes)")
+            digest = object_digest(key, read_ply(Path(home) / mesh_path))
+            session.execute(sa.update(store.Object).where(store.Object.id == oid).values(content_sha256=digest))
+        digests.append(digest)
+    fp = catalog_fingerprint(digests, params)
     if store.get_meta(session, FINGERPRINT_META) != fp:
         store.set_meta(session, FINGERPRINT_META, fp)
     return fp
@@ -218,7 +235,8 @@ def catalog_stats(session: Session) -> dict[str, Any]:
     for name, cat_split_, obj_split, n in rows:
         per.setdefault(name, {"train": 0, "test": 0})[obj_split] = n
         cat_split[name] = cat_split_
-    order = [c for c in default_ontology().categories if c in per] + sorted(set(per) - set(default_ontology().categories))
+    known = default_ontology().categories
+    order = [c for c in known if c in per] + sorted(set(per) - set(known))
     return {
         "objects": sum(sum(v.values()) for v in per.values()),
         "categories": len(per),

@@ -7,11 +7,12 @@ import pytest
 import sqlalchemy as sa
 
 from ccfg.kg import store
-from ccfg.kg.store import db
 from ccfg.kg.catalog.build import build_catalog, catalog_stats, plan_tasks, samples_path
+from ccfg.kg.catalog.fingerprint import catalog_fingerprint, object_digest
 from ccfg.kg.catalog.plan import NO_TEST_CATEGORIES
 from ccfg.kg.mesh.labelled import read_ply
 from ccfg.kg.ontology import default_ontology
+from ccfg.kg.store import db
 
 SCALE = 0.02  # 2 objects per (category, split): 170 objects
 
@@ -39,6 +40,9 @@ def test_counts_and_splits(built):
         if not onto.categories[name].seen:
             assert counts["train"] == 0, name  # unseen categories have test objects only
     assert calls[-1] == (n, n)
+    with db.session_scope(engine) as s:
+        digests = s.scalars(sa.select(store.Object.content_sha256)).all()
+    assert fp == catalog_fingerprint(digests, {"seed": 0, "scale": SCALE, "generator_version": 2})
 
 
 def test_rows_files_and_touch_codes(built):
@@ -50,6 +54,7 @@ def test_rows_files_and_touch_codes(built):
             cat = onto.categories[o.category.name]
             lm = read_ply(home / o.mesh_path, cat.part_names)
             assert lm.sha256() == o.mesh_sha256
+            assert o.content_sha256 == object_digest(o.key, lm)
             assert lm.mesh.is_watertight
             codes = {p.part_template.name: p.touch_code for p in o.parts}
             assert codes == {p.name: p.touch_code for p in cat.parts if p.name in lm.present_parts()}
