@@ -6,10 +6,10 @@ import sqlalchemy as sa
 import trimesh
 
 from ccfg.kg import store
-from ccfg.kg.store import db
 from ccfg.kg.catalog.build import CatalogError
 from ccfg.kg.catalog.io import export_dir, face_labels_from_vertices, import_dir
 from ccfg.kg.ontology import default_ontology
+from ccfg.kg.store import db
 
 
 def _hammer_mesh(scale=1.0):

@@ -13,8 +13,8 @@ import time
 import numpy as np
 import pytest
 
-from ccfg.kg.ontology import default_ontology
 from ccfg.kg.catalog.shapes import generate, part_areas, registered
+from ccfg.kg.ontology import default_ontology
 
 CATEGORIES = [
     # containers.py
