@@ -692,7 +692,7 @@ categories:
 ycb:
   006_mustard_bottle.ply: {category: bottle, note: "squeeze bottle with a flip cap"}
   019_pitcher_base.ply: {category: pitcher, note: "handled jug, lid removed"}
-  021_bleach_cleanser.ply: {category: detergent_bottle, note: "bottle without a moulded handle"}
+  021_bleach_cleanser.ply: {category: bottle, note: "squeeze bottle without a moulded handle"}
   022_windex_bottle.ply: {category: trigger_sprayer}
   024_bowl.ply: {category: null, note: "new: bowl; nearest shape group open_vessel"}
   025_mug.ply: {category: mug}

@@ -68,8 +68,8 @@ scans:
     caveat: "the scan closes the jug's open top with a surface; it is labelled body"
 
   021_bleach_cleanser:
-    category: detergent_bottle
-    note: "bottle without a moulded handle"
+    category: bottle
+    note: "squeeze bottle without a moulded handle: held round its body like a bottle"
     frame: {kind: table, x_toward: [1, 0, 0]}  # x across the wide side of the flattened body
     default: body
     rules:
@@ -78,10 +78,9 @@ scans:
           dispensing cap: the 28-31 mm cylinder above z = 229 mm, where the shoulder (still 42 mm across
           at 225-230 mm) has closed onto it
         box: {z: [0.229, null]}
-    absent:
-      handle: >-
-        the scan is a closed, handle-free body tapering to a narrower upper part under the cap; nothing
-        is labelled handle, and no part of this scan carries a touch code (the hand would wrap the body)
+    caveat: >-
+      mapped to bottle, not detergent_bottle: the scan is a closed, handle-free body tapering to a
+      narrower upper part under the cap, so the hand wraps the body as it does a bottle's
 
   022_windex_bottle:
     category: trigger_sprayer

@@ -135,10 +135,11 @@ def test_every_required_part_is_there_with_enough_surface(scans: list[ycb.Labell
         assert sum(frac.values()) == pytest.approx(1.0)
 
 
-def test_only_the_bleach_bottle_lacks_a_required_part() -> None:
-    """The one required part no scan has: the detergent bottle's moulded handle."""
+def test_no_scan_lacks_a_required_part() -> None:
+    """Every mapped scan has every required part of its category (the handle-free bleach bottle is a
+    bottle, not a detergent bottle)."""
     declared = {n: sorted(s.get("absent") or {}) for n, s in ycb.scan_specs().items() if s.get("absent")}
-    assert declared == {"021_bleach_cleanser": ["handle"]}
+    assert declared == {}
 
 
 def test_every_rule_claims_some_faces(scans: list[ycb.LabelledScan]) -> None:
