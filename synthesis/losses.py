@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import weakref
 from dataclasses import asdict, dataclass
+from typing import Literal, overload
 
 import torch
 from torch import Tensor
@@ -278,6 +279,18 @@ class GraspEnergy:
         self.pair_radius = layout.radius[self.pairs].sum(-1)
         self._arange_p = torch.arange(p)
         self.last_terms: dict[str, Tensor] = {}
+
+    @overload
+    def evaluate(self, world: Tensor, hand_terms: bool = ..., need_grad: Literal[True] = ...
+                 ) -> tuple[dict[str, Tensor], Tensor]: ...
+
+    @overload
+    def evaluate(self, world: Tensor, hand_terms: bool = ..., *, need_grad: Literal[False]
+                 ) -> tuple[dict[str, Tensor], None]: ...
+
+    @overload
+    def evaluate(self, world: Tensor, hand_terms: bool = ..., need_grad: bool = ...
+                 ) -> tuple[dict[str, Tensor], Tensor | None]: ...
 
     def evaluate(self, world: Tensor, hand_terms: bool = True, need_grad: bool = True
                  ) -> tuple[dict[str, Tensor], Tensor | None]:

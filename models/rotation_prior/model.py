@@ -207,6 +207,8 @@ class RotationPrior(nn.Module):
     returns logits ``(B, 24)``; ``softmax`` over the last axis is the candidate distribution.
     """
 
+    rotations: torch.Tensor  # buffer, registered in __init__ (declared here for the type checker)
+
     def __init__(self, config: RotationPriorConfig | None = None) -> None:
         super().__init__()
         self.config = config or RotationPriorConfig()

@@ -37,6 +37,7 @@ from __future__ import annotations
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
+from typing import overload
 
 import numpy as np
 import torch
@@ -175,14 +176,33 @@ def hinge_bases(offset: np.ndarray, axis: np.ndarray, anchor: np.ndarray) -> np.
     return np.stack([offset @ e for e in (e0, e1, e2)])
 
 
+@overload
+def pose_matrix(translation: Tensor, rotation: OptTensor) -> Tensor: ...
+
+
+@overload
+def pose_matrix(translation: None, rotation: Tensor) -> Tensor: ...
+
+
+@overload
+def pose_matrix(translation: None, rotation: None) -> None: ...
+
+
+@overload
+def pose_matrix(translation: OptTensor, rotation: OptTensor) -> OptTensor: ...
+
+
 def pose_matrix(translation: OptTensor, rotation: OptTensor) -> OptTensor:
     """``[B, 4, 4]`` transform from ``translation [B, 3]`` and ``rotation [B, 3, 3]`` or 6-D ``[B, 6]``.
 
     Either may be ``None`` (zero / identity); both ``None`` gives ``None`` (the identity, skipped).
     """
-    if translation is None and rotation is None:
+    if translation is not None:
+        ref = translation
+    elif rotation is not None:
+        ref = rotation
+    else:
         return None
-    ref = translation if translation is not None else rotation
     batch = ref.shape[0]
     if rotation is None:
         rotation = torch.eye(3, dtype=ref.dtype, device=ref.device).expand(batch, 3, 3)
@@ -207,6 +227,15 @@ class ForwardKinematics(torch.nn.Module):
         max_threads: torch threads inside the analytic forward and backward (see
             :func:`limit_threads`); ``None`` keeps torch's setting (large batches on many cores).
     """
+
+    # buffers, registered in __init__ (declared here for the type checker; ``_parents{d}`` are looked up by name)
+    _joint_of: Tensor
+    _bases: Tensor
+    _to_depth_order: Tensor
+    _descendants: Tensor
+    _hinges: Tensor
+    _vee: Tensor
+    _joint_slot: Tensor
 
     def __init__(self, tree: KinematicTree, dtype: torch.dtype = torch.float32, max_threads: int | None = 1) -> None:
         super().__init__()

@@ -22,6 +22,7 @@ import importlib.util
 import re
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal, overload
 
 import numpy as np
 import torch
@@ -232,6 +233,7 @@ class _Geom:
             return 8 * (s[0] * s[1] + s[1] * s[2] + s[0] * s[2])
         import trimesh
 
+        assert self.mesh is not None  # GEOM_MESH geoms carry their mesh
         return float(trimesh.Trimesh(*self.mesh, process=False).area)
 
     def sample(self, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -239,6 +241,7 @@ class _Geom:
         if self.gtype == GEOM_MESH:
             import trimesh
 
+            assert self.mesh is not None  # GEOM_MESH geoms carry their mesh
             mesh = trimesh.Trimesh(*self.mesh, process=False)
             points, faces = trimesh.sample.sample_surface(mesh, n, seed=rng)
             points, normal = np.asarray(points), mesh.face_normals[faces]
@@ -299,13 +302,14 @@ def sample_link_surface(
     rng = np.random.default_rng(seed)
     areas = np.array([g.area() for g in geoms])
     counts = np.maximum(1, np.round(n_dense * areas / areas.sum()).astype(int))
-    points, normals = [], []
+    point_parts: list[np.ndarray] = []
+    normal_parts: list[np.ndarray] = []
     for i, (geom, count) in enumerate(zip(geoms, counts)):
         p, nrm = geom.sample(int(count), rng)
         outside = np.all([other.sdf(p) > 1e-7 for j, other in enumerate(geoms) if j != i], axis=0)
-        points.append(p[outside] if len(geoms) > 1 else p)
-        normals.append(nrm[outside] if len(geoms) > 1 else nrm)
-    points, normals = np.concatenate(points), np.concatenate(normals)
+        point_parts.append(p[outside] if len(geoms) > 1 else p)
+        normal_parts.append(nrm[outside] if len(geoms) > 1 else nrm)
+    points, normals = np.concatenate(point_parts), np.concatenate(normal_parts)
     keep = _farthest_points(points, n)
     return points[keep], normals[keep]
 
@@ -336,6 +340,36 @@ class ShadowHand(torch.nn.Module):
             neighbours (parent/child once geom-less links are skipped), not touching at zero joints.
         tip_points_local ``[5, 3]``, tip_link_index ``[5]``: fingertip sites in FINGERS order.
     """
+
+    # buffers, registered in __init__ and the _init_* helpers (declared here for the type checker)
+    lower: Tensor
+    upper: Tensor
+    touch_link_index: Tensor
+    _c_follower: Tensor
+    _c_driver: Tensor
+    _c_coef_follower: Tensor
+    _c_coef_driver: Tensor
+    _c_lower: Tensor
+    _c_upper: Tensor
+    free_joint_index: Tensor
+    _c_driver_free: Tensor
+    _expand_order: Tensor
+    free_lower: Tensor
+    free_upper: Tensor
+    _act_joint: Tensor
+    _act_follower: Tensor
+    _act_gear: Tensor
+    _act_lower: Tensor
+    _act_upper: Tensor
+    surface_points_local: Tensor
+    surface_normals_local: Tensor
+    _surface_h: Tensor
+    sphere_centres_local: Tensor
+    sphere_radii: Tensor
+    sphere_link: Tensor
+    self_collision_pairs: Tensor
+    tip_points_local: Tensor
+    tip_link_index: Tensor
 
     def __init__(self, n_surface_points: int = N_SURFACE_POINTS, dtype: torch.dtype = torch.float32, model=None,
                  max_threads: int | None = 1) -> None:
@@ -420,7 +454,9 @@ class ShadowHand(torch.nn.Module):
         for k, n in enumerate(self.link_names):
             for g in geoms[n]:
                 c, r = g.spheres()
-                centres.append(c), radii.append(r), owner.append(np.full(len(r), k))
+                centres.append(c)
+                radii.append(r)
+                owner.append(np.full(len(r), k))
         self.register_buffer("sphere_centres_local", as_t(np.concatenate(centres)), persistent=False)
         self.register_buffer("sphere_radii", as_t(np.concatenate(radii)), persistent=False)
         self.register_buffer("sphere_link", torch.as_tensor(np.concatenate(owner)), persistent=False)
@@ -473,6 +509,21 @@ class ShadowHand(torch.nn.Module):
     ) -> Tensor:
         """World transforms ``[B, K, 4, 4]`` of the links with indices ``links [K]``."""
         return self.fk(q, translation, rotation, links=links)
+
+    @overload
+    def surface_points(
+        self, q: Tensor, translation: OptTensor = ..., rotation: OptTensor = ..., with_normals: Literal[False] = ...
+    ) -> Tensor: ...
+
+    @overload
+    def surface_points(
+        self, q: Tensor, translation: OptTensor = ..., rotation: OptTensor = ..., *, with_normals: Literal[True]
+    ) -> tuple[Tensor, Tensor]: ...
+
+    @overload
+    def surface_points(
+        self, q: Tensor, translation: OptTensor = ..., rotation: OptTensor = ..., with_normals: bool = ...
+    ) -> Tensor | tuple[Tensor, Tensor]: ...
 
     def surface_points(
         self, q: Tensor, translation: OptTensor = None, rotation: OptTensor = None, with_normals: bool = False
@@ -574,10 +625,10 @@ class ShadowHand(torch.nn.Module):
 
     def to_qpos(self, q: Tensor, wrist: OptTensor = None) -> np.ndarray:
         """MuJoCo ``qpos [B, nq]`` of the full MJCF (wrist joints default zero)."""
-        q = q.detach().cpu().double().numpy()
-        out = np.zeros((q.shape[0], self._nq))
+        q_np = q.detach().cpu().double().numpy()
+        out = np.zeros((q_np.shape[0], self._nq))
         for k, name in enumerate(self.joint_names):
-            out[:, self._qpos_adr[name]] = q[:, k]
+            out[:, self._qpos_adr[name]] = q_np[:, k]
         if wrist is not None:
             for k, name in enumerate(self.wrist_joint_names):
                 out[:, self._qpos_adr[name]] = wrist.detach().cpu().double().numpy()[:, k]
