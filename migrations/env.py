@@ -7,6 +7,8 @@ migrations/alembic.ini ...``) it connects to ``CCFG_DATABASE_URL`` (the settings
 
 from __future__ import annotations
 
+from typing import Any
+
 from alembic import context
 from sqlalchemy import pool
 from sqlalchemy.engine import Connection
@@ -23,7 +25,7 @@ def _url() -> str:
     return config.attributes.get("url") or config.get_main_option("sqlalchemy.url") or get_settings().database_url
 
 
-def _configure(**kwargs: object) -> None:
+def _configure(**kwargs: Any) -> None:
     context.configure(
         target_metadata=target_metadata,
         render_as_batch=True,  # SQLite needs batch mode for ALTER; harmless elsewhere

@@ -363,11 +363,12 @@ class NearestField:
         if cell is None:
             cell = float(np.clip(obj.thickness / 1.5, GRID_CELL_MIN_M, GRID_CELL_MAX_M))
             cell = max(cell, float((np.prod(size) / GRID_MAX_CELLS) ** (1 / 3)))
-        dims = tuple(int(np.ceil(s / cell)) + 1 for s in size)
+        nx, ny, nz = (int(np.ceil(s / cell)) + 1 for s in size)
+        dims = (nx, ny, nz)
         axes = [lo[k] + cell * np.arange(dims[k]) for k in range(3)]
         nodes = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
-        attract, repel = obj.masks(exclusion)
-        attract, repel = attract.numpy(), repel.numpy()
+        attract_t, repel_t = obj.masks(exclusion)
+        attract, repel = attract_t.numpy(), repel_t.numpy()
         subsets, names = [np.ones(len(pts), bool)], ["all"]
         channel_of: dict[bytes, int] = {subsets[0].tobytes(): 0}
         a_ch, r_ch = np.full(N_LINKS, -1), np.full(N_LINKS, -1)

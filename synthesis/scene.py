@@ -28,7 +28,7 @@ import os
 import shutil
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 import trimesh
@@ -130,6 +130,7 @@ def grasp_pieces(
     obj = pieces_from_labelled(object_lm, codes)
     for pc in obj:
         pc.name = f"{OBJECT_PREFIX}{pc.name}"
+    colours: Mapping[str, Sequence[float]]
     if highlight is True:
         colours = touch_highlight(codes)
     elif highlight is False or highlight is None:
@@ -233,7 +234,7 @@ def export_grasp_glb(
 
 def load_glb_nodes(path: str | os.PathLike[str]) -> list[str]:
     """Names of the geometry nodes of a GLB (for checks), sorted."""
-    scene = trimesh.load(str(path), force="scene")
+    scene = cast(trimesh.Scene, trimesh.load(str(path), force="scene"))  # annotated as any Geometry
     return sorted(scene.graph.nodes_geometry)
 
 

@@ -342,7 +342,8 @@ def _grasp(hand, obj: ObjectModel, opt: GraspOptimizer, res, ev, b: int, grasp_t
     with torch.no_grad():
         act = hand.actuator_targets(q)[0].tolist()
         act_real = hand.actuator_targets(q, real=True)[0].tolist()
-    return Grasp(
+    # validated from plain data: the poses, link distances and rotation candidate are given as dicts
+    return Grasp.model_validate(dict(
         schema_version=SCHEMA_VERSION, grasp_type=grasp_type, seed=int(seed), rank=0,
         success=bool(ev.success[b]), reason="; ".join(reasons) or None,
         joint_names=list(hand.joint_names), joint_positions=[float(v) for v in res.q[b].double()],
@@ -359,4 +360,4 @@ def _grasp(hand, obj: ObjectModel, opt: GraspOptimizer, res, ev, b: int, grasp_t
         rotation_candidate={"index": k, "description": describe_candidate(k), "source": source,
                             "score": float(score[k])},
         timings={},
-    )
+    ))

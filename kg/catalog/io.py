@@ -16,7 +16,7 @@ import json
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import sqlalchemy as sa
@@ -56,7 +56,8 @@ def _load_mesh(path: Path) -> trimesh.Trimesh:
     if path.suffix == ".ply":
         return read_ply(path).mesh  # keeps the file's face order, which the labels refer to
     try:
-        mesh = trimesh.load(path, force="mesh", process=False)
+        # load() is annotated as returning any Geometry; force="mesh" gives a mesh
+        mesh = cast(trimesh.Trimesh, trimesh.load(path, force="mesh", process=False))
     except Exception as exc:  # noqa: BLE001 - trimesh raises many types for bad files
         raise CatalogError(f"{path.name}: cannot read mesh ({exc})") from exc
     return mesh

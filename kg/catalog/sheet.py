@@ -28,7 +28,7 @@ def _pick(engine: Engine, category: str | None, limit: int) -> list[tuple[str, s
                 if row[1] not in seen:
                     seen.add(row[1])
                     rows.append(row)
-    return [tuple(r) for r in rows]
+    return [(key, cat, split, mesh) for key, cat, split, mesh in rows]
 
 
 def render_sheet(engine: Engine, home: Path, out: Path, category: str | None = None, limit: int = 24,

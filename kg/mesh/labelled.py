@@ -210,6 +210,7 @@ def read_ply_bytes(data: bytes, part_names: list[str] | None = None, require_lab
             pos += need
             if lists and el["count"] and not (rec["__n"] == k).all():
                 raise PlyError("only PLY files whose faces all have the same vertex count are supported")
+            assert dt.names is not None  # a structured dtype
             values[el["name"]] = {n: rec[n] for n in dt.names if n != "__n"}
     if "vertex" not in values or "face" not in values:
         raise PlyError("PLY needs vertex and face elements")

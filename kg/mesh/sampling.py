@@ -96,7 +96,8 @@ def save_samples(path: Path, samples: dict[str, np.ndarray]) -> None:
     """Write a sample cache ``.npz`` atomically (a temp file renamed into place)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp.npz")
-    np.savez_compressed(tmp, **samples)
+    # numpy's stubs check **kwargs against the allow_pickle: bool keyword too
+    np.savez_compressed(tmp, **samples)  # type: ignore[arg-type]
     tmp.replace(path)
 
 

@@ -333,10 +333,12 @@ def render(
     if width < 1 or height < 1 or supersample < 1:
         raise ValueError("width, height and supersample must be positive")
     az0, el0 = VIEWS[view] if view in VIEWS else (None, None)
-    if az0 is None and (azimuth is None or elevation is None):
+    az_deg = az0 if azimuth is None else azimuth
+    el_deg = el0 if elevation is None else elevation
+    if az_deg is None or el_deg is None:  # an unknown view without both angles
         raise ValueError(f"unknown view {view!r}; use one of {sorted(VIEWS)} or give azimuth and elevation")
-    az = np.radians(az0 if azimuth is None else azimuth)
-    el = np.radians(el0 if elevation is None else elevation)
+    az = np.radians(az_deg)
+    el = np.radians(el_deg)
     drawn = [pc for pc in pieces if len(pc.faces)]
     if not drawn:
         return np.full((height, width, 3), 255, dtype=np.uint8)

@@ -149,7 +149,7 @@ def load_labels(path: Path | str, grasp_types: tuple[str, ...] | list[str] | Non
         if not isinstance(key, str) or not key:
             raise bad("'key' must be a non-empty string")
         g = d.get("grasp_type")
-        if g not in grasp_types:
+        if not isinstance(g, str) or g not in grasp_types:
             raise bad(f"unknown grasp_type {g!r} (expected one of {', '.join(grasp_types)})")
         best = d.get("best")
         if isinstance(best, bool) or not isinstance(best, int) or not 0 <= best < N_CANDIDATES:

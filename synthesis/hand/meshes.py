@@ -27,6 +27,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from functools import lru_cache
+from typing import cast
 
 import numpy as np
 import torch
@@ -134,7 +135,10 @@ def link_local_meshes(source: str = "visual") -> dict[str, trimesh.Trimesh]:
     for b in range(model.nbody):
         parts = [m for g in np.flatnonzero(model.geom_bodyid == b) if (m := _geom_mesh(model, int(g), source))]
         if parts:
-            out[model.body(b).name] = trimesh.util.concatenate(parts) if len(parts) > 1 else parts[0]
+            # concatenate() is annotated as returning any Geometry; of meshes it is a mesh
+            out[model.body(b).name] = (
+                cast(trimesh.Trimesh, trimesh.util.concatenate(parts)) if len(parts) > 1 else parts[0]
+            )
     palm = model.body(ROOT_BODY)
     if WRIST_LINK in out:  # wrist frame -> palm frame: inverse of the palm's pose in the wrist
         palm_in_wrist = homogeneous(quat_wxyz_to_matrix(palm.quat), np.asarray(palm.pos, dtype=np.float64))

@@ -131,11 +131,11 @@ def _link(robot: ET.Element, model, b: int, anchor: np.ndarray, mesh_files: dict
     ixx, iyy, izz = model.body_inertia[b]
     ET.SubElement(inertial, "inertia", ixx=_fmt(ixx), iyy=_fmt(iyy), izz=_fmt(izz), ixy="0", ixz="0", iyz="0")
     for g in np.flatnonzero(model.geom_bodyid == b):
-        roles = (("visual", model.geom_group[g] in VISUAL_GROUPS), ("collision", _is_collision(model, g)))
+        roles = (("visual", model.geom_group[g] in VISUAL_GROUPS), ("collision", _is_collision(model, int(g))))
         for kind in (k for k, on in roles if on):
             element = ET.SubElement(link, kind, name=f"{model.geom(g).name}_{kind}")
             _origin(element, model.geom_pos[g] - anchor, model.geom_quat[g])
-            _geometry(element, model, g, mesh_files)
+            _geometry(element, model, int(g), mesh_files)
             if kind == "visual":
                 material = ET.SubElement(element, "material", name=f"{model.geom(g).name}_rgba")
                 ET.SubElement(material, "color", rgba=_fmt(model.geom_rgba[g]))
