@@ -1,0 +1,146 @@
+"""What the OpenAPI document says about errors and binary answers, in one place.
+
+Every route lists its error answers through :func:`problems` (RFC 9457 problem documents, media type
+``application/problem+json``, schema :class:`ProblemDetail`) and its binary answers through
+:func:`binary`, so the document is complete without repeating the same dictionaries in each route.
+"""
+
+from __future__ import annotations
+
+from http import HTTPStatus
+from typing import Any
+
+from fastapi import FastAPI
+from fastapi.openapi.utils import get_openapi
+from pydantic import BaseModel, ConfigDict, Field
+
+from ccfg.service.problems import PROBLEM_JSON
+
+
+class ProblemDetail(BaseModel):
+    """An RFC 9457 problem document; extension members (``errors``, ``retry_after_s`` ...) may follow."""
+
+    model_config = ConfigDict(extra="allow")
+
+    type: str = Field("about:blank", description="a URI reference naming the problem type, e.g. /problems/not-found")
+    title: str = Field(description="the HTTP status phrase")
+    status: int = Field(description="the HTTP status code")
+    detail: str = Field(description="what went wrong in this occurrence")
+    instance: str | None = Field(None, description="the request path")
+
+
+PROBLEM_REF = "#/components/schemas/ProblemDetail"
+
+#: What each error status means across the API (the route-specific text goes in ``detail``).
+MEANINGS = {
+    400: "the request cannot be read (e.g. a malformed upload or JSON body)",
+    401: "no admin API key given (X-API-Key or Authorization: Bearer)",
+    403: "the admin API key is not valid",
+    404: "no such resource",
+    406: "none of the accepted media types can be produced",
+    409: "conflicts with what is stored (duplicate object, link or category)",
+    413: "upload too large: bytes, faces or points over the configured limits",
+    415: "unsupported content type or mesh format",
+    422: "the input is well formed but not valid (validation errors, bad labels, implausible size)",
+    503: "not ready (model not loaded, store unreachable) or the queue is full (see Retry-After)",
+    504: "the answer took longer than the request time-out; submit long work as a job",
+}
+
+
+def problems(*codes: int) -> dict[int | str, dict[str, Any]]:
+    """OpenAPI ``responses`` entries for the error ``codes``, each a problem document."""
+    out: dict[int | str, dict[str, Any]] = {}
+    for code in codes:
+        entry: dict[str, Any] = {
+            "description": f"{HTTPStatus(code).phrase}: {MEANINGS.get(code, '')}".rstrip(": "),
+            "content": {PROBLEM_JSON: {"schema": {"$ref": PROBLEM_REF}}},
+        }
+        if code == 503:
+            entry["headers"] = {"Retry-After": {"description": "seconds to wait before retrying (full queue)",
+                                                "schema": {"type": "integer"}}}
+        if code == 401:
+            entry["headers"] = {"WWW-Authenticate": {"description": "the schemes accepted",
+                                                     "schema": {"type": "string"}}}
+        out[code] = entry
+    return out
+
+
+def binary(media_types: dict[str, str], description: str) -> dict[int | str, dict[str, Any]]:
+    """An OpenAPI ``200`` entry for a binary answer in one of ``media_types`` (media type -> what it is)."""
+    return {200: {"description": description + " (" + "; ".join(f"{m}: {w}" for m, w in media_types.items()) + ")",
+                  "content": {m: {"schema": {"type": "string", "format": "binary"}} for m in media_types}}}
+
+
+def merge(*parts: dict[int | str, dict[str, Any]]) -> dict[int | str, dict[str, Any]]:
+    """Several ``responses`` dictionaries in one."""
+    out: dict[int | str, dict[str, Any]] = {}
+    for p in parts:
+        out.update(p)
+    return out
+
+
+#: Request-body models named in ``openapi_extra`` (see :func:`body`): registered as components at build time.
+REQUEST_MODELS: dict[str, type[BaseModel]] = {}
+
+
+def _ref(name: str) -> dict[str, str]:
+    return {"$ref": f"#/components/schemas/{name}"}
+
+
+def body(json_model: type[BaseModel] | None = None, form: dict[str, Any] | None = None,
+         required_form: tuple[str, ...] = ()) -> dict[str, Any]:
+    """``openapi_extra`` of a route that reads its body itself: a JSON model and/or multipart form fields.
+
+    ``form`` maps field name -> JSON schema (``{"type": "string", "format": "binary"}`` for a file).
+    """
+    content: dict[str, Any] = {}
+    if json_model is not None:
+        REQUEST_MODELS[json_model.__name__] = json_model
+        content["application/json"] = {"schema": _ref(json_model.__name__)}
+    if form is not None:
+        content["multipart/form-data"] = {"schema": {"type": "object", "properties": form,
+                                                     "required": list(required_form)}}
+    return {"requestBody": {"required": True, "content": content}}
+
+
+def json_answer(name: str, description: str, status: int = 200) -> dict[int | str, dict[str, Any]]:
+    """A ``responses`` entry whose JSON schema is the component ``name`` (registered lazily)."""
+    return {status: {"description": description, "content": {"application/json": {"schema": _ref(name)}}}}
+
+
+def _register(schemas: dict[str, Any], models: list[type[BaseModel]]) -> None:
+    for model in models:
+        schema = model.model_json_schema(ref_template="#/components/schemas/{model}")
+        schemas.update(schema.pop("$defs", {}))
+        schemas[model.__name__] = schema
+
+
+def install(app: FastAPI) -> None:
+    """Make ``app.openapi()`` name :class:`ProblemDetail` and give every 422 as a problem document.
+
+    FastAPI documents request-validation errors as its own ``HTTPValidationError`` JSON; this API
+    answers them (``ccfg.service.problems``) as ``application/problem+json`` with an ``errors`` list, so
+    the document says that instead.
+    """
+
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema:
+            return app.openapi_schema
+        doc = get_openapi(title=app.title, version=app.version, summary=app.summary, description=app.description,
+                          routes=app.routes, tags=app.openapi_tags)
+        schemas = doc.setdefault("components", {}).setdefault("schemas", {})
+        from ccfg.service.grasp_schema import MODELS  # imports torch: only when the document is built
+
+        _register(schemas, [ProblemDetail, *REQUEST_MODELS.values(), *MODELS])
+        schemas.pop("HTTPValidationError", None)
+        schemas.pop("ValidationError", None)
+        for path in doc.get("paths", {}).values():
+            for op in path.values():
+                responses = op.get("responses", {})
+                if "422" in responses:
+                    responses["422"] = {"description": f"Unprocessable Content: {MEANINGS[422]}",
+                                        "content": {PROBLEM_JSON: {"schema": {"$ref": PROBLEM_REF}}}}
+        app.openapi_schema = doc
+        return doc
+
+    app.openapi = openapi  # type: ignore[method-assign]
