@@ -1,16 +1,19 @@
-"""Typed FastAPI dependencies: settings, the store engine, a session per request."""
+"""Typed FastAPI dependencies: settings, the store engine, a session per request, the stored ontology,
+the worker backend and the admin key check."""
 
 from __future__ import annotations
 
 from collections.abc import Iterator
-from typing import Annotated
+from typing import Annotated, Any
 
-from fastapi import Depends, Request
+from fastapi import Depends, Header, Request
 from sqlalchemy.engine import Engine
 from sqlalchemy.orm import Session
 
+from ccfg.kg.ontology import Ontology
 from ccfg.kg.settings import Settings
 from ccfg.kg.store.db import session_scope
+from ccfg.service.problems import Problem
 
 
 def get_settings_dep(request: Request) -> Settings:
@@ -28,3 +31,39 @@ def get_session(engine: Annotated[Engine, Depends(get_engine)]) -> Iterator[Sess
 
 SettingsDep = Annotated[Settings, Depends(get_settings_dep)]
 SessionDep = Annotated[Session, Depends(get_session)]
+
+
+def get_ontology(request: Request, session: SessionDep) -> Ontology:
+    """The ontology as stored (the packaged file's categories and those made through the API)."""
+    return request.app.state.ontology.get(session)
+
+
+def get_worker(request: Request) -> Any:
+    """The worker backend (:mod:`ccfg.service.worker`)."""
+    return request.app.state.worker
+
+
+OntologyDep = Annotated[Ontology, Depends(get_ontology)]
+WorkerDep = Annotated[Any, Depends(get_worker)]
+
+
+def require_admin(
+    settings: SettingsDep,
+    x_api_key: Annotated[str | None, Header(description="admin API key")] = None,
+    authorization: Annotated[str | None, Header(description="Bearer <admin API key>")] = None,
+) -> None:
+    """Refuse the request unless it carries an admin key (401 without one, 403 with a wrong one)."""
+    from ccfg.service.security import configured_keys, key_from_headers, key_matches
+
+    given = key_from_headers(x_api_key, authorization)
+    challenge = {"WWW-Authenticate": 'Bearer realm="ccfg admin", ApiKey header="X-API-Key"'}
+    if given is None:
+        raise Problem(401, "admin calls need an API key: X-API-Key: KEY or Authorization: Bearer KEY",
+                      "/problems/unauthorized", headers=challenge)
+    keys = configured_keys(settings)
+    if not keys or not key_matches(given, keys):
+        raise Problem(403, "the API key is not valid" + ("" if keys else " (no admin key is configured)"),
+                      "/problems/forbidden")
+
+
+AdminDep = Depends(require_admin)

@@ -22,21 +22,24 @@ class Problem(Exception):
         status: HTTP status code.
         detail: human-readable explanation specific to this occurrence.
         type_: a URI reference naming the problem type (relative: ``/problems/<slug>``).
+        headers: response headers (e.g. ``Retry-After``, ``WWW-Authenticate``).
         extra: extension members added to the body.
     """
 
-    def __init__(self, status: int, detail: str, type_: str = "about:blank", **extra: Any) -> None:
+    def __init__(self, status: int, detail: str, type_: str = "about:blank", headers: dict[str, str] | None = None,
+                 **extra: Any) -> None:
         super().__init__(detail)
         self.status, self.detail, self.type, self.extra = status, detail, type_, extra
+        self.headers = headers or {}
 
 
 def problem_response(status: int, detail: str, type_: str = "about:blank", instance: str | None = None,
-                     **extra: Any) -> JSONResponse:
+                     headers: dict[str, str] | None = None, **extra: Any) -> JSONResponse:
     body = {"type": type_, "title": HTTPStatus(status).phrase, "status": status, "detail": detail}
     if instance:
         body["instance"] = instance
     body.update(extra)
-    return JSONResponse(body, status_code=status, media_type=PROBLEM_JSON)
+    return JSONResponse(body, status_code=status, media_type=PROBLEM_JSON, headers=headers)
 
 
 def install(app: FastAPI) -> None:
@@ -44,7 +47,7 @@ def install(app: FastAPI) -> None:
 
     @app.exception_handler(Problem)
     async def _problem(request: Request, exc: Problem) -> JSONResponse:
-        return problem_response(exc.status, exc.detail, exc.type, request.url.path, **exc.extra)
+        return problem_response(exc.status, exc.detail, exc.type, request.url.path, exc.headers, **exc.extra)
 
     @app.exception_handler(CcfgError)
     async def _ccfg(request: Request, exc: CcfgError) -> JSONResponse:
@@ -52,7 +55,8 @@ def install(app: FastAPI) -> None:
 
     @app.exception_handler(StarletteHTTPException)
     async def _http(request: Request, exc: StarletteHTTPException) -> JSONResponse:
-        return problem_response(exc.status_code, str(exc.detail), instance=request.url.path)
+        return problem_response(exc.status_code, str(exc.detail), instance=request.url.path,
+                                headers=dict(exc.headers or {}))
 
     @app.exception_handler(RequestValidationError)
     async def _validation(request: Request, exc: RequestValidationError) -> JSONResponse:
