@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import mujoco
 import numpy as np
 import pytest
@@ -151,18 +149,15 @@ def test_fixed_links_and_anchors():
     np.testing.assert_allclose(fast, slow, atol=1e-12)
 
 
-def test_step_cost_regression_guard():
-    """Coarse guard only (shared CPUs): FK + backward of all surface points well under 5 ms at batch 8.
-
-    Runs with torch's default threads: the FK limits itself to one (measured ~0.6-0.8 ms here).
-    """
+def test_forward_pass_records_no_autograd_graph():
+    """What keeps a step cheap, checked structurally (speed itself is `ccfg bench fk`'s job): the surface
+    points come out of ONE analytic autograd node whose inputs are the leaves (joints, translation) and
+    the 6-D rotation's own analytic node, not a graph of per-link matmuls."""
     hand = ShadowHand(n_surface_points=64)
     q = hand.random_q(8).requires_grad_(True)
     t = torch.zeros(8, 3, requires_grad=True)
     r6 = matrix_to_rotation_6d(torch.eye(3).expand(8, 3, 3)).clone().requires_grad_(True)
-    for _ in range(5):
-        hand.surface_points(q, t, r6).square().sum().backward()
-    steps, t0 = 50, time.perf_counter()
-    for _ in range(steps):
-        hand.surface_points(q, t, r6).square().sum().backward()
-    assert (time.perf_counter() - t0) / steps < 5e-3
+    out = hand.surface_points(q, t, r6)
+    assert type(out.grad_fn).__name__ == "_AnalyticFKBackward"
+    inputs = [type(f).__name__ for f, _ in out.grad_fn.next_functions if f is not None]
+    assert sorted(inputs) == ["AccumulateGrad", "AccumulateGrad", "_Rotation6dBackward"]
