@@ -35,13 +35,9 @@ import trimesh
 
 from ccfg.kg.render.raster import Piece, touch_code_color
 from ccfg.kg.touch_code import HAND_PARTS, to_parts
+from ccfg.synthesis.hand.geometry import GEOM_BOX, GEOM_CAPSULE, GEOM_MESH, GEOM_SPHERE, MIN_GEOM_SIZE
 from ccfg.synthesis.hand.shadow_hand import (
     FINGER_PREFIX,
-    GEOM_BOX,
-    GEOM_CAPSULE,
-    GEOM_MESH,
-    GEOM_SPHERE,
-    MIN_GEOM_SIZE,
     ROOT_BODY,
     TOUCH_LINKS,
     ShadowHand,

@@ -33,11 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ccfg.synthesis.hand.geometry import GEOM_BOX, GEOM_CAPSULE, GEOM_MESH, GEOM_SPHERE
 from ccfg.synthesis.hand.shadow_hand import (
-    GEOM_BOX,
-    GEOM_CAPSULE,
-    GEOM_MESH,
-    GEOM_SPHERE,
     ROOT_BODY,
     TRN_JOINT,
     license_path,
