@@ -44,6 +44,7 @@ __all__ = [
     "KgChange",
     "Meta",
     "ModelCheckpoint",
+    "ObjectEmbedding",
     "current_version",
     "bump_version",
     "get_meta",
@@ -404,3 +405,27 @@ def set_meta(session: Session, key: str, value: Any) -> bool:
         return False
     session.flush()
     return True
+
+
+# ------------------------------------------------------------------------ cached model features
+
+
+class ObjectEmbedding(Base):
+    """Cached auto-encoder features of a stored object under one checkpoint (migration 0003).
+
+    ``z`` (geometry only) and ``z_prime`` (geometry with touch codes) are little-endian float32
+    vectors of ``dim`` values; ``label_sha256`` digests the per-point codes ``z_prime`` was encoded
+    from, so a relabelled object is re-encoded instead of served stale.
+    """
+
+    __tablename__ = "object_embeddings"
+    __table_args__ = (sa.UniqueConstraint("checkpoint_sha256", "object_id"), sa.CheckConstraint("dim > 0", name="dim"))
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    object_id: Mapped[int] = mapped_column(ForeignKey("objects.id", ondelete="CASCADE"), index=True)
+    checkpoint_sha256: Mapped[str] = mapped_column(sa.String(64))
+    label_sha256: Mapped[str] = mapped_column(sa.String(64))
+    dim: Mapped[int]
+    z: Mapped[bytes] = mapped_column(sa.LargeBinary)
+    z_prime: Mapped[bytes] = mapped_column(sa.LargeBinary)
+    created_at: Mapped[datetime] = _timestamp()
