@@ -2,16 +2,20 @@
 
 from __future__ import annotations
 
+import os
+from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
 import sqlalchemy as sa
+from PIL import Image
 from sqlalchemy.engine import Engine
 
 from ccfg.kg import store
 from ccfg.kg.catalog.build import CatalogError
-from ccfg.kg.mesh.labelled import read_ply
+from ccfg.kg.mesh.labelled import LabelledMesh, read_ply
 from ccfg.kg.ontology import default_ontology
-from ccfg.kg.render.raster import render_labelled_sheet
+from ccfg.kg.render.raster import contact_sheet, legend_for_codes, pieces_from_labelled, render
 from ccfg.kg.store.db import session_scope
 
 
@@ -50,3 +54,37 @@ def render_sheet(engine: Engine, home: Path, out: Path, category: str | None = N
     ncols = min(len(items), 6 if category else 9)
     render_labelled_sheet(items, out, ncols=ncols, tile=tile)
     return len(items)
+
+
+
+def render_labelled_sheet(
+    items: Sequence[tuple[LabelledMesh, Sequence[int], str]],
+    out_path: str | os.PathLike[str],
+    ncols: int,
+    tile: int = 256,
+    view: str = "iso",
+) -> Image.Image:
+    """Render labelled meshes coloured by touch code into a labelled PNG grid with a code legend.
+
+    Args:
+        items: ``(labelled mesh, one touch code per part, label)`` per tile.
+        out_path: PNG to write; parent folders are created.
+        ncols: tiles per row.
+        tile: tile size in pixels (square).
+        view: the camera view for every tile.
+
+    Returns:
+        The sheet that was written.
+    """
+    images, labels, codes = [], [], set()
+    for lm, part_codes, label in items:
+        pcs = pieces_from_labelled(lm, part_codes)
+        images.append(render(pcs, tile, tile, view))
+        labels.append(label)
+        present = {int(part_codes[k]) for k in np.unique(lm.face_part)}
+        codes |= present
+    sheet = contact_sheet(images, labels, ncols, legend_for_codes(sorted(codes)))
+    out = Path(out_path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    sheet.save(out, format="PNG")
+    return sheet

@@ -15,7 +15,7 @@ right), ``"side"`` looks along -x (camera on +x), ``"top"`` looks down -z (+x ri
 ``"iso"`` is azimuth -45 deg, elevation 30 deg (camera at +x, -y, +z). Azimuth is measured about +z
 from +x to the camera; elevation is the camera's angle above the xy plane.
 
-The colour helpers (:func:`touch_code_color`, :func:`describe_code`) and the picture layout
+The pieces (:mod:`.pieces`), the colour helpers (:func:`touch_code_color`, :func:`describe_code`) and the picture layout
 (:func:`contact_sheet`) live in :mod:`ccfg.kg.render.sheet` and are re-exported here.
 """
 
@@ -27,17 +27,14 @@ import sys
 import threading
 from collections import deque
 from collections.abc import Sequence
-from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import pybullet as p
-import trimesh
-from PIL import Image
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from ccfg.kg.mesh.labelled import LabelledMesh
+from ccfg.kg.render.glb import export_glb
+from ccfg.kg.render.pieces import Piece, pieces_from_labelled
 from ccfg.kg.render.sheet import (
     COMMON_CODES,
     GREY,
@@ -58,7 +55,6 @@ __all__ = [
     "legend_for_codes",
     "pieces_from_labelled",
     "render",
-    "render_labelled_sheet",
     "touch_code_color",
 ]
 
@@ -83,70 +79,6 @@ _SPECULAR = 0.06
 _KEY_WEIGHT = np.float32(0.80)  # key light share; the fill light gets the rest
 _OUTLINE_RGB = np.array([48.0, 48.0, 48.0], dtype=np.float32)
 _OUTLINE_ALPHA = np.float32(0.85)
-
-
-@dataclass
-class Piece:
-    """One uniformly coloured triangle mesh.
-
-    Attributes:
-        vertices: float array ``(N, 3)``, metres.
-        faces: int array ``(M, 3)``, counter-clockwise seen from outside.
-        rgba: colour ``(4,)`` in ``0..1`` (an RGB triple gets alpha 1).
-        name: optional name, used for GLB nodes.
-    """
-
-    vertices: np.ndarray
-    faces: np.ndarray
-    rgba: np.ndarray
-    name: str | None = None
-
-    def __post_init__(self) -> None:
-        self.vertices = np.asarray(self.vertices, dtype=np.float64).reshape(-1, 3)
-        self.faces = np.asarray(self.faces, dtype=np.int64).reshape(-1, 3)
-        rgba = np.asarray(self.rgba, dtype=np.float64).ravel()
-        if rgba.shape == (3,):
-            rgba = np.append(rgba, 1.0)
-        if rgba.shape != (4,) or not np.all((rgba >= 0.0) & (rgba <= 1.0)):
-            raise ValueError(f"rgba must be 3 or 4 floats in 0..1, got {self.rgba!r}")
-        self.rgba = rgba
-        if not np.all(np.isfinite(self.vertices)):
-            raise ValueError("vertices must be finite")
-        if len(self.faces) and (self.faces.min() < 0 or self.faces.max() >= len(self.vertices)):
-            raise ValueError("faces index outside vertices")
-
-    @classmethod
-    def from_trimesh(cls, mesh: trimesh.Trimesh, rgba: Sequence[float], name: str | None = None) -> Piece:
-        """A piece from a trimesh mesh (vertices in metres)."""
-        return cls(np.array(mesh.vertices), np.array(mesh.faces), np.asarray(rgba, dtype=float), name)
-
-
-def pieces_from_labelled(lm: LabelledMesh, part_codes: Sequence[int]) -> list[Piece]:
-    """One piece per part (parts without faces are left out), coloured by its touch code.
-
-    Args:
-        lm: the labelled mesh.
-        part_codes: one touch code per entry of ``lm.part_names``.
-
-    Returns:
-        Pieces named after the parts, in part order.
-    """
-    if len(part_codes) != len(lm.part_names):
-        raise ValueError(f"{len(part_codes)} codes for {len(lm.part_names)} parts")
-    verts = np.asarray(lm.mesh.vertices, dtype=np.float64)
-    faces = np.asarray(lm.mesh.faces, dtype=np.int64)
-    out: list[Piece] = []
-    for k, (name, code) in enumerate(zip(lm.part_names, part_codes)):
-        f = faces[lm.face_part == k]
-        if not len(f):
-            continue
-        used, inv = np.unique(f, return_inverse=True)
-        out.append(Piece(verts[used], inv.reshape(-1, 3), np.array(touch_code_color(int(code))), name))
-    return out
-
-
-# ----------------------------------------------------------------------------------------------
-# geometry preparation
 
 
 def _shading_mesh(v: np.ndarray, f: np.ndarray, crease_deg: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -418,89 +350,3 @@ def render(
     if supersample > 1:
         img = img.reshape(height, supersample, width, supersample, 3).mean(axis=(1, 3))
     return np.clip(np.rint(img), 0, 255).astype(np.uint8)
-
-
-# ----------------------------------------------------------------------------------------------
-# GLB export
-
-
-def export_glb(pieces: Sequence[Piece], path: str | os.PathLike[str], *, y_up: bool = False) -> Path:
-    """Write the pieces as a binary glTF scene, one named node per piece.
-
-    Each node gets a PBR material (``baseColorFactor`` = the piece's colour, not metallic,
-    double-sided; alpha blending when alpha < 1). Names default to ``piece_<i>`` and are made unique.
-
-    Args:
-        pieces: what to write (pieces without faces are left out).
-        path: output ``.glb`` file; parent folders are created.
-        y_up: rotate the z-up object frame to glTF's y-up convention (default: keep the frame).
-
-    Returns:
-        The path written.
-    """
-    from trimesh.visual.material import PBRMaterial
-    from trimesh.visual.texture import TextureVisuals
-
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    scene = trimesh.Scene()
-    seen: set[str] = set()
-    for i, pc in enumerate(pieces):
-        if not len(pc.faces):
-            continue
-        base = pc.name or f"piece_{i}"
-        name, k = base, 1
-        while name in seen:
-            name, k = f"{base}_{k}", k + 1
-        seen.add(name)
-        mat = PBRMaterial(
-            name=name,
-            baseColorFactor=[float(x) for x in pc.rgba],
-            metallicFactor=0.0,
-            roughnessFactor=0.7,
-            doubleSided=True,
-            alphaMode="BLEND" if pc.rgba[3] < 1.0 else "OPAQUE",
-        )
-        mesh = trimesh.Trimesh(pc.vertices, pc.faces, process=False, visual=TextureVisuals(material=mat))
-        if y_up:
-            mesh.apply_transform(trimesh.transformations.rotation_matrix(-np.pi / 2, [1, 0, 0]))
-        scene.add_geometry(mesh, node_name=name, geom_name=name)
-    path.write_bytes(scene.export(file_type="glb"))
-    return path
-
-
-# ----------------------------------------------------------------------------------------------
-# catalog convenience
-
-
-def render_labelled_sheet(
-    items: Sequence[tuple[LabelledMesh, Sequence[int], str]],
-    out_path: str | os.PathLike[str],
-    ncols: int,
-    tile: int = 256,
-    view: str = "iso",
-) -> Image.Image:
-    """Render labelled meshes coloured by touch code into a labelled PNG grid with a code legend.
-
-    Args:
-        items: ``(labelled mesh, one touch code per part, label)`` per tile.
-        out_path: PNG to write; parent folders are created.
-        ncols: tiles per row.
-        tile: tile size in pixels (square).
-        view: the camera view for every tile.
-
-    Returns:
-        The sheet that was written.
-    """
-    images, labels, codes = [], [], set()
-    for lm, part_codes, label in items:
-        pcs = pieces_from_labelled(lm, part_codes)
-        images.append(render(pcs, tile, tile, view))
-        labels.append(label)
-        present = {int(part_codes[k]) for k in np.unique(lm.face_part)}
-        codes |= present
-    sheet = contact_sheet(images, labels, ncols, legend_for_codes(sorted(codes)))
-    out = Path(out_path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    sheet.save(out, format="PNG")
-    return sheet

@@ -11,6 +11,7 @@ import pytest
 import trimesh
 from PIL import Image
 
+from ccfg.kg.catalog.sheet import render_labelled_sheet
 from ccfg.kg.mesh.labelled import LabelledMesh
 from ccfg.kg.render import raster as R
 from ccfg.kg.render.raster import (
@@ -23,7 +24,6 @@ from ccfg.kg.render.raster import (
     legend_for_codes,
     pieces_from_labelled,
     render,
-    render_labelled_sheet,
     touch_code_color,
 )
 from ccfg.kg.touch_code import from_parts, from_text
