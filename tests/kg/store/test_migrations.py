@@ -37,6 +37,7 @@ def test_store_has_the_designed_tables():
     assert STORE_TABLES == {
         "categories", "part_templates", "grasp_types", "similarity_groups", "memberships", "objects",
         "object_parts", "similarity_links", "kg_version", "kg_changes", "meta", "model_checkpoints",
+        "object_embeddings",  # migration 0003
     }
 
 
