@@ -219,6 +219,18 @@ def _rank_candidates(opt: GraspOptimizer, q_pre: torch.Tensor, obj: ObjectModel,
     return order, score, resolved.source
 
 
+def heuristic_order(obj: ObjectInput, touch_codes: PartCodes | None, grasp_type: str, *,
+                    frame: FrameChoice = "pca", units: str = "m", seed: int = 0,
+                    hand: ShadowHand | None = None) -> list[int]:
+    """The 24 candidate rotations best first by the geometric heuristic alone (no prior, no plane)."""
+    hand = default_hand() if hand is None else hand
+    model = object_model(obj, touch_codes, frame=frame, units=units, seed=seed)
+    opt = GraspOptimizer(hand, model, OptimizerConfig(), None)
+    order, _, _ = _rank_candidates(opt, _pregrasp(hand, grasp_type), model, grasp_type,
+                                   ResolvedPrior(None, "heuristic"), None)
+    return order
+
+
 def _pregrasp(hand: ShadowHand, grasp_type: str) -> torch.Tensor:
     from ccfg.synthesis.pregrasp import pregrasp_q
 

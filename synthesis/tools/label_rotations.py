@@ -5,10 +5,11 @@ axis-aligned candidate palm rotations (one batch); the candidate of the best gra
 first, then lowest energy) is the label. Each object becomes one JSON line::
 
     {"key", "category", "grasp_type", "best", "energies": [24, null where a run failed while another
-     succeeded], "success": [24 bools], "samples": "<sample cache .npz>", "seconds"}
+     succeeded], "success": [24 bools], "heuristic_order": [the 24 candidates best first by the
+     geometric heuristic synthesize() uses without a prior], "samples": "<sample cache .npz>", "seconds"}
 
 The file is appended to object by object, so an interrupted run resumes where it stopped; the
-trainer (``ccfg rotation-prior train``) reads it, so models/ never imports synthesis/.
+trainer (``ccfg train rotation-prior``) reads it, so models/ never imports synthesis/.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from pathlib import Path
 from ccfg.kg.catalog.build import first_objects, samples_path
 from ccfg.kg.settings import get_settings
 from ccfg.synthesis.inputs import from_store
+from ccfg.synthesis.synthesize import heuristic_order
 
 N_CANDIDATES = 24
 
@@ -58,9 +60,11 @@ def label_object(key: str, seed: int = 0, steps: int | None = None) -> dict:
         energies[k], success[k] = g.energy["total"], g.success
     if any(success):
         energies = [e if ok else None for e, ok in zip(energies, success)]
+    heuristic = heuristic_order(gi.mesh, gi.touch_codes, gi.grasp_type, frame=gi.frame, units=gi.units, seed=seed)
     return {
         "key": key, "category": gi.category, "grasp_type": gi.grasp_type,
         "best": grasps[0].rotation_candidate.index, "energies": energies, "success": success,
+        "heuristic_order": heuristic,
         "samples": str(samples_path(get_settings().home, key).resolve()),
         "seconds": round(time.perf_counter() - t0, 3),
     }
