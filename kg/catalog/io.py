@@ -25,6 +25,7 @@ from sqlalchemy.engine import Engine
 
 from ccfg.kg import store
 from ccfg.kg.catalog.build import CatalogError, Made, Task, existing_keys, insert_object, part_rows, write_object_files
+from ccfg.kg.catalog.fingerprint import object_digest
 from ccfg.kg.mesh.labelled import UNIT_SCALE, LabelledMesh, PlyError, read_ply
 from ccfg.kg.ontology import Category, default_ontology
 from ccfg.kg.store.db import session_scope
@@ -148,7 +149,7 @@ def import_dir(engine: Engine, home: Path, folder: Path, split: str = "train", s
             continue
         rel, sha = write_object_files(home, key, item.mesh, item.category, seed=0)
         made = Made(Task(key, item.category.name, split, 0), rel, sha, {"imported_from": item.name},
-                    part_rows(item.mesh, item.category))
+                    part_rows(item.mesh, item.category), object_digest(key, item.mesh))
         with session_scope(engine) as s:
             insert_object(s, made, source=source, units=item.units)
         keys.append(key)

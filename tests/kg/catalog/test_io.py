@@ -7,7 +7,9 @@ import trimesh
 
 from ccfg.kg import store
 from ccfg.kg.catalog.build import CatalogError
+from ccfg.kg.catalog.fingerprint import object_digest
 from ccfg.kg.catalog.io import export_dir, face_labels_from_vertices, import_dir
+from ccfg.kg.mesh.labelled import read_ply
 from ccfg.kg.ontology import default_ontology
 from ccfg.kg.store import db
 
@@ -43,11 +45,13 @@ def test_import_mm_then_export_round_trip(engine, tmp_path, make_store):
     mesh, labels = _hammer_mesh(scale=1000.0)
     _write(tmp_path / "in", "my_hammer", mesh, {"category": "hammer", "units": "mm", "face_labels": labels})
     keys = import_dir(engine, tmp_path / "home", tmp_path / "in")
+    onto_parts = default_ontology().categories["hammer"].part_names
     assert len(keys) == 1 and keys[0].startswith("hammer/import-")
     assert import_dir(engine, tmp_path / "home", tmp_path / "in") == []  # idempotent
     with db.session_scope(engine) as s:
         o = s.scalars(sa.select(store.Object)).one()
         assert (o.source, o.units, o.split) == ("import", "mm", "train")
+        assert o.content_sha256 == object_digest(o.key, read_ply(tmp_path / "home" / o.mesh_path, onto_parts))
         codes = {p.part_template.name: p.touch_code for p in o.parts}
         onto = default_ontology().categories["hammer"]
         assert codes == {p.name: p.touch_code for p in onto.parts}

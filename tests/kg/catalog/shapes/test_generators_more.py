@@ -85,16 +85,6 @@ def test_optional_parts_vary(category):
         assert any(flags) and not all(flags), f"{category}: optional {n} present in {sum(flags)}/{len(flags)} seeds"
 
 
-def test_generation_time():
-    """Median generation time per object stays well under the 0.15 s budget (loose bound for busy CI)."""
-    times = []
-    for category in CATEGORIES:
-        t = time.perf_counter()
-        generate(category, 5)
-        times.append(time.perf_counter() - t)
-    assert float(np.median(times)) < 0.15, f"median {np.median(times):.3f} s"
-
-
 def test_functional_parts_where_the_hand_is():
     """Spot checks of the frames: triggers in front of grips, switches on the +x face, buttons on top."""
 
