@@ -3,7 +3,8 @@
 Rows are matched by their natural keys (grasp type name, (kind, group name), category name,
 (category, part name)), so a second load of the same ontology writes nothing and keeps every id;
 any change bumps the knowledge-graph version exactly once. Removing a category or part that stored
-objects use is refused before anything is written.
+objects use is refused before anything is written. Categories an admin made through the API
+(``origin = 'api'``) are left alone, with the groups they name.
 """
 
 from __future__ import annotations
@@ -82,7 +83,9 @@ class _Loader:
                 selectinload(store.Category.part_templates), selectinload(store.Category.memberships)
             )
         )}
-        gone_categories = [c for name, c in categories.items() if name not in self.onto.categories]
+        # categories an admin made through the API are not the file's to remove
+        gone_categories = [c for name, c in categories.items()
+                           if name not in self.onto.categories and c.origin == "ontology"]
         gone_parts = [
             p for name, c in categories.items() if name in self.onto.categories
             for p in c.part_templates if p.name not in self.onto.categories[name].part_names
@@ -123,9 +126,14 @@ class _Loader:
             self.session.delete(category)
         self.session.flush()
         live_groups = {(kind, name) for kind in SIMILARITY_KINDS for name in self.onto.groups[kind]}
+        # groups and grasp types that categories made through the API still name stay
+        used_groups = set(self.session.scalars(select(store.Membership.group_id)))
+        used_types = set(self.session.scalars(select(store.Category.grasp_type_id)))
         for table, rows in (
-            ("similarity_groups", [g for key, g in groups.items() if key not in live_groups]),
-            ("grasp_types", [g for name, g in grasp_types.items() if name not in self.onto.grasp_types]),
+            ("similarity_groups", [g for key, g in groups.items()
+                                   if key not in live_groups and g.id not in used_groups]),
+            ("grasp_types", [g for name, g in grasp_types.items()
+                             if name not in self.onto.grasp_types and g.id not in used_types]),
         ):
             for row in rows:
                 self.session.delete(row)
@@ -236,7 +244,7 @@ class _Loader:
             select(link.category_a_id, link.category_b_id)
             .where(or_(link.category_a_id.in_(ids), link.category_b_id.in_(ids)))
         ):
-            links.update({a, b} & set(ids))
+            links.update(set(ids) & {a, b})
         return [
             f"category {c.name!r} is used by {_uses(objects[c.id], links[c.id])}"
             for c in categories if objects[c.id] or links[c.id]

@@ -45,6 +45,11 @@ __all__ = [
     "Meta",
     "ModelCheckpoint",
     "ObjectEmbedding",
+    "CATEGORY_ORIGINS",
+    "JOB_KINDS",
+    "JOB_STATES",
+    "GraspAnswer",
+    "Job",
     "current_version",
     "bump_version",
     "get_meta",
@@ -60,6 +65,10 @@ SIMILARITY_KINDS = ("shape", "layout", "grasp_type")
 OBJECT_SOURCES = ("catalog", "import", "upload", "scan")
 OBJECT_SPLITS = ("train", "test")
 UNITS = ("m", "mm")
+#: Where a category comes from: the packaged ontology file, or an admin through the API (migration 0004).
+CATEGORY_ORIGINS = ("ontology", "api")
+JOB_KINDS = ("grasps", "touch_codes")
+JOB_STATES = ("queued", "running", "done", "failed")
 #: The single row id of :class:`KgVersion`.
 VERSION_ROW_ID = 1
 
@@ -154,12 +163,15 @@ class Category(Base):
 
     ``shape_group``/``layout_group`` repeat, for direct joins, what :class:`Membership` holds
     (the loader writes both); memberships are the partition every similarity query uses.
+    ``origin`` says who made it: the ontology file (the loader keeps those in line with the file) or an
+    admin through the API (the loader leaves those alone).
     """
 
     __tablename__ = "categories"
     __table_args__ = (
         sa.CheckConstraint(one_of("split", SPLITS), name="split"),
         sa.CheckConstraint("size_min_m > 0 AND size_min_m < size_max_m", name="size_range"),
+        sa.CheckConstraint(one_of("origin", CATEGORY_ORIGINS), name="origin"),
     )
 
     id: Mapped[int] = mapped_column(primary_key=True)
@@ -172,6 +184,7 @@ class Category(Base):
     size_min_m: Mapped[float] = mapped_column(sa.Float)
     size_max_m: Mapped[float] = mapped_column(sa.Float)
     position: Mapped[int]
+    origin: Mapped[str] = mapped_column(sa.String(8), default="ontology", server_default="ontology")
 
     grasp_type: Mapped[GraspType] = relationship()
     shape_group: Mapped[SimilarityGroup] = relationship(foreign_keys=[shape_group_id])
@@ -429,3 +442,49 @@ class ObjectEmbedding(Base):
     z: Mapped[bytes] = mapped_column(sa.LargeBinary)
     z_prime: Mapped[bytes] = mapped_column(sa.LargeBinary)
     created_at: Mapped[datetime] = _timestamp()
+
+
+# ------------------------------------------------------------------------ service answers and jobs
+
+
+class GraspAnswer(Base):
+    """One answer of ``POST /v1/grasps`` (migration 0004): its candidates and what they were made for.
+
+    ``subject`` names the object (key or upload name, category, grasp type, part names and touch
+    codes, and ``mesh_path``: the labelled mesh under ``CCFG_HOME`` the scenes are drawn from);
+    ``grasps`` holds the candidates best first, each the ``ccfg grasp --json`` record.
+    """
+
+    __tablename__ = "grasp_answers"
+
+    id: Mapped[str] = mapped_column(sa.String(32), primary_key=True)
+    kg_version: Mapped[int]
+    subject: Mapped[dict[str, Any]]
+    grasps: Mapped[list[Any]]
+    timings: Mapped[dict[str, Any]]
+    created_at: Mapped[datetime] = _timestamp()
+
+
+class Job(Base):
+    """A job of ``POST /v1/jobs`` (migration 0004): several objects, run by a worker.
+
+    ``state`` goes queued -> running -> done | failed; ``result`` holds the answers when done,
+    ``problem`` an RFC 9457 problem document when failed. Kept in the store, so a restart loses none.
+    """
+
+    __tablename__ = "jobs"
+    __table_args__ = (
+        sa.CheckConstraint(one_of("kind", JOB_KINDS), name="kind"),
+        sa.CheckConstraint(one_of("state", JOB_STATES), name="state"),
+    )
+
+    id: Mapped[str] = mapped_column(sa.String(32), primary_key=True)
+    kind: Mapped[str] = mapped_column(sa.String(16))
+    state: Mapped[str] = mapped_column(sa.String(8), default="queued", index=True)
+    request: Mapped[dict[str, Any]]
+    result: Mapped[dict[str, Any] | None]
+    problem: Mapped[dict[str, Any] | None]
+    attempts: Mapped[int] = mapped_column(default=0)
+    created_at: Mapped[datetime] = _timestamp()
+    started_at: Mapped[datetime | None]
+    finished_at: Mapped[datetime | None]
