@@ -1,0 +1,336 @@
+"""Edits of the knowledge graph that act live: objects, similarity links and categories.
+
+Each function works inside the caller's session (one transaction: the caller commits, or rolls back on
+any exception) and records itself in the change log through :func:`~ccfg.kg.store.bump_version`, so
+every reader that caches by knowledge-graph version (the API's ontology, a worker's graph) sees it at
+its next request. Uploaded meshes are checked like ``ccfg catalog import``
+(:func:`check_labelled`): finite coordinates, a plausible size after units, a label naming one of the
+category's parts on every face (or vertex), every required part present.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import sqlalchemy as sa
+from sqlalchemy.orm import Session
+
+from ccfg.kg import store
+from ccfg.kg import touch_code as tc
+from ccfg.kg.errors import CcfgError
+from ccfg.kg.ontology import SIMILARITY_KINDS, Category, Ontology
+from ccfg.kg.ontology.model import PartTemplate as OntologyPart
+from ccfg.kg.ontology.model import _check_category
+
+__all__ = [
+    "EditError",
+    "NotFoundError",
+    "ConflictError",
+    "LabelledUpload",
+    "check_labelled",
+    "add_object",
+    "delete_object",
+    "LinkEnds",
+    "add_link",
+    "delete_link",
+    "link_record",
+    "CategorySpec",
+    "PartSpec",
+    "add_category",
+]
+
+
+class EditError(CcfgError, ValueError):
+    """An edit that cannot be made as asked (the caller's input is at fault)."""
+
+
+class NotFoundError(EditError):
+    """An edit names an object, link, category or group that does not exist."""
+
+
+class ConflictError(EditError):
+    """An edit would duplicate what exists (an object of the same mesh, a link, a category name)."""
+
+
+# ------------------------------------------------------------------------------------ objects
+
+
+@dataclass
+class LabelledUpload:
+    """A checked labelled mesh, in metres, ready to store."""
+
+    name: str
+    category: Category
+    mesh: Any  # LabelledMesh (imported lazily: trimesh)
+    units: str
+
+
+def check_labelled(name: str, vertices: np.ndarray, faces: np.ndarray, labels: Mapping[str, Any],
+                   category: Category, units: str = "m") -> LabelledUpload:
+    """Check one labelled mesh as ``ccfg catalog import`` does and give it in metres.
+
+    Args:
+        name: the upload's name (for messages).
+        vertices: ``(V, 3)`` in ``units``.
+        faces: ``(F, 3)`` vertex indices.
+        labels: ``{"face_labels": [part per face]}`` or ``{"vertex_labels": [part per vertex]}``.
+        category: the category (from the stored ontology) whose parts the labels name.
+        units: ``"m"`` or ``"mm"``.
+    """
+    import trimesh
+
+    from ccfg.kg.catalog.build import CatalogError
+    from ccfg.kg.catalog.io import SIZE_SLACK, _face_parts
+    from ccfg.kg.mesh.labelled import UNIT_SCALE, LabelledMesh
+
+    if units not in UNIT_SCALE:
+        raise EditError(f"{name}: units must be 'm' or 'mm', got {units!r}")
+    v = np.asarray(vertices, dtype=np.float64) * UNIT_SCALE[units]
+    f = np.asarray(faces, dtype=np.int64)
+    if len(f) == 0:
+        raise EditError(f"{name}: the mesh has no faces")
+    if not np.isfinite(v).all():
+        raise EditError(f"{name}: the mesh has non-finite coordinates")
+    extent = float((v.max(0) - v.min(0)).max())
+    lo, hi = category.size_m
+    if not lo / SIZE_SLACK <= extent <= hi * SIZE_SLACK:
+        raise EditError(f"{name}: longest extent {extent:.4g} m is implausible for a {category.name} "
+                        f"({lo}-{hi} m); are the units ({units!r}) right?")
+    try:
+        face_part = _face_parts(name, dict(labels), category, f, len(v))
+    except CatalogError as exc:
+        raise EditError(str(exc)) from exc
+    lm = LabelledMesh(trimesh.Trimesh(v, f, process=False), face_part, category.part_names)
+    missing = [p.name for p in category.parts if p.required and p.name not in lm.present_parts()]
+    if missing:
+        raise EditError(f"{name}: required part(s) {', '.join(missing)} of {category.name} have no faces")
+    return LabelledUpload(name, category, lm, units)
+
+
+def add_object(session: Session, home: Path, item: LabelledUpload, split: str = "train",
+               source: str = "upload") -> store.Object:
+    """Store a checked object (files under ``home``, rows, a version bump); key ``<category>/<source>-<sha12>``.
+
+    Raises :class:`ConflictError` when an object of the same mesh is stored already. The files are
+    written before the rows; if the caller's transaction rolls back, :func:`remove_object_files`
+    cleans them up.
+    """
+    from ccfg.kg.catalog.build import Made, Task, insert_object, part_rows, write_object_files
+
+    if split not in store.OBJECT_SPLITS:
+        raise EditError(f"split must be one of {store.OBJECT_SPLITS}, got {split!r}")
+    key = f"{item.category.name}/{source}-{item.mesh.sha256()[:12]}"
+    if session.scalar(sa.select(store.Object.id).where(store.Object.key == key)) is not None:
+        raise ConflictError(f"object {key} holds this mesh already")
+    rel, sha = write_object_files(home, key, item.mesh, item.category, seed=0)
+    made = Made(Task(key, item.category.name, split, 0), rel, sha, {"uploaded_as": item.name},
+                part_rows(item.mesh, item.category))
+    return insert_object(session, made, source=source, units=item.units)
+
+
+def remove_object_files(home: Path, key: str) -> None:
+    """Delete the mesh and sample files of ``key`` (missing ones are fine)."""
+    from ccfg.kg.catalog.build import catalog_dir, samples_path
+
+    for path in (catalog_dir(home) / "meshes" / f"{key}.ply", samples_path(home, key)):
+        Path(path).unlink(missing_ok=True)
+
+
+def delete_object(session: Session, key: str) -> int:
+    """Delete the object ``key`` (its parts, links and cached embeddings cascade); returns the new version.
+
+    The caller removes its files (:func:`remove_object_files`) after the commit.
+    """
+    obj = session.scalar(sa.select(store.Object).where(store.Object.key == key))
+    if obj is None:
+        raise NotFoundError(f"no object {key!r}")
+    session.delete(obj)
+    session.flush()
+    return store.bump_version(session, f"delete object {key}")
+
+
+# ------------------------------------------------------------------------------ similarity links
+
+
+@dataclass(frozen=True)
+class LinkEnds:
+    """The two ends of a link: object keys or category names (exactly one of the two pairs)."""
+
+    objects: tuple[str, str] | None = None
+    categories: tuple[str, str] | None = None
+
+
+def _ids(session: Session, column: Any, id_column: Any, names: Sequence[str], what: str) -> list[int]:
+    rows: dict[str, int] = {n: i for n, i in session.execute(sa.select(column, id_column)
+                                                               .where(column.in_(list(names)))).all()}
+    missing = [n for n in names if n not in rows]
+    if missing:
+        raise NotFoundError(f"no {what} {missing[0]!r}")
+    return [rows[n] for n in names]
+
+
+def add_link(session: Session, kind: str, ends: LinkEnds, note: str = "") -> store.SimilarityLink:
+    """Add an explicit similarity of ``kind`` (shape, layout or grasp_type) between two objects or categories."""
+    if kind not in store.SIMILARITY_KINDS:
+        raise EditError(f"kind must be one of {', '.join(store.SIMILARITY_KINDS)}, got {kind!r}")
+    if (ends.objects is None) == (ends.categories is None):
+        raise EditError("a link joins two objects or two categories (give exactly one pair)")
+    link = store.SimilarityLink
+    if ends.objects is not None:
+        a, b = _ids(session, store.Object.key, store.Object.id, ends.objects, "object")
+        cols, label = (link.object_a_id, link.object_b_id), f"objects {ends.objects[0]} and {ends.objects[1]}"
+    else:
+        assert ends.categories is not None
+        a, b = _ids(session, store.Category.name, store.Category.id, ends.categories, "category")
+        cols, label = (link.category_a_id, link.category_b_id), \
+            f"categories {ends.categories[0]} and {ends.categories[1]}"
+    if a == b:
+        raise EditError("a link joins two different ends")
+    same = session.scalar(sa.select(link.id).where(link.kind == kind, sa.or_(
+        sa.and_(cols[0] == a, cols[1] == b), sa.and_(cols[0] == b, cols[1] == a))))
+    if same is not None:
+        raise ConflictError(f"a {kind} link between {label} exists already (id {same})")
+    row = (link(kind=kind, object_a_id=a, object_b_id=b, note=note) if ends.objects is not None
+           else link(kind=kind, category_a_id=a, category_b_id=b, note=note))
+    session.add(row)
+    session.flush()
+    store.bump_version(session, f"add {kind} link {row.id} between {label}")
+    return row
+
+
+def delete_link(session: Session, link_id: int) -> int:
+    """Delete the similarity link ``link_id``; returns the new version."""
+    row = session.get(store.SimilarityLink, link_id)
+    if row is None:
+        raise NotFoundError(f"no similarity link {link_id}")
+    session.delete(row)
+    session.flush()
+    return store.bump_version(session, f"delete {row.kind} link {link_id}")
+
+
+def link_record(session: Session, row: store.SimilarityLink) -> dict[str, Any]:
+    """A link as plain data: id, kind, its two ends (object keys or category names), note, time."""
+    if row.object_a_id is not None and row.object_b_id is not None:
+        a, b = row.object_a_id, row.object_b_id
+        names: dict[int, str] = {i: k for i, k in session.execute(
+            sa.select(store.Object.id, store.Object.key).where(store.Object.id.in_([a, b]))).all()}
+        ends: dict[str, Any] = {"objects": [names[a], names[b]], "categories": None}
+    else:
+        assert row.category_a_id is not None and row.category_b_id is not None
+        a, b = row.category_a_id, row.category_b_id
+        names = {i: n for i, n in session.execute(
+            sa.select(store.Category.id, store.Category.name).where(store.Category.id.in_([a, b]))).all()}
+        ends = {"objects": None, "categories": [names[a], names[b]]}
+    return {"id": row.id, "kind": row.kind, **ends, "note": row.note, "created_at": row.created_at.isoformat()}
+
+
+# ------------------------------------------------------------------------------------ categories
+
+
+@dataclass(frozen=True)
+class PartSpec:
+    """A part of a new category: name, touch code (an integer or ``ttt,iii,mmm,rrr,lll,p``), required."""
+
+    name: str
+    touch_code: int | str
+    required: bool = True
+
+
+@dataclass(frozen=True)
+class CategorySpec:
+    """A new category. A group names an existing one, or a new one when ``*_description`` is given."""
+
+    name: str
+    parent: str
+    grasp_type: str
+    shape_group: str
+    layout_group: str
+    size_m: tuple[float, float]
+    parts: tuple[PartSpec, ...]
+    split: str = "unseen"
+    shape_description: str | None = None
+    layout_description: str | None = None
+
+
+def _code(value: int | str, where: str) -> int:
+    try:
+        code = tc.from_text(value) if isinstance(value, str) else int(value)
+    except (ValueError, TypeError) as exc:
+        raise EditError(f"{where}: {exc}") from exc
+    if not 0 <= code <= tc.MAX_CODE:
+        raise EditError(f"{where}: a touch code is 0..{tc.MAX_CODE}, got {code}")
+    return code
+
+
+def _category_rules(spec: CategorySpec, codes: list[int], onto: Ontology) -> list[str]:
+    """The ontology's rules for one category (``ccfg ontology check``), on the spec."""
+    groups = {kind: dict(g) for kind, g in onto.groups.items()}
+    for kind, desc in (("shape", spec.shape_description), ("layout", spec.layout_description)):
+        if desc is not None:
+            groups[kind][spec.shape_group if kind == "shape" else spec.layout_group] = desc
+    parents = dict(onto.parents) | ({spec.parent: spec.parent} if spec.parent not in onto.parents else {})
+    probe = Ontology(onto.version, {}, onto.grasp_types, groups, parents)
+    cat = Category(spec.name, spec.parent, spec.split, spec.grasp_type, spec.shape_group, spec.layout_group,
+                   (float(spec.size_m[0]), float(spec.size_m[1])),
+                   tuple(OntologyPart(p.name, c, p.required) for p, c in zip(spec.parts, codes)))
+    return _check_category(probe, cat)
+
+
+def add_category(session: Session, spec: CategorySpec, onto: Ontology) -> store.Category:
+    """Add a category made through the API (``origin = 'api'``), its parts, memberships and new groups.
+
+    ``onto`` is the stored ontology (:func:`~ccfg.kg.ontology.stored.stored_ontology`). The category
+    must follow the ontology's rules for one category (a required touched part, an untouched part,
+    unique part names, a size within 0.01-1 m); its grasp type must exist (synthesis has a pre-grasp
+    for each of the nine); a group that does not exist is made when its description is given.
+    """
+    if spec.name in onto.categories:
+        raise ConflictError(f"category {spec.name!r} exists already")
+    if not spec.name or any(c.isspace() or c == "/" for c in spec.name):
+        raise EditError(f"category name {spec.name!r} must be non-empty without whitespace or '/'")
+    if spec.grasp_type not in onto.grasp_types:
+        raise EditError(f"unknown grasp type {spec.grasp_type!r} (one of {', '.join(onto.grasp_types)})")
+    for kind, group, desc in (("shape", spec.shape_group, spec.shape_description),
+                              ("layout", spec.layout_group, spec.layout_description)):
+        if group in onto.groups[kind] and desc is not None:
+            raise ConflictError(f"{kind} group {group!r} exists already: leave out its description to join it")
+        if group not in onto.groups[kind] and desc is None:
+            raise EditError(f"unknown {kind} group {group!r}: give a description to make a new one")
+    for p in spec.parts:
+        if not p.name or any(c.isspace() for c in p.name):
+            raise EditError(f"part name {p.name!r} must be non-empty without whitespace")
+    codes = [_code(p.touch_code, f"part {p.name!r}") for p in spec.parts]
+    problems = _category_rules(spec, codes, onto)
+    problems = [p for p in problems if "unknown parent" not in p]  # a new parent is allowed
+    if problems:
+        raise EditError("; ".join(problems))
+
+    groups = {(g.kind, g.name): g for g in session.scalars(sa.select(store.SimilarityGroup))}
+    for kind, group, desc in (("shape", spec.shape_group, spec.shape_description),
+                              ("layout", spec.layout_group, spec.layout_description)):
+        if (kind, group) not in groups:
+            groups[kind, group] = store.SimilarityGroup(kind=kind, name=group, description=desc or "")
+            session.add(groups[kind, group])
+    session.flush()
+    gt = session.scalar(sa.select(store.GraspType).where(store.GraspType.name == spec.grasp_type))
+    assert gt is not None
+    position = (session.scalar(sa.select(sa.func.max(store.Category.position))) or 0) + 1
+    row = store.Category(
+        name=spec.name, parent=spec.parent, split=spec.split, grasp_type_id=gt.id,
+        shape_group_id=groups["shape", spec.shape_group].id, layout_group_id=groups["layout", spec.layout_group].id,
+        size_min_m=float(spec.size_m[0]), size_max_m=float(spec.size_m[1]), position=position, origin="api",
+    )
+    row.part_templates = [store.PartTemplate(name=p.name, position=i, touch_code=c, required=p.required)
+                          for i, (p, c) in enumerate(zip(spec.parts, codes))]
+    group_ids = {"shape": row.shape_group_id, "layout": row.layout_group_id,
+                 "grasp_type": groups["grasp_type", spec.grasp_type].id}
+    row.memberships = [store.Membership(kind=kind, group_id=group_ids[kind]) for kind in SIMILARITY_KINDS]
+    session.add(row)
+    session.flush()
+    store.bump_version(session, f"add category {spec.name} (api: {len(spec.parts)} parts, {spec.grasp_type} grasp, "
+                                f"shape {spec.shape_group}, layout {spec.layout_group})")
+    return row
