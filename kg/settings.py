@@ -23,6 +23,7 @@ class Settings(BaseSettings):
             (``ccfg worker`` processes fed through Redis); ``CCFG_WORKER``.
         redis_url: broker and result backend of the Celery backend; ``CCFG_REDIS_URL``.
         queue_name: the Celery queue (and the prefix of the workers' heartbeat keys in Redis).
+        warm_up: load the models when a worker starts (else at its first task).
         batching: let the in-process worker take several queued grasp requests at once (one batch
             pass: today they run back to back in the worker thread, see ``ccfg.service.worker``).
         batch_max: requests per batch pass.
@@ -48,6 +49,7 @@ class Settings(BaseSettings):
     worker: Literal["inprocess", "celery"] = "inprocess"
     redis_url: str = "redis://127.0.0.1:6379/0"
     queue_name: str = "ccfg"
+    warm_up: bool = True
     batching: bool = True
     batch_max: int = Field(default=8, ge=1, le=64)
     batch_wait_ms: int = Field(default=10, ge=0, le=1000)

@@ -15,7 +15,7 @@ import io
 import uuid
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -92,7 +92,7 @@ def parse_mesh(data: bytes, name: str, fmt: str, settings: Settings) -> MeshUplo
         import trimesh
 
         try:
-            mesh = trimesh.load(io.BytesIO(data), file_type=fmt, force="mesh", process=False)
+            mesh = cast(trimesh.Trimesh, trimesh.load(io.BytesIO(data), file_type=fmt, force="mesh", process=False))
             v, f = np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64)
         except Exception as exc:  # noqa: BLE001 - trimesh raises many types for bad files
             raise Problem(422, f"{name}: not a readable {fmt.upper()} mesh ({type(exc).__name__}: {exc})",

@@ -1,29 +1,34 @@
-"""``/v1/catalog`` and ``/v1/objects``: the stored objects and their labelled parts."""
+"""``/v1/catalog`` and ``/v1/objects``: the stored objects, their labelled parts and meshes."""
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Any
 
 import sqlalchemy as sa
-from fastapi import APIRouter, Query
+from fastapi import APIRouter, Query, Request
+from fastapi.responses import FileResponse
 from sqlalchemy.orm import selectinload
 
 from ccfg.kg import store
 from ccfg.kg import touch_code as tc
-from ccfg.kg.catalog.build import catalog_stats
 from ccfg.service.deps import SessionDep
+from ccfg.service.dispatch import call_worker
+from ccfg.service.openapi import binary, merge, problems
 from ccfg.service.problems import Problem
 
 router = APIRouter(tags=["catalog"])
 FRAME = ("object frame: origin at the bounding-box centre, +z up as the object stands or is held in use; "
          "metres")
+PLY_MEDIA, GLB_MEDIA = "application/x-ply", "model/gltf-binary"
+PLY_ACCEPT = (PLY_MEDIA, "model/ply", "application/ply", "*/*", "model/*", "application/*")
 
 
 def _object(o: store.Object, parts: bool) -> dict:
-    out = {
+    out: dict[str, Any] = {
         "key": o.key, "category": o.category.name, "source": o.source, "split": o.split,
         "mesh_sha256": o.mesh_sha256, "units": "m", "source_units": o.units, "frame": FRAME,
         "created_at": o.created_at.isoformat(),
+        "mesh": {"ply": f"/v1/objects/{o.key}/mesh?format=ply", "glb": f"/v1/objects/{o.key}/mesh?format=glb"},
     }
     if parts:
         out["generator_params"] = o.generator_params
@@ -38,29 +43,73 @@ def _object(o: store.Object, parts: bool) -> dict:
 @router.get("/catalog/stats")
 def stats(session: SessionDep) -> dict:
     """Object counts by split and category, and the catalog fingerprint."""
+    from ccfg.kg.catalog.build import catalog_stats
+
     return catalog_stats(session)
 
 
-@router.get("/objects")
+@router.get("/objects", responses=problems(422))
 def objects(
     session: SessionDep,
     category: str | None = None,
     split: Annotated[str | None, Query(pattern="^(train|test)$")] = None,
+    source: Annotated[str | None, Query(pattern="^(catalog|import|upload|scan)$")] = None,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
     offset: Annotated[int, Query(ge=0)] = 0,
 ) -> dict:
-    """A page of objects, filtered by category and split."""
+    """A page of objects, filtered by category, split and source, in key order."""
     q = sa.select(store.Object).join(store.Category).options(selectinload(store.Object.category))
     if category:
         q = q.where(store.Category.name == category)
     if split:
         q = q.where(store.Object.split == split)
+    if source:
+        q = q.where(store.Object.source == source)
     total = session.scalar(sa.select(sa.func.count()).select_from(q.subquery()))
     rows = session.scalars(q.order_by(store.Object.key).limit(limit).offset(offset)).all()
     return {"total": total, "limit": limit, "offset": offset, "items": [_object(o, False) for o in rows]}
 
 
-@router.get("/objects/{key:path}")
+def _mesh_format(fmt: str | None, accept: str) -> str:
+    if fmt:
+        return fmt
+    types = [t.split(";")[0].strip().lower() for t in accept.split(",") if t.strip()]
+    if not types:
+        return "ply"
+    for t in types:  # the client's order
+        if t == GLB_MEDIA:
+            return "glb"
+        if t in PLY_ACCEPT:
+            return "ply"
+    raise Problem(406, f"the mesh comes as {PLY_MEDIA} or {GLB_MEDIA}, not {accept!r}", "/problems/not-acceptable")
+
+
+# declared before the catch-all /objects/{key:path}: keys hold a '/'
+@router.get("/objects/{key:path}/mesh", response_class=FileResponse,
+            responses=merge(binary({PLY_MEDIA: "binary PLY, metres, face property 'part' (index into the "
+                                    "category's parts, named in a header comment)",
+                                    GLB_MEDIA: "glTF binary, one node per part coloured by its touch code"},
+                                   "The object's mesh"), problems(404, 406, 422, 503, 504)))
+async def object_mesh(
+    key: str,
+    request: Request,
+    session: SessionDep,
+    format: Annotated[str | None, Query(pattern="^(ply|glb)$", description="ply or glb (else by Accept)")] = None,
+) -> FileResponse:
+    """The object's labelled mesh: PLY as stored, or GLB coloured by touch code (by ``format`` or Accept)."""
+    fmt = _mesh_format(format, request.headers.get("accept", ""))
+    row = session.execute(sa.select(store.Object.mesh_path).where(store.Object.key == key)).first()
+    if row is None:
+        raise Problem(404, f"no object {key!r}", "/problems/not-found")
+    name = key.replace("/", "_")
+    home = request.app.state.settings.home
+    if fmt == "ply":
+        return FileResponse(home / row[0], media_type=PLY_MEDIA, filename=f"{name}.ply")
+    out = await call_worker(request, "render", {"what": "object", "key": key})
+    return FileResponse(home / out["path"], media_type=GLB_MEDIA, filename=f"{name}.glb")
+
+
+@router.get("/objects/{key:path}", responses=problems(404))
 def object_(key: str, session: SessionDep) -> dict:
     """One object with its parts and touch codes."""
     o = session.scalar(sa.select(store.Object).where(store.Object.key == key)

@@ -1,16 +1,24 @@
-"""``GET /health``: is the service up, and what store does it serve."""
+"""``GET /health`` (is the service up, what store does it serve) and ``GET /readyz`` (can it answer)."""
 
 from __future__ import annotations
 
-from fastapi import APIRouter
+from typing import Any
+
+from fastapi import APIRouter, Request
+from fastapi.responses import JSONResponse
+from sqlalchemy import exc as sa_exc
 
 from ccfg.kg import store
-from ccfg.kg.catalog.build import FINGERPRINT_META
 from ccfg.kg.store import db
-from ccfg.models.weights import fingerprint_warnings
 from ccfg.service.deps import SessionDep, SettingsDep
+from ccfg.service.openapi import problems
+from ccfg.service.problems import PROBLEM_JSON
+from ccfg.service.schemas import ReadyOut
 
 router = APIRouter(tags=["health"])
+
+#: ``meta`` key of the catalog fingerprint (``ccfg.kg.catalog.build.FINGERPRINT_META``, not imported: trimesh).
+FINGERPRINT_META = "catalog_fingerprint"
 
 
 @router.get("/health")
@@ -20,6 +28,8 @@ def health(session: SessionDep, settings: SettingsDep) -> dict:
     ``warnings`` names every committed model checkpoint trained on another catalog than the one in the
     store (its fingerprint differs): the service stays up and answers, but says so.
     """
+    from ccfg.models.weights import fingerprint_warnings
+
     url = db.database_url(settings.database_url)
     fingerprint = (store.get_meta(session, FINGERPRINT_META) or {}).get("sha256")
     revision = session.connection().exec_driver_sql("SELECT version_num FROM alembic_version").scalar()
@@ -31,4 +41,36 @@ def health(session: SessionDep, settings: SettingsDep) -> dict:
         "kg_version": store.current_version(session),
         "catalog_fingerprint": fingerprint,
         "warnings": fingerprint_warnings(fingerprint),
+        "worker": settings.worker,
     }
+
+
+@router.get("/readyz", response_model=ReadyOut, responses=problems(503))
+def readyz(request: Request) -> Any:
+    """Ready when the store answers at the newest schema and a worker holds the hand model, the
+    touch-code model and the graph; else 503 with every check (``checks``) in the problem document."""
+    checks: dict[str, Any] = {}
+    try:
+        with db.session_scope(request.app.state.engine) as s:
+            revision = s.connection().exec_driver_sql("SELECT version_num FROM alembic_version").scalar()
+            checks["store"] = {"ok": revision == db.head_revision(), "schema_revision": revision,
+                               "kg_version": store.current_version(s)}
+    except (sa_exc.SQLAlchemyError, db.DatabaseError) as exc:
+        checks["store"] = {"ok": False, "error": str(exc).splitlines()[0]}
+    worker = request.app.state.worker.status()
+    ready = [w for w in worker.get("workers", []) if w.get("synthesis") and w.get("touch_code_model")]
+    reasons = sorted({w.get("touch_code_model_reason") or w.get("synthesis_error") or "" for w in worker["workers"]}
+                     - {""})
+    checks["worker"] = worker | {"ok": bool(ready)}
+    if checks["store"]["ok"] and ready:
+        return {"status": "ready", "checks": checks}
+    why = []
+    if not checks["store"]["ok"]:
+        why.append("the store is not reachable at the newest schema")
+    if not worker.get("workers"):
+        why.append("no worker has started" + (" (start one: ccfg worker)" if worker["backend"] == "celery" else ""))
+    elif not ready:
+        why.append("model not ready: " + ("; ".join(reasons) or "loading"))
+    body = {"type": "/problems/not-ready", "title": "Service Unavailable", "status": 503, "detail": "; ".join(why),
+            "instance": request.url.path, "checks": checks}
+    return JSONResponse(body, status_code=503, media_type=PROBLEM_JSON)

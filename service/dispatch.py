@@ -1,0 +1,85 @@
+"""How a route reads a body it parses itself and hands work to the worker backend."""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+from fastapi import Request
+from starlette.datastructures import FormData, UploadFile
+
+from ccfg.service.problems import Problem
+from ccfg.service.work import TaskError
+from ccfg.service.worker import QueueFull
+
+JSON_TYPES = ("application/json",)
+FORM_TYPES = ("multipart/form-data",)
+
+
+async def read_body(request: Request, form: bool = True) -> tuple[str, Any]:
+    """``("json", data)`` or ``("form", FormData)``; 415 for other content types, 400 for unreadable JSON."""
+    media = request.headers.get("content-type", "").split(";")[0].strip().lower()
+    if media in JSON_TYPES or media.endswith("+json"):
+        raw = await request.body()
+        try:
+            return "json", json.loads(raw)
+        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise Problem(400, f"the body is not valid JSON: {exc}", "/problems/bad-json") from None
+    if form and media in FORM_TYPES:
+        try:
+            return "form", await request.form(max_files=64, max_fields=256)
+        except Exception as exc:  # noqa: BLE001 - multipart parser errors
+            raise Problem(400, f"the multipart body cannot be read: {exc}", "/problems/bad-form") from None
+    accepted = "application/json" + (" or multipart/form-data" if form else "")
+    raise Problem(415, f"content type {media or '(none)'!r} is not accepted here: send {accepted}",
+                  "/problems/unsupported-media-type")
+
+
+def form_text(data: FormData, name: str, default: str | None = None) -> str | None:
+    """A text field of a form (400 when it is a file)."""
+    value = data.get(name)
+    if value is None:
+        return default
+    if not isinstance(value, str):
+        raise Problem(400, f"form field {name!r} must be text, not a file", "/problems/bad-form")
+    return value
+
+
+def form_int(data: FormData, name: str, default: int) -> int:
+    text = form_text(data, name)
+    try:
+        return default if text in (None, "") else int(text)
+    except ValueError:
+        raise Problem(422, f"form field {name!r} must be an integer, got {text!r}", "/problems/validation") \
+            from None
+
+
+def form_files(data: FormData, name: str) -> list[UploadFile]:
+    """The files of a (repeatable) form field."""
+    return [v for v in data.getlist(name) if not isinstance(v, str)]
+
+
+def form_json(data: FormData, name: str) -> Any:
+    """A form field holding JSON text (``None`` when absent)."""
+    text = form_text(data, name)
+    if not text:
+        return None
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise Problem(422, f"form field {name!r} must hold JSON: {exc}", "/problems/validation") from None
+
+
+async def call_worker(request: Request, task: str, payload: dict[str, Any]) -> dict[str, Any]:
+    """Run ``task`` on the worker backend: its answer, or the problem it (or the queue, or the clock) gives."""
+    settings = request.app.state.settings
+    try:
+        return await request.app.state.worker.call(task, payload, settings.request_timeout_s)
+    except QueueFull as exc:
+        raise Problem(503, str(exc), "/problems/queue-full", headers={"Retry-After": str(exc.retry_after)},
+                      retry_after_s=exc.retry_after) from None
+    except TimeoutError:
+        raise Problem(504, f"no answer within {settings.request_timeout_s:g} s; the work goes on: submit long work "
+                           "as a job (POST /v1/jobs)", "/problems/timeout") from None
+    except TaskError as exc:
+        raise Problem(exc.status, exc.detail, exc.type, **exc.extra) from None

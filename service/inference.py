@@ -1,0 +1,130 @@
+"""The one place the service calls the touch-code predictor (:mod:`ccfg.models.transfer`, issue 8).
+
+A worker (never a request handler) holds one :class:`TouchCodeModel`: it loads the
+:class:`~ccfg.models.transfer.predictor.TouchCodePredictor` (auto-encoder, GAT and classifier
+checkpoints, training graphs, cached embeddings of known objects) once, makes it follow the store when
+the knowledge-graph version changes (objects, links and categories added or removed), encodes objects
+an admin adds so that the next prediction can attach to them without retraining, and predicts touch
+codes for a mesh or a point cloud. Until the predictor and its checkpoints are there, :meth:`load`
+records why, and every prediction raises :class:`ModelNotReady` (the API answers 503 "model not
+ready" with problem details; nothing is ever made up).
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from sqlalchemy.engine import Engine
+
+from ccfg.kg.store.db import session_scope
+
+log = logging.getLogger(__name__)
+
+#: The predictor's module.
+MODULE = "ccfg.models.transfer.predictor"
+
+
+class ModelNotReady(RuntimeError):
+    """The touch-code model is not loaded (missing code or checkpoints): the reason is the message."""
+
+
+class PredictionError(ValueError):
+    """The predictor refused the input (too few points, a mesh it cannot sample): a 422."""
+
+
+@dataclass
+class Prediction:
+    """A prediction: the JSON answer (the predictor's ``TouchCodeResult``) and what grasp synthesis needs:
+    points in the caller's frame and units with one code each, and the frame the predictor normalised with."""
+
+    answer: dict[str, Any]
+    grasp_type: str
+    points: np.ndarray
+    normals: np.ndarray
+    codes: np.ndarray
+    frame: Any  # ccfg.kg.mesh.frame.ObjectFrame
+    part: np.ndarray | None = None
+
+
+class TouchCodeModel:
+    """The predictor as a worker holds it (thread-safe; one load per worker)."""
+
+    def __init__(self, engine: Engine, home: Path) -> None:
+        self.engine, self.home = engine, Path(home)
+        self._lock = threading.RLock()
+        self._predictor: Any = None
+        self.reason: str | None = "not loaded yet"
+
+    @property
+    def ready(self) -> bool:
+        return self._predictor is not None
+
+    def load(self) -> bool:
+        """Load the predictor and its graph; returns whether it is ready (else :attr:`reason` says why)."""
+        with self._lock:
+            if self._predictor is not None:
+                return True
+            try:
+                from ccfg.models.transfer.predictor import TouchCodePredictor
+            except ImportError as exc:
+                self.reason = f"the touch-code predictor ({MODULE}) is not installed: {exc}"
+                return False
+            try:
+                self._predictor = TouchCodePredictor(self.engine, self.home)
+            except Exception as exc:  # noqa: BLE001 - missing or stale checkpoints: reported, not fatal
+                self.reason = f"the touch-code model cannot be loaded: {exc}"
+                log.warning("touch-code model not ready: %s", exc)
+                return False
+            self.reason = None
+            return True
+
+    def _need(self) -> Any:
+        if self._predictor is None and not self.load():
+            raise ModelNotReady(self.reason or "model not ready")
+        return self._predictor
+
+    def refresh(self, version: int) -> None:
+        """Follow the store (the predictor re-reads known objects, links and embeddings when its version changed)."""
+        if self._predictor is None:
+            return
+        with self._lock, session_scope(self.engine) as s:
+            self._predictor.refresh(s)
+
+    def add_object(self, object_id: int) -> bool:
+        """Encode a stored object and cache its embeddings, so that the next prediction can attach to it
+        without encoding it then; ``False`` when the model is not ready (it is encoded when first drawn)."""
+        if self._predictor is None:
+            return False
+        from ccfg.kg.graph.nodes import load_nodes
+        from ccfg.models.transfer.embeddings import ensure_embeddings
+
+        p = self._predictor
+        with self._lock, session_scope(self.engine) as s:
+            nodes = load_nodes(s, split=None, ids=[object_id])
+            if not nodes:
+                return False
+            p.embeddings.update(ensure_embeddings(s, self.home, p.ae, p.ae_ck.sha256, nodes))
+            p.refresh(s)
+        return True
+
+    def predict(self, points: np.ndarray, normals: np.ndarray | None, units: str, mesh: Any = None) -> Prediction:
+        """Touch codes of a point cloud (caller frame and ``units``), or of ``mesh`` (a trimesh, sampled)."""
+        predictor = self._need()
+        from ccfg.models.transfer.predictor import PredictorError
+
+        try:
+            with self._lock:
+                if mesh is not None:
+                    result = predictor.predict(mesh=mesh, units=units)
+                else:
+                    result = predictor.predict(points, normals, units=units)
+        except PredictorError as exc:
+            raise PredictionError(str(exc)) from exc
+        pts, nrm, codes, frame = result.synthesis_inputs()
+        return Prediction(answer=result.to_dict(), grasp_type=str(result.grasp_type), points=pts, normals=nrm,
+                          codes=codes, frame=frame, part=np.asarray(result.part_ids, dtype=np.int64))

@@ -1,0 +1,107 @@
+"""``/v1/jobs``: long or batched work (several meshes or objects), run by a worker, kept in the store."""
+
+from __future__ import annotations
+
+import uuid
+from typing import Any
+
+from fastapi import APIRouter, Request
+from fastapi.responses import JSONResponse
+
+from ccfg.kg import store
+from ccfg.kg.store.db import session_scope
+from ccfg.service.deps import SessionDep
+from ccfg.service.dispatch import form_files, form_int, form_text, read_body
+from ccfg.service.openapi import body, merge, problems
+from ccfg.service.problems import Problem
+from ccfg.service.routes.grasps import public
+from ccfg.service.schemas import GraspOptions, JobOut, JobRequest, parse
+from ccfg.service.subjects import discard, item_subject, mesh_subject, object_subject
+
+router = APIRouter(tags=["jobs"])
+
+JOB_FORM = {
+    "kind": {"type": "string", "enum": ["grasps", "touch_codes"], "default": "grasps"},
+    "meshes": {"type": "array", "items": {"type": "string", "format": "binary"},
+               "description": "mesh files (OBJ, STL, PLY, GLB, OFF): their touch codes are predicted"},
+    "objects": {"type": "array", "items": {"type": "string"}, "description": "stored object keys"},
+    "units": {"type": "string", "enum": ["m", "mm", "auto"], "default": "auto"},
+    "k": {"type": "integer", "default": 1, "minimum": 1},
+    "seed": {"type": "integer", "default": 0, "minimum": 0},
+}
+MAX_ITEMS = 64
+
+
+def job_out(job: store.Job) -> dict[str, Any]:
+    result = job.result
+    if result and job.kind == "grasps":
+        result = {"items": [public(doc) for doc in result["items"]]}
+    return {"id": job.id, "kind": job.kind, "state": job.state, "attempts": job.attempts,
+            "created_at": job.created_at, "started_at": job.started_at, "finished_at": job.finished_at,
+            "items": len(job.request.get("items", [])), "result": result, "problem": job.problem}
+
+
+async def _request(request: Request) -> tuple[str, dict[str, Any], list[dict[str, Any]]]:
+    settings = request.app.state.settings
+    kind, data = await read_body(request)
+    subjects: list[dict[str, Any]] = []
+    try:
+        if kind == "json":
+            req = parse(JobRequest, data)
+            with session_scope(request.app.state.engine) as s:
+                subjects = [item_subject(s, item, settings) for item in req.items]
+            job_kind = req.kind
+            options = GraspOptions.model_validate(req.model_dump(include=set(GraspOptions.model_fields))).model_dump()
+        else:
+            job_kind = form_text(data, "kind", "grasps") or "grasps"
+            if job_kind not in store.JOB_KINDS:
+                raise Problem(422, f"kind must be one of {', '.join(store.JOB_KINDS)}", "/problems/validation")
+            keys = [v for v in data.getlist("objects") if isinstance(v, str) and v]
+            files = form_files(data, "meshes")
+            if not 0 < len(keys) + len(files) <= MAX_ITEMS:
+                raise Problem(422, f"a job holds 1..{MAX_ITEMS} items (form fields 'objects' and 'meshes')",
+                              "/problems/validation")
+            with session_scope(request.app.state.engine) as s:
+                subjects = [object_subject(s, k) for k in keys]
+            for f in files:
+                subjects.append(await mesh_subject(f, settings, form_text(data, "units")))
+            options = parse(GraspOptions, {"k": form_int(data, "k", 1), "seed": form_int(data, "seed", 0)}).model_dump()
+        if job_kind == "touch_codes" and any("object" in s for s in subjects):
+            raise Problem(422, "touch-code jobs take meshes or point clouds, not stored objects (their codes are "
+                               "known: GET /v1/objects/{key})", "/problems/validation")
+        if options["k"] > settings.max_candidates:
+            raise Problem(422, f"k must be at most {settings.max_candidates}", "/problems/validation")
+    except Exception:
+        discard(settings.home, subjects)
+        raise
+    return job_kind, options, subjects
+
+
+@router.post("/jobs", status_code=202, response_model=JobOut,
+             responses=merge({202: {"description": "queued; poll the Location", "headers": {
+                 "Location": {"description": "the job's URL", "schema": {"type": "string"}}}}},
+                 problems(400, 404, 413, 415, 422, 503)),
+             openapi_extra=body(JobRequest, JOB_FORM))
+async def create_job(request: Request) -> JSONResponse:
+    """Queue several objects (stored keys, point clouds, touch-code answers or mesh uploads) for grasps with ``k``
+    candidates each, or meshes for touch codes. Answers 202 with the job's Location."""
+    kind, options, subjects = await _request(request)
+    job_id = uuid.uuid4().hex
+    with session_scope(request.app.state.engine) as s:
+        job = store.Job(id=job_id, kind=kind, state="queued", request={"items": subjects, "options": options},
+                        attempts=0)
+        s.add(job)
+        s.flush()
+        out = job_out(job)
+    request.app.state.worker.submit_job(job_id)
+    return JSONResponse(JobOut.model_validate(out).model_dump(mode="json"), status_code=202,
+                        headers={"Location": f"/v1/jobs/{job_id}"})
+
+
+@router.get("/jobs/{job_id}", response_model=JobOut, responses=problems(404))
+def get_job(job_id: str, session: SessionDep) -> dict[str, Any]:
+    """A job: queued, running, done (with one answer per item) or failed (with a problem document)."""
+    job = session.get(store.Job, job_id)
+    if job is None:
+        raise Problem(404, f"no job {job_id!r}", "/problems/not-found")
+    return job_out(job)

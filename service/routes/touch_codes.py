@@ -1,0 +1,58 @@
+"""``POST /v1/touch-codes``: per-point touch codes of an object nobody labelled, from the predictor."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from fastapi import APIRouter, Request
+
+from ccfg.service.dispatch import call_worker, form_files, form_text, read_body
+from ccfg.service.openapi import body, merge, problems
+from ccfg.service.problems import Problem
+from ccfg.service.schemas import PointCloud, parse
+from ccfg.service.subjects import discard, mesh_subject, points_subject
+from ccfg.service.uploads import check_size
+
+router = APIRouter(tags=["touch codes"])
+
+MESH_FORM = {
+    "mesh": {"type": "string", "format": "binary", "description": "OBJ, STL, PLY, GLB or OFF"},
+    "units": {"type": "string", "enum": ["m", "mm", "auto"], "default": "auto"},
+    "format": {"type": "string", "enum": ["ply", "obj", "stl", "glb", "off"],
+               "description": "mesh format, when the file name and content type do not tell"},
+}
+ANSWER: dict[int | str, dict[str, Any]] = {200: {
+    "description": "per-point touch codes, parts with one code each, predicted groups with probabilities, the "
+                   "explanation (contributing known objects and relation kinds), timings, model and graph versions "
+                   "(the predictor's TouchCodeResult, plus 'input': name, units and how they were told)",
+    "content": {"application/json": {"schema": {"type": "object", "additionalProperties": True}}}}}
+
+
+async def subject_of(request: Request) -> dict[str, Any]:
+    """The object of a touch-code request: a mesh upload or a JSON point cloud."""
+    settings = request.app.state.settings
+    kind, data = await read_body(request)
+    if kind == "json":
+        pc = parse(PointCloud, data)
+        check_size(len(pc.points), settings.max_points, "points")
+        return points_subject(pc, settings)
+    files = form_files(data, "mesh")
+    if len(files) != 1:
+        raise Problem(422, "send one mesh file in the form field 'mesh'", "/problems/validation")
+    return await mesh_subject(files[0], settings, form_text(data, "units"), form_text(data, "format"))
+
+
+@router.post("/touch-codes", responses=merge(ANSWER, problems(400, 413, 415, 422, 503, 504)),
+             openapi_extra=body(PointCloud, MESH_FORM, ("mesh",)))
+async def touch_codes(request: Request) -> Any:
+    """Touch codes of a mesh (multipart ``mesh``; units m or mm, declared or guessed from the size) or of a JSON
+    point cloud. 503 "model not ready" while the touch-code model is not loaded."""
+    t0 = time.perf_counter()
+    subject = await subject_of(request)
+    try:
+        answer = await call_worker(request, "touch_codes", {"subject": subject})
+    finally:
+        discard(request.app.state.settings.home, [subject])
+    answer.setdefault("timings", {})["request_total"] = time.perf_counter() - t0
+    return answer

@@ -1,0 +1,265 @@
+"""Request and response models of the API (pydantic; nothing heavy imported here).
+
+The grasp candidates are :class:`ccfg.synthesis.grasp.Grasp` records, the same as ``ccfg grasp --json``
+prints: workers serialise them with ``Grasp.to_dict()`` and the OpenAPI document takes their schema from
+that model (:mod:`ccfg.service.grasp_schema`, imported only when the document is built, so the app starts
+without torch).
+"""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from ccfg.service.openapi import ProblemDetail
+from ccfg.service.problems import Problem
+
+Units = Literal["m", "mm", "auto"]
+Kind = Literal["shape", "layout", "grasp_type"]
+Vec3 = list[float]
+
+
+class _In(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+def parse(model: type[BaseModel], data: Any) -> Any:
+    """``model`` validated from ``data``, or a 422 problem listing the errors."""
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        errors = [{"loc": ["body", *e.get("loc", ())], "msg": e.get("msg", "")} for e in exc.errors()]
+        raise Problem(422, "request validation failed", "/problems/validation", errors=errors) from None
+
+
+# ------------------------------------------------------------------------------------ inputs
+
+
+class PointCloud(_In):
+    """A point cloud in the caller's frame: at least 16 points, optional outward normals."""
+
+    points: list[Vec3] = Field(min_length=16, description="[x, y, z] per point, in `units`")
+    normals: list[Vec3] | None = Field(None, description="outward unit normal per point (estimated when absent)")
+    units: Units = Field("auto", description="m, mm, or auto (guessed from the size and reported)")
+
+
+class TouchCodesGiven(_In):
+    """A touch-code answer given back for grasping: points with one code each and the grasp type."""
+
+    points: list[Vec3] = Field(min_length=16)
+    normals: list[Vec3]
+    codes: list[int] = Field(description="16-bit touch code per point")
+    grasp_type: str
+    units: Literal["m", "mm"] = "m"
+
+    @model_validator(mode="after")
+    def _lengths(self) -> TouchCodesGiven:
+        if not len(self.points) == len(self.normals) == len(self.codes):
+            raise ValueError("points, normals and codes must have the same length")
+        return self
+
+
+class GraspOptions(_In):
+    """How many candidates and how they are made."""
+
+    k: int = Field(1, ge=1, description="candidates, best first (at most the server's max_candidates)")
+    seed: int = Field(0, ge=0)
+    support_plane_z: float | None = Field(None, description="the object rests on z = this (caller's frame, m)")
+    rotation_prior: Literal["default", "none"] = "default"
+
+
+class GraspRequest(GraspOptions):
+    """A JSON grasp request: exactly one of a stored object, a touch-code answer, or an unlabelled point cloud."""
+
+    object: str | None = Field(None, description="a stored object key, e.g. drill/0000")
+    touch_codes: TouchCodesGiven | None = None
+    point_cloud: PointCloud | None = Field(None, description="unlabelled: touch codes come from the predictor")
+
+    @model_validator(mode="after")
+    def _one(self) -> GraspRequest:
+        if sum(x is not None for x in (self.object, self.touch_codes, self.point_cloud)) != 1:
+            raise ValueError("give exactly one of object, touch_codes, point_cloud")
+        return self
+
+
+class JobItem(_In):
+    """One object of a job: a stored object, a touch-code answer or a point cloud."""
+
+    object: str | None = None
+    touch_codes: TouchCodesGiven | None = None
+    point_cloud: PointCloud | None = None
+
+    @model_validator(mode="after")
+    def _one(self) -> JobItem:
+        if sum(x is not None for x in (self.object, self.touch_codes, self.point_cloud)) != 1:
+            raise ValueError("give exactly one of object, touch_codes, point_cloud")
+        return self
+
+
+class JobRequest(GraspOptions):
+    """A JSON job: several objects for grasps (``k`` candidates each) or touch codes."""
+
+    kind: Literal["grasps", "touch_codes"] = "grasps"
+    items: list[JobItem] = Field(min_length=1, max_length=64)
+
+
+class LinkRequest(_In):
+    """An explicit similarity between two objects or two categories (exactly one pair)."""
+
+    kind: Kind
+    objects: tuple[str, str] | None = Field(None, description="two object keys")
+    categories: tuple[str, str] | None = Field(None, description="two category names")
+    note: str = Field("", max_length=2000)
+
+    @model_validator(mode="after")
+    def _one(self) -> LinkRequest:
+        if (self.objects is None) == (self.categories is None):
+            raise ValueError("give exactly one of objects, categories")
+        return self
+
+
+class PartIn(_In):
+    name: str = Field(min_length=1, max_length=64)
+    touch_code: int | str = Field(description="integer 0..65535 or text ttt,iii,mmm,rrr,lll,p")
+    required: bool = True
+
+
+class CategoryRequest(_In):
+    """A new category: parts with touch codes, an existing grasp type, existing or new groups."""
+
+    name: str = Field(min_length=1, max_length=64, pattern=r"^[a-z0-9_\-]+$")
+    parent: str = Field("other", min_length=1, max_length=64)
+    split: Literal["seen", "unseen"] = "unseen"
+    grasp_type: str
+    shape_group: str
+    layout_group: str
+    shape_description: str | None = Field(None, description="makes a new shape group of this name")
+    layout_description: str | None = Field(None, description="makes a new layout group of this name")
+    size_m: tuple[float, float] = Field(description="range of the longest extent, metres")
+    parts: list[PartIn] = Field(min_length=2, max_length=32)
+
+
+# ------------------------------------------------------------------------------------ outputs
+
+
+class Page(BaseModel):
+    total: int
+    limit: int
+    offset: int
+
+
+class PartOut(BaseModel):
+    name: str
+    required: bool
+    touch_code: int
+    touch_code_text: str
+    hand_parts: list[str]
+
+
+class CategoryOut(BaseModel):
+    name: str
+    parent: str
+    split: str
+    origin: str = Field(description="ontology (the packaged file) or api (made by an admin)")
+    grasp_type: str
+    shape_group: str
+    layout_group: str
+    size_m: list[float]
+    parts: list[PartOut]
+
+
+class GroupOut(BaseModel):
+    kind: str
+    name: str
+    description: str
+    categories: list[str]
+
+
+class FingerGroupOut(BaseModel):
+    fingers: list[str]
+    action: str
+
+
+class GraspTypeOut(BaseModel):
+    name: str
+    opposition: str
+    summary: str
+    finger_groups: list[FingerGroupOut]
+    categories: list[str]
+    pregrasp_picture: str = Field(description="URL of the pre-grasp picture (PNG)")
+
+
+class LinkOut(BaseModel):
+    id: int
+    kind: str
+    objects: list[str] | None
+    categories: list[str] | None
+    note: str
+    created_at: str
+
+
+class LinkPage(Page):
+    items: list[LinkOut]
+
+
+class NeighbourOut(BaseModel):
+    key: str
+    category: str
+    kinds: list[str] = Field(description="relation kinds joining it to the object")
+    link: bool = Field(description="an admin link joins them (object or category link)")
+    source: str
+
+
+class NeighboursOut(BaseModel):
+    key: str
+    category: str
+    kinds: list[str]
+    kg_version: int
+    neighbours: list[NeighbourOut]
+    total: int
+
+
+class ChangeOut(BaseModel):
+    version: int
+    reason: str
+    created_at: str
+
+
+class ChangePage(Page):
+    kg_version: int
+    items: list[ChangeOut]
+
+
+class JobOut(BaseModel):
+    id: str
+    kind: str
+    state: Literal["queued", "running", "done", "failed"]
+    attempts: int
+    created_at: datetime
+    started_at: datetime | None
+    finished_at: datetime | None
+    items: int
+    result: dict[str, Any] | None = Field(None, description="when done: {items: [answer per item]}")
+    problem: ProblemDetail | None = Field(None, description="when failed: what went wrong")
+
+
+class AdminObjectOut(BaseModel):
+    key: str
+    category: str
+    split: str
+    kg_version: int
+    encoded: bool = Field(description="the touch-code model encoded it (false while the model is not ready)")
+    faces: int
+    parts: dict[str, int] = Field(description="faces per part")
+
+
+class Deleted(BaseModel):
+    deleted: str
+    kg_version: int
+
+
+class ReadyOut(BaseModel):
+    status: str
+    checks: dict[str, Any]

@@ -1,0 +1,90 @@
+"""What a request asks about, made into a worker task's ``subject``: a stored object, an uploaded mesh
+(labelled, with its category, or not), a point cloud, or a touch-code answer given back.
+
+Uploads are parsed and checked here (limits, format, units) so that bad input gets its 4xx at once;
+the arrays go to the worker through ``$CCFG_HOME/uploads`` (:func:`~ccfg.service.uploads.save_arrays`)
+and are removed when the work is done (:func:`discard`).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import sqlalchemy as sa
+from sqlalchemy.orm import Session
+from starlette.concurrency import run_in_threadpool
+from starlette.datastructures import UploadFile
+
+from ccfg.kg import store
+from ccfg.kg.settings import Settings
+from ccfg.service.problems import Problem
+from ccfg.service.schemas import JobItem, PointCloud, TouchCodesGiven
+from ccfg.service.uploads import check_size, mesh_format, parse_mesh, parse_points, resolve_units, save_arrays
+
+
+async def mesh_subject(upload: UploadFile, settings: Settings, units: str | None = None, fmt: str | None = None,
+                       category: str | None = None, labels: dict[str, Any] | None = None) -> dict[str, Any]:
+    """An uploaded mesh file (415 / 413 / 422 when it cannot be used)."""
+    name = upload.filename or "mesh"
+    fmt = mesh_format(upload.filename, upload.content_type, fmt)
+    data = await upload.read(settings.max_upload_bytes + 1)
+    check_size(len(data), settings.max_upload_bytes, "bytes")
+    parsed = await run_in_threadpool(parse_mesh, data, name, fmt, settings)
+    units_, how = resolve_units(parsed.vertices, units)
+    arrays: dict[str, Any] = {"vertices": parsed.vertices, "faces": parsed.faces}
+    if parsed.face_part is not None and parsed.part_names is not None:
+        arrays |= {"face_part": parsed.face_part, "part_names": np.array(parsed.part_names)}
+    rel = await run_in_threadpool(save_arrays, settings.home, **arrays)
+    out: dict[str, Any] = {"arrays": rel, "name": name, "format": fmt, "units": units_, "units_how": how,
+                           "faces": int(len(parsed.faces))}
+    if category is not None:
+        out |= {"category": category, "labels": labels}
+    return out
+
+
+def points_subject(pc: PointCloud, settings: Settings) -> dict[str, Any]:
+    """An unlabelled point cloud (its touch codes come from the predictor)."""
+    points, normals = parse_points(pc.model_dump(), settings)
+    units, how = resolve_units(points, pc.units)
+    return {"arrays": save_arrays(settings.home, points=points, normals=normals), "name": "point cloud",
+            "units": units, "units_how": how, "format": "points"}
+
+
+def given_subject(given: TouchCodesGiven, settings: Settings) -> dict[str, Any]:
+    """A touch-code answer given back: points, normals and a code per point, and the grasp type."""
+    points, normals = parse_points(given.model_dump(), settings)
+    codes = np.asarray(given.codes, dtype=np.int64)
+    if ((codes < 0) | (codes > 0xFFFF)).any():
+        raise Problem(422, "touch codes are 16-bit: 0..65535", "/problems/invalid-input")
+    if not codes.any():
+        raise Problem(422, "no point has a touch code: nothing to grasp by", "/problems/invalid-input")
+    rel = save_arrays(settings.home, points=points, normals=normals, codes=codes)
+    return {"arrays": rel, "given": True, "name": "touch codes", "units": given.units, "grasp_type": given.grasp_type,
+            "format": "points"}
+
+
+def object_subject(session: Session, key: str) -> dict[str, Any]:
+    """A stored object (404 when there is none)."""
+    if session.scalar(sa.select(store.Object.id).where(store.Object.key == key)) is None:
+        raise Problem(404, f"no object {key!r}", "/problems/not-found")
+    return {"object": key, "name": key}
+
+
+def item_subject(session: Session, item: JobItem, settings: Settings) -> dict[str, Any]:
+    """A JSON item (grasp request or job item) as a subject."""
+    if item.object is not None:
+        return object_subject(session, item.object)
+    if item.touch_codes is not None:
+        return given_subject(item.touch_codes, settings)
+    assert item.point_cloud is not None
+    check_size(len(item.point_cloud.points), settings.max_points, "points")
+    return points_subject(item.point_cloud, settings)
+
+
+def discard(home: Path, subjects: list[dict[str, Any]]) -> None:
+    """Remove the upload arrays of finished work."""
+    for s in subjects:
+        if s.get("arrays"):
+            (Path(home) / s["arrays"]).unlink(missing_ok=True)

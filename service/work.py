@@ -1,0 +1,515 @@
+"""What a worker does: every task that needs the models, the hand or the renderer, in one place.
+
+A worker (the in-process thread or a Celery process, :mod:`ccfg.service.worker`) holds one
+:class:`WorkerContext`: the store, the stored ontology, the hand model and the touch-code model
+(:mod:`ccfg.service.inference`). Before each task it compares the knowledge-graph version with the one
+it last saw and makes the touch-code model follow (objects, links and categories an admin added act at
+the next task, without a restart). Tasks take and give plain JSON data, so both backends run the same
+code; a task that cannot be done raises :class:`TaskError`, which both backends hand back as a problem
+document.
+
+Tasks: ``touch_codes``, ``grasps`` (stores a :class:`~ccfg.kg.store.GraspAnswer`), ``encode_object``,
+``render`` (a grasp answer's GLB scene or PNG, an object's PLY/GLB, a grasp type's pre-grasp picture;
+written once under ``$CCFG_HOME/cache``), ``job`` (:func:`run_job`).
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+import traceback
+import uuid
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, cast
+
+import numpy as np
+import sqlalchemy as sa
+
+from ccfg.kg import store
+from ccfg.kg.ontology import Ontology
+from ccfg.kg.ontology.stored import OntologyCache
+from ccfg.kg.settings import Settings
+from ccfg.kg.store.db import make_engine, session_scope
+from ccfg.service.inference import ModelNotReady, PredictionError, TouchCodeModel
+
+log = logging.getLogger(__name__)
+
+FRAME_TEXT = "the input's own frame; every length in metres, quaternions (w, x, y, z)"
+
+
+class TaskError(Exception):
+    """A task that cannot be done: an HTTP status and an RFC 9457 problem (type, detail, extensions)."""
+
+    def __init__(self, status: int, detail: str, type_: str = "about:blank", **extra: Any) -> None:
+        super().__init__(detail)
+        self.status, self.detail, self.type, self.extra = status, detail, type_, extra
+
+    def problem(self) -> dict[str, Any]:
+        from http import HTTPStatus
+
+        return {"type": self.type, "title": HTTPStatus(self.status).phrase, "status": self.status,
+                "detail": self.detail, **self.extra}
+
+    @classmethod
+    def from_problem(cls, doc: dict[str, Any]) -> TaskError:
+        extra = {k: v for k, v in doc.items() if k not in ("type", "title", "status", "detail", "instance")}
+        return cls(int(doc.get("status", 500)), str(doc.get("detail", "")), str(doc.get("type", "about:blank")),
+                   **extra)
+
+
+def not_ready(reason: str) -> TaskError:
+    return TaskError(503, f"model not ready: {reason}", "/problems/model-not-ready")
+
+
+class WorkerContext:
+    """What a worker holds: store, stored ontology, hand model, touch-code model (see the module docstring)."""
+
+    def __init__(self, settings: Settings) -> None:
+        self.settings = settings
+        self.home = Path(settings.home)
+        self.engine = make_engine(settings.database_url)
+        self.ontology = OntologyCache(self.engine)
+        self.touch = TouchCodeModel(self.engine, self.home)
+        self.version: int | None = None
+        self.synthesis_ready = False
+        self.synthesis_error: str | None = None
+        self._lock = threading.Lock()
+
+    def warm(self) -> None:
+        """Load the hand model and the touch-code model (their failures are recorded, not raised)."""
+        try:
+            from ccfg.synthesis.synthesize import default_hand
+
+            default_hand()
+            self.synthesis_ready = True
+        except Exception as exc:  # noqa: BLE001 - reported through /readyz
+            self.synthesis_error = f"{type(exc).__name__}: {exc}"
+            log.exception("cannot load the hand model")
+        self.touch.load()
+        with session_scope(self.engine) as s:
+            self.sync(s)
+
+    def sync(self, session: sa.orm.Session) -> int:
+        """Follow the store's knowledge-graph version (the touch-code model reloads what changed)."""
+        version = store.current_version(session)
+        if version != self.version:
+            self.touch.refresh(version)
+            self.version = version
+        return version
+
+    def status(self) -> dict[str, Any]:
+        """Readiness: the hand model, the touch-code model (or why not) and the graph version seen."""
+        return {"synthesis": self.synthesis_ready, "synthesis_error": self.synthesis_error,
+                "touch_code_model": self.touch.ready, "touch_code_model_reason": self.touch.reason,
+                "graph_version": self.version}
+
+    def onto(self, session: sa.orm.Session) -> Ontology:
+        return self.ontology.get(session)
+
+    def dispose(self) -> None:
+        self.engine.dispose()
+
+
+# ------------------------------------------------------------------------------- touch codes
+
+
+def _prediction(ctx: WorkerContext, subject: dict[str, Any]) -> Any:
+    """Run the touch-code model on an uploaded mesh or point cloud (``subject`` as the API made it)."""
+    from ccfg.service.uploads import load_arrays
+
+    arrays = load_arrays(ctx.home, subject["arrays"])
+    mesh = None
+    if "faces" in arrays:
+        import trimesh
+
+        mesh = trimesh.Trimesh(arrays["vertices"], arrays["faces"], process=False)
+        points, normals = np.asarray(arrays["vertices"]), None
+    else:
+        points, normals = arrays["points"], arrays.get("normals")
+    try:
+        return ctx.touch.predict(points, normals, subject["units"], mesh=mesh)
+    except ModelNotReady as exc:
+        raise not_ready(str(exc)) from exc
+    except PredictionError as exc:
+        raise TaskError(422, f"{subject.get('name')}: {exc}", "/problems/invalid-input") from exc
+
+
+def touch_codes(ctx: WorkerContext, payload: dict[str, Any]) -> dict[str, Any]:
+    """``POST /v1/touch-codes``: the predictor's answer, with the graph version the worker used."""
+    t0 = time.perf_counter()
+    with session_scope(ctx.engine) as s:
+        version = ctx.sync(s)
+    if not ctx.touch.ready and not ctx.touch.load():
+        raise not_ready(ctx.touch.reason or "not loaded")
+    pred = _prediction(ctx, payload["subject"])
+    answer = dict(pred.answer)
+    answer["graph"] = dict(answer.get("graph") or {}) | {"worker_kg_version": version}
+    timings = dict(answer.get("timings") or {})
+    timings["worker_total"] = time.perf_counter() - t0
+    answer["timings"] = timings
+    answer["input"] = {k: payload["subject"].get(k) for k in ("name", "units", "units_how", "format")}
+    return answer
+
+
+# ------------------------------------------------------------------------------------ grasps
+
+
+def _stored_subject(ctx: WorkerContext, session: sa.orm.Session, key: str) -> tuple[Any, dict[str, Any]]:
+    """A stored object as a grasp input and the subject record kept with its answer."""
+    from ccfg.kg.mesh.labelled import PlyError, read_ply
+    from ccfg.synthesis.inputs import GraspInput
+
+    row = session.execute(sa.select(store.Object.mesh_path, store.Category.name, store.Object.source)
+                          .join(store.Category).where(store.Object.key == key)).first()
+    if row is None:
+        raise TaskError(404, f"no object {key!r}", "/problems/not-found")
+    mesh_path, category, source = row
+    cat = ctx.onto(session).categories[category]
+    try:
+        lm = read_ply(ctx.home / mesh_path, cat.part_names)
+    except PlyError as exc:
+        raise TaskError(500, f"object {key!r}: {exc}", "/problems/store-inconsistent") from exc
+    codes = [p.touch_code for p in cat.parts]
+    gi = GraspInput(key, category, lm, codes, cat.grasp_type, "m", "canonical" if source == "catalog" else "pca")
+    return gi, {"name": key, "object": key, "category": category, "mesh_path": mesh_path}
+
+
+def _labelled_subject(ctx: WorkerContext, session: sa.orm.Session, answer_id: str,
+                      subject: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
+    """An uploaded mesh with part labels and its category."""
+    from ccfg.kg.store.edits import EditError, check_labelled
+    from ccfg.service.uploads import load_arrays
+    from ccfg.synthesis.inputs import GraspInput
+
+    arrays = load_arrays(ctx.home, subject["arrays"])
+    onto = ctx.onto(session)
+    if subject["category"] not in onto.categories:
+        raise TaskError(422, f"unknown category {subject['category']!r}", "/problems/invalid-input")
+    cat = onto.categories[subject["category"]]
+    labels = subject.get("labels") or {}
+    if not labels and "face_part" in arrays:
+        names = [str(n) for n in arrays["part_names"]]
+        if names != cat.part_names:
+            raise TaskError(422, f"{subject['name']}: the PLY's parts {names} are not those of {cat.name} "
+                                 f"({cat.part_names})", "/problems/invalid-labels")
+        labels = {"face_labels": [names[i] for i in arrays["face_part"]]}
+    if not labels:
+        raise TaskError(422, f"{subject['name']}: a mesh with a category needs part labels (a PLY face property "
+                             "'part', or the field 'labels')", "/problems/invalid-labels")
+    try:
+        item = check_labelled(subject["name"], arrays["vertices"], arrays["faces"], labels, cat, subject["units"])
+    except EditError as exc:
+        raise TaskError(422, str(exc), "/problems/invalid-labels") from exc
+    rel = f"answers/{answer_id}.ply"
+    (ctx.home / "answers").mkdir(parents=True, exist_ok=True)
+    item.mesh.write_ply(ctx.home / rel)
+    gi = GraspInput(subject["name"], cat.name, item.mesh, [p.touch_code for p in cat.parts], cat.grasp_type, "m",
+                    "pca")
+    return gi, {"name": subject["name"], "category": cat.name, "mesh_path": rel}
+
+
+def _code_mesh(vertices: np.ndarray, faces: np.ndarray, points: np.ndarray, codes: np.ndarray) -> tuple[Any, list[int]]:
+    """A labelled mesh whose parts are the distinct codes, each face taking its nearest point's code."""
+    import trimesh
+    from scipy.spatial import cKDTree
+
+    from ccfg.kg.mesh.labelled import LabelledMesh
+
+    centroids = np.asarray(vertices)[np.asarray(faces)].mean(1)
+    nearest = cKDTree(np.asarray(points)).query(centroids)[1]
+    face_codes = np.asarray(codes, dtype=np.int64)[nearest]
+    distinct = sorted({int(c) for c in face_codes})
+    index = {c: i for i, c in enumerate(distinct)}
+    part = np.array([index[int(c)] for c in face_codes], dtype=np.int64)
+    lm = LabelledMesh(trimesh.Trimesh(vertices, faces, process=False), part, [f"code_{c:04x}" for c in distinct])
+    return lm, distinct
+
+
+def _predicted_subject(ctx: WorkerContext, answer_id: str, subject: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
+    """An unlabelled mesh or point cloud: touch codes from the predictor, then a point set to grasp."""
+    from ccfg.kg.mesh.labelled import UNIT_SCALE
+    from ccfg.service.uploads import load_arrays
+    from ccfg.synthesis.synthesize import PointSet
+
+    pred = _prediction(ctx, subject)
+    pts = PointSet(pred.points, pred.normals, pred.codes, pred.part)
+    record: dict[str, Any] = {"name": subject["name"], "category": None, "prediction": pred.answer}
+    arrays = load_arrays(ctx.home, subject["arrays"])
+    if "faces" in arrays:
+        scale = UNIT_SCALE[subject["units"]]
+        lm, distinct = _code_mesh(arrays["vertices"] * scale, arrays["faces"], pred.points * scale, pred.codes)
+        rel = f"answers/{answer_id}.ply"
+        (ctx.home / "answers").mkdir(parents=True, exist_ok=True)
+        lm.write_ply(ctx.home / rel)
+        record |= {"mesh_path": rel, "part_names": lm.part_names, "touch_codes": distinct}
+    return (pts, pred.grasp_type, subject["units"], pred.frame), record
+
+
+def grasps(ctx: WorkerContext, payload: dict[str, Any]) -> dict[str, Any]:
+    """``POST /v1/grasps``: synthesise ``k`` candidates, store them as one answer, return it."""
+    from ccfg.synthesis.synthesize import PointSet, SynthesisError, parse_rotation_prior, synthesize
+
+    t0 = time.perf_counter()
+    answer_id = uuid.uuid4().hex
+    subject = payload["subject"]
+    k, seed = int(payload.get("k", 1)), int(payload.get("seed", 0))
+    steps = ctx.settings.synthesis_steps
+    plane = payload.get("support_plane_z")
+    prior = parse_rotation_prior(str(payload.get("rotation_prior", "default")))
+    record: dict[str, Any] = {"name": subject.get("name") or subject.get("object")}
+    with session_scope(ctx.engine) as s:
+        version = ctx.sync(s)
+        grasp_types = set(ctx.onto(s).grasp_types)
+        gi = None
+        if "object" in subject:
+            gi, record = _stored_subject(ctx, s, subject["object"])
+        elif subject.get("category"):
+            gi, record = _labelled_subject(ctx, s, answer_id, subject)
+    try:
+        if gi is not None:
+            out = gi.synthesize(k=k, seed=seed, rotation_prior=prior, support_plane_z=plane, steps=steps)
+            record |= {"grasp_type": gi.grasp_type, "units_in": gi.units, "part_names": list(gi.mesh.part_names),
+                       "touch_codes": [int(c) for c in gi.touch_codes]}
+        else:
+            if subject.get("given"):
+                from ccfg.service.uploads import load_arrays
+
+                arr = load_arrays(ctx.home, subject["arrays"])
+                target: Any = PointSet(arr["points"], arr["normals"], arr["codes"].astype(np.int64))
+                grasp_type, units = subject["grasp_type"], subject["units"]
+                frame: Any = "pca"
+                record = {"name": subject["name"], "category": None}
+                if grasp_type not in grasp_types:
+                    raise TaskError(422, f"unknown grasp type {grasp_type!r}", "/problems/invalid-input")
+            else:
+                (target, grasp_type, units, frame), record = _predicted_subject(ctx, answer_id, subject)
+            out = synthesize(target, None, grasp_type, k, seed, frame=frame, units=units, rotation_prior=prior,
+                             support_plane_z=plane, steps=steps)
+            record |= {"grasp_type": grasp_type, "units_in": units}
+    except SynthesisError as exc:
+        raise TaskError(422, f"{record.get('name')}: {exc}", "/problems/synthesis-input") from exc
+    except ValueError as exc:  # ObjectFrameError and friends: the object cannot be framed or sized
+        raise TaskError(422, f"{record.get('name')}: {exc}", "/problems/synthesis-input") from exc
+    ctx.synthesis_ready = True
+    record["frame"] = FRAME_TEXT
+    timings = {"queue": float(payload.get("_queued_s", 0.0)), "synthesis": float(out[0].timings.get("total", 0.0)),
+               "worker_total": time.perf_counter() - t0}
+    doc = {"id": answer_id, "kg_version": version, "object": record, "grasps": [g.to_dict() for g in out],
+           "timings": timings}
+    with session_scope(ctx.engine) as s:
+        s.add(store.GraspAnswer(id=answer_id, kg_version=version, subject=record, grasps=doc["grasps"],
+                                timings=timings))
+    return doc
+
+
+def answer_document(row: store.GraspAnswer) -> dict[str, Any]:
+    """A stored grasp answer as the API gives it."""
+    return {"id": row.id, "kg_version": row.kg_version, "object": row.subject, "grasps": row.grasps,
+            "timings": row.timings}
+
+
+# ------------------------------------------------------------------------------------ objects
+
+
+def encode_object(ctx: WorkerContext, payload: dict[str, Any]) -> dict[str, Any]:
+    """Encode an object an admin added so that the next prediction can attach to it."""
+    with session_scope(ctx.engine) as s:
+        ctx.sync(s)
+    return {"encoded": ctx.touch.add_object(int(payload["object_id"])), "reason": ctx.touch.reason}
+
+
+# ------------------------------------------------------------------------------------ pictures
+
+
+def cache_path(home: Path, *parts: str) -> Path:
+    """A file under ``$CCFG_HOME/cache/api`` (parents made)."""
+    path = Path(home, "cache", "api", *parts)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def _answer_pictures(ctx: WorkerContext, answer_id: str, rank: int, fmt: str) -> Path:
+    from ccfg.kg.mesh.labelled import read_ply
+    from ccfg.synthesis.grasp import Grasp
+    from ccfg.synthesis.scene import export_grasp_glb, render_grasp_png
+    from ccfg.synthesis.synthesize import default_hand
+
+    with session_scope(ctx.engine) as s:
+        row = s.get(store.GraspAnswer, answer_id)
+        if row is None:
+            raise TaskError(404, f"no grasp answer {answer_id!r}", "/problems/not-found")
+        subject, candidates = dict(row.subject), list(row.grasps)
+    if not 0 <= rank < len(candidates):
+        raise TaskError(404, f"answer {answer_id} has ranks 0..{len(candidates) - 1}, not {rank}",
+                        "/problems/not-found")
+    if not subject.get("mesh_path"):
+        raise TaskError(404, f"answer {answer_id} was made from a point cloud: there is no mesh to draw",
+                        "/problems/no-mesh")
+    out = cache_path(ctx.home, "answers", answer_id, f"{rank}.{fmt}")
+    if out.exists():
+        return out
+    g = Grasp.from_dict(candidates[rank])
+    lm = read_ply(ctx.home / subject["mesh_path"], subject["part_names"])
+    args = (default_hand(), g.q(), g.palm_matrix(), lm, subject["touch_codes"])
+    tmp = out.with_name(f".{uuid.uuid4().hex}.{fmt}")
+    if fmt == "png":
+        title = f"{subject['name']} ({subject.get('category') or 'predicted'}, {subject['grasp_type']} grasp): " + (
+            "success" if g.success else f"FAILED: {g.reason}")
+        render_grasp_png(*args, tmp, title=title)
+    else:
+        export_grasp_glb(*args, tmp)
+    tmp.replace(out)
+    return out
+
+
+def _object_mesh(ctx: WorkerContext, key: str, fmt: str) -> Path:
+    from ccfg.kg.mesh.labelled import read_ply
+    from ccfg.kg.render.raster import export_glb, pieces_from_labelled
+
+    with session_scope(ctx.engine) as s:
+        row = s.execute(sa.select(store.Object.mesh_path, store.Object.mesh_sha256, store.Category.name)
+                        .join(store.Category).where(store.Object.key == key)).first()
+        if row is None:
+            raise TaskError(404, f"no object {key!r}", "/problems/not-found")
+        cat = ctx.onto(s).categories[row[2]]
+    out = cache_path(ctx.home, "objects", f"{row[1][:16]}.glb")
+    if not out.exists():
+        lm = read_ply(ctx.home / row[0], cat.part_names)
+        tmp = out.with_name(f".{uuid.uuid4().hex}.glb")
+        export_glb(pieces_from_labelled(lm, [p.touch_code for p in cat.parts]), tmp)
+        tmp.replace(out)
+    return out
+
+
+def _pregrasp_picture(ctx: WorkerContext, grasp_type: str) -> Path:
+    """Palm and side view of a grasp type's pre-grasp, fingers coloured by its finger groups."""
+    import torch
+
+    from ccfg.kg.render.raster import contact_sheet, render
+    from ccfg.synthesis.hand.meshes import GROUP_COLORS, finger_highlight, hand_pieces
+    from ccfg.synthesis.hand.shadow_hand import ShadowHand
+    from ccfg.synthesis.pregrasp import _SHEET_CENTER, _SHEET_RADIUS, SHEET_VIEWS, pregrasp_q
+
+    with session_scope(ctx.engine) as s:
+        onto = ctx.onto(s)
+    if grasp_type not in onto.grasp_types:
+        raise TaskError(404, f"no grasp type {grasp_type!r}", "/problems/not-found")
+    out = cache_path(ctx.home, "pregrasp", f"{grasp_type}.png")
+    if out.exists():
+        return out
+    hand = ShadowHand(dtype=torch.float64)
+    groups = [fg.fingers for fg in onto.grasp_types[grasp_type].finger_groups]
+    pieces = hand_pieces(hand, pregrasp_q(hand, grasp_type), highlight=finger_highlight(groups))
+    images = [render(pieces, 300, 300, azimuth=az, elevation=el, center=_SHEET_CENTER, radius=_SHEET_RADIUS)
+              for _, az, el in SHEET_VIEWS]
+    legend = [(GROUP_COLORS[i], "+".join(fs)) for i, fs in enumerate(groups)]
+    sheet = contact_sheet(images, [f"{grasp_type} - {label}" for label, _, _ in SHEET_VIEWS], ncols=2, legend=legend)
+    tmp = out.with_name(f".{uuid.uuid4().hex}.png")
+    sheet.save(tmp, format="PNG")
+    tmp.replace(out)
+    return out
+
+
+def render_file(ctx: WorkerContext, payload: dict[str, Any]) -> dict[str, Any]:
+    """Write (once) a picture or scene and return its path relative to ``$CCFG_HOME``."""
+    what = payload["what"]
+    if what == "answer":
+        path = _answer_pictures(ctx, payload["id"], int(payload["rank"]), payload["format"])
+    elif what == "object":
+        path = _object_mesh(ctx, payload["key"], "glb")
+    elif what == "pregrasp":
+        path = _pregrasp_picture(ctx, payload["grasp_type"])
+    else:
+        raise TaskError(400, f"unknown render target {what!r}")
+    return {"path": path.relative_to(ctx.home).as_posix()}
+
+
+# ------------------------------------------------------------------------------------ jobs
+
+
+def claim_job(ctx: WorkerContext, job_id: str | None = None) -> str | None:
+    """Mark a queued job (``job_id``, or the oldest) running; returns its id, or ``None`` when there is none.
+
+    A job found ``running`` is claimed again only when named (a redelivered Celery task, or recovery).
+    """
+    with session_scope(ctx.engine) as s:
+        q = sa.select(store.Job.id)
+        if job_id is None:
+            q = q.where(store.Job.state == "queued").order_by(store.Job.created_at, store.Job.id).limit(1)
+            job_id = s.scalar(q)
+            if job_id is None:
+                return None
+            states: tuple[str, ...] = ("queued",)
+        else:
+            states = ("queued", "running")
+        n = cast(sa.CursorResult, s.execute(
+            sa.update(store.Job).where(store.Job.id == job_id, store.Job.state.in_(states))
+            .values(state="running", started_at=store.utcnow(), attempts=store.Job.attempts + 1)
+            .execution_options(synchronize_session=False))).rowcount
+    return job_id if n else None
+
+
+def run_job(ctx: WorkerContext, job_id: str) -> str:
+    """Run a claimed job's items one after another; it ends done (with every answer) or failed (a problem)."""
+    with session_scope(ctx.engine) as s:
+        job = s.get(store.Job, job_id)
+        if job is None or job.state != "running":
+            return "skipped"
+        kind, request = job.kind, dict(job.request)
+    task = TASKS[kind]
+    items, problem = [], None
+    try:
+        for i, subject in enumerate(request["items"]):
+            try:
+                items.append(task(ctx, {**request.get("options", {}), "subject": subject}))
+            except TaskError as exc:
+                doc = exc.problem()
+                doc["detail"] = f"item {i}: {doc['detail']}"
+                doc["item"] = i
+                raise TaskError.from_problem(doc) from exc
+    except TaskError as exc:
+        problem = exc.problem()
+    except Exception as exc:  # noqa: BLE001 - recorded as the job's problem
+        log.exception("job %s failed", job_id)
+        problem = {"type": "/problems/internal", "title": "Internal Server Error", "status": 500,
+                   "detail": f"{type(exc).__name__}: {exc}"}
+    for subject in request["items"]:  # the uploads are done with
+        if subject.get("arrays"):
+            (ctx.home / subject["arrays"]).unlink(missing_ok=True)
+    with session_scope(ctx.engine) as s:
+        job = s.get(store.Job, job_id)
+        assert job is not None
+        job.state = "failed" if problem else "done"
+        job.result = None if problem else {"items": items}
+        job.problem = problem
+        job.finished_at = store.utcnow()
+    return job.state
+
+
+def job_task(ctx: WorkerContext, payload: dict[str, Any]) -> dict[str, Any]:
+    """Claim and run the job ``payload['job_id']`` (the Celery backend's entry)."""
+    job_id = claim_job(ctx, payload["job_id"])
+    return {"state": run_job(ctx, job_id) if job_id else "skipped"}
+
+
+TASKS: dict[str, Callable[[WorkerContext, dict[str, Any]], dict[str, Any]]] = {
+    "touch_codes": touch_codes,
+    "grasps": grasps,
+    "encode_object": encode_object,
+    "render": render_file,
+    "job": job_task,
+}
+
+
+def execute(ctx: WorkerContext, name: str, payload: dict[str, Any]) -> dict[str, Any]:
+    """Run task ``name``: ``{"ok": result}`` or ``{"problem": problem document}`` (never raises)."""
+    try:
+        return {"ok": TASKS[name](ctx, payload)}
+    except TaskError as exc:
+        return {"problem": exc.problem()}
+    except Exception as exc:  # noqa: BLE001 - a bug: a 500 problem, the traceback in the worker's log
+        log.error("task %s failed:\n%s", name, traceback.format_exc())
+        return {"problem": {"type": "/problems/internal", "title": "Internal Server Error", "status": 500,
+                            "detail": f"{type(exc).__name__}: {exc}"}}

@@ -1,0 +1,295 @@
+"""Where models run: the worker backends behind the API (``CCFG_WORKER``).
+
+Request handlers never load a model: they hand a task (:mod:`ccfg.service.work`) to the backend and
+wait for its answer, at most ``request_timeout_s`` (then 504; the work goes on). Both backends run the
+same tasks on the same :class:`~ccfg.service.work.WorkerContext`.
+
+* :class:`InProcessWorker` (default): one worker thread of the API process, a bounded queue
+  (``queue_size``; a full queue answers 503 with Retry-After), and micro-batching: with ``batching`` on,
+  the worker takes up to ``batch_max`` grasp requests that are waiting (or arrive within
+  ``batch_wait_ms``) in one pass. **Today a pass runs its requests back to back** in the worker thread
+  (one model load, one store version check, one thread): the optimiser takes one object per run, so
+  requests of different objects cannot share one optimiser batch yet. The switch and the batch path are
+  in place for when synthesis can (see ``docs``/the issue report); until then batching changes when
+  requests start, not the work they do. Jobs run when no request waits, oldest first, claimed from the
+  store, so jobs left queued or running by a stopped process are picked up by the next one.
+* :class:`CeleryWorker` (``CCFG_WORKER=celery``): tasks go through Redis to ``ccfg worker`` processes
+  (:mod:`ccfg.service.celery_app`: solo pool, late acks, prefetch 1, a visibility timeout of
+  ``visibility_timeout_s``, so a killed worker's task is redelivered within minutes). Jobs are sent
+  as tasks too and recorded in the store. Workers publish a heartbeat (their readiness) in Redis.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures
+import json
+import logging
+import queue
+import threading
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Any, Protocol, cast
+
+from ccfg.kg.settings import Settings
+from ccfg.service.work import TaskError
+
+log = logging.getLogger(__name__)
+
+#: Tasks the in-process worker may take together in one batch pass.
+BATCHABLE = frozenset({"grasps"})
+
+
+class QueueFull(Exception):
+    """The worker's queue is full: try again after ``retry_after`` seconds."""
+
+    def __init__(self, retry_after: int) -> None:
+        super().__init__(f"the worker queue is full; retry after {retry_after} s")
+        self.retry_after = retry_after
+
+
+class Backend(Protocol):
+    """What the API needs of a worker backend."""
+
+    name: str
+
+    def start(self) -> None: ...
+
+    def stop(self) -> None: ...
+
+    async def call(self, task: str, payload: dict[str, Any], timeout: float) -> dict[str, Any]: ...
+
+    def submit_job(self, job_id: str) -> None: ...
+
+    def status(self) -> dict[str, Any]: ...
+
+
+def _unwrap(out: dict[str, Any]) -> dict[str, Any]:
+    if "problem" in out:
+        raise TaskError.from_problem(out["problem"])
+    return out["ok"]
+
+
+# ------------------------------------------------------------------------------------ in-process
+
+
+@dataclass
+class _Item:
+    task: str
+    payload: dict[str, Any]
+    future: concurrent.futures.Future = field(default_factory=concurrent.futures.Future)
+    queued_at: float = field(default_factory=time.perf_counter)
+    cancelled: bool = False
+
+
+class InProcessWorker:
+    """One worker thread with a bounded queue and micro-batching (see the module docstring)."""
+
+    name = "inprocess"
+
+    def __init__(self, settings: Settings) -> None:
+        self.settings = settings
+        self.queue: queue.Queue[_Item] = queue.Queue(maxsize=settings.queue_size)
+        self._held: deque[_Item] = deque()  # taken while collecting a batch, not batchable with it
+        self._stop = threading.Event()
+        self._jobs = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.ctx: Any = None
+        self.ready = threading.Event()
+        self.stats = {"tasks": 0, "batches": 0, "batched_requests": 0, "largest_batch": 0, "jobs": 0}
+        self._durations: deque[float] = deque(maxlen=32)
+
+    # -- lifecycle
+    def start(self) -> None:
+        self._thread = threading.Thread(target=self._run, name="ccfg-worker", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._jobs.set()
+        if self._thread is not None:
+            self._thread.join(timeout=60)
+        while True:  # nothing waits for ever on a stopped worker
+            try:
+                item = self._held.popleft() if self._held else self.queue.get_nowait()
+            except queue.Empty:
+                break
+            item.future.set_result({"problem": TaskError(503, "the worker stopped", "/problems/stopped").problem()})
+        if self.ctx is not None:
+            self.ctx.dispose()
+
+    # -- the API side
+    def retry_after(self) -> int:
+        mean = sum(self._durations) / len(self._durations) if self._durations else 1.0
+        return max(1, round(mean * (self.queue.qsize() + 1)))
+
+    async def call(self, task: str, payload: dict[str, Any], timeout: float) -> dict[str, Any]:
+        item = _Item(task, payload)
+        try:
+            self.queue.put_nowait(item)
+        except queue.Full:
+            raise QueueFull(self.retry_after()) from None
+        try:
+            out = await asyncio.wait_for(asyncio.wrap_future(item.future), timeout)
+        except TimeoutError:
+            item.cancelled = True
+            raise
+        return _unwrap(out)
+
+    def submit_job(self, job_id: str) -> None:
+        self._jobs.set()
+
+    def status(self) -> dict[str, Any]:
+        ctx = self.ctx.status() if self.ctx is not None and self.ready.is_set() else None
+        return {"backend": self.name, "started": self.ready.is_set(), "queued": self.queue.qsize(),
+                "queue_size": self.settings.queue_size, "batching": self.settings.batching,
+                "batch_max": self.settings.batch_max, "stats": dict(self.stats), "workers": [ctx] if ctx else []}
+
+    # -- the worker thread
+    def _next(self, timeout: float) -> _Item | None:
+        if self._held:
+            return self._held.popleft()
+        try:
+            return self.queue.get(timeout=timeout)
+        except queue.Empty:
+            return None
+
+    def _collect(self, first: _Item) -> list[_Item]:
+        """``first`` and the batchable requests that wait or arrive within ``batch_wait_ms``."""
+        batch = [first]
+        if not (self.settings.batching and first.task in BATCHABLE):
+            return batch
+        deadline = time.perf_counter() + self.settings.batch_wait_ms / 1000
+        while len(batch) < self.settings.batch_max:
+            try:
+                item = self.queue.get(timeout=max(0.0, deadline - time.perf_counter()))
+            except queue.Empty:
+                break
+            (batch if item.task == first.task else self._held).append(item)
+        return batch
+
+    def _run(self) -> None:
+        from ccfg.service.work import WorkerContext, claim_job, execute, run_job
+
+        self.ctx = WorkerContext(self.settings)
+        try:
+            if self.settings.warm_up:
+                self.ctx.warm()
+            self._recover_jobs()
+        except Exception:  # noqa: BLE001 - the worker keeps serving; /readyz reports what failed
+            log.exception("worker warm-up failed")
+        self.ready.set()
+        self._jobs.set()
+        while not self._stop.is_set():
+            first = self._next(0.2)
+            if first is None:
+                if self._jobs.is_set():
+                    job_id = claim_job(self.ctx)
+                    if job_id is None:
+                        self._jobs.clear()
+                    else:
+                        self.stats["jobs"] += 1
+                        run_job(self.ctx, job_id)
+                continue
+            batch = [i for i in self._collect(first) if not i.cancelled]
+            if len(batch) > 1:
+                self.stats["batches"] += 1
+                self.stats["batched_requests"] += len(batch)
+            self.stats["largest_batch"] = max(self.stats["largest_batch"], len(batch))
+            for item in batch:  # the batch path: back to back, see the module docstring
+                t0 = time.perf_counter()
+                item.payload["_queued_s"] = t0 - item.queued_at
+                out = execute(self.ctx, item.task, item.payload)
+                self._durations.append(time.perf_counter() - t0)
+                self.stats["tasks"] += 1
+                item.future.set_result(out)
+
+    def _recover_jobs(self) -> None:
+        """Jobs a stopped process left running go back to queued (this backend owns every job it runs)."""
+        import sqlalchemy as sa
+
+        from ccfg.kg import store
+        from ccfg.kg.store.db import session_scope
+
+        with session_scope(self.ctx.engine) as s:
+            result = s.execute(sa.update(store.Job).where(store.Job.state == "running").values(state="queued"))
+            n = cast(sa.CursorResult, result).rowcount
+        if n:
+            log.info("requeued %d job(s) left running by a stopped process", n)
+
+
+# ------------------------------------------------------------------------------------ celery
+
+
+class CeleryWorker:
+    """Tasks through Redis to ``ccfg worker`` processes (see :mod:`ccfg.service.celery_app`)."""
+
+    name = "celery"
+
+    def __init__(self, settings: Settings) -> None:
+        from ccfg.service.celery_app import make_celery
+
+        self.settings = settings
+        self.app = make_celery(settings)
+        self._redis: Any = None
+
+    def _client(self) -> Any:
+        if self._redis is None:
+            import redis
+
+            self._redis = redis.Redis.from_url(self.settings.redis_url, socket_timeout=2)
+        return self._redis
+
+    def start(self) -> None:
+        pass
+
+    def stop(self) -> None:
+        if self._redis is not None:
+            self._redis.close()
+
+    def queued(self) -> int:
+        return int(self._client().llen(self.settings.queue_name))
+
+    async def call(self, task: str, payload: dict[str, Any], timeout: float) -> dict[str, Any]:
+        from celery.exceptions import TimeoutError as CeleryTimeout
+
+        from ccfg.service.celery_app import RUN_TASK
+
+        waiting = await asyncio.to_thread(self.queued)
+        if waiting >= self.settings.queue_size:
+            raise QueueFull(max(1, waiting))
+        result = self.app.send_task(RUN_TASK, args=(task, payload), queue=self.settings.queue_name)
+        try:
+            out = await asyncio.to_thread(result.get, timeout=timeout, interval=0.05)
+        except CeleryTimeout:
+            raise TimeoutError from None
+        finally:
+            result.forget()
+        return _unwrap(out)
+
+    def submit_job(self, job_id: str) -> None:
+        from ccfg.service.celery_app import RUN_TASK
+
+        self.app.send_task(RUN_TASK, args=("job", {"job_id": job_id}), queue=self.settings.queue_name)
+
+    def status(self) -> dict[str, Any]:
+        from ccfg.service.celery_app import heartbeat_pattern
+
+        workers = []
+        try:
+            client = self._client()
+            for key in client.scan_iter(heartbeat_pattern(self.settings)):
+                raw = client.get(key)
+                if raw:
+                    workers.append(json.loads(raw))
+            queued = self.queued()
+        except Exception as exc:  # noqa: BLE001 - Redis down: reported through /readyz
+            return {"backend": self.name, "started": False, "error": f"redis: {exc}", "workers": []}
+        return {"backend": self.name, "started": bool(workers), "queued": queued,
+                "queue_size": self.settings.queue_size, "batching": False, "workers": workers}
+
+
+def make_backend(settings: Settings) -> Backend:
+    """The backend ``settings.worker`` names."""
+    return CeleryWorker(settings) if settings.worker == "celery" else InProcessWorker(settings)
