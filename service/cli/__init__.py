@@ -12,7 +12,7 @@ import sys
 
 import typer
 
-from ccfg.service.cli import serve
+from ccfg.service.cli import admin, serve, worker
 from ccfg.service.cli.bench import bench_app
 from ccfg.service.cli.catalog import catalog_app
 from ccfg.service.cli.common import new_app
@@ -29,6 +29,8 @@ app.add_typer(db_app, name="db")
 app.add_typer(catalog_app, name="catalog")
 app.command("grasp")(grasp)
 serve.register(app)
+worker.register(app)
+admin.register(app)
 app.add_typer(train_app, name="train")
 app.add_typer(eval_app, name="eval")
 app.add_typer(bench_app, name="bench")
