@@ -18,7 +18,7 @@ def client(sqlite_url):
         insert_object(s, Made(Task("mug/0000", "mug", "test", 1), "catalog/meshes/mug/0000.ply", "ab" * 32,
                               {"seed": 1}, [("body", 0, 100, 0.8), ("handle", 0b101, 20, 0.2)]))
     engine.dispose()
-    with TestClient(create_app(get_settings())) as c:
+    with TestClient(create_app(get_settings().model_copy(update={"warm_up": False}))) as c:
         yield c
 
 
