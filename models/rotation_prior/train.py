@@ -73,6 +73,8 @@ class LabelRecord:
     energies: np.ndarray | None  # (24,) float64, NaN where null; None when absent
     samples: Path
     category: str | None = None
+    success: np.ndarray | None = None  # (24,) bool: which candidates gave a successful grasp
+    heuristic_order: list[int] | None = None  # the geometric heuristic's ranking, best first
 
 
 @dataclass
@@ -169,8 +171,18 @@ def load_labels(path: Path | str, grasp_types: tuple[str, ...] | list[str] | Non
         if check_samples and not sp.is_file():
             raise bad(f"sample cache of {key} not found: {sp}")
         cat = d.get("category")
+        success = None
+        if d.get("success") is not None:
+            ok = d["success"]
+            if not isinstance(ok, list) or len(ok) != N_CANDIDATES or any(not isinstance(v, bool) for v in ok):
+                raise bad(f"'success' must be a list of {N_CANDIDATES} booleans")
+            success = np.array(ok, dtype=bool)
+        order = d.get("heuristic_order")
+        if order is not None and (not isinstance(order, list) or sorted(order) != list(range(N_CANDIDATES))):
+            raise bad(f"'heuristic_order' must be a permutation of 0..{N_CANDIDATES - 1}")
         by_key.pop(key, None)
-        by_key[key] = LabelRecord(no, key, g, best, energies, sp, cat if isinstance(cat, str) else None)
+        by_key[key] = LabelRecord(no, key, g, best, energies, sp, cat if isinstance(cat, str) else None,
+                                  success, order)
     if not by_key:
         raise LabelsError(f"labels file {path} has no labels")
     return list(by_key.values())
@@ -247,6 +259,8 @@ class _Data:
     target: torch.Tensor  # (M, 24)
     energies: np.ndarray  # (M, 24) NaN where null
     radius: torch.Tensor  # (M,)
+    success: np.ndarray | None = None  # (M, 24) bool, when every label has it
+    heuristic_order: np.ndarray | None = None  # (M, 24), when every label has it
 
 
 def _load_data(records: list[LabelRecord], model: RotationPrior, cfg: TrainConfig) -> _Data:
@@ -278,6 +292,9 @@ def _load_data(records: list[LabelRecord], model: RotationPrior, cfg: TrainConfi
         target=torch.from_numpy(target).float(),
         energies=energies,
         radius=(xyz_t - centre).norm(dim=-1).amax(1),
+        success=np.stack([r.success for r in records]) if all(r.success is not None for r in records) else None,
+        heuristic_order=(np.array([r.heuristic_order for r in records])
+                         if all(r.heuristic_order is not None for r in records) else None),
     )
 
 
@@ -330,6 +347,31 @@ def _evaluate(model: RotationPrior, data: _Data, idx: list[int], batch: int = 12
         "energy_regret_median": float(np.median(regret)) if regret else math.nan,
         "n": len(idx),
     }
+
+
+def _first_picks_succeed(success: np.ndarray, orders: np.ndarray, ks: tuple[int, ...] = (1, 4, 8)) -> dict[str, float]:
+    """Share of objects whose top-k candidates (each row of ``orders``, best first) hold a success."""
+    return {f"success_at_{k}": float(np.take_along_axis(success, orders[:, :k], 1).any(1).mean()) for k in ks}
+
+
+def _success_rates(model: RotationPrior, data: _Data, train: list[int], val: list[int]) -> dict[str, Any]:
+    """How often the first (4, 8) candidates succeed on val: the prior's order, the geometric heuristic's
+    and the training-frequency order (what synthesis cares about; exact top-1 is a hard, noisy target)."""
+    if data.success is None or not val:
+        return {}
+    model.eval()
+    with torch.inference_mode():
+        xyz, bits, normal, onehot = _batch(data, torch.tensor(val), model.config.n_points, None, None)
+        prior = torch.argsort(model(xyz, bits, onehot, normal), dim=-1, descending=True, stable=True).numpy()
+    ok = data.success[val]
+    counts = np.bincount(data.best[train].numpy(), minlength=N_CANDIDATES)
+    freq = np.tile(np.argsort(-counts, kind="stable"), (len(val), 1))
+    out: dict[str, Any] = {"val_any_success": float(ok.any(1).mean()),
+                           "val_prior": _first_picks_succeed(ok, prior),
+                           "val_frequency": _first_picks_succeed(ok, freq)}
+    if data.heuristic_order is not None:
+        out["val_heuristic"] = _first_picks_succeed(ok, data.heuristic_order[val])
+    return out
 
 
 def _baselines(data: _Data, train: list[int], val: list[int]) -> dict[str, float]:
@@ -432,6 +474,7 @@ def train_rotation_prior(labels: Path | str, out: Path | str, fingerprint: str,
         "val_soft_loss": val_ev["soft_loss"], "val_energy_regret_median": val_ev["energy_regret_median"],
         "train_top1": train_ev["top1"], "train_top3": train_ev["top3"],
         **_baselines(data, train, val),
+        **_success_rates(model, data, train, val),
         "n_train": len(train), "n_val": len(val), "val_is_train": train == val,
         "best_epoch": best_epoch, "epochs_run": len(history), "steps": step,
         "seconds": round(time.perf_counter() - t0, 2),

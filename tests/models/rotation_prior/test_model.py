@@ -127,8 +127,11 @@ def _write_dataset(root: Path, n: int, seed: int = 0) -> Path:
         energies[best] = 0.1
         energies[int(rng.integers(N_CANDIDATES))] = None if rng.random() < 0.5 else energies[best] + 0.5
         energies[best] = 0.1
+        success = [bool(e is not None and e < 1.5) for e in energies]
         lines.append(json.dumps({"key": key, "category": "box", "grasp_type": grasp_types[(i // 6) % 3],
-                                 "best": best, "energies": energies, "samples": f"samples/{i:04d}.npz"}))
+                                 "best": best, "energies": energies, "success": success,
+                                 "heuristic_order": [int(k) for k in rng.permutation(N_CANDIDATES)],
+                                 "samples": f"samples/{i:04d}.npz"}))
     labels = root / "labels.jsonl"
     labels.write_text("\n".join(lines) + "\n")
     return labels
@@ -180,6 +183,16 @@ def test_learns_geometry_and_touch_code(trained):
     assert m["val_top1"] >= 0.8, m
     assert m["val_top3"] >= m["val_top1"]
     assert m["train_top1"] >= 0.9
+
+
+def test_first_pick_success_rates(trained):
+    m = trained[3]["metrics"]
+    assert 0 < m["val_any_success"] <= 1
+    for source in ("val_prior", "val_heuristic", "val_frequency"):
+        at = m[source]
+        assert 0 <= at["success_at_1"] <= at["success_at_4"] <= at["success_at_8"] <= m["val_any_success"]
+    # the best candidate always succeeds here, and the prior learned it: its first pick beats a random order's
+    assert m["val_prior"]["success_at_1"] > m["val_heuristic"]["success_at_1"]
 
 
 def test_prediction_follows_the_touch_code(trained):
@@ -252,6 +265,8 @@ def test_duplicate_key_keeps_last_line(tmp_path):
     (lambda ls: ls + [ls[0].replace('"grasp_type": "hammer"', '"grasp_type": "spoon"')], "line 5: unknown grasp_type"),
     (lambda ls: [ls[0].replace("samples/0000.npz", "samples/nope.npz")], "line 1: sample cache of box/0000 not found"),
     (lambda ls: [], "has no labels"),
+    (lambda ls: [json.dumps({**json.loads(ls[0]), "success": [True] * 3})], "line 1: 'success' must be"),
+    (lambda ls: [json.dumps({**json.loads(ls[0]), "heuristic_order": [0] * 24})], "line 1: 'heuristic_order'"),
 ])
 def test_cli_malformed_labels_is_one_line_error(tmp_path, mutate, message):
     labels = _write_dataset(tmp_path, 4)
