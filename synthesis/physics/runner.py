@@ -1,0 +1,187 @@
+"""One trial of the success protocol on any :class:`~ccfg.synthesis.physics.scene.World`.
+
+The same code drives pybullet and MuJoCo, so the two differ only in their physics. A trial is the
+phases of :mod:`ccfg.synthesis.physics.protocol` for one gravity axis; it records the verdict, how far
+the object moved and turned relative to the palm, the contacts, why it failed, and optional snapshots
+for pictures (times, joints, palm and object poses in the *lab frame*: the object's frame at the start,
+where gravity is the named axis).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from ccfg.synthesis.physics.protocol import (
+    PROTOCOL,
+    Protocol,
+    closing_targets,
+    disturbance_directions,
+    failure_reason,
+    gravity_vector,
+    lift_offset,
+    pose_change,
+    verdict,
+)
+from ccfg.synthesis.physics.scene import World
+
+#: The drop check runs every this many seconds of simulated time.
+DROP_CHECK_S = 0.1
+
+
+@dataclass
+class Snapshot:
+    """The scene at one instant, in the lab frame (the object frame at the start; metres, radians)."""
+
+    t: float
+    phase: str
+    q: list[float]
+    palm: list[list[float]]
+    object: list[list[float]]
+    force: list[float]
+
+
+@dataclass
+class TrialResult:
+    """The outcome of one trial (one gravity axis).
+
+    Attributes:
+        axis: gravity direction, a named object-frame axis (``"-z"`` ...).
+        success: the verdict.
+        translation_m: centre-of-mass displacement relative to the palm at the end, from the start (m).
+        rotation_deg: rotation relative to the palm at the end, from the start (degrees).
+        translation_after_close_m, rotation_after_close_deg: the same from the end of the closing
+            phase (a diagnostic: how much of the motion the closing itself caused is left out).
+        reason: why it failed (``None`` on success): penetration_at_start, self_collision,
+            missed_contact or slip.
+        start_penetration_m: deepest hand-object penetration of the simulator's shapes at the start.
+        self_penetration_m: deepest hand-hand penetration at the start.
+        contact_links_start / contact_links_closed / contact_links_end: hand links touching the object
+            at the start, after closing and at the end.
+        dropped_at_s: simulated time the trial stopped as dropped (``None`` if it ran to the end).
+        simulated_s, steps, wall_s: simulated seconds, steps and wall-clock seconds.
+    """
+
+    axis: str
+    success: bool
+    translation_m: float
+    rotation_deg: float
+    translation_after_close_m: float
+    rotation_after_close_deg: float
+    reason: str | None
+    start_penetration_m: float
+    self_penetration_m: float
+    contact_links_start: list[str]
+    contact_links_closed: list[str]
+    contact_links_end: list[str]
+    dropped_at_s: float | None
+    simulated_s: float
+    steps: int
+    wall_s: float
+    snapshots: list[Snapshot] = field(default_factory=list)
+
+    def as_dict(self, snapshots: bool = False) -> dict:
+        out = asdict(self)
+        if not snapshots:
+            out.pop("snapshots")
+        return out
+
+
+def _steps(seconds: float, dt: float) -> int:
+    return int(round(seconds / dt))
+
+
+def run_trial(world: World, q: np.ndarray, joint_names: tuple[str, ...], lower: np.ndarray, upper: np.ndarray,
+              com: np.ndarray, mass: float, axis: str, *, seed: int = 0, protocol: Protocol = PROTOCOL,
+              snapshot_times: tuple[float, ...] = ()) -> TrialResult:
+    """Run the protocol once with gravity along ``axis`` of the object frame.
+
+    Args:
+        world: a built simulator world (it is reset first).
+        q: ``[22]`` grasp joint angles (rad); the closing targets are made from it.
+        joint_names, lower, upper: the hand's joint names and limits (rad).
+        com: the object's centre of mass in its frame (m).
+        mass: the object's mass (kg), for the disturbance force ``m g``.
+        axis: gravity axis name (see :data:`~ccfg.synthesis.physics.protocol.AXES`).
+        seed: seeds the disturbance directions.
+        protocol: the protocol constants.
+        snapshot_times: simulated times (s) at which to record a :class:`Snapshot`.
+    """
+    t_wall = time.perf_counter()
+    g_obj = gravity_vector(axis, protocol)
+    directions = disturbance_directions(seed, axis, protocol)
+    world.reset()
+    palm0, obj0 = world.palm_pose(), world.object_pose()
+    lab = np.linalg.inv(obj0)  # world -> lab (the object's start frame)
+    rot = obj0[:3, :3]  # lab -> world rotation
+    start_rel = np.linalg.inv(palm0) @ obj0
+    contacts0 = world.hand_object_contacts(detect=True)
+    self_pen = world.self_penetration(detect=True)
+    dt = world.dt
+    pending = sorted(snapshot_times)
+    snaps: list[Snapshot] = []
+    state = {"t": 0.0, "steps": 0, "force": np.zeros(3)}
+
+    def snap(phase: str) -> None:
+        while pending and pending[0] <= state["t"] + 1e-9:
+            pending.pop(0)
+            snaps.append(Snapshot(round(state["t"], 6), phase, [float(v) for v in world.joint_positions()],
+                                  (lab @ world.palm_pose()).tolist(), (lab @ world.object_pose()).tolist(),
+                                  [float(v) for v in rot.T @ state["force"]]))
+
+    def advance(n: int, phase: str) -> None:
+        world.step(n)
+        state["t"] += n * dt
+        state["steps"] += n
+        snap(phase)
+
+    def dropped() -> bool:
+        rel = np.linalg.inv(world.palm_pose()) @ world.object_pose()
+        moved, _ = pose_change(start_rel, rel, com)
+        return moved > protocol.drop_m and not world.hand_object_contacts()
+
+    snap("start")
+    world.set_targets(closing_targets(q, joint_names, lower, upper, protocol))
+    for _ in range(_steps(protocol.close_s, dt)):
+        advance(1, "close")
+    closed = sorted(world.hand_object_contacts())
+    closed_rel = np.linalg.inv(world.palm_pose()) @ world.object_pose()
+    world.set_gravity(rot @ g_obj)
+    up = -rot @ (g_obj / np.linalg.norm(g_obj))
+    check = max(1, _steps(DROP_CHECK_S, dt))
+    drop_t = None
+    n_lift, n_ramp = _steps(protocol.lift_s, dt), _steps(protocol.lift_ramp_s, dt)
+    for i in range(n_lift):
+        if i <= n_ramp:
+            world.set_hand_offset(up * lift_offset((i + 1) * dt, protocol))
+        advance(1, "lift")
+        if (i + 1) % check == 0 and dropped():
+            drop_t = state["t"]
+            break
+    if drop_t is None:
+        per = _steps(protocol.disturb_period_s, dt)
+        n_dist = _steps(protocol.disturb_s, dt)
+        for i in range(n_dist):
+            if i % per == 0:
+                state["force"] = protocol.disturb_force_g * mass * protocol.gravity * (rot @ directions[i // per])
+                world.set_object_force(state["force"])
+            advance(1, "disturb")
+            if (i + 1) % check == 0 and dropped():
+                drop_t = state["t"]
+                break
+    world.set_object_force(np.zeros(3))
+    end_rel = np.linalg.inv(world.palm_pose()) @ world.object_pose()
+    moved, turned = pose_change(start_rel, end_rel, com)
+    moved_c, turned_c = pose_change(closed_rel, end_rel, com)
+    ok = drop_t is None and verdict(moved, turned, protocol)
+    start_pen = max(contacts0.values(), default=0.0)
+    reason = None if ok else failure_reason(start_pen, self_pen, len(closed), protocol)
+    return TrialResult(axis=axis, success=bool(ok), translation_m=moved, rotation_deg=turned,
+                       translation_after_close_m=moved_c, rotation_after_close_deg=turned_c, reason=reason,
+                       start_penetration_m=float(start_pen), self_penetration_m=float(self_pen),
+                       contact_links_start=sorted(contacts0), contact_links_closed=closed,
+                       contact_links_end=sorted(world.hand_object_contacts()), dropped_at_s=drop_t,
+                       simulated_s=state["t"], steps=state["steps"], wall_s=time.perf_counter() - t_wall,
+                       snapshots=snaps)

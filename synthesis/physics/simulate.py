@@ -1,0 +1,177 @@
+"""The public simulation API: :func:`simulate` one grasp of one object under the success protocol.
+
+::
+
+    from ccfg.synthesis.physics import simulate
+    res = simulate(grasp, mesh, gravity_axes=("-z",))      # grasp: a Grasp or a HandPose
+    res.success, res.trials[0].translation_m, res.trials[0].reason
+
+``mesh`` is a ``trimesh.Trimesh`` or a :class:`~ccfg.kg.mesh.labelled.LabelledMesh` in the grasp's
+caller frame, in metres (``GraspInput.mesh_in_metres()``). The object's mass is ``density`` times its
+volume (:mod:`ccfg.synthesis.physics.mass`) unless ``mass`` is given; its collision shape is the cached
+convex decomposition (:mod:`ccfg.synthesis.physics.assets`). One world is built per call and reset
+between the gravity axes; the same inputs give the same result.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal, TypeAlias
+
+from ccfg.synthesis.physics.mass import DEFAULT_DENSITY, MassProperties, VolumeModel, mass_properties
+from ccfg.synthesis.physics.protocol import AXES, DOWN, PROTOCOL, Protocol, ProtocolError
+from ccfg.synthesis.physics.runner import TrialResult, run_trial
+from ccfg.synthesis.physics.scene import HandPose, ObjectBody
+
+#: Bumped whenever the simulation's behaviour changes (worlds, runner, assets): keys cached verdicts.
+PHYSICS_VERSION = 1
+Simulator: TypeAlias = Literal["pybullet", "mujoco"]
+SIMULATORS: tuple[str, ...] = ("pybullet", "mujoco")
+
+
+def frame_times(protocol: Protocol = PROTOCOL) -> tuple[float, ...]:
+    """Snapshot times (s) for frames: start, closed, lift done, lift phase over, mid-disturbance, end."""
+    c, lift = protocol.close_s, protocol.close_s + protocol.lift_s
+    times = (0.0, c, c + protocol.lift_ramp_s, lift, lift + protocol.disturb_s / 2, protocol.duration_s)
+    return tuple(sorted({round(min(t, protocol.duration_s), 6) for t in times}))
+
+
+@dataclass
+class SimResult:
+    """The outcome of :func:`simulate`.
+
+    Attributes:
+        simulator: ``"pybullet"`` or ``"mujoco"``.
+        success: every trial succeeded.
+        trials: one :class:`~ccfg.synthesis.physics.runner.TrialResult` per gravity axis, in order.
+        mass: the object's mass properties (object frame, SI).
+        pieces: number of convex pieces of the collision shape.
+        seed: disturbance seed.
+        protocol: the protocol constants used.
+        settings: the simulator's fixed settings.
+        timings: wall seconds: ``build`` (shapes, world), ``trials`` (all trials), ``total``.
+        frames: PNG paths written (``frames_dir``).
+    """
+
+    simulator: str
+    success: bool
+    trials: list[TrialResult]
+    mass: MassProperties
+    pieces: int
+    seed: int
+    protocol: Protocol
+    settings: dict[str, Any]
+    timings: dict[str, float]
+    frames: list[str] = field(default_factory=list)
+
+    @property
+    def reason(self) -> str | None:
+        """The first failed trial's reason (``None`` on success)."""
+        return next((t.reason for t in self.trials if not t.success), None)
+
+    def as_dict(self, snapshots: bool = False) -> dict[str, Any]:
+        return {"simulator": self.simulator, "success": self.success, "reason": self.reason, "seed": self.seed,
+                "trials": [t.as_dict(snapshots) for t in self.trials], "mass": self.mass.as_dict(),
+                "pieces": self.pieces, "protocol": self.protocol.as_dict(), "settings": self.settings,
+                "timings": self.timings, "frames": self.frames,
+                "units": "metres, seconds, degrees for rotation_deg; poses in the object frame"}
+
+
+def _trimesh(mesh):
+    return getattr(mesh, "mesh", mesh)
+
+
+def simulator_settings(simulator: str) -> dict[str, Any]:
+    """The fixed settings of a simulator (for reports)."""
+    if simulator == "pybullet":
+        from ccfg.synthesis.physics import bullet_world as bw
+
+        return {"time_step_s": bw.TIME_STEP, "solver_iterations": bw.SOLVER_ITERATIONS,
+                "position_gain": bw.POSITION_GAIN, "velocity_gain": bw.VELOCITY_GAIN, "hold_force_n": bw.HOLD_FORCE,
+                "friction_anchor": bw.FRICTION_ANCHOR, "spinning_rolling_friction": 0.0,
+                "joint_force_limits": "MJCF actuator forcerange (J0 takes its J1's)"}
+    from ccfg.synthesis.physics import mujoco_world as mw
+
+    return mw.settings()
+
+
+def make_world(simulator: str, pose: HandPose, body: ObjectBody, joint_names: tuple[str, ...], *,
+               friction: float, with_hand: bool = True):
+    """A :class:`~ccfg.synthesis.physics.scene.World` of the named simulator."""
+    if simulator == "pybullet":
+        from ccfg.synthesis.physics.bullet_world import BulletWorld
+
+        return BulletWorld(pose, body, joint_names, friction=friction, with_hand=with_hand)
+    if simulator == "mujoco":
+        from ccfg.synthesis.physics.mujoco_world import MujocoWorld
+
+        return MujocoWorld(pose, body, joint_names, friction=friction, with_hand=with_hand)
+    raise ProtocolError(f"unknown simulator {simulator!r}; use pybullet or mujoco")
+
+
+def object_body(mesh, *, density: float | None = DEFAULT_DENSITY, mass: float | None = None,
+                volume_model: VolumeModel = "auto", home: Path | None = None) -> ObjectBody:
+    """The object's rigid body: cached convex pieces and mass properties (object frame, SI)."""
+    from ccfg.synthesis.physics.assets import convex_decomposition_file, read_pieces
+
+    tm = _trimesh(mesh)
+    props = mass_properties(tm, density=density, mass=mass, model=volume_model)
+    path = convex_decomposition_file(tm, home)
+    return ObjectBody(read_pieces(path), path, props)
+
+
+def simulate(grasp, mesh, *, simulator: Simulator = "pybullet", gravity_axes: tuple[str, ...] = DOWN,
+             seed: int = 0, density: float | None = DEFAULT_DENSITY, mass: float | None = None,
+             volume_model: VolumeModel = "auto", protocol: Protocol = PROTOCOL, with_hand: bool = True,
+             frames_dir: str | Path | None = None, body: ObjectBody | None = None) -> SimResult:
+    """Run the success protocol on one grasp (see the module docstring).
+
+    Args:
+        grasp: a :class:`~ccfg.synthesis.grasp.Grasp` or a :class:`HandPose` (object frame, metres).
+        mesh: the object (trimesh or LabelledMesh) in the grasp's frame, metres.
+        simulator: ``"pybullet"`` or ``"mujoco"``.
+        gravity_axes: object-frame axes gravity acts along, one trial each (``DOWN`` or ``SIX_AXES``).
+        seed: seeds the disturbance directions.
+        density: kg/m^3, used when ``mass`` is not given.
+        mass: kg (overrides the density).
+        volume_model: see :data:`~ccfg.synthesis.physics.mass.VolumeModel`.
+        protocol: the protocol constants (change them only for tests and ablations).
+        with_hand: ``False`` simulates the object alone (a control: it must fall).
+        frames_dir: write a PNG per snapshot of the first trial here.
+        body: a prebuilt :func:`object_body` (saves the decomposition lookup for repeated calls).
+    """
+    from ccfg.synthesis.synthesize import default_hand
+
+    t0 = time.perf_counter()
+    if simulator not in SIMULATORS:
+        raise ProtocolError(f"unknown simulator {simulator!r}; use pybullet or mujoco")
+    bad = [a for a in gravity_axes if a not in AXES]
+    if bad or not gravity_axes:
+        raise ProtocolError(f"gravity axes must be among {', '.join(AXES)}, got {list(gravity_axes)}")
+    pose = grasp if isinstance(grasp, HandPose) else HandPose.from_grasp(grasp)
+    hand = default_hand()
+    names = tuple(hand.joint_names)
+    lower, upper = hand.lower.double().numpy(), hand.upper.double().numpy()
+    body = body or object_body(mesh, density=density, mass=mass, volume_model=volume_model)
+    world = make_world(simulator, pose, body, names, friction=protocol.friction, with_hand=with_hand)
+    t1 = time.perf_counter()
+    trials = []
+    try:
+        for k, axis in enumerate(gravity_axes):
+            times = frame_times(protocol) if frames_dir and k == 0 else ()
+            trials.append(run_trial(world, pose.q, names, lower, upper, body.mass.com, body.mass.mass, axis,
+                                    seed=seed, protocol=protocol, snapshot_times=times))
+    finally:
+        world.close()
+    t2 = time.perf_counter()
+    frames: list[str] = []
+    if frames_dir:
+        from ccfg.synthesis.physics.frames import write_frames
+
+        frames = [str(f) for f in write_frames(trials[0], _trimesh(mesh), Path(frames_dir), hand, simulator,
+                                                body.mass.mass, body.mass.com)]
+    return SimResult(simulator=simulator, success=all(t.success for t in trials), trials=trials, mass=body.mass,
+                     pieces=len(body.pieces), seed=seed, protocol=protocol, settings=simulator_settings(simulator),
+                     timings={"build": t1 - t0, "trials": t2 - t1, "total": time.perf_counter() - t0}, frames=frames)
