@@ -79,7 +79,8 @@ def object_seed(seed: int, category: str, index: int) -> int:
 
 def plan_tasks(onto: Ontology, seed: int = 0, scale: float = 1.0) -> list[Task]:
     """All objects of the catalog, keyed ``<category>/<index>`` (train first, then test)."""
-    tasks, index = [], {}
+    tasks: list[Task] = []
+    index: dict[str, int] = {}
     for entry in catalog_plan(onto, scale):
         for _ in range(entry.count):
             i = index.get(entry.category, 0)
@@ -258,7 +259,8 @@ def first_objects(split: str, per_category: int, categories: list[str] | None = 
     from ccfg.kg.store.db import make_engine
 
     own = engine is None
-    engine = make_engine() if own else engine
+    if engine is None:
+        engine = make_engine()
     try:
         with session_scope(engine) as s:
             rows = s.execute(

@@ -16,13 +16,16 @@ Candidates for :mod:`ccfg.kg.catalog.shapes.blocks` (kept here so that module st
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TypeAlias
 
 import numpy as np
 
 from ccfg.kg.catalog.shapes import blocks as b
 from ccfg.kg.catalog.shapes import exact as ex
 
-Solid = b.Solid
+Solid: TypeAlias = b.Solid
+#: a per-station value of :func:`loft`: one number for every station, or one per station (sequence or array).
+PerStation: TypeAlias = float | Sequence[float] | np.ndarray
 
 
 def superellipse_uv(a: float, bp: float, bn: float, power: float, m: int) -> tuple[np.ndarray, np.ndarray]:
@@ -35,9 +38,8 @@ def superellipse_uv(a: float, bp: float, bn: float, power: float, m: int) -> tup
     return u, v
 
 
-def loft(centers: np.ndarray, a: Sequence[float], bp: Sequence[float], bn: Sequence[float] | None = None,
-         u_axis: Sequence[float] | str = "x", v_axis: Sequence[float] | str = "y",
-         power: float | Sequence[float] = 2.0, m: int = 32) -> Solid:
+def loft(centers: np.ndarray, a: PerStation, bp: PerStation, bn: PerStation | None = None,
+         u_axis: b.Axis = "x", v_axis: b.Axis = "y", power: PerStation = 2.0, m: int = 32) -> Solid:
     """A solid through superellipse stations.
 
     ``centers`` (n, 3): station centres (the path); station i is the ring ``centers[i] + u*U + v*V`` with
@@ -138,7 +140,7 @@ def grid_pins(points: np.ndarray, directions: np.ndarray, length: float, radius:
     return b.union(pins)
 
 
-def inflate_patch(body: Solid, center: Sequence[float], factor: float | Sequence[float], region: Solid) -> Solid:
+def inflate_patch(body: Solid, center: b.Vec, factor: float | b.Vec, region: Solid) -> Solid:
     """A raised shell that follows ``body``: the body scaled by ``factor`` about ``center``, cut to ``region``."""
     c = np.asarray(center, float)
     big = b.move(b.scale(b.move(body, -c), factor), c)

@@ -80,6 +80,7 @@ Blocks (all return a :data:`Solid`; angles in degrees):
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Sequence
+from typing import TypeAlias
 
 import manifold3d as mf
 import numpy as np
@@ -88,7 +89,14 @@ import trimesh
 from ccfg.kg.catalog.shapes import exact as ex
 from ccfg.kg.mesh.labelled import LabelledMesh
 
-Solid = mf.Manifold
+#: manifold3d ships no type stubs, so mypy sees ``Solid`` as ``Any`` (``ignore_missing_imports``).
+Solid: TypeAlias = mf.Manifold
+#: a point, size or direction: three numbers, as a sequence or an array (:func:`_vec` reads either).
+Vec: TypeAlias = Sequence[float] | np.ndarray
+#: a direction: a :data:`Vec` or an axis name ``'x'``, ``'y'``, ``'z'``.
+Axis: TypeAlias = Vec | str
+#: a list of points (each a :data:`Vec`) or an (n, k) array of them.
+Points: TypeAlias = Sequence[Vec] | np.ndarray
 #: default circular segments for round solids (handles, shafts); lathes use :data:`LATHE_SEG`.
 SEG = 24
 LATHE_SEG = 48
@@ -103,14 +111,14 @@ class ShapeError(ValueError):
 # ----------------------------------------------------------------------------------------- transforms
 
 
-def _vec(v: Sequence[float] | str) -> np.ndarray:
+def _vec(v: Axis) -> np.ndarray:
     if isinstance(v, str):
         return _AXES[v].copy()
     a = np.asarray(v, dtype=float).reshape(3)
     return a
 
 
-def rotation_matrix(axis: Sequence[float] | str, degrees: float) -> np.ndarray:
+def rotation_matrix(axis: Axis, degrees: float) -> np.ndarray:
     """3x3 rotation about ``axis`` (a vector or 'x'/'y'/'z') by ``degrees`` (right hand)."""
     a = _vec(axis)
     a = a / ex.norm(a)
@@ -119,7 +127,7 @@ def rotation_matrix(axis: Sequence[float] | str, degrees: float) -> np.ndarray:
     return np.eye(3) + ex.sin(t) * k + (1 - ex.cos(t)) * ex.matmul(k, k)
 
 
-def align_matrix(src: Sequence[float] | str, dst: Sequence[float] | str) -> np.ndarray:
+def align_matrix(src: Axis, dst: Axis) -> np.ndarray:
     """The smallest rotation taking direction ``src`` to direction ``dst``."""
     s = _vec(src) / ex.norm(_vec(src))
     d = _vec(dst) / ex.norm(_vec(dst))
@@ -142,13 +150,13 @@ def transform(s: Solid, matrix: np.ndarray) -> Solid:
     return s.transform(m[:3, :4])
 
 
-def move(s: Solid, offset: Sequence[float]) -> Solid:
+def move(s: Solid, offset: Vec) -> Solid:
     """Translate by ``offset`` (x, y, z)."""
     o = _vec(offset)
     return s.translate((float(o[0]), float(o[1]), float(o[2])))
 
 
-def rotate(s: Solid, axis: Sequence[float] | str, degrees: float, about: Sequence[float] = (0, 0, 0)) -> Solid:
+def rotate(s: Solid, axis: Axis, degrees: float, about: Vec = (0, 0, 0)) -> Solid:
     """Rotate about ``axis`` through point ``about``."""
     r = rotation_matrix(axis, degrees)
     c = _vec(about)
@@ -158,20 +166,20 @@ def rotate(s: Solid, axis: Sequence[float] | str, degrees: float, about: Sequenc
     return transform(s, m)
 
 
-def scale(s: Solid, factors: float | Sequence[float]) -> Solid:
+def scale(s: Solid, factors: float | Vec) -> Solid:
     """Scale about the origin (uniform or per axis)."""
     f = np.broadcast_to(np.asarray(factors, dtype=float), (3,))
     return s.scale((float(f[0]), float(f[1]), float(f[2])))
 
 
-def mirror(s: Solid, normal: Sequence[float] | str) -> Solid:
+def mirror(s: Solid, normal: Axis) -> Solid:
     """Mirror in the plane through the origin with ``normal``."""
     n = _vec(normal)
     return s.mirror((float(n[0]), float(n[1]), float(n[2])))
 
 
 def frame_to(
-    s: Solid, origin: Sequence[float], z_axis: Sequence[float] | str, x_hint: Sequence[float] | str = "x"
+    s: Solid, origin: Vec, z_axis: Axis, x_hint: Axis = "x"
 ) -> Solid:
     """Place a solid built along local +z so local z points along ``z_axis`` and local x toward ``x_hint``."""
     z = _vec(z_axis)
@@ -214,7 +222,7 @@ def intersection(*solids: Solid | Iterable[Solid]) -> Solid:
     return Solid.batch_boolean(_flatten(solids), mf.OpType.Intersect)
 
 
-def split(s: Solid, normal: Sequence[float] | str, offset: float) -> tuple[Solid, Solid]:
+def split(s: Solid, normal: Axis, offset: float) -> tuple[Solid, Solid]:
     """Cut a solid by the plane ``normal . x = offset`` into (the side the normal points to, the other).
 
     The two pieces share their cut faces exactly, so adding them to an Assembly under different part
@@ -239,7 +247,7 @@ def hull_points(points: np.ndarray) -> Solid:
 def _flatten(items: Iterable) -> list[Solid]:
     out: list[Solid] = []
     for it in items:
-        if isinstance(it, Solid):
+        if isinstance(it, mf.Manifold):  # not the Solid alias: mypy refuses isinstance() with an Any alias
             out.append(it)
         elif isinstance(it, trimesh.Trimesh):
             out.append(from_trimesh(it))
@@ -285,21 +293,21 @@ def to_trimesh(s: Solid) -> trimesh.Trimesh:
 # --------------------------------------------------------------------------------------- primitives
 
 
-def box(size: Sequence[float], center: Sequence[float] = (0, 0, 0)) -> Solid:
+def box(size: Vec, center: Vec = (0, 0, 0)) -> Solid:
     """Axis-aligned box of ``size`` (x, y, z) centred at ``center``."""
     sz = _vec(size)
     return move(Solid.cube(tuple(float(x) for x in sz), True), center)
 
 
-def sphere(r: float, center: Sequence[float] = (0, 0, 0), seg: int = SEG) -> Solid:
+def sphere(r: float, center: Vec = (0, 0, 0), seg: int = SEG) -> Solid:
     return move(Solid.sphere(float(r), int(seg)), center)
 
 
-def ellipsoid(radii: Sequence[float], center: Sequence[float] = (0, 0, 0), seg: int = SEG) -> Solid:
+def ellipsoid(radii: Vec, center: Vec = (0, 0, 0), seg: int = SEG) -> Solid:
     return move(scale(Solid.sphere(1.0, int(seg)), radii), center)
 
 
-def rounded_box(size: Sequence[float], radius: float, center: Sequence[float] = (0, 0, 0), seg: int = 12) -> Solid:
+def rounded_box(size: Vec, radius: float, center: Vec = (0, 0, 0), seg: int = 12) -> Solid:
     """Box with all edges rounded by ``radius`` (hull of eight corner spheres)."""
     sz = _vec(size)
     r = float(min(radius, sz.min() / 2 * 0.999))
@@ -311,7 +319,7 @@ def rounded_box(size: Sequence[float], radius: float, center: Sequence[float] = 
 
 
 def cylinder(
-    r: float, h: float, axis: Sequence[float] | str = "z", center: Sequence[float] = (0, 0, 0),
+    r: float, h: float, axis: Axis = "z", center: Vec = (0, 0, 0),
     r_top: float | None = None, seg: int = SEG,
 ) -> Solid:
     """Cylinder (or cone frustum with ``r_top``) of height ``h`` along ``axis``, centred at ``center``."""
@@ -323,12 +331,12 @@ def cylinder(
     return transform(c, m)
 
 
-def capsule(p0: Sequence[float], p1: Sequence[float], r0: float, r1: float | None = None, seg: int = SEG) -> Solid:
+def capsule(p0: Vec, p1: Vec, r0: float, r1: float | None = None, seg: int = SEG) -> Solid:
     """Rounded rod from ``p0`` to ``p1``; tapered when ``r1`` differs from ``r0`` (hull of two spheres)."""
     return hull(sphere(r0, p0, seg), sphere(r0 if r1 is None else r1, p1, seg))
 
 
-def torus(major: float, minor: float, center: Sequence[float] = (0, 0, 0), axis: Sequence[float] | str = "z",
+def torus(major: float, minor: float, center: Vec = (0, 0, 0), axis: Axis = "z",
           seg: int = 32, minor_seg: int = 12, section_scale: tuple[float, float] = (1.0, 1.0)) -> Solid:
     """Ring of centre radius ``major`` and tube radius ``minor`` round ``axis`` (e.g. scissor rings)."""
     path = arc_path(major, 0, 360, seg, closed=True)
@@ -340,7 +348,7 @@ def torus(major: float, minor: float, center: Sequence[float] = (0, 0, 0), axis:
     return transform(s, m)
 
 
-def handle(p0: Sequence[float], p1: Sequence[float], radius: float, **kw) -> Solid:
+def handle(p0: Vec, p1: Vec, radius: float, **kw) -> Solid:
     """A straight grip from ``p0`` to ``p1``; keywords as :func:`grip`."""
     p0, p1 = _vec(p0), _vec(p1)
     n = int(kw.pop("stations", 14))
@@ -349,7 +357,7 @@ def handle(p0: Sequence[float], p1: Sequence[float], radius: float, **kw) -> Sol
 
 
 def grip(path: np.ndarray, radius: float, *, swell: float = 0.0, swell_at: float = 0.5, swell_width: float = 0.28,
-         taper: float = 1.0, knob: float = 0.0, oval: float = 1.0, x_hint: Sequence[float] | str = "x",
+         taper: float = 1.0, knob: float = 0.0, oval: float = 1.0, x_hint: Axis = "x",
          seg: int = SEG, round_ends: bool | tuple[bool, bool] = True, section: np.ndarray | None = None) -> Solid:
     """A handle along ``path`` (n, 3): oval section (``oval`` = radius ratio along ``x_hint`` / across),
     radius ``radius`` at the start, scaled linearly to ``taper`` x at the end, bulging by ``swell`` (fraction)
@@ -380,7 +388,7 @@ def grip(path: np.ndarray, radius: float, *, swell: float = 0.0, swell_at: float
     return sweep(P, sec, scale=prof, up=x_hint)
 
 
-def ring(a: float, b: float, tube: float, center: Sequence[float] = (0, 0, 0), plane: str = "xz", n: int = 32,
+def ring(a: float, b: float, tube: float, center: Vec = (0, 0, 0), plane: str = "xz", n: int = 32,
          tube_seg: int = 12, thickness: float | None = None) -> Solid:
     """Elliptical ring (scissor/handle loop): centre-line semi-axes ``a`` (first plane axis) and ``b``,
     tube radius ``tube`` in the plane and ``thickness`` / 2 across it (default round)."""
@@ -414,12 +422,12 @@ def rounded_rect(w: float, h: float, r: float, n_corner: int = 4) -> np.ndarray:
     """Closed CCW rounded rectangle section, ``w`` along u, ``h`` along v, corner radius ``r``."""
     r = min(r, w / 2 * 0.999, h / 2 * 0.999)
     cx, cy = w / 2 - r, h / 2 - r
-    pts = []
+    corner_pts: list[tuple[float, float]] = []
     for k, (sx, sy) in enumerate(((1, 1), (-1, 1), (-1, -1), (1, -1))):
         a0 = k * np.pi / 2
         for a in np.linspace(a0, a0 + np.pi / 2, n_corner + 1):
-            pts.append((sx * cx + r * ex.cos(a), sy * cy + r * ex.sin(a)))
-    pts = np.array(pts)
+            corner_pts.append((sx * cx + r * ex.cos(a), sy * cy + r * ex.sin(a)))
+    pts = np.array(corner_pts)
     keep = np.r_[True, ex.norm(np.diff(pts, axis=0), axis=1) > 1e-12]
     return pts[keep]
 
@@ -442,7 +450,7 @@ def superellipse(a: float, b: float, power: float = 4.0, n: int = SEG) -> np.nda
 # -------------------------------------------------------------------------------------------- paths
 
 
-def arc_path(radius: float, start_deg: float, end_deg: float, n: int = 16, center: Sequence[float] = (0, 0, 0),
+def arc_path(radius: float, start_deg: float, end_deg: float, n: int = 16, center: Vec = (0, 0, 0),
              plane: str = "xy", closed: bool = False) -> np.ndarray:
     """Points on a circular arc in ``plane`` ('xy', 'xz' or 'yz'); angles from the plane's first axis."""
     ang = np.radians(np.linspace(start_deg, end_deg, n, endpoint=not closed))
@@ -452,7 +460,7 @@ def arc_path(radius: float, start_deg: float, end_deg: float, n: int = 16, cente
     return np.column_stack(pts) + _vec(center)
 
 
-def bezier(control: Sequence[Sequence[float]], n: int = 16) -> np.ndarray:
+def bezier(control: Points, n: int = 16) -> np.ndarray:
     """Points on a Bezier curve through the given control points (any degree), ends included."""
     c = np.asarray(control, dtype=float)
     t = np.linspace(0.0, 1.0, n)[:, None, None]
@@ -462,8 +470,8 @@ def bezier(control: Sequence[Sequence[float]], n: int = 16) -> np.ndarray:
     return work[:, 0]
 
 
-def loop_handle(top: Sequence[float], bottom: Sequence[float], reach: float, shape: str = "round",
-                n: int = 20, direction: Sequence[float] | str = (-1, 0, 0)) -> np.ndarray:
+def loop_handle(top: Vec, bottom: Vec, reach: float, shape: str = "round",
+                n: int = 20, direction: Axis = (-1, 0, 0)) -> np.ndarray:
     """Path of a side handle (mug, teapot, pitcher) from attachment ``top`` to ``bottom`` bulging ``reach``
     metres out along ``direction``: 'round' (C-shaped arc), 'square' (D with flat back) or 'ear' (tall oval,
     wider at the top). The path starts at ``top`` and ends at ``bottom`` with its ends normal to the wall:
@@ -522,7 +530,7 @@ def resample(path: np.ndarray, n: int) -> np.ndarray:
 
 
 def sweep(path: np.ndarray, section: np.ndarray, scale: np.ndarray | Sequence[float] | None = None,
-          closed: bool = False, up: Sequence[float] | str = "z", twist_deg: float = 0.0) -> Solid:
+          closed: bool = False, up: Axis = "z", twist_deg: float = 0.0) -> Solid:
     """Sweep the closed 2-D ``section`` (m, 2) along a 3-D polyline ``path`` (n, 3).
 
     The section's u axis follows ``up`` projected normal to the path at the start (then parallel transport
@@ -573,12 +581,12 @@ def sweep(path: np.ndarray, section: np.ndarray, scale: np.ndarray | Sequence[fl
         sc = np.column_stack([sc, sc]) if sc.ndim == 1 else sc
     V = (P[:, None, :] + (sc[:, None, 0:1] * S[None, :, 0:1]) * N[:, None, :]
          + (sc[:, None, 1:2] * S[None, :, 1:2]) * B[:, None, :]).reshape(-1, 3)
-    i = np.arange(n if closed else n - 1)[:, None]
+    i_ = np.arange(n if closed else n - 1)[:, None]  # station index (``i`` is the int loop variable above)
     j = np.arange(m)[None, :]
-    a = (i * m + j)
-    b_ = (i * m + (j + 1) % m)
-    c_ = (((i + 1) % n) * m + (j + 1) % m)
-    d = (((i + 1) % n) * m + j)
+    a = (i_ * m + j)
+    b_ = (i_ * m + (j + 1) % m)
+    c_ = (((i_ + 1) % n) * m + (j + 1) % m)
+    d = (((i_ + 1) % n) * m + j)
     faces = [np.stack([a, b_, c_], -1).reshape(-1, 3), np.stack([a, c_, d], -1).reshape(-1, 3)]
     verts = [V]
     if not closed:
@@ -589,7 +597,7 @@ def sweep(path: np.ndarray, section: np.ndarray, scale: np.ndarray | Sequence[fl
 
 
 def tube(path: np.ndarray, radius: float | np.ndarray, seg: int = 16, closed: bool = False,
-         up: Sequence[float] | str = "z", oval: float = 1.0) -> Solid:
+         up: Axis = "z", oval: float = 1.0) -> Solid:
     """Circular (or oval: u radius = ``oval`` x v radius) tube along ``path``; ``radius`` may vary per station."""
     r = np.broadcast_to(np.asarray(radius, dtype=float), (len(path),))
     return sweep(path, ellipse(oval, 1.0, seg), scale=r, closed=closed, up=up)
@@ -700,7 +708,7 @@ def profile_radius(outer: np.ndarray, z: float) -> float:
     return float(np.interp(z, o[:, 1], o[:, 0]))
 
 
-def smooth_profile(points: Sequence[Sequence[float]], n: int = 24) -> np.ndarray:
+def smooth_profile(points: Points, n: int = 24) -> np.ndarray:
     """A smooth (r, z) profile through control points (Catmull-Rom), ``n`` points, ends kept."""
     c = np.asarray(points, dtype=float)
     if len(c) < 3:

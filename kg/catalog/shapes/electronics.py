@@ -53,7 +53,7 @@ def _local_box(origin: np.ndarray, u: np.ndarray, w: np.ndarray, lo: tuple, hi: 
     return b.transform(bx, m)
 
 
-def _curved_bar(ctrl_xz: np.ndarray, thick_x: float, width_y: float, n: int = 14, r: float | None = None) -> b.Solid:
+def _curved_bar(ctrl_xz: b.Points, thick_x: float, width_y: float, n: int = 14, r: float | None = None) -> b.Solid:
     """A bar (trigger, guard) swept along a Bezier in the x-z plane with a rounded-rectangle section."""
     path2 = b.bezier(np.asarray(ctrl_xz, float), n)
     path = np.column_stack([path2[:, 0], np.zeros(len(path2)), path2[:, 1]])
@@ -536,7 +536,7 @@ def camera(rng: np.random.Generator) -> Generated:
     else:
         ll = p.uniform("zoom_length", 0.012, 0.03)
         steps = [(rl, ll * 0.35), (rl * 0.86, ll * 0.35), (rl * 0.74, ll * 0.3)]
-    prof = [[0, 0]]
+    prof: list[list[float]] = [[0, 0]]
     yy = 0.0
     for r_, l_ in steps:
         prof += [[r_, yy], [r_, yy + l_]]

@@ -44,20 +44,29 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from typing import Literal, TypeAlias, TypeGuard, cast, overload
 
 import numpy as np
 
 __all__ = ["arctan2", "cos", "dot", "exp", "matmul", "norm", "power", "sin", "tan"]
 
-ArrayLike = float | int | np.ndarray | list | tuple
+#: Typing follows numpy's: a Python (or numpy) float in gives a ``np.float64`` out; an array, list or tuple in
+#: is typed as giving an array (a 0-d array in gives a ``np.float64``, as numpy's own functions do).
+Scalar: TypeAlias = float | int
+Array: TypeAlias = np.ndarray | list | tuple
+ArrayLike: TypeAlias = Scalar | Array
+
+
+def _all_scalars(args: Sequence[ArrayLike]) -> TypeGuard[Sequence[Scalar]]:
+    return all(isinstance(a, (float, int)) for a in args)
 
 
 def _elementwise(fn: Callable[..., float], *args: ArrayLike) -> np.ndarray | np.float64:
     """``fn`` applied to every element of the broadcast float64 arguments (a scalar in, a scalar out)."""
-    if all(isinstance(a, (float, int)) for a in args):
+    if _all_scalars(args):
         return np.float64(fn(*(float(a) for a in args)))
-    arrays = [np.asarray(a, dtype=np.float64) for a in args]
+    arrays: Sequence[np.ndarray] = [np.asarray(a, dtype=np.float64) for a in args]
     shapes = {a.shape for a in arrays if a.ndim}
     if not shapes:
         return np.float64(fn(*(float(a) for a in arrays)))
@@ -69,21 +78,37 @@ def _elementwise(fn: Callable[..., float], *args: ArrayLike) -> np.ndarray | np.
     return np.fromiter(map(fn, *flat), dtype=np.float64, count=size).reshape(shape)
 
 
+@overload
+def sin(x: Scalar) -> np.float64: ...
+@overload
+def sin(x: Array) -> np.ndarray: ...
 def sin(x: ArrayLike) -> np.ndarray | np.float64:
     """Elementwise sine (libm)."""
     return _elementwise(math.sin, x)
 
 
+@overload
+def cos(x: Scalar) -> np.float64: ...
+@overload
+def cos(x: Array) -> np.ndarray: ...
 def cos(x: ArrayLike) -> np.ndarray | np.float64:
     """Elementwise cosine (libm)."""
     return _elementwise(math.cos, x)
 
 
+@overload
+def tan(x: Scalar) -> np.float64: ...
+@overload
+def tan(x: Array) -> np.ndarray: ...
 def tan(x: ArrayLike) -> np.ndarray | np.float64:
     """Elementwise tangent (libm)."""
     return _elementwise(math.tan, x)
 
 
+@overload
+def exp(x: Scalar) -> np.float64: ...
+@overload
+def exp(x: Array) -> np.ndarray: ...
 def exp(x: ArrayLike) -> np.ndarray | np.float64:
     """Elementwise exponential (libm; inf on overflow like numpy)."""
     try:
@@ -92,11 +117,23 @@ def exp(x: ArrayLike) -> np.ndarray | np.float64:
         return _elementwise(_safe_exp, x)
 
 
+@overload
+def arctan2(y: Scalar, x: Scalar) -> np.float64: ...
+@overload
+def arctan2(y: Array, x: ArrayLike) -> np.ndarray: ...
+@overload
+def arctan2(y: ArrayLike, x: Array) -> np.ndarray: ...
 def arctan2(y: ArrayLike, x: ArrayLike) -> np.ndarray | np.float64:
     """Elementwise ``atan2(y, x)`` (libm)."""
     return _elementwise(math.atan2, y, x)
 
 
+@overload
+def power(x: Scalar, p: Scalar) -> np.float64: ...
+@overload
+def power(x: Array, p: ArrayLike) -> np.ndarray: ...
+@overload
+def power(x: ArrayLike, p: Array) -> np.ndarray: ...
 def power(x: ArrayLike, p: ArrayLike) -> np.ndarray | np.float64:
     """Elementwise ``x ** p`` (libm ``pow``); numpy's answers where ``math.pow`` would raise (nan for a
     negative base with a fractional exponent, inf for 0 to a negative power or an overflow)."""
@@ -162,7 +199,8 @@ def matmul(a: ArrayLike, b: ArrayLike) -> np.ndarray:
         cols = b.T.tolist()
         return np.array([[_dot_list(row, col) for col in cols] for row in a.tolist()], dtype=np.float64)
     if b.ndim == 1:
-        return dot(a, b)  # a stack of matrices times a vector; vector . vector
+        # a stack of matrices times a vector; vector . vector (a np.float64, typed as an array like np.matmul's)
+        return cast(np.ndarray, dot(a, b))
     if a.ndim == 1:
         return matmul(a[None, :], b)[..., 0, :]
     k = a.shape[-1]
@@ -174,14 +212,18 @@ def matmul(a: ArrayLike, b: ArrayLike) -> np.ndarray:
     return acc
 
 
+@overload
+def norm(x: ArrayLike, axis: None = None, keepdims: Literal[False] = False) -> np.float64: ...
+@overload
+def norm(x: ArrayLike, axis: int | None = None, keepdims: bool = False) -> np.ndarray: ...
 def norm(x: ArrayLike, axis: int | None = None, keepdims: bool = False) -> np.ndarray | np.float64:
     """Euclidean norm: of all of ``x`` (``axis=None``) or along ``axis``; squares summed in index order
     (``math.sqrt`` and ``np.sqrt`` are both the correctly rounded IEEE square root)."""
     x = np.asarray(x, dtype=np.float64)
     if axis is None:
         v = x.ravel().tolist()
-        out = np.float64(math.sqrt(_dot_list(v, v)))
-        return out.reshape((1,) * x.ndim) if keepdims else out
+        total = np.float64(math.sqrt(_dot_list(v, v)))
+        return total.reshape((1,) * x.ndim) if keepdims else total
     xm = x if axis in (-1, x.ndim - 1) else np.moveaxis(x, axis, -1)
     out = np.sqrt(dot(xm, xm))
     return np.expand_dims(out, axis) if keepdims else out

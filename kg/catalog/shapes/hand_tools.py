@@ -357,13 +357,13 @@ def saw(rng: np.random.Generator) -> Generated:
         t = (zz - z0) / bl
         spine = -heel / 2 + bend * t ** 2
         edge_x = spine + heel + (toe - heel) * ex.power(t, 1.2)
-        edge = []
+        edge_segs: list[np.ndarray] = []
         for k in range(n - 1):
             seg_pts = _teeth(
                 np.array([edge_x[k], zz[k]]), np.array([edge_x[k + 1], zz[k + 1]]), pitch, depth, np.array([1.0, 0])
             )
-            edge.append(seg_pts[:-1])
-        edge = np.vstack(edge + [[[edge_x[-1], zz[-1]]]])
+            edge_segs.append(seg_pts[:-1])
+        edge = np.vstack(edge_segs + [[[edge_x[-1], zz[-1]]]])
         outline = np.vstack([[[-heel / 2, z0]], edge, np.column_stack([spine, zz])[::-1][:-1]])
         asm.add("blade", b.plate(outline, bt * 1.3))
     return finish(asm, p)
@@ -759,10 +759,6 @@ def tape_measure(rng: np.random.Generator) -> Generated:
                 [
                     [0, -w / 2],
                     [R - e, -w / 2],
-                    *[
-                        (R - e + e * ex.sin(a), -(w / 2 - e) * ex.cos(a) * (1 if a < 0 else 1) if False else 0.0)
-                        for a in []
-                    ],
                     [R, -w / 2 + e],
                     [R, w / 2 - e],
                     [R - e, w / 2],

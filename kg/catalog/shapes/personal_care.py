@@ -153,11 +153,11 @@ def electric_toothbrush(rng: np.random.Generator) -> Generated:
         hw = p.uniform("head_width", 0.009, 0.012)
         zc = z1 + hl / 2 - 0.002
         plate = b.rounded_box((0.006, hw, hl), 0.0025, center=(xh, 0, zc), seg=10)
-        pts = []
+        tuft_pts: list[list[float]] = []
         for i in range(5):
             for j in (-1, 0, 1) if i % 2 == 0 else (-0.5, 0.5):
-                pts.append([xh + 0.0028, j * hw * 0.3, zc - hl * 0.36 + i * hl * 0.18])
-        pts = np.array(pts)
+                tuft_pts.append([xh + 0.0028, j * hw * 0.3, zc - hl * 0.36 + i * hl * 0.18])
+        pts = np.array(tuft_pts)
         brist = xb.grid_pins(pts, np.tile([1.0, 0, 0], (len(pts), 1)), bristle_len, 0.0012, seg=8)
         asm.add("brush_head", plate, brist)
     zs = Lh * sw_at
@@ -288,7 +288,7 @@ def hairbrush(rng: np.random.Generator) -> Generated:
         cush = xb.loft(np.column_stack([np.full_like(zc, xc), np.zeros_like(zc), zc]), np.full_like(zc, 0.0025),
                        cush_w, u_axis="x", v_axis="y", power=2.6, m=32)
         # pins on a grid inside the cushion outline
-        pts = []
+        pin_pts: list[list[float]] = []
         nz = int(np.clip(round((zc1 - zc0) / 0.009), 7, 11))
         for i in range(nz):
             zq = zc0 + (zc1 - zc0) * (i + 0.5) / nz
@@ -296,8 +296,8 @@ def hairbrush(rng: np.random.Generator) -> Generated:
             ny = int(max(1, np.floor(2 * half / 0.0092)))
             for j in range(ny + 1):
                 y = -half + 2 * half * j / max(ny, 1) if ny > 0 else 0.0
-                pts.append([xc - 0.001, y + (0.002 if i % 2 else 0.0), zq])
-        pts = np.array(pts)
+                pin_pts.append([xc - 0.001, y + (0.002 if i % 2 else 0.0), zq])
+        pts = np.array(pin_pts)
         dirs = np.tile([1.0, 0, 0], (len(pts), 1))
         pins = xb.grid_pins(pts, dirs, pin_len + 0.0025, 0.0009, seg=6, tip=0.0016 if ball_tips else 0.0)
         asm.add("bristles", cush, pins)
@@ -308,7 +308,8 @@ def hairbrush(rng: np.random.Generator) -> Generated:
         prof = np.array([[0, zb0], [hw * 0.5, zb0], [rr, zb0 + 0.012], [rr, zb0 + Lr - 0.004], [rr * 0.7, zb0 + Lr],
                          [0, zb0 + Lr]])
         asm.add("head", b.lathe(prof, 32))
-        pts, dirs = [], []
+        ring_pts: list[np.ndarray] = []
+        ring_dirs: list[np.ndarray] = []
         n_al = int(np.clip(round((Lr - 0.02) / 0.009), 6, 9))
         n_ar = p.integer("pins_around", 8, 11)
         for i in range(n_al):
@@ -316,10 +317,10 @@ def hairbrush(rng: np.random.Generator) -> Generated:
             for j in range(n_ar):
                 a = 2 * np.pi * (j + 0.5 * (i % 2)) / n_ar
                 d = np.array([ex.cos(a), ex.sin(a), 0.0])
-                pts.append(d * (rr - 0.001) + np.array([0, 0, zq]))
-                dirs.append(d)
+                ring_pts.append(d * (rr - 0.001) + np.array([0, 0, zq]))
+                ring_dirs.append(d)
         pins = xb.grid_pins(
-            np.array(pts), np.array(dirs), pin_len + 0.001, 0.0009, seg=6, tip=0.0016 if ball_tips else 0.0
+            np.array(ring_pts), np.array(ring_dirs), pin_len + 0.001, 0.0009, seg=6, tip=0.0016 if ball_tips else 0.0
         )
         asm.add("bristles", pins)
     t = xb.end_stations(18, 0.06, 0.0)
@@ -364,9 +365,9 @@ def perfume(rng: np.random.Generator) -> Generated:
         db = p.uniform("body_depth", 0.022, 0.04)
         pw = p.uniform("section_power", 3.0, 6.0)
         t = xb.end_stations(18, 0.05, 0.08)
-        z = t * bh
+        zs = t * bh
         env = xb.round_ends(t, 0.05, 0.08, floor=0.75)
-        body = xb.loft(np.column_stack([np.zeros_like(z), np.zeros_like(z), z]), db / 2 * env, wb / 2 * env,
+        body = xb.loft(np.column_stack([np.zeros_like(zs), np.zeros_like(zs), zs]), db / 2 * env, wb / 2 * env,
                        u_axis="x", v_axis="y", power=pw, m=56)
     neck_h = 0.006
     neck = b.cylinder(rn, neck_h + 0.004, center=(0, 0, bh + neck_h / 2 - 0.002), seg=28)
