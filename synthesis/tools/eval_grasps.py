@@ -1,0 +1,505 @@
+"""Table 2: simulated success of the best synthesised grasp per object, catalog test split and YCB scans.
+
+For every selected catalog test object (``per_category`` per category, all 49 test categories) the best
+of ``k`` grasps (:meth:`~ccfg.synthesis.inputs.GraspInput.synthesize`, ``rotation_prior="default"``) is
+simulated under :data:`~ccfg.synthesis.physics.protocol.PROTOCOL`: gravity along the object's -z in
+pybullet (the Table 2 row), the same trial in MuJoCo (the cross-check), and, for the categories chosen
+by ``six_axis``, gravity along each of the six axes in pybullet (the stricter row). YCB scans (arbitrary
+frames) get the six-axis row in both simulators. Touch codes come from the ontology's part labels
+(``ground_truth``, the upper bound) or from the touch-code predictor (``predicted``, the full pipeline:
+:func:`predicted_input`, a hook until ``ccfg.models.transfer.TouchCodePredictor`` exists).
+
+Everything is cached in a JSONL file keyed by content (object mesh, codes, synthesis sources, grasp,
+protocol, simulator settings), so an interrupted run resumes where it stopped and a changed input is
+recomputed. Rates are fractions 0-1; a row's ``seen_avg`` / ``unseen_avg`` is the mean of its
+per-category rates (the paper's per-category table), ``objects`` rates are over objects.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import inspect
+import json
+import os
+import platform
+import statistics
+import time
+import traceback
+from collections import Counter, defaultdict
+from collections.abc import Callable, Iterator
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ccfg.synthesis.physics.mass import DEFAULT_DENSITY
+from ccfg.synthesis.physics.protocol import DOWN, PROTOCOL, SIX_AXES
+
+#: The categories of the paper's Table 2.
+HEADLINE_SEEN = ("bottle", "knife", "mouse", "gun")
+HEADLINE_UNSEEN = ("drill", "electric_teapot", "trigger_sprayer", "flashlight")
+SOURCES = ("ground_truth", "predicted")
+#: Modules whose source decides the synthesised grasps (their hash keys the grasp cache).
+SYNTHESIS_MODULES = ("synthesize", "optimizer", "losses", "object_model", "pregrasp", "inputs", "grasp")
+
+
+class PredictorUnavailable(RuntimeError):
+    """The touch-code predictor has not landed yet: the predicted rows are left out."""
+
+
+@dataclass
+class EvalConfig:
+    """What to evaluate (see the module docstring)."""
+
+    per_category: int = 10
+    seed: int = 0
+    k: int = 8
+    rotation_prior: str = "default"
+    six_axis: str = "headline"  # "headline", "all" or "none"
+    mujoco: bool = True
+    ycb: bool = True
+    catalog: bool = True
+    sources: tuple[str, ...] = SOURCES
+    density: float = DEFAULT_DENSITY
+    categories: list[str] | None = None
+
+    def six_axis_categories(self, all_categories: list[str]) -> set[str]:
+        if self.six_axis == "all":
+            return set(all_categories)
+        if self.six_axis == "headline":
+            return set(HEADLINE_SEEN + HEADLINE_UNSEEN)
+        return set()
+
+
+# ------------------------------------------------------------------------------ cache
+class Cache:
+    """An append-only JSONL file of ``{"key": ..., "value": ...}`` records (last one wins)."""
+
+    def __init__(self, path: Path):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.data: dict[str, Any] = {}
+        if self.path.exists():
+            for line in self.path.read_text().splitlines():
+                try:
+                    rec = json.loads(line)
+                except json.JSONDecodeError:  # a line cut by a crash
+                    continue
+                self.data[rec["key"]] = rec["value"]
+
+    def get(self, key: str) -> Any:
+        return self.data.get(key)
+
+    def put(self, key: str, value: Any) -> Any:
+        self.data[key] = value
+        with open(self.path, "a") as f:
+            f.write(json.dumps({"key": key, "value": value}) + "\n")
+        return value
+
+
+def _digest(*parts: Any) -> str:
+    h = hashlib.sha256()
+    for p in parts:
+        h.update(json.dumps(p, sort_keys=True, default=str).encode() if not isinstance(p, bytes) else p)
+    return h.hexdigest()[:24]
+
+
+def synthesis_fingerprint() -> str:
+    """Hash of the source of the modules that decide grasps (a change recomputes cached grasps)."""
+    import importlib
+
+    src = [inspect.getsource(importlib.import_module(f"ccfg.synthesis.{m}")) for m in SYNTHESIS_MODULES]
+    return _digest(*src)
+
+
+def simulation_fingerprint(simulator: str) -> str:
+    """Hash of what decides a verdict besides the grasp and the object: the physics version, the protocol,
+    the simulator's settings and the decomposition parameters (a change recomputes cached trials)."""
+    from ccfg.synthesis.physics.assets import TIGHTEN_SAMPLES, TIGHTEN_TOL_M, VHACD_PARAMS
+    from ccfg.synthesis.physics.simulate import PHYSICS_VERSION, simulator_settings
+
+    return _digest(PHYSICS_VERSION, simulator, PROTOCOL.as_dict(), simulator_settings(simulator), VHACD_PARAMS,
+                   TIGHTEN_SAMPLES, TIGHTEN_TOL_M)
+
+
+# ------------------------------------------------------------------------------ items
+@dataclass
+class Item:
+    """One object to grasp: a catalog test object or a YCB scan."""
+
+    name: str
+    category: str
+    split: str  # "seen", "unseen" (category split) or "ycb"
+    load: Callable[[], Any] = field(repr=False)  # -> (LabelledMesh in metres, codes, grasp_type, frame)
+
+
+def catalog_items(cfg: EvalConfig) -> list[Item]:
+    from ccfg.kg.catalog.build import first_objects
+    from ccfg.synthesis.inputs import from_store
+
+    def loader(key: str):
+        def load():
+            gi = from_store(key)
+            return gi.mesh_in_metres(), list(gi.touch_codes), gi.grasp_type, gi.frame
+        return load
+
+    return [Item(key, cat, split, loader(key)) for key, cat, split in
+            first_objects("test", cfg.per_category, cfg.categories)]
+
+
+def ycb_items() -> list[Item]:
+    from ccfg.kg.ontology import default_ontology
+    from ccfg.kg.scans.ycb import labelled_names, labelled_scan
+
+    onto = default_ontology()
+
+    def loader(name: str):
+        def load():
+            scan = labelled_scan(name)
+            return scan.mesh, list(scan.touch_codes), onto.categories[scan.category].grasp_type, "pca"
+        return load
+
+    items = []
+    for name in labelled_names():
+        cat = _scan_category(name)
+        items.append(Item(name, cat, "ycb", loader(name)))
+    return items
+
+
+def _scan_category(name: str) -> str:
+    from ccfg.kg.scans.ycb import scan_specs
+
+    return str(scan_specs()[name]["category"])
+
+
+_PREDICTOR: list = []
+
+
+def predictor():
+    """The touch-code predictor (``ccfg.models.transfer``), loaded once; :class:`PredictorUnavailable` if absent."""
+    if not _PREDICTOR:
+        try:
+            from ccfg.models.transfer.predictor import TouchCodePredictor
+        except ImportError as exc:
+            raise PredictorUnavailable(f"the touch-code predictor has not landed ({exc})") from exc
+        try:
+            _PREDICTOR.append(TouchCodePredictor.from_settings())
+        except Exception as exc:  # noqa: BLE001 - no weights, no store: the row is left out, with the reason
+            raise PredictorUnavailable(f"the touch-code predictor cannot be loaded: {type(exc).__name__}: {exc}"
+                                       ) from exc
+    return _PREDICTOR[0]
+
+
+def predicted_input(mesh, seed: int):
+    """The full pipeline's synthesis input for ``mesh`` (LabelledMesh, metres): the predictor's per-point
+    codes and grasp type, nothing from the labels (groups predicted, no category given).
+
+    Returns:
+        ``(PointSet, ObjectFrame, grasp_type, {"codes": ..., "model": ...})``.
+    """
+    from ccfg.synthesis.synthesize import PointSet
+
+    res = predictor().predict(mesh=mesh, units="m", seed=seed)
+    pts, nrm, codes, frame = res.synthesis_inputs()
+    return PointSet(pts, nrm, codes), frame, res.grasp_type, {"codes": [int(c) for c in codes], "model": res.model}
+
+
+# ------------------------------------------------------------------------------ work
+def _grasp(item: Item, source: str, cfg: EvalConfig, cache: Cache, synth_fp: str):
+    """``(grasp record, mesh)``; the record holds the grasp JSON or an error."""
+    from ccfg.synthesis.physics.assets import mesh_key
+    from ccfg.synthesis.synthesize import parse_rotation_prior, synthesize
+
+    mesh, codes, grasp_type, frame = item.load()
+    obj, ident = mesh, {"codes": codes}
+    if source == "predicted":
+        try:
+            obj, frame, grasp_type, ident = predicted_input(mesh, cfg.seed)
+        except PredictorUnavailable:
+            raise
+        except Exception as exc:  # noqa: BLE001 - a failed prediction is a failed pipeline, reported
+            return {"error": f"prediction: {type(exc).__name__}: {exc}"}, mesh
+    key = "grasp:" + _digest(item.name, source, ident, grasp_type, repr(frame), cfg.seed, cfg.k, cfg.rotation_prior,
+                             synth_fp, mesh_key(mesh.mesh.vertices, mesh.mesh.faces))
+    rec = cache.get(key)
+    if rec is None:
+        t0 = time.perf_counter()
+        try:
+            g = synthesize(obj, codes if source == "ground_truth" else None, grasp_type, cfg.k, cfg.seed, frame=frame,
+                           units="m", rotation_prior=parse_rotation_prior(cfg.rotation_prior))[0]
+            rec = {"grasp": g.to_dict(), "seconds": time.perf_counter() - t0, "grasp_type": grasp_type}
+        except Exception as exc:  # noqa: BLE001 - recorded and reported, never hidden
+            rec = {"error": f"{type(exc).__name__}: {exc}"}
+        cache.put(key, rec)
+    return rec, mesh
+
+
+def _trial(grasp_json: dict, mesh, simulator: str, axes: tuple[str, ...], cfg: EvalConfig, cache: Cache,
+           body_cache: dict) -> dict:
+    from ccfg.synthesis.grasp import Grasp
+    from ccfg.synthesis.physics.assets import mesh_key
+    from ccfg.synthesis.physics.simulate import object_body, simulate
+
+    mk = mesh_key(mesh.mesh.vertices, mesh.mesh.faces)
+    g = Grasp.from_dict(grasp_json)
+    key = "trial:" + _digest(g.joint_positions, g.palm_pose.matrix, mk, simulator, axes, cfg.seed, cfg.density,
+                             simulation_fingerprint(simulator))
+    rec = cache.get(key)
+    if rec is None:
+        if mk not in body_cache:
+            body_cache.clear()
+            body_cache[mk] = object_body(mesh, density=cfg.density)
+        try:
+            rec = simulate(g, mesh, simulator=simulator, gravity_axes=axes, seed=cfg.seed, density=cfg.density,
+                           body=body_cache[mk]).as_dict()
+        except Exception as exc:  # noqa: BLE001
+            rec = {"error": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc()[-2000:]}
+        cache.put(key, rec)
+    return rec
+
+
+def _mesh_penetration(grasp_json: dict, mesh, cache: Cache) -> dict:
+    from ccfg.synthesis.grasp import Grasp
+    from ccfg.synthesis.physics.assets import mesh_key
+    from ccfg.synthesis.physics.penetration import HAND_POINTS_PER_LINK, hand_penetration
+
+    g = Grasp.from_dict(grasp_json)
+    key = "penetration:" + _digest(g.joint_positions, g.palm_pose.matrix,
+                                   mesh_key(mesh.mesh.vertices, mesh.mesh.faces), HAND_POINTS_PER_LINK)
+    rec = cache.get(key)
+    if rec is None:
+        depth = hand_penetration(g.q(), g.palm_matrix(), mesh.mesh)
+        rec = cache.put(key, {"max_m": float(depth.max()), "per_link_m": [float(d) for d in depth]})
+    return rec
+
+
+def _trial_summary(rec: dict | None) -> dict | None:
+    if rec is None:
+        return None
+    if "error" in rec:
+        return {"error": rec["error"]}
+    trials = rec["trials"]
+    return {"success": rec["success"], "reason": rec["reason"], "mass_kg": rec["mass"]["mass_kg"],
+            "volume_source": rec["mass"]["volume_source"], "pieces": rec["pieces"],
+            "wall_s": rec["timings"]["total"],
+            "trials": {t["axis"]: {k: t[k] for k in (
+                "success", "reason", "translation_m", "rotation_deg", "translation_after_close_m",
+                "rotation_after_close_deg", "start_penetration_m", "self_penetration_m", "dropped_at_s", "wall_s")}
+                | {"links_closed": len(t["contact_links_closed"])} for t in trials}}
+
+
+def iter_rows(cfg: EvalConfig, cache: Cache, progress: Callable[[int, int, str], None] | None = None
+              ) -> Iterator[dict]:
+    """Evaluate every item (catalog first, then YCB) and yield one row per (item, code source)."""
+    from ccfg.kg.ontology import default_ontology
+
+    synth_fp = synthesis_fingerprint()
+    items = catalog_items(cfg) if cfg.catalog else []
+    cats = sorted({i.category for i in items})
+    six = cfg.six_axis_categories(cats)
+    scans = ycb_items() if cfg.ycb else []
+    # the Table 2 categories first, then the scans, then the other categories: a partial run has the headline
+    first = [i for i in items if i.category in HEADLINE_SEEN + HEADLINE_UNSEEN]
+    all_items = first + scans + [i for i in items if i not in first]
+    body_cache: dict = {}
+    grasp_types = {c: cat.grasp_type for c, cat in default_ontology().categories.items()}
+    for n, item in enumerate(all_items):
+        for source in cfg.sources:
+            row: dict[str, Any] = {"name": item.name, "category": item.category, "split": item.split,
+                                   "grasp_type": grasp_types.get(item.category), "source": source}
+            try:
+                grec, mesh = _grasp(item, source, cfg, cache, synth_fp)
+            except PredictorUnavailable as exc:
+                row["skipped"] = str(exc)
+                yield row
+                continue
+            if "error" in grec:
+                row["error"] = grec["error"]
+                yield row
+                continue
+            g = grec["grasp"]
+            pen = _mesh_penetration(g, mesh, cache)
+            row["grasp"] = {"synth_success": g["success"], "synth_reason": g["reason"],
+                            "synth_penetration_m": g["penetration_m"], "mesh_penetration_m": pen["max_m"],
+                            "touch_satisfaction": g["touch_satisfaction"], "seconds": grec.get("seconds")}
+            if item.split == "ycb":
+                row["six_axis"] = _trial_summary(_trial(g, mesh, "pybullet", SIX_AXES, cfg, cache, body_cache))
+                if cfg.mujoco:
+                    row["six_axis_mujoco"] = _trial_summary(_trial(g, mesh, "mujoco", SIX_AXES, cfg, cache,
+                                                                   body_cache))
+            else:
+                row["pybullet"] = _trial_summary(_trial(g, mesh, "pybullet", DOWN, cfg, cache, body_cache))
+                if cfg.mujoco:
+                    row["mujoco"] = _trial_summary(_trial(g, mesh, "mujoco", DOWN, cfg, cache, body_cache))
+                if item.category in six:
+                    row["six_axis"] = _trial_summary(_trial(g, mesh, "pybullet", SIX_AXES, cfg, cache, body_cache))
+            yield row
+        if progress:
+            progress(n + 1, len(all_items), item.name)
+
+
+# ------------------------------------------------------------------------------ summaries
+def _ok(summary: dict | None) -> bool | None:
+    if summary is None or "error" in summary:
+        return None
+    return bool(summary["success"])
+
+
+def _rates(rows: list[dict], field_: str) -> dict[str, Any] | None:
+    """Per-category success of ``field_`` (pybullet / mujoco / six_axis) and the seen / unseen means."""
+    by_cat: dict[str, list[bool]] = defaultdict(list)
+    split: dict[str, str] = {}
+    for r in rows:
+        ok = _ok(r.get(field_))
+        if ok is not None:
+            by_cat[r["category"]].append(ok)
+            split[r["category"]] = r["split"]
+    if not by_cat:
+        return None
+    per = {c: sum(v) / len(v) for c, v in sorted(by_cat.items())}
+    out: dict[str, Any] = {"per_category": per, "objects_per_category": {c: len(v) for c, v in sorted(by_cat.items())}}
+    for s in ("seen", "unseen"):
+        cs = [c for c in per if split[c] == s]
+        out[f"{s}_avg"] = statistics.fmean(per[c] for c in cs) if cs else None
+        flat = [x for c in cs for x in by_cat[c]]
+        out[f"{s}_objects"] = {"n": len(flat), "rate": sum(flat) / len(flat) if flat else None}
+    for name, cs in (("headline_seen", HEADLINE_SEEN), ("headline_unseen", HEADLINE_UNSEEN)):
+        have = [c for c in cs if c in per]
+        out[f"{name}_avg"] = statistics.fmean(per[c] for c in have) if have else None
+    return out
+
+
+def _reasons(rows: list[dict], field_: str) -> dict[str, int]:
+    c: Counter = Counter()
+    for r in rows:
+        s = r.get(field_)
+        if s and "error" not in s and not s["success"]:
+            c[s["reason"]] += 1
+    return dict(c.most_common())
+
+
+def _agreement(rows: list[dict]) -> dict[str, Any] | None:
+    pairs = [(_ok(r.get("pybullet")), _ok(r.get("mujoco"))) for r in rows]
+    pairs = [(a, b) for a, b in pairs if a is not None and b is not None]
+    if not pairs:
+        return None
+    table = Counter(f"pybullet_{'ok' if a else 'fail'}/mujoco_{'ok' if b else 'fail'}" for a, b in pairs)
+    return {"rate": sum(a == b for a, b in pairs) / len(pairs), "n": len(pairs), "table": dict(table),
+            "mujoco_rate": sum(b for _, b in pairs) / len(pairs)}
+
+
+def _penetration(rows: list[dict]) -> dict[str, Any] | None:
+    g = [r["grasp"] for r in rows if "grasp" in r]
+    if not g:
+        return None
+    mesh = np.array([x["mesh_penetration_m"] for x in g])
+    est = np.array([x["synth_penetration_m"] for x in g])
+    return {"n": len(g), "mesh_median_mm": float(np.median(mesh) * 1000), "mesh_max_mm": float(mesh.max() * 1000),
+            "mesh_le_5mm": float(np.mean(mesh <= 0.005)), "estimate_le_5mm": float(np.mean(est <= 0.005)),
+            "estimate_ok_mesh_over_5mm": int(np.sum((est <= 0.005) & (mesh > 0.005))),
+            "synth_success_rate": float(np.mean([x["synth_success"] for x in g]))}
+
+
+def _closed_reference(rows: list[dict], field_: str = "pybullet", axis: str = "-z") -> float | None:
+    """Success rate if the motion were measured from the end of closing (diagnostic)."""
+    ok = []
+    for r in rows:
+        s = r.get(field_)
+        if s and "error" not in s:
+            t = s["trials"][axis]
+            ok.append(t["dropped_at_s"] is None and t["translation_after_close_m"] < PROTOCOL.max_translation_m
+                      and t["rotation_after_close_deg"] < PROTOCOL.max_rotation_deg)
+    return sum(ok) / len(ok) if ok else None
+
+
+def summarise(rows: list[dict]) -> dict[str, Any]:
+    """The report's figures from the rows (see the module docstring)."""
+    out: dict[str, Any] = {}
+    for source in SOURCES:
+        rs = [r for r in rows if r["source"] == source and r["split"] != "ycb"]
+        ycb = [r for r in rows if r["source"] == source and r["split"] == "ycb"]
+        if not rs and not ycb or all("skipped" in r for r in rs + ycb):
+            out[source] = None
+            continue
+        block: dict[str, Any] = {"pybullet": _rates(rs, "pybullet"), "mujoco": _rates(rs, "mujoco"),
+                                 "six_axis": _rates(rs, "six_axis"), "agreement_mujoco": _agreement(rs),
+                                 "failure_reasons": _reasons(rs, "pybullet"),
+                                 "failure_reasons_mujoco": _reasons(rs, "mujoco"),
+                                 "failure_reasons_six_axis": _reasons(rs, "six_axis"),
+                                 "penetration": _penetration(rs), "success_from_closed": _closed_reference(rs),
+                                 "errors": [{"name": r["name"], "error": r["error"]} for r in rs if "error" in r]}
+        per_obj = {r["name"]: _ok(r.get("six_axis")) for r in ycb if "grasp" in r}
+        per_obj_mj = {r["name"]: _ok(r.get("six_axis_mujoco")) for r in ycb if "grasp" in r}
+        vals = [v for v in per_obj.values() if v is not None]
+        vals_mj = [v for v in per_obj_mj.values() if v is not None]
+        block["ycb"] = {"avg": sum(vals) / len(vals) if vals else None, "per_object": per_obj,
+                        "mujoco_avg": sum(vals_mj) / len(vals_mj) if vals_mj else None,
+                        "mujoco_per_object": per_obj_mj, "failure_reasons": _reasons(ycb, "six_axis"),
+                        "penetration": _penetration(ycb),
+                        "errors": [{"name": r["name"], "error": r["error"]} for r in ycb if "error" in r]}
+        out[source] = block
+    return out
+
+
+def machine() -> str:
+    return (f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPU cores (shared), "
+            f"Python {platform.python_version()}")
+
+
+def catalog_fingerprint() -> dict[str, Any] | None:
+    from ccfg.kg import store
+    from ccfg.kg.catalog.build import FINGERPRINT_META
+    from ccfg.kg.store.db import make_engine, session_scope
+
+    engine = make_engine()
+    try:
+        with session_scope(engine) as s:
+            return store.get_meta(s, FINGERPRINT_META)
+    finally:
+        engine.dispose()
+
+
+def evaluate(cfg: EvalConfig, cache_path: Path, progress: Callable[[int, int, str], None] | None = None,
+             command: str = "") -> dict[str, Any]:
+    """Run (or resume) the evaluation; returns the full report (figures, settings, rows)."""
+    from ccfg.kg.settings import get_settings
+    from ccfg.synthesis.physics.assets import VHACD_PARAMS
+    from ccfg.synthesis.physics.simulate import simulator_settings
+
+    t0 = time.perf_counter()
+    cache = Cache(cache_path)
+    rows = list(iter_rows(cfg, cache, progress))
+    figures = summarise(rows)
+    return {
+        "command": command, "seed": cfg.seed, "config": asdict(cfg), "machine": machine(),
+        "ccfg_home": str(get_settings().home), "catalog_fingerprint": catalog_fingerprint(),
+        "simulator": "pybullet (Table 2 rows), mujoco (cross-check)",
+        "protocol": PROTOCOL.as_dict(), "settings": {"pybullet": simulator_settings("pybullet"),
+                                                     "mujoco": simulator_settings("mujoco"),
+                                                     "vhacd": VHACD_PARAMS, "density_kg_m3": cfg.density},
+        "figures": figures, "rows": rows, "seconds": time.perf_counter() - t0,
+    }
+
+
+def headline(report: dict[str, Any]) -> dict[str, Any]:
+    """The issue's summary shape: ``predicted``, ``ground_truth``, ``six_axis``, ``ycb``, ``agreement_mujoco``."""
+    f = report["figures"]
+
+    def row(block):
+        if not block or not block.get("pybullet"):
+            return None
+        r = block["pybullet"]
+        return {"seen_avg": r["seen_avg"], "unseen_avg": r["unseen_avg"], "per_category": r["per_category"],
+                "headline_seen_avg": r["headline_seen_avg"], "headline_unseen_avg": r["headline_unseen_avg"]}
+
+    best = f.get("predicted") or f.get("ground_truth") or {}
+    src = "predicted" if f.get("predicted") else "ground_truth"
+    six = (best.get("six_axis") or {})
+    ycb = best.get("ycb") or {}
+    agree = best.get("agreement_mujoco") or {}
+    return {"predicted": row(f.get("predicted")), "ground_truth": row(f.get("ground_truth")),
+            "six_axis": {"seen_avg": six.get("seen_avg"), "unseen_avg": six.get("unseen_avg"), "codes": src,
+                         "per_category": six.get("per_category")},
+            "ycb": {"avg": ycb.get("avg"), "per_object": ycb.get("per_object"), "codes": src},
+            "agreement_mujoco": agree.get("rate")}

@@ -1,0 +1,51 @@
+"""The Table 2 evaluation's bookkeeping: the resumable cache and the summaries (on made-up rows)."""
+
+from __future__ import annotations
+
+import pytest
+
+from ccfg.synthesis.tools.eval_grasps import Cache, headline, summarise
+
+
+def _trial(success: bool, reason: str | None = None) -> dict:
+    t = {"success": success, "reason": reason, "translation_m": 0.001 if success else 0.5, "rotation_deg": 1.0,
+         "translation_after_close_m": 0.001, "rotation_after_close_deg": 1.0, "start_penetration_m": 0.001,
+         "self_penetration_m": 0.0, "dropped_at_s": None if success else 1.0, "wall_s": 1.0, "links_closed": 5}
+    return {"success": success, "reason": reason, "mass_kg": 0.1, "volume_source": "mesh", "pieces": 2, "wall_s": 1.0,
+            "trials": {"-z": t}}
+
+
+def _row(name, cat, split, pb, mj, source="ground_truth"):
+    return {"name": name, "category": cat, "split": split, "source": source, "grasp_type": "hammer",
+            "grasp": {"synth_success": True, "synth_reason": None, "synth_penetration_m": 0.001,
+                      "mesh_penetration_m": 0.002, "touch_satisfaction": 1.0, "seconds": 1.0},
+            "pybullet": _trial(pb, None if pb else "slip"), "mujoco": _trial(mj, None if mj else "slip")}
+
+
+def test_cache_resumes_and_survives_a_cut_line(tmp_path):
+    path = tmp_path / "c.jsonl"
+    c = Cache(path)
+    c.put("a", {"x": 1})
+    c.put("b", [1, 2])
+    with open(path, "a") as f:
+        f.write('{"key": "c", "val')  # a crash in the middle of a write
+    again = Cache(path)
+    assert again.get("a") == {"x": 1} and again.get("b") == [1, 2] and again.get("c") is None
+
+
+def test_summaries():
+    rows = [_row("bottle/1", "bottle", "seen", True, True), _row("bottle/2", "bottle", "seen", False, True),
+            _row("drill/1", "drill", "unseen", True, False), _row("drill/2", "drill", "unseen", True, True),
+            _row("knife/1", "knife", "seen", True, True),
+            {"name": "x", "category": "bottle", "split": "seen", "source": "predicted", "skipped": "no predictor"}]
+    fig = summarise(rows)
+    gt = fig["ground_truth"]
+    assert gt["pybullet"]["per_category"] == {"bottle": 0.5, "drill": 1.0, "knife": 1.0}
+    assert gt["pybullet"]["seen_avg"] == pytest.approx(0.75) and gt["pybullet"]["unseen_avg"] == 1.0
+    assert gt["pybullet"]["seen_objects"] == {"n": 3, "rate": pytest.approx(2 / 3)}
+    assert gt["agreement_mujoco"]["rate"] == pytest.approx(0.6) and gt["agreement_mujoco"]["n"] == 5
+    assert gt["failure_reasons"] == {"slip": 1}
+    assert fig["predicted"] is None
+    h = headline({"figures": fig})
+    assert h["predicted"] is None and h["ground_truth"]["seen_avg"] == pytest.approx(0.75)
+    assert h["agreement_mujoco"] == pytest.approx(0.6)
