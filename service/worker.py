@@ -115,7 +115,8 @@ class InProcessWorker:
                 item = self._held.popleft() if self._held else self.queue.get_nowait()
             except queue.Empty:
                 break
-            item.future.set_result({"problem": TaskError(503, "the worker stopped", "/problems/stopped").problem()})
+            if item.future.set_running_or_notify_cancel():
+                item.future.set_result({"problem": TaskError(503, "the worker stopped", "/problems/stopped").problem()})
         if self.ctx is not None:
             self.ctx.dispose()
 
@@ -142,7 +143,8 @@ class InProcessWorker:
 
     def status(self) -> dict[str, Any]:
         ctx = self.ctx.status() if self.ctx is not None and self.ready.is_set() else None
-        return {"backend": self.name, "started": self.ready.is_set(), "queued": self.queue.qsize(),
+        alive = self._thread is not None and self._thread.is_alive()
+        return {"backend": self.name, "started": self.ready.is_set(), "alive": alive, "queued": self.queue.qsize(),
                 "queue_size": self.settings.queue_size, "batching": self.settings.batching,
                 "batch_max": self.settings.batch_max, "stats": dict(self.stats), "workers": [ctx] if ctx else []}
 
@@ -192,18 +194,20 @@ class InProcessWorker:
                         self.stats["jobs"] += 1
                         run_job(self.ctx, job_id)
                 continue
-            batch = [i for i in self._collect(first) if not i.cancelled]
+            batch = [i for i in self._collect(first) if not (i.cancelled or i.future.cancelled())]
             if len(batch) > 1:
                 self.stats["batches"] += 1
                 self.stats["batched_requests"] += len(batch)
             self.stats["largest_batch"] = max(self.stats["largest_batch"], len(batch))
             for item in batch:  # the batch path: back to back, see the module docstring
+                if not item.future.set_running_or_notify_cancel():  # its request timed out before it ran
+                    continue
                 t0 = time.perf_counter()
                 item.payload["_queued_s"] = t0 - item.queued_at
                 out = execute(self.ctx, item.task, item.payload)
                 self._durations.append(time.perf_counter() - t0)
-                self.stats["tasks"] += 1
                 item.future.set_result(out)
+                self.stats["tasks"] += 1
 
     def _recover_jobs(self) -> None:
         """Jobs a stopped process left running go back to queued (this backend owns every job it runs)."""

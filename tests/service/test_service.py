@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import io
 import json
+import time
 from pathlib import Path
 
 import numpy as np
@@ -228,10 +229,20 @@ def test_bad_uploads_get_problem_details(client, ycb_dir):
     is_problem(r, 422)
 
 
-def test_body_over_the_upload_limit_is_413(home):
-    with live_server(settings_for(home, max_upload_bytes=4096, warm_up=False), wait_ready=False) as c:
+def test_body_limit_413_and_request_timeout_504(home):
+    settings = settings_for(home, max_upload_bytes=4096, max_points=20, warm_up=False, request_timeout_s=0.001)
+    with live_server(settings, wait_ready=False) as c:
         r = c.post("/v1/touch-codes", files={"mesh": ("m.ply", b"x" * 10_000)})
         assert is_problem(r, 413)["type"] == "/problems/too-large"
+        r = c.post("/v1/touch-codes", json={"points": [[0.01 * i, 0.0, 0.0] for i in range(30)]})
+        assert is_problem(r, 413)["limit"] == 20
+        r = c.get("/v1/objects/mug/0000/mesh", params={"format": "glb"})  # a worker task: longer than 1 ms
+        assert "submit long work as a job" in is_problem(r, 504)["detail"]
+        deadline = time.monotonic() + 60  # the work went on, and the worker outlives the request that gave up
+        while (worker := c.get("/readyz").json()["checks"]["worker"])["stats"]["tasks"] < 1:
+            assert time.monotonic() < deadline
+            time.sleep(0.2)
+        assert worker["alive"]
 
 
 # ------------------------------------------------------------------------------------ jobs
