@@ -38,6 +38,7 @@ def test_store_has_the_designed_tables():
         "categories", "part_templates", "grasp_types", "similarity_groups", "memberships", "objects",
         "object_parts", "similarity_links", "kg_version", "kg_changes", "meta", "model_checkpoints",
         "object_embeddings",  # migration 0003
+        "grasp_answers", "jobs",  # migration 0004
     }
 
 
