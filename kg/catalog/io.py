@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 from collections import Counter
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, cast
@@ -89,28 +90,43 @@ def read_labelled(label_file: Path) -> Labelled:
         mesh = _load_mesh(_mesh_beside(label_file))
     except PlyError as exc:
         raise CatalogError(f"{name}: {exc}") from exc
-    vertices = np.asarray(mesh.vertices, dtype=np.float64) * UNIT_SCALE[units]
-    faces = np.asarray(mesh.faces, dtype=np.int64)
-    if len(faces) == 0:
-        raise CatalogError(f"{name}: the mesh has no faces")
-    if not np.isfinite(vertices).all():
-        raise CatalogError(f"{name}: the mesh has non-finite coordinates")
-    extent = float((vertices.max(0) - vertices.min(0)).max())
-    lo, hi = category.size_m
-    if not lo / SIZE_SLACK <= extent <= hi * SIZE_SLACK:
-        raise CatalogError(
-            f"{name}: longest extent {extent:.4g} m is implausible for a {cat_name} "
-            f"({lo}-{hi} m); are the units ({units!r}) right?"
-        )
-    face_part = _face_parts(name, meta, category, faces, len(vertices))
-    lm = LabelledMesh(trimesh.Trimesh(vertices, faces, process=False), face_part, category.part_names)
-    missing = [p.name for p in category.parts if p.required and p.name not in lm.present_parts()]
-    if missing:
-        raise CatalogError(f"{name}: required part(s) {', '.join(missing)} of {cat_name} have no faces")
+    lm = check_labelled(name, np.asarray(mesh.vertices), np.asarray(mesh.faces), meta, category, units)
     return Labelled(label_file.stem, category, lm, units)
 
 
-def _face_parts(name: str, meta: dict[str, Any], category: Category, faces: np.ndarray, n_vertices: int) -> np.ndarray:
+def check_labelled(name: str, vertices: np.ndarray, faces: np.ndarray, meta: Mapping[str, Any],
+                   category: Category, units: str = "m") -> LabelledMesh:
+    """Check a labelled mesh as every import path does; returns it in metres (:class:`CatalogError` if bad).
+
+    Checks: units m or mm, faces present, finite coordinates, a longest extent within
+    :data:`SIZE_SLACK` of the category's size range, labels (``face_labels`` or ``vertex_labels`` in
+    ``meta``) naming parts of the category, every required part present.
+    """
+    if units not in UNIT_SCALE:
+        raise CatalogError(f"{name}: units must be 'm' or 'mm', got {units!r}")
+    v = np.asarray(vertices, dtype=np.float64) * UNIT_SCALE[units]
+    f = np.asarray(faces, dtype=np.int64)
+    if len(f) == 0:
+        raise CatalogError(f"{name}: the mesh has no faces")
+    if not np.isfinite(v).all():
+        raise CatalogError(f"{name}: the mesh has non-finite coordinates")
+    extent = float((v.max(0) - v.min(0)).max())
+    lo, hi = category.size_m
+    if not lo / SIZE_SLACK <= extent <= hi * SIZE_SLACK:
+        raise CatalogError(
+            f"{name}: longest extent {extent:.4g} m is implausible for a {category.name} "
+            f"({lo}-{hi} m); are the units ({units!r}) right?"
+        )
+    face_part = _face_parts(name, meta, category, f, len(v))
+    lm = LabelledMesh(trimesh.Trimesh(v, f, process=False), face_part, category.part_names)
+    missing = [p.name for p in category.parts if p.required and p.name not in lm.present_parts()]
+    if missing:
+        raise CatalogError(f"{name}: required part(s) {', '.join(missing)} of {category.name} have no faces")
+    return lm
+
+
+def _face_parts(name: str, meta: Mapping[str, Any], category: Category, faces: np.ndarray,
+                n_vertices: int) -> np.ndarray:
     if "face_labels" in meta:
         labels, expected, what = meta["face_labels"], len(faces), "faces"
     elif "vertex_labels" in meta:

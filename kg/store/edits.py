@@ -81,33 +81,13 @@ def check_labelled(name: str, vertices: np.ndarray, faces: np.ndarray, labels: M
         category: the category (from the stored ontology) whose parts the labels name.
         units: ``"m"`` or ``"mm"``.
     """
-    import trimesh
-
     from ccfg.kg.catalog.build import CatalogError
-    from ccfg.kg.catalog.io import SIZE_SLACK, _face_parts
-    from ccfg.kg.mesh.labelled import UNIT_SCALE, LabelledMesh
+    from ccfg.kg.catalog.io import check_labelled as check
 
-    if units not in UNIT_SCALE:
-        raise EditError(f"{name}: units must be 'm' or 'mm', got {units!r}")
-    v = np.asarray(vertices, dtype=np.float64) * UNIT_SCALE[units]
-    f = np.asarray(faces, dtype=np.int64)
-    if len(f) == 0:
-        raise EditError(f"{name}: the mesh has no faces")
-    if not np.isfinite(v).all():
-        raise EditError(f"{name}: the mesh has non-finite coordinates")
-    extent = float((v.max(0) - v.min(0)).max())
-    lo, hi = category.size_m
-    if not lo / SIZE_SLACK <= extent <= hi * SIZE_SLACK:
-        raise EditError(f"{name}: longest extent {extent:.4g} m is implausible for a {category.name} "
-                        f"({lo}-{hi} m); are the units ({units!r}) right?")
     try:
-        face_part = _face_parts(name, dict(labels), category, f, len(v))
+        lm = check(name, vertices, faces, labels, category, units)
     except CatalogError as exc:
         raise EditError(str(exc)) from exc
-    lm = LabelledMesh(trimesh.Trimesh(v, f, process=False), face_part, category.part_names)
-    missing = [p.name for p in category.parts if p.required and p.name not in lm.present_parts()]
-    if missing:
-        raise EditError(f"{name}: required part(s) {', '.join(missing)} of {category.name} have no faces")
     return LabelledUpload(name, category, lm, units)
 
 
