@@ -387,10 +387,10 @@ def _pregrasp_picture(ctx: WorkerContext, grasp_type: str) -> Path:
     """Palm and side view of a grasp type's pre-grasp, fingers coloured by its finger groups."""
     import torch
 
-    from ccfg.kg.render.raster import contact_sheet, render
-    from ccfg.synthesis.hand.meshes import GROUP_COLORS, finger_highlight, hand_pieces
+    from ccfg.kg.render.raster import contact_sheet
+    from ccfg.synthesis.hand.meshes import GROUP_COLORS
     from ccfg.synthesis.hand.shadow_hand import ShadowHand
-    from ccfg.synthesis.pregrasp import _SHEET_CENTER, _SHEET_RADIUS, SHEET_VIEWS, pregrasp_q
+    from ccfg.synthesis.pregrasp import SHEET_VIEWS, pregrasp_images
 
     with session_scope(ctx.engine) as s:
         onto = ctx.onto(s)
@@ -401,9 +401,7 @@ def _pregrasp_picture(ctx: WorkerContext, grasp_type: str) -> Path:
         return out
     hand = ShadowHand(dtype=torch.float64)
     groups = [fg.fingers for fg in onto.grasp_types[grasp_type].finger_groups]
-    pieces = hand_pieces(hand, pregrasp_q(hand, grasp_type), highlight=finger_highlight(groups))
-    images = [render(pieces, 300, 300, azimuth=az, elevation=el, center=_SHEET_CENTER, radius=_SHEET_RADIUS)
-              for _, az, el in SHEET_VIEWS]
+    images = pregrasp_images(hand, grasp_type, groups, 300)
     legend = [(GROUP_COLORS[i], "+".join(fs)) for i, fs in enumerate(groups)]
     sheet = contact_sheet(images, [f"{grasp_type} - {label}" for label, _, _ in SHEET_VIEWS], ncols=2, legend=legend)
     tmp = out.with_name(f".{uuid.uuid4().hex}.png")

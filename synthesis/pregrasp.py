@@ -31,10 +31,12 @@ from __future__ import annotations
 
 import os
 import shutil
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 import torch
+from PIL import Image
 from torch import Tensor
 
 from ccfg.synthesis.hand.shadow_hand import ShadowHand, license_path
@@ -227,6 +229,21 @@ def describe() -> str:
 SHEET_VIEWS: tuple[tuple[str, float, float], ...] = (("palm view", -60.0, 15.0), ("side view", -10.0, 10.0))
 
 
+def pregrasp_images(hand: ShadowHand, grasp_type: str, finger_groups: Sequence[Sequence[str]], tile: int = 300,
+                    *, wrist: bool = False) -> list[Image.Image]:
+    """The :data:`SHEET_VIEWS` of ``grasp_type``'s pre-grasp, fingers coloured by ``finger_groups``.
+
+    Every pose is drawn in its palm frame with the same camera (fixed centre and distance), so sizes
+    compare between grasp types.
+    """
+    from ccfg.kg.render.raster import render
+    from ccfg.synthesis.hand.meshes import finger_highlight, hand_pieces
+
+    pieces = hand_pieces(hand, pregrasp_q(hand, grasp_type), highlight=finger_highlight(finger_groups), wrist=wrist)
+    return [render(pieces, tile, tile, azimuth=az, elevation=el, center=SHEET_CENTER, radius=SHEET_RADIUS)
+            for _label, az, el in SHEET_VIEWS]
+
+
 def render_pregrasp_sheet(
     out: str | os.PathLike[str], tile: int = 300, hand: ShadowHand | None = None, *, wrist: bool = False
 ) -> Path:
@@ -247,19 +264,15 @@ def render_pregrasp_sheet(
         The PNG path.
     """
     from ccfg.kg.ontology import default_ontology
-    from ccfg.kg.render.raster import contact_sheet, render
-    from ccfg.synthesis.hand.meshes import GROUP_COLORS, finger_highlight, hand_pieces
+    from ccfg.kg.render.raster import contact_sheet
+    from ccfg.synthesis.hand.meshes import GROUP_COLORS
 
     hand = ShadowHand(dtype=torch.float64) if hand is None else hand
     onto = default_ontology()
     images, labels = [], []
     for g in GRASP_TYPES_ORDER:
         groups = [fg.fingers for fg in onto.grasp_types[g].finger_groups]
-        pieces = hand_pieces(hand, pregrasp_q(hand, g), highlight=finger_highlight(groups), wrist=wrist)
-        for _label, az, el in SHEET_VIEWS:
-            images.append(
-                render(pieces, tile, tile, azimuth=az, elevation=el, center=_SHEET_CENTER, radius=_SHEET_RADIUS)
-            )
+        images += pregrasp_images(hand, g, groups, tile, wrist=wrist)
         names = "  ".join(f"{i + 1}: {' '.join(_SHORT.get(f, f) for f in fs)}" for i, fs in enumerate(groups))
         labels += [f"{g} - {SHEET_VIEWS[0][0]}", f"{g} - {SHEET_VIEWS[1][0]} ({names})"]
     legend = [(GROUP_COLORS[i], f"finger group {i + 1} of the grasp type (ontology order)") for i in range(3)]
@@ -271,5 +284,6 @@ def render_pregrasp_sheet(
     return out
 
 
-_SHEET_CENTER, _SHEET_RADIUS = (0.035, -0.035, 0.09), 0.105
+#: Camera target (palm frame, m) and distance of every pre-grasp view.
+SHEET_CENTER, SHEET_RADIUS = (0.035, -0.035, 0.09), 0.105
 _SHORT = {"thumb": "T", "index": "I", "middle": "M", "ring": "R", "little": "L"}
