@@ -12,7 +12,7 @@ from ccfg.kg.settings import Settings, get_settings
 from ccfg.kg.store.db import make_engine
 from ccfg.service import openapi, problems
 from ccfg.service.limits import BodyLimit
-from ccfg.service.routes import admin, catalog, graph, grasps, health, jobs, ontology, touch_codes
+from ccfg.service.routes import admin, catalog, graph, grasps, health, jobs, ontology, touch_codes, ui
 from ccfg.service.worker import make_backend
 
 API_PREFIX = "/v1"
@@ -53,4 +53,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for router in (ontology.router, catalog.router, graph.router, touch_codes.router, grasps.router, jobs.router,
                    admin.router):
         app.include_router(router, prefix=API_PREFIX)
+    app.include_router(ui.router)
+    app.mount("/static", ui.static_files(), name="static")
     return app
