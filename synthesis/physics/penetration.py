@@ -10,7 +10,8 @@ winding number 0 however close it is to the wall, a point inside the wall has 1.
 
 The winding number is evaluated exactly (Van Oosterom and Strackee's solid angle per triangle) for
 triangles near the point and with a dipole far-field approximation for clusters of triangles farther
-than :data:`FAR_FIELD_RATIO` cluster radii (Barill et al. 2018, one level); the surface distance is the
+than :data:`FAR_FIELD_RATIO` cluster radii (Barill et al. 2018, first order, over a bounding-volume
+hierarchy of :data:`LEAF_SIZE`-triangle leaves); the surface distance is the
 exact point-triangle distance to candidate triangles found with a k-d tree.
 
 Units: the mesh's (metres everywhere in ccfg); depths are non-negative, in the same unit.
@@ -18,6 +19,7 @@ Units: the mesh's (metres everywhere in ccfg); depths are non-negative, in the s
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -143,9 +145,17 @@ class MeshQuery:
     Build once per mesh (k-d tree, clusters), query many times.
     """
 
-    def __init__(self, vertices: np.ndarray, faces: np.ndarray):
+    def __init__(self, vertices: np.ndarray, faces: np.ndarray, *, far_field_ratio: float = FAR_FIELD_RATIO):
+        """Precompute the hierarchy and the k-d trees.
+
+        Args:
+            vertices, faces: the mesh (any length unit; depths come back in it).
+            far_field_ratio: a cluster is approximated by its dipole beyond this many cluster radii
+                (2: max error ~0.08 of the winding number on catalog meshes; 1.5: half the time, ~0.15).
+        """
         from scipy.spatial import cKDTree
 
+        self.far_field_ratio = float(far_field_ratio)
         self.triangles = np.asarray(vertices, dtype=np.float64)[np.asarray(faces, dtype=np.int64)]
         if len(self.triangles) == 0:
             raise ValueError("the mesh has no faces")
@@ -167,8 +177,8 @@ class MeshQuery:
         self._all_tree = cKDTree(self.centroids)
 
     @classmethod
-    def from_trimesh(cls, mesh) -> MeshQuery:
-        return cls(mesh.vertices, mesh.faces)
+    def from_trimesh(cls, mesh, **kwargs) -> MeshQuery:
+        return cls(mesh.vertices, mesh.faces, **kwargs)
 
     # ------------------------------------------------------------------ winding number
     def winding_number(self, points: np.ndarray) -> np.ndarray:
@@ -191,7 +201,7 @@ class MeshQuery:
         while len(pi):
             rel = t.centre[ni] - pts[pi]
             dist = np.sqrt(np.einsum("ij,ij->i", rel, rel))
-            far = dist > FAR_FIELD_RATIO * t.radius[ni]
+            far = dist > self.far_field_ratio * t.radius[ni]
             np.add.at(total, pi[far], np.einsum("ij,ij->i", rel[far], t.dipole[ni[far]]) / dist[far] ** 3)
             pi, ni = pi[~far], ni[~far]
             leaf = t.left[ni] < 0
@@ -262,21 +272,14 @@ def penetration_depth(mesh, points: np.ndarray) -> np.ndarray:
 HAND_POINTS_PER_LINK = 256
 
 
+@functools.lru_cache(maxsize=1)
 def _dense_hand():
-    import functools
+    """The hand model with :data:`HAND_POINTS_PER_LINK` surface points per link (float64), built once."""
+    import torch
 
-    @functools.lru_cache(maxsize=1)
-    def make():
-        import torch
+    from ccfg.synthesis.hand.shadow_hand import ShadowHand
 
-        from ccfg.synthesis.hand.shadow_hand import ShadowHand
-
-        return ShadowHand(n_surface_points=HAND_POINTS_PER_LINK, dtype=torch.float64)
-
-    return make
-
-
-_HAND = _dense_hand()
+    return ShadowHand(n_surface_points=HAND_POINTS_PER_LINK, dtype=torch.float64)
 
 
 def hand_points(q: np.ndarray, palm: np.ndarray) -> np.ndarray:
@@ -284,7 +287,7 @@ def hand_points(q: np.ndarray, palm: np.ndarray) -> np.ndarray:
     and a 4x4 palm pose ``palm``, in the palm pose's frame (m)."""
     import torch
 
-    hand = _HAND()
+    hand = _dense_hand()
     palm = np.asarray(palm, dtype=np.float64)
     with torch.no_grad():
         pts = hand.surface_points(torch.as_tensor(np.asarray(q, dtype=np.float64))[None],

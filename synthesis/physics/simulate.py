@@ -125,7 +125,8 @@ def object_body(mesh, *, density: float | None = DEFAULT_DENSITY, mass: float | 
 def simulate(grasp, mesh, *, simulator: Simulator = "pybullet", gravity_axes: tuple[str, ...] = DOWN,
              seed: int = 0, density: float | None = DEFAULT_DENSITY, mass: float | None = None,
              volume_model: VolumeModel = "auto", protocol: Protocol = PROTOCOL, with_hand: bool = True,
-             frames_dir: str | Path | None = None, body: ObjectBody | None = None) -> SimResult:
+             frames_dir: str | Path | None = None, body: ObjectBody | None = None,
+             snapshot_times: tuple[float, ...] = ()) -> SimResult:
     """Run the success protocol on one grasp (see the module docstring).
 
     Args:
@@ -141,6 +142,8 @@ def simulate(grasp, mesh, *, simulator: Simulator = "pybullet", gravity_axes: tu
         with_hand: ``False`` simulates the object alone (a control: it must fall).
         frames_dir: write a PNG per snapshot of the first trial here.
         body: a prebuilt :func:`object_body` (saves the decomposition lookup for repeated calls).
+        snapshot_times: record :class:`~ccfg.synthesis.physics.runner.Snapshot` s of the first trial at these
+            simulated times (s); ``frames_dir`` records :func:`frame_times` by itself.
     """
     from ccfg.synthesis.synthesize import default_hand
 
@@ -160,7 +163,7 @@ def simulate(grasp, mesh, *, simulator: Simulator = "pybullet", gravity_axes: tu
     trials = []
     try:
         for k, axis in enumerate(gravity_axes):
-            times = frame_times(protocol) if frames_dir and k == 0 else ()
+            times = (snapshot_times or frame_times(protocol)) if (frames_dir or snapshot_times) and k == 0 else ()
             trials.append(run_trial(world, pose.q, names, lower, upper, body.mass.com, body.mass.mass, axis,
                                     seed=seed, protocol=protocol, snapshot_times=times))
     finally:

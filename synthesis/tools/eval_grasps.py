@@ -40,8 +40,12 @@ from ccfg.synthesis.physics.protocol import DOWN, PROTOCOL, SIX_AXES
 HEADLINE_SEEN = ("bottle", "knife", "mouse", "gun")
 HEADLINE_UNSEEN = ("drill", "electric_teapot", "trigger_sprayer", "flashlight")
 SOURCES = ("ground_truth", "predicted")
-#: Modules whose source decides the synthesised grasps (their hash keys the grasp cache).
-SYNTHESIS_MODULES = ("synthesize", "optimizer", "losses", "object_model", "pregrasp", "inputs", "grasp")
+#: Modules whose source decides the synthesised grasps (their hash, with the rotation prior's weights,
+#: keys the grasp cache).
+SYNTHESIS_MODULES = ("synthesis.synthesize", "synthesis.optimizer", "synthesis.losses", "synthesis.object_model",
+                     "synthesis.pregrasp", "synthesis.inputs", "synthesis.grasp", "synthesis.rotation",
+                     "synthesis.hand.shadow_hand", "synthesis.hand.kinematics", "models.rotation_prior.model",
+                     "kg.mesh.frame", "kg.mesh.labelled")
 
 
 class PredictorUnavailable(RuntimeError):
@@ -109,8 +113,11 @@ def synthesis_fingerprint() -> str:
     """Hash of the source of the modules that decide grasps (a change recomputes cached grasps)."""
     import importlib
 
-    src = [inspect.getsource(importlib.import_module(f"ccfg.synthesis.{m}")) for m in SYNTHESIS_MODULES]
-    return _digest(*src)
+    from ccfg.models.weights import weight_path
+
+    src = [inspect.getsource(importlib.import_module(f"ccfg.{m}")) for m in SYNTHESIS_MODULES]
+    prior = weight_path("rotation_prior.pt")
+    return _digest(*src, prior.read_bytes() if prior.is_file() else b"no prior")
 
 
 def simulation_fingerprint(simulator: str) -> str:
@@ -389,6 +396,34 @@ def _agreement(rows: list[dict]) -> dict[str, Any] | None:
             "mujoco_rate": sum(b for _, b in pairs) / len(pairs)}
 
 
+def _brief(summary: dict, axis: str = "-z") -> dict[str, Any]:
+    t = summary["trials"][axis]
+    return {"success": t["success"], "reason": t["reason"], "translation_mm": round(1000 * t["translation_m"], 1),
+            "rotation_deg": round(t["rotation_deg"], 1),
+            "start_penetration_mm": round(1000 * t["start_penetration_m"], 1), "dropped_at_s": t["dropped_at_s"]}
+
+
+def _disagreements(rows: list[dict]) -> dict[str, Any]:
+    """The grasps on which pybullet and MuJoCo disagree, and how many are near the thresholds.
+
+    A disagreement is *borderline* when the failing simulator kept the object (not dropped) within 1.5x
+    the translation and rotation limits: a small difference of physics flips the verdict.
+    """
+    out = []
+    for r in rows:
+        pb, mj = r.get("pybullet"), r.get("mujoco")
+        if _ok(pb) is None or _ok(mj) is None or _ok(pb) == _ok(mj):
+            continue
+        a, b = _brief(pb), _brief(mj)
+        failed = a if not a["success"] else b
+        borderline = (failed["dropped_at_s"] is None and failed["translation_mm"] < 1500 * PROTOCOL.max_translation_m
+                      and failed["rotation_deg"] < 1.5 * PROTOCOL.max_rotation_deg)
+        out.append({"name": r["name"], "category": r["category"], "pybullet": a, "mujoco": b,
+                    "borderline": borderline})
+    return {"n": len(out), "borderline": sum(d["borderline"] for d in out),
+            "pybullet_only_fails": sum(not d["pybullet"]["success"] for d in out), "cases": out}
+
+
 def _penetration(rows: list[dict]) -> dict[str, Any] | None:
     g = [r["grasp"] for r in rows if "grasp" in r]
     if not g:
@@ -428,6 +463,7 @@ def summarise(rows: list[dict]) -> dict[str, Any]:
                                  "failure_reasons_mujoco": _reasons(rs, "mujoco"),
                                  "failure_reasons_six_axis": _reasons(rs, "six_axis"),
                                  "penetration": _penetration(rs), "success_from_closed": _closed_reference(rs),
+                                 "disagreements": _disagreements(rs),
                                  "errors": [{"name": r["name"], "error": r["error"]} for r in rs if "error" in r]}
         per_obj = {r["name"]: _ok(r.get("six_axis")) for r in ycb if "grasp" in r}
         per_obj_mj = {r["name"]: _ok(r.get("six_axis_mujoco")) for r in ycb if "grasp" in r}
