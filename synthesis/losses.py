@@ -7,8 +7,10 @@ Two implementations of the same terms:
   each returning ``[B]`` (unweighted); readable and used by the tests;
 * :class:`GraspEnergy`, the optimiser's fast path: every term and the analytic gradient of the
   weighted total with respect to the hand points in one no-grad pass (~70 small tensor ops, no
-  autograd graph), sharing one nearest-sample look-up among attraction, repulsion and penetration.
-  The tests check it against the reference functions, values and gradients.
+  autograd graph), sharing one nearest-sample look-up among attraction, repulsion and penetration;
+  its rows may belong to different objects (each row reads its own object's field, masks, weights
+  and support plane; see :meth:`GraspEnergy.rows`). The tests check it against the reference
+  functions, values and gradients, one object and several.
 
 Nearest samples come from the object's :class:`~ccfg.synthesis.object_model.NearestField` (a grid
 of precomputed nearest-sample indices, one channel per distinct sample subset), so a look-up costs
@@ -47,15 +49,16 @@ link, plus the self-collision spheres):
 from __future__ import annotations
 
 import weakref
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
-from typing import Literal, overload
+from typing import Literal, TypeAlias, overload
 
 import torch
 from torch import Tensor
 
 from ccfg.kg import touch_code as tc
 from ccfg.synthesis.hand.shadow_hand import ShadowHand
-from ccfg.synthesis.object_model import NearestField
+from ccfg.synthesis.object_model import FieldStack, GridRows, NearestField
 
 #: Attraction weight of each finger (lineage: thumb 10, index 8, middle 5, ring 2, little 2) and of
 #: the palm, divided by 10.
@@ -245,71 +248,163 @@ class HandLayout:
 
 
 # ---------------------------------------------------------------------------- fused energy
+#: A support plane ``(normal [3], offset)``: the points ``x`` with ``normal . x >= offset`` are above it.
+Plane: TypeAlias = tuple[Tensor, float]
+
+
+@dataclass(frozen=True)
+class EnergyRows:
+    """The per-object state of a :class:`GraspEnergy` gathered for one batch layout: row ``b`` holds
+    the state of its object. Made once per layout (:meth:`GraspEnergy.rows`), reused at every step;
+    a leading size of 1 broadcasts over any batch (every row object 0).
+
+    Attributes:
+        grid: each row's grid (:class:`~ccfg.synthesis.object_model.GridRows`).
+        att_off, rep_off: ``[B, 16 P]`` int64 offset in the stacked table of each surface point's
+            attraction / repulsion channel (the object's table offset included).
+        all_off: ``[B, 1]`` int64 offset of the all-samples channel (``None``: 0 for every row).
+        spacing: ``[B, 1]`` the object's sample spacing (m).
+        att_active, w_att: ``[B, 16]`` link required (1/0) and its attraction weight (0 if not).
+        rep_active: ``[B, 16 P]`` point's link has a repulsion set (1/0).
+        plane_normal ``[B, 1, 3]``, plane_offset ``[B, 1]``: the support plane (``None``: no row has one).
+        plane_on: ``[B, 1]`` 1 where the row's object has a plane (``None``: every row has).
+    """
+
+    grid: GridRows
+    att_off: Tensor
+    rep_off: Tensor
+    all_off: Tensor | None
+    spacing: Tensor
+    att_active: Tensor
+    w_att: Tensor
+    rep_active: Tensor
+    plane_normal: Tensor | None
+    plane_offset: Tensor | None
+    plane_on: Tensor | None
+
+
 class GraspEnergy:
-    """The weighted total of the terms for one object, hand layout and (optional) support plane.
+    """The weighted total of the terms for ``O`` objects (each with an optional support plane) and
+    one hand layout, batched over rows that may belong to different objects.
 
     :meth:`evaluate` returns every term and the gradient of the weighted total with respect to the
     hand points, from one no-grad pass; :meth:`__call__` wraps it as an autograd function of the
     hand points. Joint limits are not part of it (they are a function of the joints, and the
     optimiser keeps the joints inside their limits by projection; see :func:`joint_limits`).
 
+    The per-object state (channel offsets, link masks and weights, sample spacing, plane) is kept
+    stacked ``[O, ...]`` and the fields in one :class:`~ccfg.synthesis.object_model.FieldStack`;
+    :meth:`rows` gathers it for a batch's object index ``[B]`` once, and every look-up and term then
+    reads its row's own object. A row's values do not depend on the other rows.
+
     Args:
-        field: the object's nearest-sample field.
+        field: the object's nearest-sample field, or the fields of ``O`` objects (a sequence or a
+            :class:`~ccfg.synthesis.object_model.FieldStack`).
         layout: the hand points.
         weights: term weights and scales.
         margin: repulsion margin (m).
-        plane: optional ``(normal [3], offset)`` of the support plane in the normalised frame.
+        plane: optional ``(normal [3], offset)`` of the support plane in the normalised frame, for
+            every object; or one plane (or ``None``) per object.
     """
 
-    def __init__(self, field: NearestField, layout: HandLayout, weights: EnergyWeights | None = None,
-                 margin: float = REPULSION_MARGIN_M, plane: tuple[Tensor, float] | None = None) -> None:
-        self.field, self.layout = field, layout
+    def __init__(self, field: NearestField | FieldStack | Sequence[NearestField], layout: HandLayout,
+                 weights: EnergyWeights | None = None, margin: float = REPULSION_MARGIN_M,
+                 plane: Plane | Sequence[Plane | None] | None = None) -> None:
+        stack = field if isinstance(field, FieldStack) else FieldStack.of(field)
+        self.field, self.layout = stack, layout
         self.weights = weights or EnergyWeights()
-        self.margin, self.plane = margin, plane
-        p, g, dtype = layout.n_per_link, field.n_nodes, field.points.dtype
-        att, rep = field.attract_channel, field.repel_channel
-        self.att_off = (att.clamp_min(0) * g).repeat_interleave(p)
-        self.rep_off = (rep.clamp_min(0) * g).repeat_interleave(p)
-        self.att_active = (att >= 0).to(dtype)
+        self.margin = margin
+        n_obj, p, dtype = stack.n_objects, layout.n_per_link, stack.points.dtype
+        planes = _planes(plane, n_obj)
+        self.planes = planes
+        att, rep = stack.attract_channel, stack.repel_channel  # [O, 16]
+        g, base = stack.n_nodes[:, None], stack.base[:, None]
+        self.att_off = (base + att.clamp_min(0) * g).repeat_interleave(p, 1)  # [O, 16 P]
+        self.rep_off = (base + rep.clamp_min(0) * g).repeat_interleave(p, 1)
+        self.att_active = (att >= 0).to(dtype)  # [O, 16]
         self.w_att = torch.tensor(LINK_ATTRACTION_WEIGHTS, dtype=dtype) * self.att_active
-        self.rep_active = (rep >= 0).to(dtype).repeat_interleave(p)
+        self.rep_active = (rep >= 0).to(dtype).repeat_interleave(p, 1)  # [O, 16 P]
+        self.plane_on = torch.tensor([pl is not None for pl in planes], dtype=dtype)  # [O]
+        self.plane_normal = torch.stack([torch.zeros(3, dtype=dtype) if pl is None else pl[0].to(dtype)
+                                         for pl in planes])  # [O, 3]
+        self.plane_offset = torch.tensor([0.0 if pl is None else float(pl[1]) for pl in planes], dtype=dtype)
         n_s = layout.n_surface
         self.sphere_radius = layout.radius[n_s:]
         self.pairs = layout.pairs + n_s
         self.pair_radius = layout.radius[self.pairs].sum(-1)
         self._arange_p = torch.arange(p)
+        self._rows1 = self.rows(None) if n_obj == 1 else None
         self.last_terms: dict[str, Tensor] = {}
 
-    @overload
-    def evaluate(self, world: Tensor, hand_terms: bool = ..., need_grad: Literal[True] = ...
-                 ) -> tuple[dict[str, Tensor], Tensor]: ...
+    @property
+    def n_objects(self) -> int:
+        return self.field.n_objects
+
+    @property
+    def plane(self) -> Plane | None:
+        """The support plane of a single-object energy (``None`` without one)."""
+        if self.n_objects != 1:
+            raise ValueError("a multi-object GraspEnergy has one plane per object: see .planes")
+        return self.planes[0]
+
+    def rows(self, obj: Tensor | None) -> EnergyRows:
+        """The per-object state gathered for rows of objects ``obj [B]`` (``None``: a single-object
+        energy, shaped to broadcast over any batch)."""
+        if obj is None:
+            if self.n_objects != 1:
+                raise ValueError(f"an energy of {self.n_objects} objects needs each row's object index")
+            sel = lambda t: t[:1]  # noqa: E731
+        else:
+            obj = torch.as_tensor(obj, dtype=torch.long)
+            sel = lambda t: t.index_select(0, obj)  # noqa: E731
+        f = self.field
+        all_off = None if not bool(f.base.any()) else sel(f.base)[:, None]
+        normal = offset = on = None
+        if bool(self.plane_on.any()):
+            normal, offset = sel(self.plane_normal)[:, None, :], sel(self.plane_offset)[:, None]
+            on_rows = sel(self.plane_on)
+            on = None if bool(on_rows.all()) else on_rows[:, None]
+        return EnergyRows(f.grid_rows(obj), sel(self.att_off), sel(self.rep_off), all_off,
+                          sel(f.spacing)[:, None], sel(self.att_active), sel(self.w_att), sel(self.rep_active),
+                          normal, offset, on)
 
     @overload
-    def evaluate(self, world: Tensor, hand_terms: bool = ..., *, need_grad: Literal[False]
-                 ) -> tuple[dict[str, Tensor], None]: ...
+    def evaluate(self, world: Tensor, hand_terms: bool = ..., need_grad: Literal[True] = ...,
+                 rows: EnergyRows | None = ...) -> tuple[dict[str, Tensor], Tensor]: ...
 
     @overload
-    def evaluate(self, world: Tensor, hand_terms: bool = ..., need_grad: bool = ...
-                 ) -> tuple[dict[str, Tensor], Tensor | None]: ...
+    def evaluate(self, world: Tensor, hand_terms: bool = ..., *, need_grad: Literal[False],
+                 rows: EnergyRows | None = ...) -> tuple[dict[str, Tensor], None]: ...
 
-    def evaluate(self, world: Tensor, hand_terms: bool = True, need_grad: bool = True
-                 ) -> tuple[dict[str, Tensor], Tensor | None]:
+    @overload
+    def evaluate(self, world: Tensor, hand_terms: bool = ..., need_grad: bool = ...,
+                 rows: EnergyRows | None = ...) -> tuple[dict[str, Tensor], Tensor | None]: ...
+
+    def evaluate(self, world: Tensor, hand_terms: bool = True, need_grad: bool = True,
+                 rows: EnergyRows | None = None) -> tuple[dict[str, Tensor], Tensor | None]:
         """``(terms, grad)``: the unweighted terms ``{name: [B]}`` (plus ``"link_distance" [B, 16]``
         and ``"depth" [B]``, the deepest penetration) for hand points ``world [B, H, 3]`` in layout
         order, and the gradient ``[B, H, 3]`` of the weighted total (``None`` without ``need_grad``).
 
+        ``rows``: the batch's per-row state (:meth:`rows`; needed with several objects).
         ``hand_terms=False`` skips self-collision (constant while the fingers are fixed).
         ``joint_limits`` is reported as 0 (see the class docstring).
         """
+        if rows is None:
+            if self._rows1 is None:
+                raise ValueError(f"an energy of {self.n_objects} objects needs rows=energy.rows(object index)")
+            rows = self._rows1
         with torch.no_grad():
-            return self._evaluate(world, hand_terms, need_grad)
+            return self._evaluate(world, hand_terms, need_grad, rows)
 
-    def _evaluate(self, world, hand_terms, need_grad):
+    def _evaluate(self, world: Tensor, hand_terms: bool, need_grad: bool, rows: EnergyRows
+                  ) -> tuple[dict[str, Tensor], Tensor | None]:
         f, w = self.field, self.weights
         b, n_s, p = world.shape[0], self.layout.n_surface, self.layout.n_per_link
-        node = f.node(world)
+        node = rows.grid.node(world)  # [B, H] within each row's grid
         ns = node[:, :n_s]
-        idx = f.table.index_select(0, torch.cat((ns + self.att_off, ns + self.rep_off, node), 1).view(-1))
+        node_all = node if rows.all_off is None else node + rows.all_off
+        idx = f.table.index_select(0, torch.cat((ns + rows.att_off, ns + rows.rep_off, node_all), 1).view(-1))
         surf = world[:, :n_s]
         q_pts = f.points.index_select(0, idx).view(b, -1, 3)
         diff = torch.cat((surf, surf, world), 1) - q_pts  # [B, 2 n_s + H, 3]
@@ -320,15 +415,15 @@ class GraspEnergy:
 
         # attraction: per link, min over its points of relu(|x - q| - spacing) to the region
         ra = r[:, :n_s]
-        da = (ra - f.spacing).clamp_min(0.0)
+        da = (ra - rows.spacing).clamp_min(0.0)
         d, arg = da.view(b, 16, p).min(-1)
-        d = d * self.att_active
+        d = d * rows.att_active
         sa = w.attraction_scale
-        terms["attraction"] = (self.w_att * (d + d.square() / sa if sa else d)).sum(-1)
+        terms["attraction"] = (rows.w_att * (d + d.square() / sa if sa else d)).sum(-1)
         terms["link_distance"] = d
         # repulsion: relu(margin - |x - q|) to the nearest sample of the link's repulsion set
         rr = r[:, n_s : 2 * n_s]
-        viol = (self.margin - rr).clamp_min(0.0) * self.rep_active
+        viol = (self.margin - rr).clamp_min(0.0) * rows.rep_active
         terms["repulsion"] = viol.sum(-1)
         # penetration: oriented nearest-sample test (surface points point-to-plane, spheres signed)
         dpen = diff[:, 2 * n_s :]
@@ -347,7 +442,7 @@ class GraspEnergy:
         grad = None
         if need_grad:
             # attraction: only each link's nearest point moves
-            coef = (w.attraction * self.w_att) * (1.0 + (2.0 / sa) * d if sa else 1.0)  # [B, 16]
+            coef = (w.attraction * rows.w_att) * (1.0 + (2.0 / sa) * d if sa else 1.0)  # [B, 16]
             pick = (self._arange_p == arg[..., None]) * torch.sign(da.view(b, 16, p)) * coef[..., None]
             ga = diff[:, :n_s] * (pick.view(b, n_s) / ra)[..., None]
             # repulsion
@@ -362,23 +457,25 @@ class GraspEnergy:
             gs = nrm[:, :n_s] * cs[..., None]
             gc = dpen[:, n_s:] * (torch.copysign(1.0 / rc, dn[:, n_s:]) * cc)[..., None]
             grad = torch.cat((grad + gs, gc), 1)
-        if self.plane is not None:
-            normal, offset = self.plane
-            viol = (self.layout.radius - ((world * normal).sum(-1) - offset)).clamp_min(0.0)
+        if rows.plane_normal is not None and rows.plane_offset is not None:
+            normal = rows.plane_normal  # [B, 1, 3]
+            viol = (self.layout.radius - ((world * normal).sum(-1) - rows.plane_offset)).clamp_min(0.0)
+            if rows.plane_on is not None:  # rows whose object has no plane
+                viol = viol * rows.plane_on
             terms["support_plane"] = viol.sum(-1)
-            if need_grad:
+            if grad is not None:
                 grad = grad - (torch.sign(viol) * w.support_plane)[..., None] * normal
         if hand_terms:
             dij = world.index_select(1, self.pairs[:, 0]) - world.index_select(1, self.pairs[:, 1])
             dist = torch.sqrt(dij.square().sum(-1) + _EPS)
             over = (self.pair_radius - dist).clamp_min(0.0)
             terms["self_collision"] = over.sum(-1)
-            if need_grad and bool(over.any()):  # few pairs overlap: scatter only those
+            if grad is not None and bool(over.any()):  # few pairs overlap: scatter only those
                 bi, k = torch.nonzero(over, as_tuple=True)
                 g = dij[bi, k] * (-w.self_collision / dist[bi, k])[:, None]
                 flat = grad.view(-1, 3)
-                rows = bi * world.shape[1]
-                flat.index_add_(0, rows + self.pairs[k, 0], g).index_add_(0, rows + self.pairs[k, 1], -g)
+                rows_ = bi * world.shape[1]
+                flat.index_add_(0, rows_ + self.pairs[k, 0], g).index_add_(0, rows_ + self.pairs[k, 1], -g)
         return terms, grad
 
     def total(self, terms: dict[str, Tensor]) -> Tensor:
@@ -386,16 +483,29 @@ class GraspEnergy:
         w = self.weights
         return sum(getattr(w, name) * terms[name] for name in TERMS)
 
-    def __call__(self, world: Tensor, hand_terms: bool = True) -> Tensor:
+    def __call__(self, world: Tensor, hand_terms: bool = True, rows: EnergyRows | None = None) -> Tensor:
         """``[B]`` weighted total, differentiable in ``world`` (analytic gradient); the terms of the
         call are kept in ``self.last_terms``."""
-        return _Energy.apply(world, self, hand_terms)
+        return _Energy.apply(world, self, hand_terms, rows)
+
+
+def _planes(plane: Plane | Sequence[Plane | None] | None, n_obj: int) -> list[Plane | None]:
+    """One plane (or ``None``) per object from :class:`GraspEnergy`'s ``plane`` argument."""
+    if plane is None:
+        return [None] * n_obj
+    if isinstance(plane, tuple) and len(plane) == 2 and isinstance(plane[0], Tensor):
+        normal, offset = plane
+        return [(normal, float(offset))] * n_obj
+    planes = [pl for pl in plane if pl is None or isinstance(pl, tuple)]
+    if len(planes) != n_obj:
+        raise ValueError(f"{len(planes)} planes for {n_obj} objects")
+    return planes
 
 
 class _Energy(torch.autograd.Function):
     @staticmethod
-    def forward(ctx, world, energy: GraspEnergy, hand_terms: bool):  # noqa: D102
-        terms, grad = energy.evaluate(world, hand_terms, need_grad=True)
+    def forward(ctx, world, energy: GraspEnergy, hand_terms: bool, rows: EnergyRows | None):  # noqa: D102
+        terms, grad = energy.evaluate(world, hand_terms, need_grad=True, rows=rows)
         energy.last_terms = terms
         ctx.save_for_backward(grad)
         return energy.total(terms)
@@ -403,4 +513,4 @@ class _Energy(torch.autograd.Function):
     @staticmethod
     def backward(ctx, grad_out):  # noqa: D102
         (grad,) = ctx.saved_tensors
-        return grad * grad_out[:, None, None], None, None
+        return grad * grad_out[:, None, None], None, None, None

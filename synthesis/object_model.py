@@ -15,7 +15,9 @@ that maps it back to the caller's frame. It holds
   that the optimiser finds the nearest sample of any subset in O(1) per query point and never forms
   a hand-by-object distance matrix. The grid covers the bounding box plus 3 cm; its cell is the
   thinnest touched wall / 1.5, clamped to 2-6 mm, and coarsened to at most 40 000 nodes. Built once
-  per object (30-120 ms with scipy's KD-tree) and cached.
+  per object (30-120 ms with scipy's KD-tree) and cached;
+* :class:`FieldStack`: the fields of several objects as one look-up (flat buffers, per-object grid
+  origins, cells, strides and offsets), for an optimiser batch whose rows belong to different objects.
 
 Build one with :meth:`ObjectModel.from_mesh` (a :class:`~ccfg.kg.mesh.labelled.LabelledMesh` and one
 code per part), :meth:`ObjectModel.from_samples` (a sample cache of :mod:`ccfg.kg.mesh.sampling`) or
@@ -29,6 +31,7 @@ seam; a link with no required region is repelled from the whole object.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -416,3 +419,122 @@ class NearestField:
         broadcasting against ``x[..., 0]``; use a valid channel) to each point of ``x [..., 3]``."""
         node = self.node(x) if node is None else node
         return self.table[node + channel * self.n_nodes]
+
+
+@dataclass(frozen=True)
+class GridRows:
+    """The grid of each row's object, shaped to broadcast against a batch of points ``[B, M, 3]``
+    (``B`` may be 1 for a batch of one object).
+
+    Attributes:
+        lo: ``[B, 1, 3]`` first node (m); inv_cell: ``[B, 1, 1]`` 1 / cell (1/m).
+        first, last: ``[B, 1, 3]`` int64 first (0) and last node index per axis; strides: ``[B, 1, 3]``
+            int64.
+    """
+
+    lo: Tensor
+    inv_cell: Tensor
+    first: Tensor
+    last: Tensor
+    strides: Tensor
+
+    def node(self, x: Tensor) -> Tensor:
+        """``[B, M]`` linear index, within its object's grid, of the node nearest to each point of
+        ``x [B, M, 3]`` (clamped to the grid); the same arithmetic as :meth:`NearestField.node`."""
+        with torch.no_grad():
+            i = ((x - self.lo) * self.inv_cell).round_().long()
+            return (torch.clamp(i, self.first, self.last) * self.strides).sum(-1)
+
+
+@dataclass(eq=False)
+class FieldStack:
+    """The :class:`NearestField` of ``O`` objects as one look-up structure, for a batch whose rows
+    belong to different objects.
+
+    Grids differ in origin, cell and size, so they are not stacked as a tensor: every distinct
+    field's table and samples are concatenated into one flat buffer, the table entries shifted to
+    index the concatenated samples, and the per-object geometry is kept stacked ``[O, ...]``; a
+    row's look-up gathers its object's geometry and adds its object's table offset. A field given
+    more than once (several requests for one object) is stored once. One field gives its own
+    buffers, uncopied.
+
+    Attributes:
+        fields: the ``O`` fields, in object order.
+        table: ``[sum C G]`` int64 indices into ``points``.
+        points, normals: ``[sum N, 3]`` the distinct fields' samples.
+        lo: ``[O, 3]``; inv_cell: ``[O]``; last, strides: ``[O, 3]`` int64 (see :class:`GridRows`).
+        base: ``[O]`` int64 offset of each object's table in ``table``; n_nodes: ``[O]`` int64.
+        spacing: ``[O]`` the samples' resolution (m).
+        attract_channel, repel_channel: ``[O, 16]`` channel of each touch link (``-1``: none).
+    """
+
+    fields: tuple[NearestField, ...]
+    table: Tensor
+    points: Tensor
+    normals: Tensor
+    lo: Tensor
+    inv_cell: Tensor
+    last: Tensor
+    strides: Tensor
+    base: Tensor
+    n_nodes: Tensor
+    spacing: Tensor
+    attract_channel: Tensor
+    repel_channel: Tensor
+
+    @classmethod
+    def of(cls, fields: NearestField | Sequence[NearestField]) -> FieldStack:
+        """Stack ``fields`` (one field: a stack of one)."""
+        fields = (fields,) if isinstance(fields, NearestField) else tuple(fields)
+        if not fields:
+            raise ValueError("a FieldStack needs at least one field")
+        tables, points, normals = [], [], []
+        where: dict[int, tuple[int, int]] = {}  # id(field) -> (table offset, point offset)
+        n_table = n_points = 0
+        for f in fields:
+            if id(f) not in where:
+                where[id(f)] = (n_table, n_points)
+                tables.append(f.table if n_points == 0 else f.table + n_points)
+                points.append(f.points)
+                normals.append(f.normals)
+                n_table += int(f.table.shape[0])
+                n_points += int(f.points.shape[0])
+        one = len(tables) == 1
+        return cls(
+            fields,
+            tables[0] if one else torch.cat(tables),
+            points[0] if one else torch.cat(points),
+            normals[0] if one else torch.cat(normals),
+            torch.stack([f.lo for f in fields]),
+            torch.tensor([1.0 / f.cell for f in fields], dtype=fields[0].lo.dtype),
+            torch.stack([f._last for f in fields]),
+            torch.stack([f._strides for f in fields]),
+            torch.tensor([where[id(f)][0] for f in fields]),
+            torch.tensor([f.n_nodes for f in fields]),
+            torch.tensor([f.spacing for f in fields], dtype=fields[0].points.dtype),
+            torch.stack([f.attract_channel for f in fields]),
+            torch.stack([f.repel_channel for f in fields]),
+        )
+
+    @property
+    def n_objects(self) -> int:
+        return len(self.fields)
+
+    def grid_rows(self, obj: Tensor | None = None) -> GridRows:
+        """The grids of rows whose objects are ``obj [B]`` (``None``: every row is object 0, shaped
+        ``[1, ...]`` to broadcast)."""
+        if obj is None:
+            sel = lambda t: t[:1]  # noqa: E731
+        else:
+            sel = lambda t: t.index_select(0, obj)  # noqa: E731
+        last = sel(self.last)[:, None, :]
+        return GridRows(sel(self.lo)[:, None, :], sel(self.inv_cell)[:, None, None], torch.zeros_like(last), last,
+                        sel(self.strides)[:, None, :])
+
+    def nearest(self, x: Tensor, obj: Tensor, channel: int | Tensor = 0) -> Tensor:
+        """Index ``[B, M]`` into ``points`` of the (approximately) nearest sample of ``channel`` (an int
+        or a tensor broadcasting against ``[B, M]``; use a valid one) to each point of ``x [B, M, 3]``,
+        row ``b`` looking in object ``obj[b]``'s field."""
+        node = self.grid_rows(obj).node(x)
+        off = self.base.index_select(0, obj)[:, None] + channel * self.n_nodes.index_select(0, obj)[:, None]
+        return self.table[node + off]

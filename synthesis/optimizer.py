@@ -1,5 +1,11 @@
 """Two-stage grasp optimiser (paper Sec. III-D), batched over K candidates, on one CPU thread.
 
+One batch may hold the candidates of several objects (requests): every row carries an object index,
+and the per-object state (nearest-sample field, required-link masks and weights, contact centroid,
+extent, support plane, random generator) is stacked ``[O, ...]`` and read per row, so that a row's
+result does not depend on the other rows (:class:`GraspOptimizer`; used by
+:func:`~ccfg.synthesis.synthesize.synthesize_many`).
+
 Parameterisation
 ----------------
 * Pose: the palm rotation ``R`` (kept as a matrix, re-based after every step: ``R <- R exp(w)``
@@ -68,7 +74,9 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
+from typing import TypeAlias
 
 import numpy as np
 import torch
@@ -84,10 +92,11 @@ from ccfg.synthesis.losses import (
     EnergyWeights,
     GraspEnergy,
     HandLayout,
+    Plane,
     joint_limits,
     signed_distance,
 )
-from ccfg.synthesis.object_model import REPEL_EXCLUSION_M, ObjectModel
+from ccfg.synthesis.object_model import REPEL_EXCLUSION_M, FieldStack, ObjectModel
 from ccfg.synthesis.rotation import so3_exp
 
 #: A required link counts as touching when it is this close (m) to its region.
@@ -180,6 +189,8 @@ class OptimResult:
         terms: ``{name: [B]}`` final unweighted terms; ``energy [B]`` the weighted total.
         candidate: ``[B]`` index (0..23) of each candidate's rotation.
         timings: seconds for ``prepare``, ``stage1``, ``stage2``.
+        history: ``[B]`` total energy after every step (with ``record``).
+        obj: ``[B]`` each candidate's object (an index into the optimiser's objects).
     """
 
     q: Tensor
@@ -193,6 +204,7 @@ class OptimResult:
     candidate: list[int]
     timings: dict[str, float]
     history: list[Tensor] = field(default_factory=list)
+    obj: Tensor | None = None
 
 
 @dataclass
@@ -217,72 +229,146 @@ class Evaluation:
 
 
 # ---------------------------------------------------------------------------- optimiser
+#: A support plane as the optimiser takes it: ``(normal [3], offset)`` in the normalised frame.
+PlaneInput: TypeAlias = tuple[np.ndarray, float]
+#: Rows of each object in a batch: ``(object, row indices [B_o])``; ``None`` rows: all (one object).
+_Groups: TypeAlias = list[tuple[int, Tensor | None]]
+
+
+def _randn(n: int, d: int, gens: Sequence[torch.Generator], groups: _Groups) -> Tensor:
+    """``[n, d]`` standard normal draws, the rows of object ``o`` from ``gens[o]`` (in row order), so a
+    request's draws do not depend on what else is in the batch."""
+    out = torch.empty(n, d)
+    for o, rows in groups:
+        if rows is None:
+            return torch.randn(n, d, generator=gens[o])
+        out[rows] = torch.randn(len(rows), d, generator=gens[o])
+    return out
+
+
 class GraspOptimizer:
-    """Optimises K candidate grasps of one object at once (see the module docstring).
+    """Optimises K candidate grasps of one object, or the candidates of ``O`` objects in one batch
+    (see the module docstring).
+
+    With several objects every row carries an object index (``obj [B]``): the energy reads that
+    object's field, masks, weights and support plane (:class:`~ccfg.synthesis.losses.GraspEnergy`),
+    the start pose its contact centroid and extent, the random draws its own generator (one seed per
+    object), and :meth:`evaluate` its samples; a row's result does not depend on the other rows. An
+    object may be given more than once (several requests for one object; its buffers are shared).
 
     Args:
         hand: the hand model (float32).
-        obj: the object (normalised frame).
-        config: steps, rates, weights.
-        plane: optional support plane ``(normal [3], offset)`` in the normalised frame.
+        obj: the object (normalised frame), or a sequence of ``O`` objects.
+        config: steps, rates, weights (one for the whole batch).
+        plane: optional support plane ``(normal [3], offset)`` in the normalised frame (for every
+            object), or one plane (or ``None``) per object.
     """
 
-    def __init__(self, hand: ShadowHand, obj: ObjectModel, config: OptimizerConfig | None = None,
-                 plane: tuple[np.ndarray, float] | None = None) -> None:
-        self.hand, self.obj = hand, obj
+    def __init__(self, hand: ShadowHand, obj: ObjectModel | Sequence[ObjectModel],
+                 config: OptimizerConfig | None = None,
+                 plane: PlaneInput | Sequence[PlaneInput | None] | None = None) -> None:
+        self.hand = hand
+        self.objects: tuple[ObjectModel, ...] = (obj,) if isinstance(obj, ObjectModel) else tuple(obj)
+        if not self.objects:
+            raise ValueError("GraspOptimizer needs at least one object")
+        self.obj = self.objects[0]  # the object, when there is one
         self.config = config or OptimizerConfig()
         self.layout = HandLayout.from_hand(hand, self.config.points_per_link)
-        self.field = obj.field(exclusion=REPEL_EXCLUSION_M)
-        plane_t = None if plane is None else (torch.as_tensor(plane[0], dtype=torch.float32), float(plane[1]))
-        self.plane = plane_t
-        self.energy = GraspEnergy(self.field, self.layout, self.config.weights, self.config.margin, plane_t)
-        w = torch.tensor(LINK_ATTRACTION_WEIGHTS) * obj.required.float()
-        self._link_w = w / w.sum()
-        self._target = (self._link_w[:, None] * obj.region_centroid).sum(0)  # weighted contact centroid
+        self.field = FieldStack.of([o.field(exclusion=REPEL_EXCLUSION_M) for o in self.objects])
+        self.planes: list[Plane | None] = [
+            None if pl is None else (torch.as_tensor(pl[0], dtype=torch.float32), float(pl[1]))
+            for pl in _plane_list(plane, len(self.objects))]
+        self.plane = self.planes[0] if len(self.objects) == 1 else None
+        self.energy = GraspEnergy(self.field, self.layout, self.config.weights, self.config.margin, self.planes)
+        link_w, target = [], []
+        for o in self.objects:
+            w = torch.tensor(LINK_ATTRACTION_WEIGHTS) * o.required.float()
+            w = w / w.sum()
+            link_w.append(w)
+            target.append((w[:, None] * o.region_centroid).sum(0))  # weighted contact centroid
+        self._link_w = torch.stack(link_w)  # [O, 16]
+        self._target = torch.stack(target)  # [O, 3]
         self._palm_front = float(-hand.surface_points_local[-1, :, 1].min())
         self._ratio = torch.as_tensor(hand.coupling.ratio, dtype=hand.lower.dtype)
 
+    @property
+    def n_objects(self) -> int:
+        return len(self.objects)
+
     # ------------------------------------------------------------------------ set-up
-    def _pivot(self, local: Tensor) -> Tensor:
+    def _obj_index(self, obj: Tensor | Sequence[int] | None, n: int) -> Tensor | None:
+        """``obj`` as ``[n]`` int64 (``None``: one object, every row)."""
+        if obj is None:
+            if self.n_objects > 1:
+                raise ValueError(f"an optimiser of {self.n_objects} objects needs each row's object index")
+            return None
+        t = torch.as_tensor(obj, dtype=torch.long)
+        if t.shape != (n,) or (n and (int(t.min()) < 0 or int(t.max()) >= self.n_objects)):
+            raise ValueError(f"object index {tuple(t.shape)} for {n} rows of {self.n_objects} objects")
+        return t
+
+    def _groups(self, obj: Tensor | None) -> _Groups:
+        if obj is None:
+            return [(0, None)]
+        return [(o, rows) for o in range(self.n_objects) if len(rows := torch.nonzero(obj == o)[:, 0])]
+
+    def _rows(self, t: Tensor, obj: Tensor | None) -> Tensor:
+        """Per-object state ``t [O, ...]`` for each row (``[1, ...]`` for one object)."""
+        return t[:1] if obj is None else t.index_select(0, obj)
+
+    def _pivot(self, local: Tensor, obj: Tensor | None = None) -> Tensor:
         """``[B, 3]`` weighted centroid (palm frame) of the required links' points."""
         surf, _ = self.layout.split(local)
-        return (self._link_w[None, :, None] * surf.mean(2)).sum(1)
+        return (self._rows(self._link_w, obj)[:, :, None] * surf.mean(2)).sum(1)
 
-    def _extent_along(self, axis: Tensor) -> Tensor:
-        """``[B]`` how far the object reaches from the contact centroid along each axis ``[B, 3]``,
+    def _extent_along(self, axis: Tensor, obj: Tensor | None = None) -> Tensor:
+        """``[B]`` how far each row's object reaches from its contact centroid along each axis ``[B, 3]``,
         measured among the points within :data:`EXTENT_TUBE_M` of the line (all points if none)."""
-        rel = self.obj.points - self._target  # [N, 3]
-        along = rel @ axis.t()  # [N, B]
-        lateral = (rel.square().sum(-1, keepdim=True) - along.square()).clamp_min(0).sqrt()
-        in_tube = lateral < EXTENT_TUBE_M
-        far = torch.where(in_tube, along, torch.full_like(along, -1.0)).amax(0)
-        return torch.where(in_tube.any(0), far, along.amax(0))
+        out = axis.new_empty(axis.shape[0])
+        for o, rows in self._groups(obj):
+            a = axis if rows is None else axis[rows]
+            rel = self.objects[o].points - self._target[o]  # [N, 3]
+            along = rel @ a.t()  # [N, B_o]
+            lateral = (rel.square().sum(-1, keepdim=True) - along.square()).clamp_min(0).sqrt()
+            in_tube = lateral < EXTENT_TUBE_M
+            far = torch.where(in_tube, along, torch.full_like(along, -1.0)).amax(0)
+            ext = torch.where(in_tube.any(0), far, along.amax(0))
+            if rows is None:
+                return ext
+            out[rows] = ext
+        return out
 
-    def start(self, q_start: Tensor, candidates: list[int], gen: torch.Generator,
-              jitter: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+    def start(self, q_start: Tensor, candidates: list[int], gen: torch.Generator | Sequence[torch.Generator],
+              jitter: Tensor, obj: Tensor | Sequence[int] | None = None) -> tuple[Tensor, Tensor, Tensor, Tensor]:
         """Initial ``(R0 [B,3,3], c0 [B,3], pivot [B,3], local [B,H,3])`` for pre-grasps ``q_start``.
 
         ``R0`` is the candidate rotation (turned by a random rotation of ``jitter [B]`` rad scale);
         the pivot (centroid of the required links) is aligned with the object's contact centroid and
         the palm backed off along the approach axis to the object's extent there plus a gap.
+        ``gen``: the generator, or one per object (``obj [B]``: each row's object).
         """
         cfg = self.config
         n = len(candidates)
+        obj_t = self._obj_index(obj, n)
+        groups = self._groups(obj_t)
+        gens = [gen] * self.n_objects if isinstance(gen, torch.Generator) else list(gen)
         rot = torch.as_tensor(candidate_rotations(np.float32))[candidates]
-        noise = torch.randn(n, 3, generator=gen) * jitter[:, None]
+        noise = _randn(n, 3, gens, groups) * jitter[:, None]
         rot = torch.bmm(rot, so3_exp(noise))
         with torch.no_grad():
             local = self.hand.points(q_start, self.layout.points_local, self.layout.link)
-        pivot = self._pivot(local)
+        pivot = self._pivot(local, obj_t)
         approach = rot[:, :, 1]
-        backoff = self._extent_along(approach) + BACKOFF_GAP_M + self._palm_front + pivot[:, 1]
-        shift = torch.randn(n, 3, generator=gen) * cfg.jitter_translation * (jitter > 0)[:, None]
-        centre = self._target + approach * backoff[:, None] + shift
+        backoff = self._extent_along(approach, obj_t) + BACKOFF_GAP_M + self._palm_front + pivot[:, 1]
+        shift = _randn(n, 3, gens, groups) * cfg.jitter_translation * (jitter > 0)[:, None]
+        centre = self._rows(self._target, obj_t) + approach * backoff[:, None] + shift
         return rot, centre, pivot, local
 
     def score_candidates(self, q_pre: Tensor, candidates: list[int] | None = None,
-                         slide: tuple[float, ...] = SLIDE_STEPS_M, penetration_weight: float = 1.0) -> Tensor:
-        """Cheap geometric score ``[len(candidates)]`` (lower is better) of candidate rotations.
+                         slide: tuple[float, ...] = SLIDE_STEPS_M, penetration_weight: float = 1.0,
+                         obj: int = 0) -> Tensor:
+        """Cheap geometric score ``[len(candidates)]`` (lower is better) of candidate rotations for
+        object ``obj`` (an index into the optimiser's objects).
 
         Each candidate's pre-grasp ``q_pre [22]`` is placed rigidly at its start pose and slid in along
         the approach axis by each of ``slide`` (m); the score is the lowest weighted energy
@@ -292,12 +378,15 @@ class GraspOptimizer:
         cands = list(range(24)) if candidates is None else list(candidates)
         n, m = len(cands), len(slide)
         q = q_pre.reshape(1, -1).expand(n, -1)
-        rot, centre, pivot, local = self.start(q, cands, torch.Generator().manual_seed(0), torch.zeros(n))
+        one = self.n_objects == 1
+        rows_obj = None if one else torch.full((n,), int(obj), dtype=torch.long)
+        rot, centre, pivot, local = self.start(q, cands, torch.Generator().manual_seed(0), torch.zeros(n), rows_obj)
         steps = torch.tensor(slide, dtype=centre.dtype)
         centre = (centre[:, None, :] - rot[:, None, :, 1] * steps[None, :, None]).reshape(n * m, 3)
         rel = (local - pivot[:, None, :]).repeat_interleave(m, 0)
         world = torch.baddbmm(centre[:, None, :], rel, rot.repeat_interleave(m, 0).transpose(1, 2))
-        terms, _ = self.energy.evaluate(world, hand_terms=False, need_grad=False)
+        rows = self.energy.rows(None if one else torch.full((n * m,), int(obj), dtype=torch.long))
+        terms, _ = self.energy.evaluate(world, hand_terms=False, need_grad=False, rows=rows)
         terms["penetration"] = terms["penetration"] * penetration_weight
         return self.energy.total(terms).view(n, m).amin(1)
 
@@ -323,32 +412,43 @@ class GraspOptimizer:
         m = torch.bmm(rot.transpose(1, 2), g_rot)
         return torch.stack((m[:, 2, 1] - m[:, 1, 2], m[:, 0, 2] - m[:, 2, 0], m[:, 1, 0] - m[:, 0, 1]), -1)
 
-    def run(self, q_start: Tensor, candidates: list[int], seed: int = 0, jitter: Tensor | None = None,
-            record: bool = False) -> OptimResult:
+    def run(self, q_start: Tensor, candidates: list[int], seed: int | Sequence[int] = 0,
+            jitter: Tensor | None = None, record: bool = False,
+            obj: Tensor | Sequence[int] | None = None) -> OptimResult:
         """Optimise candidates with pre-grasps ``q_start [B, 22]`` and rotations ``candidates`` (0..23).
 
-        ``jitter [B]``: rotation jitter scale (rad) of each candidate (default: the config's for all
-        but the first, which also keeps its joints and translation unjittered). ``record`` keeps the
-        total energy after every step (``history``).
+        ``obj [B]``: each row's object (needed with several objects). ``seed``: one per object (an
+        int: the same for all); each object's rows draw their jitter from a generator of their own,
+        in row order. ``jitter [B]``: rotation jitter scale (rad) of each candidate (default: the
+        config's for all but each object's first row, which also keeps its joints and translation
+        unjittered). ``record`` keeps the total energy after every step (``history``).
         """
         torch.set_num_threads(1)
         with torch.no_grad():
-            return self._run(q_start, candidates, seed, jitter, record)
+            return self._run(q_start, candidates, seed, jitter, record, obj)
 
-    def _run(self, q_start, candidates, seed, jitter, record) -> OptimResult:
+    def _run(self, q_start: Tensor, candidates: list[int], seed: int | Sequence[int], jitter: Tensor | None,
+             record: bool, obj: Tensor | Sequence[int] | None) -> OptimResult:
         cfg, hand, energy = self.config, self.hand, self.energy
         t0 = time.perf_counter()
-        gen = torch.Generator().manual_seed(int(seed))
         n = len(candidates)
+        obj_t = self._obj_index(obj, n)
+        groups = self._groups(obj_t)
+        seeds = [int(seed)] * self.n_objects if isinstance(seed, int) else [int(s) for s in seed]
+        if len(seeds) != self.n_objects:
+            raise ValueError(f"{len(seeds)} seeds for {self.n_objects} objects")
+        gens = [torch.Generator().manual_seed(s) for s in seeds]
         if jitter is None:
             jitter = torch.full((n,), cfg.jitter_rotation)
-            jitter[0] = 0.0
+            for _, group in groups:
+                jitter[0 if group is None else int(group[0])] = 0.0
         lo, hi = hand.free_lower, hand.free_upper
         u = (q_start[:, hand.free_joint_index] - lo) / (hi - lo)
-        u = (u + torch.randn(u.shape, generator=gen) * cfg.jitter_joints * (jitter > 0)[:, None]).clamp(0, 1)
+        u = (u + _randn(n, u.shape[1], gens, groups) * cfg.jitter_joints * (jitter > 0)[:, None]).clamp(0, 1)
         q_start = self._q(u)
-        rot, centre, pivot, local = self.start(q_start, candidates, gen, jitter)
+        rot, centre, pivot, local = self.start(q_start, candidates, gens, jitter, obj_t)
         rot_start, trans_start = rot.clone(), centre - torch.bmm(rot, pivot[:, :, None])[..., 0]
+        rows = energy.rows(obj_t)  # each row's object state, gathered once
         history: list[Tensor] = []
         t1 = time.perf_counter()
 
@@ -360,7 +460,7 @@ class GraspOptimizer:
         opt = _Adam(x, lr, cfg.betas)
         for i in range(cfg.steps1):
             world = torch.baddbmm(centre[:, None, :], rel, rot.transpose(1, 2))
-            terms, g = energy.evaluate(world, hand_terms=False)
+            terms, g = energy.evaluate(world, hand_terms=False, rows=rows)
             grad = torch.cat((g.sum(1), self._rotation_grad(rot, torch.bmm(g.transpose(1, 2), rel))), 1)
             x.zero_()
             opt.step(grad, _cosine(i, cfg.steps1, cfg.final_lr_fraction))
@@ -382,7 +482,7 @@ class GraspOptimizer:
             with torch.enable_grad():
                 q_, r_, t_ = (v.detach().requires_grad_(True) for v in (q, rot, trans))
                 world = hand.points(q_, pts, link, t_, r_)
-                terms, g = energy.evaluate(world.detach())
+                terms, g = energy.evaluate(world.detach(), rows=rows)
                 g_q, g_r, g_t = torch.autograd.grad(world, (q_, r_, t_), g)
             g_r = g_r - g_t[:, :, None] * pivot[:, None, :]  # T = c - R pivot
             grad = torch.cat((g_t, self._rotation_grad(rot, g_r), self._free_grad(g_q, q)), 1)
@@ -396,21 +496,44 @@ class GraspOptimizer:
         q = hand.project_coupling(hand.clamp(self._q(x[:, 6:])))
         trans = centre - torch.bmm(rot, pivot[:, :, None])[..., 0]
         world = hand.points(q, pts, link, trans, rot)
-        terms, _ = energy.evaluate(world, need_grad=False)
+        terms, _ = energy.evaluate(world, need_grad=False, rows=rows)
         terms["joint_limits"] = joint_limits(q, hand.lower, hand.upper)
         total = energy.total(terms)
         t3 = time.perf_counter()
         return OptimResult(q, rot, trans, q_start, rot_start, trans_start,
                            {k: terms[k] for k in TERMS}, total, list(candidates),
-                           {"prepare": t1 - t0, "stage1": t2 - t1, "stage2": t3 - t2}, history)
+                           {"prepare": t1 - t0, "stage1": t2 - t1, "stage2": t3 - t2}, history,
+                           torch.zeros(n, dtype=torch.long) if obj_t is None else obj_t)
 
     # -------------------------------------------------------------------------- measure
-    def evaluate(self, q: Tensor, rotation: Tensor, translation: Tensor) -> Evaluation:
-        """Exact contact, clearance and penetration figures of grasps (see :class:`Evaluation`)."""
-        hand, obj = self.hand, self.obj
+    def evaluate(self, q: Tensor, rotation: Tensor, translation: Tensor,
+                 obj: Tensor | Sequence[int] | None = None) -> Evaluation:
+        """Exact contact, clearance and penetration figures of grasps (see :class:`Evaluation`);
+        ``obj [B]``: each row's object (needed with several objects)."""
+        hand = self.hand
         with torch.no_grad():
             surf = hand.surface_points(q, translation, rotation).numpy().astype(np.float64)  # [B,16,P,3]
             spheres = hand.sphere_points(q, translation, rotation).numpy().astype(np.float64)
+        b = surf.shape[0]
+        obj_t = self._obj_index(obj, b)
+        parts = [(rows, self._measure(self.objects[o], surf if rows is None else surf[rows.numpy()],
+                                      spheres if rows is None else spheres[rows.numpy()]))
+                 for o, rows in self._groups(obj_t)]
+        if len(parts) == 1 and parts[0][0] is None:
+            return parts[0][1]
+        out = Evaluation(np.full((b, 16), np.nan), np.full((b, 16), np.nan), np.zeros(b), np.zeros(b, bool),
+                         np.zeros(b, bool), np.zeros(b))
+        for rows, ev in parts:
+            assert rows is not None
+            r = rows.numpy()
+            for name in ("link_distance", "clear_distance", "penetration", "contact_ok", "success",
+                         "touch_satisfaction"):
+                getattr(out, name)[r] = getattr(ev, name)
+        return out
+
+    def _measure(self, obj: ObjectModel, surf: np.ndarray, spheres: np.ndarray) -> Evaluation:
+        """:meth:`evaluate` of hand surface points ``[B, 16, P, 3]`` and spheres ``[B, S, 3]`` on one object."""
+        hand = self.hand
         b = surf.shape[0]
         attract, repel = obj.masks(REPEL_EXCLUSION_M)
         pts = obj.points.numpy().astype(np.float64)
@@ -437,3 +560,16 @@ class GraspOptimizer:
         contact_ok = touch.sum(1) == required.sum()
         sat = (touch.sum(1) + clear.sum(1)) / max(1, n_checked)
         return Evaluation(link_d, clear_d, depth, contact_ok, contact_ok & (depth <= PENETRATION_TOL_M), sat)
+
+
+def _plane_list(plane: PlaneInput | Sequence[PlaneInput | None] | None, n_obj: int) -> list[PlaneInput | None]:
+    """One plane (or ``None``) per object from :class:`GraspOptimizer`'s ``plane`` argument."""
+    if plane is None:
+        return [None] * n_obj
+    if isinstance(plane, tuple) and len(plane) == 2 and not isinstance(plane[0], tuple | type(None)):
+        normal, offset = plane
+        return [(np.asarray(normal), float(offset))] * n_obj
+    planes = [pl for pl in plane if pl is None or isinstance(pl, tuple)]
+    if len(planes) != n_obj:
+        raise ValueError(f"{len(planes)} support planes for {n_obj} objects")
+    return planes
