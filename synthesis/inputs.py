@@ -16,7 +16,16 @@ import trimesh
 
 from ccfg.kg import store
 from ccfg.kg.errors import CcfgError
-from ccfg.kg.mesh.labelled import UNIT_SCALE, LabelledMesh, PlyError, read_ply
+from ccfg.kg.mesh.frame import ObjectFrameError, check_surface
+from ccfg.kg.mesh.labelled import (
+    UNIT_SCALE,
+    LabelledMesh,
+    PlyError,
+    PlyTooLarge,
+    ply_part_names,
+    read_ply,
+    read_ply_bytes,
+)
 from ccfg.kg.ontology import default_ontology
 from ccfg.kg.settings import get_settings
 from ccfg.kg.store.db import make_engine, session_scope
@@ -98,21 +107,52 @@ def from_store(key: str, home: Path | None = None) -> GraspInput:
 
 
 def from_mesh_file(path: Path, category: str | None, units: str = "m") -> GraspInput:
-    """A mesh file with part labels: a PLY with a face property ``part`` (index into the category's parts)."""
+    """A mesh file with part labels: a PLY with a face property ``part`` (index into the category's parts).
+
+    Refused with a one-line :class:`GraspInputError`: a file that cannot be read, labels outside the
+    category's parts, a PLY whose header names other parts than the category's (a mug's ``body handle``
+    given as a hammer), a required part of the category with no face, no surface (every face degenerate),
+    non-finite coordinates, or more faces than ``CCFG_MAX_FACES``.
+    """
     path = Path(path)
     if not path.exists():
         raise GraspInputError(f"no such file: {path}")
+    if not path.is_file():
+        raise GraspInputError(f"not a file: {path}")
     unlabelled = (f"{path.name} has no part labels: a PLY with a face property 'part' and --category are "
                   "needed (touch-code prediction for unlabelled meshes is not available yet)")
     if path.suffix.lower() != ".ply":
         raise GraspInputError(unlabelled)
     name = _category(category)
     cat = default_ontology().categories[name]
+    parts = ", ".join(cat.part_names)
     try:
-        lm = read_ply(path, cat.part_names, require_labels=True)
+        data = path.read_bytes()
+    except OSError as exc:
+        raise GraspInputError(f"cannot read {path}: {exc.strerror}") from exc
+    if not data:
+        raise GraspInputError(f"{path.name}: the file is empty")
+    try:
+        named = ply_part_names(data)
+        if named is not None and named != cat.part_names:
+            owners = [c.name for c in default_ontology().categories.values() if c.part_names == named]
+            whose = f", those of {' or '.join(owners[:3])}" if owners else ""
+            raise GraspInputError(f"{path.name}: its parts ({', '.join(named)}{whose}) are not the parts of {name} "
+                                  f"({parts}): is --category right?")
+        lm = read_ply_bytes(data, cat.part_names, require_labels=True, max_faces=get_settings().max_faces)
+    except PlyTooLarge as exc:
+        raise GraspInputError(f"{path.name}: {exc} (CCFG_MAX_FACES)") from exc
     except PlyError as exc:
-        raise GraspInputError(unlabelled if "no face property" in str(exc) else f"{path.name}: {exc}") from exc
-    except ValueError as exc:  # labels outside the category's part list
-        parts = ", ".join(cat.part_names)
-        raise GraspInputError(f"{path.name}: {exc} (the category {name} has parts {parts})") from exc
+        if "no face property" in str(exc):
+            raise GraspInputError(unlabelled) from exc
+        raise GraspInputError(f"{path.name}: {exc} (the category {name} has parts {parts})"
+                              if "holds part" in str(exc) else f"{path.name}: {exc}") from exc
+    try:
+        check_surface(lm.mesh.vertices, lm.mesh.faces)
+    except ObjectFrameError as exc:
+        raise GraspInputError(f"{path.name}: {exc}") from exc
+    missing = [p.name for p in cat.parts if p.required and p.name not in lm.present_parts()]
+    if missing:
+        raise GraspInputError(f"{path.name}: required part(s) {', '.join(missing)} of {name} have no faces: "
+                              "is --category right?")
     return GraspInput(path.name, name, lm, [p.touch_code for p in cat.parts], cat.grasp_type, units, "pca")

@@ -27,6 +27,7 @@ from sqlalchemy.engine import Engine
 from ccfg.kg import store
 from ccfg.kg.catalog.build import CatalogError, Made, Task, existing_keys, insert_object, part_rows, write_object_files
 from ccfg.kg.catalog.fingerprint import object_digest
+from ccfg.kg.mesh.frame import ObjectFrameError, check_surface
 from ccfg.kg.mesh.labelled import UNIT_SCALE, LabelledMesh, PlyError, read_ply
 from ccfg.kg.ontology import Category, default_ontology
 from ccfg.kg.store.db import session_scope
@@ -61,7 +62,10 @@ def _load_mesh(path: Path) -> trimesh.Trimesh:
         # load() is annotated as returning any Geometry; force="mesh" gives a mesh
         mesh = cast(trimesh.Trimesh, trimesh.load(path, force="mesh", process=False))
     except Exception as exc:  # noqa: BLE001 - trimesh raises many types for bad files
-        raise CatalogError(f"{path.name}: cannot read mesh ({exc})") from exc
+        reason = str(exc).splitlines()[0][:200] if str(exc) else type(exc).__name__
+        raise CatalogError(f"{path.name}: cannot read mesh ({reason})") from exc
+    if not isinstance(mesh, trimesh.Trimesh):  # an empty file gives an empty scene
+        raise CatalogError(f"{path.name}: cannot read mesh (no triangles in the file)")
     return mesh
 
 
@@ -76,16 +80,19 @@ def read_labelled(label_file: Path) -> Labelled:
     name = label_file.name
     try:
         meta: dict[str, Any] = json.loads(label_file.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise CatalogError(f"{name}: cannot read label JSON ({exc})") from exc
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        raise CatalogError(f"{name}: cannot read label JSON ({str(exc)[:200]})") from exc
+    if not isinstance(meta, dict):
+        raise CatalogError(f"{name}: the label JSON must be an object "
+                           '{"category": ..., "units": ..., "face_labels": [...]}, not ' + type(meta).__name__)
     onto = default_ontology()
     cat_name = meta.get("category")
-    if cat_name not in onto.categories:
-        raise CatalogError(f"{name}: unknown category {cat_name!r}")
+    if not isinstance(cat_name, str) or cat_name not in onto.categories:
+        raise CatalogError(f"{name}: unknown category {str(cat_name)[:80]!r}")
     category = onto.categories[cat_name]
     units = meta.get("units", "m")
-    if units not in UNIT_SCALE:
-        raise CatalogError(f"{name}: units must be 'm' or 'mm', got {units!r}")
+    if not isinstance(units, str) or units not in UNIT_SCALE:
+        raise CatalogError(f"{name}: units must be 'm' or 'mm', got {str(units)[:40]!r}")
     try:
         mesh = _load_mesh(_mesh_beside(label_file))
     except PlyError as exc:
@@ -102,14 +109,18 @@ def check_labelled(name: str, vertices: np.ndarray, faces: np.ndarray, meta: Map
     :data:`SIZE_SLACK` of the category's size range, labels (``face_labels`` or ``vertex_labels`` in
     ``meta``) naming parts of the category, every required part present.
     """
-    if units not in UNIT_SCALE:
-        raise CatalogError(f"{name}: units must be 'm' or 'mm', got {units!r}")
+    if not isinstance(units, str) or units not in UNIT_SCALE:
+        raise CatalogError(f"{name}: units must be 'm' or 'mm', got {str(units)[:40]!r}")
     v = np.asarray(vertices, dtype=np.float64) * UNIT_SCALE[units]
     f = np.asarray(faces, dtype=np.int64)
-    if len(f) == 0:
+    if len(f) == 0 or len(v) == 0:
         raise CatalogError(f"{name}: the mesh has no faces")
     if not np.isfinite(v).all():
         raise CatalogError(f"{name}: the mesh has non-finite coordinates")
+    try:
+        check_surface(v, f)
+    except ObjectFrameError as exc:
+        raise CatalogError(f"{name}: {exc}") from exc
     extent = float((v.max(0) - v.min(0)).max())
     lo, hi = category.size_m
     if not lo / SIZE_SLACK <= extent <= hi * SIZE_SLACK:
@@ -136,10 +147,13 @@ def _face_parts(name: str, meta: Mapping[str, Any], category: Category, faces: n
     if not isinstance(labels, list) or len(labels) != expected:
         got = len(labels) if isinstance(labels, list) else type(labels).__name__
         raise CatalogError(f"{name}: {what[:-1]} labels must list one part per {what[:-1]} ({expected}), got {got}")
+    if not all(isinstance(label, str) for label in labels):
+        odd = next(label for label in labels if not isinstance(label, str))
+        raise CatalogError(f"{name}: {what[:-1]} labels must be part names (text), not {type(odd).__name__}")
     index = {p: i for i, p in enumerate(category.part_names)}
     unknown = Counter(label for label in labels if label not in index)
     if unknown:
-        bad = ", ".join(f"{k!r}" for k, _ in unknown.most_common(3))
+        bad = ", ".join(f"{k[:40]!r}" for k, _ in unknown.most_common(3))
         raise CatalogError(f"{name}: labels {bad} are not parts of {category.name} ({', '.join(category.part_names)})")
     idx = np.array([index[label] for label in labels], dtype=np.int64)
     return idx if what == "faces" else face_labels_from_vertices(faces, idx)

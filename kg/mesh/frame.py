@@ -113,3 +113,21 @@ def pca_frame(points: np.ndarray, units: str = "m", weights: np.ndarray | None =
     local = d @ rot.T
     mid = (local.max(0) + local.min(0)) / 2
     return ObjectFrame(scale, rot, mean + mid @ rot)
+
+
+def check_surface(vertices: np.ndarray, faces: np.ndarray) -> float:
+    """The mesh's surface area, or :class:`ObjectFrameError` when it has none to touch (no faces, non-finite
+    coordinates, or every face degenerate)."""
+    v, f = np.asarray(vertices, dtype=np.float64), np.asarray(faces)
+    if f.ndim != 2 or f.shape[1:] != (3,) or len(f) == 0 or len(v) == 0:
+        raise ObjectFrameError("the mesh has no triangles")
+    if not np.isfinite(v).all():
+        raise ObjectFrameError("the mesh has non-finite coordinates (NaN or infinity)")
+    if f.min() < 0 or f.max() >= len(v):
+        raise ObjectFrameError("a face refers to a vertex the mesh does not have")
+    tri = v[f]
+    area = float(0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum())
+    extent = float((v.max(0) - v.min(0)).max())
+    if not area > 1e-12 * max(extent, 1e-300) ** 2:
+        raise ObjectFrameError("every face of the mesh is degenerate (zero area): there is no surface to grasp")
+    return area

@@ -135,85 +135,176 @@ def read_ply(path: str | Path, part_names: list[str] | None = None, require_labe
     return read_ply_bytes(data, part_names, require_labels)
 
 
-def read_ply_bytes(data: bytes, part_names: list[str] | None = None, require_labels: bool = False) -> LabelledMesh:
-    """Parse a PLY of triangles with an optional face ``part`` property into a :class:`LabelledMesh`."""
-    end = data.find(b"end_header")
-    if not data.startswith(b"ply") or end < 0:
-        raise PlyError("not a PLY file (no 'ply' magic or no end_header)")
+#: Longest PLY header read (bytes): a real header is a few hundred.
+MAX_HEADER_BYTES = 64 * 1024
+#: Most vertices per list property entry (faces are triangles; other elements' lists are skipped over).
+MAX_LIST_ITEMS = 1024
+_INT_TYPES = frozenset({"i1", "u1", "i2", "u2", "i4", "u4"})
+
+
+class PlyTooLarge(PlyError):
+    """The PLY declares more faces than the caller's limit (``count``, ``limit``), found from the header alone."""
+
+    def __init__(self, count: int, limit: int) -> None:
+        super().__init__(f"the PLY declares {count} faces, more than the limit of {limit}")
+        self.count, self.limit = count, limit
+
+
+@dataclass
+class _Element:
+    name: str
+    count: int
+    props: list[tuple[str, str, str, str | None]]  # (name, "scalar" | "list", type, list item type)
+
+
+def _header(data: bytes) -> tuple[str, list[str] | None, list[_Element], bytes]:
+    """``(format, part names from the comment, elements, body)``, checked (:class:`PlyError` naming the line)."""
+    if not data.startswith(b"ply"):
+        raise PlyError("not a PLY file (no 'ply' magic)")
+    end = data.find(b"end_header", 0, MAX_HEADER_BYTES)
+    if end < 0:
+        raise PlyError("not a PLY file (no end_header" + (f" in the first {MAX_HEADER_BYTES} bytes)"
+                                                           if len(data) > MAX_HEADER_BYTES else ")"))
     nl = data.find(b"\n", end)
     body = data[nl + 1:] if nl >= 0 else b""
     lines = data[:end].decode("ascii", errors="replace").replace("\r", "").split("\n")
-    fmt = None
+    fmt: str | None = None
     file_parts: list[str] | None = None
-    elements: list[dict] = []
-    for line in lines[1:]:
+    elements: list[_Element] = []
+    for number, line in enumerate(lines[1:], start=2):
         tok = line.split()
         if not tok:
             continue
+        bad = PlyError(f"malformed PLY header line {number}: {line[:80]!r}")
         if tok[0] == "format":
+            if len(tok) < 2:
+                raise bad
             fmt = tok[1]
         elif tok[0] == "comment" and len(tok) >= 2 and tok[1] == "parts":
             file_parts = tok[2:]
         elif tok[0] == "element":
-            elements.append({"name": tok[1], "count": int(tok[2]), "props": []})
+            if len(tok) != 3 or not tok[2].isdigit():
+                raise bad
+            elements.append(_Element(tok[1], int(tok[2]), []))
         elif tok[0] == "property":
             if not elements:
-                raise PlyError("property before any element")
-            if tok[1] == "list":
-                elements[-1]["props"].append((tok[4], "list", _ply_type(tok[2]), _ply_type(tok[3])))
+                raise PlyError(f"PLY header line {number}: property before any element")
+            if len(tok) >= 2 and tok[1] == "list":
+                if len(tok) != 5:
+                    raise bad
+                count_type = _ply_type(tok[2])
+                if count_type not in _INT_TYPES:
+                    raise PlyError(f"PLY header line {number}: a list count must be an integer type, not {tok[2]!r}")
+                elements[-1].props.append((tok[4], "list", count_type, _ply_type(tok[3])))
             else:
-                elements[-1]["props"].append((tok[2], "scalar", _ply_type(tok[1]), None))
+                if len(tok) != 3:
+                    raise bad
+                elements[-1].props.append((tok[2], "scalar", _ply_type(tok[1]), None))
+        elif tok[0] not in ("comment", "obj_info"):
+            raise bad
     if fmt not in ("binary_little_endian", "binary_big_endian", "ascii"):
         raise PlyError(f"unsupported PLY format {fmt!r}")
-    order = "<" if fmt == "binary_little_endian" else ">"
-    values: dict[str, dict[str, np.ndarray]] = {}
-    if fmt == "ascii":
+    return fmt, file_parts, elements, body
+
+
+def _read_ascii(body: bytes, elements: list[_Element]) -> dict[str, dict[str, np.ndarray]]:
+    try:
         words = body.decode("ascii").split()
-        pos = 0
+    except UnicodeDecodeError:
+        raise PlyError("the ASCII PLY body holds bytes that are not ASCII") from None
+    total = sum(el.count * len(el.props) for el in elements)
+    if total > len(words):
+        raise PlyError(f"the ASCII PLY body is too short: the header declares at least {total} values, "
+                       f"the body has {len(words)}")
+    values: dict[str, dict[str, np.ndarray]] = {}
+    pos = 0
+    try:
         for el in elements:
-            cols: dict[str, list] = {name: [] for name, *_ in el["props"]}
-            for _ in range(el["count"]):
-                for name, kind, _t, _it in el["props"]:
+            cols: dict[str, list] = {name: [] for name, *_ in el.props}
+            for _ in range(el.count):
+                for name, kind, _t, _it in el.props:
                     if kind == "list":
                         k = int(words[pos])
+                        if not 0 <= k <= MAX_LIST_ITEMS:
+                            raise PlyError(f"element {el.name!r}: a list of {k} items")
                         cols[name].append([float(w) for w in words[pos + 1:pos + 1 + k]])
+                        if len(cols[name][-1]) != k:
+                            raise IndexError
                         pos += 1 + k
                     else:
                         cols[name].append(float(words[pos]))
                         pos += 1
-            values[el["name"]] = {k: np.asarray(v) for k, v in cols.items()}
-    else:
-        pos = 0
-        for el in elements:
-            lists = [p for p in el["props"] if p[1] == "list"]
-            if lists and len(lists) > 1:
-                raise PlyError(f"element {el['name']!r} has more than one list property")
-            if lists:
-                # assume triangles: read the first count to size the record, then check all counts
-                name, _, ct, it = lists[0]
-                pre = [p for p in el["props"][: el["props"].index(lists[0])]]
-                pre_size = sum(np.dtype(p[2]).itemsize for p in pre)
-                k = int(np.frombuffer(body, dtype=order + ct, count=1, offset=pos + pre_size)[0]) if el["count"] else 3
-                fields = []
-                for p in el["props"]:
-                    if p[1] == "list":
-                        fields += [("__n", order + ct), (p[0], order + it, (k,))]
-                    else:
-                        fields.append((p[0], order + p[2]))
+            arrays = {}
+            for k_, v in cols.items():
+                if v and isinstance(v[0], list) and len({len(x) for x in v}) > 1:
+                    raise PlyError("only PLY files whose faces all have the same vertex count are supported")
+                arrays[k_] = np.asarray(v, dtype=np.float64)
+            values[el.name] = arrays
+    except IndexError:
+        raise PlyError("the ASCII PLY body ends before the header's counts are read") from None
+    except ValueError as exc:
+        raise PlyError(f"the ASCII PLY body holds a value that is not a number ({str(exc)[:60]})") from None
+    return values
+
+
+def _read_binary(body: bytes, elements: list[_Element], order: str) -> dict[str, dict[str, np.ndarray]]:
+    values: dict[str, dict[str, np.ndarray]] = {}
+    pos = 0
+    for el in elements:
+        lists = [p for p in el.props if p[1] == "list"]
+        if len(lists) > 1:
+            raise PlyError(f"element {el.name!r} has more than one list property")
+        k = 0
+        if lists:
+            # every entry of the list is taken to have the first entry's length (triangles), then checked
+            pre_size = sum(np.dtype(p[2]).itemsize for p in el.props[: el.props.index(lists[0])])
+            count_size = np.dtype(lists[0][2]).itemsize
+            if el.count and pos + pre_size + count_size > len(body):
+                raise PlyError(f"PLY body too short for element {el.name!r}")
+            k = int(np.frombuffer(body, dtype=order + lists[0][2], count=1, offset=pos + pre_size)[0]) \
+                if el.count else 3
+            if not 0 <= k <= MAX_LIST_ITEMS:
+                raise PlyError(f"element {el.name!r}: a list of {k} items")
+        fields: list[tuple] = []
+        for name, kind, t, it in el.props:
+            if kind == "list":
+                assert it is not None
+                fields += [("__n", order + t), (name, order + it, (k,))]
             else:
-                fields = [(p[0], order + p[2]) for p in el["props"]]
+                fields.append((name, order + t))
+        try:
             dt = np.dtype(fields)
-            need = dt.itemsize * el["count"]
-            if pos + need > len(body):
-                raise PlyError(f"PLY body too short for element {el['name']!r}")
-            rec = np.frombuffer(body, dtype=dt, count=el["count"], offset=pos)
-            pos += need
-            if lists and el["count"] and not (rec["__n"] == k).all():
-                raise PlyError("only PLY files whose faces all have the same vertex count are supported")
-            assert dt.names is not None  # a structured dtype
-            values[el["name"]] = {n: rec[n] for n in dt.names if n != "__n"}
-    if "vertex" not in values or "face" not in values:
+        except (ValueError, TypeError) as exc:  # e.g. a property name given twice
+            raise PlyError(f"element {el.name!r}: {exc}") from None
+        need = dt.itemsize * el.count
+        if pos + need > len(body):
+            raise PlyError(f"PLY body too short for element {el.name!r}: the header declares {el.count} of them "
+                           f"({need} bytes), {max(0, len(body) - pos)} bytes are left")
+        rec = np.frombuffer(body, dtype=dt, count=el.count, offset=pos)
+        pos += need
+        if lists and el.count and not (rec["__n"] == k).all():
+            raise PlyError("only PLY files whose faces all have the same vertex count are supported")
+        assert dt.names is not None  # a structured dtype
+        values[el.name] = {n: rec[n] for n in dt.names if n != "__n"}
+    return values
+
+
+def read_ply_bytes(data: bytes, part_names: list[str] | None = None, require_labels: bool = False,
+                   max_faces: int | None = None) -> LabelledMesh:
+    """Parse a PLY of triangles with an optional face ``part`` property into a :class:`LabelledMesh`.
+
+    Every malformed file (header, counts, body length, face indices, labels) raises :class:`PlyError`
+    with a one-line reason; a face count over ``max_faces`` raises :class:`PlyTooLarge` from the header,
+    before the body is read.
+    """
+    fmt, file_parts, elements, body = _header(data)
+    by_name = {el.name: el for el in elements}
+    if "vertex" not in by_name or "face" not in by_name:
         raise PlyError("PLY needs vertex and face elements")
+    if max_faces is not None and by_name["face"].count > max_faces:
+        raise PlyTooLarge(by_name["face"].count, max_faces)
+    values = _read_ascii(body, elements) if fmt == "ascii" else \
+        _read_binary(body, elements, "<" if fmt == "binary_little_endian" else ">")
     vx = values["vertex"]
     try:
         verts = np.column_stack([vx["x"], vx["y"], vx["z"]]).astype(np.float64)
@@ -228,20 +319,39 @@ def read_ply_bytes(data: bytes, part_names: list[str] | None = None, require_lab
         raise PlyError("faces of mixed vertex counts are not supported")
     if faces.shape[1] != 3 and len(faces):
         raise PlyError(f"faces have {faces.shape[1]} vertices; only triangles are supported")
+    if faces.size and (not np.isfinite(faces).all() or (faces != np.round(faces)).any()):
+        raise PlyError("face vertex indices must be integers")
     faces = faces.reshape(-1, 3).astype(np.int64)
+    if faces.size and (faces.min() < 0 or faces.max() >= len(verts)):
+        bad = int(faces.min()) if faces.min() < 0 else int(faces.max())
+        raise PlyError(f"a face refers to vertex {bad}, but the PLY has vertices 0..{len(verts) - 1}")
     label_name = "part" if "part" in fc else "label" if "label" in fc else None
     if require_labels and label_name is None:
         raise PlyError("the PLY has no face property 'part' (or 'label') giving each face's part")
-    labels = np.asarray(fc[label_name]).astype(np.int64) if label_name else np.zeros(len(faces), dtype=np.int64)
+    if label_name:
+        raw = np.asarray(fc[label_name])
+        if raw.size and (not np.isfinite(raw).all() or (raw != np.round(raw)).any() or raw.min() < 0):
+            raise PlyError(f"the face property {label_name!r} must hold part indices 0, 1, 2 ...")
+        labels = raw.astype(np.int64)
+    else:
+        labels = np.zeros(len(faces), dtype=np.int64)
     names = part_names or file_parts
     if names is None:
         names = [f"part{i}" for i in range(int(labels.max()) + 1 if len(labels) else 1)]
+    if len(labels) and labels.max() >= len(names):
+        raise PlyError(f"the face property {label_name!r} holds part {int(labels.max())}, but there are "
+                       f"{len(names)} parts ({', '.join(names)})")
     mesh = trimesh.Trimesh(verts, faces, process=False)
     return LabelledMesh(mesh, labels, list(names))
+
+
+def ply_part_names(data: bytes) -> list[str] | None:
+    """The part names a PLY's header comment gives (``comment parts ...``), or ``None`` (:class:`PlyError` if bad)."""
+    return _header(data)[1]
 
 
 def _ply_type(t: str) -> str:
     try:
         return _PLY_TYPES[t]
     except KeyError:
-        raise PlyError(f"unknown PLY type {t!r}") from None
+        raise PlyError(f"unknown PLY type {t[:40]!r}") from None
