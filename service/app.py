@@ -2,28 +2,42 @@
 
 from __future__ import annotations
 
+import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
+from starlette.concurrency import run_in_threadpool
 
 from ccfg.kg.ontology.stored import OntologyCache
 from ccfg.kg.settings import Settings, get_settings
-from ccfg.kg.store.db import make_engine
-from ccfg.service import openapi, problems
+from ccfg.service import docs, openapi, problems
+from ccfg.service.edge import EdgeGuard, EdgeSettings, SecurityHeaders
+from ccfg.service.engine import service_engine
 from ccfg.service.limits import BodyLimit
 from ccfg.service.routes import admin, catalog, graph, grasps, health, jobs, ontology, touch_codes, ui
 from ccfg.service.worker import make_backend
 
 API_PREFIX = "/v1"
+log = logging.getLogger(__name__)
 
 
-def create_app(settings: Settings | None = None) -> FastAPI:
-    """Build the app on ``settings`` (default: from the environment); the worker starts with the app."""
+def create_app(settings: Settings | None = None, edge: EdgeSettings | None = None) -> FastAPI:
+    """Build the app on ``settings`` (default: from the environment); the worker starts with the app.
+
+    ``edge``: the HTTP edge's limits (:mod:`ccfg.service.edge`, default from the environment).
+    """
     settings = settings or get_settings()
+    edge = edge or EdgeSettings()
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        from ccfg.service.sweep import sweep
+
+        try:  # what a killed process left behind (never fatal: the store may be down at start)
+            await run_in_threadpool(sweep, app.state.engine, settings.home, edge.orphan_min_age_s)
+        except Exception as exc:  # noqa: BLE001
+            log.warning("start-up sweep skipped: %s: %s", type(exc).__name__, str(exc).splitlines()[0][:200])
         app.state.worker.start()
         try:
             yield
@@ -41,14 +55,20 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             "(X-API-Key or Authorization: Bearer)."
         ),
         lifespan=lifespan,
+        docs_url=None,
+        redoc_url=None,  # served with local assets by ccfg.service.docs
     )
     app.state.settings = settings
-    app.state.engine = make_engine(settings.database_url)
+    app.state.edge = edge
+    app.state.engine = service_engine(settings.database_url)
     app.state.ontology = OntologyCache(app.state.engine)
     app.state.worker = make_backend(settings)
     problems.install(app)
     openapi.install(app)
     app.add_middleware(BodyLimit, limit=settings.max_upload_bytes)
+    app.add_middleware(EdgeGuard, edge=edge)
+    app.add_middleware(SecurityHeaders)  # outermost of ours: its headers go on every refusal too
+    docs.install(app)
     app.include_router(health.router)
     for router in (ontology.router, catalog.router, graph.router, touch_codes.router, grasps.router, jobs.router,
                    admin.router):

@@ -8,30 +8,44 @@ from typing import Any
 from fastapi import Request
 from starlette.datastructures import FormData, UploadFile
 
-from ccfg.service.problems import Problem
+from ccfg.service.problems import STORE_ERRORS, Problem, clip, quoted, store_unavailable
 from ccfg.service.work import TaskError
-from ccfg.service.worker import QueueFull
+from ccfg.service.worker import QueueFull, Unavailable
 
 JSON_TYPES = ("application/json",)
 FORM_TYPES = ("multipart/form-data",)
+
+
+def _no_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not JSON")
+
+
+def loads(raw: bytes | str) -> Any:
+    """Strict JSON: no ``NaN`` or ``Infinity`` (Python's reader takes them, JSON has none); 400 when unreadable,
+    too deeply nested included."""
+    try:
+        return json.loads(raw, parse_constant=_no_constant)
+    except (UnicodeDecodeError, ValueError) as exc:  # JSONDecodeError is a ValueError
+        raise Problem(400, f"the body is not valid JSON: {clip(exc, 200)}", "/problems/bad-json") from None
+    except RecursionError:
+        raise Problem(400, "the body is not valid JSON: nested too deeply", "/problems/bad-json") from None
 
 
 async def read_body(request: Request, form: bool = True) -> tuple[str, Any]:
     """``("json", data)`` or ``("form", FormData)``; 415 for other content types, 400 for unreadable JSON."""
     media = request.headers.get("content-type", "").split(";")[0].strip().lower()
     if media in JSON_TYPES or media.endswith("+json"):
-        raw = await request.body()
-        try:
-            return "json", json.loads(raw)
-        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise Problem(400, f"the body is not valid JSON: {exc}", "/problems/bad-json") from None
+        return "json", loads(await request.body())
     if form and media in FORM_TYPES:
         try:
             return "form", await request.form(max_files=64, max_fields=256)
+        except Problem:
+            raise
         except Exception as exc:  # noqa: BLE001 - multipart parser errors
-            raise Problem(400, f"the multipart body cannot be read: {exc}", "/problems/bad-form") from None
+            raise Problem(400, f"the multipart body cannot be read: {clip(exc, 200)}", "/problems/bad-form") \
+                from None
     accepted = "application/json" + (" or multipart/form-data" if form else "")
-    raise Problem(415, f"content type {media or '(none)'!r} is not accepted here: send {accepted}",
+    raise Problem(415, f"content type {quoted(media) if media else '(none)'} is not accepted here: send {accepted}",
                   "/problems/unsupported-media-type")
 
 
@@ -50,8 +64,25 @@ def form_int(data: FormData, name: str, default: int) -> int:
     try:
         return default if text in (None, "") else int(text)
     except ValueError:
-        raise Problem(422, f"form field {name!r} must be an integer, got {text!r}", "/problems/validation") \
+        raise Problem(422, f"form field {name!r} must be an integer, got {quoted(text)}", "/problems/validation") \
             from None
+
+
+def form_float(data: FormData, name: str) -> float | None:
+    """A finite number from a form field (``None`` when absent or empty; 422 otherwise)."""
+    import math
+
+    text = form_text(data, name)
+    if text in (None, ""):
+        return None
+    try:
+        value = float(text)  # type: ignore[arg-type]
+    except ValueError:
+        value = math.nan
+    if not math.isfinite(value):
+        raise Problem(422, f"form field {name!r} must be a finite number, got {quoted(text)}",
+                      "/problems/validation")
+    return value
 
 
 def form_files(data: FormData, name: str) -> list[UploadFile]:
@@ -65,9 +96,10 @@ def form_json(data: FormData, name: str) -> Any:
     if not text:
         return None
     try:
-        return json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise Problem(422, f"form field {name!r} must hold JSON: {exc}", "/problems/validation") from None
+        return json.loads(text, parse_constant=_no_constant)
+    except (ValueError, RecursionError) as exc:
+        raise Problem(422, f"form field {name!r} must hold JSON: {clip(exc, 200)}", "/problems/validation") \
+            from None
 
 
 async def call_worker(request: Request, task: str, payload: dict[str, Any]) -> dict[str, Any]:
@@ -78,8 +110,14 @@ async def call_worker(request: Request, task: str, payload: dict[str, Any]) -> d
     except QueueFull as exc:
         raise Problem(503, str(exc), "/problems/queue-full", headers={"Retry-After": str(exc.retry_after)},
                       retry_after_s=exc.retry_after) from None
+    except Unavailable as exc:
+        raise Problem(503, exc.detail, exc.type, headers={"Retry-After": str(exc.retry_after)},
+                      retry_after_s=exc.retry_after) from None
     except TimeoutError:
         raise Problem(504, f"no answer within {settings.request_timeout_s:g} s; the work goes on: submit long work "
                            "as a job (POST /v1/jobs)", "/problems/timeout") from None
     except TaskError as exc:
-        raise Problem(exc.status, exc.detail, exc.type, **exc.extra) from None
+        headers = {"Retry-After": str(exc.extra["retry_after_s"])} if "retry_after_s" in exc.extra else None
+        raise Problem(exc.status, exc.detail, exc.type, headers=headers, **exc.extra) from None
+    except STORE_ERRORS as exc:  # the Celery backend's Redis or the store went away under the call
+        raise store_unavailable(exc) from None

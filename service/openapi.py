@@ -33,16 +33,20 @@ PROBLEM_REF = "#/components/schemas/ProblemDetail"
 
 #: What each error status means across the API (the route-specific text goes in ``detail``).
 MEANINGS = {
-    400: "the request cannot be read (e.g. a malformed upload or JSON body)",
+    400: "the request cannot be read (a malformed upload or JSON body, or a Host header this service does not "
+         "answer to)",
     401: "no admin API key given (X-API-Key or Authorization: Bearer)",
     403: "the admin API key is not valid",
     404: "no such resource",
     406: "none of the accepted media types can be produced",
     409: "conflicts with what is stored (duplicate object, link or category)",
     413: "upload too large: bytes, faces or points over the configured limits",
+    414: "the URL is longer than the configured limit",
     415: "unsupported content type or mesh format",
     422: "the input is well formed but not valid (validation errors, bad labels, implausible size)",
-    503: "not ready (model not loaded, store unreachable) or the queue is full (see Retry-After)",
+    431: "the request headers are larger than the configured limit",
+    503: "not ready (model not loaded, store, queue or workers unreachable) or the queue is full (see "
+         "Retry-After)",
     504: "the answer took longer than the request time-out; submit long work as a job",
 }
 
@@ -56,7 +60,8 @@ def problems(*codes: int) -> dict[int | str, dict[str, Any]]:
             "content": {PROBLEM_JSON: {"schema": {"$ref": PROBLEM_REF}}},
         }
         if code == 503:
-            entry["headers"] = {"Retry-After": {"description": "seconds to wait before retrying (full queue)",
+            entry["headers"] = {"Retry-After": {"description": "seconds to wait before retrying (full queue, store "
+                                                              "or workers unreachable)",
                                                 "schema": {"type": "integer"}}}
         if code == 401:
             entry["headers"] = {"WWW-Authenticate": {"description": "the schemes accepted",
@@ -115,12 +120,28 @@ def _register(schemas: dict[str, Any], models: list[type[BaseModel]]) -> None:
         schemas[model.__name__] = schema
 
 
+#: Answers any request may get from the HTTP edge (:mod:`ccfg.service.edge`), before a route sees it.
+EDGE_CODES = (400, 414, 431)
+
+
+def _limit_candidates(doc: dict[str, Any], max_candidates: int) -> None:
+    """Every ``k`` (grasp candidates) in a request schema gets the server's ``maximum``."""
+    bodies = [media.get("schema", {}) for path in doc.get("paths", {}).values() for op in path.values()
+              for media in op.get("requestBody", {}).get("content", {}).values()]
+    for schema in [*doc["components"]["schemas"].values(), *bodies]:
+        k = schema.get("properties", {}).get("k")
+        if isinstance(k, dict) and k.get("type") == "integer":
+            k["maximum"] = max_candidates
+
+
 def install(app: FastAPI) -> None:
-    """Make ``app.openapi()`` name :class:`ProblemDetail` and give every 422 as a problem document.
+    """Make ``app.openapi()`` name :class:`ProblemDetail` and give every error as a problem document.
 
     FastAPI documents request-validation errors as its own ``HTTPValidationError`` JSON; this API
     answers them (``ccfg.service.problems``) as ``application/problem+json`` with an ``errors`` list, so
-    the document says that instead.
+    the document says that instead. Every operation also lists the edge's refusals (:data:`EDGE_CODES`),
+    those reading the store its 503, those with a body 413, and ``k`` carries the server's
+    ``max_candidates`` as its maximum.
     """
 
     def openapi() -> dict[str, Any]:
@@ -134,12 +155,20 @@ def install(app: FastAPI) -> None:
         _register(schemas, [ProblemDetail, *REQUEST_MODELS.values(), *MODELS])
         schemas.pop("HTTPValidationError", None)
         schemas.pop("ValidationError", None)
-        for path in doc.get("paths", {}).values():
+        edge = problems(*EDGE_CODES, 413, 503)
+        for name, path in doc.get("paths", {}).items():
             for op in path.values():
                 responses = op.get("responses", {})
                 if "422" in responses:
                     responses["422"] = {"description": f"Unprocessable Content: {MEANINGS[422]}",
                                         "content": {PROBLEM_JSON: {"schema": {"$ref": PROBLEM_REF}}}}
+                codes = [*EDGE_CODES, *((413,) if "requestBody" in op else ()),
+                         *((503,) if name.startswith("/v1/") or name == "/health" else ())]
+                for code in codes:
+                    responses.setdefault(str(code), edge[code])
+        settings = getattr(app.state, "settings", None)
+        if settings is not None:
+            _limit_candidates(doc, settings.max_candidates)
         app.openapi_schema = doc
         return doc
 

@@ -9,20 +9,28 @@ without torch).
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from ccfg.service.openapi import ProblemDetail
-from ccfg.service.problems import Problem
+from ccfg.service.problems import Problem, validation_errors
 
 Units = Literal["m", "mm", "auto"]
 Kind = Literal["shape", "layout", "grasp_type"]
-Vec3 = list[float]
+#: One point or normal: three finite numbers.
+Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
+#: A 16-bit touch code.
+Code = Annotated[int, Field(ge=0, le=0xFFFF)]
+#: Names a client gives (object keys, category, group and grasp-type names): short text.
+Name = Annotated[str, Field(min_length=1, max_length=200)]
+#: Largest seed (numpy and torch take 32-bit seeds).
+MAX_SEED = 2**32 - 1
 
 
 class _In(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    # NaN and infinities are refused (Python's json reads them, JSON itself has none)
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
 def parse(model: type[BaseModel], data: Any) -> Any:
@@ -30,8 +38,8 @@ def parse(model: type[BaseModel], data: Any) -> Any:
     try:
         return model.model_validate(data)
     except ValidationError as exc:
-        errors = [{"loc": ["body", *e.get("loc", ())], "msg": e.get("msg", "")} for e in exc.errors()]
-        raise Problem(422, "request validation failed", "/problems/validation", errors=errors) from None
+        raise Problem(422, "request validation failed", "/problems/validation",
+                      errors=validation_errors(exc.errors(), ("body",))) from None
 
 
 # ------------------------------------------------------------------------------------ inputs
@@ -50,8 +58,8 @@ class TouchCodesGiven(_In):
 
     points: list[Vec3] = Field(min_length=16)
     normals: list[Vec3]
-    codes: list[int] = Field(description="16-bit touch code per point")
-    grasp_type: str
+    codes: list[Code] = Field(description="16-bit touch code per point")
+    grasp_type: Name
     units: Literal["m", "mm"] = "m"
 
     @model_validator(mode="after")
@@ -65,7 +73,7 @@ class GraspOptions(_In):
     """How many candidates and how they are made."""
 
     k: int = Field(1, ge=1, description="candidates, best first (at most the server's max_candidates)")
-    seed: int = Field(0, ge=0)
+    seed: int = Field(0, ge=0, le=MAX_SEED)
     support_plane_z: float | None = Field(None, description="the object rests on z = this (caller's frame, m)")
     rotation_prior: Literal["default", "none"] = "default"
 
@@ -73,7 +81,7 @@ class GraspOptions(_In):
 class GraspRequest(GraspOptions):
     """A JSON grasp request: exactly one of a stored object, a touch-code answer, or an unlabelled point cloud."""
 
-    object: str | None = Field(None, description="a stored object key, e.g. drill/0000")
+    object: Name | None = Field(None, description="a stored object key, e.g. drill/0000")
     touch_codes: TouchCodesGiven | None = None
     point_cloud: PointCloud | None = Field(None, description="unlabelled: touch codes come from the predictor")
 
@@ -87,7 +95,7 @@ class GraspRequest(GraspOptions):
 class JobItem(_In):
     """One object of a job: a stored object, a touch-code answer or a point cloud."""
 
-    object: str | None = None
+    object: Name | None = None
     touch_codes: TouchCodesGiven | None = None
     point_cloud: PointCloud | None = None
 
@@ -109,8 +117,8 @@ class LinkRequest(_In):
     """An explicit similarity between two objects or two categories (exactly one pair)."""
 
     kind: Kind
-    objects: tuple[str, str] | None = Field(None, description="two object keys")
-    categories: tuple[str, str] | None = Field(None, description="two category names")
+    objects: tuple[Name, Name] | None = Field(None, description="two object keys")
+    categories: tuple[Name, Name] | None = Field(None, description="two category names")
     note: str = Field("", max_length=2000)
 
     @model_validator(mode="after")
@@ -122,7 +130,8 @@ class LinkRequest(_In):
 
 class PartIn(_In):
     name: str = Field(min_length=1, max_length=64)
-    touch_code: int | str = Field(description="integer 0..65535 or text ttt,iii,mmm,rrr,lll,p")
+    touch_code: Code | Annotated[str, Field(max_length=32)] = Field(
+        description="integer 0..65535 or text ttt,iii,mmm,rrr,lll,p")
     required: bool = True
 
 
@@ -132,11 +141,12 @@ class CategoryRequest(_In):
     name: str = Field(min_length=1, max_length=64, pattern=r"^[a-z0-9_\-]+$")
     parent: str = Field("other", min_length=1, max_length=64)
     split: Literal["seen", "unseen"] = "unseen"
-    grasp_type: str
-    shape_group: str
-    layout_group: str
-    shape_description: str | None = Field(None, description="makes a new shape group of this name")
-    layout_description: str | None = Field(None, description="makes a new layout group of this name")
+    grasp_type: Annotated[str, Field(max_length=64)]
+    shape_group: Annotated[str, Field(max_length=64)]
+    layout_group: Annotated[str, Field(max_length=64)]
+    shape_description: str | None = Field(None, max_length=2000, description="makes a new shape group of this name")
+    layout_description: str | None = Field(None, max_length=2000,
+                                           description="makes a new layout group of this name")
     size_m: tuple[float, float] = Field(description="range of the longest extent, metres")
     parts: list[PartIn] = Field(min_length=2, max_length=32)
 

@@ -19,19 +19,38 @@ from starlette.datastructures import UploadFile
 
 from ccfg.kg import store
 from ccfg.kg.settings import Settings
-from ccfg.service.problems import Problem
+from ccfg.service.problems import Problem, quoted
 from ccfg.service.schemas import JobItem, PointCloud, TouchCodesGiven
-from ccfg.service.uploads import check_size, mesh_format, parse_mesh, parse_points, resolve_units, save_arrays
+from ccfg.service.uploads import (
+    check_size,
+    labels_for,
+    mesh_format,
+    parse_mesh,
+    parse_points,
+    resolve_units,
+    save_arrays,
+    upload_name,
+)
 
 
 async def mesh_subject(upload: UploadFile, settings: Settings, units: str | None = None, fmt: str | None = None,
-                       category: str | None = None, labels: dict[str, Any] | None = None) -> dict[str, Any]:
-    """An uploaded mesh file (415 / 413 / 422 when it cannot be used)."""
-    name = upload.filename or "mesh"
-    fmt = mesh_format(upload.filename, upload.content_type, fmt)
+                       category: str | None = None, labels: dict[str, Any] | None = None,
+                       categories: dict[str, Any] | None = None) -> dict[str, Any]:
+    """An uploaded mesh file (415 / 413 / 422 when it cannot be used).
+
+    With a ``category`` (checked against ``categories``, the stored ontology's), the part labels are
+    checked to fit it here, before any work is queued: a PLY labelled with another category's parts is
+    refused with a 422 naming them.
+    """
+    name = upload_name(upload.filename)
+    fmt = mesh_format(name, upload.content_type, fmt)
+    if category is not None and categories is not None and category not in categories:
+        raise Problem(422, f"unknown category {quoted(category)}", "/problems/invalid-input")
     data = await upload.read(settings.max_upload_bytes + 1)
     check_size(len(data), settings.max_upload_bytes, "bytes")
     parsed = await run_in_threadpool(parse_mesh, data, name, fmt, settings)
+    if category is not None and categories is not None:
+        labels_for(parsed, categories[category], labels, categories)
     units_, how = resolve_units(parsed.vertices, units)
     arrays: dict[str, Any] = {"vertices": parsed.vertices, "faces": parsed.faces}
     if parsed.face_part is not None and parsed.part_names is not None:
@@ -68,7 +87,7 @@ def given_subject(given: TouchCodesGiven, settings: Settings) -> dict[str, Any]:
 def object_subject(session: Session, key: str) -> dict[str, Any]:
     """A stored object (404 when there is none)."""
     if session.scalar(sa.select(store.Object.id).where(store.Object.key == key)) is None:
-        raise Problem(404, f"no object {key!r}", "/problems/not-found")
+        raise Problem(404, f"no object {quoted(key)}", "/problems/not-found")
     return {"object": key, "name": key}
 
 

@@ -31,8 +31,13 @@ from ccfg.kg import store
 from ccfg.kg.ontology import Ontology
 from ccfg.kg.ontology.stored import OntologyCache
 from ccfg.kg.settings import Settings
-from ccfg.kg.store.db import make_engine, session_scope
+from ccfg.kg.store.db import session_scope
+from ccfg.service.engine import service_engine
 from ccfg.service.inference import ModelNotReady, PredictionError, TouchCodeModel
+from ccfg.service.problems import STORE_ERRORS, STORE_RETRY_AFTER_S, quoted
+
+#: A job whose worker was lost this many times (killed, out of memory) is marked failed instead of run again.
+MAX_JOB_ATTEMPTS = 3
 
 log = logging.getLogger(__name__)
 
@@ -69,7 +74,7 @@ class WorkerContext:
     def __init__(self, settings: Settings) -> None:
         self.settings = settings
         self.home = Path(settings.home)
-        self.engine = make_engine(settings.database_url)
+        self.engine = service_engine(settings.database_url)
         self.ontology = OntologyCache(self.engine)
         self.touch = TouchCodeModel(self.engine, self.home)
         self.version: int | None = None
@@ -164,7 +169,7 @@ def _stored_subject(ctx: WorkerContext, session: sa.orm.Session, key: str) -> tu
     row = session.execute(sa.select(store.Object.mesh_path, store.Category.name, store.Object.source)
                           .join(store.Category).where(store.Object.key == key)).first()
     if row is None:
-        raise TaskError(404, f"no object {key!r}", "/problems/not-found")
+        raise TaskError(404, f"no object {quoted(key)}", "/problems/not-found")
     mesh_path, category, source = row
     cat = ctx.onto(session).categories[category]
     try:
@@ -249,7 +254,7 @@ def _predicted_subject(ctx: WorkerContext, answer_id: str, subject: dict[str, An
 
 def grasps(ctx: WorkerContext, payload: dict[str, Any]) -> dict[str, Any]:
     """``POST /v1/grasps``: synthesise ``k`` candidates, store them as one answer, return it."""
-    from ccfg.synthesis.synthesize import PointSet, SynthesisError, parse_rotation_prior, synthesize
+    from ccfg.synthesis.synthesize import parse_rotation_prior
 
     t0 = time.perf_counter()
     answer_id = uuid.uuid4().hex
@@ -259,6 +264,17 @@ def grasps(ctx: WorkerContext, payload: dict[str, Any]) -> dict[str, Any]:
     plane = payload.get("support_plane_z")
     prior = parse_rotation_prior(str(payload.get("rotation_prior", "default")))
     record: dict[str, Any] = {"name": subject.get("name") or subject.get("object")}
+    try:
+        return _grasps(ctx, payload, answer_id, subject, record, k, seed, steps, plane, prior, t0)
+    except BaseException:  # no answer row: the answer's mesh file goes too
+        (ctx.home / "answers" / f"{answer_id}.ply").unlink(missing_ok=True)
+        raise
+
+
+def _grasps(ctx: WorkerContext, payload: dict[str, Any], answer_id: str, subject: dict[str, Any],
+            record: dict[str, Any], k: int, seed: int, steps: Any, plane: Any, prior: Any, t0: float) -> dict[str, Any]:
+    from ccfg.synthesis.synthesize import PointSet, SynthesisError, synthesize
+
     with session_scope(ctx.engine) as s:
         version = ctx.sync(s)
         grasp_types = set(ctx.onto(s).grasp_types)
@@ -282,7 +298,7 @@ def grasps(ctx: WorkerContext, payload: dict[str, Any]) -> dict[str, Any]:
                 frame: Any = "pca"
                 record = {"name": subject["name"], "category": None}
                 if grasp_type not in grasp_types:
-                    raise TaskError(422, f"unknown grasp type {grasp_type!r}", "/problems/invalid-input")
+                    raise TaskError(422, f"unknown grasp type {quoted(grasp_type)}", "/problems/invalid-input")
             else:
                 (target, grasp_type, units, frame), record = _predicted_subject(ctx, answer_id, subject)
             out = synthesize(target, None, grasp_type, k, seed, frame=frame, units=units, rotation_prior=prior,
@@ -339,7 +355,7 @@ def _answer_pictures(ctx: WorkerContext, answer_id: str, rank: int, fmt: str) ->
     with session_scope(ctx.engine) as s:
         row = s.get(store.GraspAnswer, answer_id)
         if row is None:
-            raise TaskError(404, f"no grasp answer {answer_id!r}", "/problems/not-found")
+            raise TaskError(404, f"no grasp answer {quoted(answer_id)}", "/problems/not-found")
         subject, candidates = dict(row.subject), list(row.grasps)
     if not 0 <= rank < len(candidates):
         raise TaskError(404, f"answer {answer_id} has ranks 0..{len(candidates) - 1}, not {rank}",
@@ -372,7 +388,7 @@ def _object_mesh(ctx: WorkerContext, key: str, fmt: str) -> Path:
         row = s.execute(sa.select(store.Object.mesh_path, store.Object.mesh_sha256, store.Category.name)
                         .join(store.Category).where(store.Object.key == key)).first()
         if row is None:
-            raise TaskError(404, f"no object {key!r}", "/problems/not-found")
+            raise TaskError(404, f"no object {quoted(key)}", "/problems/not-found")
         cat = ctx.onto(s).categories[row[2]]
     out = cache_path(ctx.home, "objects", f"{row[1][:16]}.glb")
     if not out.exists():
@@ -395,7 +411,7 @@ def _pregrasp_picture(ctx: WorkerContext, grasp_type: str) -> Path:
     with session_scope(ctx.engine) as s:
         onto = ctx.onto(s)
     if grasp_type not in onto.grasp_types:
-        raise TaskError(404, f"no grasp type {grasp_type!r}", "/problems/not-found")
+        raise TaskError(404, f"no grasp type {quoted(grasp_type)}", "/problems/not-found")
     out = cache_path(ctx.home, "pregrasp", f"{grasp_type}.png")
     if out.exists():
         return out
@@ -442,11 +458,26 @@ def claim_job(ctx: WorkerContext, job_id: str | None = None) -> str | None:
             states: tuple[str, ...] = ("queued",)
         else:
             states = ("queued", "running")
+        lost = cast(sa.CursorResult, s.execute(
+            sa.update(store.Job).where(store.Job.id == job_id, store.Job.state.in_(states),
+                                       store.Job.attempts >= MAX_JOB_ATTEMPTS)
+            .values(state="failed", finished_at=store.utcnow(), problem=worker_lost_problem())
+            .execution_options(synchronize_session=False))).rowcount
+        if lost:
+            log.warning("job %s failed: its worker was lost %d times", job_id, MAX_JOB_ATTEMPTS)
+            return claim_job(ctx) if states == ("queued",) else None
         n = cast(sa.CursorResult, s.execute(
             sa.update(store.Job).where(store.Job.id == job_id, store.Job.state.in_(states))
             .values(state="running", started_at=store.utcnow(), attempts=store.Job.attempts + 1)
             .execution_options(synchronize_session=False))).rowcount
     return job_id if n else None
+
+
+def worker_lost_problem() -> dict[str, Any]:
+    """The problem of a job given up on: each of its :data:`MAX_JOB_ATTEMPTS` runs lost its worker."""
+    return {"type": "/problems/worker-lost", "title": "Internal Server Error", "status": 500,
+            "detail": f"the job was started {MAX_JOB_ATTEMPTS} times and each time its worker stopped before it "
+                      "finished (killed or out of memory); it is not tried again"}
 
 
 def run_job(ctx: WorkerContext, job_id: str) -> str:
@@ -469,6 +500,8 @@ def run_job(ctx: WorkerContext, job_id: str) -> str:
                 raise TaskError.from_problem(doc) from exc
     except TaskError as exc:
         problem = exc.problem()
+    except STORE_ERRORS:
+        raise  # the store went away: the job stays running, to be requeued once it answers (the worker's loop)
     except Exception as exc:  # noqa: BLE001 - recorded as the job's problem
         log.exception("job %s failed", job_id)
         problem = {"type": "/problems/internal", "title": "Internal Server Error", "status": 500,
@@ -507,6 +540,11 @@ def execute(ctx: WorkerContext, name: str, payload: dict[str, Any]) -> dict[str,
         return {"ok": TASKS[name](ctx, payload)}
     except TaskError as exc:
         return {"problem": exc.problem()}
+    except STORE_ERRORS as exc:
+        log.warning("task %s: the store is not reachable: %s", name, str(exc).splitlines()[0] if str(exc) else "")
+        return {"problem": {"type": "/problems/store-unavailable", "title": "Service Unavailable", "status": 503,
+                            "detail": "the store is not reachable just now; retry shortly",
+                            "retry_after_s": STORE_RETRY_AFTER_S}}
     except Exception as exc:  # noqa: BLE001 - a bug: a 500 problem, the traceback in the worker's log
         log.error("task %s failed:\n%s", name, traceback.format_exc())
         return {"problem": {"type": "/problems/internal", "title": "Internal Server Error", "status": 500,

@@ -7,12 +7,13 @@ same tasks on the same :class:`~ccfg.service.work.WorkerContext`.
 * :class:`InProcessWorker` (default): one worker thread of the API process, a bounded queue
   (``queue_size``; a full queue answers 503 with Retry-After), and micro-batching: with ``batching`` on,
   the worker takes up to ``batch_max`` grasp requests that are waiting (or arrive within
-  ``batch_wait_ms``) in one pass. **Today a pass runs its requests back to back** in the worker thread
-  (one model load, one store version check, one thread): the optimiser takes one object per run, so
-  requests of different objects cannot share one optimiser batch yet. The switch and the batch path are
-  in place for when synthesis can (see ``docs``/the issue report); until then batching changes when
-  requests start, not the work they do. Jobs run when no request waits, oldest first, claimed from the
-  store, so jobs left queued or running by a stopped process are picked up by the next one.
+  ``batch_wait_ms``) in one pass, and their syntheses, of different objects or the same, run as one
+  optimiser batch (one :func:`~ccfg.synthesis.synthesize.synthesize_prepared` call: both stages and the
+  evaluation for all their candidates; each request gets the grasps it would get alone). Each request's
+  task still does its own work around the synthesis (its subject, its input errors, its stored answer;
+  :meth:`InProcessWorker._grasps_together`). With ``batching`` off every request runs alone, one after
+  another. Jobs run when no request waits, oldest first, claimed from the store, so jobs left queued
+  or running by a stopped process are picked up by the next one.
 * :class:`CeleryWorker` (``CCFG_WORKER=celery``): tasks go through Redis to ``ccfg worker`` processes
   (:mod:`ccfg.service.celery_app`: solo pool, late acks, prefetch 1, a visibility timeout of
   ``visibility_timeout_s``, so a killed worker's task is redelivered within minutes). Jobs are sent
@@ -33,6 +34,7 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol, cast
 
 from ccfg.kg.settings import Settings
+from ccfg.service.problems import STORE_ERRORS
 from ccfg.service.work import TaskError
 
 log = logging.getLogger(__name__)
@@ -47,6 +49,14 @@ class QueueFull(Exception):
     def __init__(self, retry_after: int) -> None:
         super().__init__(f"the worker queue is full; retry after {retry_after} s")
         self.retry_after = retry_after
+
+
+class Unavailable(Exception):
+    """No worker can take the task now (none has a live heartbeat, or the broker does not answer): a 503."""
+
+    def __init__(self, detail: str, type_: str, retry_after: int = 5) -> None:
+        super().__init__(detail)
+        self.detail, self.type, self.retry_after = detail, type_, retry_after
 
 
 class Backend(Protocol):
@@ -83,6 +93,18 @@ class _Item:
     cancelled: bool = False
 
 
+@dataclass
+class _Turn:
+    """One grasp task of a joint batch pass (:meth:`InProcessWorker._grasps_together`)."""
+
+    item: _Item
+    prepared: Any = None  # the request its synthesize() handed over
+    answer: Any = None  # its grasps from the joint run, or the exception to raise in its task
+    out: dict[str, Any] | None = None  # execute()'s result, once the task ended
+    paused: threading.Event = field(default_factory=threading.Event)  # handed over, or ended
+    resume: threading.Event = field(default_factory=threading.Event)
+
+
 class InProcessWorker:
     """One worker thread with a bounded queue and micro-batching (see the module docstring)."""
 
@@ -97,7 +119,9 @@ class InProcessWorker:
         self._thread: threading.Thread | None = None
         self.ctx: Any = None
         self.ready = threading.Event()
-        self.stats = {"tasks": 0, "batches": 0, "batched_requests": 0, "largest_batch": 0, "jobs": 0}
+        self.stats = {"tasks": 0, "batches": 0, "batched_requests": 0, "largest_batch": 0, "jobs": 0,
+                      "store_errors": 0}
+        self._store_lost = False
         self._durations: deque[float] = deque(maxlen=32)
 
     # -- lifecycle
@@ -181,33 +205,128 @@ class InProcessWorker:
             self._recover_jobs()
         except Exception:  # noqa: BLE001 - the worker keeps serving; /readyz reports what failed
             log.exception("worker warm-up failed")
+            self._store_lost = True  # recover the jobs left running once the store answers
         self.ready.set()
         self._jobs.set()
         while not self._stop.is_set():
-            first = self._next(0.2)
-            if first is None:
-                if self._jobs.is_set():
-                    job_id = claim_job(self.ctx)
-                    if job_id is None:
-                        self._jobs.clear()
-                    else:
-                        self.stats["jobs"] += 1
-                        run_job(self.ctx, job_id)
-                continue
-            batch = [i for i in self._collect(first) if not (i.cancelled or i.future.cancelled())]
-            if len(batch) > 1:
-                self.stats["batches"] += 1
-                self.stats["batched_requests"] += len(batch)
-            self.stats["largest_batch"] = max(self.stats["largest_batch"], len(batch))
-            for item in batch:  # the batch path: back to back, see the module docstring
-                if not item.future.set_running_or_notify_cancel():  # its request timed out before it ran
-                    continue
-                t0 = time.perf_counter()
+            try:
+                self._step(claim_job, execute, run_job)
+            except STORE_ERRORS as exc:  # the store went away: wait, then requeue what it interrupted
+                self.stats["store_errors"] += 1
+                log.warning("worker: the store is not reachable (%s); retrying", type(exc).__name__)
+                self._store_lost = True
+                self._stop.wait(1.0)
+            except Exception:  # noqa: BLE001 - a bug must not end the only worker thread
+                log.exception("worker step failed")
+                self._stop.wait(0.2)
+
+    def _step(self, claim_job: Any, execute: Any, run_job: Any) -> None:
+        """One turn of the worker thread: a batch of waiting requests, else the oldest queued job."""
+        if self._store_lost:  # jobs a store outage interrupted go back to queued once it answers
+            self._recover_jobs()
+            self._store_lost = False
+            self._jobs.set()
+        first = self._next(0.2)
+        if first is None:
+            if self._jobs.is_set():
+                job_id = claim_job(self.ctx)
+                if job_id is None:
+                    self._jobs.clear()
+                else:
+                    self.stats["jobs"] += 1
+                    run_job(self.ctx, job_id)
+            return
+        batch = [i for i in self._collect(first) if not (i.cancelled or i.future.cancelled())]
+        if len(batch) > 1:
+            self.stats["batches"] += 1
+            self.stats["batched_requests"] += len(batch)
+        self.stats["largest_batch"] = max(self.stats["largest_batch"], len(batch))
+        self._run_batch(batch, execute)
+
+    def _run_batch(self, batch: list[_Item], execute: Any) -> None:
+        """The batch path: several grasp requests (batching on) together, see :meth:`_grasps_together`;
+        a single request as it is."""
+        if len(batch) > 1 and self.settings.batching and batch[0].task == "grasps":
+            items = [i for i in batch if i.future.set_running_or_notify_cancel()]  # others timed out (504)
+            t0 = time.perf_counter()
+            for item in items:
                 item.payload["_queued_s"] = t0 - item.queued_at
-                out = execute(self.ctx, item.task, item.payload)
-                self._durations.append(time.perf_counter() - t0)
+            outs = self._grasps_together(items, execute) if len(items) > 1 else [
+                execute(self.ctx, i.task, i.payload) for i in items]
+            share = (time.perf_counter() - t0) / max(1, len(items))
+            for item, out in zip(items, outs, strict=True):
+                self._durations.append(share)
                 item.future.set_result(out)
                 self.stats["tasks"] += 1
+            return
+        for item in batch:
+            if not item.future.set_running_or_notify_cancel():  # its request timed out before it ran
+                continue
+            t0 = time.perf_counter()
+            item.payload["_queued_s"] = t0 - item.queued_at
+            out = execute(self.ctx, item.task, item.payload)
+            self._durations.append(time.perf_counter() - t0)
+            item.future.set_result(out)
+            self.stats["tasks"] += 1
+
+    def _grasps_together(self, items: list[_Item], execute: Any) -> list[dict[str, Any]]:
+        """Run grasp tasks so that their syntheses are one optimiser batch; ``execute``'s result per item.
+
+        Each task runs in a short-lived thread of its own, one at a time: until its ``synthesize()``
+        hands over its prepared request (:func:`~ccfg.synthesis.synthesize.deferred_synthesis`; its
+        object model is built and its candidates ranked by then), or until it ends without one (a 4xx,
+        say). This thread then runs every handed-over request in one
+        :func:`~ccfg.synthesis.synthesize.synthesize_prepared` call and lets the tasks finish, again one
+        at a time (each stores its own answer). Only one thread runs task code at any moment, so the
+        tasks meet the worker context as they would back to back. Should the joint run fail, each
+        request is run alone, so that only one that fails alone gets the error.
+        """
+        from ccfg.synthesis.synthesize import synthesize_prepared
+
+        turns = [_Turn(item) for item in items]
+        for turn in turns:
+            threading.Thread(target=self._grasp_turn, args=(turn, execute), name="ccfg-grasp-task",
+                             daemon=True).start()
+            turn.paused.wait()  # handed over its request, or ended
+        waiting = [t for t in turns if t.out is None]
+        answers: list[Any]
+        try:
+            answers = list(synthesize_prepared([t.prepared for t in waiting])) if waiting else []
+        except Exception:  # noqa: BLE001 - each request alone: only the one it concerns fails
+            log.exception("joint synthesis of %d grasp requests failed; running them one by one", len(waiting))
+            answers = []
+            for t in waiting:
+                try:
+                    answers.append(synthesize_prepared([t.prepared])[0])
+                except Exception as exc:  # noqa: BLE001 - raised in its task, which answers a problem
+                    answers.append(exc)
+        for turn, answer in zip(waiting, answers, strict=True):
+            turn.answer = answer
+            turn.paused.clear()
+            turn.resume.set()
+            turn.paused.wait()  # ended
+        return [t.out or {"problem": TaskError(500, "the grasp task ended without an answer",
+                                                "/problems/internal").problem()} for t in turns]
+
+    def _grasp_turn(self, turn: _Turn, execute: Any) -> None:
+        """A grasp task's thread in :meth:`_grasps_together`."""
+        from ccfg.synthesis.synthesize import deferred_synthesis, synthesize_prepared
+
+        def hand_over(prepared: Any) -> Any:
+            if turn.prepared is not None:  # a second synthesis in one task runs alone
+                return synthesize_prepared([prepared])[0]
+            turn.prepared = prepared
+            turn.paused.set()
+            turn.resume.wait()
+            if isinstance(turn.answer, BaseException):
+                raise turn.answer
+            return turn.answer
+
+        try:
+            with deferred_synthesis(hand_over):
+                turn.out = execute(self.ctx, turn.item.task, turn.item.payload)
+        finally:
+            turn.paused.set()
 
     def _recover_jobs(self) -> None:
         """Jobs a stopped process left running go back to queued (this backend owns every job it runs)."""
@@ -260,22 +379,53 @@ class CeleryWorker:
 
         from ccfg.service.celery_app import RUN_TASK
 
-        waiting = await asyncio.to_thread(self.queued)
+        waiting, workers = await asyncio.to_thread(self._queue_and_workers)
+        if not workers:  # a request would wait its whole time-out for nobody: say so at once
+            raise Unavailable("no worker is running (start one: ccfg worker); retry shortly", "/problems/no-worker")
         if waiting >= self.settings.queue_size:
             raise QueueFull(max(1, waiting))
-        result = self.app.send_task(RUN_TASK, args=(task, payload), queue=self.settings.queue_name)
+        try:
+            result = self.app.send_task(RUN_TASK, args=(task, payload), queue=self.settings.queue_name)
+        except Exception as exc:  # noqa: BLE001 - kombu's connection errors
+            raise self._broker_down(exc) from None
         try:
             out = await asyncio.to_thread(result.get, timeout=timeout, interval=0.05)
         except CeleryTimeout:
             raise TimeoutError from None
+        except Exception as exc:  # noqa: BLE001 - the result backend (Redis) went away while waiting
+            raise self._broker_down(exc) from None
         finally:
-            result.forget()
+            try:
+                result.forget()
+            except Exception:  # noqa: BLE001 - nothing to forget on a broker that is gone
+                pass
         return _unwrap(out)
 
+    def _queue_and_workers(self) -> tuple[int, int]:
+        """``(tasks waiting, workers with a live heartbeat)``; :class:`Unavailable` when Redis does not answer."""
+        from ccfg.service.celery_app import heartbeat_pattern
+
+        try:
+            client = self._client()
+            workers = sum(1 for _ in client.scan_iter(heartbeat_pattern(self.settings), count=100))
+            return self.queued(), workers
+        except Exception as exc:  # noqa: BLE001 - redis.RedisError and socket errors
+            raise self._broker_down(exc) from None
+
+    @staticmethod
+    def _broker_down(exc: BaseException) -> Unavailable:
+        log.warning("broker not reachable: %s: %s", type(exc).__name__, str(exc).splitlines()[0] if str(exc) else "")
+        return Unavailable("the task queue (Redis) is not reachable just now; retry shortly",
+                           "/problems/broker-unavailable")
+
     def submit_job(self, job_id: str) -> None:
+        """Send the job to the workers (:class:`Unavailable` when the broker does not take it)."""
         from ccfg.service.celery_app import RUN_TASK
 
-        self.app.send_task(RUN_TASK, args=("job", {"job_id": job_id}), queue=self.settings.queue_name)
+        try:
+            self.app.send_task(RUN_TASK, args=("job", {"job_id": job_id}), queue=self.settings.queue_name)
+        except Exception as exc:  # noqa: BLE001 - kombu's connection errors
+            raise self._broker_down(exc) from None
 
     def status(self) -> dict[str, Any]:
         from ccfg.service.celery_app import heartbeat_pattern

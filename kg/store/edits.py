@@ -10,6 +10,7 @@ category's parts on every face (or vertex), every required part present.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,6 +18,7 @@ from typing import Any
 
 import numpy as np
 import sqlalchemy as sa
+from sqlalchemy.engine import Engine
 from sqlalchemy.orm import Session
 
 from ccfg.kg import store
@@ -33,6 +35,10 @@ __all__ = [
     "LabelledUpload",
     "check_labelled",
     "add_object",
+    "store_object",
+    "object_key",
+    "remove_object_files",
+    "sweep_orphan_files",
     "delete_object",
     "LinkEnds",
     "add_link",
@@ -102,14 +108,80 @@ def add_object(session: Session, home: Path, item: LabelledUpload, split: str = 
     from ccfg.kg.catalog.build import Made, Task, insert_object, part_rows, write_object_files
 
     if split not in store.OBJECT_SPLITS:
-        raise EditError(f"split must be one of {store.OBJECT_SPLITS}, got {split!r}")
-    key = f"{item.category.name}/{source}-{item.mesh.sha256()[:12]}"
+        raise EditError(f"split must be one of {store.OBJECT_SPLITS}, got {str(split)[:40]!r}")
+    key = object_key(item, source)
     if session.scalar(sa.select(store.Object.id).where(store.Object.key == key)) is not None:
         raise ConflictError(f"object {key} holds this mesh already")
     rel, sha = write_object_files(home, key, item.mesh, item.category, seed=0)
     made = Made(Task(key, item.category.name, split, 0), rel, sha, {"uploaded_as": item.name},
                 part_rows(item.mesh, item.category))
     return insert_object(session, made, source=source, units=item.units)
+
+
+def object_key(item: LabelledUpload, source: str = "upload") -> str:
+    """The key an object of this mesh is stored under: ``<category>/<source>-<sha12>``."""
+    return f"{item.category.name}/{source}-{item.mesh.sha256()[:12]}"
+
+
+def store_object(engine: Engine, home: Path, item: LabelledUpload, split: str = "train",
+                 source: str = "upload") -> tuple[str, int, int]:
+    """:func:`add_object` in a transaction of its own: ``(key, object id, new version)``.
+
+    All or nothing: when anything fails before the commit is done (a store error, the commit itself, an
+    interruption), the files written for it are removed again, so no row and no file is left behind. Files
+    of a process killed between writing and committing are left for :func:`sweep_orphan_files`.
+    """
+    from ccfg.kg.store.db import session_scope
+
+    key = object_key(item, source)
+    try:
+        with session_scope(engine) as s:
+            obj = add_object(s, home, item, split=split, source=source)
+            out = (obj.key, obj.id, store.current_version(s))
+        return out
+    except BaseException:
+        _remove_unless_stored(engine, home, key)
+        raise
+
+
+def _remove_unless_stored(engine: Engine, home: Path, key: str) -> None:
+    """After a failed insert: remove ``key``'s files unless a committed row names it (a duplicate insert that
+    lost a race must not take the winner's files). When the store cannot tell (it is what failed), the files go:
+    a row committed in that instant by an identical concurrent upload is the one case this gets wrong."""
+    try:
+        with engine.connect() as conn:
+            stored = conn.execute(sa.select(store.Object.id).where(store.Object.key == key)).first() is not None
+    except sa.exc.SQLAlchemyError:
+        stored = False
+    if not stored:
+        remove_object_files(home, key)
+
+
+def sweep_orphan_files(engine: Engine, home: Path, min_age_s: float = 600.0,
+                       sources: tuple[str, ...] = ("upload",)) -> list[str]:
+    """Remove object files (mesh and samples) of ``sources`` that no row names and that are older than
+    ``min_age_s`` (what a process killed in the middle of :func:`store_object` leaves); returns their keys.
+
+    The age guard leaves alone the files of an insert that another process is committing right now.
+    """
+    from ccfg.kg.catalog.build import catalog_dir
+
+    meshes = catalog_dir(home) / "meshes"
+    if not meshes.is_dir():
+        return []
+    now = time.time()
+    found: dict[str, Path] = {}
+    for path in meshes.glob("*/*.ply"):
+        if path.stem.split("-", 1)[0] in sources and now - path.stat().st_mtime >= min_age_s:
+            found[f"{path.parent.name}/{path.stem}"] = path
+    if not found:
+        return []
+    with engine.connect() as conn:
+        known = set(conn.execute(sa.select(store.Object.key).where(store.Object.key.in_(list(found)))).scalars())
+    orphans = sorted(set(found) - known)
+    for key in orphans:
+        remove_object_files(home, key)
+    return orphans
 
 
 def remove_object_files(home: Path, key: str) -> None:

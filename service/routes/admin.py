@@ -8,10 +8,10 @@ touch-code request can attach to it, without retraining or restart.
 from __future__ import annotations
 
 import logging
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
-from fastapi import APIRouter, Request
+from fastapi import APIRouter, Path, Request
 from fastapi.responses import JSONResponse
 from sqlalchemy import exc as sa_exc
 from starlette.concurrency import run_in_threadpool
@@ -22,10 +22,10 @@ from ccfg.kg.store.db import session_scope
 from ccfg.service.deps import AdminDep, OntologyDep
 from ccfg.service.dispatch import call_worker, form_files, form_json, form_text, read_body
 from ccfg.service.openapi import body, merge, problems
-from ccfg.service.problems import Problem
+from ccfg.service.problems import Problem, clip, quoted
 from ccfg.service.routes.ontology import category_out
 from ccfg.service.schemas import AdminObjectOut, CategoryOut, CategoryRequest, Deleted, LinkOut, LinkRequest, parse
-from ccfg.service.uploads import check_size, mesh_format, parse_mesh
+from ccfg.service.uploads import check_size, labels_for, mesh_format, parse_mesh, upload_name
 
 log = logging.getLogger(__name__)
 router = APIRouter(prefix="/admin", tags=["admin"], dependencies=[AdminDep])
@@ -45,10 +45,10 @@ OBJECT_FORM = {
 
 def _edit_problem(exc: edits.EditError) -> Problem:
     if isinstance(exc, edits.NotFoundError):
-        return Problem(404, str(exc), "/problems/not-found")
+        return Problem(404, clip(exc, 300), "/problems/not-found")
     if isinstance(exc, edits.ConflictError):
-        return Problem(409, str(exc), "/problems/conflict")
-    return Problem(422, str(exc), "/problems/invalid-input")
+        return Problem(409, clip(exc, 300), "/problems/conflict")
+    return Problem(422, clip(exc, 500), "/problems/invalid-input")
 
 
 async def _encode(request: Request, object_id: int) -> bool:
@@ -76,46 +76,38 @@ async def add_object(request: Request, onto: OntologyDep) -> JSONResponse:
     if len(files) != 1 or not category:
         raise Problem(422, "send one mesh file in 'mesh' and its 'category'", "/problems/validation")
     if category not in onto.categories:
-        raise Problem(422, f"unknown category {category!r}", "/problems/invalid-input")
+        raise Problem(422, f"unknown category {quoted(category)}", "/problems/invalid-input")
+    units = form_text(data, "units", "m") or "m"
+    split = form_text(data, "split", "train") or "train"
+    if units not in ("m", "mm") or split not in store.OBJECT_SPLITS:
+        raise Problem(422, f"units must be m or mm and split train or test, got {quoted(units, 20)} and "
+                           f"{quoted(split, 20)}", "/problems/validation")
     upload = files[0]
-    name = upload.filename or "mesh"
-    fmt = mesh_format(upload.filename, upload.content_type, form_text(data, "format"))
+    name = upload_name(upload.filename)
+    fmt = mesh_format(name, upload.content_type, form_text(data, "format"))
     raw = await upload.read(settings.max_upload_bytes + 1)
     check_size(len(raw), settings.max_upload_bytes, "bytes")
     parsed = await run_in_threadpool(parse_mesh, raw, name, fmt, settings)
-    labels = form_json(data, "labels")
     cat = onto.categories[category]
-    if labels is None and parsed.face_part is not None and parsed.part_names == cat.part_names:
-        labels = {"face_labels": [cat.part_names[i] for i in parsed.face_part]}
-    if not isinstance(labels, dict):
-        raise Problem(422, f"{name}: part labels are needed: 'labels' as JSON {{\"face_labels\": [...]}} or a PLY "
-                           f"face property 'part' over the parts of {category} ({', '.join(cat.part_names)})",
-                      "/problems/invalid-labels")
-    units = form_text(data, "units", "m") or "m"
-    split = form_text(data, "split", "train") or "train"
+    labels = labels_for(parsed, cat, form_json(data, "labels"), onto.categories)
     try:
         item = await run_in_threadpool(edits.check_labelled, name, parsed.vertices, parsed.faces, labels, cat, units)
     except edits.EditError as exc:
-        raise Problem(422, str(exc), "/problems/invalid-labels") from None
-
-    def store_it() -> tuple[store.Object, int]:
-        with session_scope(request.app.state.engine) as s:
-            obj = edits.add_object(s, settings.home, item, split=split)
-            return obj, store.current_version(s)
-
-    try:
-        obj, version = await run_in_threadpool(store_it)
+        raise Problem(422, clip(exc, 500), "/problems/invalid-labels") from None
+    try:  # all or nothing: no row and no file is left when this fails (kg.store.edits.store_object)
+        key, object_id, version = await run_in_threadpool(edits.store_object, request.app.state.engine,
+                                                          settings.home, item, split)
     except edits.EditError as exc:
         raise _edit_problem(exc) from None
     except sa_exc.IntegrityError:
-        raise Problem(409, f"{name}: an object of this mesh was stored at the same time", "/problems/conflict") \
-            from None
-    encoded = await _encode(request, obj.id)
+        raise Problem(409, f"{clip(name)}: an object of this mesh was stored at the same time",
+                      "/problems/conflict") from None
+    encoded = await _encode(request, object_id)
     counts = np.bincount(item.mesh.face_part, minlength=len(cat.part_names))
-    out = {"key": obj.key, "category": category, "split": split, "kg_version": version, "encoded": encoded,
+    out = {"key": key, "category": category, "split": split, "kg_version": version, "encoded": encoded,
            "faces": int(len(item.mesh.face_part)),
            "parts": {n: int(c) for n, c in zip(cat.part_names, counts) if c}}
-    return JSONResponse(out, status_code=201, headers={"Location": f"/v1/objects/{obj.key}"})
+    return JSONResponse(out, status_code=201, headers={"Location": f"/v1/objects/{key}"})
 
 
 @router.delete("/objects/{key:path}", response_model=Deleted, responses=merge(AUTH, problems(404)))
@@ -152,7 +144,7 @@ async def add_link(request: Request) -> JSONResponse:
 
 
 @router.delete("/similarity-links/{link_id}", response_model=Deleted, responses=merge(AUTH, problems(404, 422)))
-def delete_link(link_id: int, request: Request) -> dict[str, Any]:
+def delete_link(link_id: Annotated[int, Path(ge=1, le=2**63 - 1)], request: Request) -> dict[str, Any]:
     """Delete a similarity link; the graph version is bumped."""
     try:
         with session_scope(request.app.state.engine) as s:

@@ -14,7 +14,8 @@ from ccfg.kg import touch_code as tc
 from ccfg.service.deps import SessionDep
 from ccfg.service.dispatch import call_worker
 from ccfg.service.openapi import binary, merge, problems
-from ccfg.service.problems import Problem
+from ccfg.service.problems import Problem, quoted
+from ccfg.service.routes.graph import MAX_OFFSET
 
 router = APIRouter(tags=["catalog"])
 FRAME = ("object frame: origin at the bounding-box centre, +z up as the object stands or is held in use; "
@@ -55,7 +56,7 @@ def objects(
     split: Annotated[str | None, Query(pattern="^(train|test)$")] = None,
     source: Annotated[str | None, Query(pattern="^(catalog|import|upload|scan)$")] = None,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    offset: Annotated[int, Query(ge=0, le=MAX_OFFSET)] = 0,
 ) -> dict:
     """A page of objects, filtered by category, split and source, in key order."""
     q = sa.select(store.Object).join(store.Category).options(selectinload(store.Object.category))
@@ -81,7 +82,8 @@ def _mesh_format(fmt: str | None, accept: str) -> str:
             return "glb"
         if t in PLY_ACCEPT:
             return "ply"
-    raise Problem(406, f"the mesh comes as {PLY_MEDIA} or {GLB_MEDIA}, not {accept!r}", "/problems/not-acceptable")
+    raise Problem(406, f"the mesh comes as {PLY_MEDIA} or {GLB_MEDIA}, not {quoted(accept)}",
+                  "/problems/not-acceptable")
 
 
 # declared before the catch-all /objects/{key:path}: keys hold a '/'
@@ -100,7 +102,7 @@ async def object_mesh(
     fmt = _mesh_format(format, request.headers.get("accept", ""))
     row = session.execute(sa.select(store.Object.mesh_path).where(store.Object.key == key)).first()
     if row is None:
-        raise Problem(404, f"no object {key!r}", "/problems/not-found")
+        raise Problem(404, f"no object {quoted(key)}", "/problems/not-found")
     name = key.replace("/", "_")
     home = request.app.state.settings.home
     if fmt == "ply":
@@ -115,5 +117,5 @@ def object_(key: str, session: SessionDep) -> dict:
     o = session.scalar(sa.select(store.Object).where(store.Object.key == key)
                        .options(selectinload(store.Object.parts).selectinload(store.ObjectPart.part_template)))
     if o is None:
-        raise Problem(404, f"no object {key!r}", "/problems/not-found")
+        raise Problem(404, f"no object {quoted(key)}", "/problems/not-found")
     return _object(o, True)

@@ -12,14 +12,16 @@ from ccfg.kg.store.edits import link_record
 from ccfg.kg.store.neighbours import neighbours as find_neighbours
 from ccfg.service.deps import SessionDep
 from ccfg.service.openapi import problems
-from ccfg.service.problems import Problem
+from ccfg.service.problems import Problem, quoted
 from ccfg.service.schemas import ChangePage, LinkPage, NeighboursOut
 
 router = APIRouter(tags=["graph"])
 KindQuery = Annotated[str | None, Query(pattern="^(shape|layout|grasp_type)$",
                                         description="one relation kind (default: all three)")]
 Limit = Annotated[int, Query(ge=1, le=1000)]
-Offset = Annotated[int, Query(ge=0)]
+#: Offsets past this are refused (422) rather than overflowing the store's 64-bit integers.
+MAX_OFFSET = 1_000_000_000
+Offset = Annotated[int, Query(ge=0, le=MAX_OFFSET)]
 
 
 @router.get("/graph/neighbours/{key:path}", response_model=NeighboursOut, responses=problems(404, 422))
@@ -28,7 +30,7 @@ def neighbours(key: str, session: SessionDep, kind: KindQuery = None, limit: Lim
     kinds = [kind] if kind else list(store.SIMILARITY_KINDS)
     found = find_neighbours(session, key, kinds)
     if found is None:
-        raise Problem(404, f"no object {key!r}", "/problems/not-found")
+        raise Problem(404, f"no object {quoted(key)}", "/problems/not-found")
     category = session.scalar(sa.select(store.Category.name).join(store.Object).where(store.Object.key == key))
     page = found[offset:offset + limit]
     return {"key": key, "category": category, "kinds": kinds, "kg_version": store.current_version(session),

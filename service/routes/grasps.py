@@ -15,11 +15,12 @@ from fastapi.responses import FileResponse, JSONResponse
 from ccfg.kg import store
 from ccfg.kg.store.db import session_scope
 from ccfg.service.deps import SessionDep
-from ccfg.service.dispatch import call_worker, form_files, form_int, form_json, form_text, read_body
+from ccfg.service.dispatch import call_worker, form_files, form_float, form_int, form_json, form_text, read_body
 from ccfg.service.openapi import binary, body, json_answer, merge, problems
-from ccfg.service.problems import Problem
-from ccfg.service.schemas import GraspOptions, GraspRequest, JobItem, parse
+from ccfg.service.problems import Problem, quoted
+from ccfg.service.schemas import MAX_SEED, GraspOptions, GraspRequest, JobItem, parse
 from ccfg.service.subjects import discard, item_subject, mesh_subject
+from ccfg.service.uploads import precheck_points
 from ccfg.service.work import answer_document
 
 router = APIRouter(tags=["grasps"])
@@ -31,9 +32,9 @@ GRASP_FORM = {
     "labels": {"type": "string", "description": 'JSON {"face_labels": [...]} or {"vertex_labels": [...]}'},
     "units": {"type": "string", "enum": ["m", "mm", "auto"], "default": "auto"},
     "format": {"type": "string", "enum": ["ply", "obj", "stl", "glb", "off"]},
-    "k": {"type": "integer", "default": 1, "minimum": 1},
-    "seed": {"type": "integer", "default": 0, "minimum": 0},
-    "support_plane_z": {"type": "number"},
+    "k": {"type": "integer", "default": 1, "minimum": 1, "description": "at most the server's max_candidates"},
+    "seed": {"type": "integer", "default": 0, "minimum": 0, "maximum": MAX_SEED},
+    "support_plane_z": {"type": "number", "description": "a finite number (caller's frame, m)"},
     "rotation_prior": {"type": "string", "enum": ["default", "none"], "default": "default"},
 }
 Rank = Annotated[int, Query(ge=0, description="candidate rank (0: the best)")]
@@ -56,6 +57,7 @@ async def options_and_subject(request: Request) -> tuple[dict[str, Any], dict[st
     settings = request.app.state.settings
     kind, data = await read_body(request)
     if kind == "json":
+        precheck_points(data, settings.max_points)
         req = parse(GraspRequest, data)
         item = JobItem(object=req.object, touch_codes=req.touch_codes, point_cloud=req.point_cloud)
         with session_scope(request.app.state.engine) as session:
@@ -65,13 +67,17 @@ async def options_and_subject(request: Request) -> tuple[dict[str, Any], dict[st
         files = form_files(data, "mesh")
         if len(files) != 1:
             raise Problem(422, "send one mesh file in the form field 'mesh'", "/problems/validation")
-        plane = form_text(data, "support_plane_z")
         options = parse(GraspOptions, {"k": form_int(data, "k", 1), "seed": form_int(data, "seed", 0),
-                                       "support_plane_z": float(plane) if plane else None,
+                                       "support_plane_z": form_float(data, "support_plane_z"),
                                        "rotation_prior": form_text(data, "rotation_prior", "default")}).model_dump()
         category = form_text(data, "category") or None
+        labels = form_json(data, "labels")
+        categories = None
+        if category is not None:
+            with session_scope(request.app.state.engine) as session:
+                categories = request.app.state.ontology.get(session).categories
         subject = await mesh_subject(files[0], settings, form_text(data, "units"), form_text(data, "format"),
-                                     category, form_json(data, "labels"))
+                                     category, labels, categories)
     if options["k"] > settings.max_candidates:
         discard(settings.home, [subject])
         raise Problem(422, f"k must be at most {settings.max_candidates}", "/problems/validation")
@@ -102,7 +108,7 @@ def grasp_answer(answer_id: str, session: SessionDep) -> JSONResponse:
     """A stored grasp answer with every candidate."""
     row = session.get(store.GraspAnswer, answer_id)
     if row is None:
-        raise Problem(404, f"no grasp answer {answer_id!r}", "/problems/not-found")
+        raise Problem(404, f"no grasp answer {quoted(answer_id)}", "/problems/not-found")
     return JSONResponse(public(answer_document(row)))
 
 

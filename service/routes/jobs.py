@@ -5,6 +5,7 @@ from __future__ import annotations
 import uuid
 from typing import Any
 
+import sqlalchemy as sa
 from fastapi import APIRouter, Request
 from fastapi.responses import JSONResponse
 
@@ -13,10 +14,12 @@ from ccfg.kg.store.db import session_scope
 from ccfg.service.deps import SessionDep
 from ccfg.service.dispatch import form_files, form_int, form_text, read_body
 from ccfg.service.openapi import body, merge, problems
-from ccfg.service.problems import Problem
+from ccfg.service.problems import Problem, quoted
 from ccfg.service.routes.grasps import public
-from ccfg.service.schemas import GraspOptions, JobOut, JobRequest, parse
+from ccfg.service.schemas import MAX_SEED, GraspOptions, JobOut, JobRequest, parse
 from ccfg.service.subjects import discard, item_subject, mesh_subject, object_subject
+from ccfg.service.uploads import precheck_points
+from ccfg.service.worker import Unavailable
 
 router = APIRouter(tags=["jobs"])
 
@@ -27,7 +30,7 @@ JOB_FORM = {
     "objects": {"type": "array", "items": {"type": "string"}, "description": "stored object keys"},
     "units": {"type": "string", "enum": ["m", "mm", "auto"], "default": "auto"},
     "k": {"type": "integer", "default": 1, "minimum": 1},
-    "seed": {"type": "integer", "default": 0, "minimum": 0},
+    "seed": {"type": "integer", "default": 0, "minimum": 0, "maximum": MAX_SEED},
 }
 MAX_ITEMS = 64
 
@@ -47,9 +50,11 @@ async def _request(request: Request) -> tuple[str, dict[str, Any], list[dict[str
     subjects: list[dict[str, Any]] = []
     try:
         if kind == "json":
+            precheck_points(data, settings.max_points)
             req = parse(JobRequest, data)
             with session_scope(request.app.state.engine) as s:
-                subjects = [item_subject(s, item, settings) for item in req.items]
+                for item in req.items:  # one by one: a later item's 4xx discards the earlier ones' uploads
+                    subjects.append(item_subject(s, item, settings))
             job_kind = req.kind
             options = GraspOptions.model_validate(req.model_dump(include=set(GraspOptions.model_fields))).model_dump()
         else:
@@ -62,7 +67,7 @@ async def _request(request: Request) -> tuple[str, dict[str, Any], list[dict[str
                 raise Problem(422, f"a job holds 1..{MAX_ITEMS} items (form fields 'objects' and 'meshes')",
                               "/problems/validation")
             with session_scope(request.app.state.engine) as s:
-                subjects = [object_subject(s, k) for k in keys]
+                subjects.extend(object_subject(s, k) for k in keys)
             for f in files:
                 subjects.append(await mesh_subject(f, settings, form_text(data, "units")))
             options = parse(GraspOptions, {"k": form_int(data, "k", 1), "seed": form_int(data, "seed", 0)}).model_dump()
@@ -71,7 +76,7 @@ async def _request(request: Request) -> tuple[str, dict[str, Any], list[dict[str
                                "known: GET /v1/objects/{key})", "/problems/validation")
         if options["k"] > settings.max_candidates:
             raise Problem(422, f"k must be at most {settings.max_candidates}", "/problems/validation")
-    except Exception:
+    except BaseException:  # a 4xx, or the client went away: nothing is kept
         discard(settings.home, subjects)
         raise
     return job_kind, options, subjects
@@ -87,13 +92,24 @@ async def create_job(request: Request) -> JSONResponse:
     candidates each, or meshes for touch codes. Answers 202 with the job's Location."""
     kind, options, subjects = await _request(request)
     job_id = uuid.uuid4().hex
-    with session_scope(request.app.state.engine) as s:
-        job = store.Job(id=job_id, kind=kind, state="queued", request={"items": subjects, "options": options},
-                        attempts=0)
-        s.add(job)
-        s.flush()
-        out = job_out(job)
-    request.app.state.worker.submit_job(job_id)
+    try:
+        with session_scope(request.app.state.engine) as s:
+            job = store.Job(id=job_id, kind=kind, state="queued", request={"items": subjects, "options": options},
+                            attempts=0)
+            s.add(job)
+            s.flush()
+            out = job_out(job)
+    except BaseException:  # not stored (the store went away, the client left): its uploads go too
+        discard(request.app.state.settings.home, subjects)
+        raise
+    try:
+        request.app.state.worker.submit_job(job_id)
+    except Unavailable as exc:  # not handed to a worker: not accepted, nothing kept
+        with session_scope(request.app.state.engine) as s:
+            s.execute(sa.delete(store.Job).where(store.Job.id == job_id))
+        discard(request.app.state.settings.home, subjects)
+        raise Problem(503, exc.detail, exc.type, headers={"Retry-After": str(exc.retry_after)},
+                      retry_after_s=exc.retry_after) from None
     return JSONResponse(JobOut.model_validate(out).model_dump(mode="json"), status_code=202,
                         headers={"Location": f"/v1/jobs/{job_id}"})
 
@@ -103,5 +119,5 @@ def get_job(job_id: str, session: SessionDep) -> dict[str, Any]:
     """A job: queued, running, done (with one answer per item) or failed (with a problem document)."""
     job = session.get(store.Job, job_id)
     if job is None:
-        raise Problem(404, f"no job {job_id!r}", "/problems/not-found")
+        raise Problem(404, f"no job {quoted(job_id)}", "/problems/not-found")
     return job_out(job)

@@ -19,7 +19,7 @@ from ccfg.kg.ontology.doc import summary_json
 from ccfg.service.deps import OntologyDep, SessionDep
 from ccfg.service.dispatch import call_worker
 from ccfg.service.openapi import binary, merge, problems
-from ccfg.service.problems import Problem
+from ccfg.service.problems import Problem, quoted
 from ccfg.service.schemas import CategoryOut, GraspTypeOut, GroupOut
 
 router = APIRouter(tags=["ontology"])
@@ -68,7 +68,7 @@ def categories(onto: OntologyDep, session: SessionDep) -> list[dict]:
 def category(name: str, onto: OntologyDep, session: SessionDep) -> dict:
     """One category."""
     if name not in onto.categories:
-        raise Problem(404, f"no category {name!r}", "/problems/not-found")
+        raise Problem(404, f"no category {quoted(name)}", "/problems/not-found")
     return category_out(onto, name, _origins(session).get(name, "ontology"))
 
 
@@ -98,7 +98,7 @@ def grasp_types(onto: OntologyDep) -> list[dict]:
 def grasp_type(name: str, onto: OntologyDep) -> dict:
     """One grasp type: opposition, finger groups, member categories and the URL of its pre-grasp picture."""
     if name not in onto.grasp_types:
-        raise Problem(404, f"no grasp type {name!r}", "/problems/not-found")
+        raise Problem(404, f"no grasp type {quoted(name)}", "/problems/not-found")
     return _grasp_type(onto, name)
 
 

@@ -12,7 +12,7 @@ from ccfg.service.openapi import body, merge, problems
 from ccfg.service.problems import Problem
 from ccfg.service.schemas import PointCloud, parse
 from ccfg.service.subjects import discard, mesh_subject, points_subject
-from ccfg.service.uploads import check_size
+from ccfg.service.uploads import check_size, precheck_points
 
 router = APIRouter(tags=["touch codes"])
 
@@ -34,6 +34,7 @@ async def subject_of(request: Request) -> dict[str, Any]:
     settings = request.app.state.settings
     kind, data = await read_body(request)
     if kind == "json":
+        precheck_points(data, settings.max_points)
         pc = parse(PointCloud, data)
         check_size(len(pc.points), settings.max_points, "points")
         return points_subject(pc, settings)
