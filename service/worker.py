@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol, cast
 
 from ccfg.kg.settings import Settings
+from ccfg.service.problems import STORE_ERRORS
 from ccfg.service.work import TaskError
 
 log = logging.getLogger(__name__)
@@ -48,6 +49,14 @@ class QueueFull(Exception):
     def __init__(self, retry_after: int) -> None:
         super().__init__(f"the worker queue is full; retry after {retry_after} s")
         self.retry_after = retry_after
+
+
+class Unavailable(Exception):
+    """No worker can take the task now (none has a live heartbeat, or the broker does not answer): a 503."""
+
+    def __init__(self, detail: str, type_: str, retry_after: int = 5) -> None:
+        super().__init__(detail)
+        self.detail, self.type, self.retry_after = detail, type_, retry_after
 
 
 class Backend(Protocol):
@@ -110,7 +119,9 @@ class InProcessWorker:
         self._thread: threading.Thread | None = None
         self.ctx: Any = None
         self.ready = threading.Event()
-        self.stats = {"tasks": 0, "batches": 0, "batched_requests": 0, "largest_batch": 0, "jobs": 0}
+        self.stats = {"tasks": 0, "batches": 0, "batched_requests": 0, "largest_batch": 0, "jobs": 0,
+                      "store_errors": 0}
+        self._store_lost = False
         self._durations: deque[float] = deque(maxlen=32)
 
     # -- lifecycle
@@ -194,25 +205,43 @@ class InProcessWorker:
             self._recover_jobs()
         except Exception:  # noqa: BLE001 - the worker keeps serving; /readyz reports what failed
             log.exception("worker warm-up failed")
+            self._store_lost = True  # recover the jobs left running once the store answers
         self.ready.set()
         self._jobs.set()
         while not self._stop.is_set():
-            first = self._next(0.2)
-            if first is None:
-                if self._jobs.is_set():
-                    job_id = claim_job(self.ctx)
-                    if job_id is None:
-                        self._jobs.clear()
-                    else:
-                        self.stats["jobs"] += 1
-                        run_job(self.ctx, job_id)
-                continue
-            batch = [i for i in self._collect(first) if not (i.cancelled or i.future.cancelled())]
-            if len(batch) > 1:
-                self.stats["batches"] += 1
-                self.stats["batched_requests"] += len(batch)
-            self.stats["largest_batch"] = max(self.stats["largest_batch"], len(batch))
-            self._run_batch(batch, execute)
+            try:
+                self._step(claim_job, execute, run_job)
+            except STORE_ERRORS as exc:  # the store went away: wait, then requeue what it interrupted
+                self.stats["store_errors"] += 1
+                log.warning("worker: the store is not reachable (%s); retrying", type(exc).__name__)
+                self._store_lost = True
+                self._stop.wait(1.0)
+            except Exception:  # noqa: BLE001 - a bug must not end the only worker thread
+                log.exception("worker step failed")
+                self._stop.wait(0.2)
+
+    def _step(self, claim_job: Any, execute: Any, run_job: Any) -> None:
+        """One turn of the worker thread: a batch of waiting requests, else the oldest queued job."""
+        if self._store_lost:  # jobs a store outage interrupted go back to queued once it answers
+            self._recover_jobs()
+            self._store_lost = False
+            self._jobs.set()
+        first = self._next(0.2)
+        if first is None:
+            if self._jobs.is_set():
+                job_id = claim_job(self.ctx)
+                if job_id is None:
+                    self._jobs.clear()
+                else:
+                    self.stats["jobs"] += 1
+                    run_job(self.ctx, job_id)
+            return
+        batch = [i for i in self._collect(first) if not (i.cancelled or i.future.cancelled())]
+        if len(batch) > 1:
+            self.stats["batches"] += 1
+            self.stats["batched_requests"] += len(batch)
+        self.stats["largest_batch"] = max(self.stats["largest_batch"], len(batch))
+        self._run_batch(batch, execute)
 
     def _run_batch(self, batch: list[_Item], execute: Any) -> None:
         """The batch path: several grasp requests (batching on) together, see :meth:`_grasps_together`;
@@ -350,22 +379,53 @@ class CeleryWorker:
 
         from ccfg.service.celery_app import RUN_TASK
 
-        waiting = await asyncio.to_thread(self.queued)
+        waiting, workers = await asyncio.to_thread(self._queue_and_workers)
+        if not workers:  # a request would wait its whole time-out for nobody: say so at once
+            raise Unavailable("no worker is running (start one: ccfg worker); retry shortly", "/problems/no-worker")
         if waiting >= self.settings.queue_size:
             raise QueueFull(max(1, waiting))
-        result = self.app.send_task(RUN_TASK, args=(task, payload), queue=self.settings.queue_name)
+        try:
+            result = self.app.send_task(RUN_TASK, args=(task, payload), queue=self.settings.queue_name)
+        except Exception as exc:  # noqa: BLE001 - kombu's connection errors
+            raise self._broker_down(exc) from None
         try:
             out = await asyncio.to_thread(result.get, timeout=timeout, interval=0.05)
         except CeleryTimeout:
             raise TimeoutError from None
+        except Exception as exc:  # noqa: BLE001 - the result backend (Redis) went away while waiting
+            raise self._broker_down(exc) from None
         finally:
-            result.forget()
+            try:
+                result.forget()
+            except Exception:  # noqa: BLE001 - nothing to forget on a broker that is gone
+                pass
         return _unwrap(out)
 
+    def _queue_and_workers(self) -> tuple[int, int]:
+        """``(tasks waiting, workers with a live heartbeat)``; :class:`Unavailable` when Redis does not answer."""
+        from ccfg.service.celery_app import heartbeat_pattern
+
+        try:
+            client = self._client()
+            workers = sum(1 for _ in client.scan_iter(heartbeat_pattern(self.settings), count=100))
+            return self.queued(), workers
+        except Exception as exc:  # noqa: BLE001 - redis.RedisError and socket errors
+            raise self._broker_down(exc) from None
+
+    @staticmethod
+    def _broker_down(exc: BaseException) -> Unavailable:
+        log.warning("broker not reachable: %s: %s", type(exc).__name__, str(exc).splitlines()[0] if str(exc) else "")
+        return Unavailable("the task queue (Redis) is not reachable just now; retry shortly",
+                           "/problems/broker-unavailable")
+
     def submit_job(self, job_id: str) -> None:
+        """Send the job to the workers (:class:`Unavailable` when the broker does not take it)."""
         from ccfg.service.celery_app import RUN_TASK
 
-        self.app.send_task(RUN_TASK, args=("job", {"job_id": job_id}), queue=self.settings.queue_name)
+        try:
+            self.app.send_task(RUN_TASK, args=("job", {"job_id": job_id}), queue=self.settings.queue_name)
+        except Exception as exc:  # noqa: BLE001 - kombu's connection errors
+            raise self._broker_down(exc) from None
 
     def status(self) -> dict[str, Any]:
         from ccfg.service.celery_app import heartbeat_pattern
