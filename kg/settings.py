@@ -24,8 +24,9 @@ class Settings(BaseSettings):
         redis_url: broker and result backend of the Celery backend; ``CCFG_REDIS_URL``.
         queue_name: the Celery queue (and the prefix of the workers' heartbeat keys in Redis).
         warm_up: load the models when a worker starts (else at its first task).
-        batching: let the in-process worker take several queued grasp requests at once (one batch
-            pass: today they run back to back in the worker thread, see ``ccfg.service.worker``).
+        batching: let the in-process worker take several queued grasp requests at once and run their
+            syntheses, of different objects, as one optimiser batch (each request gets the grasps it
+            would get alone); off: one request after another (see ``ccfg.service.worker``).
         batch_max: requests per batch pass.
         batch_wait_ms: how long the worker waits for more requests to join a batch.
         queue_size: requests waiting for the worker beyond which the API answers 503 with Retry-After.
