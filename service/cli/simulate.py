@@ -153,7 +153,10 @@ def simulate_cmd(
 def eval_grasps_cmd(
     per_category: Annotated[int, typer.Option(min=1, help="test objects per category")] = 10,
     six_axis: Annotated[str, typer.Option(help="six-axis row for: headline, all or none")] = "headline",
-    mujoco: Annotated[bool, typer.Option(help="MuJoCo cross-check")] = True,
+    six_axis_per_category: Annotated[int | None, typer.Option(min=1, help="six-axis row on the first N objects of "
+                                                                          "a category (default all)")] = None,
+    mujoco: Annotated[str, typer.Option(help="MuJoCo cross-check for: all, headline (Table 2 categories and "
+                                             "the scans) or none")] = "all",
     ycb: Annotated[bool, typer.Option(help="also the YCB scans")] = True,
     catalog: Annotated[bool, typer.Option(help="the catalog test objects")] = True,
     categories: Annotated[str | None, typer.Option(help="comma-separated categories (default all)")] = None,
@@ -170,9 +173,11 @@ def eval_grasps_cmd(
     from ccfg.synthesis.tools.eval_grasps import EvalConfig, evaluate, headline
     from ccfg.synthesis.tools.success_report import report_markdown
 
-    if six_axis not in ("headline", "all", "none"):
-        raise _error(f"--six-axis must be headline, all or none, got {six_axis!r}")
+    for name, value in (("--six-axis", six_axis), ("--mujoco", mujoco)):
+        if value not in ("headline", "all", "none"):
+            raise _error(f"{name} must be headline, all or none, got {value!r}")
     cfg = EvalConfig(per_category=per_category, seed=seed, six_axis=six_axis, mujoco=mujoco, ycb=ycb, catalog=catalog,
+                     six_axis_per_category=six_axis_per_category,
                      categories=[c.strip() for c in categories.split(",")] if categories else None)
     command = "ccfg " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     with progress_bar("eval grasps") as progress:

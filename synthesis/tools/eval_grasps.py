@@ -61,12 +61,18 @@ class EvalConfig:
     k: int = 8
     rotation_prior: str = "default"
     six_axis: str = "headline"  # "headline", "all" or "none"
-    mujoco: bool = True
+    six_axis_per_category: int | None = None  # the six-axis row on the first n objects of a category (None: all)
+    mujoco: str = "all"  # MuJoCo cross-check for "all", "headline" (Table 2 categories and scans) or "none"
     ycb: bool = True
     catalog: bool = True
     sources: tuple[str, ...] = SOURCES
     density: float = DEFAULT_DENSITY
     categories: list[str] | None = None
+
+    def mujoco_for(self, category: str, split: str) -> bool:
+        if self.mujoco == "all" or (self.mujoco == "headline" and split == "ycb"):
+            return True
+        return self.mujoco == "headline" and category in HEADLINE_SEEN + HEADLINE_UNSEEN
 
     def six_axis_categories(self, all_categories: list[str]) -> set[str]:
         if self.six_axis == "all":
@@ -311,7 +317,11 @@ def iter_rows(cfg: EvalConfig, cache: Cache, progress: Callable[[int, int, str],
     all_items = first + scans + [i for i in items if i not in first]
     body_cache: dict = {}
     grasp_types = {c: cat.grasp_type for c, cat in default_ontology().categories.items()}
+    rank: dict[str, int] = defaultdict(int)
     for n, item in enumerate(all_items):
+        rank[item.category] += 1
+        six_here = item.category in six and (cfg.six_axis_per_category is None
+                                             or rank[item.category] <= cfg.six_axis_per_category)
         for source in cfg.sources:
             row: dict[str, Any] = {"name": item.name, "category": item.category, "split": item.split,
                                    "grasp_type": grasp_types.get(item.category), "source": source}
@@ -330,16 +340,17 @@ def iter_rows(cfg: EvalConfig, cache: Cache, progress: Callable[[int, int, str],
             row["grasp"] = {"synth_success": g["success"], "synth_reason": g["reason"],
                             "synth_penetration_m": g["penetration_m"], "mesh_penetration_m": pen["max_m"],
                             "touch_satisfaction": g["touch_satisfaction"], "seconds": grec.get("seconds")}
+            mujoco = cfg.mujoco_for(item.category, item.split)
             if item.split == "ycb":
                 row["six_axis"] = _trial_summary(_trial(g, mesh, "pybullet", SIX_AXES, cfg, cache, body_cache))
-                if cfg.mujoco:
+                if mujoco:
                     row["six_axis_mujoco"] = _trial_summary(_trial(g, mesh, "mujoco", SIX_AXES, cfg, cache,
                                                                    body_cache))
             else:
                 row["pybullet"] = _trial_summary(_trial(g, mesh, "pybullet", DOWN, cfg, cache, body_cache))
-                if cfg.mujoco:
+                if mujoco:
                     row["mujoco"] = _trial_summary(_trial(g, mesh, "mujoco", DOWN, cfg, cache, body_cache))
-                if item.category in six:
+                if six_here:
                     row["six_axis"] = _trial_summary(_trial(g, mesh, "pybullet", SIX_AXES, cfg, cache, body_cache))
             yield row
         if progress:

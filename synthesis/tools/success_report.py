@@ -63,8 +63,9 @@ def report_markdown(report: dict[str, Any], bench: dict[str, Any] | None = None,
         block = f.get(source)
         lines += [f"## {title}", ""]
         if not block:
-            lines += ["Not measured: the touch-code predictor (`ccfg.models.transfer.TouchCodePredictor`) has not "
-                      "landed; `ccfg eval grasps` adds this row by itself once it has.", ""]
+            why = next((r["skipped"] for r in report["rows"] if r["source"] == source and "skipped" in r), None)
+            lines += [f"Not measured: {why or 'no rows'}. `ccfg eval grasps` adds this row by itself once the "
+                      "touch-code predictor (`ccfg.models.transfer`) and its weights are in place.", ""]
             continue
         split = {r["category"]: r["split"] for r in report["rows"] if r["source"] == source}
         block = {**block, "_split": split}

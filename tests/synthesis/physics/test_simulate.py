@@ -57,11 +57,13 @@ def test_known_good_grasp_holds(held, body):
     assert held.pieces == len(body.pieces) >= 1
 
 
-def test_deterministic(held, pose, cylinder, body):
-    again = simulate(pose, cylinder, body=body)
-    a, b = held.trials[0], again.trials[0]
+def test_deterministic(pose, cylinder, body):
+    short = PROTOCOL.replace(lift_s=1.5, disturb_s=1.0)  # lift and disturbances, at a third of the cost
+    a, b = (simulate(pose, cylinder, body=body, protocol=short).trials[0] for _ in range(2))
     assert (a.translation_m, a.rotation_deg, a.contact_links_end) == (b.translation_m, b.rotation_deg,
                                                                       b.contact_links_end)
+    c = simulate(pose, cylinder, body=body, protocol=short, seed=1).trials[0]
+    assert c.translation_m != a.translation_m  # the seed draws other disturbances
 
 
 @pytest.mark.parametrize("control", ["opened", "no_hand", "friction_0"])
@@ -92,7 +94,10 @@ def test_axes_reset_between_trials(pose, cylinder, body):
     assert both.trials[1].translation_m == alone.trials[0].translation_m
 
 
-def test_frames(pose, cylinder, body, tmp_path):
+def test_frames(pose, cylinder, body, tmp_path, monkeypatch):
+    from ccfg.synthesis.physics import frames
+
+    monkeypatch.setattr(frames, "FRAME_PX", 96)
     res = simulate(pose, cylinder, body=body, simulator="mujoco", frames_dir=tmp_path,
                    protocol=PROTOCOL.replace(lift_s=1.0, disturb_s=0.5))
     assert len(res.frames) == 5 and all(Path(f).stat().st_size > 1000 for f in res.frames)  # 0, .5, 1.5, 1.75, 2 s
