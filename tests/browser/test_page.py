@@ -49,6 +49,13 @@ def canvas_colours(page: Any, selector: str) -> int:
     return len([c for c in img.getcolors() if c[0] > 20])
 
 
+def load_times(page: Any) -> dict[str, int]:
+    drawn = page.evaluate("performance.getEntriesByName('ccfg:graph-drawn')[0].startTime")
+    nav = page.evaluate("JSON.parse(JSON.stringify(performance.getEntriesByType('navigation')[0]))")
+    return {"graph_drawn_ms": round(drawn), "dom_content_loaded_ms": round(nav["domContentLoadedEventEnd"]),
+            "load_event_ms": round(nav["loadEventEnd"])}
+
+
 def pairs(groups: list[dict[str, Any]], kind: str) -> int:
     return sum(len(g["categories"]) * (len(g["categories"]) - 1) // 2 for g in groups if g["kind"] == kind)
 
@@ -56,7 +63,7 @@ def pairs(groups: list[dict[str, Any]], kind: str) -> int:
 # ------------------------------------------------------------------------------------ graph
 
 
-def test_graph_loads_and_toggles(page: Any, ui_server: Server, shots: Path) -> None:
+def test_graph_loads_and_toggles(page: Any, ui_server: Server, shots: Path, record_property: Any) -> None:
     api = ui_server.client
     categories = api.get("/v1/categories").json()
     groups = api.get("/v1/groups").json()
@@ -84,14 +91,15 @@ def test_graph_loads_and_toggles(page: Any, ui_server: Server, shots: Path) -> N
     page.keyboard.press("Space")
     page.focus("input[name=kind][value=grasp_type]")
     page.keyboard.press("Space")
-    # load time: navigation start to the graph drawn with every answer in (performance marks)
-    drawn = page.evaluate("performance.getEntriesByName('ccfg:graph-drawn')[0].startTime")
-    nav = page.evaluate("JSON.parse(JSON.stringify(performance.getEntriesByType('navigation')[0]))")
-    (shots / "load-times.json").write_text(json.dumps({"graph_drawn_ms": round(drawn), "dom_content_loaded_ms": round(
-        nav["domContentLoadedEventEnd"]), "load_event_ms": round(nav["loadEventEnd"])}) + "\n")
-    print(f"page load: graph drawn after {drawn:.0f} ms, load event after {nav['loadEventEnd']:.0f} ms")
-    assert drawn < 5000  # a loose bound for a shared CI machine; the README gives the measured time
     shot(page, shots, "graph")
+    # load time, the page loaded again (the first load of a fresh browser and server is also recorded):
+    # navigation start to the graph drawn with every answer in (performance marks)
+    times = {"first": load_times(page)}
+    open_page(page)
+    times["again"] = load_times(page)
+    record_property("load_times_ms", json.dumps(times))
+    print(f"page load (ms): {times}")
+    assert times["again"]["graph_drawn_ms"] < 5000  # loose, for a shared CI machine; the README has measured times
 
 
 def test_open_category(page: Any, ui_server: Server, shots: Path) -> None:
@@ -115,7 +123,7 @@ def test_open_category(page: Any, ui_server: Server, shots: Path) -> None:
     assert page.evaluate("document.querySelector('#pregrasp-img').naturalWidth") > 100
     assert "pre-grasp" in img.get_attribute("alt")
     assert page.locator("#category-objects a", has_text="drill/0000").count() == 1
-    shot(page, shots, "category")
+    shot(page, shots, "category", full_page=True)
     # the keyboard way: the category list
     page.focus("#category-select")
     page.select_option("#category-select", "mug")

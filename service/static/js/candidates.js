@@ -2,7 +2,8 @@
 // coloured by touch code, the hand's links) from /v1/grasps/{id}/scene.glb?rank=R, what the record says about it,
 // and its joint angles and palm pose as JSON to copy.
 
-import { el, clear, fmt, showProblem, hideProblem } from './dom.js';
+import { codeColours } from './api.js';
+import { el, clear, fmt, showProblem, hideProblem, swatch } from './dom.js';
 import { Viewer } from './viewer.js';
 
 /** The part of a candidate a controller needs: joint angles by name (rad) and the palm pose (object frame, m). */
@@ -52,6 +53,18 @@ export function showCandidates(box, answer, idPrefix) {
       el('div', {}, problem, facts, copy, jsonPre,
         el('details', {}, el('summary', {}, 'The full candidate record'), full))));
   box.dataset.answer = answer.id;
+  const legendBox = el('div', { class: 'scene-legend' });
+  box.querySelector('.viewer-figure').append(legendBox);
+  const names = subject.part_names || [];
+  const codes = subject.touch_codes || [];
+  if (names.length === codes.length && names.length) {
+    codeColours(codes).then((colours) => {
+      legendBox.append(el('p', {}, 'Scene legend: ', ...names.map((n, i) => el('span', { class: 'legend-item' },
+        swatch(colours[codes[i]].hex, `colour of ${colours[codes[i]].touch_code_text}`), ' ',
+        `${n.replace(/^code_[0-9a-f]{4}$/, 'predicted part')} `, el('code', {}, colours[codes[i]].touch_code_text),
+        ` (${colours[codes[i]].words})`))));
+    }).catch(() => {});
+  }
   const viewer = new Viewer(viewerBox, 'grasp scene');
 
   const select = async (rank) => {
@@ -61,14 +74,20 @@ export function showCandidates(box, answer, idPrefix) {
     });
     const g = grasps[rank];
     const outcome = g.success ? 'success' : `not a success: ${g.reason}`;
+    const touching = g.link_distances.filter((d) => d.required).map((d) => `${d.hand_part} `
+      + `${d.touching ? 'touching' : `${fmt(1000 * d.distance_m, 0)} mm from`} ${d.parts.join('/')}`);
     const text = `Grasp candidate ${rank} of ${subject.name || subject.object}: the Shadow hand in a ${g.grasp_type} `
-      + `grasp (${outcome}); object parts coloured by touch code, the hand in grey. Palm at `
-      + `${g.palm_pose.position.map((v) => fmt(v)).join(', ')} m.`;
+      + `grasp (${outcome}). Object parts coloured by touch code; each hand link a code asks for in that code's `
+      + `colour, the others grey. Palm at ${g.palm_pose.position.map((v) => fmt(v)).join(', ')} m. `
+      + `Required links: ${touching.join('; ') || 'none'}.`;
     viewer.setLabel(text);
-    caption.textContent = text;
+    caption.textContent = text.slice(0, text.indexOf(' Required links:'));
     clear(facts).append(
       el('dt', {}, 'outcome'), el('dd', {}, outcome),
       el('dt', {}, 'touch satisfaction'), el('dd', {}, `${fmt(100 * g.touch_satisfaction, 0)} %`),
+      el('dt', {}, 'required links'), el('dd', {}, el('details', {}, el('summary', {}, `${g.link_distances.filter(
+        (d) => d.required && d.touching).length} of ${touching.length} touching their parts`),
+      el('ul', {}, touching.map((t) => el('li', {}, t))))),
       el('dt', {}, 'penetration'), el('dd', {}, `${fmt(1000 * g.penetration_m, 1)} mm`),
       el('dt', {}, 'energy'), el('dd', {}, fmt(g.energy.total, 4)),
       el('dt', {}, 'start rotation'), el('dd', {}, `${g.rotation_candidate.description} `

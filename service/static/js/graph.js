@@ -17,13 +17,14 @@ const STYLE = [
   { selector: 'node.unseen', style: { 'background-color': '#ff7f0e', shape: 'diamond', width: 18, height: 18 } },
   { selector: 'node.api', style: { 'border-width': 3, 'border-color': '#7b2cbf' } },
   { selector: 'node:selected', style: { 'border-width': 4, 'border-color': '#d62728', 'font-weight': 'bold' } },
-  { selector: 'edge', style: { width: 1, opacity: 0.45, 'curve-style': 'bezier' } },
+  { selector: 'edge', style: { width: 1, opacity: 0.45, 'curve-style': 'haystack' } }, // straight, the fastest
   { selector: 'edge.shape', style: { 'line-color': '#2a9d8f' } },
   { selector: 'edge.layout', style: { 'line-color': '#e9c46a' } },
   { selector: 'edge.grasp_type', style: { 'line-color': '#8d99ae' } },
   { selector: 'edge.admin', style: {
     'line-color': '#d62728', 'line-style': 'dashed', width: 3, opacity: 0.95, label: 'data(label)', 'font-size': 8,
-    color: '#a00', 'text-background-color': '#fff', 'text-background-opacity': 0.8, 'curve-style': 'unbundled-bezier',
+    color: '#a00', 'text-background-color': '#fff', 'text-background-opacity': 0.8, 'text-rotation': 'autorotate',
+    'text-margin-y': -7, 'curve-style': 'unbundled-bezier',
     'control-point-distances': 30, 'control-point-weights': 0.5, 'z-index': 10 } },
   { selector: 'node.grouplabel', style: {
     'background-opacity': 0, 'border-width': 0, width: 1, height: 1, 'font-size': 10, 'font-style': 'italic',
@@ -46,6 +47,15 @@ export class GraphView {
     $('#graph-controls', root).addEventListener('change', () => this.applyToggles());
     // the canvas caches where it is on the page: tell it when something above it changes size
     new ResizeObserver(() => this.cy?.resize()).observe(document.querySelector('header'));
+    // drawn while hidden (an admin write reloads it from another view): fit it once it has a size
+    new ResizeObserver(() => {
+      if (!this.cy || !this.box.clientWidth) return;
+      this.cy.resize();
+      if (this.needsFit) {
+        this.needsFit = false;
+        this.cy.fit(undefined, 12);
+      }
+    }).observe(this.box);
     this.select.addEventListener('change', () => {
       if (this.select.value) location.hash = `#/category/${this.select.value}`;
     });
@@ -100,6 +110,7 @@ export class GraphView {
     performance.mark('ccfg:graph-elements');
     this.cy = cytoscape({ container: this.box, elements, style: STYLE, layout: { name: 'preset', padding: 12 },
       minZoom: 0.2, maxZoom: 4, boxSelectionEnabled: false, autoungrabify: true });
+    this.needsFit = !this.box.clientWidth;
     performance.mark('ccfg:graph-cy');
     this.cy.on('tap', 'node.category', (ev) => { location.hash = `#/category/${ev.target.id()}`; });
     this.cy.on('tap', 'edge.admin', (ev) => {
@@ -129,17 +140,25 @@ export class GraphView {
    * name above it), the clusters on a grid in the ontology's order; layout, grasp-type and admin links run between. */
   _positions(categories, groups) {
     const shapeGroups = groups.filter((g) => g.kind === 'shape' && g.categories.length);
-    const cols = Math.ceil(Math.sqrt(shapeGroups.length * 1.4));
-    const cell = 190;
+    const radius = (m) => (m === 1 ? 0 : 22 + 9 * m);
+    const cell = 2 * Math.max(...shapeGroups.map((g) => radius(g.categories.length)), 40) + 55;
+    // as many columns as make the grid's shape closest to the box's (wide screens: 4-5, a phone: 3)
+    const aspect = (this.box.clientWidth || 740) / (this.box.clientHeight || 560);
+    const n = shapeGroups.length;
+    let cols = 1;
+    for (let c = 1, best = Infinity; c <= n; c++) {
+      const miss = Math.abs(Math.log(c / (Math.ceil(n / c) * 0.9) / aspect));
+      if (miss < best) [best, cols] = [miss, c];
+    }
     const pos = {};
     const labels = [];
     shapeGroups.forEach((g, k) => {
       const cx = (k % cols) * cell;
       const cy = Math.floor(k / cols) * cell * 0.9;
-      const n = g.categories.length;
-      const r = n === 1 ? 0 : 22 + 9 * n;
+      const m = g.categories.length;
+      const r = radius(m);
       g.categories.forEach((name, i) => {
-        const a = -Math.PI / 2 + (2 * Math.PI * i) / n;
+        const a = -Math.PI / 2 + (2 * Math.PI * i) / m;
         pos[name] = { x: cx + r * Math.cos(a), y: cy + 8 + r * Math.sin(a) };
       });
       labels.push({ group: 'nodes', data: { id: `group:${g.name}`, label: g.name.replaceAll('_', ' ') },
