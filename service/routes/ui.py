@@ -22,12 +22,9 @@ from ccfg.service.problems import Problem
 
 STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
 MAX_CODES = 256
-#: The one inline stylesheet the page needs: the one cytoscape 3.35.1 adds for its container (a new cytoscape
-#: version may change it: the browser tests fail on the console's CSP error).
-CYTOSCAPE_STYLE = "'sha256-pgvDUBa4IjFA2yuSJ2cqcyxmNYJMborsd0ORcRv9vw8='"
 #: The page's own policy: its scripts, styles and data from this server only (pictures also as blob: URLs made
 #: from API answers); no inline script, no framing.
-PAGE_CSP = (f"default-src 'none'; script-src 'self'; style-src 'self' {CYTOSCAPE_STYLE}; img-src 'self' blob: data:; "
+PAGE_CSP = ("default-src 'none'; script-src 'self'; style-src 'self'; img-src 'self' blob: data:; "
             "connect-src 'self'; font-src 'self'; frame-ancestors 'none'; base-uri 'self'; form-action 'self'; "
             "object-src 'none'")
 

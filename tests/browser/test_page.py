@@ -72,10 +72,11 @@ def test_graph_loads_and_toggles(page: Any, ui_server: Server, shots: Path, reco
     graph = page.locator("#graph")
     assert graph.get_attribute("data-state") == "ready"
     assert int(graph.get_attribute("data-nodes")) == len(categories) == 51
-    unseen = page.evaluate("window.ccfgGraph.nodes('.category.unseen').map(n => n.id()).sort()")
+    unseen = page.evaluate("[...document.querySelectorAll('#graph .node.unseen')].map(n => n.dataset.category).sort()")
     assert unseen == sorted(c["name"] for c in categories if c["split"] == "unseen")
-    assert page.evaluate("window.ccfgGraph.$id('drill').style('background-color')") != page.evaluate(
-        "window.ccfgGraph.$id('hammer').style('background-color')")  # unseen and seen drawn apart
+    fill = "name => getComputedStyle(document.querySelector(`#graph .node[data-category=${name}] .mark`)).fill"
+    assert page.evaluate(fill, "drill") != page.evaluate(fill, "hammer")  # unseen and seen drawn apart
+    assert "unseen category" in page.locator("#graph .node[data-category=drill]").get_attribute("aria-label")
     shown = pairs(groups, "shape") + pairs(groups, "layout") + links
     assert int(graph.get_attribute("data-edges-shown")) == shown
     # the kinds toggle, from the keyboard
@@ -104,10 +105,7 @@ def test_graph_loads_and_toggles(page: Any, ui_server: Server, shots: Path, reco
 
 def test_open_category(page: Any, ui_server: Server, shots: Path) -> None:
     open_page(page)
-    # a click on the node in the canvas
-    box = page.locator("#graph").bounding_box()
-    pos = page.evaluate("window.ccfgGraph.$id('drill').renderedPosition()")
-    page.mouse.click(box["x"] + pos["x"], box["y"] + pos["y"])
+    page.locator("#graph .node[data-category=drill]").click()  # a click on the node in the graph
     panel = page.locator("#category-panel[data-category=drill][data-state=ready]")
     panel.wait_for()
     assert page.evaluate("location.hash") == "#/category/drill"
@@ -124,7 +122,13 @@ def test_open_category(page: Any, ui_server: Server, shots: Path) -> None:
     assert "pre-grasp" in img.get_attribute("alt")
     assert page.locator("#category-objects a", has_text="drill/0000").count() == 1
     shot(page, shots, "category", full_page=True)
-    # the keyboard way: the category list
+    # the keyboard ways: from node to node with the arrow keys, Enter opens; the category list
+    page.focus("#graph .node[data-category=drill]")
+    page.keyboard.press("ArrowRight")
+    after = page.evaluate("document.activeElement.dataset.category")
+    assert after and after != "drill"
+    page.keyboard.press("Enter")
+    page.locator(f"#category-panel[data-category={after}][data-state=ready]").wait_for()
     page.focus("#category-select")
     page.select_option("#category-select", "mug")
     page.locator("#category-panel[data-category=mug][data-state=ready]").wait_for()
@@ -241,11 +245,14 @@ def test_admin_link_is_drawn(page: Any, ui_server: Server, console: Console, sho
     assert any(str(link["id"]) == link_id and link["categories"] == ["drill", "mug"] for link in stored)
     shot(page, shots, "admin")
     page.click("nav a[data-nav=graph]")
-    page.wait_for_function(f"window.ccfgGraph && window.ccfgGraph.$id('admin:{link_id}').length == 1")
-    edge = page.evaluate("id => { const e = window.ccfgGraph.$id(id); return {source: e.source().id(), "
-                         "target: e.target().id(), visible: e.visible(), dashed: e.style('line-style')}; }",
-                         f"admin:{link_id}")
-    assert edge == {"source": "drill", "target": "mug", "visible": True, "dashed": "dashed"}
+    edge = page.locator(f"#graph path.edge.admin[data-link-id='{link_id}']")
+    edge.wait_for()
+    assert (edge.get_attribute("data-source"), edge.get_attribute("data-target")) == ("drill", "mug")
+    assert edge.evaluate("e => getComputedStyle(e).strokeDasharray") not in ("", "none")  # dashed, apart
+    page.uncheck("input[name=kind][value=admin]")
+    assert edge.is_hidden()
+    page.check("input[name=kind][value=admin]")
+    assert edge.is_visible()
     assert "drill – mug" in page.locator("#admin-link-list").text_content()
     shot(page, shots, "graph-admin-link")
 

@@ -1,36 +1,23 @@
-// The knowledge graph: categories as nodes (seen / unseen), joined by shared shape, layout and grasp-type groups
-// (one edge per pair of categories in a group, each kind toggled on its own) and by the admins' similarity links
-// (drawn dashed, apart from the groups). A click (or the category list, for the keyboard) opens the category:
-// parts with their touch codes in text and hand-part names, groups, grasp type with its pre-grasp picture, objects.
+// The knowledge graph, drawn as SVG: categories as nodes (seen: circles, unseen: diamonds), placed in one cluster per
+// shape group, joined by shared shape, layout and grasp-type groups (one line per pair of categories in a group,
+// each kind shown or hidden on its own) and by the admins' similarity links (dashed red curves, labelled, drawn
+// apart from the groups). Drag to pan, wheel or the buttons to zoom. Every node is a button: a click, or Enter on
+// the focused node (arrow keys move between nodes), opens the category: parts with their touch codes in text and
+// hand-part names, groups, grasp type with its pre-grasp picture, objects.
 
-import cytoscape from '../vendor/cytoscape.esm.min.js';
 import { getJSON, getBlobURL, codeColours, categoryOfKey } from './api.js';
 import { el, $, clear, showProblem, hideProblem, table, swatch } from './dom.js';
 
 const KINDS = ['shape', 'layout', 'grasp_type'];
 const KIND_LABEL = { shape: 'shape', layout: 'layout', grasp_type: 'grasp type' };
-const STYLE = [
-  { selector: 'node', style: {
-    label: 'data(label)', 'font-size': 9, 'text-valign': 'bottom', 'text-margin-y': 2, width: 16, height: 16,
-    'background-color': '#1f77b4', 'border-width': 1, 'border-color': '#123', color: '#222',
-    'text-background-color': '#fff', 'text-background-opacity': 0.7, 'text-background-padding': 1 } },
-  { selector: 'node.unseen', style: { 'background-color': '#ff7f0e', shape: 'diamond', width: 18, height: 18 } },
-  { selector: 'node.api', style: { 'border-width': 3, 'border-color': '#7b2cbf' } },
-  { selector: 'node:selected', style: { 'border-width': 4, 'border-color': '#d62728', 'font-weight': 'bold' } },
-  { selector: 'edge', style: { width: 1, opacity: 0.45, 'curve-style': 'haystack' } }, // straight, the fastest
-  { selector: 'edge.shape', style: { 'line-color': '#2a9d8f' } },
-  { selector: 'edge.layout', style: { 'line-color': '#e9c46a' } },
-  { selector: 'edge.grasp_type', style: { 'line-color': '#8d99ae' } },
-  { selector: 'edge.admin', style: {
-    'line-color': '#d62728', 'line-style': 'dashed', width: 3, opacity: 0.95, label: 'data(label)', 'font-size': 8,
-    color: '#a00', 'text-background-color': '#fff', 'text-background-opacity': 0.8, 'text-rotation': 'autorotate',
-    'text-margin-y': -7, 'curve-style': 'unbundled-bezier',
-    'control-point-distances': 30, 'control-point-weights': 0.5, 'z-index': 10 } },
-  { selector: 'node.grouplabel', style: {
-    'background-opacity': 0, 'border-width': 0, width: 1, height: 1, 'font-size': 10, 'font-style': 'italic',
-    color: '#2a7d73', 'text-valign': 'center', events: 'no', 'text-background-opacity': 0 } },
-  { selector: '.hidden', style: { display: 'none' } },
-];
+const SVG = 'http://www.w3.org/2000/svg';
+
+function svg(tag, attrs = {}, ...children) {
+  const node = document.createElementNS(SVG, tag);
+  for (const [k, v] of Object.entries(attrs)) if (v !== null && v !== undefined) node.setAttribute(k, String(v));
+  for (const c of children) node.append(c instanceof Node ? c : document.createTextNode(String(c)));
+  return node;
+}
 
 export class GraphView {
   constructor(root, { onOpenObject }) {
@@ -41,28 +28,22 @@ export class GraphView {
     this.problem = $('#graph-problem', root);
     this.select = $('#category-select', root);
     this.panel = $('#category-panel', root);
-    this.cy = null;
+    this.loaded = false;
     this.categories = [];
+    this.nodes = new Map();
     this.pregraspURL = null;
+    this.view = null; // the viewBox [x, y, w, h]
     $('#graph-controls', root).addEventListener('change', () => this.applyToggles());
-    // the canvas caches where it is on the page: tell it when something above it changes size
-    new ResizeObserver(() => this.cy?.resize()).observe(document.querySelector('header'));
-    // drawn while hidden (an admin write reloads it from another view): fit it once it has a size
-    new ResizeObserver(() => {
-      if (!this.cy || !this.box.clientWidth) return;
-      this.cy.resize();
-      if (this.needsFit) {
-        this.needsFit = false;
-        this.cy.fit(undefined, 12);
-      }
-    }).observe(this.box);
     this.select.addEventListener('change', () => {
       if (this.select.value) location.hash = `#/category/${this.select.value}`;
     });
+    for (const [id, fn] of [['graph-zoom-in', () => this.zoom(0.8)], ['graph-zoom-out', () => this.zoom(1.25)],
+      ['graph-fit', () => this.fit()]]) $(`#${id}`, root).addEventListener('click', fn);
   }
 
   /** Load (or reload, after an admin write) categories, groups and links, and draw them. */
   async load() {
+    performance.mark('ccfg:graph-load');
     hideProblem(this.problem);
     let categories, groups, links;
     try {
@@ -75,56 +56,16 @@ export class GraphView {
     }
     performance.mark('ccfg:graph-data');
     this.categories = categories;
-    const { pos, labels } = this._positions(categories, groups);
-    const elements = [...labels];
-    for (const c of categories) {
-      elements.push({ group: 'nodes', data: { id: c.name, label: c.name.replaceAll('_', ' '), split: c.split },
-        classes: `category ${c.split}${c.origin === 'api' ? ' api' : ''}`, position: pos[c.name] });
-    }
-    // one edge per pair of categories sharing a group; a kind's edges are made when it is first shown
-    this.groupEdges = Object.fromEntries(KINDS.map((k) => [k, []]));
-    for (const g of groups) {
-      const members = g.categories;
-      for (let i = 0; i < members.length; i++) {
-        for (let j = i + 1; j < members.length; j++) {
-          this.groupEdges[g.kind]?.push({ group: 'edges', data: { id: `${g.kind}:${g.name}:${members[i]}:${members[j]}`,
-            source: members[i], target: members[j], kind: g.kind, group: g.name }, classes: g.kind });
-        }
-      }
-    }
-    this.added = new Set(this._checkedKinds());
-    for (const kind of this.added) elements.push(...(this.groupEdges[kind] || []));
-    const names = new Set(categories.map((c) => c.name));
     this.links = links;
-    for (const link of links) {
-      const ends = link.categories || link.objects.map(categoryOfKey);
-      if (!names.has(ends[0]) || !names.has(ends[1])) continue;
-      const what = link.categories ? 'categories' : `objects ${link.objects.join(' – ')}`;
-      elements.push({ group: 'edges', data: { id: `admin:${link.id}`, source: ends[0], target: ends[1],
-        kind: link.kind, linkId: link.id, label: `admin ${KIND_LABEL[link.kind]}`, what }, classes: 'admin' });
-    }
+    this._draw(categories, groups, links);
     this._fillSelect(categories);
     this._fillLinkList(links);
-    const selected = this.cy?.$('node:selected').id();
-    if (this.cy) this.cy.destroy();
-    performance.mark('ccfg:graph-elements');
-    this.cy = cytoscape({ container: this.box, elements, style: STYLE, layout: { name: 'preset', padding: 12 },
-      minZoom: 0.2, maxZoom: 4, boxSelectionEnabled: false, autoungrabify: true });
-    this.needsFit = !this.box.clientWidth;
-    performance.mark('ccfg:graph-cy');
-    this.cy.on('tap', 'node.category', (ev) => { location.hash = `#/category/${ev.target.id()}`; });
-    this.cy.on('tap', 'edge.admin', (ev) => {
-      this.summary.textContent = `Admin link #${ev.target.data('linkId')} (${KIND_LABEL[ev.target.data('kind')]}): `
-        + `${ev.target.data('what') === 'categories' ? `${ev.target.source().id()} – ${ev.target.target().id()}`
-          : ev.target.data('what')}`;
-    });
-    if (selected) this.cy.$id(selected).select();
     this.applyToggles();
+    this.loaded = true;
     this.box.dataset.state = 'ready';
+    this.box.dataset.nodes = String(this.nodes.size);
+    this.box.dataset.adminEdges = String(this.box.querySelectorAll('.edge.admin').length);
     performance.mark('ccfg:graph-drawn');
-    this.box.dataset.nodes = String(this.cy.nodes('.category').length);
-    this.box.dataset.adminEdges = String(this.cy.edges('.admin').length);
-    window.ccfgGraph = this.cy; // for the browser tests and the curious
   }
 
   async _allLinks() {
@@ -136,13 +77,12 @@ export class GraphView {
     }
   }
 
-  /** Deterministic, instant positions: one cluster per shape group (categories on a small circle, the group's
-   * name above it), the clusters on a grid in the ontology's order; layout, grasp-type and admin links run between. */
+  /** Deterministic positions: one cluster per shape group (its categories on a circle, the group's name above),
+   * the clusters on a grid in the ontology's order, as many columns as suit the box's shape. */
   _positions(categories, groups) {
     const shapeGroups = groups.filter((g) => g.kind === 'shape' && g.categories.length);
     const radius = (m) => (m === 1 ? 0 : 22 + 9 * m);
     const cell = 2 * Math.max(...shapeGroups.map((g) => radius(g.categories.length)), 40) + 55;
-    // as many columns as make the grid's shape closest to the box's (wide screens: 4-5, a phone: 3)
     const aspect = (this.box.clientWidth || 740) / (this.box.clientHeight || 560);
     const n = shapeGroups.length;
     let cols = 1;
@@ -161,18 +101,166 @@ export class GraphView {
         const a = -Math.PI / 2 + (2 * Math.PI * i) / m;
         pos[name] = { x: cx + r * Math.cos(a), y: cy + 8 + r * Math.sin(a) };
       });
-      labels.push({ group: 'nodes', data: { id: `group:${g.name}`, label: g.name.replaceAll('_', ' ') },
-        classes: 'grouplabel', position: { x: cx, y: cy - r - 12 }, selectable: false, grabbable: false });
+      labels.push({ text: g.name.replaceAll('_', ' '), x: cx, y: cy - r - 14 });
     });
     let extra = 0; // a category in no shape group (should not happen): a row below
     for (const c of categories) {
-      if (!pos[c.name]) pos[c.name] = { x: (extra++) * 60, y: (Math.ceil(shapeGroups.length / cols) + 0.5) * cell };
+      if (!pos[c.name]) pos[c.name] = { x: (extra++) * 60, y: (Math.ceil(n / cols) + 0.5) * cell };
     }
     return { pos, labels };
   }
 
-  _category(name) {
-    return this.categories.find((c) => c.name === name);
+  _draw(categories, groups, links) {
+    const { pos, labels } = this._positions(categories, groups);
+    const names = new Set(categories.map((c) => c.name));
+    const edges = svg('g', { class: 'edges' });
+    const counts = { shape: 0, layout: 0, grasp_type: 0, admin: 0 };
+    for (const g of groups) {
+      if (!KINDS.includes(g.kind)) continue;
+      const members = g.categories.filter((c) => pos[c]);
+      for (let i = 0; i < members.length; i++) {
+        for (let j = i + 1; j < members.length; j++) {
+          const [a, b] = [pos[members[i]], pos[members[j]]];
+          edges.append(svg('line', { class: `edge ${g.kind}`, x1: a.x, y1: a.y, x2: b.x, y2: b.y,
+            'data-source': members[i], 'data-target': members[j], 'data-group': g.name }));
+          counts[g.kind]++;
+        }
+      }
+    }
+    const admin = svg('g', { class: 'admin-links' });
+    for (const link of links) {
+      const ends = link.categories || link.objects.map(categoryOfKey);
+      if (!names.has(ends[0]) || !names.has(ends[1])) continue;
+      const [a, b] = [pos[ends[0]], pos[ends[1]]];
+      // a curve bowed to one side, so that it stands apart from the straight group lines
+      const [mx, my] = [(a.x + b.x) / 2, (a.y + b.y) / 2];
+      const len = Math.hypot(b.x - a.x, b.y - a.y) || 1;
+      const bow = Math.min(60, 0.25 * len) + 12 * (counts.admin % 3);
+      const [cx, cy] = [mx - ((b.y - a.y) / len) * bow, my + ((b.x - a.x) / len) * bow];
+      const what = link.categories ? 'categories' : `objects ${link.objects.join(' – ')}`;
+      admin.append(svg('path', { class: 'edge admin', d: `M${a.x},${a.y} Q${cx},${cy} ${b.x},${b.y}`,
+        'data-link-id': link.id, 'data-source': ends[0], 'data-target': ends[1], 'data-kind': link.kind },
+      svg('title', {}, `admin ${KIND_LABEL[link.kind]} link #${link.id}: ${ends.join(' – ')} (${what})`
+        + `${link.note ? `: ${link.note}` : ''}`)),
+      svg('text', { class: 'edge-label admin', x: (mx + cx) / 2, y: (my + cy) / 2 - 3, 'text-anchor': 'middle',
+        'data-link-id': link.id }, `admin ${KIND_LABEL[link.kind]}`));
+      counts.admin++;
+    }
+    const groupLabels = svg('g', { class: 'group-labels', 'aria-hidden': 'true' },
+      ...labels.map((l) => svg('text', { x: l.x, y: l.y, 'text-anchor': 'middle' }, l.text)));
+    const nodes = svg('g', { class: 'nodes', role: 'group', 'aria-label': 'categories' });
+    this.nodes = new Map();
+    const ordered = [...categories].sort((a, b) => a.name.localeCompare(b.name));
+    for (const c of ordered) {
+      const p = pos[c.name];
+      const label = c.name.replaceAll('_', ' ');
+      const mark = c.split === 'unseen'
+        ? svg('rect', { x: -7, y: -7, width: 14, height: 14, transform: 'rotate(45)', class: 'mark' })
+        : svg('circle', { r: 8, class: 'mark' });
+      const node = svg('g', { class: `node ${c.split}${c.origin === 'api' ? ' api' : ''}`, tabindex: -1,
+        role: 'button', transform: `translate(${p.x},${p.y})`, 'data-category': c.name,
+        'aria-label': `${label}: ${c.split} category, ${KIND_LABEL.shape} group ${c.shape_group.replaceAll('_', ' ')}`
+          + `, layout group ${c.layout_group.replaceAll('_', ' ')}, grasp type ${c.grasp_type}`
+          + `${c.origin === 'api' ? ', made by an admin' : ''}` },
+      mark, svg('text', { y: 19, 'text-anchor': 'middle' }, label));
+      node.addEventListener('click', () => { location.hash = `#/category/${c.name}`; });
+      node.addEventListener('keydown', (ev) => this._key(ev, c.name));
+      nodes.append(node);
+      this.nodes.set(c.name, node);
+    }
+    const first = this.nodes.get(this.selected) || this.nodes.values().next().value;
+    if (first) first.setAttribute('tabindex', '0');
+    const xs = Object.values(pos).map((p) => p.x);
+    const ys = [...Object.values(pos).map((p) => p.y), ...labels.map((l) => l.y)];
+    const pad = 30;
+    this.bounds = [Math.min(...xs) - pad - 30, Math.min(...ys) - pad, Math.max(...xs) - Math.min(...xs) + 2 * pad + 60,
+      Math.max(...ys) - Math.min(...ys) + 2 * pad + 20];
+    this.canvas = svg('svg', { class: 'graph-svg', role: 'presentation', preserveAspectRatio: 'xMidYMid meet' },
+      edges, admin, groupLabels, nodes);
+    this.box.replaceChildren(this.canvas);
+    this.counts = counts;
+    this.fit();
+    this._panZoom();
+    if (this.selected) this.selectNode(this.selected);
+  }
+
+  _key(ev, name) {
+    const order = [...this.nodes.keys()];
+    const i = order.indexOf(name);
+    const step = { ArrowRight: 1, ArrowDown: 1, ArrowLeft: -1, ArrowUp: -1, Home: -i, End: order.length - 1 - i }[ev.key];
+    if (ev.key === 'Enter' || ev.key === ' ') {
+      ev.preventDefault();
+      location.hash = `#/category/${name}`;
+    } else if (step !== undefined) {
+      ev.preventDefault();
+      this._focusNode(order[(i + step + order.length) % order.length]);
+    }
+  }
+
+  _focusNode(name) {
+    for (const [n, node] of this.nodes) node.setAttribute('tabindex', n === name ? '0' : '-1');
+    this.nodes.get(name)?.focus();
+  }
+
+  selectNode(name) {
+    this.selected = name;
+    for (const [n, node] of this.nodes) {
+      node.classList.toggle('selected', n === name);
+      if (n === name) node.setAttribute('aria-pressed', 'true');
+      else node.removeAttribute('aria-pressed');
+    }
+    if (name && this.nodes.has(name)) {
+      for (const [n, node] of this.nodes) node.setAttribute('tabindex', n === name ? '0' : '-1');
+    }
+  }
+
+  fit() {
+    this.view = [...this.bounds];
+    this._setView();
+  }
+
+  zoom(factor, cx, cy) {
+    const [x, y, w, h] = this.view;
+    const px = cx ?? x + w / 2;
+    const py = cy ?? y + h / 2;
+    const f = Math.min(Math.max(factor, this.bounds[2] / 20 / w), (this.bounds[2] * 3) / w);
+    this.view = [px - (px - x) * f, py - (py - y) * f, w * f, h * f];
+    this._setView();
+  }
+
+  _setView() {
+    this.canvas?.setAttribute('viewBox', this.view.map((v) => v.toFixed(1)).join(' '));
+  }
+
+  /** Pointer drag pans, the wheel zooms about the pointer. */
+  _panZoom() {
+    const c = this.canvas;
+    const toView = (ev) => {
+      const r = c.getBoundingClientRect();
+      const [x, y, w, h] = this.view;
+      const s = Math.max(w / r.width, h / r.height); // 'meet': one scale, centred
+      return [x + (ev.clientX - r.left - (r.width - w / s) / 2) * s, y + (ev.clientY - r.top - (r.height - h / s) / 2) * s, s];
+    };
+    c.addEventListener('wheel', (ev) => {
+      ev.preventDefault();
+      const [px, py] = toView(ev);
+      this.zoom(ev.deltaY > 0 ? 1.15 : 1 / 1.15, px, py);
+    }, { passive: false });
+    let drag = null;
+    c.addEventListener('pointerdown', (ev) => {
+      if (ev.target.closest('.node')) return;
+      drag = { x: ev.clientX, y: ev.clientY, view: [...this.view], s: toView(ev)[2] };
+      c.setPointerCapture(ev.pointerId);
+    });
+    c.addEventListener('pointermove', (ev) => {
+      if (!drag) return;
+      this.view = [drag.view[0] - (ev.clientX - drag.x) * drag.s, drag.view[1] - (ev.clientY - drag.y) * drag.s,
+        drag.view[2], drag.view[3]];
+      this._setView();
+    });
+    const end = () => { drag = null; };
+    c.addEventListener('pointerup', end);
+    c.addEventListener('pointercancel', end);
   }
 
   _fillSelect(categories) {
@@ -197,35 +285,25 @@ export class GraphView {
   }
 
   applyToggles() {
-    if (!this.cy) return;
+    if (!this.canvas) return;
     const on = new Set(this._checkedKinds());
-    this.cy.batch(() => {
-      for (const kind of KINDS) {
-        if (on.has(kind) && !this.added.has(kind)) {
-          this.cy.add(this.groupEdges[kind]);
-          this.added.add(kind);
-        }
-        this.cy.edges(`.${kind}`).toggleClass('hidden', !on.has(kind));
-      }
-      this.cy.edges('.admin').toggleClass('hidden', !on.has('admin'));
-    });
-    const shown = this.cy.edges().filter((e) => !e.hasClass('hidden'));
-    const count = (sel) => shown.filter(sel).length;
-    const unseen = this.cy.nodes('.unseen').length;
-    const n = this.cy.nodes('.category').length;
+    for (const kind of [...KINDS, 'admin']) this.canvas.classList.toggle(`hide-${kind}`, !on.has(kind));
+    const shown = [...KINDS, 'admin'].filter((k) => on.has(k)).reduce((s, k) => s + this.counts[k], 0);
+    const n = this.nodes.size;
+    const unseen = this.categories.filter((c) => c.split === 'unseen').length;
+    const part = (k) => `${on.has(k) ? this.counts[k] : 0} ${KIND_LABEL[k] || k}`;
     const text = `${n} categories (${n - unseen} seen, ${unseen} unseen), grouped by shape group; `
-      + `${shown.length} links shown: ${count('.shape')} shape, ${count('.layout')} layout, `
-      + `${count('.grasp_type')} grasp type, ${count('.admin')} admin.`;
+      + `${shown} links shown: ${part('shape')}, ${part('layout')}, ${part('grasp_type')}, ${part('admin')}.`;
     this.summary.textContent = text;
-    this.box.setAttribute('aria-label', `Knowledge graph: ${text} Use the category list to open one.`);
-    this.box.dataset.edgesShown = String(shown.length);
+    this.box.setAttribute('aria-label', `Knowledge graph: ${text} Tab to the nodes (arrow keys move between them, `
+      + 'Enter opens one), or use the category list.');
+    this.box.dataset.edgesShown = String(shown);
   }
 
   /** Open a category's panel (parts, touch codes, groups, grasp type, pre-grasp picture, objects). */
   async openCategory(name) {
-    if (!this.cy) await this.load();
-    this.cy?.$('node:selected').unselect();
-    this.cy?.$id(name).select();
+    if (!this.loaded) await this.load();
+    this.selectNode(name);
     this.select.value = name;
     const panel = this.panel;
     panel.dataset.category = name;
@@ -287,7 +365,7 @@ export class GraphView {
   }
 
   closeCategory() {
-    this.cy?.$('node:selected').unselect();
+    this.selectNode(null);
     if (!this.panel.dataset.category) return;
     delete this.panel.dataset.category;
     delete this.panel.dataset.state;
