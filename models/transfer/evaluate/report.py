@@ -1,0 +1,279 @@
+"""``ccfg eval touch-codes``: every measurement, written to ``reports/touch_codes.json`` and ``.md``.
+
+The JSON holds ``rows`` (the twelve Table 1 rows), ``ablation2`` (``test_only``, ``random_links``), ``ycb``,
+``live_import``, ``bench`` and the training times, each mIoU a fraction 0-1, with the command, seed,
+machine and catalog fingerprint. The Markdown shows the same with the metric's definition next to the
+table, and states every goal of the issue as met or missed with its number.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from contextlib import AbstractContextManager
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from sqlalchemy.engine import Engine
+
+from ccfg.kg import store
+from ccfg.kg.progress import ProgressFn
+from ccfg.kg.store.db import session_scope
+from ccfg.models.transfer.evaluate import ycb as ycb_eval
+from ccfg.models.transfer.evaluate.bench import bench, machine
+from ccfg.models.transfer.evaluate.live_import import live_import
+from ccfg.models.transfer.evaluate.metrics import DEFINITION
+from ccfg.models.transfer.evaluate.table1 import ROWS, EvalOptions, evaluate_table1
+from ccfg.models.transfer.evaluate.testset import predict_rows
+from ccfg.models.transfer.predictor import TouchCodePredictor
+from ccfg.models.transfer.train.pipeline import TRAINING_SUMMARY, TRAINING_SUMMARY_TABLE1
+
+BarFactory = Callable[[str], AbstractContextManager[ProgressFn]]
+PAPER_SEEN = ("hammer", "pan", "gun", "mug")
+PAPER_UNSEEN = ("flashlight", "scratcher", "electric_teapot", "trigger_sprayer", "spatula", "paint_roller")
+FIGURE_CATALOG = ("hammer", "gun", "mug", "drill", "flashlight", "electric_teapot", "trigger_sprayer", "camera",
+                  "wine_glass")
+
+
+def _training(dirs: list[Path]) -> dict[str, Any]:
+    """The training summaries found: ``{"served": ..., "table1": ...}``."""
+    out: dict[str, Any] = {}
+    for d in dirs:
+        for name, what in ((TRAINING_SUMMARY, "served"), (TRAINING_SUMMARY_TABLE1, "table1")):
+            p = Path(d) / name
+            if p.is_file() and what not in out:
+                out[what] = json.loads(p.read_text())
+    return out
+
+
+def run_evaluation(engine: Engine, home: Path, opts: EvalOptions, bar: BarFactory, out_json: Path | None,
+                   out_md: Path | None, figure: Path | None, live_category: str = "auto", bench_runs: int = 20,
+                   command: str = "") -> dict[str, Any]:
+    """Measure everything (see the module docstring) and write the files that are given."""
+    t0 = time.perf_counter()
+    t1 = evaluate_table1(engine, home, opts, bar)
+    test, graph_of = t1.pop("_test"), t1.pop("_graph_of")
+    predictor = TouchCodePredictor(engine, home, opts.weights_dir)
+    if ycb_eval.available():
+        with bar("YCB scans"):
+            ycb = ycb_eval.evaluate_scans(predictor, opts.seed)
+    else:
+        ycb = {"avg": None, "per_object": {}, "note": "ccfg.kg.scans is not available here"}
+    scan_results = ycb.pop("_results", {})
+    row = t1["rows"]["PointNet++"]["per_category"]
+    if live_category == "auto":
+        unseen = [c for c, v in row.items() if c in {n.category for n in test.nodes if n.category_split != "seen"}]
+        counts = {c: sum(n.category == c for n in test.nodes) for c in unseen}
+        live_category = min((c for c in unseen if counts[c] >= 8), key=lambda c: row[c])
+    with bar(f"live import ({live_category})"):
+        live = live_import(engine, home, opts.weights_dir, live_category, seed=opts.seed)
+    keys = [n.key for n in test.nodes[:: max(1, len(test.nodes) // 10)]][:10]
+    with bar("bench"):
+        speed = bench(predictor, home, keys, runs=bench_runs, seed=opts.seed)
+    with session_scope(engine) as s:
+        fp = store.get_meta(s, "catalog_fingerprint")
+    report = {
+        "command": command, "seed": opts.seed, "machine": machine(), "catalog_fingerprint": fp,
+        "definition": DEFINITION, "rows": {r: t1["rows"].get(r) for r in ROWS}, "ablation2": t1["ablation2"],
+        "ycb": ycb, "live_import": live, "bench": speed,
+        "training": _training([opts.weights_dir, opts.variants_dir]),
+        "classifier_accuracy": t1["classifier_accuracy"], "decoder_check": t1["decoder_check"],
+        "autoencoder_oracle": t1["autoencoder_oracle"], "ensemble_graphs": t1["ensemble_graphs"],
+        "ensemble_pointnet2_groups": t1["ensemble_pointnet2_groups"], "missing_rows": t1["missing_rows"],
+        "test_objects": t1["test_objects"], "models": {"autoencoder": predictor.ae_ck.sha256,
+                                                       "gat": predictor.gat_ck.sha256,
+                                                       "classifier": predictor.cls_ck.sha256},
+        "seconds": time.perf_counter() - t0,
+    }
+    if out_json is not None:
+        Path(out_json).parent.mkdir(parents=True, exist_ok=True)
+        Path(out_json).write_text(json.dumps(report, indent=1, sort_keys=False) + "\n")
+    if out_md is not None:
+        Path(out_md).write_text(markdown(report))
+    if figure is not None:
+        with bar("figure"):
+            _figure(engine, home, predictor, test, graph_of, scan_results, figure)
+    return report
+
+
+def _figure(engine: Engine, home: Path, predictor: TouchCodePredictor, test: Any, graph_of: np.ndarray,
+            scans: dict[str, Any], out: Path) -> None:
+    from ccfg.kg.catalog.build import samples_path
+    from ccfg.kg.mesh.labelled import read_ply
+    from ccfg.kg.mesh.sampling import load_samples
+    from ccfg.kg.ontology import default_ontology
+    from ccfg.models.transfer.evaluate.figure import write_figure
+
+    onto = default_ontology()
+    rows = []
+    for cat in FIGURE_CATALOG:
+        idx = [i for i, n in enumerate(test.nodes) if n.category == cat]
+        if idx:
+            rows.append(idx[0])
+    with session_scope(engine) as s:
+        res = predict_rows(predictor, s, test, rows, "pointnet2", graph_of)
+        paths = dict(s.execute(_paths_query([test.nodes[i].key for i in rows])).all())
+    items = []
+    for i in rows:
+        n = test.nodes[i]
+        cat = onto.categories[n.category]
+        lm = read_ply(Path(home) / paths[n.key], cat.part_names)
+        pts = load_samples(samples_path(home, n.key))["xyz"]
+        split = "seen" if cat.seen else "unseen"
+        items.append((f"{n.key} ({split})", lm, [p.touch_code for p in cat.parts], pts, res[i][0], res[i][1]))
+    for name, (scan, _s, r) in scans.items():
+        items.append((f"YCB {name}", scan.mesh, scan.touch_codes, np.asarray(r.points_m), np.asarray(r.codes),
+                      _scan_miou(scan, r)))
+    write_figure(items, out)
+
+
+def _paths_query(keys: list[str]):
+    import sqlalchemy as sa
+
+    return sa.select(store.Object.key, store.Object.mesh_path).where(store.Object.key.in_(keys))
+
+
+def _scan_miou(scan: Any, r: Any) -> float:
+    from scipy.spatial import cKDTree
+
+    from ccfg.models.transfer.evaluate.metrics import object_miou
+
+    lm = scan.mesh
+    centroids = lm.mesh.vertices[lm.mesh.faces].mean(1)
+    _, face = cKDTree(centroids).query(np.asarray(r.points_m))
+    label = np.asarray(scan.touch_codes)[lm.face_part[face]]
+    return object_miou(label, np.asarray(r.codes))
+
+
+# ------------------------------------------------------------------------------------ markdown
+
+
+def _pct(x: float | None) -> str:
+    return "–" if x is None else f"{100 * x:.2f}"
+
+
+def goals(r: dict[str, Any]) -> list[tuple[str, str, bool | None]]:
+    """``(goal, measured, met)`` for every goal of the issue (``None``: not measured)."""
+    rows, ab = r["rows"], r["ablation2"]
+
+    def u(x: dict[str, Any] | None) -> float | None:
+        return None if x is None else x["unseen_avg"]
+
+    out: list[tuple[str, str, bool | None]] = []
+    pp = rows.get("PointNet++")
+    if pp:
+        out.append(("PointNet++ row seen >= 90 %", _pct(pp["seen_avg"]), pp["seen_avg"] >= 0.90))
+        out.append(("PointNet++ row unseen >= 75 %", _pct(pp["unseen_avg"]), pp["unseen_avg"] >= 0.75))
+    slg, no = rows.get("S+L+G"), rows.get("No")
+    if slg and no:
+        d = u(slg) - u(no)  # type: ignore[operator]
+        out.append(("S+L+G beats No by >= 15 points unseen", f"{100 * d:+.2f} points", d >= 0.15))
+    for k in ("test_only", "random_links"):
+        if slg and ab.get(k):
+            d = u(slg) - u(ab[k])  # type: ignore[operator]
+            out.append((f"Ablation II {k} >= 20 points below S+L+G unseen", f"{100 * d:.2f} points below", d >= 0.20))
+    y = r["ycb"].get("avg")
+    out.append(("YCB scans >= 70 %", _pct(y), None if y is None else y >= 0.70))
+    li = r["live_import"]
+    out.append((f"live import raises {li['category']}", f"{_pct(li['before'])} -> {_pct(li['after'])}",
+                li["after"] > li["before"]))
+    b = r["bench"]
+    out.append(("bench p50 <= 30 ms (2048 raw points)", f"{1000 * b['p50_s']:.1f} ms", b["p50_s"] <= 0.030))
+    tr = [v for v in r["training"].values() if "served_seconds" in v]
+    if tr:
+        s = tr[0]["served_seconds"]
+        out.append(("ccfg train (served) <= 30 min", f"{s / 60:.1f} min", s <= 1800))
+    return out
+
+
+def markdown(r: dict[str, Any]) -> str:
+    """The report page."""
+    rows = r["rows"]
+    lines = ["# Touch-code transfer: Table 1, ablations, real scans", "",
+             f"Command: `{r['command']}`  ", f"Seed: {r['seed']}  ",
+             f"Machine: {r['machine']['cpu']}, {r['machine']['cores']} cores, torch threads "
+             f"{r['machine']['torch_threads']}, load average {r['machine']['load_average_1_5_15']}  ",
+             f"Catalog: {json.dumps(r['catalog_fingerprint'])}  ",
+             f"Test objects: {r['test_objects']}; models: AE `{r['models']['autoencoder'][:12]}`, "
+             f"GAT `{r['models']['gat'][:12]}`, classifier `{r['models']['classifier'][:12]}`", "",
+             "**Metric.** " + r["definition"] + " Values are percentages.", "",
+             "## Goals", "", "| goal | measured | met |", "|---|---|---|"]
+    for g, m, ok in goals(r):
+        lines.append(f"| {g} | {m} | {'yes' if ok else ('not measured' if ok is None else '**no**')} |")
+    cols = list(PAPER_SEEN) + list(PAPER_UNSEEN)
+    lines += ["", "## Table 1", "",
+              "| row | " + " | ".join(cols[:4]) + " | seen avg | " + " | ".join(cols[4:]) + " | unseen avg |",
+              "|---" * (len(cols) + 3) + "|"]
+    for name in ROWS:
+        v = rows.get(name)
+        if v is None:
+            lines.append(f"| {name} | " + " | ".join(["–"] * (len(cols) + 2)) + " |")
+            continue
+        pc = v["per_category"]
+        cells = [_pct(pc.get(c)) for c in cols[:4]] + [f"**{_pct(v['seen_avg'])}**"]
+        cells += [_pct(pc.get(c)) for c in cols[4:]] + [f"**{_pct(v['unseen_avg'])}**"]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    lines += ["", "Rows No … S+L+G: a GAT trained and tested with that relation subset, groups from the ontology. "
+              "PointNet / PointNet++: the S+L+G model with groups predicted by that classifier. z_only: S+L+G "
+              "with the paper's node features (z only). ensemble: S+L+G averaged over "
+              f"{r['ensemble_graphs']} training graphs (with PointNet++ groups: seen "
+              f"{_pct(r['ensemble_pointnet2_groups']['seen_avg'])}, unseen "
+              f"{_pct(r['ensemble_pointnet2_groups']['unseen_avg'])}).", ""]
+    ab = r["ablation2"]
+    lines += ["## Ablation II", "", "| variant | seen avg | unseen avg |", "|---|---|---|"]
+    for k in ("test_only", "random_links"):
+        lines.append(f"| {k} | {_pct(ab[k]['seen_avg'])} | {_pct(ab[k]['unseen_avg'])} |")
+    lines += ["", "## Group classifiers (accuracy on test objects)", "",
+              "| classifier | split | shape | layout | grasp type |", "|---|---|---|---|---|"]
+    for name, d in r["classifier_accuracy"].items():
+        for split, acc in d.items():
+            lines.append(f"| {name} | {split} | " + " | ".join(_pct(acc[k]) for k in ("shape", "layout", "grasp_type"))
+                         + " |")
+    dc, oc = r["decoder_check"], r["autoencoder_oracle"]
+    lines += ["", "## Decoder check", "",
+              f"Auto-encoder with each object's own z' (the decoder's ceiling): seen {_pct(oc['seen_avg'])}, unseen "
+              f"{_pct(oc['unseen_avg'])}. Decoding every test object with the z' of an object of another category: "
+              f"mIoU {_pct(dc['swapped_z_prime_miou'])} vs {_pct(dc['own_z_prime_miou'])} with its own; "
+              f"{_pct(dc['points_changed_by_swap'])} % of points change code, so the decoder reads z'.", ""]
+    y = r["ycb"]
+    lines += ["## YCB scans", ""]
+    if y.get("avg") is None:
+        lines.append(y.get("note", "not measured"))
+    else:
+        lines += [f"Average mIoU {_pct(y['avg'])} over {len(y['per_object'])} labelled scans (PointNet++ groups).",
+                  "", "| scan | category | mIoU | predicted groups (shape / layout / grasp type) |",
+                  "|---|---|---|---|"]
+        for name, v in y["per_object"].items():
+            d = y["details"][name]
+            g = d["groups"]
+            lines.append(f"| {name} | {d['category']} | {_pct(v)} | {g['shape']} / {g['layout']} / {g['grasp_type']} |")
+    li = r["live_import"]
+    lines += ["", "## Live import", "",
+              f"{len(li['imported'])} labelled test objects of the unseen category `{li['category']}` imported as "
+              f"known objects into a scratch copy of the store (no retraining); mIoU on its other "
+              f"{li['evaluated']} test objects (PointNet++ groups): before {_pct(li['before'])}, after "
+              f"{_pct(li['after'])}.", ""]
+    b = r["bench"]
+    lines += ["## Speed", "",
+              f"`ccfg bench touch-code`: p50 {1000 * b['p50_s']:.1f} ms, p90 {1000 * b['p90_s']:.1f} ms for 2048 raw "
+              f"points (any order, mm, random pose); in sample order p50 {1000 * b['sample_order']['p50_s']:.1f} ms. "
+              "Stage medians (raw): " + ", ".join(f"{k} {1000 * v:.1f} ms" for k, v in
+                                                   b["raw_points"]["stages_p50_s"].items()) + ".", ""]
+    lines += ["## Training", ""]
+    for where, t in r["training"].items():
+        secs = ", ".join(f"{k} {v / 60:.1f} min" for k, v in t.get("seconds", {}).items())
+        lines.append(f"- `{where}`: {secs}; load average at the end {t.get('machine', {}).get('load_average_1_5_15')}")
+    lines += ["", "## Per category (all rows)", "",
+              "| category | split | " + " | ".join(ROWS) + " | test_only | random_links |",
+              "|---|---|" + "---|" * (len(ROWS) + 2)]
+    from ccfg.kg.ontology import default_ontology
+
+    onto = default_ontology()
+    cats = [c for c in onto.categories if any(rows[x] and c in rows[x]["per_category"] for x in ROWS if rows.get(x))]
+    for c in cats:
+        vals = [_pct(rows[x]["per_category"].get(c)) if rows.get(x) else "–" for x in ROWS]
+        vals += [_pct(ab[k]["per_category"].get(c)) for k in ("test_only", "random_links")]
+        lines.append(f"| {c} | {onto.categories[c].split} | " + " | ".join(vals) + " |")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,51 @@
+"""Touch codes of the real YCB scans, scored against their geometry-only part labels.
+
+The labels come from :mod:`ccfg.kg.scans` (reviewed cut rules per scan, never from a prediction). Each
+labelled scan is sampled (2048 area-uniform points in its own, arbitrary frame, metres) and predicted with
+the served model and PointNet++ groups exactly as ``ccfg touch-code`` predicts a mesh from elsewhere.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ccfg.kg.mesh.sampling import sample_surface
+from ccfg.models.transfer.evaluate.metrics import object_miou
+from ccfg.models.transfer.predictor import TouchCodePredictor
+
+
+def available() -> bool:
+    """Whether the labelled scans (``ccfg.kg.scans``) can be loaded here."""
+    try:
+        from ccfg.kg.scans import labelled_scans  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def evaluate_scans(predictor: TouchCodePredictor, seed: int = 0) -> dict[str, Any]:
+    """``{"avg", "per_object": {name: mIoU}, "details": {...}}`` over the labelled scans."""
+    from ccfg.kg.scans import labelled_scans
+
+    per, details, results = {}, {}, {}
+    for scan in labelled_scans():
+        s = sample_surface(scan.mesh, scan.touch_codes, n=2048, seed=seed)
+        r = predictor.predict(points=s["xyz"].astype(np.float64), normals=s["normal"].astype(np.float64),
+                              units="m", ordered=True, seed=seed)
+        v = object_miou(s["touch_code"].astype(np.int64), np.asarray(r.codes))
+        per[scan.name] = v
+        details[scan.name] = {"category": scan.category, "groups": {k: g.group for k, g in r.groups.items()},
+                              "true_groups": _true_groups(scan.category), "parts": len(r.parts)}
+        results[scan.name] = (scan, s, r)
+    return {"avg": float(np.mean(list(per.values()))) if per else None, "per_object": per, "details": details,
+            "_results": results}
+
+
+def _true_groups(category: str) -> dict[str, str]:
+    from ccfg.kg.graph.relations import KINDS
+    from ccfg.kg.ontology import default_ontology
+
+    c = default_ontology().categories[category]
+    return {k: c.group(k) for k in KINDS}

@@ -1,0 +1,117 @@
+"""The transfer GAT: known objects pass touch information to a query along relation edges.
+
+Nodes enter as ``[z, z' * known, known]`` (our default: known objects carry what we know of them, a
+query only its geometry ``z``), or as ``z`` alone (``node_features="z"``, the paper's variant). Two or
+three GATv2 layers (Brody et al. 2022) with the edge's relation kinds as edge features
+(:data:`ccfg.kg.graph.relations.EDGE_DIM`: shared shape/layout/grasp-type bits, admin link, self
+loop), each with a residual connection and layer norm, then a readout MLP on ``[h, z]`` gives ``z'``.
+
+Every layer is written bipartite (:meth:`TransferGAT.layer`: sources and targets apart) so inference
+can run the layers for new nodes only, over cached states of a graph's known nodes; on a whole graph
+it is the same function with sources = targets.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import torch
+from torch import nn
+from torch.nn import functional as F
+from torch_geometric.nn import GATv2Conv
+
+from ccfg.kg.graph.relations import EDGE_DIM, KINDS
+from ccfg.models.transfer.encoders.layers import mlp
+
+NODE_FEATURES = ("z+z'", "z")
+
+
+@dataclass(frozen=True)
+class GATConfig:
+    """Shape of the GAT and what it is trained for.
+
+    Attributes:
+        z_dim: size of z and z'.
+        hidden: node state size (``heads`` x ``hidden // heads``).
+        heads: attention heads.
+        layers: GATv2 layers.
+        kinds: enabled relation kinds (a Table 1 row).
+        node_features: ``"z+z'"`` (known nodes carry z') or ``"z"`` (the paper's nodes).
+    """
+
+    z_dim: int = 128
+    hidden: int = 128
+    heads: int = 4
+    layers: int = 2
+    kinds: tuple[str, ...] = field(default=KINDS)
+    node_features: str = "z+z'"
+
+    def __post_init__(self) -> None:
+        if self.node_features not in NODE_FEATURES:
+            raise ValueError(f"node_features must be one of {NODE_FEATURES}")
+        if self.hidden % self.heads:
+            raise ValueError("hidden must be a multiple of heads")
+
+    @property
+    def uses_known(self) -> bool:
+        return self.node_features == "z+z'"
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["kinds"] = list(self.kinds)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> GATConfig:
+        return cls(**{**d, "kinds": tuple(d["kinds"])})
+
+
+class TransferGAT(nn.Module):
+    """See the module docstring."""
+
+    def __init__(self, config: GATConfig = GATConfig()) -> None:
+        super().__init__()
+        c = self.config = config
+        in_dim = 2 * c.z_dim + 1 if c.uses_known else c.z_dim
+        self.inp = mlp((in_dim, c.hidden))
+        self.convs = nn.ModuleList(
+            GATv2Conv(c.hidden, c.hidden // c.heads, heads=c.heads, edge_dim=EDGE_DIM, add_self_loops=False)
+            for _ in range(c.layers)
+        )
+        self.norms = nn.ModuleList(nn.LayerNorm(c.hidden) for _ in range(c.layers))
+        self.out = mlp((c.hidden + c.z_dim, 256, c.z_dim), last_relu=False)
+
+    def node_input(self, z: torch.Tensor, z_prime: torch.Tensor | None, known: torch.Tensor) -> torch.Tensor:
+        """Layer-0 states (N, hidden) of nodes with ``z`` (N, z_dim), ``z'`` (N, z_dim) and ``known`` (N,)."""
+        if not self.config.uses_known:
+            return self.inp(z)
+        k = known.to(z.dtype).view(-1, 1)
+        zp = torch.zeros_like(z) if z_prime is None else z_prime
+        return self.inp(torch.cat([z, zp * k, k], -1))
+
+    def layer(self, i: int, x_src: torch.Tensor, x_dst: torch.Tensor, edge_index: torch.Tensor,
+              edge_attr: torch.Tensor, attention: bool = False
+              ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """Layer ``i`` for targets ``x_dst`` receiving from ``x_src`` along ``edge_index`` (2, E) (row 0 into
+        ``x_src``, row 1 into ``x_dst``); returns the new target states and, if asked, the attention (E, heads)."""
+        alpha = None
+        if attention:
+            out, (_, alpha) = self.convs[i]((x_src, x_dst), edge_index, edge_attr, return_attention_weights=True)
+        else:
+            out = self.convs[i]((x_src, x_dst), edge_index, edge_attr)
+        return self.norms[i](x_dst + F.elu(out)), alpha
+
+    def forward(self, x0: torch.Tensor, edge_index: torch.Tensor, edge_attr: torch.Tensor
+                ) -> tuple[torch.Tensor, list[torch.Tensor]]:
+        """All layers on one graph: ``(final states (N, hidden), [states before each layer])``."""
+        states = [x0]
+        h = x0
+        for i in range(self.config.layers):
+            h, _ = self.layer(i, h, h, edge_index, edge_attr)
+            states.append(h)
+        return h, states[:-1]
+
+    def readout(self, h: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+        """``z'`` (N, z_dim) from final states and the nodes' own ``z``."""
+        return self.out(torch.cat([h, z], -1))

@@ -1,0 +1,429 @@
+"""The touch-code predictor: an object nobody labelled in, per-point touch codes out.
+
+::
+
+    predictor = TouchCodePredictor.from_settings()
+    result = predictor.predict(points=xyz_mm, units="mm")        # or mesh=path / trimesh / LabelledMesh
+    result.parts, result.groups["grasp_type"], result.explanation
+
+Steps (each timed in ``result.timings``): normalise the points exactly as grasp synthesis does (PCA
+frame, centre, scale; :mod:`.geometry.normalise`), order them for the encoder (farthest-point centroids
+first unless ``ordered``), encode ``z`` and per-point features with the auto-encoder, predict the shape,
+layout and grasp-type groups with the PointNet++ classifier (or take given ones), attach the query to one
+training graph (or an ensemble of several) and to at most ``m_per_kind`` known objects per relation kind
+from the store, run the GAT for the query (:class:`~ccfg.models.transfer.engine.GraphEngine`), decode
+``z'`` at the query's own points, snap to the codebook of known codes, and split into parts.
+
+Known objects come from the store: their ``z``/``z'`` are cached per auto-encoder checkpoint
+(:mod:`.embeddings`), and when the knowledge-graph version changes (an import, a relabelling) the
+predictor re-reads them before the next prediction, so new knowledge is used without retraining.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import networkx as nx
+import numpy as np
+import torch
+from sqlalchemy.engine import Engine
+from sqlalchemy.orm import Session
+
+from ccfg.kg import store
+from ccfg.kg import touch_code as tc
+from ccfg.kg.errors import CcfgError
+from ccfg.kg.graph.assemble import build_graph
+from ccfg.kg.graph.attach import Neighbour, attach_to_graph, store_neighbours
+from ccfg.kg.graph.nodes import GraphNode, LinkSet, load_links, load_nodes
+from ccfg.kg.graph.relations import KINDS
+from ccfg.kg.mesh.labelled import LabelledMesh
+from ccfg.kg.ontology import default_ontology
+from ccfg.kg.store.db import session_scope
+from ccfg.models.transfer import checkpoint as ck
+from ccfg.models.transfer.autoencoder import TouchAutoEncoder
+from ccfg.models.transfer.classifiers import GroupClassifier, group_names
+from ccfg.models.transfer.codebook import Codebook, knn_graph, segment, smooth_decode
+from ccfg.models.transfer.embeddings import ensure_embeddings
+from ccfg.models.transfer.engine import Embeddings, GraphEngine, Query, QueryOutput
+from ccfg.models.transfer.gat import TransferGAT
+from ccfg.models.transfer.geometry.neighbours import S1, S2, PointIndex, build_index, fps_reorder, three_nn
+from ccfg.models.transfer.geometry.normalise import NormalisedCloud, normalise
+from ccfg.models.transfer.result import Contributor, Groups, Part, TouchCodeResult
+from ccfg.models.transfer.train.pipeline import SERVED
+
+#: Known objects drawn from the store per relation kind.
+DEFAULT_M = 8
+#: Most points the encoder reads (the rest get features by interpolation).
+ENCODER_POINTS = 2048
+MIN_POINTS = S1
+#: Contributors listed in an explanation.
+EXPLAIN_TOP = 8
+
+
+class PredictorError(CcfgError, ValueError):
+    """Bad input to the predictor."""
+
+
+@dataclass
+class QueryCloud:
+    """A query prepared for the models.
+
+    Attributes:
+        cloud: all N points, normalised, in the caller's order.
+        enc_rows: (M,) rows of the encoder's points, centroids first.
+        index: neighbour index of the encoder's points.
+        up: ``(up1, w1, up2, w2)`` (N, 3) interpolation of every point from the encoder's centroids.
+        knn: (N, k) nearest neighbours of every point.
+    """
+
+    cloud: NormalisedCloud
+    enc_rows: torch.Tensor
+    index: PointIndex
+    up: tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]
+    knn: np.ndarray
+
+
+def prepare_cloud(points: np.ndarray, normals: np.ndarray | None, units: str = "m", ordered: bool = False,
+                  seed: int = 0) -> QueryCloud:
+    """Normalise and index a query (see the module docstring); ``ordered``: points already in
+    farthest-point order (as the catalog's and :func:`~ccfg.kg.mesh.sampling.sample_surface`'s are)."""
+    pts = np.asarray(points, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise PredictorError(f"points must have shape (N, 3), got {pts.shape}")
+    if len(pts) < MIN_POINTS:
+        raise PredictorError(f"need at least {MIN_POINTS} points, got {len(pts)}")
+    if normals is not None and np.shape(normals) != pts.shape:
+        raise PredictorError(f"normals must have the points' shape {pts.shape}, got {np.shape(normals)}")
+    cloud = normalise(pts, normals, units)
+    xyz = torch.from_numpy(cloud.xyz)
+    n = len(pts)
+    if ordered:
+        rows = torch.arange(min(n, ENCODER_POINTS))
+    else:
+        sub = torch.arange(n) if n <= ENCODER_POINTS else torch.from_numpy(
+            np.sort(np.random.default_rng(seed).choice(n, ENCODER_POINTS, replace=False)))
+        rows = sub[fps_reorder(xyz[sub])]
+    index = build_index(xyz[rows])
+    if ordered and n == len(rows):
+        up = (index.up1, index.w1, index.up2, index.w2)
+    else:
+        enc = xyz[rows]
+        up1, w1 = three_nn(xyz, enc[:S1])
+        up2, w2 = three_nn(xyz, enc[:S2])
+        up = (up1, w1, up2, w2)
+    return QueryCloud(cloud, rows, index, up, knn_graph(cloud.xyz))
+
+
+def sample_mesh(mesh: LabelledMesh | object, n: int = 2048, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Area-uniform surface samples ``(points, normals)`` of a mesh (in its own frame and units), in
+    farthest-point order."""
+    import trimesh
+
+    from ccfg.kg.mesh.sampling import sample_surface
+
+    if isinstance(mesh, LabelledMesh):
+        lm = mesh
+    elif isinstance(mesh, trimesh.Trimesh):
+        lm = LabelledMesh(mesh, np.zeros(len(mesh.faces), dtype=np.int64), ["object"])
+    else:
+        raise PredictorError("mesh must be a LabelledMesh or a trimesh.Trimesh")
+    try:
+        s = sample_surface(lm, [0] * len(lm.part_names), n=n, seed=seed)
+    except ValueError as exc:
+        raise PredictorError(f"cannot sample the mesh: {exc}") from exc
+    return s["xyz"].astype(np.float64), s["normal"].astype(np.float64)
+
+
+def load_mesh(path: Path, n: int = 2048, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Sample a mesh file (PLY, OBJ, STL, OFF, GLB) in its own frame and units."""
+    import trimesh
+
+    from ccfg.kg.mesh.labelled import read_ply
+
+    path = Path(path)
+    if not path.is_file():
+        raise PredictorError(f"no such mesh file: {path}")
+    if path.suffix.lower() == ".ply":
+        mesh = read_ply(path).mesh
+    else:
+        try:
+            mesh = trimesh.load(path, force="mesh", process=False)
+        except Exception as exc:  # noqa: BLE001 - trimesh raises many types for bad files
+            raise PredictorError(f"{path.name}: cannot read mesh ({exc})") from exc
+    if len(mesh.faces) == 0:
+        raise PredictorError(f"{path.name}: the mesh has no faces")
+    return sample_mesh(mesh, n, seed)
+
+
+def logit(p: torch.Tensor) -> torch.Tensor:
+    p = p.clamp(1e-6, 1 - 1e-6)
+    return (p / (1 - p)).log()
+
+
+class TouchCodePredictor:
+    """See the module docstring.
+
+    Args:
+        engine: the store.
+        home: ``CCFG_HOME`` (sample and geometry caches).
+        weights_dir: folder of the served checkpoints (default: the committed ``models/weights``).
+        gat_path: another GAT checkpoint (a Table 1 variant) instead of the served one.
+        classifier: ``"pointnet2"`` (served) or ``"pointnet"``.
+        m_per_kind: known objects drawn from the store per relation kind.
+    """
+
+    def __init__(self, engine: Engine, home: Path, weights_dir: Path | None = None, gat_path: Path | None = None,
+                 classifier: str = "pointnet2", m_per_kind: int = DEFAULT_M) -> None:
+        from ccfg.models.weights import weight_path
+
+        wdir = Path(weights_dir) if weights_dir is not None else weight_path(SERVED["autoencoder"]).parent
+        self.engine, self.home, self.m_per_kind = engine, Path(home), m_per_kind
+        self.ae_ck = ck.load(wdir / SERVED["autoencoder"], "autoencoder")
+        self.gat_ck = ck.load(Path(gat_path) if gat_path else wdir / SERVED["gat"], "gat")
+        self.cls_ck = ck.load(wdir / SERVED[classifier], "classifier")
+        ae, gat, cls = ck.build(self.ae_ck), ck.build(self.gat_ck), ck.build(self.cls_ck)
+        assert isinstance(ae, TouchAutoEncoder) and isinstance(gat, TransferGAT) and isinstance(cls, GroupClassifier)
+        self.ae, self.gat, self.classifier = ae, gat, cls
+        want = self.gat_ck.extra.get("autoencoder_sha256")
+        if want and want != self.ae_ck.sha256:
+            raise ck.CheckpointError(f"{self.gat_ck.path} was trained on auto-encoder {want[:12]}…, "
+                                     f"not {self.ae_ck.sha256[:12]}…")
+        self.classifier_name = classifier
+        self.kinds: tuple[str, ...] = tuple(gat.config.kinds)
+        self._keys: list[str] = list(self.gat_ck.extra["graph_keys"])
+        self._sets: np.ndarray = self.gat_ck.extra["graphs"].numpy()
+        self._graphs: dict[int, nx.Graph] = {}
+        self._engines: dict[int, GraphEngine] = {}
+        self.embeddings: dict[int, tuple[torch.Tensor, torch.Tensor]] = {}
+        self.kg_version = -1
+        with session_scope(engine) as s:
+            self.refresh(s)
+
+    def use_gat(self, path: Path) -> None:
+        """Serve another GAT checkpoint (e.g. a Table 1 variant) trained on the same auto-encoder."""
+        c = ck.load(Path(path), "gat")
+        want = c.extra.get("autoencoder_sha256")
+        if want and want != self.ae_ck.sha256:
+            raise ck.CheckpointError(f"{path} was trained on another auto-encoder ({want[:12]}…)")
+        gat = ck.build(c)
+        assert isinstance(gat, TransferGAT)
+        self.gat_ck, self.gat, self.kinds = c, gat, tuple(gat.config.kinds)
+        self._keys, self._sets = list(c.extra["graph_keys"]), c.extra["graphs"].numpy()
+        self._graphs.clear()
+        self._engines.clear()
+        self.kg_version = -1
+        with session_scope(self.engine) as s:
+            self.refresh(s)
+
+    @classmethod
+    def from_settings(cls, **kwargs) -> TouchCodePredictor:
+        """A predictor on the configured store and ``CCFG_HOME``."""
+        from ccfg.kg.settings import get_settings
+        from ccfg.kg.store.db import make_engine
+
+        return cls(make_engine(), get_settings().home, **kwargs)
+
+    # ------------------------------------------------------------------------------ knowledge
+    @property
+    def n_graphs(self) -> int:
+        return len(self._sets)
+
+    def refresh(self, session: Session) -> None:
+        """(Re)read known objects, links, codebook and embeddings if the KG version changed."""
+        version = store.current_version(session)
+        if version == self.kg_version:
+            return
+        nodes = {n.key: n for n in load_nodes(session, split="train", keys=self._keys)}
+        self.graph_nodes: list[list[GraphNode]] = [[nodes[self._keys[i]] for i in row if self._keys[i] in nodes]
+                                                   for row in self._sets]
+        self.links: LinkSet = load_links(session)
+        self.codebook = Codebook.from_store(session)
+        known = list(nodes.values())
+        others = sorted(set(self.embeddings) - {n.object_id for n in known})
+        if others:  # store-drawn objects seen before: re-read too (a relabelled one is re-encoded)
+            known += load_nodes(session, split="train", ids=others)
+        emb = ensure_embeddings(session, self.home, self.ae, self.ae_ck.sha256, known)
+        for gone in set(self.embeddings) - set(emb):
+            del self.embeddings[gone]
+        changed = {i for i, v in emb.items() if i not in self.embeddings
+                   or not torch.equal(self.embeddings[i][1], v[1]) or not torch.equal(self.embeddings[i][0], v[0])}
+        self.embeddings.update(emb)
+        self._graphs.clear()
+        self._engines = {g: e for g, e in self._engines.items()
+                         if not changed & {n.object_id for n in self.graph_nodes[g]}}
+        self.kg_version = version
+
+    def graph(self, i: int) -> nx.Graph:
+        """Training graph ``i`` over the current store (built on first use)."""
+        if i not in self._graphs:
+            self._graphs[i] = build_graph(self.graph_nodes[i], self.kinds, self.links)
+        return self._graphs[i]
+
+    def engine_for(self, i: int) -> GraphEngine:
+        if not 0 <= i < self.n_graphs:
+            raise PredictorError(f"graph index must be in 0..{self.n_graphs - 1}, got {i}")
+        if i not in self._engines:
+            self._engines[i] = GraphEngine(self.gat, self.graph(i), self.embeddings)
+        return self._engines[i]
+
+    def neighbours(self, session: Session, graph: int, groups: Mapping[str, str | None], category: str | None = None,
+                   object_id: int | None = None, m: int | None = None) -> list[Neighbour]:
+        """The known objects a query with ``groups`` receives from: graph nodes and store draws."""
+        g = self.graph(graph)
+        nbs = attach_to_graph(g, groups, self.links, category, object_id)
+        extra = store_neighbours(session, groups, self.kinds, self.m_per_kind if m is None else m, exclude=set(g.nodes),
+                                 links=self.links, query_category=category, query_object_id=object_id, seed=graph)
+        return nbs + extra
+
+    def transfer(self, session: Session, graph: int, queries: Sequence[Query]) -> list[QueryOutput]:
+        """Run the GAT for ``queries`` attached to graph ``graph`` (embeddings of store draws ensured)."""
+        extra = {nb.node.object_id: nb.node for q in queries for nb in q.neighbours if not nb.in_graph}
+        missing = [n for i, n in extra.items() if i not in self.embeddings]
+        if missing:
+            self.embeddings.update(ensure_embeddings(session, self.home, self.ae, self.ae_ck.sha256, missing))
+        emb: Embeddings = self.embeddings
+        return self.engine_for(graph).run(queries, emb)
+
+    # ------------------------------------------------------------------------------ models
+    @torch.no_grad()
+    def encode(self, q: QueryCloud) -> tuple[torch.Tensor, torch.Tensor]:
+        """``z`` (z_dim,) and per-point features (N, point_dim) of a prepared query."""
+        c = q.cloud
+        xyz, nrm = torch.from_numpy(c.xyz), torch.from_numpy(c.normals)
+        size = torch.tensor([c.size_feature], dtype=torch.float32)
+        e = q.enc_rows
+        up = tuple(u.unsqueeze(0) for u in q.up)
+        z, feats = self.ae.encode_at(xyz[e][None], nrm[e][None], size, _batched(q.index), xyz[None], nrm[None],
+                                     up)  # type: ignore[arg-type]
+        return z[0], feats[0]
+
+    @torch.no_grad()
+    def classify(self, q: QueryCloud) -> dict[str, np.ndarray]:
+        """Group probabilities per kind of a prepared query."""
+        c = q.cloud
+        e = q.enc_rows
+        xyz, nrm = torch.from_numpy(c.xyz)[e][None], torch.from_numpy(c.normals)[e][None]
+        size = torch.tensor([c.size_feature], dtype=torch.float32)
+        probs = self.classifier.probabilities(xyz, nrm, size, _batched(q.index))
+        return {k: v[0].numpy() for k, v in probs.items()}
+
+    @torch.no_grad()
+    def decode(self, feats: torch.Tensor, z_primes: Sequence[torch.Tensor]) -> torch.Tensor:
+        """Bit logits (N, 16) at the query's points; several ``z'`` (an ensemble) average their probabilities."""
+        if len(z_primes) == 1:
+            return self.ae.decode(feats[None], z_primes[0][None])[0]
+        p = torch.stack([self.ae.decode(feats[None], zp[None])[0].sigmoid() for zp in z_primes]).mean(0)
+        return logit(p)
+
+    # ------------------------------------------------------------------------------ the API
+    def predict(self, points: np.ndarray | None = None, normals: np.ndarray | None = None, *,
+                mesh: LabelledMesh | Path | str | object | None = None, units: str = "m", ordered: bool = False,
+                groups: Mapping[str, str] | None = None, category: str | None = None,
+                graphs: Sequence[int] = (0,), object_id: int | None = None, seed: int = 0) -> TouchCodeResult:
+        """Predict the touch codes of one object.
+
+        Args:
+            points: (N, 3) in the caller's frame and ``units`` (or give ``mesh``).
+            normals: (N, 3) outward normals, or ``None`` (estimated).
+            mesh: a mesh file path, trimesh or LabelledMesh; 2048 surface points are sampled from it.
+            units: ``"m"`` or ``"mm"``.
+            ordered: the points are in farthest-point order (skips the ordering step).
+            groups: known ``{kind: group}`` (the others are predicted).
+            category: a known category (its groups are used; admin category links apply).
+            graphs: training graphs to attach to; several form an ensemble.
+            object_id: the stored object this is, if any (never its own neighbour).
+            seed: seeds mesh sampling and point subsampling.
+        """
+        t0 = time.perf_counter()
+        if mesh is not None:
+            points, normals = (load_mesh(Path(mesh), seed=seed) if isinstance(mesh, str | Path)
+                               else sample_mesh(mesh, seed=seed))
+            ordered = True
+        if points is None:
+            raise PredictorError("give points or a mesh")
+        if not graphs:
+            raise PredictorError("give at least one graph index")
+        q = prepare_cloud(points, normals, units, ordered, seed)
+        t1 = time.perf_counter()
+        z, feats = self.encode(q)
+        t2 = time.perf_counter()
+        chosen, group_info = self.resolve_groups(q, groups, category)
+        t3 = time.perf_counter()
+        with session_scope(self.engine) as s:
+            self.refresh(s)
+            per_graph = [self.neighbours(s, g, chosen, category, object_id) for g in graphs]
+            t4 = time.perf_counter()
+            outs = [self.transfer(s, g, [Query(z, nbs)])[0] for g, nbs in zip(graphs, per_graph)]
+        t5 = time.perf_counter()
+        logits = self.decode(feats, [o.z_prime for o in outs])
+        codes = smooth_decode(self.codebook, logits, q.knn)
+        codes, part, part_codes = segment(codes, q.knn)
+        t6 = time.perf_counter()
+        timings = {"normalise": t1 - t0, "encode": t2 - t1, "classify": t3 - t2, "attach": t4 - t3,
+                   "gat": t5 - t4, "decode": t6 - t5, "total": t6 - t0}
+        return self._result(q, codes, part, part_codes, chosen, group_info, outs, graphs, units, timings)
+
+    def resolve_groups(self, q: QueryCloud, groups: Mapping[str, str] | None, category: str | None
+                       ) -> tuple[dict[str, str], dict[str, Groups]]:
+        """The group per kind (given, from ``category``, or predicted) and what the classifier said."""
+        onto = default_ontology()
+        given: dict[str, str] = {}
+        if category is not None:
+            if category not in onto.categories:
+                raise PredictorError(f"unknown category {category!r}")
+            given = {k: onto.categories[category].group(k) for k in KINDS}
+        for k, v in (groups or {}).items():
+            if k not in KINDS or v not in group_names(k):
+                raise PredictorError(f"unknown {k} group {v!r}")
+            given[k] = v
+        probs = self.classify(q)
+        chosen, info = {}, {}
+        for k in KINDS:
+            names = group_names(k)
+            p = probs[k]
+            g = given.get(k, names[int(p.argmax())])
+            chosen[k] = g
+            info[k] = Groups(group=g, source="given" if k in given else self.classifier_name,
+                             probability=float(p[names.index(g)]),
+                             probabilities={n: float(x) for n, x in zip(names, p)})
+        return chosen, info
+
+    def _result(self, q: QueryCloud, codes: np.ndarray, part: np.ndarray, part_codes: np.ndarray,
+                groups: dict[str, str], info: dict[str, Groups], outs: list[QueryOutput], graphs: Sequence[int],
+                units: str, timings: dict[str, float]) -> TouchCodeResult:
+        c = q.cloud
+        pts_n = c.points_m()
+        pts = c.frame.to_original(pts_n)
+        nrm = c.normals.astype(np.float64) @ c.frame.rotation
+        parts = []
+        for pid, code in enumerate(part_codes):
+            m = part == pid
+            parts.append(Part(id=pid, code=int(code), code_text=tc.to_text(int(code)),
+                              hand_parts=tc.to_parts(int(code)), points=int(m.sum()),
+                              centroid_m=pts[m].mean(0).tolist(), centroid_normalised_m=pts_n[m].mean(0).tolist()))
+        agg: dict[int, tuple[Neighbour, float]] = {}
+        for o in outs:
+            for nb, w in o.attention:
+                prev = agg.get(nb.node.object_id)
+                agg[nb.node.object_id] = (nb, (prev[1] if prev else 0.0) + w / len(outs))
+        top = sorted(agg.values(), key=lambda t: -t[1])[:EXPLAIN_TOP]
+        explanation = [Contributor(key=nb.node.key, category=nb.node.category, relation_kinds=list(nb.kinds),
+                                   admin_link=nb.link, attention=w, in_training_graph=nb.in_graph) for nb, w in top]
+        return TouchCodeResult(
+            units=units, n_points=len(codes), points_m=pts.tolist(), normals=nrm.tolist(),
+            points_normalised_m=pts_n.tolist(), normals_normalised=c.normals.astype(np.float64).tolist(),
+            codes=[int(x) for x in codes], part_ids=[int(x) for x in part], parts=parts, groups=info,
+            grasp_type=groups["grasp_type"], explanation=explanation,
+            self_attention=float(np.mean([o.self_attention for o in outs])), frame=c.frame.to_json(),
+            timings=timings,
+            model={"autoencoder": self.ae_ck.sha256, "gat": self.gat_ck.sha256, "classifier": self.cls_ck.sha256},
+            graph={"kg_version": self.kg_version, "graphs": list(graphs), "relations": list(self.kinds),
+                   "neighbours": int(np.mean([len(o.attention) for o in outs])), "m_per_kind": self.m_per_kind},
+        )
+
+
+def _batched(index: PointIndex) -> PointIndex:
+    return PointIndex(*(getattr(index, k).unsqueeze(0) for k in ("sa1", "sa2", "up1", "up2", "w1", "w2")))

@@ -1,0 +1,200 @@
+"""Training of the transfer GAT on training graphs of known objects (seen categories only).
+
+Every step takes one training graph and creates the situation of a query: with ``z+z'`` nodes, a random
+share of nodes *and every node of a few randomly chosen categories* (category hold-out) lose their
+``z'`` and their outgoing edges (they only receive, as a query does), and the GAT must predict their
+``z'``. With the hold-out the network has to transfer along shared groups from other categories instead
+of copying from same-category neighbours. With ``z``-only nodes (the paper's variant) every node enters
+with ``z`` and a random share is supervised. The loss is the frozen decoder's binary cross-entropy on
+the hidden nodes' own points (from cached decoder point parts) plus an MSE to their true ``z'``.
+
+A query's groups are predicted at inference, and classifiers err, so a hidden node is attached like a
+query: its incoming edges are recomputed from its groups with each kind's group replaced by a wrong one
+with probability ``group_noise`` (the GAT learns to weigh agreeing relations over a single one).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import networkx as nx
+import numpy as np
+import torch
+from torch.nn import functional as F
+
+from ccfg.kg.graph.nodes import GraphNode, assert_seen_only
+from ccfg.kg.graph.relations import SELF_BIT, edge_vector
+from ccfg.kg.progress import ProgressFn
+from ccfg.models.transfer.autoencoder import TouchAutoEncoder
+from ccfg.models.transfer.classifiers import group_names
+from ccfg.models.transfer.engine import graph_tensors
+from ccfg.models.transfer.gat import GATConfig, TransferGAT
+
+
+@dataclass(frozen=True)
+class GATTrainConfig:
+    """GAT training settings."""
+
+    epochs: int = 8
+    lr: float = 1e-3
+    weight_decay: float = 1e-4
+    hidden_share: float = 0.15
+    holdout_categories: int = 3
+    group_noise: float = 0.2
+    supervised_share: float = 0.5
+    mse_weight: float = 0.5
+    z_noise: float = 0.05
+    seed: int = 0
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass
+class NodeTable:
+    """What GAT training needs of every training object, rows aligned with ``nodes``.
+
+    Attributes:
+        nodes: the objects.
+        z, z_prime: (n, z_dim).
+        prepared: (n, Q, H) the frozen decoder's point parts at Q points of each object.
+        bits: (n, Q, 16) the true bits there.
+    """
+
+    nodes: list[GraphNode]
+    z: torch.Tensor
+    z_prime: torch.Tensor
+    prepared: torch.Tensor
+    bits: torch.Tensor
+
+    def rows_of(self, ids: Sequence[int]) -> torch.Tensor:
+        pos = {n.object_id: i for i, n in enumerate(self.nodes)}
+        return torch.tensor([pos[i] for i in ids], dtype=torch.long)
+
+
+def train_gat(table: NodeTable, graphs: Sequence[nx.Graph], ae: TouchAutoEncoder, config: GATConfig,
+              cfg: GATTrainConfig = GATTrainConfig(), progress: ProgressFn | None = None
+              ) -> tuple[TransferGAT, dict[str, Any]]:
+    """Train a :class:`TransferGAT` for ``config.kinds`` on ``graphs`` (all their nodes in ``table``)."""
+    assert_seen_only(table.nodes, "GAT training data")
+    for g in graphs:
+        if tuple(g.graph["kinds"]) != tuple(config.kinds):
+            raise ValueError(f"graph kinds {g.graph['kinds']} differ from the GAT's {config.kinds}")
+    torch.manual_seed(cfg.seed)
+    gen = torch.Generator().manual_seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    gat = TransferGAT(config)
+    for p in ae.parameters():
+        p.requires_grad_(False)
+    tensors = [graph_tensors(g) for g in graphs]
+    rows = [table.rows_of(t.ids) for t in tensors]
+    cats = [np.array([g.nodes[i]["node"].category for i in t.ids]) for g, t in zip(graphs, tensors)]
+    vocab = {k: {name: j for j, name in enumerate(group_names(k))} for k in config.kinds}
+    group_ids = [torch.tensor([[vocab[k][g.nodes[i]["node"].groups[k]] for k in config.kinds] for i in t.ids],
+                              dtype=torch.long).view(len(t.ids), len(config.kinds)) for g, t in zip(graphs, tensors)]
+    sizes = torch.tensor([len(vocab[k]) for k in config.kinds], dtype=torch.long)
+    edge_table = torch.tensor([edge_vector([k for b, k in enumerate(config.kinds) if m >> b & 1])
+                               for m in range(1 << len(config.kinds))], dtype=torch.float32)
+    opt = torch.optim.AdamW(gat.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    total = cfg.epochs * len(graphs)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=cfg.lr, total_steps=total, pct_start=0.1)
+    z_std = float(table.z.std())
+    losses: list[float] = []
+    t0 = time.perf_counter()
+    step = 0
+    gat.train()
+    for epoch in range(cfg.epochs):
+        run = 0.0
+        for gi in torch.randperm(len(graphs), generator=gen).tolist():
+            t, r = tensors[gi], rows[gi]
+            n = len(r)
+            z = table.z[r] + torch.randn(n, table.z.shape[1], generator=gen) * cfg.z_noise * z_std
+            zp = table.z_prime[r]
+            ei, ea = t.edge_index, t.edge_attr
+            if config.uses_known:
+                hidden = torch.rand(n, generator=gen) < cfg.hidden_share
+                present = np.unique(cats[gi])
+                held = rng.choice(present, size=min(cfg.holdout_categories, len(present)), replace=False)
+                hidden |= torch.from_numpy(np.isin(cats[gi], held))
+                ei, ea = attach_hidden(ei, ea, hidden, group_ids[gi], sizes, cfg.group_noise, edge_table, gen)
+                known, loss_rows = (~hidden).float(), hidden
+            else:
+                known = torch.zeros(n)
+                loss_rows = torch.rand(n, generator=gen) < cfg.supervised_share
+            if not bool(loss_rows.any()):
+                continue
+            h, _ = gat(gat.node_input(z, zp, known), ei, ea)
+            zhat = gat.readout(h[loss_rows], z[loss_rows])
+            lr_rows = r[loss_rows]
+            logits = ae.decode_prepared(table.prepared[lr_rows], zhat)
+            loss = F.binary_cross_entropy_with_logits(logits, table.bits[lr_rows])
+            loss = loss + cfg.mse_weight * F.mse_loss(zhat, zp[loss_rows])
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            sched.step()
+            run += float(loss.detach())
+            step += 1
+            if progress:
+                progress(step, total, f"epoch {epoch + 1} loss {run / max(1, step - epoch * len(graphs)):.4f}")
+        losses.append(run / len(graphs))
+    gat.eval()
+    return gat, {"loss_per_epoch": losses, "seconds": time.perf_counter() - t0, "graphs": len(graphs),
+                 "nodes_per_graph": int(np.mean([len(t.ids) for t in tensors])),
+                 "edges_per_graph": int(np.mean([t.edge_index.shape[1] for t in tensors]))}
+
+
+def attach_hidden(edge_index: torch.Tensor, edge_attr: torch.Tensor, hidden: torch.Tensor, groups: torch.Tensor,
+                  sizes: torch.Tensor, noise: float, table: torch.Tensor, gen: torch.Generator
+                  ) -> tuple[torch.Tensor, torch.Tensor]:
+    """The graph's edges with every hidden node turned into a query: it sends nothing, and receives from
+    the known nodes sharing its groups, each kind's group replaced by a wrong one with probability ``noise``.
+
+    Args:
+        edge_index, edge_attr: the graph's edges (both ways, self loops included).
+        hidden: (n,) bool.
+        groups: (n, n_kinds) group index per enabled kind.
+        sizes: (n_kinds,) groups per kind.
+        noise: probability of a wrong group per hidden node and kind.
+        table: (2 ** n_kinds, EDGE_DIM) edge features by shared-kind bit mask.
+        gen: random generator.
+    """
+    is_self = edge_attr[:, SELF_BIT] > 0
+    keep = is_self | (~hidden[edge_index[0]] & ~hidden[edge_index[1]])
+    ei, ea = edge_index[:, keep], edge_attr[keep]
+    h = torch.nonzero(hidden).flatten()
+    if not len(h) or groups.shape[1] == 0:
+        return ei, ea
+    g = groups[h].clone()
+    flip = torch.rand(g.shape, generator=gen) < noise
+    shift = 1 + (torch.rand(g.shape, generator=gen) * (sizes - 1).clamp_min(1)).long()
+    g = torch.where(flip & (sizes > 1), (g + shift) % sizes, g)
+    bits = torch.zeros(len(h), len(hidden), dtype=torch.long)
+    for k in range(groups.shape[1]):
+        bits |= (g[:, k : k + 1] == groups[:, k].unsqueeze(0)).long() << k
+    bits[:, hidden] = 0  # hidden nodes never send
+    dst, src = torch.nonzero(bits, as_tuple=True)
+    new_ei = torch.stack([src, h[dst]])
+    return torch.cat([ei, new_ei], 1), torch.cat([ea, table[bits[dst, src]]])
+
+
+@torch.no_grad()
+def build_node_table(ae: TouchAutoEncoder, data: Any, z: torch.Tensor, z_prime: torch.Tensor, points: int = 256,
+                     seed: int = 0, chunk: int = 32) -> NodeTable:
+    """The :class:`NodeTable` of ``data`` (an :class:`~ccfg.models.transfer.data.ObjectBatch`) with its
+    encoded ``z``/``z'``: the frozen decoder's point parts at ``points`` random points of each object."""
+    from ccfg.models.transfer.data import code_bits
+
+    gen = torch.Generator().manual_seed(seed)
+    n_pts = data.xyz.shape[1]
+    prepared, bits = [], []
+    for s in range(0, len(data), chunk):
+        rows = torch.arange(s, min(s + chunk, len(data)))
+        query = torch.stack([torch.randperm(n_pts, generator=gen)[:points] for _ in rows])
+        _, feats = ae.encode_geometry(data.xyz[rows], data.normals[rows], data.size[rows], data.index.rows(rows), query)
+        prepared.append(ae.prepare_points(feats))
+        bits.append(code_bits(data.codes[rows.view(-1, 1), query]))
+    return NodeTable(list(data.nodes), z, z_prime, torch.cat(prepared), torch.cat(bits))

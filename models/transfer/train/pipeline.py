@@ -1,0 +1,224 @@
+"""``ccfg train``: everything the touch-code service serves, and the other Table 1 variants.
+
+Stages, each timed: load the training objects (catalog ``train`` split; seen categories asserted),
+train the auto-encoder, cache every known object's ``z``/``z'`` in the store, train the PointNet++ and
+PointNet group classifiers, then the S+L+G GAT with ``z+z'`` nodes (served). ``table1=True`` adds the
+GATs of the other rows (No, S, L, G, S+L, S+G, L+G with ``z+z'`` nodes, and S+L+G with the paper's
+``z``-only nodes). Served checkpoints go to ``out_dir`` (``models/weights`` ships them), the variants to
+``variants_dir``; all are registered in the store's checkpoint registry with the catalog fingerprint.
+``quick=True`` trains a small version for CI (a few objects per category, few epochs, small graphs).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from contextlib import AbstractContextManager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from sqlalchemy.engine import Engine
+
+from ccfg.kg import store
+from ccfg.kg.graph.assemble import GraphSpec, build_graph, draw_graphs
+from ccfg.kg.graph.nodes import GraphNode, assert_seen_only, load_links, load_nodes
+from ccfg.kg.graph.relations import parse_relations
+from ccfg.kg.progress import ProgressFn
+from ccfg.kg.store.db import session_scope
+from ccfg.models.transfer import checkpoint as ck
+from ccfg.models.transfer.autoencoder import AEConfig, TouchAutoEncoder
+from ccfg.models.transfer.classifiers import ClassifierConfig
+from ccfg.models.transfer.codebook import Codebook
+from ccfg.models.transfer.data import load_batch
+from ccfg.models.transfer.embeddings import ensure_embeddings
+from ccfg.models.transfer.gat import GATConfig
+from ccfg.models.transfer.train.ae import AETrainConfig, train_autoencoder
+from ccfg.models.transfer.train.classifiers import ClassifierTrainConfig, train_classifier
+from ccfg.models.transfer.train.gat import GATTrainConfig, build_node_table, train_gat
+
+#: Files of the served checkpoints.
+SERVED = {"autoencoder": "touch_ae.pt", "gat": "touch_gat.pt", "pointnet2": "touch_cls_pointnet2.pt",
+          "pointnet": "touch_cls_pointnet.pt"}
+#: Table 1 GAT variants: row name -> (relation subset, node features). ``S+L+G`` is the served GAT.
+VARIANTS: dict[str, tuple[str, str]] = {
+    "No": ("No", "z+z'"), "S": ("S", "z+z'"), "L": ("L", "z+z'"), "G": ("G", "z+z'"), "S+L": ("S+L", "z+z'"),
+    "S+G": ("S+G", "z+z'"), "L+G": ("L+G", "z+z'"), "S+L+G": ("S+L+G", "z+z'"), "z_only": ("S+L+G", "z"),
+}
+#: Registry names.
+REGISTRY_PREFIX = "touch_code."
+#: Training-time summaries written beside the checkpoints.
+TRAINING_SUMMARY = "touch_training.json"
+TRAINING_SUMMARY_TABLE1 = "touch_training_table1.json"
+
+BarFactory = Callable[[str], AbstractContextManager[ProgressFn]]
+
+
+def variant_file(row: str) -> str:
+    """Checkpoint file of a Table 1 GAT variant (``S+L+G`` is the served :data:`SERVED` ``gat``)."""
+    if row == "S+L+G":
+        return SERVED["gat"]
+    return "touch_gat_" + row.replace("+", "").replace("z_only", "zonly").lower() + ".pt"
+
+
+@dataclass
+class TrainOptions:
+    """What ``ccfg train`` does (see the module docstring)."""
+
+    out_dir: Path
+    variants_dir: Path
+    quick: bool = False
+    table1: bool = False
+    seed: int = 0
+    command: str = ""
+    threads: int = 1
+    ae: AETrainConfig = field(default_factory=AETrainConfig)
+    classifier: ClassifierTrainConfig = field(default_factory=ClassifierTrainConfig)
+    gat: GATTrainConfig = field(default_factory=GATTrainConfig)
+    graphs: GraphSpec = field(default_factory=GraphSpec)
+    quick_per_category: int = 4
+
+    def effective(self) -> TrainOptions:
+        """The options with ``quick`` applied (few epochs, small graphs)."""
+        if not self.quick:
+            return self
+        return TrainOptions(
+            self.out_dir, self.variants_dir, True, self.table1, self.seed, self.command, self.threads,
+            AETrainConfig(epochs=2, batch=8, decode_points=128, seed=self.seed),
+            ClassifierTrainConfig(epochs=2, batch=16, seed=self.seed),
+            GATTrainConfig(epochs=2, seed=self.seed), GraphSpec(n_graphs=4, n_nodes=60, seed=self.seed),
+            self.quick_per_category)
+    # (kept explicit rather than dataclasses.replace so the quick settings read in one place)
+
+
+def training_nodes(engine: Engine, quick_per_category: int | None = None) -> list[GraphNode]:
+    """The catalog training objects (seen categories, asserted), optionally the first few per category."""
+    with session_scope(engine) as s:
+        nodes = load_nodes(s, split="train", sources=["catalog"])
+    if quick_per_category:
+        per: dict[str, int] = {}
+        keep = []
+        for n in nodes:
+            if per.get(n.category, 0) < quick_per_category:
+                per[n.category] = per.get(n.category, 0) + 1
+                keep.append(n)
+        nodes = keep
+    assert_seen_only(nodes, "touch-code training data")
+    if not nodes:
+        raise ck.CheckpointError("no catalog training objects in the store: run `ccfg catalog build` first")
+    return nodes
+
+
+def _fingerprint(engine: Engine) -> str | None:
+    with session_scope(engine) as s:
+        fp = store.get_meta(s, "catalog_fingerprint")
+    return fp.get("sha256") if isinstance(fp, dict) else None
+
+
+def _register(engine: Engine, name: str, c: ck.Checkpoint) -> None:
+    with session_scope(engine) as s:
+        ck.register(s, REGISTRY_PREFIX + name, c)
+
+
+def _machine() -> dict[str, Any]:
+    from ccfg.models.transfer.evaluate.bench import machine
+
+    return machine()
+
+
+def _write_summary(path: Path, summary: dict[str, Any]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(summary, indent=2, sort_keys=True, default=str) + "\n")
+
+
+def train_all(engine: Engine, home: Path, options: TrainOptions, bar: BarFactory) -> dict[str, Any]:
+    """Run the stages (see the module docstring); returns ``{"seconds": {stage: s}, "files": {...}, ...}``.
+
+    Without ``table1``: the served models. With ``table1``: only the other Table 1 GATs, on the served
+    auto-encoder in ``out_dir`` and the served GAT's training graphs (so every row shares them).
+    """
+    o = options.effective()
+    torch.set_num_threads(max(1, o.threads))  # on a shared 2-core CPU a second thread mostly waits
+    seconds: dict[str, float] = {}
+    files: dict[str, str] = {}
+    metrics: dict[str, Any] = {}
+    fp = _fingerprint(engine)
+    t = time.perf_counter()
+    nodes = training_nodes(engine, o.quick_per_category if o.quick else None)
+    with session_scope(engine) as s, bar("objects") as p:
+        data = load_batch(s, home, nodes, progress=p)
+        codebook = Codebook.from_store(s)
+        links = load_links(s)
+    seconds["load"] = time.perf_counter() - t
+    common = {"seed": o.seed, "quick": o.quick, "training_objects": len(nodes)}
+
+    t = time.perf_counter()
+    if o.table1:
+        ae_ck = ck.load(o.out_dir / SERVED["autoencoder"], "autoencoder")
+        ae = ck.build(ae_ck)
+        assert isinstance(ae, TouchAutoEncoder)
+        served = ck.load(o.out_dir / SERVED["gat"], "gat")
+        by_key = {n.key: n for n in nodes}
+        keys = served.extra["graph_keys"]
+        node_sets = [[by_key[keys[i]] for i in row if keys[i] in by_key] for row in served.extra["graphs"].tolist()]
+    else:
+        with bar("auto-encoder") as p:
+            ae, m = train_autoencoder(data, codebook.codes, o.ae, AEConfig(), p)
+        ae_ck = ck.save(o.out_dir / SERVED["autoencoder"], "autoencoder", ae.config.to_dict(), ae, m | common, fp,
+                        {"train": o.ae.to_dict()}, o.command)
+        _register(engine, "autoencoder", ae_ck)
+        files["autoencoder"] = str(ae_ck.path)
+        seconds["autoencoder"] = time.perf_counter() - t
+        node_sets = draw_graphs(nodes, o.graphs)
+
+    t = time.perf_counter()
+    with session_scope(engine) as s, bar("embeddings") as p:
+        emb = ensure_embeddings(s, home, ae, ae_ck.sha256, nodes, progress=p)
+    z = torch.stack([emb[n.object_id][0] for n in nodes])
+    zp = torch.stack([emb[n.object_id][1] for n in nodes])
+    table = build_node_table(ae, data, z, zp, seed=o.seed)
+    seconds["embeddings"] = time.perf_counter() - t
+
+    if not o.table1:
+        for backbone in ("pointnet2", "pointnet"):
+            t = time.perf_counter()
+            with bar(f"classifier {backbone}") as p:
+                init = ae.backbone.state_dict() if backbone == "pointnet2" else None
+                cls, m = train_classifier(data, ClassifierConfig(backbone=backbone), o.classifier, p, init)
+            c = ck.save(o.out_dir / SERVED[backbone], "classifier", cls.config.to_dict(), cls, m | common, fp,
+                        {"train": o.classifier.to_dict()}, o.command)
+            _register(engine, f"classifier.{backbone}", c)
+            files[backbone] = str(c.path)
+            seconds[f"classifier_{backbone}"] = time.perf_counter() - t
+
+    rows = [r for r in VARIANTS if r != "S+L+G"] if o.table1 else ["S+L+G"]
+    key_list = sorted({n.key for ns in node_sets for n in ns})
+    pos = {k: i for i, k in enumerate(key_list)}
+    graph_index = torch.tensor(np.array([[pos[n.key] for n in ns] for ns in node_sets]), dtype=torch.int32)
+    for row in rows:
+        t = time.perf_counter()
+        rel, feats = VARIANTS[row]
+        kinds = parse_relations(rel)
+        graphs = [build_graph(ns, kinds, links) for ns in node_sets]
+        config = GATConfig(z_dim=ae.config.z_dim, kinds=kinds, node_features=feats)
+        with bar(f"GAT {row}") as p:
+            gat, m = train_gat(table, graphs, ae, config, o.gat, p)
+        extra = {"train": o.gat.to_dict(), "row": row, "autoencoder_sha256": ae_ck.sha256,
+                 "graph_keys": key_list, "graphs": graph_index}
+        where = o.variants_dir if o.table1 else o.out_dir
+        c = ck.save(where / variant_file(row), "gat", config.to_dict(), gat, m | common, fp, extra, o.command)
+        _register(engine, f"gat.{row}", c)
+        files[f"gat {row}"] = str(c.path)
+        seconds[f"gat {row}"] = time.perf_counter() - t
+        metrics[row] = m
+    summary = {"seconds": seconds, "total_seconds": sum(seconds.values()), "files": files,
+               "catalog_fingerprint": fp, "quick": o.quick, "table1": o.table1, "command": o.command,
+               "threads": o.threads, "machine": _machine()}
+    if not o.table1:
+        summary["served_seconds"] = summary["total_seconds"]
+    _write_summary((o.variants_dir if o.table1 else o.out_dir) / (TRAINING_SUMMARY_TABLE1 if o.table1
+                                                                    else TRAINING_SUMMARY), summary)
+    return summary | {"metrics": metrics}

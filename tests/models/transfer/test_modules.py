@@ -1,0 +1,135 @@
+import numpy as np
+import pytest
+import torch
+
+from ccfg.kg.graph.assemble import build_graph
+from ccfg.kg.graph.attach import Neighbour, attach_to_graph
+from ccfg.kg.graph.nodes import GraphNode
+from ccfg.kg.graph.relations import EDGE_DIM, KINDS, edge_vector
+from ccfg.kg.ontology import default_ontology
+from ccfg.models.transfer.autoencoder import AEConfig, TouchAutoEncoder
+from ccfg.models.transfer.classifiers import ClassifierConfig, GroupClassifier, group_names
+from ccfg.models.transfer.engine import GraphEngine, Query, graph_tensors
+from ccfg.models.transfer.gat import GATConfig, TransferGAT
+from ccfg.models.transfer.geometry.neighbours import PointIndex, build_index, fps_reorder
+from ccfg.models.transfer.geometry.normalise import normalise
+
+ONTO = default_ontology()
+
+
+def _batch(b=2, n=400):
+    rng = np.random.default_rng(0)
+    xs, ns, idx = [], [], []
+    for i in range(b):
+        c = normalise(rng.normal(size=(n, 3)) * [0.02, 0.03, 0.1 + 0.02 * i], None, "m")
+        order = fps_reorder(torch.from_numpy(c.xyz))
+        x, nn_ = torch.from_numpy(c.xyz)[order], torch.from_numpy(c.normals)[order]
+        xs.append(x)
+        ns.append(nn_)
+        idx.append(build_index(x))
+    return torch.stack(xs), torch.stack(ns), torch.zeros(b), PointIndex.stack(idx)
+
+
+def test_autoencoder_shapes_and_split_decoder():
+    torch.manual_seed(0)
+    ae = TouchAutoEncoder(AEConfig(z_dim=32, code_points=100)).eval()
+    xyz, nrm, size, index = _batch()
+    z, feats = ae.encode_geometry(xyz, nrm, size, index)
+    assert z.shape == (2, 32) and feats.shape == (2, 400, ae.config.point_dim)
+    query = torch.tensor([[0, 5, 7], [1, 2, 3]])
+    z_q, f_q = ae.encode_geometry(xyz, nrm, size, index, query)
+    assert torch.allclose(z_q, z) and torch.allclose(f_q[1], feats[1, [1, 2, 3]], atol=1e-6)
+    zp = ae.encode_codes(feats[:, :100], torch.randint(0, 2, (2, 100, 16)).float())
+    assert zp.shape == (2, 32)
+    logits = ae.decode(feats, zp)
+    assert logits.shape == (2, 400, 16)
+    assert torch.allclose(ae.decode_prepared(ae.prepare_points(feats), zp), logits)
+
+
+def test_classifier_heads_on_both_backbones():
+    xyz, nrm, size, index = _batch()
+    for backbone in ("pointnet", "pointnet2"):
+        out = GroupClassifier(ClassifierConfig(backbone=backbone)).eval()(xyz, nrm, size, index)
+        assert {k: v.shape for k, v in out.items()} == {k: (2, len(group_names(k))) for k in KINDS}
+    assert [len(group_names(k)) for k in KINDS] == [12, 17, 9]
+
+
+def _node(i, category):
+    c = ONTO.categories[category]
+    return GraphNode(i, f"{category}/{i:04d}", category, c.split, {k: c.group(k) for k in KINDS})
+
+
+@pytest.mark.parametrize("node_features", ["z+z'", "z"])
+def test_engine_equals_a_forward_pass_over_the_graph_with_the_query_attached(node_features):
+    torch.manual_seed(1)
+    cats = ["hammer", "axe", "electric_shaver", "microphone", "mug"]
+    nodes = [_node(10 * j + i, c) for j, c in enumerate(cats) for i in range(3)]
+    extra = _node(99, "electric_shaver")  # a known object drawn from the store, not in the graph
+    emb = {n.object_id: (torch.randn(16), torch.randn(16)) for n in nodes + [extra]}
+    gat = TransferGAT(GATConfig(z_dim=16, hidden=32, heads=4, layers=2, node_features=node_features)).eval()
+    g = build_graph(nodes, KINDS)
+    groups = {k: ONTO.categories["flashlight"].group(k) for k in KINDS}
+    nbs = attach_to_graph(g, groups) + [Neighbour(extra, ("layout", "grasp_type"), False, False)]
+    zq = torch.randn(16)
+    out = GraphEngine(gat, g, emb).run([Query(zq, nbs)], emb)[0]
+
+    # the same by hand: graph + extra + query, the extra and the query receive only
+    t = graph_tensors(g)
+    n = len(t.ids)
+    src, dst, attr = t.edge_index[0].tolist(), t.edge_index[1].tolist(), t.edge_attr.tolist()
+    for nb in attach_to_graph(g, extra.groups, query_object_id=extra.object_id):
+        src.append(t.row[nb.node.object_id]); dst.append(n); attr.append(edge_vector(nb.kinds, nb.link))  # noqa: E702
+    for nb in nbs:
+        s = t.row[nb.node.object_id] if nb.in_graph else n
+        src.append(s); dst.append(n + 1); attr.append(edge_vector(nb.kinds, nb.link))  # noqa: E702
+    for d in (n, n + 1):
+        src.append(d); dst.append(d); attr.append(edge_vector((), self_loop=True))  # noqa: E702
+    z = torch.stack([emb[i][0] for i in t.ids] + [emb[99][0], zq])
+    zp = torch.stack([emb[i][1] for i in t.ids] + [emb[99][1], torch.zeros(16)])
+    known = torch.tensor([1.0] * (n + 1) + [0.0])
+    h, _ = gat(gat.node_input(z, zp, known), torch.tensor([src, dst]), torch.tensor(attr).view(-1, EDGE_DIM))
+    assert torch.allclose(out.z_prime, gat.readout(h[-1:], zq[None])[0], atol=1e-5)
+    assert len(out.attention) == len(nbs) and abs(sum(w for _, w in out.attention) + out.self_attention - 1) < 1e-4
+
+
+def test_graph_tensors_from_arrays_equal_those_from_edges():
+    from ccfg.kg.graph.nodes import LinkSet
+
+    nodes = [_node(10 * j + i, c) for j, c in enumerate(["hammer", "pen", "mug", "electric_shaver"]) for i in range(2)]
+    links = LinkSet()
+    links.add_objects(0, 10, "layout")
+    g = build_graph(nodes, ("shape", "layout"), links)
+    fast = graph_tensors(g)
+    g.graph.pop("pairs")
+    slow = graph_tensors(g)
+
+    def edges(t):
+        return sorted(zip(t.edge_index[0].tolist(), t.edge_index[1].tolist(), map(tuple, t.edge_attr.tolist())))
+
+    assert edges(fast) == edges(slow)
+    assert (0, 1, (1.0, 1.0, 0.0, 0.0, 0.0)) in edges(fast)  # two hammers: shape + layout (grasp type disabled)
+
+
+def test_hidden_nodes_become_queries_in_gat_training():
+    from ccfg.models.transfer.train.gat import attach_hidden
+
+    nodes = [_node(10 * j + i, c) for j, c in enumerate(["hammer", "axe", "mug", "pen"]) for i in range(3)]
+    g = build_graph(nodes, KINDS)
+    t = graph_tensors(g)
+    groups = torch.tensor([[group_names(k).index(g.nodes[i]["node"].groups[k]) for k in KINDS] for i in t.ids])
+    sizes = torch.tensor([len(group_names(k)) for k in KINDS])
+    table = torch.tensor([edge_vector([k for b, k in enumerate(KINDS) if m >> b & 1]) for m in range(8)])
+    hidden = torch.zeros(len(t.ids), dtype=torch.bool)
+    hidden[[0, 7]] = True
+    gen = torch.Generator().manual_seed(0)
+    ei, ea = attach_hidden(t.edge_index, t.edge_attr, hidden, groups, sizes, 0.0, table, gen)
+
+    def edges(index, attr):
+        return sorted(zip(index[0].tolist(), index[1].tolist(), map(tuple, attr.tolist())))
+
+    original = [e for e in edges(t.edge_index, t.edge_attr) if not hidden[e[0]] or e[0] == e[1]]
+    assert edges(ei, ea) == original  # without noise: the same edges, minus those hidden nodes sent
+    ei, ea = attach_hidden(t.edge_index, t.edge_attr, hidden, groups, sizes, 1.0, table, gen)
+    into_hammer = {(s, tuple(a)) for s, d, a in edges(ei, ea) if d == 0 and s != 0}
+    assert all(not hidden[s] for s, _ in into_hammer)
+    assert all(a[:3] != (1.0, 1.0, 1.0) for _, a in into_hammer)  # every group is wrong now

@@ -1,0 +1,130 @@
+"""The predictor on the tiny store: well-formed answers in the caller's frame, explanations naming real
+neighbours, objects imported later joining the graph, relabelled neighbours changing the prediction."""
+
+import json
+
+import numpy as np
+import pytest
+import sqlalchemy as sa
+
+from ccfg.kg import store
+from ccfg.kg import touch_code as tc
+from ccfg.kg.catalog.build import samples_path
+from ccfg.kg.catalog.io import export_dir, import_dir
+from ccfg.kg.graph.relations import KINDS
+from ccfg.kg.mesh.sampling import load_samples
+from ccfg.kg.ontology import default_ontology
+from ccfg.kg.store import db
+from ccfg.models.transfer.classifiers import group_names
+from ccfg.models.transfer.predictor import PredictorError, TouchCodePredictor
+from ccfg.models.transfer.result import TouchCodeResult
+
+
+@pytest.fixture(scope="module")
+def predictor(tiny, tiny_weights):
+    engine, home = tiny
+    return TouchCodePredictor(engine, home, tiny_weights[0])
+
+
+def _rotation(seed):
+    q, r = np.linalg.qr(np.random.default_rng(seed).normal(size=(3, 3)))
+    q = q * np.sign(np.diag(r))
+    return q if np.linalg.det(q) > 0 else -q
+
+
+def _sample(home, key):
+    return load_samples(samples_path(home, key))
+
+
+def test_result_is_well_formed_and_in_the_callers_frame(tiny, predictor):
+    _, home = tiny
+    s = _sample(home, "flashlight/0000")
+    rot = _rotation(0)
+    pts = (s["xyz"] @ rot.T + [0.1, 0.2, 0.3]) * 1000.0  # another frame, millimetres, shuffled order
+    order = np.random.default_rng(1).permutation(len(pts))
+    r = predictor.predict(points=pts[order], normals=(s["normal"] @ rot.T)[order], units="mm")
+    assert r.n_points == len(pts) == len(r.codes) == len(r.part_ids)
+    assert np.allclose(np.asarray(r.points_m), pts[order] / 1000.0, atol=1e-6)
+    assert set(r.codes) <= set(predictor.codebook.codes.tolist())
+    assert sum(p.points for p in r.parts) == r.n_points
+    for p in r.parts:
+        ids = np.asarray(r.part_ids) == p.id
+        assert (np.asarray(r.codes)[ids] == p.code).all() and p.code_text == tc.to_text(p.code)
+    for k in KINDS:
+        g = r.groups[k]
+        assert g.source == "pointnet2" and g.group in group_names(k)
+        assert sum(g.probabilities.values()) == pytest.approx(1, abs=1e-4)
+    assert r.grasp_type == r.groups["grasp_type"].group
+    frame = r.object_frame()
+    assert np.allclose(frame.to_normalised(pts[order]), np.asarray(r.points_normalised_m), atol=1e-6)
+    points, normals, codes, fr = r.synthesis_inputs()
+    assert np.allclose(points, pts[order]) and fr.scale == 1e-3 and len(codes) == len(normals)
+    assert set(r.timings) >= {"normalise", "encode", "classify", "attach", "gat", "decode", "total"}
+    back = TouchCodeResult.model_validate_json(r.to_json())
+    assert back == r and "codes" not in json.loads(r.to_json(points=False))
+
+
+def test_same_object_in_any_frame_gets_the_same_codes(tiny, predictor):
+    _, home = tiny
+    s = _sample(home, "mug/0003")
+    a = predictor.predict(points=s["xyz"], normals=s["normal"], ordered=True, groups=None)
+    rot = _rotation(2)
+    b = predictor.predict(points=s["xyz"] @ rot.T, normals=s["normal"] @ rot.T, ordered=True)
+    assert np.mean(np.asarray(a.codes) == np.asarray(b.codes)) > 0.9
+
+
+def test_explanation_names_real_known_neighbours(tiny, predictor):
+    engine, home = tiny
+    s = _sample(home, "mallet/0000")
+    r = predictor.predict(points=s["xyz"], normals=s["normal"], ordered=True, category="mallet")
+    assert r.explanation and all(g.source == "given" for g in r.groups.values())
+    with db.session_scope(engine) as sess:
+        known = dict(sess.execute(sa.select(store.Object.key, store.Object.split)).all())
+    onto = default_ontology()
+    mallet = onto.categories["mallet"]
+    for c in r.explanation:
+        assert known[c.key] == "train"
+        cat = onto.categories[c.category]
+        assert c.relation_kinds == [k for k in KINDS if cat.group(k) == mallet.group(k)] != []
+    # hammer and axe share all three kinds with mallet, the microphone its shape only
+    assert {c.category for c in r.explanation if c.relation_kinds == list(KINDS)} <= {"hammer", "axe"}
+    assert [c.attention for c in r.explanation] == sorted((c.attention for c in r.explanation), reverse=True)
+
+
+def test_bad_input_is_a_user_error(predictor):
+    with pytest.raises(PredictorError, match="at least"):
+        predictor.predict(points=np.zeros((10, 3)))
+    with pytest.raises(PredictorError, match="shape"):
+        predictor.predict(points=np.zeros((500, 2)))
+    with pytest.raises(PredictorError, match="unknown category"):
+        predictor.predict(points=np.random.default_rng(0).normal(size=(500, 3)) * 0.05, category="spaceship")
+
+
+def test_an_imported_object_joins_the_graph_and_relabelling_changes_the_prediction(tiny, tiny_weights, tmp_path):
+    engine, home = tiny
+    predictor = TouchCodePredictor(engine, home, tiny_weights[0])
+    s = _sample(home, "flashlight/0001")
+    query = {"points": s["xyz"], "normals": s["normal"], "ordered": True, "category": "flashlight"}
+    before = predictor.predict(**query)
+    assert not any(c.category == "flashlight" for c in before.explanation)
+    # a labelled flashlight arrives (as `ccfg catalog import` stores it): known at once, no retraining
+    export_dir(engine, home, tmp_path / "export", keys=["flashlight/0000"])
+    (key,) = import_dir(engine, home, tmp_path / "export", split="train", source="import")
+    after = predictor.predict(**query)
+    assert after.graph["kg_version"] > before.graph["kg_version"]
+    mine = [c for c in after.explanation if c.key == key]
+    assert mine and not mine[0].in_training_graph and mine[0].relation_kinds == list(KINDS)
+    with db.session_scope(engine) as sess:
+        oid = sess.scalar(sa.select(store.Object.id).where(store.Object.key == key))
+        assert sess.scalar(sa.select(sa.func.count()).select_from(store.ObjectEmbedding)
+                           .where(store.ObjectEmbedding.object_id == oid)) == 1
+    # relabel the imported neighbour: every part gets the palm-only code
+    z_before = predictor.embeddings[oid][1].clone()
+    with db.session_scope(engine) as sess:
+        for part in sess.scalars(sa.select(store.ObjectPart).where(store.ObjectPart.object_id == oid)):
+            part.touch_code = tc.from_parts(["palm"])
+        store.bump_version(sess, f"relabel {key}")
+    relabelled = predictor.predict(**query)
+    assert not np.allclose(predictor.embeddings[oid][1].numpy(), z_before.numpy())
+    assert relabelled.codes != after.codes or relabelled.explanation != after.explanation
+    assert tc.from_parts(["palm"]) in predictor.codebook.codes.tolist()
