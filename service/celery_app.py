@@ -71,7 +71,15 @@ def make_celery(settings: Settings) -> Celery:
     return app
 
 
-def _heartbeat(settings: Settings, hostname: str, stop: threading.Event) -> None:
+def restore_unacked(app: Celery) -> None:
+    """Put back on their queue the tasks a lost worker took and never acknowledged, once they are older than
+    the visibility time-out (kombu's own periodic restore runs in the event loop, which the solo pool does
+    not use, so without this a killed worker's task would wait for a worker's clean shutdown)."""
+    with app.connection_for_write() as conn:
+        conn.default_channel.qos.restore_visible(num=100, interval=1)
+
+
+def _heartbeat(settings: Settings, hostname: str, stop: threading.Event, app: Celery | None = None) -> None:
     import redis
 
     client = redis.Redis.from_url(settings.redis_url, socket_timeout=2)
@@ -80,6 +88,8 @@ def _heartbeat(settings: Settings, hostname: str, stop: threading.Event) -> None
         try:
             status = context(settings).status() | {"hostname": hostname}
             client.set(key, json.dumps(status), ex=HEARTBEAT_TTL_S)
+            if app is not None:
+                restore_unacked(app)
         except Exception as exc:  # noqa: BLE001 - Redis away for a moment: try again
             log.warning("heartbeat failed: %s", exc)
         stop.wait(HEARTBEAT_S)
@@ -94,9 +104,9 @@ def run_worker(settings: Settings, loglevel: str = "INFO") -> None:
     hostname = f"ccfg-{socket.gethostname()}-{threading.get_native_id()}"
     context(settings)  # models loaded before the first task is taken
     stop = threading.Event()
-    beat = threading.Thread(target=_heartbeat, args=(settings, hostname, stop), daemon=True)
-    beat.start()
     app = make_celery(settings)
+    beat = threading.Thread(target=_heartbeat, args=(settings, hostname, stop, app), daemon=True)
+    beat.start()
     try:
         app.worker_main(["worker", "--pool=solo", "--concurrency=1", f"--loglevel={loglevel}",
                          "-Q", settings.queue_name, "-n", f"{hostname}@%h", "--without-gossip", "--without-mingle",

@@ -12,7 +12,7 @@ from sqlalchemy.orm import Session
 
 from ccfg.kg.ontology import Ontology
 from ccfg.kg.settings import Settings
-from ccfg.kg.store.db import session_scope
+from ccfg.kg.store.db import session_factory
 from ccfg.service.problems import Problem
 
 
@@ -25,7 +25,13 @@ def get_engine(request: Request) -> Engine:
 
 
 def get_session(engine: Annotated[Engine, Depends(get_engine)]) -> Iterator[Session]:
-    with session_scope(engine) as session:
+    """A read-only session for the request (routes write through their own ``session_scope``).
+
+    Nothing is committed when the request ends: a commit there runs after the answer was sent, and a store
+    that died in between would make it fail where no problem document can be sent any more (the client saw
+    a reset connection). Closing rolls back, and a dead connection is discarded without an error.
+    """
+    with session_factory(engine)() as session:
         yield session
 
 

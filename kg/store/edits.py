@@ -171,9 +171,12 @@ def sweep_orphan_files(engine: Engine, home: Path, min_age_s: float = 600.0,
         return []
     now = time.time()
     found: dict[str, Path] = {}
-    for path in meshes.glob("*/*.ply"):
-        if path.stem.split("-", 1)[0] in sources and now - path.stat().st_mtime >= min_age_s:
-            found[f"{path.parent.name}/{path.stem}"] = path
+    samples = catalog_dir(home) / "samples"
+    candidates = [*meshes.glob("*/*.ply"), *meshes.glob("*/*.tmp"), *samples.glob("*/*.npz")]
+    for path in candidates:
+        stem = path.name.split(".", 1)[0]  # upload-<sha12>, of .ply, .tmp, .npz or .tmp.npz
+        if stem.split("-", 1)[0] in sources and now - path.stat().st_mtime >= min_age_s:
+            found[f"{path.parent.name}/{stem}"] = path
     if not found:
         return []
     with engine.connect() as conn:
@@ -188,7 +191,8 @@ def remove_object_files(home: Path, key: str) -> None:
     """Delete the mesh and sample files of ``key`` (missing ones are fine)."""
     from ccfg.kg.catalog.build import catalog_dir, samples_path
 
-    for path in (catalog_dir(home) / "meshes" / f"{key}.ply", samples_path(home, key)):
+    mesh, samples = catalog_dir(home) / "meshes" / f"{key}.ply", samples_path(home, key)
+    for path in (mesh, mesh.with_suffix(".tmp"), samples, samples.with_name(samples.stem + ".tmp.npz")):
         Path(path).unlink(missing_ok=True)
 
 
