@@ -9,7 +9,6 @@ The edge's ``kinds`` are the enabled kinds they share or were linked by; ``link`
 
 from __future__ import annotations
 
-import itertools
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
@@ -53,36 +52,46 @@ def group_index(nodes: Iterable[GraphNode], kinds: Sequence[str] = KINDS) -> Gro
 def build_graph(nodes: Sequence[GraphNode], kinds: Sequence[str], links: LinkSet | None = None) -> nx.Graph:
     """The graph over ``nodes`` for relation ``kinds`` (node key: object id; attribute ``node``).
 
-    ``graph.graph`` holds ``kinds`` and the :func:`group_index` of its nodes.
+    ``graph.graph`` holds ``kinds`` and the :func:`group_index` of its nodes. Shared groups are compared
+    for all pairs at once (one boolean matrix per kind), so a 360-node graph takes milliseconds.
     """
     kinds = tuple(k for k in KINDS if k in set(kinds))
     g = nx.Graph(kinds=kinds)
-    by_id = {n.object_id: n for n in nodes}
     g.add_nodes_from((n.object_id, {"node": n}) for n in nodes)
-    shared: dict[tuple[int, int], set[str]] = {}
-    index = group_index(nodes, kinds)
-    for kind in kinds:
-        for members in index[kind].values():
-            for a, b in itertools.combinations(sorted(members), 2):
-                shared.setdefault((a, b), set()).add(kind)
-    linked: dict[tuple[int, int], set[str]] = {}
-    if links is not None:
-        for (a, b), ks in links.objects.items():
-            if a in by_id and b in by_id and ks & set(kinds):
-                linked[(a, b)] = ks & set(kinds)
-        if links.categories:
-            by_cat: dict[str, list[int]] = {}
-            for n in nodes:
-                by_cat.setdefault(n.category, []).append(n.object_id)
-            for (ca, cb), ks in links.categories.items():
-                ks = ks & set(kinds)
-                if not ks:
-                    continue
-                for a in by_cat.get(ca, []):
-                    for b in by_cat.get(cb, []):
-                        linked.setdefault((min(a, b), max(a, b)), set()).update(ks)
-    for pair in set(shared) | set(linked):
-        g.add_edge(*pair, kinds=tuple(k for k in kinds if k in shared.get(pair, set()) | linked.get(pair, set())),
-                   link=pair in linked)
-    g.graph["index"] = index
+    g.graph["index"] = group_index(nodes, kinds)
+    n = len(nodes)
+    if n < 2:
+        return g
+    ids = np.array([x.object_id for x in nodes])
+    bits = np.zeros((n, n), dtype=np.int64)
+    for b, k in enumerate(kinds):
+        _, group = np.unique([x.groups[k] for x in nodes], return_inverse=True)
+        bits |= (group[:, None] == group[None, :]).astype(np.int64) << b
+    link = np.zeros((n, n), dtype=bool)
+    if links is not None and (links.objects or links.categories):
+        row = {oid: i for i, oid in enumerate(ids.tolist())}
+        bit_of = {k: 1 << b for b, k in enumerate(kinds)}
+        for (a, c), ks in links.objects.items():
+            kb = sum(bit_of[k] for k in ks if k in bit_of)
+            if a in row and c in row and kb:
+                i, j = row[a], row[c]
+                bits[i, j] |= kb
+                bits[j, i] |= kb
+                link[i, j] = link[j, i] = True
+        cats = np.array([x.category for x in nodes])
+        for (ca, cb), ks in links.categories.items():
+            kb = sum(bit_of[k] for k in ks if k in bit_of)
+            if not kb:
+                continue
+            pair = (cats[:, None] == ca) & (cats[None, :] == cb)
+            pair |= pair.T
+            bits[pair] |= kb
+            link |= pair
+    iu, ju = np.triu_indices(n, 1)
+    keep = (bits[iu, ju] > 0) | link[iu, ju]
+    names = {m: tuple(k for b, k in enumerate(kinds) if m >> b & 1) for m in range(1 << len(kinds))}
+    #: the same edges as arrays (object ids, shared-kind bit masks over ``kinds``, link flags), for tensors
+    g.graph["pairs"] = (ids[iu[keep]], ids[ju[keep]], bits[iu[keep], ju[keep]], link[iu[keep], ju[keep]])
+    g.add_edges_from((int(ids[i]), int(ids[j]), {"kinds": names[int(bits[i, j])], "link": bool(link[i, j])})
+                     for i, j in zip(iu[keep], ju[keep]))
     return g
