@@ -69,9 +69,17 @@ def save(path: Path, kind: str, config: dict[str, Any], model: nn.Module, metric
     tmp.replace(path)
     sha = file_sha256(path)
     side = {k: v for k, v in payload.items() if k not in ("state_dict", "extra")}
-    side |= {"sha256": sha, "file": path.name, "extra_keys": sorted((extra or {}).keys())}
+    side |= {"sha256": sha, "checkpoint": path.name, "extra_keys": sorted((extra or {}).keys())}
     sidecar_path(path).write_text(json.dumps(side, indent=2, sort_keys=True) + "\n")
     return Checkpoint(kind, config, state, metrics, catalog_fingerprint, extra or {}, command, sha, path)
+
+
+def annotate_sidecar(path: Path, key: str, value: Any) -> None:
+    """Add ``key: value`` to the sidecar of checkpoint ``path`` (the checkpoint itself is unchanged)."""
+    side = sidecar_path(path)
+    data = json.loads(side.read_text())
+    data[key] = value
+    side.write_text(json.dumps(data, indent=2, sort_keys=True, default=str) + "\n")
 
 
 def load(path: Path, kind: str | None = None) -> Checkpoint:

@@ -200,7 +200,16 @@ class TouchCodePredictor:
         self.embeddings: dict[int, tuple[torch.Tensor, torch.Tensor]] = {}
         self.kg_version = -1
         with session_scope(engine) as s:
+            self.register(s)
             self.refresh(s)
+
+    def register(self, session: Session) -> None:
+        """Record the served checkpoints in the store's checkpoint registry (idempotent)."""
+        from ccfg.models.transfer.train.pipeline import REGISTRY_PREFIX
+
+        for name, c in (("autoencoder", self.ae_ck), ("gat." + self.gat_ck.extra.get("row", "S+L+G"), self.gat_ck),
+                        (f"classifier.{self.classifier_name}", self.cls_ck)):
+            ck.register(session, REGISTRY_PREFIX + name, c)
 
     def use_gat(self, path: Path) -> None:
         """Serve another GAT checkpoint (e.g. a Table 1 variant) trained on the same auto-encoder."""

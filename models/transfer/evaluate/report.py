@@ -21,6 +21,7 @@ from sqlalchemy.engine import Engine
 from ccfg.kg import store
 from ccfg.kg.progress import ProgressFn
 from ccfg.kg.store.db import session_scope
+from ccfg.models.transfer.checkpoint import sidecar_path
 from ccfg.models.transfer.evaluate import ycb as ycb_eval
 from ccfg.models.transfer.evaluate.bench import bench, machine
 from ccfg.models.transfer.evaluate.live_import import live_import
@@ -28,7 +29,7 @@ from ccfg.models.transfer.evaluate.metrics import DEFINITION
 from ccfg.models.transfer.evaluate.table1 import ROWS, EvalOptions, evaluate_table1
 from ccfg.models.transfer.evaluate.testset import predict_rows
 from ccfg.models.transfer.predictor import TouchCodePredictor
-from ccfg.models.transfer.train.pipeline import TRAINING_SUMMARY, TRAINING_SUMMARY_TABLE1
+from ccfg.models.transfer.train.pipeline import SERVED, TRAINING_KEY, TRAINING_SUMMARY_TABLE1
 
 BarFactory = Callable[[str], AbstractContextManager[ProgressFn]]
 PAPER_SEEN = ("hammer", "pan", "gun", "mug")
@@ -37,14 +38,15 @@ FIGURE_CATALOG = ("hammer", "gun", "mug", "drill", "flashlight", "electric_teapo
                   "wine_glass")
 
 
-def _training(dirs: list[Path]) -> dict[str, Any]:
+def _training(weights_dir: Path, variants_dir: Path) -> dict[str, Any]:
     """The training summaries found: ``{"served": ..., "table1": ...}``."""
     out: dict[str, Any] = {}
-    for d in dirs:
-        for name, what in ((TRAINING_SUMMARY, "served"), (TRAINING_SUMMARY_TABLE1, "table1")):
-            p = Path(d) / name
-            if p.is_file() and what not in out:
-                out[what] = json.loads(p.read_text())
+    side = sidecar_path(Path(weights_dir) / SERVED["autoencoder"])
+    if side.is_file() and TRAINING_KEY in (data := json.loads(side.read_text())):
+        out["served"] = data[TRAINING_KEY]
+    p = Path(variants_dir) / TRAINING_SUMMARY_TABLE1
+    if p.is_file():
+        out["table1"] = json.loads(p.read_text())
     return out
 
 
@@ -78,7 +80,7 @@ def run_evaluation(engine: Engine, home: Path, opts: EvalOptions, bar: BarFactor
         "command": command, "seed": opts.seed, "machine": machine(), "catalog_fingerprint": fp,
         "definition": DEFINITION, "rows": {r: t1["rows"].get(r) for r in ROWS}, "ablation2": t1["ablation2"],
         "ycb": ycb, "live_import": live, "bench": speed,
-        "training": _training([opts.weights_dir, opts.variants_dir]),
+        "training": _training(opts.weights_dir, opts.variants_dir),
         "classifier_accuracy": t1["classifier_accuracy"], "decoder_check": t1["decoder_check"],
         "autoencoder_oracle": t1["autoencoder_oracle"], "ensemble_graphs": t1["ensemble_graphs"],
         "ensemble_pointnet2_groups": t1["ensemble_pointnet2_groups"], "missing_rows": t1["missing_rows"],

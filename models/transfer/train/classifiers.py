@@ -21,7 +21,7 @@ from ccfg.models.transfer.train.augment import augmented
 class ClassifierTrainConfig:
     """Classifier training settings."""
 
-    epochs: int = 20
+    epochs: int = 12
     batch: int = 32
     lr: float = 2e-3
     weight_decay: float = 1e-4

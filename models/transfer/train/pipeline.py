@@ -50,8 +50,9 @@ VARIANTS: dict[str, tuple[str, str]] = {
 }
 #: Registry names.
 REGISTRY_PREFIX = "touch_code."
-#: Training-time summaries written beside the checkpoints.
-TRAINING_SUMMARY = "touch_training.json"
+#: Where the training-time summaries go: the served run's into the auto-encoder's sidecar (key
+#: :data:`TRAINING_KEY`), the Table 1 run's into this file beside the variants.
+TRAINING_KEY = "training"
 TRAINING_SUMMARY_TABLE1 = "touch_training_table1.json"
 
 BarFactory = Callable[[str], AbstractContextManager[ProgressFn]]
@@ -217,8 +218,9 @@ def train_all(engine: Engine, home: Path, options: TrainOptions, bar: BarFactory
     summary = {"seconds": seconds, "total_seconds": sum(seconds.values()), "files": files,
                "catalog_fingerprint": fp, "quick": o.quick, "table1": o.table1, "command": o.command,
                "threads": o.threads, "machine": _machine()}
-    if not o.table1:
+    if o.table1:
+        _write_summary(o.variants_dir / TRAINING_SUMMARY_TABLE1, summary)
+    else:
         summary["served_seconds"] = summary["total_seconds"]
-    _write_summary((o.variants_dir if o.table1 else o.out_dir) / (TRAINING_SUMMARY_TABLE1 if o.table1
-                                                                    else TRAINING_SUMMARY), summary)
+        ck.annotate_sidecar(o.out_dir / SERVED["autoencoder"], TRAINING_KEY, summary)
     return summary | {"metrics": metrics}
