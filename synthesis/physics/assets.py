@@ -4,10 +4,11 @@
   keyed by the sha256 of the MJCF files and of the writer's source, so a change of either makes a new
   one; the gymnasium-robotics ``LICENSE.md`` is written beside it;
 * an object's convex decomposition (:func:`convex_decomposition`): pybullet's V-HACD on the mesh, each
-  piece then *tightened* to the mesh (:func:`tighten`: the hull of the mesh's own surface points that
-  lie in the piece, which removes V-HACD's voxel inflation of up to a few millimetres where the surface
-  is convex), keyed by the sha256 of its vertices and faces and of :data:`VHACD_PARAMS`. The same convex
-  pieces are the object's collision shapes in pybullet and in MuJoCo.
+  piece then *tightened* to the mesh (the hull of the mesh's own surface points that lie in the piece,
+  which removes V-HACD's voxel inflation of up to a few millimetres where the surface is convex) and
+  pieces the object fills poorly split (:func:`refine`: handle loops, the gap under a trigger), keyed by
+  the sha256 of the mesh's vertices and faces, :data:`VHACD_PARAMS` and :func:`refine_params`. The same
+  convex pieces are the object's collision shapes in pybullet and in MuJoCo.
 
 Writes go to a temporary folder renamed into place, so concurrent processes never see half a file.
 Units: metres, in the mesh's own frame.
@@ -35,6 +36,12 @@ VHACD_PARAMS: dict[str, float | int] = {
     "alpha": 0.05, "beta": 0.05, "gamma": 0.00125, "pca": 0, "mode": 0, "maxNumVerticesPerCH": 64,
     "minVolumePerCH": 0.0001,
 }
+
+
+def refine_params() -> dict[str, float]:
+    """The constants of :func:`tighten` and :func:`refine` (they key the decomposition cache)."""
+    return {"samples": TIGHTEN_SAMPLES, "tol_m": TIGHTEN_TOL_M, "min_fill": REFINE_MIN_FILL,
+            "max_pieces": REFINE_MAX_PIECES, "mc_points": REFINE_MC_POINTS, "min_points": REFINE_MIN_POINTS}
 
 
 def cache_dir(kind: str, home: Path | None = None) -> Path:
@@ -139,30 +146,125 @@ def write_pieces(path: Path, pieces: list[np.ndarray]) -> Path:
 
 #: Surface samples per mesh for :func:`tighten`, and how far outside a piece (m) a point still counts.
 TIGHTEN_SAMPLES, TIGHTEN_TOL_M = 40000, 0.0015
+#: :func:`refine`: pieces whose hull is less than :data:`REFINE_MIN_FILL` full of the object are split,
+#: the emptiest first, until every piece is full enough or there are :data:`REFINE_MAX_PIECES`; the fill
+#: is estimated from :data:`REFINE_MC_POINTS` uniform points in the hull (seeded).
+REFINE_MIN_FILL, REFINE_MAX_PIECES, REFINE_MC_POINTS = 0.7, 32, 800
+#: A piece with fewer surface points than this is not split.
+REFINE_MIN_POINTS = 24
+
+
+def surface_points(mesh) -> np.ndarray:
+    """The mesh's vertices and :data:`TIGHTEN_SAMPLES` area-uniform surface samples (seed 0), ``[N, 3]``."""
+    import trimesh
+
+    samples, _ = trimesh.sample.sample_surface(mesh, TIGHTEN_SAMPLES, seed=0)
+    return np.concatenate([np.asarray(mesh.vertices, dtype=np.float64), np.asarray(samples, dtype=np.float64)])
+
+
+def _hull_vertices(points: np.ndarray) -> np.ndarray | None:
+    """The convex hull's vertices of ``points``, or ``None`` if there are too few or they are flat."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    if len(points) < 4:
+        return None
+    try:
+        return points[ConvexHull(points).vertices]
+    except (QhullError, ValueError):
+        return None
+
+
+def _members(points: np.ndarray, piece: np.ndarray) -> np.ndarray:
+    """Indices of ``points`` within :data:`TIGHTEN_TOL_M` of the convex hull of ``piece``."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        eq = ConvexHull(piece).equations
+    except (QhullError, ValueError):
+        return np.zeros(0, dtype=np.int64)
+    return np.flatnonzero((points @ eq[:, :3].T + eq[:, 3] <= TIGHTEN_TOL_M).all(1))
 
 
 def tighten(mesh, pieces: list[np.ndarray]) -> list[np.ndarray]:
     """Each V-HACD piece replaced by the convex hull of the mesh surface points inside it.
 
-    Surface points are the mesh's vertices and :data:`TIGHTEN_SAMPLES` area-uniform samples (seed 0); a
-    point belongs to a piece if it is within :data:`TIGHTEN_TOL_M` of the piece's hull. A piece with too
-    few points, or whose points are flat, is kept as V-HACD made it.
+    A point belongs to a piece if it is within :data:`TIGHTEN_TOL_M` of the piece's hull. A piece with
+    too few points, or whose points are flat, is kept as V-HACD made it.
     """
-    import trimesh
-    from scipy.spatial import ConvexHull, QhullError
-
-    rng_pts, _ = trimesh.sample.sample_surface(mesh, TIGHTEN_SAMPLES, seed=0)
-    pts = np.concatenate([np.asarray(mesh.vertices, dtype=np.float64), np.asarray(rng_pts, dtype=np.float64)])
+    pts = surface_points(mesh)
     out = []
     for piece in pieces:
-        try:
-            hull = ConvexHull(piece)
-            inside = (pts @ hull.equations[:, :3].T + hull.equations[:, 3] <= TIGHTEN_TOL_M).all(1)
-            sel = pts[inside]
-            tight = sel[ConvexHull(sel).vertices] if len(sel) >= 4 else None
-        except (QhullError, ValueError):
-            tight = None
-        out.append(piece if tight is None or len(tight) < 4 else tight)
+        tight = _hull_vertices(pts[_members(pts, piece)])
+        out.append(piece if tight is None else tight)
+    return out
+
+
+def hull_fill(query, hull: np.ndarray, seed: int = 0) -> float:
+    """Fraction of the convex hull of ``hull`` (points) inside the object (``query``: a MeshQuery)."""
+    from scipy.spatial import ConvexHull
+
+    eq = ConvexHull(hull).equations
+    rng = np.random.default_rng(seed)
+    lo, hi = hull.min(0), hull.max(0)
+    inside: list[np.ndarray] = []
+    for _ in range(20):
+        cand = rng.uniform(lo, hi, (4 * REFINE_MC_POINTS, 3))
+        inside.append(cand[(cand @ eq[:, :3].T + eq[:, 3] <= 0).all(1)])
+        if sum(len(c) for c in inside) >= REFINE_MC_POINTS:
+            break
+    pts = np.concatenate(inside)[:REFINE_MC_POINTS]
+    return float(query.inside(pts).mean()) if len(pts) else 1.0
+
+
+def _split(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two overlapping halves of ``points`` by the plane through their centroid normal to the longest
+    principal axis (points within :data:`TIGHTEN_TOL_M` of the plane go to both)."""
+    centre = points.mean(0)
+    _, _, vt = np.linalg.svd(points - centre, full_matrices=False)
+    side = (points - centre) @ vt[0]
+    return points[side <= TIGHTEN_TOL_M], points[side >= -TIGHTEN_TOL_M]
+
+
+def refine(mesh, pieces: list[np.ndarray]) -> list[np.ndarray]:
+    """Tightened V-HACD pieces, those the object fills poorly split until they fit (see the constants).
+
+    V-HACD as pybullet runs it stops splitting early (it ignores its concavity parameter), so a mug's
+    handle or a kettle's handle loop becomes one hull and fingers through the loop start inside it. A
+    piece is taken as the surface points inside it; while some piece's hull is less than
+    :data:`REFINE_MIN_FILL` inside the object (generalised winding number), the emptiest is cut in two by
+    the plane through its points' centroid normal to their longest axis, each half becoming the hull of
+    its points. Deterministic (seeded).
+    """
+    import heapq
+
+    from ccfg.synthesis.physics.penetration import MeshQuery
+
+    query = MeshQuery.from_trimesh(mesh)
+    pts = surface_points(mesh)
+    groups: list[np.ndarray] = []
+    for piece in pieces:
+        own = pts[_members(pts, piece)]
+        groups.append(own if _hull_vertices(own) is not None else np.asarray(piece, dtype=np.float64))
+    heap = [(hull_fill(query, g, k), k) for k, g in enumerate(groups)]
+    heapq.heapify(heap)
+    done: dict[int, np.ndarray] = {}
+    while heap:
+        fill, k = heapq.heappop(heap)
+        g = groups[k]
+        if fill >= REFINE_MIN_FILL or len(g) < REFINE_MIN_POINTS or len(done) + len(heap) + 2 > REFINE_MAX_PIECES:
+            done[k] = g
+            continue
+        halves = [h for h in _split(g) if _hull_vertices(h) is not None]
+        if len(halves) < 2:
+            done[k] = g
+            continue
+        for h in halves:
+            groups.append(h)
+            heapq.heappush(heap, (hull_fill(query, h, len(groups) - 1), len(groups) - 1))
+    out = []
+    for k in sorted(done):
+        v = _hull_vertices(done[k])
+        out.append(done[k] if v is None else v)
     return out
 
 
@@ -175,7 +277,7 @@ def convex_decomposition_file(mesh, home: Path | None = None) -> Path:
     import pybullet as p
 
     vertices, faces = np.asarray(mesh.vertices), np.asarray(mesh.faces)
-    params = repr(sorted(VHACD_PARAMS.items())) + f"tighten {TIGHTEN_SAMPLES} {TIGHTEN_TOL_M}"
+    params = repr(sorted(VHACD_PARAMS.items())) + repr(refine_params())
     key = hashlib.sha256((mesh_key(vertices, faces) + params).encode()).hexdigest()
     final = cache_dir("vhacd", home) / f"{key[:32]}.obj"
     if not final.is_file():
@@ -189,7 +291,7 @@ def convex_decomposition_file(mesh, home: Path | None = None) -> Path:
                 p.vhacd(str(src), str(out), str(Path(tmp) / "log.txt"), **VHACD_PARAMS)
             if not out.is_file() or not _read_obj_parts(out):
                 write_pieces(out, [np.asarray(mesh.convex_hull.vertices)])
-            write_pieces(out, tighten(mesh, _read_obj_parts(out)))
+            write_pieces(out, refine(mesh, _read_obj_parts(out)))
             staged = folder / f".{final.name}.{os.getpid()}"
             shutil.copyfile(out, staged)
             _publish(staged, final)
