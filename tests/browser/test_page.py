@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import io
 import json
+import re
 import time
 from pathlib import Path
 from typing import Any
@@ -115,6 +116,7 @@ def test_open_category(page: Any, ui_server: Server, shots: Path) -> None:
         assert p["name"] in parts and p["touch_code_text"] in parts
     assert "000,100,000,000,000,0" in parts and "index distal" in parts  # the trigger, in text and hand-part names
     text = panel.inner_text()
+    assert not re.search(r"\b(null|undefined|NaN)\b", text)
     assert "pistol" in text and "trigger below barrel" in text and "drill (palm opposition)" in text
     img = page.locator("#pregrasp-img")
     img.wait_for()

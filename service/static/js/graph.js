@@ -346,7 +346,8 @@ export class GraphView {
       el('ul', { class: 'object-list', id: 'category-objects' }, objects.items.map((o) => el('li', {},
         el('a', { href: `#/object/${o.key}`, onclick: () => this.onOpenObject?.(o.key) }, o.key),
         ` (${o.split}, ${o.source})`))),
-      objects.total > objects.items.length ? el('p', {}, `… and ${objects.total - objects.items.length} more`) : null);
+      ...(objects.total > objects.items.length ? [el('p', {}, `… and ${objects.total - objects.items.length} more`)]
+        : []));
     panel.dataset.state = 'ready';
     // the pre-grasp picture is drawn by a worker on first request: it comes last, with its own error box
     const pictureProblem = el('div', { class: 'problem', role: 'alert', hidden: true });

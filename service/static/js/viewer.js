@@ -185,7 +185,7 @@ export class Viewer {
     geometry.setAttribute('color', new T.Float32BufferAttribute(col, 3));
     const box = new T.Box3().setFromBufferAttribute(geometry.getAttribute('position'));
     const size = box.getSize(new T.Vector3()).length();
-    const material = new T.PointsMaterial({ size: size / 90, vertexColors: true, sizeAttenuation: true });
+    const material = new T.PointsMaterial({ size: size / 60, vertexColors: true, sizeAttenuation: true });
     this._setContent(new T.Points(geometry, material));
     this.container.dataset.state = 'loaded';
     this.container.dataset.points = String(points.length);
