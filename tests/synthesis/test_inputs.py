@@ -33,7 +33,7 @@ def test_bad_category_and_file(tmp_path):
         from_mesh_file(tmp_path / "h.ply", "spaceship")
     with pytest.raises(GraspInputError, match="no such file"):
         from_mesh_file(tmp_path / "nope.ply", "hammer")
-    with pytest.raises(GraspInputError, match="has parts"):
+    with pytest.raises(GraspInputError, match="are not the parts of hammer"):
         from_mesh_file(_five_part_drill(tmp_path), "hammer")
 
 

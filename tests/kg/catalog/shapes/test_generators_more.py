@@ -8,9 +8,7 @@ continuous parameters vary across the seeds, and optional parts appear for some 
 from __future__ import annotations
 
 import hashlib
-import time
 
-import numpy as np
 import pytest
 
 from ccfg.kg.catalog.shapes import generate, part_areas, registered
