@@ -1,4 +1,5 @@
-"""Where a grasp request's object comes from: a stored object key, or a labelled mesh file.
+"""Where a grasp request's object comes from: a stored object key, a labelled mesh file, or an
+unlabelled mesh file whose touch codes are predicted (:func:`from_unlabelled_mesh`).
 
 Both give a :class:`GraspInput`: the labelled mesh in the caller's units, the per-part touch codes,
 the grasp type and the frame handling (``"canonical"`` for catalog objects, which are already in
@@ -9,7 +10,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
+
+import numpy as np
 
 import sqlalchemy as sa
 import trimesh
@@ -43,7 +46,7 @@ class GraspInput:
 
     Attributes:
         name: object key or file name.
-        category: ontology category.
+        category: ontology category (``None`` for a mesh whose touch codes were predicted).
         mesh: labelled mesh in the caller's units and frame.
         touch_codes: one touch code per part of ``mesh.part_names``.
         grasp_type: functional grasp type (from the ontology).
@@ -52,7 +55,7 @@ class GraspInput:
     """
 
     name: str
-    category: str
+    category: str | None
     mesh: LabelledMesh
     touch_codes: list[int]
     grasp_type: str
@@ -119,8 +122,8 @@ def from_mesh_file(path: Path, category: str | None, units: str = "m") -> GraspI
         raise GraspInputError(f"no such file: {path}")
     if not path.is_file():
         raise GraspInputError(f"not a file: {path}")
-    unlabelled = (f"{path.name} has no part labels: a PLY with a face property 'part' and --category are "
-                  "needed (touch-code prediction for unlabelled meshes is not available yet)")
+    unlabelled = (f"{path.name} has no part labels: a PLY with a face property 'part' is needed with --category "
+                  "(leave --category out to predict its touch codes)")
     if path.suffix.lower() != ".ply":
         raise GraspInputError(unlabelled)
     name = _category(category)
@@ -156,3 +159,42 @@ def from_mesh_file(path: Path, category: str | None, units: str = "m") -> GraspI
         raise GraspInputError(f"{path.name}: required part(s) {', '.join(missing)} of {name} have no faces: "
                               "is --category right?")
     return GraspInput(path.name, name, lm, [p.touch_code for p in cat.parts], cat.grasp_type, units, "pca")
+
+
+def from_unlabelled_mesh(path: Path, units: str = "m", predictor: Any = None, seed: int = 0) -> tuple[GraspInput, Any]:
+    """An unlabelled mesh file (PLY, OBJ, STL, OFF, GLB) in any frame: touch codes predicted, then grasped.
+
+    The touch-code predictor (:class:`~ccfg.models.transfer.predictor.TouchCodePredictor`, the served
+    checkpoints unless ``predictor`` is given) codes 2048 surface points; each face takes the code of its
+    nearest point and the faces of one code form one part, so the answer's parts are the predicted
+    touch-code regions. Returns the grasp input (category ``None``, grasp type predicted) and the
+    prediction (a ``TouchCodeResult``). Refused with a one-line :class:`GraspInputError`: a file that
+    cannot be read, no surface, non-finite coordinates, a missing or stale model.
+    """
+    from ccfg.models.transfer.evaluate.figure import coded_mesh
+    from ccfg.models.transfer.predictor import TouchCodePredictor
+
+    path = Path(path)
+    if not path.is_file():
+        raise GraspInputError(f"no such file: {path}")
+    try:
+        if path.suffix.lower() == ".ply":
+            tm = read_ply_bytes(path.read_bytes(), None, max_faces=get_settings().max_faces).mesh
+        else:
+            tm = trimesh.load(path, force="mesh", process=False)
+        check_surface(tm.vertices, tm.faces)
+    except PlyTooLarge as exc:
+        raise GraspInputError(f"{path.name}: {exc} (CCFG_MAX_FACES)") from exc
+    except (PlyError, ObjectFrameError) as exc:
+        raise GraspInputError(f"{path.name}: {exc}") from exc
+    except Exception as exc:  # noqa: BLE001 - trimesh raises many types for bad files
+        raise GraspInputError(f"{path.name}: cannot read mesh ({type(exc).__name__}: {exc})") from exc
+    try:
+        predictor = predictor or TouchCodePredictor.from_settings()
+        result = predictor.predict(mesh=tm, units=units, seed=seed)
+    except CcfgError as exc:
+        raise GraspInputError(f"{path.name}: {exc}") from exc
+    lm = LabelledMesh(tm, np.zeros(len(tm.faces), dtype=np.int64), ["object"])
+    points = np.asarray(result.points_m, dtype=np.float64) / UNIT_SCALE[units]
+    coded, codes = coded_mesh(lm, points, np.asarray(result.codes))
+    return GraspInput(path.name, None, coded, codes, str(result.grasp_type), units, "pca"), result

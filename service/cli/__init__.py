@@ -12,7 +12,7 @@ import sys
 
 import typer
 
-from ccfg.service.cli import admin, serve, simulate, worker
+from ccfg.service.cli import admin, serve, simulate, touch_codes, worker
 from ccfg.service.cli.bench import bench_app
 from ccfg.service.cli.catalog import catalog_app
 from ccfg.service.cli.common import new_app
@@ -36,6 +36,7 @@ app.add_typer(eval_app, name="eval")
 app.add_typer(bench_app, name="bench")
 app.add_typer(figure_app, name="figure")
 simulate.register(app, eval_app, bench_app)
+touch_codes.register(app, train_app, eval_app, bench_app)
 
 
 def main() -> None:

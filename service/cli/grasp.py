@@ -14,14 +14,14 @@ if TYPE_CHECKING:
     from ccfg.synthesis.inputs import GraspInput
 
 
-def grasp_document(gi: GraspInput, grasps: list[Grasp]) -> dict[str, Any]:
-    """The JSON answer: the object, then the grasps best first."""
-    return {
-        "object": {"name": gi.name, "category": gi.category, "grasp_type": gi.grasp_type, "units_in": gi.units,
-                   "part_names": gi.mesh.part_names, "touch_codes": gi.touch_codes,
-                   "frame": "the input's own frame; every length in metres, quaternions (w, x, y, z)"},
-        "grasps": [g.to_dict() for g in grasps],
-    }
+def grasp_document(gi: GraspInput, grasps: list[Grasp], prediction: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The JSON answer: the object (with the touch-code prediction, when predicted), then the grasps best first."""
+    obj = {"name": gi.name, "category": gi.category, "grasp_type": gi.grasp_type, "units_in": gi.units,
+           "part_names": gi.mesh.part_names, "touch_codes": gi.touch_codes,
+           "frame": "the input's own frame; every length in metres, quaternions (w, x, y, z)"}
+    if prediction is not None:
+        obj["prediction"] = prediction
+    return {"object": obj, "grasps": [g.to_dict() for g in grasps]}
 
 
 def warn_stale_checkpoints() -> None:
@@ -45,9 +45,11 @@ def warn_stale_checkpoints() -> None:
 
 
 def grasp(
-    mesh: Annotated[Path | None, typer.Argument(help="labelled PLY (face property 'part'), with --category")] = None,
+    mesh: Annotated[Path | None, typer.Argument(help="labelled PLY (face property 'part') with --category, or any "
+                                                "mesh (PLY, OBJ, STL, OFF, GLB) without: its touch codes are predicted")]
+    = None,
     object_key: Annotated[str | None, typer.Option("--object", help="stored object key, e.g. drill/0031")] = None,
-    category: Annotated[str | None, typer.Option(help="category of MESH (its parts name the labels)")] = None,
+    category: Annotated[str | None, typer.Option(help="category of a labelled MESH (its parts name the labels)")] = None,
     units: Annotated[str, typer.Option(help="length unit of MESH: m or mm")] = "m",
     candidates: Annotated[int, typer.Option(min=1, max=64, help="candidates optimised in one batch")] = 8,
     seed: Annotated[int, typer.Option(help="random seed")] = 0,
@@ -57,11 +59,11 @@ def grasp(
     render: Annotated[Path | None, typer.Option("--render", help="PNG of the best grasp")] = None,
     scene: Annotated[Path | None, typer.Option("--scene", help="GLB scene of the best grasp")] = None,
 ) -> None:
-    """Synthesise functional Shadow-hand grasps from the object's touch codes."""
+    """Synthesise functional Shadow-hand grasps from the object's touch codes (labelled or predicted)."""
     import numpy as np
 
     from ccfg.kg.mesh.labelled import UNIT_SCALE
-    from ccfg.synthesis.inputs import GraspInputError, from_mesh_file, from_store
+    from ccfg.synthesis.inputs import GraspInputError, from_mesh_file, from_store, from_unlabelled_mesh
     from ccfg.synthesis.scene import write_grasp_outputs
     from ccfg.synthesis.synthesize import parse_rotation_prior
 
@@ -69,7 +71,14 @@ def grasp(
         raise GraspInputError("give either a MESH file or --object KEY")
     if units not in UNIT_SCALE:
         raise GraspInputError(f"--units must be m or mm, got {units!r}")
-    gi = from_store(object_key) if object_key else from_mesh_file(mesh, category, units)  # type: ignore[arg-type]
+    prediction = None
+    if object_key:
+        gi = from_store(object_key)
+    elif category is None:
+        gi, result = from_unlabelled_mesh(mesh, units, seed=seed)  # type: ignore[arg-type]
+        prediction = result.to_dict()
+    else:
+        gi = from_mesh_file(mesh, category, units)  # type: ignore[arg-type]
     prior = parse_rotation_prior(rotation_prior)
     if prior == "default" and object_key:
         warn_stale_checkpoints()
@@ -79,9 +88,9 @@ def grasp(
     if render or scene:
         write_grasp_outputs(gi, best, render, scene)
     if as_json:
-        emit_json(grasp_document(gi, grasps))
+        emit_json(grasp_document(gi, grasps, prediction))
         return
     pos = np.round(best.palm_pose.position, 4).tolist()
-    typer.echo(f"{gi.name}: {gi.grasp_type} grasp, {'success' if best.success else 'no success: ' + str(best.reason)}; "
+    typer.echo(f"{gi.name}: {gi.grasp_type} grasp{' (predicted)' if prediction else ''}, {'success' if best.success else 'no success: ' + str(best.reason)}; "
                f"touch satisfaction {best.touch_satisfaction:.2f}, penetration {best.penetration_m * 1000:.1f} mm, "
                f"palm at {pos} m, {best.timings['total']:.2f} s")

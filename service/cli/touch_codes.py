@@ -89,6 +89,7 @@ def _render(mesh_path: Path, units: str, result, out: Path) -> None:
 
 
 def train_touch_codes(
+    ctx: typer.Context,
     table1: Annotated[bool, typer.Option("--table1", help="train the other Table 1 GATs (on the served AE)")] = False,
     quick: Annotated[bool, typer.Option("--quick", help="a small version for CI")] = False,
     out_dir: Annotated[Path | None, typer.Option("--out", help="served checkpoints (default "
@@ -99,7 +100,9 @@ def train_touch_codes(
     threads: Annotated[int, typer.Option(min=1, help="torch threads (1 is fastest on a busy 2-core CPU)")] = 1,
     as_json: JsonOpt = False,
 ) -> None:
-    """Train what the touch-code service serves: auto-encoder, classifiers, the S+L+G GAT."""
+    """Train models. Alone: what `ccfg up` serves (touch-code auto-encoder, group classifiers, S+L+G GAT)."""
+    if ctx.invoked_subcommand is not None:
+        return
     from ccfg.kg.progress import progress_bar
     from ccfg.kg.settings import get_settings
     from ccfg.kg.store import db
@@ -192,9 +195,9 @@ def bench_touch_code(
 
 
 def register(app: typer.Typer, train_app: typer.Typer, eval_app: typer.Typer, bench_app: typer.Typer) -> None:
-    """``ccfg touch-code``, ``ccfg train touch-codes``, ``ccfg eval touch-codes``, ``ccfg bench touch-code``."""
+    """``ccfg touch-code``, ``ccfg train [--table1|--quick]``, ``ccfg eval touch-codes``, ``ccfg bench touch-code``."""
     app.command("touch-code")(touch_code)
-    train_app.command("touch-codes")(train_touch_codes)
+    train_app.callback(invoke_without_command=True)(train_touch_codes)
     eval_app.command("touch-codes")(eval_touch_codes)
     bench_app.command("touch-code")(bench_touch_code)
 

@@ -1,4 +1,7 @@
-"""``ccfg train <what>``: labels for and training of the models the service serves.
+"""``ccfg train [<what>]``: labels for and training of the models the service serves.
+
+``ccfg train`` alone trains what ``ccfg up`` serves (the touch-code models; ``--table1`` the other
+Table 1 variants, ``--quick`` a small version for CI: :mod:`ccfg.service.cli.touch_codes`).
 
 ``ccfg train rotation-labels`` runs the optimiser from all 24 candidate rotations on training objects
 (the rotation prior's labels); ``ccfg train rotation-prior`` trains the prior on them.
@@ -15,7 +18,7 @@ import typer
 
 from ccfg.service.cli.common import new_app
 
-train_app = new_app("Train models and make their training labels.")
+train_app = new_app("Train models and make their training labels.", no_args_is_help=False)
 
 
 @train_app.command("rotation-labels")

@@ -58,3 +58,23 @@ def test_bench_json(app: typer.Typer, env, tiny_weights):
     assert res.exit_code == 0, res.output
     doc = json.loads(res.stdout)
     assert 0 < doc["p50_s"] <= doc["p90_s"] and doc["sample_order"]["runs"] == 2
+
+
+def test_ccfg_train_alone_is_the_served_training(tmp_path, monkeypatch, make_store):
+    """``ccfg train`` (no sub-command) trains what ``ccfg up`` serves; ``--table1``/``--quick`` are its
+    options and the rotation-prior commands stay below it; an empty store is one error line."""
+    from ccfg.service.cli import app as ccfg_app
+
+    engine = make_store(tmp_path)
+    monkeypatch.setenv("CCFG_HOME", str(tmp_path))
+    monkeypatch.setenv("CCFG_DATABASE_URL", str(engine.url))
+    get_settings.cache_clear()
+    try:
+        res = CliRunner().invoke(ccfg_app, ["train", "--help"])
+        assert res.exit_code == 0
+        assert all(w in res.output for w in ("--table1", "--quick", "rotation-prior", "rotation-labels"))
+        res = CliRunner().invoke(ccfg_app, ["train", "--quick", "--out", str(tmp_path / "w")])
+        assert res.exit_code == 1 and res.output.startswith("error: no catalog training objects"), res.output
+        assert not (tmp_path / "w").exists()
+    finally:
+        get_settings.cache_clear()

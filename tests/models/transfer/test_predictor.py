@@ -128,3 +128,27 @@ def test_an_imported_object_joins_the_graph_and_relabelling_changes_the_predicti
     assert not np.allclose(predictor.embeddings[oid][1].numpy(), z_before.numpy())
     assert relabelled.codes != after.codes or relabelled.explanation != after.explanation
     assert tc.from_parts(["palm"]) in predictor.codebook.codes.tolist()
+
+
+def test_an_unlabelled_mesh_becomes_a_grasp_input(tiny, predictor, tmp_path):
+    """``ccfg grasp MESH`` without ``--category``: an OBJ in millimetres and another frame, its touch codes
+    predicted, its faces grouped by predicted code into parts, then a grasp of the predicted type."""
+    from ccfg.kg.mesh.labelled import read_ply
+    from ccfg.synthesis.inputs import GraspInputError, from_unlabelled_mesh
+
+    _, home = tiny
+    mesh = read_ply(home / "catalog" / "meshes" / "hammer" / "0003.ply").mesh.copy()
+    mesh.vertices = (np.asarray(mesh.vertices) @ _rotation(3).T + 0.2) * 1000.0
+    path = tmp_path / "hammer_mm.obj"
+    mesh.export(path)
+    gi, result = from_unlabelled_mesh(path, "mm", predictor)
+    assert gi.category is None and gi.units == "mm" and gi.frame == "pca"
+    assert gi.grasp_type == result.grasp_type in default_ontology().grasp_types
+    assert len(gi.mesh.part_names) == len(gi.touch_codes) == len(set(gi.touch_codes))
+    assert set(gi.touch_codes) <= {int(c) for c in result.codes}
+    assert len(gi.mesh.face_part) == len(mesh.faces) and set(gi.mesh.face_part.tolist()) == set(range(len(gi.touch_codes)))
+    grasps = gi.synthesize(k=1, steps=(2, 3))
+    assert len(grasps) == 1 and len(grasps[0].joint_names) == 22
+    with pytest.raises(GraspInputError, match="cannot read mesh"):
+        (tmp_path / "bad.obj").write_text("v 1 2\nf 1 2 3\n")
+        from_unlabelled_mesh(tmp_path / "bad.obj", "m", predictor)
