@@ -34,6 +34,7 @@ def _scratch_store(engine: Engine, home: Path, category: str, tmp: Path) -> tupl
     url = engine.url
     if url.get_backend_name() != "sqlite" or not url.database:
         raise CcfgError("the live-import measurement copies the store and needs a SQLite file store")
+    tmp.mkdir(parents=True, exist_ok=True)
     db = tmp / "ccfg.sqlite"
     with engine.connect() as conn:  # a consistent copy even while others read
         raw = conn.connection.dbapi_connection

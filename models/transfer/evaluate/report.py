@@ -26,7 +26,7 @@ from ccfg.models.transfer.evaluate import ycb as ycb_eval
 from ccfg.models.transfer.evaluate.bench import bench, machine
 from ccfg.models.transfer.evaluate.live_import import live_import
 from ccfg.models.transfer.evaluate.metrics import DEFINITION
-from ccfg.models.transfer.evaluate.table1 import ROWS, EvalOptions, evaluate_table1
+from ccfg.models.transfer.evaluate.table1 import ROWS, EvalOptions, evaluate_table1, test_nodes
 from ccfg.models.transfer.evaluate.testset import predict_rows
 from ccfg.models.transfer.predictor import TouchCodePredictor
 from ccfg.models.transfer.train.pipeline import SERVED, TRAINING_KEY, TRAINING_SUMMARY_TABLE1
@@ -66,8 +66,11 @@ def run_evaluation(engine: Engine, home: Path, opts: EvalOptions, bar: BarFactor
     scan_results = ycb.pop("_results", {})
     row = t1["rows"]["PointNet++"]["per_category"]
     if live_category == "auto":
+        # the worst unseen category with enough test objects in the store to import some and score the rest
+        # (counted over the whole test split: --per-category may have scored only a few of each)
         unseen = [c for c, v in row.items() if c in {n.category for n in test.nodes if n.category_split != "seen"}]
-        counts = {c: sum(n.category == c for n in test.nodes) for c in unseen}
+        every = test_nodes(engine)
+        counts = {c: sum(n.category == c for n in every) for c in unseen}
         live_category = min((c for c in unseen if counts[c] >= 8), key=lambda c: row[c])
     with bar(f"live import ({live_category})"):
         live = live_import(engine, home, opts.weights_dir, live_category, seed=opts.seed)
