@@ -76,7 +76,7 @@ def form_float(data: FormData, name: str) -> float | None:
     if text in (None, ""):
         return None
     try:
-        value = float(text)  # type: ignore[arg-type]
+        value = float(text)
     except ValueError:
         value = math.nan
     if not math.isfinite(value):

@@ -181,7 +181,7 @@ def from_unlabelled_mesh(path: Path, units: str = "m", predictor: Any = None, se
         if path.suffix.lower() == ".ply":
             tm = read_ply_bytes(path.read_bytes(), None, max_faces=get_settings().max_faces).mesh
         else:
-            tm = trimesh.load(path, force="mesh", process=False)
+            tm = trimesh.load(path, force="mesh", process=False)  # type: ignore[assignment]  # trimesh stub: Geometry
         check_surface(tm.vertices, tm.faces)
     except PlyTooLarge as exc:
         raise GraspInputError(f"{path.name}: {exc} (CCFG_MAX_FACES)") from exc

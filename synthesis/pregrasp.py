@@ -36,7 +36,6 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from PIL import Image
 from torch import Tensor
 
 from ccfg.synthesis.hand.shadow_hand import ShadowHand, license_path
@@ -230,7 +229,7 @@ SHEET_VIEWS: tuple[tuple[str, float, float], ...] = (("palm view", -60.0, 15.0),
 
 
 def pregrasp_images(hand: ShadowHand, grasp_type: str, finger_groups: Sequence[Sequence[str]], tile: int = 300,
-                    *, wrist: bool = False) -> list[Image.Image]:
+                    *, wrist: bool = False) -> list[np.ndarray]:
     """The :data:`SHEET_VIEWS` of ``grasp_type``'s pre-grasp, fingers coloured by ``finger_groups``.
 
     Every pose is drawn in its palm frame with the same camera (fixed centre and distance), so sizes

@@ -144,11 +144,12 @@ def load_links(session: Session) -> LinkSet:
         sa.select(store.SimilarityLink.kind, store.SimilarityLink.object_a_id, store.SimilarityLink.object_b_id)
         .where(store.SimilarityLink.object_a_id.is_not(None))
     ):
+        assert a is not None and b is not None  # the one_pair check constraint
         links.add_objects(a, b, kind)
-    for kind, a, b in session.execute(
+    for kind, cat_a_name, cat_b_name in session.execute(
         sa.select(store.SimilarityLink.kind, cat.name, cat_b.name)
         .join(cat, cat.id == store.SimilarityLink.category_a_id)
         .join(cat_b, cat_b.id == store.SimilarityLink.category_b_id)
     ):
-        links.add_categories(a, b, kind)
+        links.add_categories(cat_a_name, cat_b_name, kind)
     return links

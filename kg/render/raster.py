@@ -229,7 +229,7 @@ def render(
     elevation: float | None = None,
     fov: float = 30.0,
     margin: float = 1.1,
-    center: Sequence[float] | None = None,
+    center: Sequence[float] | np.ndarray | None = None,
     radius: float | None = None,
     supersample: int = 2,
     outline: bool = True,

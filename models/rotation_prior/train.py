@@ -39,7 +39,7 @@ import time
 from dataclasses import asdict, dataclass
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import torch
@@ -292,7 +292,8 @@ def _load_data(records: list[LabelRecord], model: RotationPrior, cfg: TrainConfi
         target=torch.from_numpy(target).float(),
         energies=energies,
         radius=(xyz_t - centre).norm(dim=-1).amax(1),
-        success=np.stack([r.success for r in records]) if all(r.success is not None for r in records) else None,
+        success=(np.stack([cast(np.ndarray, r.success) for r in records])
+                 if all(r.success is not None for r in records) else None),
         heuristic_order=(np.array([r.heuristic_order for r in records])
                          if all(r.heuristic_order is not None for r in records) else None),
     )

@@ -68,7 +68,7 @@ def save(path: Path, kind: str, config: dict[str, Any], model: nn.Module, metric
     torch.save(payload, tmp)
     tmp.replace(path)
     sha = file_sha256(path)
-    side = {k: v for k, v in payload.items() if k not in ("state_dict", "extra")}
+    side: dict[str, Any] = {k: v for k, v in payload.items() if k not in ("state_dict", "extra")}
     side |= {"sha256": sha, "checkpoint": path.name, "extra_keys": sorted((extra or {}).keys())}
     sidecar_path(path).write_text(json.dumps(side, indent=2, sort_keys=True) + "\n")
     return Checkpoint(kind, config, state, metrics, catalog_fingerprint, extra or {}, command, sha, path)

@@ -67,12 +67,12 @@ def ensure_embeddings(session: Session, home: Path, ae: TouchAutoEncoder, ae_sha
         batch = load_batch(session, home, todo, progress=progress)
         z, zp = encode_objects(ae, batch)
         for i, n in enumerate(todo):
-            row = stale.get(n.object_id)
-            if row is None:
-                row = store.ObjectEmbedding(object_id=n.object_id, checkpoint_sha256=ae_sha256)
-                session.add(row)
-            row.label_sha256, row.dim = digests[n.object_id], int(z.shape[1])
-            row.z, row.z_prime, row.created_at = _to_bytes(z[i]), _to_bytes(zp[i]), store.utcnow()
+            emb = stale.get(n.object_id)
+            if emb is None:
+                emb = store.ObjectEmbedding(object_id=n.object_id, checkpoint_sha256=ae_sha256)
+                session.add(emb)
+            emb.label_sha256, emb.dim = digests[n.object_id], int(z.shape[1])
+            emb.z, emb.z_prime, emb.created_at = _to_bytes(z[i]), _to_bytes(zp[i]), store.utcnow()
             out[n.object_id] = (z[i], zp[i])
         session.flush()
     return out

@@ -150,7 +150,7 @@ def load_mesh(path: Path, n: int = 2048, seed: int = 0) -> tuple[np.ndarray, np.
         mesh = read_ply(path).mesh
     else:
         try:
-            mesh = trimesh.load(path, force="mesh", process=False)
+            mesh = trimesh.load(path, force="mesh", process=False)  # type: ignore[assignment]  # trimesh stub: Geometry
         except Exception as exc:  # noqa: BLE001 - trimesh raises many types for bad files
             raise PredictorError(f"{path.name}: cannot read mesh ({exc})") from exc
     if len(mesh.faces) == 0:

@@ -16,9 +16,10 @@ if TYPE_CHECKING:
 
 def grasp_document(gi: GraspInput, grasps: list[Grasp], prediction: dict[str, Any] | None = None) -> dict[str, Any]:
     """The JSON answer: the object (with the touch-code prediction, when predicted), then the grasps best first."""
-    obj = {"name": gi.name, "category": gi.category, "grasp_type": gi.grasp_type, "units_in": gi.units,
-           "part_names": gi.mesh.part_names, "touch_codes": gi.touch_codes,
-           "frame": "the input's own frame; every length in metres, quaternions (w, x, y, z)"}
+    obj: dict[str, Any] = {
+        "name": gi.name, "category": gi.category, "grasp_type": gi.grasp_type, "units_in": gi.units,
+        "part_names": gi.mesh.part_names, "touch_codes": gi.touch_codes,
+        "frame": "the input's own frame; every length in metres, quaternions (w, x, y, z)"}
     if prediction is not None:
         obj["prediction"] = prediction
     return {"object": obj, "grasps": [g.to_dict() for g in grasps]}

@@ -77,7 +77,7 @@ def _render(mesh_path: Path, units: str, result, out: Path) -> None:
     else:
         import trimesh
 
-        tm = trimesh.load(mesh_path, force="mesh", process=False)
+        tm = trimesh.load(mesh_path, force="mesh", process=False)  # type: ignore[assignment]  # trimesh stub: Geometry
     tm = tm.copy()
     tm.vertices = np.asarray(tm.vertices) * UNIT_SCALE[units]
     lm = LabelledMesh(tm, np.zeros(len(tm.faces), dtype=np.int64), ["object"])

@@ -11,8 +11,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from ccfg.synthesis.physics.runner import TrialResult
 
 #: Frame size in pixels, camera azimuth and elevation (degrees, lab frame).
 FRAME_PX, AZIMUTH, ELEVATION = 260, -60.0, 20.0
@@ -99,7 +103,7 @@ def write_frames(trial, mesh, out_dir: Path, hand, simulator: str, mass: float |
     return paths
 
 
-def frame_strip(rows: Sequence[tuple[str, object, object, np.ndarray, float]], hand, out: Path) -> Path:
+def frame_strip(rows: Sequence[tuple[str, TrialResult, object, np.ndarray, float]], hand, out: Path) -> Path:
     """A sheet with one row of frames per trial: ``(title, trial, mesh, com, mass)`` each."""
     from ccfg.kg.render.raster import contact_sheet
 

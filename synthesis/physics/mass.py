@@ -97,7 +97,11 @@ def mass_properties(mesh, *, density: float | None = DEFAULT_DENSITY, mass: floa
     volume = float(solid.volume)
     if not volume > 0:
         raise MassError("the object has no volume")
-    rho = float(mass) / volume if mass is not None else float(density)
+    if mass is not None:
+        rho = float(mass) / volume
+    else:
+        assert density is not None  # checked above
+        rho = float(density)
     props = solid.mass_properties  # at density 1
     return MassProperties(mass=rho * volume, com=np.asarray(props["center_mass"], dtype=np.float64),
                           inertia=rho * np.asarray(props["inertia"], dtype=np.float64), volume=volume,

@@ -215,4 +215,4 @@ class MujocoWorld:
         return deepest
 
     def close(self) -> None:
-        self.data = None  # type: ignore[assignment]
+        self.data = None

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import Literal, TypeAlias
+from typing import Any, Literal, TypeAlias, cast
 
 import numpy as np
 
@@ -106,7 +106,7 @@ class Protocol:
 
     def replace(self, **changes: float) -> Protocol:
         """A copy with some constants changed (for tests and ablations; reports state every constant)."""
-        return dataclasses.replace(self, **changes)
+        return dataclasses.replace(self, **cast("dict[str, Any]", changes))
 
     def as_dict(self) -> dict[str, float]:
         return dataclasses.asdict(self)

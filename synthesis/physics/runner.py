@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import asdict, dataclass, field
+from typing import TypedDict
 
 import numpy as np
 
@@ -89,6 +90,14 @@ class TrialResult:
         return out
 
 
+class _TrialState(TypedDict):
+    """The running state of :func:`run_trial`: simulated time (s), steps and the applied force (N, world)."""
+
+    t: float
+    steps: int
+    force: np.ndarray
+
+
 def _steps(seconds: float, dt: float) -> int:
     return int(round(seconds / dt))
 
@@ -122,7 +131,7 @@ def run_trial(world: World, q: np.ndarray, joint_names: tuple[str, ...], lower: 
     dt = world.dt
     pending = sorted(snapshot_times)
     snaps: list[Snapshot] = []
-    state = {"t": 0.0, "steps": 0, "force": np.zeros(3)}
+    state: _TrialState = {"t": 0.0, "steps": 0, "force": np.zeros(3)}
 
     def snap(phase: str) -> None:
         while pending and pending[0] <= state["t"] + 1e-9:

@@ -13,9 +13,12 @@ import os
 import statistics
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ccfg.synthesis.tools.eval_grasps import machine
+
+if TYPE_CHECKING:
+    from ccfg.synthesis.physics.simulate import Simulator
 
 BENCH_CATEGORIES = ("bottle", "drill", "mug", "knife", "flashlight")
 
@@ -24,7 +27,7 @@ def _stats(xs: list[float]) -> dict[str, float]:
     return {"p50_s": statistics.median(xs), "min_s": min(xs), "max_s": max(xs), "n": len(xs)}
 
 
-def bench_simulate(runs: int = 3, simulators: tuple[str, ...] = ("pybullet", "mujoco"),
+def bench_simulate(runs: int = 3, simulators: tuple[Simulator, ...] = ("pybullet", "mujoco"),
                    progress: Callable[[int, int, str], None] | None = None) -> dict[str, Any]:
     """Time the protocol; returns ``{"p50_s": pybullet p50, simulator: {...}, "per_object": ...}``."""
     from ccfg.kg.catalog.build import first_objects

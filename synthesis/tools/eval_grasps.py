@@ -29,12 +29,15 @@ from collections import Counter, defaultdict
 from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ccfg.synthesis.physics.mass import DEFAULT_DENSITY
 from ccfg.synthesis.physics.protocol import DOWN, PROTOCOL, SIX_AXES
+
+if TYPE_CHECKING:
+    from ccfg.synthesis.physics.simulate import Simulator
 
 #: The categories of the paper's Table 2.
 HEADLINE_SEEN = ("bottle", "knife", "mouse", "gun")
@@ -248,7 +251,7 @@ def _grasp(item: Item, source: str, cfg: EvalConfig, cache: Cache, synth_fp: str
     return rec, mesh
 
 
-def _trial(grasp_json: dict, mesh, simulator: str, axes: tuple[str, ...], cfg: EvalConfig, cache: Cache,
+def _trial(grasp_json: dict, mesh, simulator: Simulator, axes: tuple[str, ...], cfg: EvalConfig, cache: Cache,
            body_cache: dict) -> dict:
     from ccfg.synthesis.grasp import Grasp
     from ccfg.synthesis.physics.assets import mesh_key
@@ -382,8 +385,8 @@ def _rates(rows: list[dict], field_: str) -> dict[str, Any] | None:
         out[f"{s}_avg"] = statistics.fmean(per[c] for c in cs) if cs else None
         flat = [x for c in cs for x in by_cat[c]]
         out[f"{s}_objects"] = {"n": len(flat), "rate": sum(flat) / len(flat) if flat else None}
-    for name, cs in (("headline_seen", HEADLINE_SEEN), ("headline_unseen", HEADLINE_UNSEEN)):
-        have = [c for c in cs if c in per]
+    for name, headline in (("headline_seen", HEADLINE_SEEN), ("headline_unseen", HEADLINE_UNSEEN)):
+        have = [c for c in headline if c in per]
         out[f"{name}_avg"] = statistics.fmean(per[c] for c in have) if have else None
     return out
 
@@ -399,12 +402,12 @@ def _reasons(rows: list[dict], field_: str) -> dict[str, int]:
 
 def _agreement(rows: list[dict]) -> dict[str, Any] | None:
     pairs = [(_ok(r.get("pybullet")), _ok(r.get("mujoco"))) for r in rows]
-    pairs = [(a, b) for a, b in pairs if a is not None and b is not None]
-    if not pairs:
+    known = [(a, b) for a, b in pairs if a is not None and b is not None]
+    if not known:
         return None
-    table = Counter(f"pybullet_{'ok' if a else 'fail'}/mujoco_{'ok' if b else 'fail'}" for a, b in pairs)
-    return {"rate": sum(a == b for a, b in pairs) / len(pairs), "n": len(pairs), "table": dict(table),
-            "mujoco_rate": sum(b for _, b in pairs) / len(pairs)}
+    table = Counter(f"pybullet_{'ok' if a else 'fail'}/mujoco_{'ok' if b else 'fail'}" for a, b in known)
+    return {"rate": sum(a == b for a, b in known) / len(known), "n": len(known), "table": dict(table),
+            "mujoco_rate": sum(b for _, b in known) / len(known)}
 
 
 def _brief(summary: dict, axis: str = "-z") -> dict[str, Any]:
@@ -425,6 +428,7 @@ def _disagreements(rows: list[dict]) -> dict[str, Any]:
         pb, mj = r.get("pybullet"), r.get("mujoco")
         if _ok(pb) is None or _ok(mj) is None or _ok(pb) == _ok(mj):
             continue
+        assert pb is not None and mj is not None  # _ok(None) is None
         a, b = _brief(pb), _brief(mj)
         failed = a if not a["success"] else b
         borderline = (failed["dropped_at_s"] is None and failed["translation_mm"] < 1500 * PROTOCOL.max_translation_m

@@ -12,11 +12,15 @@ from __future__ import annotations
 import shutil
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from ccfg.synthesis.physics.simulate import Simulator
 
 DEFAULT_OBJECTS = ("drill/0000", "bottle/0026", "mug/0030")
 
 
-def simulation_figure(out: Path, objects: Sequence[str] = DEFAULT_OBJECTS, simulator: str = "pybullet",
+def simulation_figure(out: Path, objects: Sequence[str] = DEFAULT_OBJECTS, simulator: Simulator = "pybullet",
                       seed: int = 0) -> Path:
     """Simulate each object's best grasp and write the strip sheet to ``out`` (PNG)."""
     from ccfg.synthesis.hand.shadow_hand import license_path

@@ -19,7 +19,6 @@ import numpy as np
 import sqlalchemy as sa
 from sqlalchemy.engine import Engine
 
-from ccfg.kg.catalog.build import samples_path
 from ccfg.kg.catalog.io import export_dir, import_dir
 from ccfg.kg.errors import CcfgError
 from ccfg.kg.store.db import make_engine, session_scope
@@ -83,6 +82,5 @@ def live_import(engine: Engine, home: Path, weights_dir: Path, category: str, n_
             eng.dispose()
     agg_b = aggregate((category, v[1]) for v in before.values())
     agg_a = aggregate((category, v[1]) for v in after.values())
-    assert samples_path  # the scratch home mirrors the sample layout
     return {"category": category, "before": agg_b["per_category"][category], "after": agg_a["per_category"][category],
             "imported": imported, "evaluated": len(rest), "groups": "PointNet++", "embeddings_in_store": n_known}

@@ -123,11 +123,11 @@ def _figure(engine: Engine, home: Path, predictor: TouchCodePredictor, test: Any
     items = []
     for i in rows:
         n = test.nodes[i]
-        cat = onto.categories[n.category]
-        lm = read_ply(Path(home) / paths[n.key], cat.part_names)
+        category = onto.categories[n.category]
+        lm = read_ply(Path(home) / paths[n.key], category.part_names)
         pts = load_samples(samples_path(home, n.key))["xyz"]
-        split = "seen" if cat.seen else "unseen"
-        items.append((f"{n.key} ({split})", lm, [p.touch_code for p in cat.parts], pts, res[i][0], res[i][1]))
+        split = "seen" if category.seen else "unseen"
+        items.append((f"{n.key} ({split})", lm, [p.touch_code for p in category.parts], pts, res[i][0], res[i][1]))
     for name, (scan, _s, r) in scans.items():
         items.append((f"YCB {name}", scan.mesh, scan.touch_codes, np.asarray(r.points_m), np.asarray(r.codes),
                       _scan_miou(scan, r)))

@@ -63,7 +63,7 @@ def _save(path: Path, g: ObjectGeometry) -> None:
     fr = g.cloud.frame
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp.npz")
-    np.savez(tmp, **{
+    np.savez(tmp, **{  # type: ignore[arg-type]  # numpy's stub: savez(file, *args, allow_pickle, **kwds)
         "version": np.array(CACHE_VERSION), "sample_sha256": np.array(g.sample_sha256),
         "xyz": g.cloud.xyz, "normal": g.cloud.normals, "part": g.part,
         "radius_m": np.array(g.cloud.radius_m), "extent_m": np.array(g.cloud.extent_m), "spread": g.cloud.spread,

@@ -46,8 +46,9 @@ class PointIndex:
 
     @classmethod
     def from_arrays(cls, d: dict[str, np.ndarray]) -> PointIndex:
-        ints = [torch.from_numpy(d[k].astype(np.int64)) for k in _INT_FIELDS]
-        return cls(*ints, torch.from_numpy(d["w1"].astype(np.float32)), torch.from_numpy(d["w2"].astype(np.float32)))
+        sa1, sa2, up1, up2 = (torch.from_numpy(d[k].astype(np.int64)) for k in _INT_FIELDS)
+        return cls(sa1, sa2, up1, up2, torch.from_numpy(d["w1"].astype(np.float32)),
+                   torch.from_numpy(d["w2"].astype(np.float32)))
 
     @classmethod
     def stack(cls, items: list[PointIndex]) -> PointIndex:
