@@ -13,7 +13,6 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-
 import sqlalchemy as sa
 import trimesh
 

@@ -31,7 +31,8 @@ def new_app(help: str, no_args_is_help: bool = True) -> typer.Typer:
     """A command group with the settings every ccfg group shares: help when called bare (unless the group
     itself does something, like ``ccfg train``), plain-text help (click's formatter: rich's would add
     ~0.25 s of imports to every ``--help``), user errors as one line."""
-    return typer.Typer(help=help, no_args_is_help=no_args_is_help, rich_markup_mode=None, pretty_exceptions_enable=False,
+    return typer.Typer(help=help, no_args_is_help=no_args_is_help, rich_markup_mode=None,
+                       pretty_exceptions_enable=False,
                        cls=CcfgGroup)
 
 

@@ -46,11 +46,12 @@ def warn_stale_checkpoints() -> None:
 
 
 def grasp(
-    mesh: Annotated[Path | None, typer.Argument(help="labelled PLY (face property 'part') with --category, or any "
-                                                "mesh (PLY, OBJ, STL, OFF, GLB) without: its touch codes are predicted")]
-    = None,
+    mesh: Annotated[Path | None, typer.Argument(
+        help="labelled PLY (face property 'part') with --category, or any mesh (PLY, OBJ, STL, OFF, GLB) "
+             "without: its touch codes are predicted")] = None,
     object_key: Annotated[str | None, typer.Option("--object", help="stored object key, e.g. drill/0031")] = None,
-    category: Annotated[str | None, typer.Option(help="category of a labelled MESH (its parts name the labels)")] = None,
+    category: Annotated[str | None, typer.Option(help="category of a labelled MESH (its parts name the labels)")] \
+        = None,
     units: Annotated[str, typer.Option(help="length unit of MESH: m or mm")] = "m",
     candidates: Annotated[int, typer.Option(min=1, max=64, help="candidates optimised in one batch")] = 8,
     seed: Annotated[int, typer.Option(help="random seed")] = 0,
@@ -92,6 +93,7 @@ def grasp(
         emit_json(grasp_document(gi, grasps, prediction))
         return
     pos = np.round(best.palm_pose.position, 4).tolist()
-    typer.echo(f"{gi.name}: {gi.grasp_type} grasp{' (predicted)' if prediction else ''}, {'success' if best.success else 'no success: ' + str(best.reason)}; "
+    verdict = "success" if best.success else f"no success: {best.reason}"
+    typer.echo(f"{gi.name}: {gi.grasp_type} grasp{' (predicted)' if prediction else ''}, {verdict}; "
                f"touch satisfaction {best.touch_satisfaction:.2f}, penetration {best.penetration_m * 1000:.1f} mm, "
                f"palm at {pos} m, {best.timings['total']:.2f} s")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import Any, cast
 
 import torch
 from torch.nn import functional as F
@@ -21,7 +21,7 @@ from ccfg.models.transfer.train.augment import augmented
 class ClassifierTrainConfig:
     """Classifier training settings."""
 
-    epochs: int = 12
+    epochs: int = 20
     batch: int = 32
     lr: float = 2e-3
     weight_decay: float = 1e-4
@@ -67,7 +67,8 @@ def train_classifier(data: ObjectBatch, config: ClassifierConfig, cfg: Classifie
             rows = perm[s * cfg.batch : (s + 1) * cfg.batch]
             xyz, normals, size = augmented(data, rows, gen)
             out = model(xyz, normals, size, data.index.rows(rows))
-            loss = sum(F.cross_entropy(out[k], labels[k][rows], label_smoothing=cfg.label_smoothing) for k in KINDS)
+            loss = cast(torch.Tensor, sum(F.cross_entropy(out[k], labels[k][rows], label_smoothing=cfg.label_smoothing)
+                                          for k in KINDS))
             opt.zero_grad()
             loss.backward()
             opt.step()

@@ -146,7 +146,8 @@ def test_an_unlabelled_mesh_becomes_a_grasp_input(tiny, predictor, tmp_path):
     assert gi.grasp_type == result.grasp_type in default_ontology().grasp_types
     assert len(gi.mesh.part_names) == len(gi.touch_codes) == len(set(gi.touch_codes))
     assert set(gi.touch_codes) <= {int(c) for c in result.codes}
-    assert len(gi.mesh.face_part) == len(mesh.faces) and set(gi.mesh.face_part.tolist()) == set(range(len(gi.touch_codes)))
+    assert len(gi.mesh.face_part) == len(mesh.faces)
+    assert set(gi.mesh.face_part.tolist()) == set(range(len(gi.touch_codes)))
     grasps = gi.synthesize(k=1, steps=(2, 3))
     assert len(grasps) == 1 and len(grasps[0].joint_names) == 22
     with pytest.raises(GraspInputError, match="cannot read mesh"):
