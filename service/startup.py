@@ -10,12 +10,13 @@ from __future__ import annotations
 
 import json
 import os
-import platform
 import statistics
 import subprocess
 import sys
 import time
 from typing import Any
+
+from ccfg.kg.machine import describe_text
 
 
 def _ccfg(*args: str) -> tuple[float, str]:
@@ -43,6 +44,5 @@ def bench_startup(key: str, runs: int = 5) -> dict[str, Any]:
                   "synthesis_p50_s": statistics.median(synth), "overhead_p50_s": statistics.median(over),
                   "overhead_min_s": min(over)},
         "runs": runs,
-        "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPU cores, "
-                   f"load average {os.getloadavg()[0]:.2f} at the end",
+        "machine": describe_text(),
     }

@@ -11,8 +11,6 @@ Reported: medians (p50) and p90 over all runs, and per object.
 
 from __future__ import annotations
 
-import os
-import platform
 import statistics
 import time
 from collections.abc import Callable, Sequence
@@ -22,6 +20,7 @@ import torch
 
 from ccfg.kg.catalog.build import plan_tasks
 from ccfg.kg.catalog.shapes import generate
+from ccfg.kg.machine import describe_text
 from ccfg.kg.ontology import default_ontology
 from ccfg.synthesis.hand.kinematics import pose_matrix, transform_points
 from ccfg.synthesis.hand.shadow_hand import ROOT_BODY, ShadowHand, mjcf_xml
@@ -88,8 +87,7 @@ def bench_grasp(runs: int = 5, rotation_prior: RotationPriorChoice = "default",
         "per_object": per_object,
         "settings": {"runs_per_object": runs, "warmup_runs": 1, "rotation_prior": str(rotation_prior),
                      "torch_threads": torch.get_num_threads()},
-        "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPU cores, "
-                   f"torch {torch.__version__}",
+        "machine": describe_text(),
     }
 
 

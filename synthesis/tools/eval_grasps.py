@@ -20,8 +20,6 @@ from __future__ import annotations
 import hashlib
 import inspect
 import json
-import os
-import platform
 import statistics
 import time
 import traceback
@@ -494,8 +492,9 @@ def summarise(rows: list[dict]) -> dict[str, Any]:
 
 
 def machine() -> str:
-    return (f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPU cores (shared), "
-            f"Python {platform.python_version()}")
+    from ccfg.kg.machine import describe_text
+
+    return describe_text()
 
 
 def catalog_fingerprint() -> dict[str, Any] | None:

@@ -9,33 +9,20 @@ not counted.
 
 from __future__ import annotations
 
-import os
-import platform
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 
 from ccfg.kg.catalog.build import samples_path
+from ccfg.kg.machine import describe
 from ccfg.kg.mesh.sampling import load_samples
 from ccfg.models.transfer.predictor import TouchCodePredictor
 
 
 def machine() -> dict[str, Any]:
-    """What ran it: CPU model, cores, torch threads, load average at the time."""
-    model = platform.processor()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
-    return {"cpu": model, "cores": os.cpu_count(), "torch_threads": torch.get_num_threads(),
-            "load_average_1_5_15": [round(x, 2) for x in load], "python": platform.python_version(),
-            "torch": torch.__version__}
+    """What ran it: CPU model, cores, torch threads, load average at the time (:func:`ccfg.kg.machine.describe`)."""
+    return describe()
 
 
 def _random_pose(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
