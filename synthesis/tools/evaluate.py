@@ -2,7 +2,11 @@
 
 For each selected test object, :func:`~ccfg.synthesis.synthesize.synthesize` makes ``k`` candidates
 and the best is judged: every required link within 1 cm of its part (contact), penetration at most
-5 mm, every joint inside its limits and the tendon band. Figures are reported overall, per grasp
+5 mm, every joint inside its limits and the tendon band. Penetration is judged by the mesh itself
+(:func:`~ccfg.synthesis.physics.penetration.hand_penetration`: the deepest of 256 collision-surface points
+per touch link inside the object by generalised winding number, at its exact surface distance); the
+optimiser's oriented-sample estimate, which takes the wrong side of walls thinner than its grid cell, is
+reported beside it. Figures are reported overall, per grasp
 type and per seen / unseen category, with the failures named.
 """
 
@@ -26,8 +30,12 @@ CONTACT_M = 0.01
 PENETRATION_M = 0.005
 
 
-def judge(grasp: Any) -> dict[str, Any]:
-    """The quality criteria of one grasp (the best of its batch)."""
+def judge(grasp: Any, mesh: Any) -> dict[str, Any]:
+    """The quality criteria of one grasp (the best of its batch) on ``mesh`` (trimesh, metres, the
+    grasp's frame)."""
+    import numpy as np
+
+    from ccfg.synthesis.physics.penetration import hand_penetration
     from ccfg.synthesis.synthesize import default_hand
 
     hand = default_hand()
@@ -37,10 +45,12 @@ def judge(grasp: Any) -> dict[str, Any]:
     coupling = float(hand.coupling_violation(q[None].to(hand.lower.dtype)).abs().max())
     required = [d for d in grasp.link_distances if d.required]
     far = [d.link for d in required if d.distance_m > CONTACT_M]
+    mesh_pen = float(hand_penetration(np.asarray(grasp.q()), np.asarray(grasp.palm_pose.matrix), mesh).max())
     return {
         "contact": not far, "links_far": far,
         "max_required_distance_m": max(d.distance_m for d in required),
-        "penetration_m": grasp.penetration_m, "penetration_ok": grasp.penetration_m <= PENETRATION_M,
+        "penetration_m": mesh_pen, "penetration_ok": mesh_pen <= PENETRATION_M,
+        "estimated_penetration_m": grasp.penetration_m,
         "joints_within_limits": within, "coupling_violation_rad": coupling,
         "touch_satisfaction": grasp.touch_satisfaction, "success": grasp.success,
     }
@@ -56,6 +66,8 @@ def _summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "all_criteria_rate": sum(r["contact"] and r["penetration_ok"] and r["joints_within_limits"] for r in rows) / n,
         "median_penetration_mm": 1000 * statistics.median(r["penetration_m"] for r in rows),
         "max_penetration_mm": 1000 * max(r["penetration_m"] for r in rows),
+        "median_estimated_penetration_mm": 1000 * statistics.median(r["estimated_penetration_m"] for r in rows),
+        "max_estimated_penetration_mm": 1000 * max(r["estimated_penetration_m"] for r in rows),
         "median_touch_satisfaction": statistics.median(r["touch_satisfaction"] for r in rows),
         "median_seconds": statistics.median(r["seconds"] for r in rows),
     }
@@ -72,7 +84,7 @@ def evaluate(per_category: int = 2, k: int = 8, seed: int = 0, categories: list[
         t0 = time.perf_counter()
         best = gi.synthesize(k=k, seed=seed, rotation_prior=rotation_prior)[0]
         row = {"key": key, "category": cat, "split": split, "grasp_type": gi.grasp_type,
-               "seconds": time.perf_counter() - t0, **judge(best)}
+               "seconds": time.perf_counter() - t0, **judge(best, gi.mesh_in_metres().mesh)}
         rows.append(row)
         if progress:
             progress(i + 1, len(keys), key)
@@ -83,6 +95,7 @@ def evaluate(per_category: int = 2, k: int = 8, seed: int = 0, categories: list[
         by_split[r["split"]].append(r)
     return {
         "criteria": {"contact_m": CONTACT_M, "penetration_m": PENETRATION_M,
+                     "penetration": "mesh: winding-number inside test, exact surface distance (hand_penetration)",
                      "judged": "the best of k candidates per object, ground-truth touch codes"},
         "settings": {"per_category": per_category, "k": k, "seed": seed, "rotation_prior": rotation_prior},
         "overall": _summary(rows),
@@ -103,14 +116,15 @@ def report_markdown(report: dict[str, Any], bench: dict[str, Any] | None = None)
         f"({report['settings']['per_category']} per category), ground-truth touch codes; "
         f"contact = every required link within {CONTACT_M * 100:.0f} cm of its part.", "",
         "| group | objects | contact | penetration ≤ 5 mm | joints in limits | all three "
-        "| median pen. (mm) | max pen. (mm) | median s |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| median pen. (mm) | max pen. (mm) | max estimate (mm) | median s |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
 
     def row(name: str, s: dict[str, Any]) -> str:
         return (f"| {name} | {s['objects']} | {s['contact_rate']:.1%} | {s['penetration_ok_rate']:.1%} | "
                 f"{s['joints_within_limits_rate']:.1%} | {s['all_criteria_rate']:.1%} | "
-                f"{s['median_penetration_mm']:.1f} | {s['max_penetration_mm']:.1f} | {s['median_seconds']:.2f} |")
+                f"{s['median_penetration_mm']:.1f} | {s['max_penetration_mm']:.1f} | "
+                f"{s['max_estimated_penetration_mm']:.1f} | {s['median_seconds']:.2f} |")
 
     lines.append(row("**all**", o))
     for name, s in report["per_split"].items():
@@ -132,10 +146,12 @@ def report_markdown(report: dict[str, Any], bench: dict[str, Any] | None = None)
     if bench:
         lines += [f"| one grasp p50 <= 0.3 s (2 CPU cores; paper 0.65 s on a GPU) | {bench['single']['p50_s']:.3f} s |",
                   f"| batch of 8 p50 <= 0.6 s | {bench['batch8']['p50_s']:.3f} s |"]
-    lines += ["", "Penetration is the optimiser's own estimate from oriented surface samples (the deepest hand "
-              "point or collision sphere behind the nearest sample's tangent plane); on walls thinner than the "
-              "nearest-sample grid cell (cups, glasses) it can take the wrong side, which is where most "
-              "penetration failures are. Made by `ccfg eval synthesis --per-category 3 --out "
+    lines += ["", "Penetration is measured on the mesh: the deepest of 256 collision-surface points per touch "
+              "link inside the object by generalised winding number (robust on thin walls and open scans), at "
+              "its exact distance to the surface. 'max estimate' is the optimiser's own oriented-sample estimate "
+              "(the deepest hand point behind the nearest sample's tangent plane), which on walls thinner than "
+              "its grid cell (cups, glasses) takes the wrong side; the grasps' `penetration_m` field still "
+              "carries that estimate. Made by `ccfg eval synthesis --per-category 3 --out "
               "reports/grasp_synthesis.json --bench reports/grasp_bench.json` on the seed-0 catalog."]
     if bench:
         lines += ["", "## Speed (`ccfg bench grasp`)", "",
