@@ -11,6 +11,9 @@ document.
 Tasks: ``touch_codes``, ``grasps`` (stores a :class:`~ccfg.kg.store.GraspAnswer`), ``encode_object``,
 ``render`` (a grasp answer's GLB scene or PNG, an object's PLY/GLB, a grasp type's pre-grasp picture;
 written once under ``$CCFG_HOME/cache``), ``job`` (:func:`run_job`).
+
+Over 500 lines because every task a worker runs (touch codes, grasps, jobs, admin writes, pictures) is
+here, one function each, so both worker backends run the same code.
 """
 
 from __future__ import annotations

@@ -27,6 +27,9 @@ Repulsion sets (:meth:`ObjectModel.masks`): link ``l`` is kept away from the poi
 is 0 *and* that lie farther than :data:`REPEL_EXCLUSION_M` (1 cm) from every point of the link's
 own required region. The exclusion band lets a link that must touch part A next to part B sit at the
 seam; a link with no required region is repelled from the whole object.
+
+Over 500 lines because the object model's nearest-sample grid, its stacked multi-object form
+(FieldStack) and their queries share one data layout.
 """
 
 from __future__ import annotations

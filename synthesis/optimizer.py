@@ -68,6 +68,9 @@ their pre-grasp jittered (joints 4 % of range, rotation 0.06 rad, translation 5 
 rotation 2.5x), all from one seeded ``torch.Generator``. :meth:`GraspOptimizer.evaluate` measures
 the result exactly (64 points per link, every object sample, KD-trees): the contact criterion is
 every required link within 1 cm of its region; success adds penetration <= 5 mm.
+
+Over 500 lines because the two-stage optimiser's state, its per-object batching and its evaluation share
+the same tensors; splitting them would pass that state across modules.
 """
 
 from __future__ import annotations

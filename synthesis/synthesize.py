@@ -35,6 +35,9 @@ for single-candidate requests; a path or a loaded
 :class:`~ccfg.models.rotation_prior.model.RotationPrior` is used directly. With a prior, R0 is the prior's
 first choice and the other K - 1 candidates follow the heuristic's ranking (:func:`prior_first`). With a
 support plane, candidates approaching from below the table go last.
+
+Over 500 lines because it is the whole public synthesis API (one request, many requests in one batch,
+the deferred form the service batches with) and its typed inputs.
 """
 
 from __future__ import annotations

@@ -13,6 +13,10 @@ Everything is cached in a JSONL file keyed by content (object mesh, codes, synth
 protocol, simulator settings), so an interrupted run resumes where it stopped and a changed input is
 recomputed. Rates are fractions 0-1; a row's ``seen_avg`` / ``unseen_avg`` is the mean of its
 per-category rates (the paper's per-category table), ``objects`` rates are over objects.
+
+Over 500 lines because the Table 2 evaluation (selection, the resumable cache, both simulators, the six-
+axis and YCB rows and the report) is one tool run end to end; the simulation itself lives in
+:mod:`ccfg.synthesis.physics`.
 """
 
 from __future__ import annotations
@@ -130,11 +134,11 @@ def synthesis_fingerprint() -> str:
 def simulation_fingerprint(simulator: str) -> str:
     """Hash of what decides a verdict besides the grasp and the object: the physics version, the protocol,
     the simulator's settings and the decomposition parameters (a change recomputes cached trials)."""
-    from ccfg.synthesis.physics.assets import TIGHTEN_SAMPLES, TIGHTEN_TOL_M, VHACD_PARAMS
+    from ccfg.synthesis.physics.assets import VHACD_PARAMS, refine_params
     from ccfg.synthesis.physics.simulate import PHYSICS_VERSION, simulator_settings
 
     return _digest(PHYSICS_VERSION, simulator, PROTOCOL.as_dict(), simulator_settings(simulator), VHACD_PARAMS,
-                   TIGHTEN_SAMPLES, TIGHTEN_TOL_M)
+                   refine_params())
 
 
 # ------------------------------------------------------------------------------ items

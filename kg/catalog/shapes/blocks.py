@@ -75,6 +75,10 @@ Blocks (all return a :data:`Solid`; angles in degrees):
   :func:`split` (cut by a plane into two pieces that re-union cleanly: label regions of one body).
 * labels on a region of one solid: prefer :func:`split` (exact boundary); :meth:`Assembly.paint`
   relabels whole faces by their centroid (fine where the mesh is fine, jagged across long triangles).
+
+Long (about 900 lines) by design: the shared geometric building blocks every generator composes
+(profiles, sweeps, plates, booleans) sit in one module so that each generator module reads as a recipe;
+splitting them by primitive would scatter one vocabulary over many files.
 """
 
 from __future__ import annotations

@@ -6,6 +6,9 @@ toward +x, the grip down (-z) and raked back, the trigger or switch in front (+x
 (flashlight, microphone, remote_control) have their long axis along z, head / window at +z and the thumb
 control on the +x face; the mouse has its front (buttons) toward +x, left button on +y; the camera's long
 axis is x with the lens toward +y, grip on the +x end and the shutter on top.
+
+Over 500 lines because it holds the whole electronics family of generators, each a short recipe over the
+shared blocks.
 """
 
 from __future__ import annotations

@@ -12,6 +12,9 @@ Frames (origin at the bounding-box centre, set by ``generate``):
   (+x) of the grip right under the body.
 * tape measure: case upright, its round faces normal to y, tape exit at the front bottom (+x, -z), lock
   button on the top front, belt clip on the -y face.
+
+Long (about 860 lines) because it holds the 16 hand-tool generators of one family, each a short self-
+contained recipe; a module per generator would be 16 files of ~50 lines sharing the same helpers.
 """
 
 from __future__ import annotations
