@@ -27,7 +27,7 @@ from ccfg.models.transfer.train.augment import augmented, permute_codes
 class AETrainConfig:
     """Auto-encoder training settings."""
 
-    epochs: int = 20
+    epochs: int = 60
     batch: int = 16
     lr: float = 2e-3
     weight_decay: float = 1e-5

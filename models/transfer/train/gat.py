@@ -38,7 +38,7 @@ from ccfg.models.transfer.gat import GATConfig, TransferGAT
 class GATTrainConfig:
     """GAT training settings."""
 
-    epochs: int = 6
+    epochs: int = 10
     lr: float = 1e-3
     weight_decay: float = 1e-4
     hidden_share: float = 0.15
