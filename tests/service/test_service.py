@@ -298,6 +298,9 @@ def test_admin_object_and_link_change_the_next_neighbours(client, ycb_dir):
     scan = labelled_scan(DRILL, ycb_dir)
     labels = [scan.mesh.part_names[i] for i in scan.mesh.face_part]
     before = client.get("/v1/graph/neighbours/drill/0000", params={"kind": "layout", "limit": 1000}).json()
+    ready = client.get("/readyz").status_code == 200
+    if ready:  # the unlabelled scan's touch codes before an admin labels it
+        tc_before = client.post("/v1/touch-codes", files={"mesh": (f"{DRILL}.ply", ycb_ply(ycb_dir))}).json()
     r = client.post("/v1/admin/objects", headers=ADMIN,
                     files={"mesh": (f"{DRILL}.ply", ycb_ply(ycb_dir))},
                     data={"category": "drill", "units": "m", "labels": json.dumps({"face_labels": labels})})
@@ -308,6 +311,13 @@ def test_admin_object_and_link_change_the_next_neighbours(client, ycb_dir):
     assert added["parts"]["trigger"] > 0 and r.headers["location"] == f"/v1/objects/{key}"
     after = client.get("/v1/graph/neighbours/drill/0000", params={"kind": "layout", "limit": 1000}).json()
     assert after["total"] == before["total"] + 1 and after["neighbours"][0]["key"] == key  # added objects first
+    if ready:  # the next prediction already receives from the labelled object (no restart, no retraining)
+        tc_after = client.post("/v1/touch-codes", files={"mesh": (f"{DRILL}.ply", ycb_ply(ycb_dir))}).json()
+        assert tc_after["graph"]["kg_version"] == added["kg_version"] > tc_before["graph"]["kg_version"]
+        assert tc_after["graph"]["neighbours"] == tc_before["graph"]["neighbours"] + 1, (tc_before["graph"],
+                                                                                         tc_after["graph"])
+        assert key in [c["key"] for c in tc_after["explanation"]]
+        assert key not in [c["key"] for c in tc_before["explanation"]]
     # the same mesh again is a conflict; a bad label a 422
     again = client.post("/v1/admin/objects", headers=ADMIN, files={"mesh": (f"{DRILL}.ply", ycb_ply(ycb_dir))},
                         data={"category": "drill", "labels": json.dumps({"face_labels": labels})})
