@@ -158,7 +158,9 @@ def _known_ids(session: Session, category_ids: sa.Select, limit: int, seed: int,
     """Ids of known (train-split) objects of the given categories, not in ``exclude``: added-after-training
     first (newest first), then catalog objects in a seeded pseudo-random order; at most ``limit``."""
     not_catalog = sa.case((store.Object.source == "catalog", 1), else_=0)
-    shuffle = (store.Object.id * _HASH_MUL + int(seed)) % _HASH_MOD
+    # in 64-bit arithmetic: PostgreSQL's int4 overflows on id * 2654435761 (SQLite computes in 64 bits anyway)
+    shuffle = (sa.cast(store.Object.id, sa.BigInteger) * sa.literal(_HASH_MUL, sa.BigInteger)
+               + sa.literal(int(seed), sa.BigInteger)) % sa.literal(_HASH_MOD, sa.BigInteger)
     q = (sa.select(store.Object.id)
          .where(store.Object.category_id.in_(category_ids), store.Object.split == "train")
          .order_by(not_catalog, sa.case((store.Object.source == "catalog", 0), else_=store.Object.id).desc(), shuffle)

@@ -1,4 +1,5 @@
-"""Store draws: bounded per kind, admin links and objects added after training first, graph nodes excluded."""
+"""Store draws: bounded per kind, admin links and objects added after training first, graph nodes excluded;
+on SQLite and PostgreSQL."""
 
 import pytest
 import sqlalchemy as sa
@@ -21,8 +22,13 @@ def _add(s, key, category, split="train", source="catalog"):
 
 
 @pytest.fixture
-def engine(tmp_path, make_store):
-    engine = make_store(tmp_path)
+def engine(db_engine):
+    """The store on SQLite and on PostgreSQL (the draw order's hash once overflowed PostgreSQL's int4)."""
+    from ccfg.kg.ontology.sync import load_into
+
+    engine = db_engine
+    with db.session_scope(engine) as s:
+        load_into(s, default_ontology())
     with db.session_scope(engine) as s:
         for i in range(6):
             _add(s, f"hammer/{i:04d}", "hammer")
