@@ -166,8 +166,8 @@ def test_killed_celery_worker_job_is_redone(store_template: Path, tmp_path: Path
 
     home = make_home(store_template, tmp_path / "home")
     settings = settings_for(home, worker="celery", redis_url=redis_url, queue_name=f"ccfg-fault-{secrets.token_hex(4)}",
-                            visibility_timeout_s=10, request_timeout_s=5)
-    keys = ["mug/0000", "hammer/0000", "glue_gun/0000"]
+                            visibility_timeout_s=10, request_timeout_s=20)
+    keys = ["mug/0000", "mug/0001", "hammer/0000", "hammer/0001", "glue_gun/0000", "glue_gun/0001"]
     with live_server(settings, wait_ready=False) as c:
         with celery_worker(settings, tmp_path / "w1.log") as w1:
             wait_for_worker(c, timeout=240)
@@ -180,8 +180,9 @@ def test_killed_celery_worker_job_is_redone(store_template: Path, tmp_path: Path
             kill(w1)
         assert c.get("/health").status_code == 200
         assert c.get(job.headers["location"]).json()["state"] == "running"
-        r = c.post("/v1/grasps", json={"object": "mug/0000"})  # bounded: 503 once the heartbeat expired, else 504
-        assert r.status_code in (503, 504) and r.headers["content-type"] == PROBLEM, r.text
+        time.sleep(21)  # the dead worker's heartbeat expires
+        r = c.post("/v1/grasps", json={"object": "mug/0000"})
+        assert r.status_code == 503 and r.json()["type"] == "/problems/no-worker", r.text
         with celery_worker(settings, tmp_path / "w2.log"):
             final = wait_for_job(c, job.headers["location"], timeout=300)
     assert final["state"] == "done" and final["attempts"] == 2, json.dumps(final)[:500]
