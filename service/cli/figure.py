@@ -1,4 +1,4 @@
-"""``ccfg figure <what>``: the committed pictures (grasp sheet, pre-grasp sheet)."""
+"""``ccfg figure <what>``: the committed pictures (grasp sheet, pre-grasp sheet, simulation frames)."""
 
 from __future__ import annotations
 
@@ -32,3 +32,22 @@ def pregrasps(out: Annotated[Path, typer.Option("--out", help="PNG to write")] =
     from ccfg.synthesis.pregrasp import render_pregrasp_sheet
 
     typer.echo(f"wrote {render_pregrasp_sheet(out)}")
+
+
+@figure_app.command("simulation")
+def simulation(
+    out: Annotated[Path, typer.Option("--out", help="PNG to write")] = Path("docs/simulation.png"),
+    objects: Annotated[str, typer.Option(help="comma-separated stored objects, one row each")] = (
+        "drill/0000,bottle/0026,mug/0030"),
+    simulator: Annotated[str, typer.Option(help="pybullet or mujoco")] = "pybullet",
+) -> None:
+    """Frames of simulated lifts and disturbances, one row per object (docs/simulation.png)."""
+    from typing import cast
+
+    from ccfg.synthesis.physics.simulate import Simulator
+    from ccfg.synthesis.tools.sim_figure import simulation_figure
+
+    if simulator not in ("pybullet", "mujoco"):
+        raise typer.BadParameter("must be pybullet or mujoco", param_hint="--simulator")
+    keys = [k.strip() for k in objects.split(",") if k.strip()]
+    typer.echo(f"wrote {simulation_figure(out, keys, cast(Simulator, simulator))}")
