@@ -54,3 +54,21 @@ def test_tighten_removes_voxel_inflation():
     q = MeshQuery.from_trimesh(cyl)
     assert q.distance(tight).max() < 1e-6  # every hull vertex lies on the mesh
     assert trimesh.convex.convex_hull(tight).volume == pytest.approx(cyl.volume, rel=1e-6)
+
+
+def test_refine_splits_a_ring_until_its_pieces_are_full():
+    """A torus as one convex piece (V-HACD's early stop on a handle loop) is about half full; refine cuts it
+    until every piece is at least REFINE_MIN_FILL inside the object (or the piece budget is spent)."""
+    from ccfg.synthesis.physics.assets import REFINE_MAX_PIECES, REFINE_MIN_FILL, hull_fill, refine
+    from ccfg.synthesis.physics.penetration import MeshQuery
+
+    ring = trimesh.creation.torus(0.04, 0.01)
+    query = MeshQuery.from_trimesh(ring)
+    whole = np.asarray(ring.convex_hull.vertices)
+    assert hull_fill(query, whole) < REFINE_MIN_FILL
+    pieces = refine(ring, [whole])
+    assert 4 <= len(pieces) <= REFINE_MAX_PIECES
+    fills = [hull_fill(query, p_) for p_ in pieces]
+    assert min(fills) >= REFINE_MIN_FILL or len(pieces) == REFINE_MAX_PIECES
+    again = refine(ring, [whole])  # deterministic
+    assert len(again) == len(pieces) and all(np.array_equal(a, b) for a, b in zip(again, pieces, strict=True))
