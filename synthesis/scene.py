@@ -247,7 +247,8 @@ def write_grasp_outputs(gi: GraspInput, grasp: Grasp, png: Path | None = None, g
 
     hand, lm = default_hand(), gi.mesh_in_metres()
     args = (hand, grasp.q(), grasp.palm_matrix(), lm, gi.touch_codes)
-    title = f"{gi.name} ({gi.category}, {gi.grasp_type} grasp): " + (
+    what = gi.category or "touch codes predicted"
+    title = f"{gi.name} ({what}, {gi.grasp_type} grasp): " + (
         "success" if grasp.success else f"FAILED: {grasp.reason}")
     try:
         if png:
