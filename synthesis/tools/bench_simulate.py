@@ -15,7 +15,7 @@ import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
-from ccfg.synthesis.tools.eval_grasps import machine
+from ccfg.kg.machine import describe_text
 
 if TYPE_CHECKING:
     from ccfg.synthesis.physics.simulate import Simulator
@@ -63,6 +63,6 @@ def bench_simulate(runs: int = 3, simulators: tuple[Simulator, ...] = ("pybullet
     out["p50_s"] = out[simulators[0]]["p50_s"]
     out["settings"] = {"runs_per_object": runs, "objects": [o[0] for o in objects], "gravity_axes": ["-z"],
                        "simulated_s": 10.5}
-    out["machine"] = machine()
+    out["machine"] = describe_text()
     out["load_average"] = [round(x, 2) for x in load]
     return out

@@ -35,6 +35,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ccfg.kg.machine import describe_text
 from ccfg.synthesis.physics.mass import DEFAULT_DENSITY
 from ccfg.synthesis.physics.protocol import DOWN, PROTOCOL, SIX_AXES
 
@@ -495,12 +496,6 @@ def summarise(rows: list[dict]) -> dict[str, Any]:
     return out
 
 
-def machine() -> str:
-    from ccfg.kg.machine import describe_text
-
-    return describe_text()
-
-
 def catalog_fingerprint() -> dict[str, Any] | None:
     from ccfg.kg import store
     from ccfg.kg.catalog.build import FINGERPRINT_META
@@ -526,7 +521,7 @@ def evaluate(cfg: EvalConfig, cache_path: Path, progress: Callable[[int, int, st
     rows = list(iter_rows(cfg, cache, progress))
     figures = summarise(rows)
     return {
-        "command": command, "seed": cfg.seed, "config": asdict(cfg), "machine": machine(),
+        "command": command, "seed": cfg.seed, "config": asdict(cfg), "machine": describe_text(),
         "ccfg_home": str(get_settings().home), "catalog_fingerprint": catalog_fingerprint(),
         "simulator": "pybullet (Table 2 rows), mujoco (cross-check)",
         "protocol": PROTOCOL.as_dict(), "settings": {"pybullet": simulator_settings("pybullet"),

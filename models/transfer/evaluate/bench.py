@@ -20,11 +20,6 @@ from ccfg.kg.mesh.sampling import load_samples
 from ccfg.models.transfer.predictor import TouchCodePredictor
 
 
-def machine() -> dict[str, Any]:
-    """What ran it: CPU model, cores, torch threads, load average at the time (:func:`ccfg.kg.machine.describe`)."""
-    return describe()
-
-
 def _random_pose(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     q, r = np.linalg.qr(rng.normal(size=(3, 3)))
     q = q * np.sign(np.diag(r))
@@ -60,4 +55,4 @@ def bench(predictor: TouchCodePredictor, home: Path, keys: list[str], runs: int 
     raw = bench_predictor(predictor, home, keys, runs, ordered=False, seed=seed)
     fps = bench_predictor(predictor, home, keys, runs, ordered=True, seed=seed)
     return {"p50_s": raw["p50_s"], "p90_s": raw["p90_s"], "raw_points": raw, "sample_order": fps,
-            "objects": keys, "machine": machine()}
+            "objects": keys, "machine": describe()}

@@ -19,11 +19,12 @@ import numpy as np
 from sqlalchemy.engine import Engine
 
 from ccfg.kg import store
+from ccfg.kg.machine import describe
 from ccfg.kg.progress import ProgressFn
 from ccfg.kg.store.db import session_scope
 from ccfg.models.transfer.checkpoint import sidecar_path
 from ccfg.models.transfer.evaluate import ycb as ycb_eval
-from ccfg.models.transfer.evaluate.bench import bench, machine
+from ccfg.models.transfer.evaluate.bench import bench
 from ccfg.models.transfer.evaluate.live_import import live_import
 from ccfg.models.transfer.evaluate.metrics import DEFINITION
 from ccfg.models.transfer.evaluate.table1 import ROWS, EvalOptions, evaluate_table1, test_nodes
@@ -80,7 +81,7 @@ def run_evaluation(engine: Engine, home: Path, opts: EvalOptions, bar: BarFactor
     with session_scope(engine) as s:
         fp = store.get_meta(s, "catalog_fingerprint")
     report = {
-        "command": command, "seed": opts.seed, "machine": machine(), "catalog_fingerprint": fp,
+        "command": command, "seed": opts.seed, "machine": describe(), "catalog_fingerprint": fp,
         "definition": DEFINITION, "rows": {r: t1["rows"].get(r) for r in ROWS}, "ablation2": t1["ablation2"],
         "ycb": ycb, "live_import": live, "bench": speed,
         "training": _training(opts.weights_dir, opts.variants_dir),

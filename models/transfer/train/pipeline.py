@@ -27,6 +27,7 @@ from ccfg.kg import store
 from ccfg.kg.graph.assemble import GraphSpec, build_graph, draw_graphs
 from ccfg.kg.graph.nodes import GraphNode, assert_seen_only, load_links, load_nodes
 from ccfg.kg.graph.relations import parse_relations
+from ccfg.kg.machine import describe
 from ccfg.kg.progress import ProgressFn
 from ccfg.kg.store.db import session_scope
 from ccfg.models.transfer import checkpoint as ck
@@ -124,12 +125,6 @@ def _register(engine: Engine, name: str, c: ck.Checkpoint) -> None:
         ck.register(s, REGISTRY_PREFIX + name, c)
 
 
-def _machine() -> dict[str, Any]:
-    from ccfg.models.transfer.evaluate.bench import machine
-
-    return machine()
-
-
 def _write_summary(path: Path, summary: dict[str, Any]) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(summary, indent=2, sort_keys=True, default=str) + "\n")
@@ -217,7 +212,7 @@ def train_all(engine: Engine, home: Path, options: TrainOptions, bar: BarFactory
         metrics[row] = m
     summary = {"seconds": seconds, "total_seconds": sum(seconds.values()), "files": files,
                "catalog_fingerprint": fp, "quick": o.quick, "table1": o.table1, "command": o.command,
-               "threads": o.threads, "machine": _machine()}
+               "threads": o.threads, "machine": describe()}
     if o.table1:
         _write_summary(o.variants_dir / TRAINING_SUMMARY_TABLE1, summary)
     else:
