@@ -218,26 +218,11 @@ def _labelled_subject(ctx: WorkerContext, session: sa.orm.Session, answer_id: st
     return gi, {"name": subject["name"], "category": cat.name, "mesh_path": rel}
 
 
-def _code_mesh(vertices: np.ndarray, faces: np.ndarray, points: np.ndarray, codes: np.ndarray) -> tuple[Any, list[int]]:
-    """A labelled mesh whose parts are the distinct codes, each face taking its nearest point's code."""
-    import trimesh
-    from scipy.spatial import cKDTree
-
-    from ccfg.kg.mesh.labelled import LabelledMesh
-
-    centroids = np.asarray(vertices)[np.asarray(faces)].mean(1)
-    nearest = cKDTree(np.asarray(points)).query(centroids)[1]
-    face_codes = np.asarray(codes, dtype=np.int64)[nearest]
-    distinct = sorted({int(c) for c in face_codes})
-    index = {c: i for i, c in enumerate(distinct)}
-    part = np.array([index[int(c)] for c in face_codes], dtype=np.int64)
-    lm = LabelledMesh(trimesh.Trimesh(vertices, faces, process=False), part, [f"code_{c:04x}" for c in distinct])
-    return lm, distinct
-
-
 def _predicted_subject(ctx: WorkerContext, answer_id: str, subject: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
     """An unlabelled mesh or point cloud: touch codes from the predictor, then a point set to grasp."""
-    from ccfg.kg.mesh.labelled import UNIT_SCALE
+    import trimesh
+
+    from ccfg.kg.mesh.labelled import UNIT_SCALE, coded_mesh
     from ccfg.service.uploads import load_arrays
     from ccfg.synthesis.synthesize import PointSet
 
@@ -247,7 +232,8 @@ def _predicted_subject(ctx: WorkerContext, answer_id: str, subject: dict[str, An
     arrays = load_arrays(ctx.home, subject["arrays"])
     if "faces" in arrays:
         scale = UNIT_SCALE[subject["units"]]
-        lm, distinct = _code_mesh(arrays["vertices"] * scale, arrays["faces"], pred.points * scale, pred.codes)
+        mesh = trimesh.Trimesh(arrays["vertices"] * scale, arrays["faces"], process=False)
+        lm, distinct = coded_mesh(mesh, pred.points * scale, pred.codes)
         rel = f"answers/{answer_id}.ply"
         (ctx.home / "answers").mkdir(parents=True, exist_ok=True)
         lm.write_ply(ctx.home / rel)

@@ -24,6 +24,7 @@ from ccfg.kg.mesh.labelled import (
     LabelledMesh,
     PlyError,
     PlyTooLarge,
+    coded_mesh,
     ply_part_names,
     read_ply,
     read_ply_bytes,
@@ -170,30 +171,25 @@ def from_unlabelled_mesh(path: Path, units: str = "m", predictor: Any = None, se
     prediction (a ``TouchCodeResult``). Refused with a one-line :class:`GraspInputError`: a file that
     cannot be read, no surface, non-finite coordinates, a missing or stale model.
     """
-    from ccfg.models.transfer.evaluate.figure import coded_mesh
-    from ccfg.models.transfer.predictor import TouchCodePredictor
+    from ccfg.models.transfer.predictor import PredictorError, TouchCodePredictor, read_mesh
 
     path = Path(path)
     if not path.is_file():
         raise GraspInputError(f"no such file: {path}")
     try:
-        if path.suffix.lower() == ".ply":
-            tm = read_ply_bytes(path.read_bytes(), None, max_faces=get_settings().max_faces).mesh
-        else:
-            tm = trimesh.load(path, force="mesh", process=False)  # type: ignore[assignment]  # trimesh stub: Geometry
+        tm = read_mesh(path, max_faces=get_settings().max_faces)
         check_surface(tm.vertices, tm.faces)
     except PlyTooLarge as exc:
         raise GraspInputError(f"{path.name}: {exc} (CCFG_MAX_FACES)") from exc
+    except PredictorError as exc:  # its message names the file
+        raise GraspInputError(str(exc)) from exc
     except (PlyError, ObjectFrameError) as exc:
         raise GraspInputError(f"{path.name}: {exc}") from exc
-    except Exception as exc:  # noqa: BLE001 - trimesh raises many types for bad files
-        raise GraspInputError(f"{path.name}: cannot read mesh ({type(exc).__name__}: {exc})") from exc
     try:
         predictor = predictor or TouchCodePredictor.from_settings()
         result = predictor.predict(mesh=tm, units=units, seed=seed)
     except CcfgError as exc:
         raise GraspInputError(f"{path.name}: {exc}") from exc
-    lm = LabelledMesh(tm, np.zeros(len(tm.faces), dtype=np.int64), ["object"])
     points = np.asarray(result.points_m, dtype=np.float64) / UNIT_SCALE[units]
-    coded, codes = coded_mesh(lm, points, np.asarray(result.codes))
+    coded, codes = coded_mesh(tm, points, np.asarray(result.codes))
     return GraspInput(path.name, None, coded, codes, str(result.grasp_type), units, "pca"), result

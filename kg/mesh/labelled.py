@@ -126,6 +126,18 @@ class LabelledMesh:
         return read_ply(path, part_names)
 
 
+def coded_mesh(mesh: trimesh.Trimesh, points: np.ndarray, codes: np.ndarray) -> tuple[LabelledMesh, list[int]]:
+    """``mesh`` labelled by per-point touch codes: each face takes the code of the point nearest to its
+    centroid, and the faces of one code form one part (named ``code_XXXX``, hex). Returns the labelled mesh
+    and the code of each part (ascending). ``points`` are in the mesh's frame and units."""
+    from scipy.spatial import cKDTree
+
+    centroids = np.asarray(mesh.vertices)[np.asarray(mesh.faces)].mean(1)
+    nearest = cKDTree(np.asarray(points)).query(centroids)[1]
+    distinct, part = np.unique(np.asarray(codes, dtype=np.int64)[nearest], return_inverse=True)
+    return LabelledMesh(mesh, part, [f"code_{int(c):04x}" for c in distinct]), [int(c) for c in distinct]
+
+
 def read_ply(path: str | Path, part_names: list[str] | None = None, require_labels: bool = False) -> LabelledMesh:
     """Read a labelled PLY file (``require_labels``: refuse one without a face ``part``/``label`` property)."""
     try:

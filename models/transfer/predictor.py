@@ -29,6 +29,7 @@ from pathlib import Path
 import networkx as nx
 import numpy as np
 import torch
+import trimesh
 from sqlalchemy.engine import Engine
 from sqlalchemy.orm import Session
 
@@ -39,7 +40,7 @@ from ccfg.kg.graph.assemble import build_graph
 from ccfg.kg.graph.attach import Neighbour, attach_to_graph, store_neighbours
 from ccfg.kg.graph.nodes import GraphNode, LinkSet, load_links, load_nodes
 from ccfg.kg.graph.relations import KINDS
-from ccfg.kg.mesh.labelled import LabelledMesh
+from ccfg.kg.mesh.labelled import LabelledMesh, read_ply_bytes
 from ccfg.kg.ontology import default_ontology
 from ccfg.kg.store.db import session_scope
 from ccfg.models.transfer import checkpoint as ck
@@ -120,8 +121,6 @@ def prepare_cloud(points: np.ndarray, normals: np.ndarray | None, units: str = "
 def sample_mesh(mesh: LabelledMesh | object, n: int = 2048, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """Area-uniform surface samples ``(points, normals)`` of a mesh (in its own frame and units), in
     farthest-point order."""
-    import trimesh
-
     from ccfg.kg.mesh.sampling import sample_surface
 
     if isinstance(mesh, LabelledMesh):
@@ -137,17 +136,18 @@ def sample_mesh(mesh: LabelledMesh | object, n: int = 2048, seed: int = 0) -> tu
     return s["xyz"].astype(np.float64), s["normal"].astype(np.float64)
 
 
-def load_mesh(path: Path, n: int = 2048, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """Sample a mesh file (PLY, OBJ, STL, OFF, GLB) in its own frame and units."""
-    import trimesh
+def read_mesh(path: Path, max_faces: int | None = None) -> trimesh.Trimesh:
+    """A mesh file (PLY, OBJ, STL, OFF, GLB) as one triangle mesh in its own frame and units.
 
-    from ccfg.kg.mesh.labelled import read_ply
-
+    Refused with :class:`PredictorError` (no file, unreadable, no faces) or
+    :class:`~ccfg.kg.mesh.labelled.PlyError` (a malformed PLY; :class:`~ccfg.kg.mesh.labelled.PlyTooLarge`
+    beyond ``max_faces``).
+    """
     path = Path(path)
     if not path.is_file():
         raise PredictorError(f"no such mesh file: {path}")
     if path.suffix.lower() == ".ply":
-        mesh = read_ply(path).mesh
+        mesh = read_ply_bytes(path.read_bytes(), max_faces=max_faces).mesh
     else:
         try:
             mesh = trimesh.load(path, force="mesh", process=False)  # type: ignore[assignment]  # trimesh stub: Geometry
@@ -155,7 +155,12 @@ def load_mesh(path: Path, n: int = 2048, seed: int = 0) -> tuple[np.ndarray, np.
             raise PredictorError(f"{path.name}: cannot read mesh ({exc})") from exc
     if len(mesh.faces) == 0:
         raise PredictorError(f"{path.name}: the mesh has no faces")
-    return sample_mesh(mesh, n, seed)
+    return mesh
+
+
+def load_mesh(path: Path, n: int = 2048, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Sample a mesh file (:func:`read_mesh`) in its own frame and units: ``(points, normals)``."""
+    return sample_mesh(read_mesh(path), n, seed)
 
 
 def logit(p: torch.Tensor) -> torch.Tensor:

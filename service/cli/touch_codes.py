@@ -67,21 +67,14 @@ def touch_code(
 def _render(mesh_path: Path, units: str, result, out: Path) -> None:
     import numpy as np
 
-    from ccfg.kg.mesh.labelled import UNIT_SCALE, LabelledMesh, read_ply
+    from ccfg.kg.mesh.labelled import UNIT_SCALE, coded_mesh
     from ccfg.kg.render.raster import pieces_from_labelled, render
     from ccfg.kg.render.sheet import contact_sheet, legend_for_codes
-    from ccfg.models.transfer.evaluate.figure import coded_mesh
+    from ccfg.models.transfer.predictor import read_mesh
 
-    if mesh_path.suffix.lower() == ".ply":
-        tm = read_ply(mesh_path).mesh
-    else:
-        import trimesh
-
-        tm = trimesh.load(mesh_path, force="mesh", process=False)  # type: ignore[assignment]  # trimesh stub: Geometry
-    tm = tm.copy()
+    tm = read_mesh(mesh_path).copy()
     tm.vertices = np.asarray(tm.vertices) * UNIT_SCALE[units]
-    lm = LabelledMesh(tm, np.zeros(len(tm.faces), dtype=np.int64), ["object"])
-    pred, codes = coded_mesh(lm, np.asarray(result.points_m), np.asarray(result.codes))
+    pred, codes = coded_mesh(tm, np.asarray(result.points_m), np.asarray(result.codes))
     image = render(pieces_from_labelled(pred, codes), 384, 384, "iso")
     sheet = contact_sheet([image], [f"{mesh_path.name}: predicted touch codes"], 1, legend_for_codes(codes))
     out.parent.mkdir(parents=True, exist_ok=True)

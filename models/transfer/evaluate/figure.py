@@ -12,18 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ccfg.kg.mesh.labelled import LabelledMesh
-
-
-def coded_mesh(lm: LabelledMesh, points: np.ndarray, codes: np.ndarray) -> tuple[LabelledMesh, list[int]]:
-    """``lm`` relabelled by the codes of its nearest sample points: ``(mesh, code per part)``."""
-    from scipy.spatial import cKDTree
-
-    centroids = lm.mesh.vertices[lm.mesh.faces].mean(1)
-    _, idx = cKDTree(np.asarray(points)).query(centroids)
-    face_code = np.asarray(codes)[idx]
-    uniq, face_part = np.unique(face_code, return_inverse=True)
-    return LabelledMesh(lm.mesh, face_part, [f"c{c}" for c in uniq]), [int(c) for c in uniq]
+from ccfg.kg.mesh.labelled import LabelledMesh, coded_mesh
 
 
 def write_figure(items: Sequence[tuple[str, LabelledMesh, Sequence[int], np.ndarray, np.ndarray, float]],
@@ -41,7 +30,7 @@ def write_figure(items: Sequence[tuple[str, LabelledMesh, Sequence[int], np.ndar
 
     images, labels, codes = [], [], set()
     for title, lm, part_codes, points, pred, miou in items:
-        pred_lm, pred_codes = coded_mesh(lm, points, pred)
+        pred_lm, pred_codes = coded_mesh(lm.mesh, points, pred)
         images.append(render(pieces_from_labelled(lm, list(part_codes)), tile, tile, "iso"))
         images.append(render(pieces_from_labelled(pred_lm, pred_codes), tile, tile, "iso"))
         labels += [f"{title}: label", f"prediction (mIoU {100 * miou:.0f} %)"]
