@@ -53,7 +53,7 @@ from ccfg.models.transfer.gat import TransferGAT
 from ccfg.models.transfer.geometry.neighbours import S1, S2, PointIndex, build_index, fps_reorder, three_nn
 from ccfg.models.transfer.geometry.normalise import NormalisedCloud, normalise
 from ccfg.models.transfer.result import Contributor, Groups, Part, TouchCodeResult
-from ccfg.models.transfer.train.pipeline import SERVED
+from ccfg.models.transfer.train.pipeline import REGISTRY_PREFIX, SERVED
 
 #: Known objects drawn from the store per relation kind.
 DEFAULT_M = 8
@@ -210,8 +210,6 @@ class TouchCodePredictor:
 
     def register(self, session: Session) -> None:
         """Record the served checkpoints in the store's checkpoint registry (idempotent)."""
-        from ccfg.models.transfer.train.pipeline import REGISTRY_PREFIX
-
         for name, c in (("autoencoder", self.ae_ck), ("gat." + self.gat_ck.extra.get("row", "S+L+G"), self.gat_ck),
                         (f"classifier.{self.classifier_name}", self.cls_ck)):
             ck.register(session, REGISTRY_PREFIX + name, c)
