@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import networkx as nx
 import sqlalchemy as sa
@@ -153,18 +154,46 @@ def store_neighbours(session: Session, query_groups: Mapping[str, str | None], k
     return out
 
 
+def known_ids_query(category_ids: Sequence[int], limit: int, seed: int, exclude: Collection[int] = ()
+                    ) -> dict[str, sa.Select]:
+    """The two store look-ups of :func:`_known_ids` (also for the query plans of ``ccfg bench scale``).
+
+    ``newest``: per category, the newest known objects added after training (a backwards range scan of
+    ``ix_objects_draw_newest`` that stops after ``limit`` rows), merged newest first. ``catalog``: the
+    categories' catalog training objects in the seeded order (``ix_objects_draw_source``: catalog rows
+    only). Neither reads more rows than ``limit`` per category plus the catalog's, however large the store.
+    """
+    lim = max(int(limit), 0)
+    ex = sorted(exclude)
+    obj = store.Object
+
+    def known(*where: Any) -> sa.Select:
+        q = sa.select(obj.id).where(obj.split == "train", *where)
+        return q.where(obj.id.not_in(ex)) if ex else q
+
+    parts = [known(obj.category_id == int(c), obj.source != "catalog").order_by(obj.id.desc()).limit(lim).subquery()
+             for c in category_ids]
+    out: dict[str, sa.Select] = {}
+    if parts:
+        merged = sa.union_all(*[sa.select(p.c.id) for p in parts]).subquery()
+        out["newest"] = sa.select(merged.c.id).order_by(merged.c.id.desc()).limit(lim)
+    # in 64-bit arithmetic: PostgreSQL's int4 overflows on id * 2654435761 (SQLite computes in 64 bits anyway)
+    shuffle = (sa.cast(obj.id, sa.BigInteger) * sa.literal(_HASH_MUL, sa.BigInteger)
+               + sa.literal(int(seed), sa.BigInteger)) % sa.literal(_HASH_MOD, sa.BigInteger)
+    out["catalog"] = (known(obj.category_id.in_([int(c) for c in category_ids]), obj.source == "catalog")
+                      .order_by(shuffle, obj.id).limit(lim))
+    return out
+
+
 def _known_ids(session: Session, category_ids: sa.Select, limit: int, seed: int,
                exclude: Collection[int] = ()) -> list[int]:
     """Ids of known (train-split) objects of the given categories, not in ``exclude``: added-after-training
     first (newest first), then catalog objects in a seeded pseudo-random order; at most ``limit``."""
-    not_catalog = sa.case((store.Object.source == "catalog", 1), else_=0)
-    # in 64-bit arithmetic: PostgreSQL's int4 overflows on id * 2654435761 (SQLite computes in 64 bits anyway)
-    shuffle = (sa.cast(store.Object.id, sa.BigInteger) * sa.literal(_HASH_MUL, sa.BigInteger)
-               + sa.literal(int(seed), sa.BigInteger)) % sa.literal(_HASH_MOD, sa.BigInteger)
-    q = (sa.select(store.Object.id)
-         .where(store.Object.category_id.in_(category_ids), store.Object.split == "train")
-         .order_by(not_catalog, sa.case((store.Object.source == "catalog", 0), else_=store.Object.id).desc(), shuffle)
-         .limit(max(int(limit), 0)))
-    if exclude:
-        q = q.where(store.Object.id.not_in(sorted(exclude)))
-    return list(session.scalars(q))
+    cats = list(session.scalars(category_ids))
+    if not cats or limit <= 0:
+        return []
+    queries = known_ids_query(cats, limit, seed, exclude)
+    ids = list(session.scalars(queries["newest"]))
+    if len(ids) < limit:
+        ids += list(session.scalars(queries["catalog"]))
+    return ids[: int(limit)]

@@ -245,6 +245,9 @@ class Object(Base):
         sa.CheckConstraint(one_of("source", OBJECT_SOURCES), name="source"),
         sa.CheckConstraint(one_of("split", OBJECT_SPLITS), name="split"),
         sa.CheckConstraint(one_of("units", UNITS), name="units"),
+        # the attach path's store draws (migration 0005): newest per category, a category's catalog rows
+        sa.Index("ix_objects_draw_newest", "category_id", "split", "id"),
+        sa.Index("ix_objects_draw_source", "category_id", "split", "source"),
     )
 
     id: Mapped[int] = mapped_column(primary_key=True)
