@@ -36,8 +36,9 @@ def describe() -> dict[str, Any]:
     return out
 
 
-def describe_text() -> str:
-    """:func:`describe` in one line, e.g. ``AMD EPYC, 2 CPU cores, load 1.9, Python 3.11.7, torch 2.13.0``."""
-    d = describe()
+def describe_text(d: dict[str, Any] | None = None) -> str:
+    """:func:`describe` (or a description it made before, ``d``) in one line, e.g. ``AMD EPYC, 2 CPU cores,
+    load 1.9, Python 3.11.7, torch 2.13.0``."""
+    d = describe() if d is None else d
     text = f"{d['cpu']}, {d['cores']} CPU cores, load {d['load_average_1_5_15'][0]}, Python {d['python']}"
     return text + (f", torch {d['torch']} ({d['torch_threads']} threads)" if "torch" in d else "")

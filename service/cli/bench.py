@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import json
+import shlex
+import sys
+from pathlib import Path
 from typing import Annotated
 
 import typer
@@ -9,6 +13,11 @@ import typer
 from ccfg.service.cli.common import JsonOpt, OutOpt, RotationPriorOpt, emit_json, new_app
 
 bench_app = new_app("Speed benchmarks (JSON out).")
+
+
+def _command() -> str:
+    """The command line that made a result (recorded in its JSON)."""
+    return "ccfg " + " ".join(shlex.quote(a) for a in sys.argv[1:])
 
 
 @bench_app.command("grasp")
@@ -65,3 +74,115 @@ def startup(
         g = result["grasp"]
         typer.echo(f"ccfg --help p50 {result['help_s']['p50']:.2f} s; cold grasp p50 {g['wall_p50_s']:.2f} s "
                    f"of which synthesis {g['synthesis_p50_s']:.2f} s, overhead {g['overhead_p50_s']:.2f} s")
+
+
+@bench_app.command("pipeline")
+def pipeline(
+    repeats: Annotated[int, typer.Option(min=1, help="passes over the objects")] = 3,
+    catalog: Annotated[int, typer.Option(min=0, help="catalog test objects per Table 2 category (0: none)")] = 1,
+    ycb: Annotated[bool, typer.Option(help="also the YCB scans")] = True,
+    http: Annotated[bool, typer.Option(help="also end to end over HTTP (a service in a child process)")] = True,
+    k_beside: Annotated[int, typer.Option("--k-beside", min=1, help="candidates of the K > 1 row")] = 8,
+    as_json: JsonOpt = False,
+    out: OutOpt = None,
+) -> None:
+    """p50/p90 per stage (data, touch-code transfer, grasp, end-to-end HTTP), ours beside the paper's configuration."""
+    from ccfg.kg.errors import CcfgError
+    from ccfg.kg.progress import progress_bar
+    from ccfg.kg.settings import get_settings
+    from ccfg.service.bench.pipeline import bench_pipeline, catalog_objects, scan_objects
+
+    objects = (catalog_objects(get_settings().home, per_category=catalog) if catalog else []) + (
+        scan_objects() if ycb else [])
+    if not objects:
+        raise CcfgError("no objects to run: give --catalog N or --ycb (with the scans in place)")
+    with progress_bar("bench pipeline", disable=as_json) as progress:
+        result = {"command": _command()} | bench_pipeline(objects, repeats, k_beside, http, progress=progress)
+    emit_json(result, out=out, echo=as_json)
+    if not as_json:
+        typer.echo("p50 (s): " + ", ".join(f"{s} {result[f'{s}_s']['p50']:.3f}" for s in
+                                           ("data", "transfer", "grasp", "end_to_end") if f"{s}_s" in result)
+                   + "; ours / paper configuration: " + ", ".join(
+                       f"{k} {v:.2f}" for k, v in result["paper_config_ratio"].items()))
+
+
+@bench_app.command("load")
+def load(
+    clients: Annotated[int, typer.Option(min=1, max=64, help="concurrent clients")] = 8,
+    seconds: Annotated[float, typer.Option(min=1, max=600, help="length of each run (s)")] = 60.0,
+    as_json: JsonOpt = False,
+    out: OutOpt = None,
+) -> None:
+    """Concurrent grasp requests against a service on loopback, micro-batching on and off."""
+    from ccfg.service.bench.load import bench_load
+
+    result = {"command": _command()} | bench_load(clients=clients, seconds=seconds)
+    emit_json(result, out=out, echo=as_json)
+    if not as_json:
+        for mode in ("batching_on", "batching_off"):
+            r = result[mode]
+            typer.echo(f"{mode}: {r['throughput_rps']:.2f} grasps/s, p50 {r['p50_s']:.2f} s, p99 {r['p99_s']:.2f} s, "
+                       f"{r['errors']} errors")
+
+
+@bench_app.command("scale")
+def scale(
+    sizes: Annotated[str, typer.Option(help="store sizes (objects), comma-separated, ascending")] = "1768,10000,30000,"
+                                                                                                    "100000",
+    postgres: Annotated[str | None, typer.Option(help="PostgreSQL server URL for the PostgreSQL run (a scratch "
+                                                      "database is created and dropped); none: SQLite only")] = None,
+    queries: Annotated[int, typer.Option(min=1, help="touch-code predictions per size")] = 10,
+    adds: Annotated[int, typer.Option(min=1, help="objects added per size")] = 5,
+    as_json: JsonOpt = False,
+    out: OutOpt = None,
+) -> None:
+    """Touch-code and add-object latency as synthetic known objects grow the store (scratch copies)."""
+    from ccfg.kg.errors import CcfgError
+    from ccfg.kg.progress import progress_bar
+    from ccfg.kg.settings import get_settings
+    from ccfg.kg.store.db import make_engine
+    from ccfg.service.bench.scale import bench_scale
+
+    try:
+        ns = [int(x) for x in sizes.split(",")]
+    except ValueError as exc:
+        raise CcfgError(f"--sizes must be integers separated by commas, got {sizes[:60]!r}") from exc
+    if ns != sorted(ns) or ns[0] < 1:
+        raise CcfgError("--sizes must be positive and ascending")
+    engine = make_engine()
+    try:
+        with progress_bar("bench scale", disable=as_json) as progress:
+            result = {"command": _command()} | bench_scale(engine, get_settings().home, postgres, ns, queries, adds,
+                                                           progress=progress)
+    finally:
+        engine.dispose()
+    emit_json(result, out=out, echo=as_json)
+    if not as_json:
+        typer.echo(f"touch-code latency at {ns[-1]} / at {ns[0]}: {result['latency_ratio_100k']:.2f}; "
+                   f"adding an object p50 {1000 * result['add_object_s']:.1f} ms")
+
+
+@bench_app.command("report")
+def report(
+    pipeline_json: Annotated[Path, typer.Option("--pipeline", help="ccfg bench pipeline JSON")] = Path(
+        "reports/bench_pipeline.json"),
+    load_json: Annotated[Path, typer.Option("--load", help="ccfg bench load JSON")] = Path("reports/bench_load.json"),
+    scale_json: Annotated[Path, typer.Option("--scale", help="ccfg bench scale JSON")] = Path(
+        "reports/bench_scale.json"),
+    out: Annotated[Path, typer.Option(help="report JSON (a .md is written beside it)")] = Path(
+        "reports/benchmarks.json"),
+    docs: Annotated[Path, typer.Option(help="folder of latency.png and scale.png")] = Path("docs"),
+) -> None:
+    """reports/benchmarks.json and .md, docs/latency.png and docs/scale.png from the three benchmarks' JSON."""
+    from ccfg.kg.errors import CcfgError
+    from ccfg.service.bench.report import write_report
+
+    for p in (pipeline_json, load_json, scale_json):
+        if not p.is_file():
+            raise CcfgError(f"{p}: no such file (run the benchmark with --out {p} first)")
+    try:
+        parts = [json.loads(p.read_text()) for p in (pipeline_json, load_json, scale_json)]
+    except json.JSONDecodeError as exc:
+        raise CcfgError(f"a benchmark JSON is not valid JSON: {exc}") from exc
+    paths = write_report(*parts, out=out, docs=docs)
+    typer.echo("wrote " + ", ".join(str(p) for p in paths))

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import os
 import shutil
-import socket
 import subprocess
 import sys
 import threading
@@ -26,6 +25,7 @@ import sqlalchemy as sa
 
 from ccfg.kg.settings import Settings
 from ccfg.kg.store import db
+from ccfg.service.bench.server import free_port
 from tests.conftest import in_ci
 
 #: Categories of the test store: drill (unseen, test objects), glue_gun (drill's layout, train), mug, hammer.
@@ -96,12 +96,6 @@ def settings_for(home: Path, database_url: str | None = None, **overrides: Any) 
                                   batch_wait_ms=50, max_faces=60_000)
     values.update(overrides)
     return Settings(**values)
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 @contextmanager
@@ -207,3 +201,25 @@ def celery_worker(settings: Settings, log: Path) -> Iterator[subprocess.Popen]:
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait(timeout=10)
+
+
+@pytest.fixture
+def run_cli(monkeypatch, capsys):
+    """Run ``ccfg ARGS`` in this process: (exit code, stdout, stderr)."""
+    from ccfg.service.cli import main
+
+    def run(*args: str) -> tuple[int | None, str, str]:
+        monkeypatch.setattr(sys, "argv", ["ccfg", *args])
+        with pytest.raises(SystemExit) as exc:
+            main()
+        out = capsys.readouterr()
+        return exc.value.code, out.out, out.err
+
+    return run
+
+
+def one_error_line(code, err: str, word: str) -> None:
+    """The CLI refused with exit code != 0 and one ``error:`` line naming ``word``, no traceback."""
+    assert code not in (0, None), err
+    assert err.startswith("error: ") and len(err.strip().splitlines()) == 1, err
+    assert word in err and "Traceback" not in err and "internal error" not in err, err

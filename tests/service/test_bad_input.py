@@ -8,7 +8,6 @@ one with exactly one ``error:`` line and a non-zero exit.
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 import pytest
@@ -16,7 +15,7 @@ import sqlalchemy as sa
 
 from ccfg.kg import store
 from ccfg.kg.store import db
-from tests.service.conftest import ADMIN_KEY, live_server, make_home, settings_for
+from tests.service.conftest import ADMIN_KEY, live_server, make_home, one_error_line, settings_for
 from tests.service.corpus import Bad, corpus, import_cases, json_bodies, label_cases, mug
 
 ADMIN = {"X-API-Key": ADMIN_KEY}
@@ -156,27 +155,6 @@ def test_docs_render_from_local_assets(client) -> None:
 
 
 # ------------------------------------------------------------------------------------ the CLI
-
-
-@pytest.fixture
-def run_cli(monkeypatch, capsys):
-    """Run ``ccfg ARGS`` in this process: (exit code, stdout, stderr)."""
-    from ccfg.service.cli import main
-
-    def run(*args: str) -> tuple[int | None, str, str]:
-        monkeypatch.setattr(sys, "argv", ["ccfg", *args])
-        with pytest.raises(SystemExit) as exc:
-            main()
-        out = capsys.readouterr()
-        return exc.value.code, out.out, out.err
-
-    return run
-
-
-def one_error_line(code, err: str, word: str) -> None:
-    assert code not in (0, None), err
-    assert err.startswith("error: ") and len(err.strip().splitlines()) == 1, err
-    assert word in err and "Traceback" not in err and "internal error" not in err, err
 
 
 @pytest.mark.parametrize("bad", [b for b in CORPUS if b.cli], ids=[b.what for b in CORPUS if b.cli])

@@ -14,21 +14,6 @@ def ccfg(*args, env=None):
                           env=env)
 
 
-@pytest.fixture
-def run_cli(monkeypatch, capsys):
-    """Run ``ccfg ARGS`` in this process: (exit code, stdout, stderr)."""
-    from ccfg.service.cli import main
-
-    def run(*args):
-        monkeypatch.setattr(sys, "argv", ["ccfg", *args])
-        with pytest.raises(SystemExit) as exc:
-            main()
-        out = capsys.readouterr()
-        return exc.value.code, out.out, out.err
-
-    return run
-
-
 def test_grasp_on_labelled_mesh_json_png_glb(tmp_path):
     generate("flashlight", 4).mesh.write_ply(tmp_path / "torch.ply")
     r = ccfg("grasp", str(tmp_path / "torch.ply"), "--category", "flashlight", "--candidates", "4", "--json",

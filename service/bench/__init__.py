@@ -1,0 +1,1 @@
+"""Benchmarks of the whole service: pipeline stages, load, knowledge-graph scale (``ccfg bench ...``)."""

@@ -1,0 +1,248 @@
+"""``ccfg bench pipeline``: per-stage latency of the full pipeline, ours and the paper's configuration side by side.
+
+Every object is a mesh file a user would send (a catalog test object's PLY, its labels ignored, or a YCB
+scan), and runs through the stages the service runs for an unlabelled mesh:
+
+* **data** — mesh file → 2048 surface points and normals in farthest-point order
+  (:func:`~ccfg.models.transfer.predictor.read_mesh` + :func:`~ccfg.models.transfer.predictor.sample_mesh`);
+* **transfer** — points → per-point touch codes and grasp type
+  (:meth:`~ccfg.models.transfer.predictor.TouchCodePredictor.predict`: normalise, encode, classify, attach,
+  GAT, decode);
+* **grasp** — codes → ``K`` ranked grasps (:func:`~ccfg.synthesis.synthesize.synthesize` on the point set,
+  the default rotation prior);
+* **end to end** — ``POST /v1/grasps`` with the mesh file, over loopback HTTP, to a service in a child
+  process (upload parse, data, transfer, grasp, storing the answer), measured at the client.
+
+In the same run, on the same objects, **the paper's configuration**: transfer over one 360-node training
+graph with no store neighbours and the whole graph's GAT forward pass per query (the known nodes' states
+are not kept between queries), and grasps from 100 + 200 optimiser steps. ``paper_config_ratio`` is ours /
+the paper configuration per stage (below 1: ours is faster); its ``end_to_end`` is that of the in-process sum
+data + transfer + grasp, as the paper configuration is not a setting of the service.
+
+Headline figures are for ``K = 1`` (one candidate per request); ``k8`` holds the same with ``K = 8``. The
+paper's published per-stage times (RTX 2080 Ti) are in :data:`PAPER_S`.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ccfg.kg.machine import describe
+from ccfg.kg.progress import ProgressFn
+
+#: The paper's per-stage times (s) on an RTX 2080 Ti: data processing, touch-code transfer, grasp
+#: generation, whole pipeline (Wu et al. 2024, Sec. V).
+PAPER_S = {"data": 0.05, "transfer": 0.16, "grasp": 0.65, "end_to_end": 0.81}
+#: The paper's optimiser steps (stage 1, stage 2).
+PAPER_STEPS = (100, 200)
+#: Objects of the default run: the first test object of each Table 2 category.
+DEFAULT_CATEGORIES = ("bottle", "knife", "mouse", "gun", "drill", "electric_teapot", "trigger_sprayer", "flashlight")
+DEFAULT_SCANS = ("035_power_drill", "048_hammer", "042_adjustable_wrench", "025_mug", "021_bleach_cleanser",
+                 "044_flat_screwdriver", "019_pitcher_base", "033_spatula")
+STAGES = ("data", "transfer", "grasp", "end_to_end")
+
+
+@dataclass(frozen=True)
+class BenchObject:
+    """A mesh file to run through the pipeline (metres)."""
+
+    name: str
+    path: Path
+    group: str  # "catalog" or "ycb"
+
+
+def catalog_objects(home: Path, categories: Sequence[str] = DEFAULT_CATEGORIES, per_category: int = 1
+                    ) -> list[BenchObject]:
+    """The stored PLY files of the first ``per_category`` test objects of ``categories``."""
+    import sqlalchemy as sa
+
+    from ccfg.kg import store
+    from ccfg.kg.catalog.build import first_objects
+    from ccfg.kg.store.db import make_engine, session_scope
+
+    keys = [k for k, _, _ in first_objects("test", per_category, list(categories))]
+    engine = make_engine()
+    try:
+        with session_scope(engine) as s:
+            paths = dict(s.execute(sa.select(store.Object.key, store.Object.mesh_path)
+                                   .where(store.Object.key.in_(keys))).all())
+    finally:
+        engine.dispose()
+    return [BenchObject(k, Path(home) / paths[k], "catalog") for k in keys]
+
+
+def scan_objects(names: Sequence[str] = DEFAULT_SCANS) -> list[BenchObject]:
+    """YCB scans by file stem (those present in the scan folder)."""
+    from ccfg.kg.scans.ycb import scan_folder
+
+    folder = scan_folder()
+    return [BenchObject(n, folder / f"{n}.ply", "ycb") for n in names if (folder / f"{n}.ply").is_file()]
+
+
+def quantiles(values: Sequence[float]) -> dict[str, float]:
+    """``{"p50", "p90", "n"}`` of a list of seconds."""
+    a = np.asarray(values, dtype=np.float64)
+    return {"p50": float(np.percentile(a, 50)), "p90": float(np.percentile(a, 90)), "n": int(len(a))}
+
+
+def _timed(fn: Callable[[], Any]) -> tuple[Any, float]:
+    t0 = time.perf_counter()
+    out = fn()
+    return out, time.perf_counter() - t0
+
+
+def _timed_grasp(fn: Callable[[], Any]) -> tuple[float | None, dict[str, float]]:
+    """Seconds of a synthesis and its own stage timings (object model, candidate ranking, the two optimiser
+    stages, evaluation), or ``(None, {})`` when the object cannot be grasped (say, every predicted code 0)."""
+    from ccfg.synthesis.object_model import ObjectModelError
+    from ccfg.synthesis.synthesize import SynthesisError
+
+    try:
+        grasps, dt = _timed(fn)
+    except (ObjectModelError, SynthesisError):
+        return None, {}
+    return dt, {k: float(v) for k, v in grasps[0].timings.items() if k != "total"}
+
+
+class PipelineRunner:
+    """The in-process stages, ours and the paper configuration (see the module docstring)."""
+
+    def __init__(self, seed: int = 0) -> None:
+        from ccfg.models.transfer.predictor import TouchCodePredictor
+        from ccfg.synthesis.synthesize import default_hand
+
+        self.seed = seed
+        self.ours = TouchCodePredictor.from_settings()
+        self.paper = TouchCodePredictor.from_settings(m_per_kind=0)
+        default_hand()
+
+    def data(self, obj: BenchObject) -> tuple[np.ndarray, np.ndarray]:
+        from ccfg.models.transfer.predictor import read_mesh, sample_mesh
+
+        return sample_mesh(read_mesh(obj.path), seed=self.seed)
+
+    def transfer(self, points: np.ndarray, normals: np.ndarray, paper: bool = False) -> Any:
+        p = self.paper if paper else self.ours
+        if paper:
+            p._engines.clear()  # the whole graph's forward pass for every query, as the paper runs it
+        return p.predict(points, normals, units="m", ordered=True, seed=self.seed)
+
+    def grasp(self, result: Any, k: int, paper: bool = False) -> list[Any]:
+        from ccfg.synthesis.synthesize import PointSet, parse_rotation_prior, synthesize
+
+        pts, nrm, codes, frame = result.synthesis_inputs()
+        return synthesize(PointSet(pts, nrm, codes, np.asarray(result.part_ids, dtype=np.int64)), None,
+                          str(result.grasp_type), k, self.seed, frame=frame, units="m",
+                          rotation_prior=parse_rotation_prior("default"), steps=PAPER_STEPS if paper else None)
+
+    def run(self, obj: BenchObject, k_beside: int) -> dict[str, float | None]:
+        """One pass of every in-process stage and variant on ``obj`` (seconds; a grasp stage is ``None``
+        when the predicted codes leave nothing to grasp)."""
+        (pts, nrm), data_s = _timed(lambda: self.data(obj))
+        res, transfer_s = _timed(lambda: self.transfer(pts, nrm))
+        grasp_s, grasp_parts = _timed_grasp(lambda: self.grasp(res, 1))
+        grasp_k_s, _ = _timed_grasp(lambda: self.grasp(res, k_beside))
+        res_p, transfer_p = _timed(lambda: self.transfer(pts, nrm, paper=True))
+        grasp_p, _ = _timed_grasp(lambda: self.grasp(res_p, 1, paper=True))
+        parts = {f"transfer.{k}": float(v) for k, v in res.timings.items() if k != "total"}
+        return {"data": data_s, "transfer": transfer_s, "grasp": grasp_s, "grasp_k": grasp_k_s,
+                "paper_transfer": transfer_p, "paper_grasp": grasp_p} | parts | {
+                    f"grasp.{k}": v for k, v in grasp_parts.items()}
+
+
+def post_grasp(client: Any, url: str, obj: BenchObject, k: int, seed: int = 0) -> float | None:
+    """Seconds of one ``POST /v1/grasps`` of ``obj``'s mesh file (no category: codes predicted); ``None``
+    when the service answers 422 (the predicted codes leave nothing to grasp)."""
+    t0 = time.perf_counter()
+    with open(obj.path, "rb") as f:
+        r = client.post(f"{url}/v1/grasps", files={"mesh": (obj.path.name, f, "application/octet-stream")},
+                        data={"k": str(k), "seed": str(seed), "units": "m"}, timeout=300.0)
+    dt = time.perf_counter() - t0
+    if r.status_code == 422:
+        return None
+    if r.status_code != 201:
+        raise RuntimeError(f"POST /v1/grasps {obj.name}: {r.status_code} {r.text[:300]}")
+    return dt
+
+
+def _q(rows: list[dict[str, Any]], *keys: str) -> dict[str, Any]:
+    """Quantiles of the sum of ``keys`` over the rows where each is measured, with the count left out."""
+    vals = [sum(r[k] for k in keys) for r in rows if all(r.get(k) is not None for k in keys)]
+    out = quantiles(vals) if vals else {"p50": None, "p90": None, "n": 0}
+    return out | {"not_graspable": len(rows) - len(vals)}
+
+
+def _block(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {f"{s}_s": _q(rows, s) for s in STAGES if any(s in r for r in rows)}
+    paper = {"transfer_s": _q(rows, "paper_transfer"), "grasp_s": _q(rows, "paper_grasp"),
+             "end_to_end_s": _q(rows, "data", "paper_transfer", "paper_grasp")}
+    ours_sum = _q(rows, "data", "transfer", "grasp")
+    out["in_process_sum_s"] = ours_sum
+    out["paper_config"] = paper
+    pairs = (("transfer", out["transfer_s"], paper["transfer_s"]), ("grasp", out["grasp_s"], paper["grasp_s"]),
+             ("end_to_end", ours_sum, paper["end_to_end_s"]))
+    out["paper_config_ratio"] = {k: a["p50"] / b["p50"] if a["p50"] and b["p50"] else None for k, a, b in pairs}
+    sub = sorted({k for r in rows for k in r if k.startswith(("transfer.", "grasp."))})
+    out["stage_parts_p50_s"] = {k: _q(rows, k)["p50"] for k in sub}  # where each stage's time goes
+    out["k8"] = {"grasp_s": _q(rows, "grasp_k")}
+    if any("end_to_end_k" in r for r in rows):
+        out["k8"]["end_to_end_s"] = _q(rows, "end_to_end_k")
+    return out
+
+
+def bench_pipeline(objects: Sequence[BenchObject], repeats: int = 3, k_beside: int = 8, http: bool = True,
+                   seed: int = 0, progress: ProgressFn | None = None) -> dict[str, Any]:
+    """Per-stage p50/p90 over ``objects`` × ``repeats`` (one warm-up pass first, not counted).
+
+    The top-level stage figures are the worse (higher p50) of the catalog and YCB groups.
+    """
+    import httpx
+
+    from ccfg.service.bench.server import running_service
+
+    runner = PipelineRunner(seed)
+    rows: list[dict[str, Any]] = []
+    runner.run(objects[0], k_beside)  # warm-up: caches of the graph, the hand, the rotation prior
+    total = len(objects) * repeats
+    for r in range(repeats):
+        for i, obj in enumerate(objects):
+            rows.append({"object": obj.name, "group": obj.group} | runner.run(obj, k_beside))
+            if progress:
+                progress(r * len(objects) + i + 1, 2 * total if http else total, f"in process: {obj.name}")
+    if http:
+        with running_service() as url, httpx.Client() as client:
+            post_grasp(client, url, objects[0], 1, seed)  # warm-up
+            n = 0
+            for _ in range(repeats):
+                for obj in objects:
+                    row = next(x for x in rows if x["object"] == obj.name and "end_to_end" not in x)
+                    row["end_to_end"] = post_grasp(client, url, obj, 1, seed)
+                    row["end_to_end_k"] = post_grasp(client, url, obj, k_beside, seed)
+                    n += 1
+                    if progress:
+                        progress(total + n, 2 * total, f"HTTP: {obj.name}")
+    groups = {g: _block([x for x in rows if x["group"] == g]) for g in ("catalog", "ycb")
+              if any(x["group"] == g for x in rows)}
+    out: dict[str, Any] = {}
+    for s in STAGES:
+        have = [groups[g][f"{s}_s"] for g in groups if groups[g].get(f"{s}_s", {}).get("p50") is not None]
+        if have:
+            out[f"{s}_s"] = max(have, key=lambda q: q["p50"])
+    out["paper_config_ratio"] = {k: max((v for g in groups if (v := groups[g]["paper_config_ratio"][k]) is not None),
+                                        default=None) for k in ("transfer", "grasp", "end_to_end")}
+    out |= groups
+    out["paper_s"] = dict(PAPER_S)
+    out["goals_s"] = {"data": 0.05, "transfer": 0.03, "grasp": 0.3, "end_to_end": 0.5}
+    out["k"] = 1
+    out["k_beside"] = k_beside
+    out["repeats"] = repeats
+    out["objects"] = {g: [o.name for o in objects if o.group == g] for g in groups}
+    out["rows"] = rows
+    out["machine"] = describe()
+    return out

@@ -1,0 +1,134 @@
+"""The pipeline, load and scale benchmarks on the small service store, for real (few objects, short runs),
+and the report made from their results."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import sqlalchemy as sa
+
+from ccfg.kg import store
+from ccfg.kg.store import db
+from ccfg.service.bench import load, pipeline, scale
+from ccfg.service.bench.report import write_report
+from tests.service.conftest import make_home, one_error_line
+
+
+@pytest.fixture(scope="module")
+def bench_home(store_template: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return make_home(store_template, tmp_path_factory.mktemp("bench") / "home")
+
+
+@pytest.fixture
+def bench_env(bench_home: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """The bench store as the process's (and its child services') settings; few optimiser steps served."""
+    from ccfg.kg.settings import get_settings
+
+    monkeypatch.setenv("CCFG_HOME", str(bench_home))
+    monkeypatch.setenv("CCFG_DATABASE_URL", f"sqlite:///{bench_home / 'ccfg.sqlite'}")
+    monkeypatch.setenv("CCFG_SYNTHESIS_STEPS", "[10,20]")
+    get_settings.cache_clear()
+    yield bench_home
+    get_settings.cache_clear()
+
+
+@pytest.fixture(scope="module")
+def results() -> dict:
+    return {}
+
+
+def test_pipeline_stages_ours_and_paper_config(bench_env: Path, ycb_dir: Path, results: dict) -> None:
+    objects = pipeline.catalog_objects(bench_env, ("mug",), 1) + pipeline.scan_objects(("025_mug",))
+    assert [o.group for o in objects] == ["catalog", "ycb"]
+    r = pipeline.bench_pipeline(objects, repeats=1, k_beside=2, http=True)
+    results["pipeline"] = r
+    for stage in ("data_s", "transfer_s", "grasp_s", "end_to_end_s"):
+        assert r[stage]["p50"] > 0 and r[stage]["p90"] >= r[stage]["p50"]
+        # the headline is the worse group
+        assert r[stage]["p50"] == max(r[g][stage]["p50"] for g in ("catalog", "ycb"))
+    for g in ("catalog", "ycb"):
+        ratio = r[g]["paper_config_ratio"]
+        assert set(ratio) == {"transfer", "grasp", "end_to_end"} and all(v > 0 for v in ratio.values())
+        assert r[g]["k8"]["grasp_s"]["n"] == 1 and "end_to_end_s" in r[g]["k8"]
+    # end to end over HTTP covers the in-process stages
+    assert r["catalog"]["end_to_end_s"]["p50"] > r["catalog"]["transfer_s"]["p50"]
+    assert r["paper_s"] == pipeline.PAPER_S and "cpu" in r["machine"]
+
+
+def test_load_batching_on_and_off(bench_env: Path, results: dict) -> None:
+    with db.session_scope(db.make_engine()) as s:
+        keys = list(s.scalars(sa.select(store.Object.key).where(store.Object.split == "test").limit(3)))
+    r = load.bench_load(keys, clients=3, seconds=4.0)
+    results["load"] = r
+    for mode in ("batching_on", "batching_off"):
+        m = r[mode]
+        assert m["errors"] == 0 and m["requests_ok"] >= 1, m
+        assert m["throughput_rps"] == pytest.approx(m["requests_ok"] / m["wall_s"])
+        assert m["p99_s"] >= m["p50_s"] > 0
+    assert r["batching_off"]["worker_stats"]["largest_batch"] == 1
+    assert r["errors"] == 0 and r["throughput_rps"] == r["batching_on"]["throughput_rps"]
+
+
+@pytest.mark.parametrize("db_url", ["sqlite", "postgres"], indirect=True)
+def test_scale_synthetic_objects_are_drawn_and_indexed(bench_home: Path, tmp_path: Path, db_url: str,
+                                                       results: dict) -> None:
+    src = db.make_engine(f"sqlite:///{bench_home / 'ccfg.sqlite'}")
+    try:
+        scale.ensure_known_embeddings(src, bench_home)
+        n0 = scale.object_count(src)
+        r = scale.bench_scale_one(src, bench_home, db_url, sizes=(n0, n0 + 600), queries=2, adds=1)
+    finally:
+        src.dispose()
+    first, grown = r["sizes"]
+    assert first["added"] == 0 and first["synthetic_neighbour_rate"] == 0.0
+    assert grown["added"] == 600 - 1 and grown["objects"] == n0 + 600 + 1  # one object added at each size
+    assert grown["synthetic_neighbour_rate"] == 1.0  # objects added after training come first in the draw
+    assert 0 < first["add_object_s"]["p50"] < 5 and grown["encode_s"]["p50"] > 0
+    assert r["latency_ratio_100k"] == pytest.approx(grown["touch_code_s"]["p50"] / first["touch_code_s"]["p50"])
+    assert set(r["query_plans"]) == {"newest", "catalog"}
+    for plan in r["query_plans"].values():
+        assert plan["uses_index"] and not plan["full_scan"], plan["plan"]
+    check = db.make_engine(db_url)
+    try:
+        with check.connect() as c:
+            rows = c.execute(sa.select(store.Object.key, store.ObjectEmbedding.dim)
+                             .join(store.ObjectEmbedding, store.ObjectEmbedding.object_id == store.Object.id)
+                             .where(store.Object.key.like(f"%/{scale.SYNTHETIC_TAG}%"))).all()
+    finally:
+        check.dispose()
+    assert len(rows) == 599 and all(d > 0 for _, d in rows)  # real rows, each with its embeddings
+    results.setdefault("scale", {"latency_ratio_100k": 0.0, "add_object_s": 0.0, "sizes": [n0, n0 + 600]})
+    key = "sqlite" if db_url.startswith("sqlite") else "postgresql"
+    results["scale"][key] = r
+    results["scale"]["latency_ratio_100k"] = max(results["scale"]["latency_ratio_100k"], r["latency_ratio_100k"])
+    results["scale"]["add_object_s"] = max(results["scale"]["add_object_s"], r["add_object_s"])
+
+
+def test_report_from_the_three(results: dict, tmp_path: Path) -> None:
+    if not {"pipeline", "load", "scale"} <= set(results):
+        pytest.skip("needs the three benchmark tests of this module")
+    paths = write_report(results["pipeline"], results["load"], results["scale"], out=tmp_path / "benchmarks.json",
+                         docs=tmp_path / "docs")
+    rep = json.loads(paths[0].read_text())
+    p = rep["pipeline"]
+    assert {"data_s", "transfer_s", "grasp_s", "end_to_end_s", "paper_config_ratio", "catalog", "ycb"} <= set(p)
+    assert set(p["paper_config_ratio"]) == {"transfer", "grasp", "end_to_end"}
+    assert {"throughput_rps", "p99_s", "errors", "batching_on", "batching_off"} <= set(rep["load"])
+    assert {"latency_ratio_100k", "add_object_s", "sqlite"} <= set(rep["scale"])
+    md = paths[1].read_text()
+    assert "| touch-code transfer |" in md and "grasps/s" in md and "index used: True" in md
+    from PIL import Image
+
+    for png in paths[2:]:
+        img = np.asarray(Image.open(png).convert("L"))
+        assert img.shape[0] > 300 and img.std() > 10  # a drawn chart, not a blank page
+
+
+def test_cli_refuses_bad_arguments(run_cli, tmp_path: Path) -> None:
+    for args, word in ((["bench", "scale", "--sizes", "5000,100"], "ascending"),
+                       (["bench", "scale", "--sizes", "a,b"], "integers"),
+                       (["bench", "report", "--pipeline", str(tmp_path / "nope.json")], "no such file")):
+        one_error_line(*run_cli(*args)[::2], word)
