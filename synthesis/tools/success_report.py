@@ -67,7 +67,7 @@ def report_markdown(report: dict[str, Any], bench: dict[str, Any] | None = None,
             lines += [f"Not measured: {why or 'no rows'}. `ccfg eval grasps` adds this row by itself once the "
                       "touch-code predictor (`ccfg.models.transfer`) and its weights are in place.", ""]
             continue
-        split = {r["category"]: r["split"] for r in report["rows"] if r["source"] == source}
+        split = {r["category"]: r["split"] for r in report["rows"] if r["source"] == source and r["split"] != "ycb"}
         block = {**block, "_split": split}
         lines += _table2(block, "success") + [""]
         pb = block.get("pybullet") or {}
