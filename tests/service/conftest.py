@@ -188,7 +188,9 @@ def celery_worker(settings: Settings, log: Path) -> Iterator[subprocess.Popen]:
     """``ccfg worker`` in a subprocess on ``settings`` (its own queue); stopped (its process group) at the end."""
     env = dict(os.environ, CCFG_HOME=str(settings.home), CCFG_DATABASE_URL=settings.database_url,
                CCFG_REDIS_URL=settings.redis_url, CCFG_QUEUE_NAME=settings.queue_name, CCFG_WORKER="celery",
-               CCFG_SYNTHESIS_STEPS=f"[{STEPS[0]},{STEPS[1]}]")
+               CCFG_SYNTHESIS_STEPS=f"[{STEPS[0]},{STEPS[1]}]",
+               # the worker restores a lost worker's tasks after its own visibility time-out, not the API's
+               CCFG_VISIBILITY_TIMEOUT_S=str(settings.visibility_timeout_s))
     with open(log, "w") as out:
         proc = subprocess.Popen([sys.executable, "-m", "ccfg.service.cli", "worker", "--loglevel", "WARNING"],
                                 env=env, stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
