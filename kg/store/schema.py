@@ -281,6 +281,7 @@ class ObjectPart(Base):
         sa.CheckConstraint(
             "area_fraction IS NULL OR (area_fraction >= 0 AND area_fraction <= 1)", name="area_fraction"
         ),
+        sa.Index("ix_object_parts_touch_code", "touch_code"),  # the codebook's loose index scan (migration 0006)
     )
 
     id: Mapped[int] = mapped_column(primary_key=True)

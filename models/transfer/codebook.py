@@ -18,7 +18,6 @@ import sqlalchemy as sa
 import torch
 from sqlalchemy.orm import Session
 
-from ccfg.kg import store
 from ccfg.models.transfer.data import code_bits
 
 KNN = 8
@@ -44,11 +43,19 @@ class Codebook:
 
     @classmethod
     def from_store(cls, session: Session) -> Codebook:
-        """Codes carried by known (train-split) objects, plus 0."""
-        rows = session.scalars(
-            sa.select(store.ObjectPart.touch_code).distinct()
-            .join(store.Object, store.Object.id == store.ObjectPart.object_id).where(store.Object.split == "train")
-        )
+        """Codes carried by known (train-split) objects, plus 0.
+
+        A loose index scan: the distinct codes are walked through ``ix_object_parts_touch_code`` (one
+        ``MIN(code) > previous`` probe each), and each is kept if a train object carries it (an ``EXISTS``
+        probe), so the cost follows the number of distinct codes (about a hundred), not of stored parts
+        (``ccfg bench scale``: 0.28 s for ``SELECT DISTINCT`` over 100 000 objects' parts on SQLite).
+        """
+        rows = session.execute(sa.text(
+            "WITH RECURSIVE codes(c) AS (SELECT MIN(touch_code) FROM object_parts UNION ALL "
+            "SELECT (SELECT MIN(p.touch_code) FROM object_parts p WHERE p.touch_code > codes.c) FROM codes "
+            "WHERE codes.c IS NOT NULL) "
+            "SELECT c FROM codes WHERE c IS NOT NULL AND EXISTS (SELECT 1 FROM object_parts q "
+            "JOIN objects o ON o.id = q.object_id WHERE q.touch_code = codes.c AND o.split = 'train')")).scalars()
         return cls.from_codes(rows)
 
     def scores(self, logits: torch.Tensor) -> torch.Tensor:

@@ -54,14 +54,18 @@ def ensure_embeddings(session: Session, home: Path, ae: TouchAutoEncoder, ae_sha
     ids = [n.object_id for n in nodes]
     digests = label_digests(session, ids)
     out: dict[int, tuple[torch.Tensor, torch.Tensor]] = {}
-    stale: dict[int, store.ObjectEmbedding] = {}
-    for chunk in (ids[i : i + 500] for i in range(0, len(ids), 500)):
-        for row in session.scalars(sa.select(store.ObjectEmbedding).where(
-                store.ObjectEmbedding.checkpoint_sha256 == ae_sha256, store.ObjectEmbedding.object_id.in_(chunk))):
-            if row.label_sha256 == digests[row.object_id]:
-                out[row.object_id] = (_from_bytes(row.z), _from_bytes(row.z_prime))
+    stale_ids: list[int] = []
+    e = store.ObjectEmbedding
+    for chunk in (ids[i : i + 500] for i in range(0, len(ids), 500)):  # plain rows: no ORM object per embedding
+        for oid, label, z, zp in session.execute(sa.select(e.object_id, e.label_sha256, e.z, e.z_prime).where(
+                e.checkpoint_sha256 == ae_sha256, e.object_id.in_(chunk))):
+            if label == digests[oid]:
+                out[oid] = (_from_bytes(z), _from_bytes(zp))
             else:
-                stale[row.object_id] = row
+                stale_ids.append(oid)
+    stale: dict[int, store.ObjectEmbedding] = {} if not stale_ids else {
+        row.object_id: row for row in session.scalars(sa.select(e).where(e.checkpoint_sha256 == ae_sha256,
+                                                                            e.object_id.in_(stale_ids)))}
     todo = [n for n in nodes if n.object_id not in out]
     if todo:
         batch = load_batch(session, home, todo, progress=progress)
