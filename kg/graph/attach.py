@@ -13,7 +13,6 @@ from __future__ import annotations
 
 from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import networkx as nx
 import sqlalchemy as sa
@@ -155,33 +154,31 @@ def store_neighbours(session: Session, query_groups: Mapping[str, str | None], k
 
 
 def known_ids_query(category_ids: Sequence[int], limit: int, seed: int, exclude: Collection[int] = ()
-                    ) -> dict[str, sa.Select]:
+                    ) -> dict[str, sa.Executable]:
     """The two store look-ups of :func:`_known_ids` (also for the query plans of ``ccfg bench scale``).
 
-    ``newest``: per category, the newest known objects added after training (a backwards range scan of
-    ``ix_objects_draw_newest`` that stops after ``limit`` rows), merged newest first. ``catalog``: the
-    categories' catalog training objects in the seeded order (``ix_objects_draw_source``: catalog rows
-    only). Neither reads more rows than ``limit`` per category plus the catalog's, however large the store.
+    ``newest``: per category, the newest ``limit`` known objects added after training (a backwards range
+    scan of ``ix_objects_draw_newest`` that stops after ``limit`` rows), merged newest first; ``exclude``
+    is applied to it by the caller. ``catalog``: the categories' catalog training objects not in ``exclude``,
+    in the seeded order (``ix_objects_draw_source``: catalog rows only). Neither reads more rows than
+    ``limit`` per category plus the catalog's, however large the store. The per-category part is plain
+    SQL text: built as SQLAlchemy constructs, its ten-odd sub-queries cost more to compose than to run.
     """
     lim = max(int(limit), 0)
-    ex = sorted(exclude)
+    cats = [int(c) for c in category_ids]
+    out: dict[str, sa.Executable] = {}
+    if cats:
+        parts = " UNION ALL ".join(
+            f"SELECT id FROM (SELECT id FROM objects WHERE category_id = {c} AND split = 'train' "
+            f"AND source != 'catalog' ORDER BY id DESC LIMIT {lim}) AS c{i}" for i, c in enumerate(cats))
+        out["newest"] = sa.text(f"SELECT id FROM ({parts}) AS newest ORDER BY id DESC LIMIT {lim}")
     obj = store.Object
-
-    def known(*where: Any) -> sa.Select:
-        q = sa.select(obj.id).where(obj.split == "train", *where)
-        return q.where(obj.id.not_in(ex)) if ex else q
-
-    parts = [known(obj.category_id == int(c), obj.source != "catalog").order_by(obj.id.desc()).limit(lim).subquery()
-             for c in category_ids]
-    out: dict[str, sa.Select] = {}
-    if parts:
-        merged = sa.union_all(*[sa.select(p.c.id) for p in parts]).subquery()
-        out["newest"] = sa.select(merged.c.id).order_by(merged.c.id.desc()).limit(lim)
     # in 64-bit arithmetic: PostgreSQL's int4 overflows on id * 2654435761 (SQLite computes in 64 bits anyway)
     shuffle = (sa.cast(obj.id, sa.BigInteger) * sa.literal(_HASH_MUL, sa.BigInteger)
                + sa.literal(int(seed), sa.BigInteger)) % sa.literal(_HASH_MOD, sa.BigInteger)
-    out["catalog"] = (known(obj.category_id.in_([int(c) for c in category_ids]), obj.source == "catalog")
-                      .order_by(shuffle, obj.id).limit(lim))
+    q = (sa.select(obj.id).where(obj.category_id.in_(cats), obj.split == "train", obj.source == "catalog")
+         .order_by(shuffle, obj.id).limit(lim))
+    out["catalog"] = q.where(obj.id.not_in(sorted(int(i) for i in exclude))) if exclude else q
     return out
 
 
@@ -192,8 +189,14 @@ def _known_ids(session: Session, category_ids: sa.Select, limit: int, seed: int,
     cats = list(session.scalars(category_ids))
     if not cats or limit <= 0:
         return []
-    queries = known_ids_query(cats, limit, seed, exclude)
-    ids = list(session.scalars(queries["newest"]))
+    skip = set(exclude)
+    ids: list[int] = []
+    # excluded rows among the newest are rare (admin-linked objects): fetch past them only when they occur
+    for fetch in dict.fromkeys((int(limit), int(limit) + len(skip))):
+        rows = list(session.scalars(known_ids_query(cats, fetch, seed)["newest"]))
+        ids = [i for i in rows if i not in skip][: int(limit)]
+        if len(ids) >= limit or len(rows) < fetch:
+            break
     if len(ids) < limit:
-        ids += list(session.scalars(queries["catalog"]))
+        ids += list(session.scalars(known_ids_query(cats, int(limit) - len(ids), seed, skip)["catalog"]))
     return ids[: int(limit)]

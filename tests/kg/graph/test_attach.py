@@ -75,3 +75,19 @@ def test_objects_added_after_training_and_links_come_first(engine):
         links = load_links(s)
         nbs = store_neighbours(s, groups("flashlight"), ("shape",), m=2, links=links, query_category="electric_shaver")
     assert nbs[0].node.object_id == pen and nbs[0].link and nbs[0].kinds == ("shape",)
+
+
+def test_newest_added_objects_first_past_excluded_ones(engine):
+    """Added-after-training objects come newest first across the group's categories, an excluded one is
+    skipped without shortening the draw, and catalog objects fill the rest."""
+    with db.session_scope(engine) as s:
+        added = [_add(s, f"{cat}/import-{i}", cat, source="import")
+                 for i, cat in enumerate(["hammer", "electric_shaver", "hammer", "hammer"])]
+    with db.session_scope(engine) as s:
+        ids = [nb.node.object_id for nb in store_neighbours(s, groups("mallet"), ("shape",), m=3)]
+        assert ids == [added[3], added[2], added[0]]  # mallet's shape group: hammer's, not the shaver's
+        ids = [nb.node.object_id for nb in store_neighbours(s, groups("mallet"), ("shape",), m=3,
+                                                           exclude=[added[3], added[2]])]
+        assert ids[0] == added[0] and len(ids) == 3
+        catalog = [nb.node for nb in store_neighbours(s, groups("mallet"), ("shape",), m=6)][3:]
+    assert len(catalog) == 3 and all(n.source == "catalog" and n.category == "hammer" for n in catalog)
