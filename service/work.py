@@ -23,7 +23,9 @@ import threading
 import time
 import traceback
 import uuid
+from collections import OrderedDict
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, cast
 
@@ -80,6 +82,7 @@ class WorkerContext:
         self.engine = service_engine(settings.database_url)
         self.ontology = OntologyCache(self.engine)
         self.touch = TouchCodeModel(self.engine, self.home)
+        self.models = ObjectModels()
         self.version: int | None = None
         self.synthesis_ready = False
         self.synthesis_error: str | None = None
@@ -111,7 +114,7 @@ class WorkerContext:
         """Readiness: the hand model, the touch-code model (or why not) and the graph version seen."""
         return {"synthesis": self.synthesis_ready, "synthesis_error": self.synthesis_error,
                 "touch_code_model": self.touch.ready, "touch_code_model_reason": self.touch.reason,
-                "graph_version": self.version}
+                "graph_version": self.version, "object_models": self.models.stats()}
 
     def onto(self, session: sa.orm.Session) -> Ontology:
         return self.ontology.get(session)
@@ -164,24 +167,79 @@ def touch_codes(ctx: WorkerContext, payload: dict[str, Any]) -> dict[str, Any]:
 # ------------------------------------------------------------------------------------ grasps
 
 
-def _stored_subject(ctx: WorkerContext, session: sa.orm.Session, key: str) -> tuple[Any, dict[str, Any]]:
-    """A stored object as a grasp input and the subject record kept with its answer."""
-    from ccfg.kg.mesh.labelled import PlyError, read_ply
-    from ccfg.synthesis.inputs import GraspInput
+@dataclass(frozen=True)
+class StoredTarget:
+    """A stored object made ready to grasp: its object model (cached) and what its answer records."""
 
-    row = session.execute(sa.select(store.Object.mesh_path, store.Category.name, store.Object.source)
+    model: Any  # ObjectModel
+    grasp_type: str
+    part_names: list[str]
+    touch_codes: list[int]
+
+
+class ObjectModels:
+    """The object models of stored objects a worker built, most recently used kept (``size`` of them).
+
+    A model is what :func:`~ccfg.synthesis.synthesize.synthesize` builds from the mesh before it optimises
+    (surface samples, normals, per-point codes, frame); it depends on the mesh, the codes, the frame and the
+    seed alone, so a request for the same object and seed reuses it instead of reading and sampling the mesh
+    again (measured with ``ccfg bench grasp``: the model is about a third of a stored object's grasp time).
+    Keyed by the mesh's sha256, so a changed mesh or relabelled category is a new entry.
+    """
+
+    def __init__(self, size: int = 64) -> None:
+        self.size = size
+        self._models: OrderedDict[tuple, Any] = OrderedDict()
+        self._lock = threading.Lock()
+        self.hits = self.misses = 0
+
+    def stats(self) -> dict[str, int]:
+        """Models held, and the hits and misses so far."""
+        with self._lock:
+            return {"cached": len(self._models), "hits": self.hits, "misses": self.misses}
+
+    def get(self, key: tuple, build: Any) -> Any:
+        """The model under ``key``, built by ``build()`` (and kept) when it is not held."""
+        with self._lock:
+            if key in self._models:
+                self._models.move_to_end(key)
+                self.hits += 1
+                return self._models[key]
+        model = build()
+        with self._lock:
+            self.misses += 1
+            self._models[key] = model
+            while len(self._models) > self.size:
+                self._models.popitem(last=False)
+        return model
+
+
+def _stored_subject(ctx: WorkerContext, session: sa.orm.Session, key: str, seed: int
+                    ) -> tuple[StoredTarget, dict[str, Any]]:
+    """A stored object as a grasp target (its object model from the worker's cache) and the subject record."""
+    from ccfg.kg.mesh.labelled import PlyError, read_ply
+    from ccfg.synthesis.synthesize import object_model
+
+    row = session.execute(sa.select(store.Object.mesh_path, store.Category.name, store.Object.source,
+                                    store.Object.mesh_sha256)
                           .join(store.Category).where(store.Object.key == key)).first()
     if row is None:
         raise TaskError(404, f"no object {quoted(key)}", "/problems/not-found")
-    mesh_path, category, source = row
+    mesh_path, category, source, sha = row
     cat = ctx.onto(session).categories[category]
-    try:
-        lm = read_ply(ctx.home / mesh_path, cat.part_names)
-    except PlyError as exc:
-        raise TaskError(500, f"object {key!r}: {exc}", "/problems/store-inconsistent") from exc
     codes = [p.touch_code for p in cat.parts]
-    gi = GraspInput(key, category, lm, codes, cat.grasp_type, "m", "canonical" if source == "catalog" else "pca")
-    return gi, {"name": key, "object": key, "category": category, "mesh_path": mesh_path}
+    frame = "canonical" if source == "catalog" else "pca"
+
+    def build() -> Any:
+        try:
+            lm = read_ply(ctx.home / mesh_path, cat.part_names)
+        except PlyError as exc:
+            raise TaskError(500, f"object {key!r}: {exc}", "/problems/store-inconsistent") from exc
+        return object_model(lm, codes, frame=frame, units="m", seed=seed)
+
+    model = ctx.models.get((key, sha, tuple(cat.part_names), tuple(codes), frame, seed), build)
+    target = StoredTarget(model, cat.grasp_type, list(cat.part_names), [int(c) for c in codes])
+    return target, {"name": key, "object": key, "category": category, "mesh_path": mesh_path}
 
 
 def _labelled_subject(ctx: WorkerContext, session: sa.orm.Session, answer_id: str,
@@ -267,13 +325,18 @@ def _grasps(ctx: WorkerContext, payload: dict[str, Any], answer_id: str, subject
     with session_scope(ctx.engine) as s:
         version = ctx.sync(s)
         grasp_types = set(ctx.onto(s).grasp_types)
-        gi = None
+        gi, stored = None, None
         if "object" in subject:
-            gi, record = _stored_subject(ctx, s, subject["object"])
+            stored, record = _stored_subject(ctx, s, subject["object"], seed)
         elif subject.get("category"):
             gi, record = _labelled_subject(ctx, s, answer_id, subject)
     try:
-        if gi is not None:
+        if stored is not None:
+            out = synthesize(stored.model, None, stored.grasp_type, k, seed, rotation_prior=prior,
+                             support_plane_z=plane, steps=steps)
+            record |= {"grasp_type": stored.grasp_type, "units_in": "m", "part_names": stored.part_names,
+                       "touch_codes": stored.touch_codes}
+        elif gi is not None:
             out = gi.synthesize(k=k, seed=seed, rotation_prior=prior, support_plane_z=plane, steps=steps)
             record |= {"grasp_type": gi.grasp_type, "units_in": gi.units, "part_names": list(gi.mesh.part_names),
                        "touch_codes": [int(c) for c in gi.touch_codes]}

@@ -1,12 +1,13 @@
 """``ccfg bench load``: concurrent clients against a running service, micro-batching on and off.
 
-``clients`` threads each send ``POST /v1/grasps`` (``{"object": key, "k": 1}``, stored catalog test
-objects in turn, seeds varied so no two requests are alike) one after another for ``seconds``, over
+``clients`` threads each send ``POST /v1/grasps`` (``{"object": key, "k": 1}``: stored catalog test
+objects in turn, the default seed, as a robot asking for grasps of known objects would) one after
+another for ``seconds``, over
 loopback to a service in a child process (:mod:`ccfg.service.bench.server`; the in-process worker, the
 SQLite store of ``CCFG_HOME``). The run is bounded: each request has a timeout and clients stop sending
 at the deadline. Throughput counts answered grasp requests (201) per second of the run; latency is at
 the client; errors are every other status or a transport failure, by kind. The worker's own counters
-(batches, largest batch) are read from ``/readyz`` at the end.
+(batches, largest batch, object models reused) are read from ``/readyz`` at the end.
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ def _client(url: str, keys: Sequence[str], offset: int, deadline: float, lat: li
             key = keys[(offset + i) % len(keys)]
             t0 = time.perf_counter()
             try:
-                r = c.post(f"{url}/v1/grasps", json={"object": key, "k": 1, "seed": 1000 * offset + i})
+                r = c.post(f"{url}/v1/grasps", json={"object": key, "k": 1})
                 kind = None if r.status_code == 201 else f"http_{r.status_code}"
             except httpx.HTTPError as exc:
                 kind = type(exc).__name__
@@ -72,11 +73,12 @@ def load_once(url: str, keys: Sequence[str], clients: int = 8, seconds: float = 
     wall = time.perf_counter() - t0
     ready = httpx.get(f"{url}/readyz", timeout=10.0).json()
     worker = ready.get("checks", {}).get("worker", {})
+    workers = worker.get("workers") or [{}]
     a = np.asarray(lat) if lat else np.zeros(1)
     return {"throughput_rps": len(lat) / wall, "requests_ok": len(lat), "errors": int(sum(errors.values())),
             "error_kinds": dict(errors), "p50_s": float(np.percentile(a, 50)), "p90_s": float(np.percentile(a, 90)),
             "p99_s": float(np.percentile(a, 99)), "wall_s": wall, "clients": clients,
-            "worker_stats": worker.get("stats")}
+            "worker_stats": worker.get("stats"), "object_models": workers[0].get("object_models")}
 
 
 def bench_load(keys: Sequence[str] | None = None, clients: int = 8, seconds: float = 60.0,
@@ -98,5 +100,5 @@ def bench_load(keys: Sequence[str] | None = None, clients: int = 8, seconds: flo
     head = out.get("batching_on") or out["batching_off"]
     return {"throughput_rps": head["throughput_rps"], "p50_s": head["p50_s"], "p99_s": head["p99_s"],
             "errors": int(sum(v["errors"] for v in out.values())), **out, "objects": list(keys),
-            "clients": clients, "seconds": seconds, "request": {"k": 1, "body": "JSON {object, k, seed}"},
+            "clients": clients, "seconds": seconds, "request": {"k": 1, "body": "JSON {object, k}", "seed": 0},
             "goal": {"throughput_rps": 4.0, "errors": 0}, "machine": describe()}

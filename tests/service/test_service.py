@@ -146,6 +146,35 @@ def test_grasp_of_a_stored_object_with_scene_and_picture(client):
     is_problem(client.post("/v1/grasps", json={"object": "mug/9999"}), 404)
 
 
+def test_stored_object_models_are_reused_and_change_nothing(client, home, monkeypatch):
+    """A second request for the same stored object and seed reuses the worker's object model: the same
+    grasps as the first and as the library's own path (`from_store(key).synthesize`)."""
+    from ccfg.synthesis.inputs import from_store
+    from tests.service.conftest import STEPS
+
+    def models() -> dict:
+        worker = client.get("/readyz").json()["checks"]["worker"]
+        return worker["workers"][0]["object_models"]
+
+    before = models()
+    a = client.post("/v1/grasps", json={"object": "hammer/0001", "k": 2, "seed": 3}).json()
+    b = client.post("/v1/grasps", json={"object": "hammer/0001", "k": 2, "seed": 3}).json()
+    after = models()
+    assert after["misses"] == before["misses"] + 1 and after["hits"] == before["hits"] + 1
+    assert [g["joint_positions"] for g in a["grasps"]] == [g["joint_positions"] for g in b["grasps"]]
+    from ccfg.kg.settings import get_settings
+
+    monkeypatch.setenv("CCFG_DATABASE_URL", f"sqlite:///{home / 'ccfg.sqlite'}")
+    get_settings.cache_clear()
+    try:
+        direct = from_store("hammer/0001", home).synthesize(k=2, seed=3, rotation_prior="default", steps=STEPS)
+    finally:
+        get_settings.cache_clear()
+    for g, d in zip(a["grasps"], direct, strict=True):
+        assert np.allclose(g["joint_positions"], d.joint_positions, atol=1e-6)
+        assert np.allclose(g["palm_pose"]["matrix"], d.palm_pose.matrix, atol=1e-6)
+
+
 def test_grasp_of_a_labelled_ycb_scan(client, ycb_dir):
     """A real scan in its own frame, labelled (PLY face property 'part' from the scan labels) with its category."""
     from ccfg.kg.scans import labelled_scan
