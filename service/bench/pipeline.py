@@ -156,9 +156,11 @@ class PipelineRunner:
                     f"grasp.{k}": v for k, v in grasp_parts.items()}
 
 
-def post_grasp(client: Any, url: str, obj: BenchObject, k: int, seed: int = 0) -> float | None:
+def post_grasp(client: Any, url: str, obj: BenchObject, k: int, seed: int = 0,
+               parts: dict[str, float] | None = None) -> float | None:
     """Seconds of one ``POST /v1/grasps`` of ``obj``'s mesh file (no category: codes predicted); ``None``
-    when the service answers 422 (the predicted codes leave nothing to grasp)."""
+    when the service answers 422 (the predicted codes leave nothing to grasp). ``parts`` receives the
+    answer's own timings (``http.queue``, ``http.synthesis``, ``http.worker_total``, ``http.request_total``)."""
     t0 = time.perf_counter()
     with open(obj.path, "rb") as f:
         r = client.post(f"{url}/v1/grasps", files={"mesh": (obj.path.name, f, "application/octet-stream")},
@@ -168,6 +170,8 @@ def post_grasp(client: Any, url: str, obj: BenchObject, k: int, seed: int = 0) -
         return None
     if r.status_code != 201:
         raise RuntimeError(f"POST /v1/grasps {obj.name}: {r.status_code} {r.text[:300]}")
+    if parts is not None:
+        parts.update({f"http.{k}": float(v) for k, v in (r.json().get("timings") or {}).items()})
     return dt
 
 
@@ -188,7 +192,7 @@ def _block(rows: list[dict[str, Any]]) -> dict[str, Any]:
     pairs = (("transfer", out["transfer_s"], paper["transfer_s"]), ("grasp", out["grasp_s"], paper["grasp_s"]),
              ("end_to_end", ours_sum, paper["end_to_end_s"]))
     out["paper_config_ratio"] = {k: a["p50"] / b["p50"] if a["p50"] and b["p50"] else None for k, a, b in pairs}
-    sub = sorted({k for r in rows for k in r if k.startswith(("transfer.", "grasp."))})
+    sub = sorted({k for r in rows for k in r if k.startswith(("transfer.", "grasp.", "http."))})
     out["stage_parts_p50_s"] = {k: _q(rows, k)["p50"] for k in sub}  # where each stage's time goes
     out["k8"] = {"grasp_s": _q(rows, "grasp_k")}
     if any("end_to_end_k" in r for r in rows):
@@ -222,7 +226,9 @@ def bench_pipeline(objects: Sequence[BenchObject], repeats: int = 3, k_beside: i
             for _ in range(repeats):
                 for obj in objects:
                     row = next(x for x in rows if x["object"] == obj.name and "end_to_end" not in x)
-                    row["end_to_end"] = post_grasp(client, url, obj, 1, seed)
+                    server: dict[str, float] = {}
+                    row["end_to_end"] = post_grasp(client, url, obj, 1, seed, server)
+                    row.update(server)
                     row["end_to_end_k"] = post_grasp(client, url, obj, k_beside, seed)
                     n += 1
                     if progress:
