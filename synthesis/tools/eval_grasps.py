@@ -337,8 +337,12 @@ def iter_rows(cfg: EvalConfig, cache: Cache, progress: Callable[[int, int, str],
                 row["skipped"] = str(exc)
                 yield row
                 continue
-            if "error" in grec:
+            if "error" in grec:  # no grasp (say, predicted codes that touch nothing): a failure of every trial
                 row["error"] = grec["error"]
+                mj = cfg.mujoco_for(item.category, item.split)
+                row["no_grasp_for"] = (["six_axis"] + (["six_axis_mujoco"] if mj else []) if item.split == "ycb"
+                                       else ["pybullet"] + (["mujoco"] if mj else []) + (["six_axis"] if six_here
+                                                                                          else []))
                 yield row
                 continue
             g = grec["grasp"]
@@ -370,12 +374,19 @@ def _ok(summary: dict | None) -> bool | None:
     return bool(summary["success"])
 
 
+def _verdict(row: dict, field_: str) -> bool | None:
+    """A row's verdict for ``field_``: the trial's, ``False`` where the pipeline gave no grasp to try."""
+    if field_ in row.get("no_grasp_for", ()):
+        return False
+    return _ok(row.get(field_))
+
+
 def _rates(rows: list[dict], field_: str) -> dict[str, Any] | None:
     """Per-category success of ``field_`` (pybullet / mujoco / six_axis) and the seen / unseen means."""
     by_cat: dict[str, list[bool]] = defaultdict(list)
     split: dict[str, str] = {}
     for r in rows:
-        ok = _ok(r.get(field_))
+        ok = _verdict(r, field_)
         if ok is not None:
             by_cat[r["category"]].append(ok)
             split[r["category"]] = r["split"]
@@ -397,6 +408,8 @@ def _rates(rows: list[dict], field_: str) -> dict[str, Any] | None:
 def _reasons(rows: list[dict], field_: str) -> dict[str, int]:
     c: Counter = Counter()
     for r in rows:
+        if field_ in r.get("no_grasp_for", ()):
+            c["no_grasp"] += 1
         s = r.get(field_)
         if s and "error" not in s and not s["success"]:
             c[s["reason"]] += 1
@@ -483,8 +496,8 @@ def summarise(rows: list[dict]) -> dict[str, Any]:
                                  "penetration": _penetration(rs), "success_from_closed": _closed_reference(rs),
                                  "disagreements": _disagreements(rs),
                                  "errors": [{"name": r["name"], "error": r["error"]} for r in rs if "error" in r]}
-        per_obj = {r["name"]: _ok(r.get("six_axis")) for r in ycb if "grasp" in r}
-        per_obj_mj = {r["name"]: _ok(r.get("six_axis_mujoco")) for r in ycb if "grasp" in r}
+        per_obj = {r["name"]: _verdict(r, "six_axis") for r in ycb if "grasp" in r or "no_grasp_for" in r}
+        per_obj_mj = {r["name"]: _verdict(r, "six_axis_mujoco") for r in ycb if "grasp" in r or "no_grasp_for" in r}
         vals = [v for v in per_obj.values() if v is not None]
         vals_mj = [v for v in per_obj_mj.values() if v is not None]
         block["ycb"] = {"avg": sum(vals) / len(vals) if vals else None, "per_object": per_obj,

@@ -115,7 +115,8 @@ def report_markdown(report: dict[str, Any], bench: dict[str, Any] | None = None,
               f"stops as dropped when the object is {p['drop_m']} m away and untouched. Failure reasons, first that "
               f"applies: penetration_at_start (simulator shapes > {p['start_penetration_m'] * 1000:.0f} mm), "
               f"self_collision (> {p['self_collision_m'] * 1000:.0f} mm), missed_contact "
-              f"(< {p['min_contact_links']} links touching after closing), slip.", "",
+              f"(< {p['min_contact_links']} links touching after closing), slip; no_grasp: the pipeline gave no "
+              "grasp to try (say, predicted codes that touch nothing), counted as a failed trial in every rate.", "",
               f"Object: mass = {report['settings']['density_kg_m3']:.0f} kg/m³ × volume (mesh volume if watertight, "
               "else convex hull), uniform; collision shape = pybullet V-HACD pieces (cached by mesh sha256) "
               f"{report['settings']['vhacd']}.", "",

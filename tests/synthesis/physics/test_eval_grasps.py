@@ -49,3 +49,18 @@ def test_summaries():
     h = headline({"figures": fig})
     assert h["predicted"] is None and h["ground_truth"]["seen_avg"] == pytest.approx(0.75)
     assert h["agreement_mujoco"] == pytest.approx(0.6)
+
+
+def test_no_grasp_counts_as_a_failed_trial():
+    """A pipeline that gives no grasp (predicted codes touching nothing) fails every trial it was due, with
+    reason no_grasp; it never enters the simulator agreement."""
+    nothing = {"name": "drill/3", "category": "drill", "split": "unseen", "source": "predicted",
+               "grasp_type": "drill", "error": "ObjectModelError: nothing to grasp", "no_grasp_for": ["pybullet"]}
+    scan = {"name": "006_mustard_bottle", "category": "bottle", "split": "ycb", "source": "predicted",
+            "grasp_type": "bottle", "error": "ObjectModelError: nothing to grasp", "no_grasp_for": ["six_axis"]}
+    rows = [_row("drill/1", "drill", "unseen", True, True, "predicted"), nothing, scan]
+    fig = summarise(rows)["predicted"]
+    assert fig["pybullet"]["per_category"] == {"drill": 0.5}
+    assert fig["failure_reasons"] == {"no_grasp": 1}
+    assert fig["mujoco"]["per_category"] == {"drill": 1.0} and fig["agreement_mujoco"]["n"] == 1
+    assert fig["ycb"]["per_object"] == {"006_mustard_bottle": False} and fig["ycb"]["avg"] == 0.0
