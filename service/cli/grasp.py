@@ -57,6 +57,9 @@ def grasp(
     seed: Annotated[int, typer.Option(help="random seed")] = 0,
     support_plane: Annotated[str | None, typer.Option(help="object rests on a table: z=VALUE (caller units)")] = None,
     rotation_prior: RotationPriorOpt = "default",
+    penetration: Annotated[str, typer.Option(help="judge the success flag by the optimiser's estimate, or by the "
+                                                  "mesh measure as well (slower: 0.06-0.65 s per grasp checked)")
+                           ] = "estimate",
     as_json: JsonOpt = False,
     render: Annotated[Path | None, typer.Option("--render", help="PNG of the best grasp")] = None,
     scene: Annotated[Path | None, typer.Option("--scene", help="GLB scene of the best grasp")] = None,
@@ -73,6 +76,8 @@ def grasp(
         raise GraspInputError("give either a MESH file or --object KEY")
     if units not in UNIT_SCALE:
         raise GraspInputError(f"--units must be m or mm, got {units!r}")
+    if penetration not in ("estimate", "mesh"):
+        raise GraspInputError(f"--penetration must be estimate or mesh, got {penetration[:40]!r}")
     prediction = None
     if object_key:
         gi = from_store(object_key)
@@ -86,6 +91,10 @@ def grasp(
         warn_stale_checkpoints()
     grasps = gi.synthesize(k=candidates, seed=seed, rotation_prior=prior,
                            support_plane_z=parse_support_plane(support_plane))
+    if penetration == "mesh":
+        from ccfg.synthesis.physics.penetration import judge_by_mesh
+
+        grasps = judge_by_mesh(grasps, gi.mesh_in_metres())
     best = grasps[0]
     if render or scene:
         write_grasp_outputs(gi, best, render, scene)

@@ -307,3 +307,45 @@ def hand_penetration(q: np.ndarray, palm: np.ndarray, mesh, query: MeshQuery | N
     query = query or MeshQuery.from_trimesh(mesh)
     pts = hand_points(q, palm)
     return query.penetration_depth(pts.reshape(-1, 3)).reshape(pts.shape[:2]).max(1)
+
+
+def judge_by_mesh(grasps: list, mesh, limit_m: float | None = None) -> list:
+    """Ranked grasps with the ``success`` flag judged by the mesh measure as well as the optimiser's estimate.
+
+    In rank order, each grasp the estimate passes is measured (:func:`hand_penetration`, the deepest touch
+    link) until one passes: a success deeper than ``limit_m`` (default the estimate's own 5 mm) becomes a
+    failure whose ``reason`` names the depth, and the grasps are re-ranked (successes first, then energy),
+    so the best grasp is one the mesh measure passes whenever any measured one does. Each measured grasp
+    gets ``timings["mesh_penetration_check"]`` (s). It costs 0.06-0.65 s per measured grasp on catalog
+    meshes (2-core AMD EPYC), which is why :func:`~ccfg.synthesis.synthesize.synthesize` does not do it by
+    default: on 969 best grasps of Table 2 the estimate passed 2 that the mesh measure puts deeper than
+    5 mm (5.6 and 5.7 mm; ``reports/grasp_success.md``).
+
+    Args:
+        grasps: :class:`~ccfg.synthesis.grasp.Grasp` objects of one request, best first.
+        mesh: the object in the grasps' frame, in metres (a trimesh or a LabelledMesh).
+        limit_m: the depth beyond which a grasp fails.
+    """
+    import time
+
+    from ccfg.synthesis.optimizer import PENETRATION_TOL_M
+
+    limit = PENETRATION_TOL_M if limit_m is None else float(limit_m)
+    tri = getattr(mesh, "mesh", mesh)
+    query: MeshQuery | None = None
+    out = [g.model_copy(deep=True) for g in grasps]
+    for g in out:
+        if not g.success:
+            continue
+        t0 = time.perf_counter()
+        query = query or MeshQuery.from_trimesh(tri)
+        depth = float(hand_penetration(g.q(), g.palm_matrix(), tri, query).max())
+        g.timings = {**g.timings, "mesh_penetration_check": time.perf_counter() - t0}
+        if depth <= limit:
+            break
+        g.success = False
+        g.reason = f"mesh penetration {depth * 1000:.1f} mm > {limit * 1000:.0f} mm"
+    ranked = sorted(out, key=lambda g: (not g.success, g.energy["total"]))
+    for rank, g in enumerate(ranked):
+        g.rank = rank
+    return ranked

@@ -17,7 +17,7 @@ def ccfg(*args, env=None):
 def test_grasp_on_labelled_mesh_json_png_glb(tmp_path):
     generate("flashlight", 4).mesh.write_ply(tmp_path / "torch.ply")
     r = ccfg("grasp", str(tmp_path / "torch.ply"), "--category", "flashlight", "--candidates", "4", "--json",
-             "--render", str(tmp_path / "g.png"), "--scene", str(tmp_path / "g.glb"))
+             "--render", str(tmp_path / "g.png"), "--scene", str(tmp_path / "g.glb"), "--penetration", "mesh")
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
     assert doc["object"]["grasp_type"] == "electric_shaver" and len(doc["grasps"]) == 4
@@ -26,6 +26,8 @@ def test_grasp_on_labelled_mesh_json_png_glb(tmp_path):
     assert "quaternion_wxyz" in best["palm_pose"]
     thumb = next(d for d in best["link_distances"] if d["hand_part"] == "thumb.distal")
     assert thumb["parts"] == ["switch"]
+    if best["success"]:  # the mesh measure judged the best grasp's flag too
+        assert "mesh_penetration_check" in best["timings"]
     assert (tmp_path / "g.png").stat().st_size > 20_000 and (tmp_path / "g.glb").stat().st_size > 20_000
 
 
@@ -37,6 +39,7 @@ def test_grasp_on_labelled_mesh_json_png_glb(tmp_path):
     (["LABELLED", "--category", "mug", "--units", "inch"], "--units must be"),
     (["LABELLED", "--category", "hammer", "--units", "mm"], "a hand grasps objects"),
     (["LABELLED", "--category", "hammer", "--support-plane", "y=0"], "--support-plane must look like"),
+    (["LABELLED", "--category", "hammer", "--penetration", "exact"], "--penetration must be"),
 ])
 def test_grasp_bad_input_is_one_line(tmp_path, run_cli, args, message):
     import trimesh

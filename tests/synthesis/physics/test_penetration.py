@@ -76,3 +76,31 @@ def test_hand_penetration_finds_the_link_inside():
     into[:3, 3] = [-0.033, 0.0, -0.185]  # the index fingertip (x 0.033, z ~0.19) 1.5 cm inside the box
     depth = hand_penetration(q, into, box)
     assert depth[3] > 0.01 and depth[0] == 0.0  # index distal yes, thumb distal no
+
+
+def test_judge_by_mesh_fails_a_deep_success_and_reranks():
+    """The estimate's best success, 1.5 cm inside a box by the mesh measure, loses its flag and its rank to
+    the next success, which the mesh measure passes; failures are left unmeasured."""
+    from ccfg.synthesis.physics.penetration import judge_by_mesh
+    from tests.synthesis.test_grasp import make_grasp
+
+    box = trimesh.creation.box((0.04, 0.04, 0.04))
+    names = [f"j{i}" for i in range(22)]
+
+    def grasp(z_index: float, y: float, energy: float, success: bool = True):
+        pose = np.eye(4)
+        pose[:3, 3] = [-0.033, y, z_index]
+        from ccfg.synthesis.grasp import pose_dict
+
+        d = pose_dict(pose, link="robot0:palm", units="m", frame="caller")
+        return make_grasp(success=success, reason=None if success else "far", joint_names=names,
+                          joint_positions=[0.0] * 22, palm_pose=d, palm_pose_normalised=d,
+                          energy={"total": energy})
+
+    deep, clear, failed = grasp(-0.185, 0.0, 0.1), grasp(-0.185, 0.5, 0.2), grasp(-0.185, 0.0, 0.05, False)
+    out = judge_by_mesh([deep, clear, failed], box)
+    assert [g.energy["total"] for g in out] == [0.2, 0.05, 0.1] and [g.rank for g in out] == [0, 1, 2]
+    assert out[0].success and "mesh_penetration_check" in out[0].timings
+    assert not out[2].success and out[2].reason.startswith("mesh penetration 1") and "> 5 mm" in out[2].reason
+    assert "mesh_penetration_check" not in out[1].timings  # a failure is not measured
+    assert deep.success  # the inputs are left as they were
