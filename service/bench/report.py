@@ -92,17 +92,24 @@ def markdown(report: dict[str, Any]) -> str:
                        f"| {r['errors']} | {st.get('batches', '-')} ({st.get('largest_batch', '-')}) |")
     out += ["", "Goal: ≥ 4 grasps/s with 0 errors.", "", "## Knowledge-graph scale", "",
             f"`{sc.get('command')}` on {_machine(m['scale'])}.", "",
-            "| database | objects | touch code p50 | attach p50 | add object p50 | encode added p50 | synthetic among "
-            "neighbours |", "|---|---|---|---|---|---|---|"]
+            "| database | objects | touch code p50 | the ungrown store beside it | attach p50 | add object p50 "
+            "| encode added p50 | synthetic among neighbours |", "|---|---|---|---|---|---|---|---|"]
     for db in ("sqlite", "postgresql"):
         for row in sc.get(db, {}).get("sizes", []):
-            out.append(f"| {db} | {row['objects']} | {_ms(row['touch_code_s']['p50'])} | {_ms(row['attach_s']['p50'])} "
+            ref = row.get("reference_touch_code_s", {}).get("p50")
+            out.append(f"| {db} | {row['objects']} | {_ms(row['touch_code_s']['p50'])} | {_ms(ref)} "
+                       f"| {_ms(row['attach_s']['p50'])} "
                        f"| {_ms(row['add_object_s']['p50'])} | {_ms(row['encode_s']['p50'])} | "
                        f"{100 * row['synthetic_neighbour_rate']:.0f} % |")
-    out += ["", f"Touch-code latency at the largest size / at the smallest: {sc['latency_ratio_100k']:.2f} "
-            f"(goal ≤ 1.2); adding an object (checks, files, rows, version bump) p50 {_ms(sc['add_object_s'])} "
-            "(goal ≤ 50 ms), the worse of the two databases.", "", "Query plans of the attach path's store look-up at "
-            "the largest size:", ""]
+    ratios = "; ".join(f"{db} {sc[db]['latency_ratio_100k']:.2f}" + (
+        f" (attach alone {sc[db]['attach_ratio_100k']:.2f})" if "attach_ratio_100k" in sc[db] else "")
+        for db in ("sqlite", "postgresql") if db in sc)
+    out += ["", f"Touch-code latency at the largest size / the ungrown store's beside it: "
+            f"{sc['latency_ratio_100k']:.2f}, the worse database (goal ≤ 1.2; {ratios}); adding an object "
+            f"(checks, files, rows, version bump) p50 {_ms(sc['add_object_s'])} (goal ≤ 50 ms), the worse size "
+            "and database. 'encode added' is the worker's "
+            "encoding of the new object and its following of the store, which the next prediction would otherwise pay.",
+            "", "Query plans of the attach path's store look-ups at the largest size:", ""]
     for db in ("sqlite", "postgresql"):
         for name, plan in sc.get(db, {}).get("query_plans", {}).items():
             out += [f"- {db} `{name}`: index used: {plan['uses_index']}, full scan of objects: {plan['full_scan']}",
@@ -161,6 +168,9 @@ def scale_figure(report: dict[str, Any], path: Path) -> None:
             continue
         n = [r["objects"] for r in rows]
         axes[0].plot(n, [1000 * r["touch_code_s"]["p50"] for r in rows], "o-", label=f"{db}: prediction")
+        if all("reference_touch_code_s" in r for r in rows):
+            axes[0].plot(n, [1000 * r["reference_touch_code_s"]["p50"] for r in rows], "^:",
+                         label=f"{db}: the ungrown store, beside it")
         axes[0].plot(n, [1000 * r["attach_s"]["p50"] for r in rows], "s--", label=f"{db}: of which attach")
         axes[1].plot(n, [1000 * r["add_object_s"]["p50"] for r in rows], "o-", label=f"{db}: add object")
         axes[1].plot(n, [1000 * r["encode_s"]["p50"] for r in rows], "s--", label=f"{db}: encode it")

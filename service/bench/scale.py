@@ -18,12 +18,15 @@ the GAT reads. At each size the bench measures
 
 ``query_plans`` holds the database's plan (SQLite ``EXPLAIN QUERY PLAN``, PostgreSQL ``EXPLAIN``) of
 the attach path's store look-ups at the largest size. ``latency_ratio_100k`` is touch-code p50 at the
-largest size over that at the first.
+largest size over that of an ungrown copy of the store measured side by side (each prediction on the
+grown store followed by the same one on the copy), so the drift of a shared machine during the run does
+not enter it.
 """
 
 from __future__ import annotations
 
 import contextlib
+import secrets
 import shutil
 import tempfile
 import time
@@ -82,7 +85,7 @@ def scratch_database(kind: str, server_url: str | None = None) -> Iterator[str]:
     if not server_url:
         raise ValueError("a PostgreSQL server URL is needed")
     base = sa.make_url(server_url)
-    name = f"ccfg_scale_{int(time.time())}"
+    name = f"ccfg_scale_{int(time.time())}_{secrets.token_hex(3)}"
     admin = sa.create_engine(base, isolation_level="AUTOCOMMIT", poolclass=sa.pool.NullPool)
     with admin.connect() as conn:
         conn.execute(sa.text(f'CREATE DATABASE "{name}"'))
@@ -227,8 +230,10 @@ def _upload(engine: Engine, home: Path, i: int) -> Any:
 
 
 def measure(engine: Engine, home: Path, predictor: Any, queries: list[tuple[np.ndarray, np.ndarray]], adds: int,
-            add_offset: int) -> dict[str, Any]:
-    """Touch-code and add-object latency on the store as it is now."""
+            add_offset: int, reference: Any = None) -> dict[str, Any]:
+    """Touch-code and add-object latency on the store as it is now; with ``reference`` (a predictor on an
+    ungrown copy of the store) each prediction is followed by the same one there, so that the two are
+    measured side by side under the same load."""
     from ccfg.kg.graph.nodes import load_nodes
     from ccfg.kg.store.db import session_scope
     from ccfg.kg.store.edits import store_object
@@ -237,11 +242,15 @@ def measure(engine: Engine, home: Path, predictor: Any, queries: list[tuple[np.n
     t0 = time.perf_counter()
     predictor.predict(points=queries[0][0], normals=queries[0][1], units="mm", seed=0)  # follows the store
     follow_s = time.perf_counter() - t0
-    times, attach, synth = [], [], 0
+    times, attach, synth, ref_times, ref_attach = [], [], 0, [], []
     for i, (pts, nrm) in enumerate(queries):
         r = predictor.predict(points=pts, normals=nrm, units="mm", seed=i)
         times.append(r.timings["total"])
         attach.append(r.timings["attach"])
+        if reference is not None:
+            rr = reference.predict(points=pts, normals=nrm, units="mm", seed=i)
+            ref_times.append(rr.timings["total"])
+            ref_attach.append(rr.timings["attach"])
         with session_scope(engine) as s:
             nbs = predictor.neighbours(s, 0, {k: v.group for k, v in r.groups.items()})
         synth += any(SYNTHETIC_TAG in nb.node.key for nb in nbs if not nb.in_graph)
@@ -257,7 +266,9 @@ def measure(engine: Engine, home: Path, predictor: Any, queries: list[tuple[np.n
             predictor.embeddings.update(ensure_embeddings(s, home, predictor.ae, predictor.ae_ck.sha256, nodes))
             predictor.refresh(s)
         enc_t.append(time.perf_counter() - t0)
-    return {"objects": object_count(engine), "touch_code_s": quantiles(times),
+    ref = {"reference_touch_code_s": quantiles(ref_times), "reference_attach_s": quantiles(ref_attach)} if ref_times \
+        else {}
+    return ref | {"objects": object_count(engine), "touch_code_s": quantiles(times),
             "attach_s": quantiles(attach), "follow_store_s": follow_s, "add_object_s": quantiles(add_t),
             "encode_s": quantiles(enc_t), "synthetic_neighbour_rate": synth / len(queries)}
 
@@ -286,29 +297,49 @@ def query_plans(engine: Engine, predictor: Any) -> dict[str, Any]:
 
 def bench_scale_one(src: Engine, home: Path, url: str, sizes: Sequence[int] = DEFAULT_SIZES, queries: int = 10,
                     adds: int = 5, seed: int = 0, weights_dir: Path | None = None,
-                    progress: ProgressFn | None = None) -> dict[str, Any]:
-    """The measurements of one database (``url``, empty) grown through ``sizes``."""
+                    progress: ProgressFn | None = None, reference_url: str | None = None) -> dict[str, Any]:
+    """The measurements of one database (``url``, empty) grown through ``sizes``.
+
+    With ``reference_url`` (another empty database of the same kind) the store is copied there too and left
+    as it is; every prediction on the grown store is followed by the same one on it, and
+    ``latency_ratio_100k`` is the grown store's p50 over the reference's at the largest size (side by side,
+    so the machine's drift during the run does not enter the ratio). Without it, the ratio is the largest
+    size's p50 over the first size's.
+    """
     from ccfg.models.transfer.predictor import TouchCodePredictor
 
     engine = copy_store(src, url)
+    ref_engine = copy_store(src, reference_url) if reference_url else None
     try:
         predictor = TouchCodePredictor(engine, home, weights_dir)
+        reference = TouchCodePredictor(ref_engine, home, weights_dir) if ref_engine is not None else None
         qs = _queries(engine, home, queries, seed)
+        for pts, nrm in qs:  # warm-up (compiled statements, caches): the first size is not paying for it
+            for p in (predictor, reference):
+                if p is not None:
+                    p.predict(points=pts, normals=nrm, units="mm", seed=0)
         rows = []
         for n, size in enumerate(sizes):
             have = object_count(engine)
             t0 = time.perf_counter()
             added = grow(engine, predictor.ae_ck.sha256, size - have, seed + n) if size > have else 0
             grow_s = time.perf_counter() - t0
-            rows.append(measure(engine, home, predictor, qs, adds, n * adds) | {"target": size, "added": added,
-                                                                                "grow_s": grow_s})
+            rows.append(measure(engine, home, predictor, qs, adds, n * adds, reference)
+                        | {"target": size, "added": added, "grow_s": grow_s})
             if progress:
                 progress(n + 1, len(sizes), f"{engine.dialect.name}: {rows[-1]['objects']} objects")
         plans = query_plans(engine, predictor)
     finally:
         engine.dispose()
-    first, last = rows[0]["touch_code_s"]["p50"], rows[-1]["touch_code_s"]["p50"]
+        if ref_engine is not None:
+            ref_engine.dispose()
+    base = rows[-1] if reference_url else rows[0]
+    first = base.get("reference_touch_code_s", base["touch_code_s"])["p50"]
+    first_attach = base.get("reference_attach_s", base["attach_s"])["p50"]
+    last = rows[-1]["touch_code_s"]["p50"]
     return {"dialect": engine.dialect.name, "sizes": rows, "latency_ratio_100k": last / first,
+            "ratio_against": "the ungrown store, side by side" if reference_url else "the first size",
+            "attach_ratio_100k": rows[-1]["attach_s"]["p50"] / first_attach,
             "add_object_s": max(r["add_object_s"]["p50"] for r in rows), "query_plans": plans}
 
 
@@ -320,8 +351,8 @@ def bench_scale(src: Engine, home: Path, postgres_url: str | None, sizes: Sequen
     ensure_known_embeddings(src, home, weights_dir)
     out: dict[str, Any] = {}
     for kind in ("sqlite", "postgresql") if postgres_url else ("sqlite",):
-        with scratch_database(kind, postgres_url) as url:
-            out[kind] = bench_scale_one(src, home, url, sizes, queries, adds, seed, weights_dir, progress)
+        with scratch_database(kind, postgres_url) as url, scratch_database(kind, postgres_url) as ref_url:
+            out[kind] = bench_scale_one(src, home, url, sizes, queries, adds, seed, weights_dir, progress, ref_url)
     dbs = [out[k] for k in ("sqlite", "postgresql") if k in out]
     return {"latency_ratio_100k": max(d["latency_ratio_100k"] for d in dbs),
             "add_object_s": max(d["add_object_s"] for d in dbs), **out, "sizes": list(sizes), "queries": queries,
