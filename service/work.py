@@ -27,7 +27,7 @@ from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, cast
+from typing import Any, Literal, cast
 
 import numpy as np
 import sqlalchemy as sa
@@ -228,7 +228,7 @@ def _stored_subject(ctx: WorkerContext, session: sa.orm.Session, key: str, seed:
     mesh_path, category, source, sha = row
     cat = ctx.onto(session).categories[category]
     codes = [p.touch_code for p in cat.parts]
-    frame = "canonical" if source == "catalog" else "pca"
+    frame: Literal["canonical", "pca"] = "canonical" if source == "catalog" else "pca"
 
     def build() -> Any:
         try:

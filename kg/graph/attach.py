@@ -154,7 +154,7 @@ def store_neighbours(session: Session, query_groups: Mapping[str, str | None], k
 
 
 def known_ids_query(category_ids: Sequence[int], limit: int, seed: int, exclude: Collection[int] = ()
-                    ) -> dict[str, sa.Executable]:
+                    ) -> dict[str, sa.TextClause | sa.Select]:
     """The two store look-ups of :func:`_known_ids` (also for the query plans of ``ccfg bench scale``).
 
     ``newest``: per category, the newest ``limit`` known objects added after training (a backwards range
@@ -166,7 +166,7 @@ def known_ids_query(category_ids: Sequence[int], limit: int, seed: int, exclude:
     """
     lim = max(int(limit), 0)
     cats = [int(c) for c in category_ids]
-    out: dict[str, sa.Executable] = {}
+    out: dict[str, sa.TextClause | sa.Select] = {}
     if cats:
         parts = " UNION ALL ".join(
             f"SELECT id FROM (SELECT id FROM objects WHERE category_id = {c} AND split = 'train' "

@@ -57,10 +57,10 @@ def ensure_embeddings(session: Session, home: Path, ae: TouchAutoEncoder, ae_sha
     stale_ids: list[int] = []
     e = store.ObjectEmbedding
     for chunk in (ids[i : i + 500] for i in range(0, len(ids), 500)):  # plain rows: no ORM object per embedding
-        for oid, label, z, zp in session.execute(sa.select(e.object_id, e.label_sha256, e.z, e.z_prime).where(
+        for oid, label, zb, zpb in session.execute(sa.select(e.object_id, e.label_sha256, e.z, e.z_prime).where(
                 e.checkpoint_sha256 == ae_sha256, e.object_id.in_(chunk))):
             if label == digests[oid]:
-                out[oid] = (_from_bytes(z), _from_bytes(zp))
+                out[oid] = (_from_bytes(zb), _from_bytes(zpb))
             else:
                 stale_ids.append(oid)
     stale: dict[int, store.ObjectEmbedding] = {} if not stale_ids else {

@@ -134,9 +134,9 @@ def grow(engine: Engine, checkpoint: str, n: int, seed: int = 0, chunk: int = 50
         eid = int(c.scalar(sa.select(sa.func.max(store.ObjectEmbedding.id))) or 0) + 1
         cats: dict[int, str] = {int(i): str(n) for i, n in c.execute(sa.select(store.Category.id, store.Category.name))}
         now = store.utcnow()
-        for s in range(0, n, chunk):
+        for first in range(0, n, chunk):
             objs, parts, embs = [], [], []
-            for i in range(s, min(n, s + chunk)):
+            for i in range(first, min(n, first + chunk)):
                 t = temps[int(rng.integers(len(temps)))]
                 oid = start + i
                 objs.append({"id": oid, "key": f"{cats[t['category_id']]}/{SYNTHETIC_TAG}{oid:07d}",
@@ -180,9 +180,13 @@ def ensure_known_embeddings(engine: Engine, home: Path, weights_dir: Path | None
     from ccfg.models.weights import weight_path
 
     wdir = Path(weights_dir) if weights_dir is not None else weight_path(SERVED["autoencoder"]).parent
+    from ccfg.models.transfer.autoencoder import TouchAutoEncoder
+
     ck = load(wdir / SERVED["autoencoder"], "autoencoder")
+    ae = build(ck)
+    assert isinstance(ae, TouchAutoEncoder)
     with session_scope(engine) as s:
-        return len(ensure_embeddings(s, home, build(ck), ck.sha256, load_nodes(s, split="train", sources=["catalog"])))
+        return len(ensure_embeddings(s, home, ae, ck.sha256, load_nodes(s, split="train", sources=["catalog"])))
 
 
 def object_count(engine: Engine) -> int:

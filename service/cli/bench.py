@@ -184,5 +184,5 @@ def report(
         parts = [json.loads(p.read_text()) for p in (pipeline_json, load_json, scale_json)]
     except json.JSONDecodeError as exc:
         raise CcfgError(f"a benchmark JSON is not valid JSON: {exc}") from exc
-    paths = write_report(*parts, out=out, docs=docs)
+    paths = write_report(parts[0], parts[1], parts[2], out=out, docs=docs)
     typer.echo("wrote " + ", ".join(str(p) for p in paths))
