@@ -158,7 +158,8 @@ def scale(
         engine.dispose()
     emit_json(result, out=out, echo=as_json)
     if not as_json:
-        typer.echo(f"touch-code latency at {ns[-1]} / at {ns[0]}: {result['latency_ratio_100k']:.2f}; "
+        typer.echo(f"touch-code latency at {ns[-1]} objects / the ungrown store beside it: "
+                   f"{result['latency_ratio_100k']:.2f}; "
                    f"adding an object p50 {1000 * result['add_object_s']:.1f} ms")
 
 

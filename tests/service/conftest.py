@@ -25,7 +25,7 @@ import sqlalchemy as sa
 
 from ccfg.kg.settings import Settings
 from ccfg.kg.store import db
-from ccfg.service.bench.server import free_port
+from ccfg.service.bench.server import free_port, stop_process
 from tests.conftest import in_ci
 
 #: Categories of the test store: drill (unseen, test objects), glue_gun (drill's layout, train), mug, hammer.
@@ -197,12 +197,7 @@ def celery_worker(settings: Settings, log: Path) -> Iterator[subprocess.Popen]:
     try:
         yield proc
     finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(timeout=10)
+        stop_process(proc, 30.0)
 
 
 @pytest.fixture
