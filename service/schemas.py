@@ -76,6 +76,9 @@ class GraspOptions(_In):
     seed: int = Field(0, ge=0, le=MAX_SEED)
     support_plane_z: float | None = Field(None, description="the object rests on z = this (caller's frame, m)")
     rotation_prior: Literal["default", "none"] = "default"
+    penetration: Literal["estimate", "mesh"] = Field(
+        "estimate", description="judge each candidate's success flag by the optimiser's penetration estimate, or by "
+                                "the mesh measure as well (a mesh is needed; 0.06-0.65 s per candidate checked)")
 
 
 class GraspRequest(GraspOptions):

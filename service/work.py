@@ -360,6 +360,8 @@ def _grasps(ctx: WorkerContext, payload: dict[str, Any], answer_id: str, subject
         raise TaskError(422, f"{record.get('name')}: {exc}", "/problems/synthesis-input") from exc
     except ValueError as exc:  # ObjectFrameError and friends: the object cannot be framed or sized
         raise TaskError(422, f"{record.get('name')}: {exc}", "/problems/synthesis-input") from exc
+    if payload.get("penetration", "estimate") == "mesh":
+        out = _judged_by_mesh(ctx, out, record, gi)
     ctx.synthesis_ready = True
     record["frame"] = FRAME_TEXT
     timings = {"queue": float(payload.get("_queued_s", 0.0)), "synthesis": float(out[0].timings.get("total", 0.0)),
@@ -370,6 +372,25 @@ def _grasps(ctx: WorkerContext, payload: dict[str, Any], answer_id: str, subject
         s.add(store.GraspAnswer(id=answer_id, kg_version=version, subject=record, grasps=doc["grasps"],
                                 timings=timings))
     return doc
+
+
+def _judged_by_mesh(ctx: WorkerContext, grasps: list[Any], record: dict[str, Any], gi: Any) -> list[Any]:
+    """``penetration=mesh``: the candidates' success flags judged by the mesh measure too
+    (:func:`~ccfg.synthesis.physics.penetration.judge_by_mesh`), on the request's mesh in metres."""
+    from ccfg.kg.mesh.labelled import PlyError, read_ply
+    from ccfg.synthesis.physics.penetration import judge_by_mesh
+
+    if gi is not None:
+        mesh = gi.mesh_in_metres()
+    elif record.get("mesh_path"):  # stored objects and predicted answers' meshes are kept in metres
+        try:
+            mesh = read_ply(ctx.home / record["mesh_path"])
+        except PlyError as exc:
+            raise TaskError(500, f"{record.get('name')}: {exc}", "/problems/store-inconsistent") from exc
+    else:
+        raise TaskError(422, f"{record.get('name')}: penetration=mesh needs a mesh; this request gives points only",
+                        "/problems/invalid-input")
+    return judge_by_mesh(grasps, mesh)
 
 
 def answer_document(row: store.GraspAnswer) -> dict[str, Any]:

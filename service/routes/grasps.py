@@ -36,6 +36,7 @@ GRASP_FORM = {
     "seed": {"type": "integer", "default": 0, "minimum": 0, "maximum": MAX_SEED},
     "support_plane_z": {"type": "number", "description": "a finite number (caller's frame, m)"},
     "rotation_prior": {"type": "string", "enum": ["default", "none"], "default": "default"},
+    "penetration": {"type": "string", "enum": ["estimate", "mesh"], "default": "estimate"},
 }
 Rank = Annotated[int, Query(ge=0, description="candidate rank (0: the best)")]
 
@@ -69,7 +70,8 @@ async def options_and_subject(request: Request) -> tuple[dict[str, Any], dict[st
             raise Problem(422, "send one mesh file in the form field 'mesh'", "/problems/validation")
         options = parse(GraspOptions, {"k": form_int(data, "k", 1), "seed": form_int(data, "seed", 0),
                                        "support_plane_z": form_float(data, "support_plane_z"),
-                                       "rotation_prior": form_text(data, "rotation_prior", "default")}).model_dump()
+                                       "rotation_prior": form_text(data, "rotation_prior", "default"),
+                                       "penetration": form_text(data, "penetration", "estimate")}).model_dump()
         category = form_text(data, "category") or None
         labels = form_json(data, "labels")
         categories = None

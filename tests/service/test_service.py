@@ -175,6 +175,31 @@ def test_stored_object_models_are_reused_and_change_nothing(client, home, monkey
         assert np.allclose(g["palm_pose"]["matrix"], d.palm_pose.matrix, atol=1e-6)
 
 
+def test_grasp_with_the_mesh_judging_the_success_flag(client, ycb_dir):
+    """penetration=mesh: the best candidate the estimate passes is measured on the stored mesh (its timing
+    says so), a deep one fails with the depth as reason; a request with points only cannot have it."""
+    r = client.post("/v1/grasps", json={"object": "mug/0001", "k": 2, "penetration": "mesh"})
+    assert r.status_code == 201, r.text
+    grasps = r.json()["grasps"]
+    assert any("mesh_penetration_check" in g["timings"] for g in grasps) or not any(
+        g["success"] or (g["reason"] or "").startswith("mesh penetration") for g in grasps)
+    for g in grasps:
+        if g["success"]:
+            assert "mesh_penetration_check" in g["timings"]
+            break
+    pts = np.random.default_rng(0).normal(size=(300, 3)) * 0.03
+    body = {"touch_codes": {"points": pts.tolist(), "normals": (pts / np.linalg.norm(pts, axis=1)[:, None]).tolist(),
+                            "codes": [8] * 300, "grasp_type": "hammer"}, "penetration": "mesh"}
+    problem = is_problem(client.post("/v1/grasps", json=body), 422)
+    assert "needs a mesh" in problem["detail"], problem
+    is_problem(client.post("/v1/grasps", json={"object": "mug/0001", "penetration": "exact"}), 422)
+    up = client.post("/v1/grasps", files={"mesh": (f"{DRILL}.ply", ycb_ply(ycb_dir), "application/octet-stream")},
+                     data={"k": "1", "penetration": "mesh"})  # predicted codes, judged on the answer's own mesh
+    assert up.status_code == 201, up.text
+    best = up.json()["grasps"][0]
+    assert not best["success"] or "mesh_penetration_check" in best["timings"]
+
+
 def test_grasp_of_a_labelled_ycb_scan(client, ycb_dir):
     """A real scan in its own frame, labelled (PLY face property 'part' from the scan labels) with its category."""
     from ccfg.kg.scans import labelled_scan
