@@ -161,7 +161,7 @@ def scale_figure(report: dict[str, Any], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     sc = report["scale"]
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 5.2))
     for db in ("sqlite", "postgresql"):
         rows = sc.get(db, {}).get("sizes", [])
         if not rows:
@@ -181,7 +181,7 @@ def scale_figure(report: dict[str, Any], path: Path) -> None:
         ax.set_ylabel("ms")
         ax.set_ylim(bottom=0)
         ax.set_title(title)
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)  # below: lines stay clear
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
