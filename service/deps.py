@@ -8,6 +8,7 @@ from typing import Annotated, Any
 
 from fastapi import Depends, Header, Request
 from sqlalchemy.engine import Engine
+from sqlalchemy.exc import SQLAlchemyError
 from sqlalchemy.orm import Session
 
 from ccfg.kg.ontology import Ontology
@@ -31,8 +32,17 @@ def get_session(engine: Annotated[Engine, Depends(get_engine)]) -> Iterator[Sess
     that died in between would make it fail where no problem document can be sent any more (the client saw
     a reset connection). Closing rolls back, and a dead connection is discarded without an error.
     """
-    with session_factory(engine)() as session:
+    session = session_factory(engine)()
+    try:
         yield session
+    finally:
+        try:
+            session.close()
+        except SQLAlchemyError:  # the store went away under the request (its ROLLBACK failed): drop the connection
+            try:
+                session.invalidate()
+            except SQLAlchemyError:
+                pass
 
 
 SettingsDep = Annotated[Settings, Depends(get_settings_dep)]
