@@ -352,6 +352,15 @@ def synthesize_prepared(prepared: Sequence[PreparedRequest]) -> list[list[Grasp]
     return out
 
 
+def rank_grasps(grasps: Sequence[Grasp]) -> list[Grasp]:
+    """One request's grasps best first — successes first, then by final energy (a stable sort) — with
+    ``rank`` set to their place."""
+    ranked = sorted(grasps, key=lambda g: (not g.success, g.energy["total"]))
+    for rank, g in enumerate(ranked):
+        g.rank = rank
+    return ranked
+
+
 def _optimise(group: list[PreparedRequest]) -> list[list[Grasp]]:
     """One optimiser batch of ``B = sum K`` rows for requests sharing a hand and a config."""
     t2 = time.perf_counter()
@@ -381,11 +390,9 @@ def _optimise(group: list[PreparedRequest]) -> list[list[Grasp]]:
         grasps = [_grasp(hand, p.model, opt, res, ev, b, str(r.grasp_type), r.seed, p.score, p.source)
                   for b in range(row, row + n)]
         row += n
-        key = [(not g.success, g.energy["total"]) for g in grasps]
-        ranked = [grasps[i] for i in sorted(range(len(grasps)), key=lambda i: key[i])]
+        ranked = rank_grasps(grasps)
         total = p.timings["object"] + p.timings["rank"] + time.perf_counter() - t2
-        for rank, g in enumerate(ranked):
-            g.rank = rank
+        for g in ranked:
             g.timings = {"total": total, **p.timings, **shared}
         results.append(ranked)
     return results

@@ -314,7 +314,8 @@ def judge_by_mesh(grasps: list, mesh, limit_m: float | None = None) -> list:
 
     In rank order, each grasp the estimate passes is measured (:func:`hand_penetration`, the deepest touch
     link) until one passes: a success deeper than ``limit_m`` (default the estimate's own 5 mm) becomes a
-    failure whose ``reason`` names the depth, and the grasps are re-ranked (successes first, then energy),
+    failure whose ``reason`` names the depth, and the grasps are re-ranked as synthesis ranks them
+(:func:`~ccfg.synthesis.synthesize.rank_grasps`),
     so the best grasp is one the mesh measure passes whenever any measured one does. Each measured grasp
     gets ``timings["mesh_penetration_check"]`` (s). It costs 0.06-0.65 s per measured grasp on catalog
     meshes (2-core AMD EPYC), which is why :func:`~ccfg.synthesis.synthesize.synthesize` does not do it by
@@ -329,6 +330,7 @@ def judge_by_mesh(grasps: list, mesh, limit_m: float | None = None) -> list:
     import time
 
     from ccfg.synthesis.optimizer import PENETRATION_TOL_M
+    from ccfg.synthesis.synthesize import rank_grasps
 
     limit = PENETRATION_TOL_M if limit_m is None else float(limit_m)
     tri = getattr(mesh, "mesh", mesh)
@@ -345,7 +347,4 @@ def judge_by_mesh(grasps: list, mesh, limit_m: float | None = None) -> list:
             break
         g.success = False
         g.reason = f"mesh penetration {depth * 1000:.1f} mm > {limit * 1000:.0f} mm"
-    ranked = sorted(out, key=lambda g: (not g.success, g.energy["total"]))
-    for rank, g in enumerate(ranked):
-        g.rank = rank
-    return ranked
+    return rank_grasps(out)
