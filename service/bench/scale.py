@@ -63,12 +63,18 @@ def copy_store(src: Engine, dst_url: str) -> Engine:
             rows = [dict(r._mapping) for r in s_conn.execute(sa.select(t))]
             for i in range(0, len(rows), 2000):
                 d_conn.execute(t.insert(), rows[i : i + 2000])
-        if dst.dialect.name == "postgresql":
-            for t in tables:
-                if "id" in t.c and isinstance(t.c.id.type, sa.Integer):
-                    d_conn.execute(sa.text(f"SELECT setval(pg_get_serial_sequence('{t.name}', 'id'), "
-                                           f"COALESCE((SELECT MAX(id) FROM {t.name}), 0) + 1, false)"))
+        _reset_sequences(d_conn, [t.name for t in tables if "id" in t.c and isinstance(t.c.id.type, sa.Integer)])
     return dst
+
+
+def _reset_sequences(conn: sa.Connection, tables: Sequence[str]) -> None:
+    """After rows were written with explicit ids: each table's id sequence past its largest id (PostgreSQL;
+    SQLite needs nothing)."""
+    if conn.dialect.name != "postgresql":
+        return
+    for name in tables:
+        conn.execute(sa.text(f"SELECT setval(pg_get_serial_sequence('{name}', 'id'), "
+                             f"COALESCE((SELECT MAX(id) FROM {name}), 0) + 1, false)"))
 
 
 @contextlib.contextmanager
@@ -156,10 +162,7 @@ def grow(engine: Engine, checkpoint: str, n: int, seed: int = 0, chunk: int = 50
             c.execute(sa.insert(store.Object), objs)
             c.execute(sa.insert(store.ObjectPart), parts)
             c.execute(sa.insert(store.ObjectEmbedding), embs)
-        if engine.dialect.name == "postgresql":
-            for t_name in ("objects", "object_parts", "object_embeddings"):
-                c.execute(sa.text(f"SELECT setval(pg_get_serial_sequence('{t_name}', 'id'), "
-                                  f"(SELECT MAX(id) FROM {t_name}) + 1, false)"))
+        _reset_sequences(c, ("objects", "object_parts", "object_embeddings"))
     with engine.connect().execution_options(isolation_level="AUTOCOMMIT") as c:
         c.exec_driver_sql("ANALYZE")  # planner statistics, as autovacuum (PostgreSQL) would gather them
     from ccfg.kg.store.db import session_scope
@@ -238,10 +241,8 @@ def measure(engine: Engine, home: Path, predictor: Any, queries: list[tuple[np.n
     """Touch-code and add-object latency on the store as it is now; with ``reference`` (a predictor on an
     ungrown copy of the store) each prediction is followed by the same one there, so that the two are
     measured side by side under the same load."""
-    from ccfg.kg.graph.nodes import load_nodes
     from ccfg.kg.store.db import session_scope
     from ccfg.kg.store.edits import store_object
-    from ccfg.models.transfer.embeddings import ensure_embeddings
 
     t0 = time.perf_counter()
     predictor.predict(points=queries[0][0], normals=queries[0][1], units="mm", seed=0)  # follows the store
@@ -265,10 +266,8 @@ def measure(engine: Engine, home: Path, predictor: Any, queries: list[tuple[np.n
         _, oid, _ = store_object(engine, home, item, split="train", source="upload")
         add_t.append(time.perf_counter() - t0)
         t0 = time.perf_counter()
-        with session_scope(engine) as s:
-            nodes = load_nodes(s, split=None, ids=[oid])
-            predictor.embeddings.update(ensure_embeddings(s, home, predictor.ae, predictor.ae_ck.sha256, nodes))
-            predictor.refresh(s)
+        with session_scope(engine) as s:  # what the worker does after an admin insert
+            predictor.add_known(s, oid)
         enc_t.append(time.perf_counter() - t0)
     ref = {"reference_touch_code_s": quantiles(ref_times), "reference_attach_s": quantiles(ref_attach)} if ref_times \
         else {}
