@@ -100,17 +100,8 @@ class TouchCodeModel:
         without encoding it then; ``False`` when the model is not ready (it is encoded when first drawn)."""
         if self._predictor is None:
             return False
-        from ccfg.kg.graph.nodes import load_nodes
-        from ccfg.models.transfer.embeddings import ensure_embeddings
-
-        p = self._predictor
         with self._lock, session_scope(self.engine) as s:
-            nodes = load_nodes(s, split=None, ids=[object_id])
-            if not nodes:
-                return False
-            p.embeddings.update(ensure_embeddings(s, self.home, p.ae, p.ae_ck.sha256, nodes))
-            p.refresh(s)
-        return True
+            return bool(self._predictor.add_known(s, object_id))
 
     def predict(self, points: np.ndarray, normals: np.ndarray | None, units: str, mesh: Any = None) -> Prediction:
         """Touch codes of a point cloud (caller frame and ``units``), or of ``mesh`` (a trimesh, sampled)."""

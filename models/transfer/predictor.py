@@ -268,6 +268,21 @@ class TouchCodePredictor:
                          if not changed & {n.object_id for n in self.graph_nodes[g]}}
         self.kg_version = version
 
+    def forget_graph_states(self) -> None:
+        """Drop the graphs' known-node states: the next query runs the GAT over its whole graph again (the
+        paper's way, which ``ccfg bench pipeline`` times beside ours)."""
+        self._engines.clear()
+
+    def add_known(self, session: Session, object_id: int) -> bool:
+        """Encode a stored object (its embeddings cached in the store) and follow the store, so that the next
+        prediction can attach to it without encoding it then; ``False`` when there is no such object."""
+        nodes = load_nodes(session, split=None, ids=[object_id])
+        if not nodes:
+            return False
+        self.embeddings.update(ensure_embeddings(session, self.home, self.ae, self.ae_ck.sha256, nodes))
+        self.refresh(session)
+        return True
+
     def graph(self, i: int) -> nx.Graph:
         """Training graph ``i`` over the current store (built on first use)."""
         if i not in self._graphs:

@@ -130,7 +130,7 @@ class PipelineRunner:
     def transfer(self, points: np.ndarray, normals: np.ndarray, paper: bool = False) -> Any:
         p = self.paper if paper else self.ours
         if paper:
-            p._engines.clear()  # the whole graph's forward pass for every query, as the paper runs it
+            p.forget_graph_states()  # the whole graph's forward pass for every query, as the paper runs it
         return p.predict(points, normals, units="m", ordered=True, seed=self.seed)
 
     def grasp(self, result: Any, k: int, paper: bool = False) -> list[Any]:
