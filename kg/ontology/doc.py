@@ -64,12 +64,23 @@ def render_markdown(onto: Ontology) -> str:
     for code in sorted(uses):
         hands = ", ".join(tc.to_parts(code)) or "(none)"
         out.append(f"| `{tc.to_text(code)}` | {hands} | {len(uses[code])} |")
+    if onto.masses:
+        out.append("\n## Masses\n")
+        out.append("An object's mass is read off its category's range by where its longest extent falls in "
+                   "`size_m` (log-linear); *shell*: hollow or thin-walled, the mass on the surface; heavy parts "
+                   "take their fraction of it. Used by the simulated checks (`reports/grasp_types.*`, "
+                   "`reports/grasp_success.*`) and the holding measure of a grasp's `success`.\n")
+        out.append("| category | mass (kg) | model | heavy parts | source |\n|---|---|---|---|---|")
+        for name, m in onto.masses.items():
+            parts = ", ".join(f"{k} {v:.0%}" for k, v in m.parts.items()) or "—"
+            out.append(f"| {name} | {m.kg[0]:g}-{m.kg[1]:g} | {m.model} | {parts} | {m.source} |")
     out.append("\n## YCB scans in `../shared/meshes/ycb/`\n")
-    out.append("| file | category | split | note |\n|---|---|---|---|")
+    out.append("| file | category | split | mass (kg) | note |\n|---|---|---|---|---|")
     for fname, entry in onto.ycb.items():
         cat = entry.get("category")
         split = onto.categories[cat].split if cat else "entirely new category"
-        out.append(f"| {fname} | {cat or '—'} | {split} | {entry.get('note', '')} |")
+        mass = "—" if entry.get("mass_kg") is None else f"{entry['mass_kg']:g}"
+        out.append(f"| {fname} | {cat or '—'} | {split} | {mass} | {entry.get('note', '')} |")
     return "\n".join(out) + "\n"
 
 

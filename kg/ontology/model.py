@@ -31,6 +31,8 @@ __all__ = [
     "FingerGroup",
     "GraspType",
     "Category",
+    "MassSpec",
+    "MASS_MODELS",
     "Ontology",
     "parse_ontology",
     "load_ontology",
@@ -42,6 +44,8 @@ DATA_FILE = Path(__file__).with_name("ontology.yaml")
 SIMILARITY_KINDS: tuple[str, ...] = ("shape", "layout", "grasp_type")
 EXPECTED_COUNTS = {"categories": 51, "shape": 12, "layout": 17, "grasp_type": 9, "seen": 36, "unseen": 15}
 OPPOSITIONS = ("palm", "pad", "side")
+#: How a category's mass is spread: over the volume (``solid``) or over the surface (``shell``).
+MASS_MODELS = ("solid", "shell")
 PAPER_CATEGORIES = (
     "hammer", "pan", "gun", "mug", "flashlight", "scratcher", "electric_teapot", "trigger_sprayer",
     "spatula", "paint_roller", "bottle", "knife", "mouse", "drill", "microphone", "electric_shaver",
@@ -123,6 +127,31 @@ class Category:
 
 
 @dataclass(frozen=True)
+class MassSpec:
+    """A category's typical mass (the ontology's ``masses`` section).
+
+    Attributes:
+        kg: ``(low, high)`` mass range (kg), low for the smallest ``size_m``, high for the largest.
+        model: ``"solid"`` (uniform over the volume) or ``"shell"`` (hollow, thin-walled: the mass on
+            the surface).
+        parts: mass fractions of heavy parts (e.g. a hammer's steel head), the rest over the others.
+        source: where the range comes from.
+    """
+
+    kg: tuple[float, float]
+    model: str
+    parts: dict[str, float]
+    source: str
+
+    def mass_for(self, size_m: tuple[float, float], extent_m: float) -> float:
+        """The mass (kg) of an object whose longest extent is ``extent_m``: log-linear in the range by
+        where the extent falls in ``size_m`` (clipped to the range)."""
+        lo, hi = size_m
+        t = min(1.0, max(0.0, (extent_m - lo) / (hi - lo)))
+        return float(self.kg[0] * (self.kg[1] / self.kg[0]) ** t)
+
+
+@dataclass(frozen=True)
 class Ontology:
     version: int
     categories: dict[str, Category]
@@ -130,6 +159,12 @@ class Ontology:
     groups: dict[str, dict[str, str]]  # kind -> group name -> description
     parents: dict[str, str]
     ycb: dict[str, dict[str, Any]] = field(default_factory=dict)
+    masses: dict[str, MassSpec] = field(default_factory=dict)
+
+    def mass_of(self, category: str, extent_m: float) -> tuple[float, MassSpec]:
+        """``(kg, spec)`` of an object of ``category`` whose longest extent is ``extent_m``."""
+        spec = self.masses[category]
+        return spec.mass_for(self.categories[category].size_m, extent_m), spec
 
     def members(self, kind: str, group: str) -> list[str]:
         """Categories in ``group`` of similarity ``kind``, in data-file order."""
@@ -157,7 +192,8 @@ def _expand_touch(names: list[str], aliases: dict[str, list[str]]) -> int:
 _ALLOWED_KEYS = {
     "finger group": {"fingers", "action"},
     "part": {"name", "touch", "required"},
-    "ycb entry": {"category", "note"},
+    "ycb entry": {"category", "note", "mass_kg"},
+    "mass entry": {"kg", "model", "parts", "source"},
 }
 
 
@@ -178,6 +214,8 @@ def parse_ontology(raw: dict[str, Any]) -> Ontology:
                 _check_keys("part", p)
         for entry in raw.get("ycb", {}).values():
             _check_keys("ycb entry", entry)
+        for entry in raw.get("masses", {}).values():
+            _check_keys("mass entry", entry)
         aliases = raw.get("touch_aliases", {})
         grasp_types = {
             name: GraspType(
@@ -204,8 +242,14 @@ def parse_ontology(raw: dict[str, Any]) -> Ontology:
             "layout": dict(raw["layout_groups"]),
             "grasp_type": {n: g.summary for n, g in grasp_types.items()},
         }
+        masses = {
+            name: MassSpec((float(m["kg"][0]), float(m["kg"][1])), str(m.get("model", "solid")),
+                           {str(k): float(v) for k, v in (m.get("parts") or {}).items()}, str(m.get("source", "")))
+            for name, m in raw.get("masses", {}).items()
+        }
         return Ontology(
-            int(raw["version"]), categories, grasp_types, groups, dict(raw["parents"]), dict(raw.get("ycb", {}))
+            int(raw["version"]), categories, grasp_types, groups, dict(raw["parents"]), dict(raw.get("ycb", {})),
+            masses,
         )
     except (KeyError, TypeError, ValueError) as exc:
         raise OntologyError(f"malformed ontology data: {type(exc).__name__}: {exc}") from exc
@@ -272,6 +316,31 @@ def check(onto: Ontology) -> list[str]:
     for fname, entry in onto.ycb.items():
         if entry.get("category") is not None and entry["category"] not in cats:
             errors.append(f"YCB {fname}: unknown category {entry['category']!r}")
+        if entry.get("mass_kg") is not None and not 0 < float(entry["mass_kg"]) <= 10:
+            errors.append(f"YCB {fname}: mass_kg must be in (0, 10] kg, got {entry['mass_kg']!r}")
+    errors += _check_masses(onto)
+    return errors
+
+
+def _check_masses(onto: Ontology) -> list[str]:
+    """Every category has a mass range, a known model, a source, and fractions of its own parts."""
+    errors = [f"category {n!r} has no entry in masses" for n in onto.categories if n not in onto.masses]
+    for name, m in onto.masses.items():
+        where = f"masses[{name!r}]"
+        if name not in onto.categories:
+            errors.append(f"{where}: unknown category")
+            continue
+        if not 0 < m.kg[0] <= m.kg[1] <= 10:
+            errors.append(f"{where}: kg must satisfy 0 < low <= high <= 10, got {list(m.kg)}")
+        if m.model not in MASS_MODELS:
+            errors.append(f"{where}: model {m.model!r} not in {MASS_MODELS}")
+        if not m.source:
+            errors.append(f"{where}: needs a source")
+        unknown = set(m.parts) - set(onto.categories[name].part_names)
+        if unknown:
+            errors.append(f"{where}: unknown parts {sorted(unknown)}")
+        if m.parts and not (all(v > 0 for v in m.parts.values()) and sum(m.parts.values()) < 1):
+            errors.append(f"{where}: part fractions must be > 0 and sum below 1, got {m.parts}")
     return errors
 
 

@@ -687,26 +687,85 @@ categories:
       - {name: connector, touch: []}
       - {name: cap, touch: [], required: false}
 
+# Masses as the objects have them (kg): an object's mass is read off its category's range by its
+# longest extent within size_m (log-linear: the smallest size gets the low end). model: solid (uniform
+# over the volume) or shell (hollow and thin-walled: the mass on the surface, not a filled block);
+# parts: mass fractions of heavy parts (the rest spread over the others). source: where the range
+# comes from (a YCB object's published mass, or a team estimate of typical products).
+masses:
+  hammer: {kg: [0.3, 0.9], model: solid, parts: {head: 0.7}, source: "YCB object set (Calli et al., IEEE RAM 2015): 048_hammer 665 g; claw hammers 16-24 oz heads"}
+  axe: {kg: [0.6, 1.6], model: solid, parts: {head: 0.75}, source: "estimate: typical retail weights of the category (hatchets 0.6-0.9 kg, camp axes 1.2-1.6 kg)"}
+  mallet: {kg: [0.25, 0.9], model: solid, parts: {head: 0.6}, source: "estimate: typical retail weights of the category (rubber mallets 8-32 oz)"}
+  wrench: {kg: [0.08, 0.45], model: solid, source: "YCB object set (Calli et al., IEEE RAM 2015): 042_adjustable_wrench 252 g"}
+  screwdriver: {kg: [0.04, 0.15], model: solid, source: "YCB object set (Calli et al., IEEE RAM 2015): 043_phillips_screwdriver 97 g, 044_flat_screwdriver 98 g"}
+  saw: {kg: [0.2, 0.6], model: solid, source: "estimate: typical retail weights of the category (hand saws, pruning saws)"}
+  regular_pliers: {kg: [0.12, 0.35], model: solid, source: "estimate: typical retail weights of the category (6-8 inch combination pliers)"}
+  self_opening_pliers: {kg: [0.08, 0.2], model: solid, source: "estimate: typical retail weights of the category (spring-loaded cutters)"}
+  scissors: {kg: [0.04, 0.12], model: solid, source: "YCB object set (Calli et al., IEEE RAM 2015): 037_scissors 82 g"}
+  drill: {kg: [0.8, 1.8], model: solid, source: "YCB object set (Calli et al., IEEE RAM 2015): 035_power_drill 895 g; cordless drills with battery 1.2-1.8 kg"}
+  glue_gun: {kg: [0.1, 0.3], model: solid, source: "estimate: typical retail weights of the category"}
+  paint_roller: {kg: [0.1, 0.3], model: solid, source: "estimate: typical retail weights of the category"}
+  utility_knife: {kg: [0.05, 0.2], model: solid, source: "estimate: typical retail weights of the category"}
+  tape_measure: {kg: [0.1, 0.35], model: solid, source: "estimate: typical retail weights of the category (3-8 m tapes)"}
+  key: {kg: [0.005, 0.02], model: solid, source: "estimate: typical retail weights of the category (brass house and car keys)"}
+  pan: {kg: [0.5, 1.5], model: shell, source: "estimate: typical retail weights of the category (aluminium to cast-iron skillets; thin walls: a shell)"}
+  ladle: {kg: [0.06, 0.2], model: shell, source: "estimate: typical retail weights of the category"}
+  knife: {kg: [0.03, 0.25], model: solid, source: "YCB object set (Calli et al., IEEE RAM 2015): 032_knife 31 g; chef's knives to 250 g"}
+  spatula: {kg: [0.04, 0.15], model: solid, source: "YCB object set (Calli et al., IEEE RAM 2015): 033_spatula 52 g"}
+  peeler: {kg: [0.02, 0.08], model: solid, source: "estimate: typical retail weights of the category"}
+  teapot: {kg: [0.4, 1.2], model: shell, source: "estimate: typical retail weights of the category (empty ceramic teapots)"}
+  electric_teapot: {kg: [0.8, 1.5], model: shell, source: "estimate: typical retail weights of the category (empty kettles)"}
+  pitcher: {kg: [0.18, 0.8], model: shell, source: "YCB object set (Calli et al., IEEE RAM 2015): 019_pitcher_base 178 g (plastic); glass jugs to 0.8 kg"}
+  mug: {kg: [0.1, 0.4], model: shell, source: "YCB object set (Calli et al., IEEE RAM 2015): 025_mug 118 g; ceramic mugs 0.3-0.4 kg"}
+  cup: {kg: [0.01, 0.25], model: shell, source: "YCB object set (Calli et al., IEEE RAM 2015): 065 cups 13-30 g (plastic); ceramic cups to 0.25 kg"}
+  wine_glass: {kg: [0.12, 0.25], model: shell, source: "estimate: typical retail weights of the category"}
+  spoon: {kg: [0.02, 0.07], model: solid, source: "YCB object set (Calli et al., IEEE RAM 2015): 031_spoon 30 g"}
+  fork: {kg: [0.02, 0.07], model: solid, source: "YCB object set (Calli et al., IEEE RAM 2015): 030_fork 34 g"}
+  bottle: {kg: [0.1, 0.6], model: shell, source: "YCB object set (Calli et al., IEEE RAM 2015): 006_mustard_bottle 603 g (full); empty 0.5 l bottles 20-40 g"}
+  detergent_bottle: {kg: [0.3, 1.5], model: shell, source: "YCB object set (Calli et al., IEEE RAM 2015): 021_bleach_cleanser 1131 g (full)"}
+  lotion_pump: {kg: [0.15, 0.6], model: shell, source: "estimate: typical retail weights of the category (250-500 ml dispensers)"}
+  spray_can: {kg: [0.15, 0.5], model: shell, source: "estimate: typical retail weights of the category"}
+  trigger_sprayer: {kg: [0.2, 1.1], model: shell, source: "YCB object set (Calli et al., IEEE RAM 2015): 022_windex_bottle 1022 g (full)"}
+  mouse: {kg: [0.06, 0.13], model: solid, source: "estimate: typical retail weights of the category (wired and wireless mice 60-130 g)"}
+  gun: {kg: [0.4, 1.1], model: solid, source: "estimate: typical retail weights of the category (pistols, unloaded 0.6-1.1 kg; toy and glue guns lighter)"}
+  barcode_scanner: {kg: [0.12, 0.3], model: solid, source: "estimate: typical retail weights of the category"}
+  hair_dryer: {kg: [0.3, 0.8], model: solid, source: "estimate: typical retail weights of the category"}
+  flashlight: {kg: [0.05, 0.45], model: solid, source: "estimate: typical retail weights of the category"}
+  microphone: {kg: [0.15, 0.4], model: solid, source: "estimate: typical retail weights of the category (handheld dynamic microphones about 0.3 kg)"}
+  electric_shaver: {kg: [0.1, 0.25], model: solid, source: "estimate: typical retail weights of the category"}
+  electric_toothbrush: {kg: [0.08, 0.15], model: solid, source: "estimate: typical retail weights of the category"}
+  remote_control: {kg: [0.05, 0.2], model: solid, source: "estimate: typical retail weights of the category (with batteries)"}
+  camera: {kg: [0.2, 0.9], model: solid, source: "estimate: typical retail weights of the category (compact to DSLR bodies)"}
+  scratcher: {kg: [0.03, 0.12], model: solid, source: "estimate: typical retail weights of the category"}
+  hairbrush: {kg: [0.04, 0.15], model: solid, source: "estimate: typical retail weights of the category"}
+  perfume: {kg: [0.1, 0.35], model: shell, source: "estimate: typical retail weights of the category (glass bottles)"}
+  tweezers: {kg: [0.005, 0.03], model: solid, source: "estimate: typical retail weights of the category"}
+  pen: {kg: [0.005, 0.03], model: solid, source: "YCB object set (Calli et al., IEEE RAM 2015): 040_large_marker 16 g; ballpoint pens 5-10 g"}
+  paintbrush: {kg: [0.01, 0.08], model: solid, source: "estimate: typical retail weights of the category"}
+  stapler: {kg: [0.1, 0.4], model: solid, source: "estimate: typical retail weights of the category"}
+  usb_drive: {kg: [0.005, 0.03], model: solid, source: "estimate: typical retail weights of the category"}
+
 # The YCB scans in ../shared/meshes/ycb/ and where they fall. category: null marks an entirely new
 # category (not among the 51): the system must place it by its similarities alone.
+# mass_kg: the scanned object's own published mass (YCB object set, Calli et al., IEEE RAM 2015).
 ycb:
-  006_mustard_bottle.ply: {category: bottle, note: "squeeze bottle with a flip cap"}
-  019_pitcher_base.ply: {category: pitcher, note: "handled jug, lid removed"}
-  021_bleach_cleanser.ply: {category: bottle, note: "squeeze bottle without a moulded handle"}
-  022_windex_bottle.ply: {category: trigger_sprayer}
-  024_bowl.ply: {category: null, note: "new: bowl; nearest shape group open_vessel"}
-  025_mug.ply: {category: mug}
-  028_skillet_lid.ply: {category: null, note: "new: pot lid with a knob; nearest layout top_buttons_low_body"}
-  030_fork.ply: {category: fork}
-  031_spoon.ply: {category: spoon}
-  032_knife.ply: {category: knife}
-  033_spatula.ply: {category: spatula}
-  035_power_drill.ply: {category: drill}
-  037_scissors.ply: {category: scissors}
-  040_large_marker.ply: {category: pen, note: "marker"}
-  042_adjustable_wrench.ply: {category: wrench}
-  043_phillips_screwdriver.ply: {category: screwdriver}
-  044_flat_screwdriver.ply: {category: screwdriver}
-  048_hammer.ply: {category: hammer}
-  050_medium_clamp.ply: {category: null, note: "new: spring clamp; nearest self_opening_pliers"}
-  065-a_cups.ply: {category: cup}
+  006_mustard_bottle.ply: {category: bottle, mass_kg: 0.603, note: "squeeze bottle with a flip cap"}
+  019_pitcher_base.ply: {category: pitcher, mass_kg: 0.178, note: "handled jug, lid removed"}
+  021_bleach_cleanser.ply: {category: bottle, mass_kg: 1.131, note: "squeeze bottle without a moulded handle"}
+  022_windex_bottle.ply: {category: trigger_sprayer, mass_kg: 1.022}
+  024_bowl.ply: {category: null, mass_kg: 0.147, note: "new: bowl; nearest shape group open_vessel"}
+  025_mug.ply: {category: mug, mass_kg: 0.118}
+  028_skillet_lid.ply: {category: null, mass_kg: 0.652, note: "new: pot lid with a knob; nearest layout top_buttons_low_body"}
+  030_fork.ply: {category: fork, mass_kg: 0.034}
+  031_spoon.ply: {category: spoon, mass_kg: 0.03}
+  032_knife.ply: {category: knife, mass_kg: 0.031}
+  033_spatula.ply: {category: spatula, mass_kg: 0.0515}
+  035_power_drill.ply: {category: drill, mass_kg: 0.895}
+  037_scissors.ply: {category: scissors, mass_kg: 0.082}
+  040_large_marker.ply: {category: pen, mass_kg: 0.0158, note: "marker"}
+  042_adjustable_wrench.ply: {category: wrench, mass_kg: 0.252}
+  043_phillips_screwdriver.ply: {category: screwdriver, mass_kg: 0.097}
+  044_flat_screwdriver.ply: {category: screwdriver, mass_kg: 0.0984}
+  048_hammer.ply: {category: hammer, mass_kg: 0.665}
+  050_medium_clamp.ply: {category: null, mass_kg: 0.059, note: "new: spring clamp; nearest self_opening_pliers"}
+  065-a_cups.ply: {category: cup, mass_kg: 0.013}

@@ -1,6 +1,7 @@
 import copy
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -124,5 +125,38 @@ def test_doc_is_up_to_date(onto):
 def test_unknown_keys_are_refused(raw):
     data = copy.deepcopy(raw)
     data["ycb"]["025_mug.ply"] = {"category": "mug", "note": "a", "b": None}
+    with pytest.raises(ont.OntologyError, match="unknown keys"):
+        ont.parse_ontology(data)
+
+
+def test_every_category_has_a_mass_with_a_source(onto):
+    assert set(onto.masses) == set(onto.categories)
+    for name, m in onto.masses.items():
+        assert 0 < m.kg[0] <= m.kg[1] <= 10 and m.model in ont.MASS_MODELS and m.source, name
+    # log-linear in the range by size: the smallest gets the low end, the largest the high end
+    lo, hi = onto.categories["hammer"].size_m
+    assert onto.mass_of("hammer", lo)[0] == pytest.approx(onto.masses["hammer"].kg[0])
+    assert onto.mass_of("hammer", 2 * hi)[0] == pytest.approx(onto.masses["hammer"].kg[1])
+    mid = onto.mass_of("hammer", (lo + hi) / 2)[0]
+    assert mid == pytest.approx(float(np.sqrt(np.prod(onto.masses["hammer"].kg))))
+    assert onto.masses["electric_teapot"].model == "shell" and onto.masses["hammer"].parts == {"head": 0.7}
+    assert onto.ycb["048_hammer.ply"]["mass_kg"] == pytest.approx(0.665)
+
+
+def test_mass_violations_are_named(raw):
+    def bad_masses(d):
+        del d["masses"]["drill"]
+        d["masses"]["hammer"]["parts"] = {"claw": 0.5}
+        d["masses"]["mug"]["kg"] = [0.4, 0.1]
+        d["masses"]["pen"]["model"] = "foam"
+        d["masses"]["key"]["source"] = ""
+    errors = _broken(raw, bad_masses)
+    assert any("'drill' has no entry in masses" in e for e in errors)
+    assert any("masses['hammer']: unknown parts ['claw']" in e for e in errors)
+    assert any("masses['mug']: kg must satisfy" in e for e in errors)
+    assert any("masses['pen']: model 'foam'" in e for e in errors)
+    assert any("masses['key']: needs a source" in e for e in errors)
+    data = copy.deepcopy(raw)
+    data["masses"]["hammer"]["density"] = 7800
     with pytest.raises(ont.OntologyError, match="unknown keys"):
         ont.parse_ontology(data)
