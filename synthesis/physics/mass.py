@@ -1,9 +1,15 @@
 """Mass properties of an object from its mesh and a density, or from a given mass.
 
-The volume is the mesh's own when it encloses one (watertight, consistently wound: every catalog
-object) and otherwise its convex hull's (scans with holes), and the body is treated as solid and of
-uniform density. Hollow and thin objects (shells, per-part densities) are a later refinement: they
-come in through :func:`mass_properties`'s ``model`` argument, which names how the volume is read.
+:func:`mass_properties`: the volume is the mesh's own when it encloses one (watertight, consistently
+wound: every catalog object) and otherwise its convex hull's (scans with holes), and the body is
+treated as solid and of uniform density (the ``uniform_density`` row of the reports).
+
+:func:`real_mass_properties`: masses as the objects have them, from the ontology's ``masses`` section
+(:class:`~ccfg.kg.ontology.MassSpec`): the category's mass range read off by the object's size, or a
+YCB scan's own published mass; hollow and thin-walled categories (``model: shell``: bottles, mugs,
+kettles, pans) carry their mass on the surface (:func:`shell_mass_properties`, exact per triangle),
+not as a filled block; heavy parts (a hammer's steel head) take their mass fraction as the convex
+hull of their faces (:func:`combine`).
 
 Frames and units: the mesh's own frame, metres, kilograms; the inertia is about the centre of mass
 in the mesh frame's axes (kg m^2).
@@ -11,8 +17,9 @@ in the mesh frame's axes (kg m^2).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal, TypeAlias
+from typing import Any, Literal, TypeAlias
 
 import numpy as np
 
@@ -106,3 +113,102 @@ def mass_properties(mesh, *, density: float | None = DEFAULT_DENSITY, mass: floa
     return MassProperties(mass=rho * volume, com=np.asarray(props["center_mass"], dtype=np.float64),
                           inertia=rho * np.asarray(props["inertia"], dtype=np.float64), volume=volume,
                           volume_source=source, density=rho)
+
+
+def _from_second_moment(mass: float, com: np.ndarray, second: np.ndarray, volume: float, source: str,
+                        density: float) -> MassProperties:
+    """Mass properties from ``second = sum m x x^T`` about the origin (kg m^2)."""
+    c = second - mass * np.outer(com, com)
+    inertia = np.trace(c) * np.eye(3) - c
+    return MassProperties(mass=float(mass), com=com, inertia=0.5 * (inertia + inertia.T), volume=volume,
+                          volume_source=source, density=density)
+
+
+def shell_mass_properties(mesh, mass: float) -> MassProperties:
+    """A thin shell: ``mass`` spread evenly over the surface of ``mesh`` (any triangle soup, metres).
+
+    Exact per triangle: ``int x x^T dA = A / 12 (a a^T + b b^T + c c^T + s s^T)``, ``s = a + b + c``.
+    ``volume`` is the enclosed (or hull) volume, for reference; ``density`` is then mass / volume.
+    """
+    if not mass > 0:
+        raise MassError(f"mass must be > 0 kg, got {mass!r}")
+    tri = np.asarray(mesh.vertices, dtype=np.float64)[np.asarray(mesh.faces)]
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    total = float(area.sum())
+    if not total > 0:
+        raise MassError("the object has no surface area")
+    sigma = mass / total
+    s = tri.sum(1)
+    com = (area[:, None] * s / 3.0).sum(0) / total
+    second = sigma * np.einsum("f,fij->ij", area / 12.0,
+                               np.einsum("fki,fkj->fij", tri, tri) + np.einsum("fi,fj->fij", s, s))
+    volume = float(mesh.volume) if encloses_volume(mesh) else float(mesh.convex_hull.volume)
+    return _from_second_moment(mass, com, second, volume, "shell", mass / max(volume, 1e-12))
+
+
+def combine(parts: Sequence[MassProperties]) -> MassProperties:
+    """Bodies rigidly joined: masses add, inertias by the parallel-axis theorem (about the joint COM)."""
+    m = sum(p.mass for p in parts)
+    com = sum(p.mass * p.com for p in parts) / m
+    inertia = np.zeros((3, 3))
+    for p in parts:
+        d = p.com - com
+        inertia += p.inertia + p.mass * (float(d @ d) * np.eye(3) - np.outer(d, d))
+    volume = parts[0].volume
+    return MassProperties(mass=float(m), com=np.asarray(com), inertia=inertia, volume=volume,
+                          volume_source="+".join(dict.fromkeys(p.volume_source for p in parts)),
+                          density=float(m) / max(volume, 1e-12))
+
+
+def longest_extent(mesh) -> float:
+    """The longest edge (m) of the mesh's minimal oriented bounding box (frame-free, like ``size_m``)."""
+    return float(np.max(mesh.bounding_box_oriented.primitive.extents))
+
+
+def real_mass_properties(mesh, category: str | None, *, labelled=None, scan: str | None = None,
+                         onto=None) -> tuple[MassProperties, dict[str, Any]]:
+    """Mass properties of an object as it would weigh (see the module docstring).
+
+    Args:
+        mesh: the object (``trimesh.Trimesh``, metres).
+        category: its ontology category (``None``: a new category, the median mass model of the
+            ontology: solid at :data:`DEFAULT_DENSITY`, said in the info).
+        labelled: the :class:`~ccfg.kg.mesh.labelled.LabelledMesh` (for heavy-part fractions).
+        scan: a YCB scan's file name: its own ``mass_kg`` wins over the category's range.
+        onto: the ontology (default: the packaged one).
+
+    Returns:
+        ``(props, info)``: info says the mass, model, parts used and the source.
+    """
+    from ccfg.kg.ontology import default_ontology
+
+    onto = onto or default_ontology()
+    if category is None or category not in onto.masses:
+        props = mass_properties(mesh)
+        return props, {"mass_kg": props.mass, "model": "solid",
+                       "source": f"no category: uniform {DEFAULT_DENSITY} kg/m^3"}
+    extent = longest_extent(mesh)
+    mass, spec = onto.mass_of(category, extent)
+    source = spec.source
+    entry = onto.ycb.get(scan or "", {})
+    if entry.get("mass_kg") is not None:
+        mass, source = float(entry["mass_kg"]), f"YCB object set (Calli et al. 2015): {scan}"
+    heavy = {n: f for n, f in spec.parts.items() if labelled is not None and n in labelled.part_names}
+    whole = shell_mass_properties(mesh, mass) if spec.model == "shell" else mass_properties(mesh, mass=mass)
+    if heavy:
+        pieces = [replace_mass(whole, mass * (1.0 - sum(heavy.values())))]
+        for name, frac in heavy.items():
+            faces = np.flatnonzero(labelled.face_part == labelled.part_names.index(name))
+            if len(faces):
+                sub = labelled.mesh.submesh([faces], append=True)
+                pieces.append(mass_properties(sub, mass=mass * frac, model="hull"))
+        whole = combine(pieces)
+    info = {"mass_kg": whole.mass, "model": spec.model, "extent_m": extent, "parts": heavy, "source": source}
+    return whole, info
+
+
+def replace_mass(props: MassProperties, mass: float) -> MassProperties:
+    """The same body scaled to ``mass`` (kg): inertia and density scale with it."""
+    k = mass / props.mass
+    return MassProperties(mass=float(mass), com=props.com, inertia=props.inertia * k, volume=props.volume,
+                          volume_source=props.volume_source, density=props.density * k)

@@ -112,12 +112,14 @@ def make_world(simulator: str, pose: HandPose, body: ObjectBody, joint_names: tu
 
 
 def object_body(mesh, *, density: float | None = DEFAULT_DENSITY, mass: float | None = None,
-                volume_model: VolumeModel = "auto", home: Path | None = None) -> ObjectBody:
-    """The object's rigid body: cached convex pieces and mass properties (object frame, SI)."""
+                volume_model: VolumeModel = "auto", home: Path | None = None,
+                props: MassProperties | None = None) -> ObjectBody:
+    """The object's rigid body: cached convex pieces and mass properties (object frame, SI); ``props``
+    (say, :func:`~ccfg.synthesis.physics.mass.real_mass_properties`) overrides density and mass."""
     from ccfg.synthesis.physics.assets import convex_decomposition_file, read_pieces
 
     tm = _trimesh(mesh)
-    props = mass_properties(tm, density=density, mass=mass, model=volume_model)
+    props = props or mass_properties(tm, density=density, mass=mass, model=volume_model)
     path = convex_decomposition_file(tm, home)
     return ObjectBody(read_pieces(path), path, props)
 
