@@ -105,6 +105,31 @@ def pose_dict(matrix: np.ndarray, **extra: Any) -> dict[str, Any]:
             "matrix": [[float(v) for v in row] for row in out], **extra}
 
 
+class CriterionRecord(_Record):
+    """The grasp type's geometric criterion (:mod:`ccfg.synthesis.grasp_types`): ``met``, its
+    ``measures`` (degrees, counts) and why not."""
+
+    grasp_type: str
+    met: bool
+    measures: dict[str, float]
+    reason: str | None
+
+
+class HoldingRecord(_Record):
+    """The holding measure (:mod:`ccfg.synthesis.grasp_quality`): ``margin`` (N resisted per N of
+    squeeze, worst direction), touching ``contacts``, ``squeeze_n``, ``load_n`` (2 m g), ``mass_kg``, ``mu``."""
+
+    holds: bool
+    margin: float
+    contacts: int
+    squeeze_n: float
+    load_n: float
+    mass_kg: float
+    reason: str | None
+    mu: float
+    units: str
+
+
 class Grasp(_Record):
     """One synthesised grasp (see the module docstring for frames and units).
 
@@ -112,8 +137,10 @@ class Grasp(_Record):
         schema_version: :data:`SCHEMA_VERSION`.
         grasp_type, seed: the request.
         rank: 0 for the best of its batch (successes first, then by energy).
-        success: every required link within 1 cm of its part and penetration <= 5 mm; ``reason``
-            says why not (``None`` on success).
+        success: the grasp holds: every required link within 1 cm of its part, penetration <= 5 mm,
+            the grasp type's criterion met and the holding measure passed (``criterion``,
+            ``holding``); with ``success="contact"`` the first two only. ``reason`` says why not
+            (``None`` on success).
         joint_names, joint_positions: the 22 MJCF finger joints (``robot0:FFJ3`` ...), radians.
         real_joint_names: the same joints under the real hand's names (``FFJ4`` ...: MJCF + 1).
         actuator_names, actuator_targets: the 20 MJCF actuators and their position targets.
@@ -131,6 +158,8 @@ class Grasp(_Record):
         penetration_m: deepest hand point (or self-collision sphere) inside the object.
         rotation_candidate: ``index`` (0..23), ``description``, ``source`` (``"rotation_prior"``,
             ``"heuristic"``, ``"given"``), ``score``.
+        criterion: the grasp type's criterion (``None`` when not assessed: contact or penetration
+            already failed, or ``success="contact"``); holding: the holding measure (likewise).
         timings: seconds (``total``, ``object``, ``rank``, ``stage1``, ``stage2``, ``evaluate``).
     """
 
@@ -158,6 +187,8 @@ class Grasp(_Record):
     penetration_m: float
     rotation_candidate: RotationCandidate
     timings: dict[str, float]
+    criterion: CriterionRecord | None = None
+    holding: HoldingRecord | None = None
 
     # ------------------------------------------------------------------------------ JSON
     def to_dict(self) -> dict[str, Any]:

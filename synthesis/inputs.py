@@ -64,11 +64,11 @@ class GraspInput:
 
     def synthesize(self, k: int = 8, seed: int = 0, *, rotation_prior: RotationPriorChoice = "none",
                    support_plane_z: float | None = None, steps: int | tuple[int, int] | None = None,
-                   candidates: list[int] | None = None) -> list[Grasp]:
+                   candidates: list[int] | None = None, mass_kg: float | None = None) -> list[Grasp]:
         """:func:`~ccfg.synthesis.synthesize.synthesize` on this object, in its frame and units."""
         return synthesize(self.mesh, self.touch_codes, self.grasp_type, k, seed, frame=self.frame, units=self.units,
                           rotation_prior=rotation_prior, support_plane_z=support_plane_z, steps=steps,
-                          candidates=candidates)
+                          candidates=candidates, mass_kg=mass_kg)
 
     def mesh_in_metres(self) -> LabelledMesh:
         """The mesh in the caller's frame, scaled to metres (the frame every answer is given in)."""

@@ -417,7 +417,7 @@ class GraspOptimizer:
 
     def run(self, q_start: Tensor, candidates: list[int], seed: int | Sequence[int] = 0,
             jitter: Tensor | None = None, record: bool = False,
-            obj: Tensor | Sequence[int] | None = None) -> OptimResult:
+            obj: Tensor | Sequence[int] | None = None, across: Tensor | None = None) -> OptimResult:
         """Optimise candidates with pre-grasps ``q_start [B, 22]`` and rotations ``candidates`` (0..23).
 
         ``obj [B]``: each row's object (needed with several objects). ``seed``: one per object (an
@@ -425,13 +425,15 @@ class GraspOptimizer:
         in row order. ``jitter [B]``: rotation jitter scale (rad) of each candidate (default: the
         config's for all but each object's first row, which also keeps its joints and translation
         unjittered). ``record`` keeps the total energy after every step (``history``).
+        ``across [B, 3]``: a handle axis per row (zero rows: none) that the palm's finger direction is
+        kept across, by :func:`across_grad` (wrap grasp types, :mod:`ccfg.synthesis.grasp_types`).
         """
         torch.set_num_threads(1)
         with torch.no_grad():
-            return self._run(q_start, candidates, seed, jitter, record, obj)
+            return self._run(q_start, candidates, seed, jitter, record, obj, across)
 
     def _run(self, q_start: Tensor, candidates: list[int], seed: int | Sequence[int], jitter: Tensor | None,
-             record: bool, obj: Tensor | Sequence[int] | None) -> OptimResult:
+             record: bool, obj: Tensor | Sequence[int] | None, across: Tensor | None = None) -> OptimResult:
         cfg, hand, energy = self.config, self.hand, self.energy
         t0 = time.perf_counter()
         n = len(candidates)
@@ -464,7 +466,10 @@ class GraspOptimizer:
         for i in range(cfg.steps1):
             world = torch.baddbmm(centre[:, None, :], rel, rot.transpose(1, 2))
             terms, g = energy.evaluate(world, hand_terms=False, rows=rows)
-            grad = torch.cat((g.sum(1), self._rotation_grad(rot, torch.bmm(g.transpose(1, 2), rel))), 1)
+            g_rot = torch.bmm(g.transpose(1, 2), rel)
+            if across is not None:
+                g_rot = g_rot + across_grad(rot, across)
+            grad = torch.cat((g.sum(1), self._rotation_grad(rot, g_rot)), 1)
             x.zero_()
             opt.step(grad, _cosine(i, cfg.steps1, cfg.final_lr_fraction))
             centre = centre + x[:, :3]
@@ -488,6 +493,8 @@ class GraspOptimizer:
                 terms, g = energy.evaluate(world.detach(), rows=rows)
                 g_q, g_r, g_t = torch.autograd.grad(world, (q_, r_, t_), g)
             g_r = g_r - g_t[:, :, None] * pivot[:, None, :]  # T = c - R pivot
+            if across is not None:
+                g_r = g_r + across_grad(rot, across)
             grad = torch.cat((g_t, self._rotation_grad(rot, g_r), self._free_grad(g_q, q)), 1)
             x[:, :6].zero_()
             opt.step(grad, _cosine(i, cfg.steps2, cfg.final_lr_fraction))
@@ -563,6 +570,24 @@ class GraspOptimizer:
         contact_ok = touch.sum(1) == required.sum()
         sat = (touch.sum(1) + clear.sum(1)) / max(1, n_checked)
         return Evaluation(link_d, clear_d, depth, contact_ok, contact_ok & (depth <= PENETRATION_TOL_M), sat)
+
+
+#: The finger direction is pushed away from a handle axis closer than this (65 deg: 5 deg inside the
+#: criterion's 60, so the optimiser's last steps do not end on the edge).
+ACROSS_TARGET_COS2 = math.cos(math.radians(65.0)) ** 2
+#: Weight of the across-the-palm term ``w relu((a . z)^2 - cos^2 65 deg)``: at 45 deg it pulls like a
+#: link 1 cm from its part.
+ACROSS_WEIGHT = 1.0
+
+
+def across_grad(rot: Tensor, axis: Tensor) -> Tensor:
+    """``dE/dR [B, 3, 3]`` of ``E = w relu((a . R e_z)^2 - c)`` (:data:`ACROSS_WEIGHT`,
+    :data:`ACROSS_TARGET_COS2`): zero for rows whose axis ``a [B, 3]`` is zero or already across."""
+    dot = (axis * rot[:, :, 2]).sum(1)
+    active = (dot * dot > ACROSS_TARGET_COS2).to(rot.dtype)
+    g = torch.zeros_like(rot)
+    g[:, :, 2] = (ACROSS_WEIGHT * 2.0 * active * dot)[:, None] * axis
+    return g
 
 
 def _plane_list(plane: PlaneInput | Sequence[PlaneInput | None] | None, n_obj: int) -> list[PlaneInput | None]:

@@ -99,6 +99,13 @@ FrameChoice: TypeAlias = Literal["pca", "canonical"] | ObjectFrame
 RotationPriorChoice: TypeAlias = Literal["default", "none"] | Path | RotationPrior
 #: Touch codes of a labelled mesh: one per part in ``part_names`` order, or ``{part: code}``.
 PartCodes: TypeAlias = Sequence[int] | Mapping[str, int]
+#: What ``success`` means (:mod:`ccfg.synthesis.grasp_types`): ``"holding"`` (the default): every
+#: required link within 1 cm, penetration <= 5 mm, the grasp type's geometric criterion and the
+#: holding measure (:mod:`ccfg.synthesis.grasp_quality`), and wrap types' candidate rotations with the
+#: handle across the palm first; ``"contact"``: the synthesiser as it was before them (contact and
+#: penetration only, candidates by the heuristic alone), kept for comparisons and benchmarks.
+SuccessChoice: TypeAlias = Literal["holding", "contact"]
+SUCCESS_CHOICES: tuple[str, ...] = ("holding", "contact")
 
 
 @dataclass(frozen=True)
@@ -269,6 +276,8 @@ class GraspRequest:
     pregrasp: torch.Tensor | None = None
     config: OptimizerConfig | None = None
     candidates: list[int] | None = None
+    success: SuccessChoice = "holding"
+    mass_kg: float | None = None
 
 
 @dataclass(eq=False)
@@ -284,6 +293,7 @@ class PreparedRequest:
         candidates: ``[K]`` rotation candidate of each row; jitter: ``[K]`` their rotation jitter (rad).
         score: ``[24]`` the ranking's score per candidate; source: how they were ranked.
         timings: seconds for ``object`` and ``rank``.
+        mass_kg: the mass the holding measure uses (the request's, else the grasp type's typical mass).
     """
 
     request: GraspRequest
@@ -298,6 +308,20 @@ class PreparedRequest:
     score: np.ndarray
     source: str
     timings: dict[str, float]
+    mass_kg: float = 0.0
+
+
+def across_first(order: list[int], obj: ObjectModel, grasp_type: str) -> list[int]:
+    """For a wrap type (:data:`~ccfg.synthesis.grasp_types.WRAP_TYPES`), the candidates whose finger
+    direction is at least 60 deg from the handle axis first, the others after (each group in ``order``)."""
+    from ccfg.synthesis.grasp_types import ACROSS_MIN_DEG, across_palm_deg, grip_axis
+
+    axis = grip_axis(grasp_type, obj.points.numpy().astype(np.float64), obj.bits.numpy())
+    if axis is None:
+        return order
+    rots = candidate_rotations()
+    across = {k for k in order if across_palm_deg(axis, np.asarray(rots[k], dtype=np.float64)) >= ACROSS_MIN_DEG}
+    return [k for k in order if k in across] + [k for k in order if k not in across]
 
 
 def prepare(request: GraspRequest) -> PreparedRequest:
@@ -310,6 +334,10 @@ def prepare(request: GraspRequest) -> PreparedRequest:
         raise SynthesisError("grasp_type is required (one of the nine grasp types)")
     if r.k < 1:
         raise SynthesisError(f"k must be >= 1, got {r.k}")
+    if r.success not in SUCCESS_CHOICES:
+        raise SynthesisError(f"success must be one of {', '.join(SUCCESS_CHOICES)}, got {r.success!r}")
+    if r.mass_kg is not None and not 0 < r.mass_kg <= 50:
+        raise SynthesisError(f"mass_kg must be in (0, 50] kg, got {r.mass_kg!r}")
     hand = default_hand() if r.hand is None else r.hand
     model = object_model(r.obj, r.touch_codes, frame=r.frame, units=r.units, seed=r.seed)
     if not bool(model.required.any()):
@@ -327,6 +355,8 @@ def prepare(request: GraspRequest) -> PreparedRequest:
     else:
         resolved = resolve_rotation_prior(r.rotation_prior, r.k)
         order, score, source = _rank_candidates(opt, q_pre, model, r.grasp_type, resolved, plane)
+        if r.success == "holding":
+            order = across_first(order, model, r.grasp_type)
         cands = [order[i % len(order)] for i in range(r.k)]
     jitter = torch.full((len(cands),), cfg.jitter_rotation)
     jitter[0] = 0.0
@@ -334,8 +364,11 @@ def prepare(request: GraspRequest) -> PreparedRequest:
         if cands[i] in cands[:i]:
             jitter[i] = 2.5 * cfg.jitter_rotation
     t2 = time.perf_counter()
+    from ccfg.synthesis.grasp_types import typical_mass
+
+    mass = float(r.mass_kg) if r.mass_kg is not None else typical_mass(r.grasp_type)
     return PreparedRequest(r, hand, cfg, model, plane, opt, q_pre, cands, jitter, score, source,
-                           {"object": t1 - t0, "rank": t2 - t1})
+                           {"object": t1 - t0, "rank": t2 - t1}, mass)
 
 
 def synthesize_prepared(prepared: Sequence[PreparedRequest]) -> list[list[Grasp]]:
@@ -376,9 +409,11 @@ def _optimise(group: list[PreparedRequest]) -> list[list[Grasp]]:
         q_start = torch.cat([p.q_pre[None].expand(n, -1) for p, n in zip(group, sizes, strict=True)])
     cands = [c for p in group for c in p.candidates]
     jitter = torch.cat([p.jitter for p in group])
-    res = opt.run(q_start, cands, seed=[p.request.seed for p in group], jitter=jitter, obj=obj)
+    res = opt.run(q_start, cands, seed=[p.request.seed for p in group], jitter=jitter, obj=obj,
+                  across=_across_rows(group))
     t3 = time.perf_counter()
     ev = opt.evaluate(res.q, res.rotation, res.translation, obj)
+    judged = _assess(group, hand, res, ev)
     t4 = time.perf_counter()
     shared = {"stage1": res.timings["stage1"], "stage2": res.timings["stage2"], "evaluate": t4 - t3}
     if len(group) > 1:
@@ -387,7 +422,7 @@ def _optimise(group: list[PreparedRequest]) -> list[list[Grasp]]:
     row = 0
     for p, n in zip(group, sizes, strict=True):
         r = p.request
-        grasps = [_grasp(hand, p.model, opt, res, ev, b, str(r.grasp_type), r.seed, p.score, p.source)
+        grasps = [_grasp(hand, p.model, opt, res, ev, b, str(r.grasp_type), r.seed, p.score, p.source, judged[b])
                   for b in range(row, row + n)]
         row += n
         ranked = rank_grasps(grasps)
@@ -396,6 +431,41 @@ def _optimise(group: list[PreparedRequest]) -> list[list[Grasp]]:
             g.timings = {"total": total, **p.timings, **shared}
         results.append(ranked)
     return results
+
+
+def _across_rows(group: list[PreparedRequest]) -> torch.Tensor | None:
+    """``[B, 3]`` the handle axis of each row of a ``success="holding"`` wrap-type request (zero
+    elsewhere), or ``None`` when no row has one."""
+    from ccfg.synthesis.grasp_types import grip_axis
+
+    rows, any_axis = [], False
+    for p in group:
+        axis = None
+        if p.request.success == "holding":
+            axis = grip_axis(str(p.request.grasp_type), p.model.points.numpy().astype(np.float64), p.model.bits.numpy())
+        any_axis |= axis is not None
+        rows += [np.zeros(3) if axis is None else axis] * len(p.candidates)
+    return torch.tensor(np.stack(rows), dtype=torch.float32) if any_axis else None
+
+
+def _assess(group: list[PreparedRequest], hand: ShadowHand, res, ev) -> list:
+    """Each row's :class:`~ccfg.synthesis.grasp_types.Assessment`, for rows of ``success="holding"``
+    requests that pass contact and penetration (``None`` for the others: they fail anyway)."""
+    from ccfg.synthesis.grasp_types import assess
+
+    rows = [(b, p) for b, p in enumerate(p for p in group for _ in p.candidates)]
+    todo = [(b, p) for b, p in rows if p.request.success == "holding" and bool(ev.success[b])]
+    out: list = [None] * len(rows)
+    if not todo:
+        return out
+    idx = torch.tensor([b for b, _ in todo])
+    with torch.no_grad():
+        pts_t, nrm_t = hand.surface_points(res.q[idx], res.translation[idx], res.rotation[idx], with_normals=True)
+    pts, nrm = pts_t.double().numpy(), nrm_t.double().numpy()
+    for i, (b, p) in enumerate(todo):
+        out[b] = assess(pts[i], nrm[i], res.rotation[b].double().numpy(), p.model, str(p.request.grasp_type),
+                        p.mass_kg)
+    return out
 
 
 def synthesize_many(requests: Sequence[GraspRequest]) -> list[list[Grasp]]:
@@ -445,7 +515,8 @@ def synthesize(obj: ObjectInput, touch_codes: PartCodes | None = None, grasp_typ
                rotation_prior: RotationPriorChoice = "none", support_plane_z: float | None = None,
                steps: int | tuple[int, int] | None = None, hand: ShadowHand | None = None,
                pregrasp: torch.Tensor | None = None, config: OptimizerConfig | None = None,
-               candidates: list[int] | None = None) -> list[Grasp]:
+               candidates: list[int] | None = None, success: SuccessChoice = "holding",
+               mass_kg: float | None = None) -> list[Grasp]:
     """Synthesise ``k`` functional grasps, best first (successes first, then by final energy).
 
     The one-request case of :func:`synthesize_many`.
@@ -466,13 +537,16 @@ def synthesize(obj: ObjectInput, touch_codes: PartCodes | None = None, grasp_typ
         pregrasp: ``[22]`` pre-grasp joints overriding the grasp type's.
         config: optimiser settings.
         candidates: explicit rotation candidates (0..23) instead of the ranked top ``k``.
+        success: what ``success`` means (:data:`SuccessChoice`): ``"holding"`` or ``"contact"`` (as before).
+        mass_kg: the object's mass for the holding measure (default: the grasp type's typical mass).
 
     Returns:
         ``k`` (or ``len(candidates)``) :class:`Grasp` objects; ``success`` is false, with a
-        ``reason``, for those missing the contact criterion (the best attempt still comes back).
+        ``reason``, for those missing the contact, penetration, grasp-type or holding test (the best
+        attempt still comes back).
     """
     prepared = prepare(GraspRequest(obj, touch_codes, grasp_type, k, seed, frame, units, rotation_prior,
-                                    support_plane_z, steps, hand, pregrasp, config, candidates))
+                                    support_plane_z, steps, hand, pregrasp, config, candidates, success, mass_kg))
     deferred = _DEFERRED.get()
     if deferred is not None:
         return deferred(prepared)
@@ -480,7 +554,7 @@ def synthesize(obj: ObjectInput, touch_codes: PartCodes | None = None, grasp_typ
 
 
 def _grasp(hand, obj: ObjectModel, opt: GraspOptimizer, res, ev, b: int, grasp_type: str, seed: int,
-           score: np.ndarray, source: str) -> Grasp:
+           score: np.ndarray, source: str, judged=None) -> Grasp:
     q = res.q[b : b + 1]
     fr = obj.frame
     pose_n = np.eye(4)
@@ -517,6 +591,10 @@ def _grasp(hand, obj: ObjectModel, opt: GraspOptimizer, res, ev, b: int, grasp_t
         reasons.append(f"required links farther than {CONTACT_TOL_M * 1000:.0f} mm from their parts: " + ", ".join(far))
     if ev.penetration[b] > PENETRATION_TOL_M:
         reasons.append(f"penetration {ev.penetration[b] * 1000:.1f} mm > {PENETRATION_TOL_M * 1000:.0f} mm")
+    success = bool(ev.success[b])
+    if judged is not None:
+        reasons += judged.reasons()
+        success = success and judged.ok
     k = int(res.candidate[b])
     with torch.no_grad():
         act = hand.actuator_targets(q)[0].tolist()
@@ -524,7 +602,7 @@ def _grasp(hand, obj: ObjectModel, opt: GraspOptimizer, res, ev, b: int, grasp_t
     # validated from plain data: the poses, link distances and rotation candidate are given as dicts
     return Grasp.model_validate(dict(
         schema_version=SCHEMA_VERSION, grasp_type=grasp_type, seed=int(seed), rank=0,
-        success=bool(ev.success[b]), reason="; ".join(reasons) or None,
+        success=success, reason="; ".join(reasons) or None,
         joint_names=list(hand.joint_names), joint_positions=[float(v) for v in res.q[b].double()],
         real_joint_names=list(hand.real_joint_names),
         actuator_names=list(hand.actuator_names), actuator_targets=[float(v) for v in act],
@@ -538,5 +616,7 @@ def _grasp(hand, obj: ObjectModel, opt: GraspOptimizer, res, ev, b: int, grasp_t
         penetration_m=float(ev.penetration[b]),
         rotation_candidate={"index": k, "description": describe_candidate(k), "source": source,
                             "score": float(score[k])},
+        criterion=None if judged is None else judged.criterion.as_dict(),
+        holding=None if judged is None else judged.holding.as_dict(),
         timings={},
     ))

@@ -122,12 +122,13 @@ CROSS_MACHINE_TOL = {"joint_rad": 0.15, "position_m": 1e-3, "rotation": 1e-3, "e
 
 def test_synthesize_unchanged_by_batching():
     """synthesize() against outputs saved from the code before synthesize_many: the same outcome on any
-    machine (bit-identical on the machine that saved them; see :data:`CROSS_MACHINE_TOL`)."""
+    machine (bit-identical on the machine that saved them; see :data:`CROSS_MACHINE_TOL`). The outputs
+    predate the grasp-type criteria: ``success="contact"`` is that synthesiser, kept selectable."""
     golden = json.loads(GOLDEN.read_text())
     for case in golden["cases"]:
         obj, grasp_type, z = _catalog(case["category"], case["shape_seed"])
         got = synthesize(obj, None, grasp_type, case["k"], case["seed"], frame="canonical",
-                         support_plane_z=z if case["plane"] else None, steps=STEPS)
+                         support_plane_z=z if case["plane"] else None, steps=STEPS, success="contact")
         assert len(got) == len(case["grasps"])
         for g, ref in zip(got, case["grasps"], strict=True):
             assert g.success == ref["success"] and g.rotation_candidate.index == ref["candidate"]

@@ -194,6 +194,66 @@ def test_input_errors(hand, hammer):
         synthesize(lm, codes, GRASP_TYPE, units="mm")
     with pytest.raises(ValueError, match="every touch code is 0"):
         synthesize(lm, [0] * len(codes), GRASP_TYPE, frame="canonical")
+    with pytest.raises(SynthesisError, match="success must be"):
+        synthesize(lm, codes, GRASP_TYPE, frame="canonical", success="touching")
+    with pytest.raises(SynthesisError, match="mass_kg"):
+        synthesize(lm, codes, GRASP_TYPE, frame="canonical", mass_kg=0.0)
+
+
+def test_success_means_holding(hand, canonical, hammer):
+    """The default flag: contact, penetration, the grasp type's criterion and the holding measure, each
+    recorded; the hammer's handle ends across the palm. ``success="contact"`` is the flag as it was."""
+    for g in canonical:
+        if g.success:
+            assert g.criterion is not None and g.criterion.met and g.holding is not None and g.holding.holds
+            assert all(d.touching for d in g.link_distances if d.required) and g.penetration_m <= 0.005
+            assert g.criterion.measures["across_palm_deg"] >= 60 and g.criterion.measures["enclosure_deg"] >= 180
+        elif g.criterion is not None:  # assessed (contact and penetration held) and failed the rest
+            assert not (g.criterion.met and g.holding.holds) and ("criterion" in g.reason or "holding" in g.reason)
+    from ccfg.synthesis.grasp_types import typical_mass
+
+    assert canonical[0].holding.mass_kg == pytest.approx(typical_mass("hammer"))  # no mass given
+    assert 0.05 < typical_mass("hammer") < 0.5 and typical_mass("pen") < typical_mass("drill")
+    lm, codes = hammer
+    old = _run(hand, lm, codes, frame="canonical", success="contact", k=1)
+    assert old[0].criterion is None and old[0].holding is None
+    heavy = _run(hand, lm, codes, frame="canonical", k=1, mass_kg=40.0)
+    assert heavy[0].holding is not None and not heavy[0].holding.holds and not heavy[0].success
+    assert "holding: resists" in heavy[0].reason
+
+
+def test_wrap_candidates_put_the_handle_across_the_palm(hand, hammer):
+    """With ``success="holding"`` a hammer's candidate rotations whose finger direction runs along the
+    handle go last; the criterion then tells an along-the-handle grasp from a wrapped one on real hand
+    poses (the along one made with the old synthesiser, which keeps its rotation)."""
+    from ccfg.models.rotation_prior.model import candidate_rotations
+    from ccfg.synthesis.grasp_types import across_palm_deg, assess, grip_axis
+    from ccfg.synthesis.synthesize import GraspRequest, across_first, object_model, prepare
+
+    lm, codes = hammer
+    model = object_model(lm, codes, frame="canonical")
+    axis = grip_axis("hammer", model.points.numpy().astype(np.float64), model.bits.numpy())
+    angle = {k: across_palm_deg(axis, np.asarray(r, dtype=np.float64)) for k, r in enumerate(candidate_rotations())}
+    new = prepare(GraspRequest(model, None, "hammer", k=24, success="holding"))
+    assert all(angle[k] >= 60 for k in new.candidates[:16]) and all(angle[k] < 60 for k in new.candidates[16:])
+    order = across_first(list(range(24)), model, "hammer")  # whatever the heuristic's order was
+    assert [angle[k] >= 60 for k in order] == [True] * 16 + [False] * 8 and sorted(order) == list(range(24))
+    assert across_first(list(range(24)), model, "pen") == list(range(24))  # not a wrap type
+    along = min(angle, key=angle.get)
+    across = new.candidates[0]
+    (g_along,) = synthesize(model, None, "hammer", candidates=[along], steps=STEPS, success="contact")
+    (g_across,) = synthesize(model, None, "hammer", candidates=[across], steps=STEPS)
+
+    def judged(g):
+        m = np.asarray(g.palm_pose_normalised.matrix)
+        pts, nrm = hand.surface_points(torch.tensor([g.joint_positions]), torch.tensor(m[None, :3, 3]).float(),
+                                       torch.tensor(m[None, :3, :3]).float(), with_normals=True)
+        return assess(pts[0].double().numpy(), nrm[0].double().numpy(), m[:3, :3], model, "hammer", 0.5).criterion
+
+    c_along, c_across = judged(g_along), judged(g_across)
+    assert not c_along.met and c_along.measures["across_palm_deg"] < 30
+    assert c_across.met and c_across.measures["across_palm_deg"] >= 60, c_across.reason
+    assert g_across.criterion is not None and g_across.criterion.met == c_across.met
 
 
 def test_object_model_builders(hand, hammer):
