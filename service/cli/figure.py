@@ -26,6 +26,17 @@ def grasps(
     typer.echo(f"wrote {out} ({n} grasps)")
 
 
+@figure_app.command("grasp-types")
+def grasp_types(
+    out: Annotated[Path, typer.Option("--out", help="PNG to write")] = Path("docs/grasp_types.png"),
+    candidates: Annotated[int, typer.Option(min=1)] = 8,
+) -> None:
+    """Each grasp type on a catalog test object and a YCB scan, with its criterion (docs/grasp_types.png)."""
+    from ccfg.synthesis.tools.figure import grasp_types_figure
+
+    typer.echo(f"wrote {grasp_types_figure(out, candidates)}")
+
+
 @figure_app.command("pregrasps")
 def pregrasps(out: Annotated[Path, typer.Option("--out", help="PNG to write")] = Path("docs/pregrasps.png")) -> None:
     """The nine pre-grasp poses (docs/pregrasps.png)."""

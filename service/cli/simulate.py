@@ -193,6 +193,47 @@ def eval_grasps_cmd(
                f"agreement with MuJoCo {summary['agreement_mujoco']}")
 
 
+def eval_grasp_types_cmd(
+    per_type: Annotated[int, typer.Option(min=1, help="catalog test objects per grasp type")] = 10,
+    ycb: Annotated[bool, typer.Option(help="also the YCB scans")] = True,
+    grasp_types: Annotated[str | None, typer.Option(help="comma-separated grasp types (default all nine)")] = None,
+    shard: Annotated[str, typer.Option(help="i/n: this process takes every n-th object from the i-th")] = "0/1",
+    seed: Annotated[int, typer.Option(help="synthesis and disturbance seed")] = 0,
+    cache_dir: Annotated[Path, typer.Option(help="folder of JSONL caches (one per shard; all are read)")] = Path(
+        "var/grasp_types_cache"),
+    out: Annotated[Path | None, typer.Option(help="report JSON (a .md is written beside it)")] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Grasp types at real masses: criterion, penetration, simulated holding, before and after."""
+    from ccfg.kg.progress import progress_bar
+    from ccfg.synthesis.tools.grasp_types_eval import TypesConfig, evaluate, report_markdown
+
+    try:
+        i, n = (int(v) for v in shard.split("/"))
+        if not 0 <= i < n:
+            raise ValueError
+    except ValueError:
+        raise _error(f"--shard must be i/n with 0 <= i < n, got {shard!r}") from None
+    from ccfg.synthesis.pregrasp import GRASP_TYPES_ORDER
+
+    types = [t.strip() for t in grasp_types.split(",")] if grasp_types else None
+    bad = [t for t in types or [] if t not in GRASP_TYPES_ORDER]
+    if bad:
+        raise _error(f"unknown grasp types {bad}; known: {', '.join(GRASP_TYPES_ORDER)}")
+    cfg = TypesConfig(per_type=per_type, seed=seed, ycb=ycb, shard=(i, n), grasp_types=types)
+    command = "ccfg " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    with progress_bar("eval grasp types") as progress:
+        rep = evaluate(cfg, cache_dir, progress, command=command)
+    if out:
+        write_text(out, json.dumps({k: v for k, v in rep.items() if k != "rows"} | {"rows": rep["rows"]}, indent=1))
+        write_text(out.with_suffix(".md"), report_markdown(rep))
+    o = rep["overall"]
+    typer.echo(json.dumps({k: rep[k] for k in ("overall", "before", "ycb")}, indent=2) if as_json else
+               f"after: criterion {o['criterion']}, real-mass success {o['success_real_mass']}, flag agrees "
+               f"{o['flag_agrees']}; before: criterion {rep['before']['criterion']}, success "
+               f"{rep['before']['success_real_mass']}")
+
+
 def bench_simulate_cmd(
     runs: Annotated[int, typer.Option(min=1, help="timed runs per object and simulator")] = 3,
     as_json: Annotated[bool, typer.Option("--json", help="print JSON")] = False,
@@ -212,4 +253,5 @@ def register(app: typer.Typer, eval_app: typer.Typer, bench_app: typer.Typer) ->
     """Add ``ccfg simulate``, ``ccfg eval grasps`` and ``ccfg bench simulate``."""
     app.command("simulate")(simulate_cmd)
     eval_app.command("grasps")(eval_grasps_cmd)
+    eval_app.command("grasp-types")(eval_grasp_types_cmd)
     bench_app.command("simulate")(bench_simulate_cmd)

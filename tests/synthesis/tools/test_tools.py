@@ -45,3 +45,33 @@ def test_bench_objects_span_the_grasp_types():
     assert len(objs) == 10 == len(BENCH_CATEGORIES)
     assert len({o[3] for o in objs}) == 9
     assert all(o[0].startswith(c + "/") for o, c in zip(objs, BENCH_CATEGORIES))
+
+
+def test_grasp_types_eval_small(small_store, tmp_path):
+    """The grasp-type report end to end on two tiny-catalog objects (few steps): both variants measured,
+    the report's keys as fractions, resumed from its cache."""
+    from ccfg.kg.ontology import default_ontology
+    from ccfg.synthesis.tools.grasp_types_eval import KEYS, TypesConfig
+    from ccfg.synthesis.tools.grasp_types_eval import evaluate as types_eval
+    from ccfg.synthesis.tools.grasp_types_eval import report_markdown as types_md
+
+    cfg = TypesConfig(per_type=1, k=2, ycb=False, grasp_types=["hammer", "mug"], steps=(10, 20))
+    rep = types_eval(cfg, tmp_path / "cache")
+    assert set(rep["per_type"]) == {"hammer", "mug"} and rep["overall"]["n"] == 2 and rep["before"]["n"] == 2
+    for block in (*rep["per_type"].values(), rep["overall"], rep["before"]):
+        assert set(KEYS) <= set(block)
+        assert all(block[k] is None or 0 <= block[k] <= 1 for k in KEYS if k != "n")
+    rows = rep["rows"]
+    assert {r["variant"] for r in rows} == {"after", "before"}
+    for r in rows:
+        assert r["sim_real"]["success"] in (True, False) and r["sim_uniform"]["success"] in (True, False)
+        lo, hi = default_ontology().masses[r["category"]].kg
+        assert lo <= r["mass"]["mass_kg"] <= hi and "source" in r["mass"]
+        assert isinstance(r["criterion"], bool) and r["measures"]
+    after = [r for r in rows if r["variant"] == "after"]
+    for r in after:  # the flag says yes only where contact, criterion and holding all do
+        assert not r["flag"] or (r["contact"] and r["criterion"] and r["holding"]["holds"])
+    md = types_md(rep)
+    assert "| **after, all** | 2 |" in md and "hammer (before)" in md
+    again = types_eval(cfg, tmp_path / "cache")  # everything from the cache
+    assert again["rows"] == rows and again["seconds"] < rep["seconds"]
