@@ -79,6 +79,10 @@ class GraspOptions(_In):
     penetration: Literal["estimate", "mesh"] = Field(
         "estimate", description="judge each candidate's success flag by the optimiser's penetration estimate, or by "
                                 "the mesh measure as well (a mesh is needed; 0.06-0.65 s per candidate checked)")
+    mass_kg: float | None = Field(
+        None, gt=0, le=50, description="the object's mass (kg) the holding measure of the success flag uses; default: "
+                                       "a stored object's category mass by its size (the ontology's masses), else "
+                                       "the grasp type's typical mass")
 
 
 class GraspRequest(GraspOptions):

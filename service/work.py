@@ -175,6 +175,7 @@ class StoredTarget:
     grasp_type: str
     part_names: list[str]
     touch_codes: list[int]
+    mass_kg: float | None = None  # the category's mass by the object's size (the ontology's masses)
 
 
 class ObjectModels:
@@ -218,6 +219,7 @@ def _stored_subject(ctx: WorkerContext, session: sa.orm.Session, key: str, seed:
                     ) -> tuple[StoredTarget, dict[str, Any]]:
     """A stored object as a grasp target (its object model from the worker's cache) and the subject record."""
     from ccfg.kg.mesh.labelled import PlyError, read_ply
+    from ccfg.synthesis.physics.mass import category_mass
     from ccfg.synthesis.synthesize import object_model
 
     row = session.execute(sa.select(store.Object.mesh_path, store.Category.name, store.Object.source,
@@ -238,7 +240,8 @@ def _stored_subject(ctx: WorkerContext, session: sa.orm.Session, key: str, seed:
         return object_model(lm, codes, frame=frame, units="m", seed=seed)
 
     model = ctx.models.get((key, sha, tuple(cat.part_names), tuple(codes), frame, seed), build)
-    target = StoredTarget(model, cat.grasp_type, list(cat.part_names), [int(c) for c in codes])
+    target = StoredTarget(model, cat.grasp_type, list(cat.part_names), [int(c) for c in codes],
+                          category_mass(model.points.numpy(), category))
     return target, {"name": key, "object": key, "category": category, "mesh_path": mesh_path}
 
 
@@ -320,8 +323,10 @@ def grasps(ctx: WorkerContext, payload: dict[str, Any]) -> dict[str, Any]:
 
 def _grasps(ctx: WorkerContext, payload: dict[str, Any], answer_id: str, subject: dict[str, Any],
             record: dict[str, Any], k: int, seed: int, steps: Any, plane: Any, prior: Any, t0: float) -> dict[str, Any]:
+    from ccfg.synthesis.physics.mass import category_mass
     from ccfg.synthesis.synthesize import PointSet, SynthesisError, synthesize
 
+    mass = payload.get("mass_kg")
     with session_scope(ctx.engine) as s:
         version = ctx.sync(s)
         grasp_types = set(ctx.onto(s).grasp_types)
@@ -333,11 +338,12 @@ def _grasps(ctx: WorkerContext, payload: dict[str, Any], answer_id: str, subject
     try:
         if stored is not None:
             out = synthesize(stored.model, None, stored.grasp_type, k, seed, rotation_prior=prior,
-                             support_plane_z=plane, steps=steps)
+                             support_plane_z=plane, steps=steps, mass_kg=mass or stored.mass_kg)
             record |= {"grasp_type": stored.grasp_type, "units_in": "m", "part_names": stored.part_names,
                        "touch_codes": stored.touch_codes}
         elif gi is not None:
-            out = gi.synthesize(k=k, seed=seed, rotation_prior=prior, support_plane_z=plane, steps=steps)
+            out = gi.synthesize(k=k, seed=seed, rotation_prior=prior, support_plane_z=plane, steps=steps,
+                                mass_kg=mass or category_mass(gi.mesh_in_metres().mesh, record.get("category")))
             record |= {"grasp_type": gi.grasp_type, "units_in": gi.units, "part_names": list(gi.mesh.part_names),
                        "touch_codes": [int(c) for c in gi.touch_codes]}
         else:
@@ -354,7 +360,7 @@ def _grasps(ctx: WorkerContext, payload: dict[str, Any], answer_id: str, subject
             else:
                 (target, grasp_type, units, frame), record = _predicted_subject(ctx, answer_id, subject)
             out = synthesize(target, None, grasp_type, k, seed, frame=frame, units=units, rotation_prior=prior,
-                             support_plane_z=plane, steps=steps)
+                             support_plane_z=plane, steps=steps, mass_kg=mass)
             record |= {"grasp_type": grasp_type, "units_in": units}
     except SynthesisError as exc:
         raise TaskError(422, f"{record.get('name')}: {exc}", "/problems/synthesis-input") from exc

@@ -6,7 +6,7 @@ import json
 import shlex
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, cast
 
 import typer
 
@@ -26,16 +26,25 @@ def grasp(
     as_json: JsonOpt = False,
     out: OutOpt = None,
     rotation_prior: RotationPriorOpt = "default",
+    success: Annotated[str, typer.Option(help="success meanings to time side by side, the first reported on "
+                                              "top: holding, contact (the synthesiser before grasp types)")
+                       ] = "holding,contact",
 ) -> None:
     """p50 time of one grasp and of a batch of 8 on ten fixed test objects."""
-    from ccfg.synthesis.synthesize import parse_rotation_prior
+    from ccfg.synthesis.synthesize import SUCCESS_CHOICES, SuccessChoice, parse_rotation_prior
     from ccfg.synthesis.tools.bench import bench_grasp
 
-    result = bench_grasp(runs, parse_rotation_prior(rotation_prior))
+    modes = tuple(m.strip() for m in success.split(",") if m.strip())
+    bad = [m for m in modes if m not in SUCCESS_CHOICES]
+    if bad or not modes:
+        raise typer.BadParameter(f"--success takes {', '.join(SUCCESS_CHOICES)}, got {success!r}")
+    result = bench_grasp(runs, parse_rotation_prior(rotation_prior), success=cast("tuple[SuccessChoice, ...]", modes))
     emit_json(result, out=out, echo=as_json)
     if not as_json:
-        typer.echo(f"single p50 {result['single']['p50_s']:.3f} s, batch8 p50 {result['batch8']['p50_s']:.3f} s, "
-                   f"preprocess p50 {result['preprocess']['p50_s']:.3f} s")
+        extra = "".join(f"; {m}: single {result[m]['single']['p50_s']:.3f} s, "
+                        f"batch8 {result[m]['batch8']['p50_s']:.3f} s" for m in modes[1:])
+        typer.echo(f"{modes[0]}: single p50 {result['single']['p50_s']:.3f} s, batch8 p50 "
+                   f"{result['batch8']['p50_s']:.3f} s, preprocess p50 {result['preprocess']['p50_s']:.3f} s{extra}")
 
 
 @bench_app.command("fk")

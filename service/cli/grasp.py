@@ -60,6 +60,9 @@ def grasp(
     penetration: Annotated[str, typer.Option(help="judge the success flag by the optimiser's estimate, or by the "
                                                   "mesh measure as well (slower: 0.06-0.65 s per grasp checked)")
                            ] = "estimate",
+    mass_kg: Annotated[float | None, typer.Option(min=0.0001, max=50.0, help="the object's mass (kg) for the "
+                                                  "holding measure (default: its category's by size, else its "
+                                                  "grasp type's typical mass)")] = None,
     as_json: JsonOpt = False,
     render: Annotated[Path | None, typer.Option("--render", help="PNG of the best grasp")] = None,
     scene: Annotated[Path | None, typer.Option("--scene", help="GLB scene of the best grasp")] = None,
@@ -89,8 +92,11 @@ def grasp(
     prior = parse_rotation_prior(rotation_prior)
     if prior == "default" and object_key:
         warn_stale_checkpoints()
+    from ccfg.synthesis.physics.mass import category_mass
+
+    mass = mass_kg or category_mass(gi.mesh_in_metres().mesh, gi.category)
     grasps = gi.synthesize(k=candidates, seed=seed, rotation_prior=prior,
-                           support_plane_z=parse_support_plane(support_plane))
+                           support_plane_z=parse_support_plane(support_plane), mass_kg=mass)
     if penetration == "mesh":
         from ccfg.synthesis.physics.penetration import judge_by_mesh
 

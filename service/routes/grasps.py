@@ -37,6 +37,8 @@ GRASP_FORM = {
     "support_plane_z": {"type": "number", "description": "a finite number (caller's frame, m)"},
     "rotation_prior": {"type": "string", "enum": ["default", "none"], "default": "default"},
     "penetration": {"type": "string", "enum": ["estimate", "mesh"], "default": "estimate"},
+    "mass_kg": {"type": "number", "exclusiveMinimum": 0, "maximum": 50,
+                "description": "the object's mass (kg) for the holding measure of the success flag"},
 }
 Rank = Annotated[int, Query(ge=0, description="candidate rank (0: the best)")]
 
@@ -71,7 +73,8 @@ async def options_and_subject(request: Request) -> tuple[dict[str, Any], dict[st
         options = parse(GraspOptions, {"k": form_int(data, "k", 1), "seed": form_int(data, "seed", 0),
                                        "support_plane_z": form_float(data, "support_plane_z"),
                                        "rotation_prior": form_text(data, "rotation_prior", "default"),
-                                       "penetration": form_text(data, "penetration", "estimate")}).model_dump()
+                                       "penetration": form_text(data, "penetration", "estimate"),
+                                       "mass_kg": form_float(data, "mass_kg")}).model_dump()
         category = form_text(data, "category") or None
         labels = form_json(data, "labels")
         categories = None

@@ -160,9 +160,33 @@ def combine(parts: Sequence[MassProperties]) -> MassProperties:
                           density=float(m) / max(volume, 1e-12))
 
 
-def longest_extent(mesh) -> float:
-    """The longest edge (m) of the mesh's minimal oriented bounding box (frame-free, like ``size_m``)."""
-    return float(np.max(mesh.bounding_box_oriented.primitive.extents))
+def longest_extent(geometry) -> float:
+    """The longest extent (m) of a mesh's vertices or of points ``[N, 3]`` along their principal axes
+    (frame-free, like the ontology's ``size_m``)."""
+    pts = np.asarray(getattr(geometry, "vertices", geometry), dtype=np.float64)
+    centred = pts - pts.mean(0)
+    axes = np.linalg.svd(centred, full_matrices=False)[2]
+    return float(np.ptp(centred @ axes.T, axis=0).max())
+
+
+def ycb_mass(scan: str, onto=None) -> float | None:
+    """A YCB scan's own published mass (kg) by file name or stem (the ontology's ``ycb`` entries)."""
+    from ccfg.kg.ontology import default_ontology
+
+    ycb = (onto or default_ontology()).ycb
+    entry = ycb.get(scan) or ycb.get(f"{scan}.ply") or {}
+    return None if entry.get("mass_kg") is None else float(entry["mass_kg"])
+
+
+def category_mass(geometry, category: str | None, onto=None) -> float | None:
+    """The mass (kg) an object of ``category`` of this size has (the ontology's ``masses``; default the
+    packaged ontology), from a mesh or points in metres; ``None`` for no category or one without a mass."""
+    from ccfg.kg.ontology import default_ontology
+
+    onto = onto or default_ontology()
+    if category is None or category not in onto.masses or category not in onto.categories:
+        return None
+    return onto.mass_of(category, longest_extent(geometry))[0]
 
 
 def real_mass_properties(mesh, category: str | None, *, labelled=None, scan: str | None = None,
@@ -190,9 +214,9 @@ def real_mass_properties(mesh, category: str | None, *, labelled=None, scan: str
     extent = longest_extent(mesh)
     mass, spec = onto.mass_of(category, extent)
     source = spec.source
-    entry = onto.ycb.get(scan or "", {})
-    if entry.get("mass_kg") is not None:
-        mass, source = float(entry["mass_kg"]), f"YCB object set (Calli et al. 2015): {scan}"
+    own = ycb_mass(scan, onto) if scan else None
+    if own is not None:
+        mass, source = own, f"YCB object set (Calli et al. 2015): {scan}"
     heavy = {n: f for n, f in spec.parts.items() if labelled is not None and n in labelled.part_names}
     whole = shell_mass_properties(mesh, mass) if spec.model == "shell" else mass_properties(mesh, mass=mass)
     if heavy:

@@ -7,6 +7,11 @@ and the nearest-sample grid the energy looks points up in: "preprocessing") is t
 after one warm-up, each object is synthesised ``runs`` times with one candidate and with eight, and
 every run is timed whole (ranking the rotation candidates, both optimisation stages, evaluation).
 Reported: medians (p50) and p90 over all runs, and per object.
+
+Both meanings of ``success`` are timed in the same run, each run of one beside the same run of the
+other (:data:`~ccfg.synthesis.synthesize.SuccessChoice`): ``"holding"`` (the default: grasp-type
+criteria, the across-the-palm term and the holding measure) is the top-level figure, ``"contact"``
+(the synthesiser before them) is under ``contact`` with the ratio beside it.
 """
 
 from __future__ import annotations
@@ -25,7 +30,7 @@ from ccfg.kg.ontology import default_ontology
 from ccfg.synthesis.hand.kinematics import pose_matrix, transform_points
 from ccfg.synthesis.hand.shadow_hand import ROOT_BODY, ShadowHand, mjcf_xml
 from ccfg.synthesis.rotation import matrix_to_rotation_6d
-from ccfg.synthesis.synthesize import RotationPriorChoice
+from ccfg.synthesis.synthesize import RotationPriorChoice, SuccessChoice
 
 #: Ten categories spanning the nine grasp types, seen and unseen.
 BENCH_CATEGORIES = ("hammer", "drill", "flashlight", "trigger_sprayer", "mug", "mouse", "pen", "scissors",
@@ -54,39 +59,54 @@ def _stats(times: list[float]) -> dict[str, float]:
 
 
 def bench_grasp(runs: int = 5, rotation_prior: RotationPriorChoice = "default",
-                progress: Callable[[int, int, str], None] | None = None) -> dict[str, Any]:
-    """Time the synthesis of the bench objects; returns the JSON-able result."""
+                progress: Callable[[int, int, str], None] | None = None,
+                success: Sequence[SuccessChoice] = ("holding", "contact")) -> dict[str, Any]:
+    """Time the synthesis of the bench objects under each ``success`` meaning; returns the JSON-able result."""
     from ccfg.synthesis.optimizer import GraspOptimizer
     from ccfg.synthesis.synthesize import default_hand, object_model, synthesize
 
     torch.set_num_threads(1)
     hand = default_hand()  # built once, outside the timings
     objects = bench_objects()
-    pre, single, batch8 = [], [], []
+    pre: list[float] = []
+    single: dict[str, list[float]] = {m: [] for m in success}
+    batch8: dict[str, list[float]] = {m: [] for m in success}
     per_object: dict[str, Any] = {}
     for i, (key, lm, codes, grasp_type) in enumerate(objects):
         t0 = time.perf_counter()
         obj = object_model(lm, codes, frame="canonical")
         GraspOptimizer(hand, obj)  # builds and caches the object's nearest-sample grid
         pre.append(time.perf_counter() - t0)
-        times: dict[int, list[float]] = {1: [], 8: []}
+        times: dict[tuple[str, int], list[float]] = {(m, k): [] for m in success for k in (1, 8)}
         for k in (1, 8):
-            synthesize(obj, grasp_type=grasp_type, k=k, seed=0, rotation_prior=rotation_prior)  # warm-up
+            for m in success:  # warm-up
+                synthesize(obj, grasp_type=grasp_type, k=k, seed=0, rotation_prior=rotation_prior, success=m)
             for r in range(runs):
-                t0 = time.perf_counter()
-                synthesize(obj, grasp_type=grasp_type, k=k, seed=r, rotation_prior=rotation_prior)
-                times[k].append(time.perf_counter() - t0)
-        single += times[1]
-        batch8 += times[8]
-        per_object[key] = {"grasp_type": grasp_type, "preprocess_s": pre[-1],
-                           "single_p50_s": statistics.median(times[1]), "batch8_p50_s": statistics.median(times[8])}
+                for m in success:
+                    t0 = time.perf_counter()
+                    synthesize(obj, grasp_type=grasp_type, k=k, seed=r, rotation_prior=rotation_prior, success=m)
+                    times[m, k].append(time.perf_counter() - t0)
+        per_object[key] = {"grasp_type": grasp_type, "preprocess_s": pre[-1]}
+        for m in success:
+            single[m] += times[m, 1]
+            batch8[m] += times[m, 8]
+            suffix = "" if m == success[0] else f"_{m}"
+            per_object[key] |= {f"single_p50_s{suffix}": statistics.median(times[m, 1]),
+                                f"batch8_p50_s{suffix}": statistics.median(times[m, 8])}
         if progress:
             progress(i + 1, len(objects), key)
+    first = success[0]
+    others: dict[str, Any] = {m: {"single": _stats(single[m]), "batch8": _stats(batch8[m]),
+                  "ratio_single": statistics.median(single[first]) / statistics.median(single[m]),
+                  "ratio_batch8": statistics.median(batch8[first]) / statistics.median(batch8[m])}
+              for m in success[1:]}
     return {
-        "single": _stats(single), "batch8": _stats(batch8), "preprocess": _stats(pre),
+        "single": _stats(single[first]), "batch8": _stats(batch8[first]), "preprocess": _stats(pre),
+        "success": first, **others,
         "per_object": per_object,
         "settings": {"runs_per_object": runs, "warmup_runs": 1, "rotation_prior": str(rotation_prior),
-                     "torch_threads": torch.get_num_threads()},
+                     "torch_threads": torch.get_num_threads(), "success": list(success),
+                     "ratios": f"{first} / other, p50 over all runs, measured side by side"},
         "machine": describe_text(),
     }
 

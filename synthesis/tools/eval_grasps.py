@@ -74,6 +74,7 @@ class EvalConfig:
     sources: tuple[str, ...] = SOURCES
     density: float = DEFAULT_DENSITY
     categories: list[str] | None = None
+    mass: str = "real"  # "real": the ontology's masses (and a uniform-density pybullet row beside); "uniform"
 
     def mujoco_for(self, category: str, split: str) -> bool:
         if self.mujoco == "all" or (self.mujoco == "headline" and split == "ycb"):
@@ -254,24 +255,39 @@ def _grasp(item: Item, source: str, cfg: EvalConfig, cache: Cache, synth_fp: str
     return rec, mesh
 
 
+def _body(mesh, item: Item, mass: str, cfg: EvalConfig):
+    """The object's rigid body at its real mass (the ontology's, a scan's own) or at the uniform density."""
+    from ccfg.synthesis.physics.mass import real_mass_properties
+    from ccfg.synthesis.physics.simulate import object_body
+
+    if mass == "uniform":
+        return object_body(mesh, density=cfg.density)
+    props, _ = real_mass_properties(mesh.mesh, item.category, labelled=mesh,
+                                    scan=item.name if item.split == "ycb" else None)
+    return object_body(mesh, props=props)
+
+
 def _trial(grasp_json: dict, mesh, simulator: Simulator, axes: tuple[str, ...], cfg: EvalConfig, cache: Cache,
-           body_cache: dict) -> dict:
+           body_cache: dict, item: Item, mass: str | None = None) -> dict:
     from ccfg.synthesis.grasp import Grasp
     from ccfg.synthesis.physics.assets import mesh_key
-    from ccfg.synthesis.physics.simulate import object_body, simulate
+    from ccfg.synthesis.physics.simulate import simulate
 
+    mass = mass or cfg.mass
     mk = mesh_key(mesh.mesh.vertices, mesh.mesh.faces)
     g = Grasp.from_dict(grasp_json)
-    key = "trial:" + _digest(g.joint_positions, g.palm_pose.matrix, mk, simulator, axes, cfg.seed, cfg.density,
+    # the uniform-density key is the one the Table 2 runs before real masses used
+    tag = cfg.density if mass == "uniform" else f"real:{item.category}:{item.name if item.split == 'ycb' else ''}"
+    key = "trial:" + _digest(g.joint_positions, g.palm_pose.matrix, mk, simulator, axes, cfg.seed, tag,
                              simulation_fingerprint(simulator))
     rec = cache.get(key)
     if rec is None:
-        if mk not in body_cache:
+        if (mk, mass) not in body_cache:
             body_cache.clear()
-            body_cache[mk] = object_body(mesh, density=cfg.density)
+            body_cache[(mk, mass)] = _body(mesh, item, mass, cfg)
         try:
-            rec = simulate(g, mesh, simulator=simulator, gravity_axes=axes, seed=cfg.seed, density=cfg.density,
-                           body=body_cache[mk]).as_dict()
+            rec = simulate(g, mesh, simulator=simulator, gravity_axes=axes, seed=cfg.seed,
+                           body=body_cache[(mk, mass)]).as_dict()
         except Exception as exc:  # noqa: BLE001
             rec = {"error": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc()[-2000:]}
         cache.put(key, rec)
@@ -342,7 +358,8 @@ def iter_rows(cfg: EvalConfig, cache: Cache, progress: Callable[[int, int, str],
                 mj = cfg.mujoco_for(item.category, item.split)
                 row["no_grasp_for"] = (["six_axis"] + (["six_axis_mujoco"] if mj else []) if item.split == "ycb"
                                        else ["pybullet"] + (["mujoco"] if mj else []) + (["six_axis"] if six_here
-                                                                                          else []))
+                                                                                          else [])
+                                       + (["pybullet_uniform"] if cfg.mass == "real" else []))
                 yield row
                 continue
             g = grec["grasp"]
@@ -351,17 +368,21 @@ def iter_rows(cfg: EvalConfig, cache: Cache, progress: Callable[[int, int, str],
                             "synth_penetration_m": g["penetration_m"], "mesh_penetration_m": pen["max_m"],
                             "touch_satisfaction": g["touch_satisfaction"], "seconds": grec.get("seconds")}
             mujoco = cfg.mujoco_for(item.category, item.split)
+            def trial(simulator, axes, mass=None, g=g, mesh=mesh, item=item):
+                return _trial_summary(_trial(g, mesh, simulator, axes, cfg, cache, body_cache, item, mass))
+
             if item.split == "ycb":
-                row["six_axis"] = _trial_summary(_trial(g, mesh, "pybullet", SIX_AXES, cfg, cache, body_cache))
+                row["six_axis"] = trial("pybullet", SIX_AXES)
                 if mujoco:
-                    row["six_axis_mujoco"] = _trial_summary(_trial(g, mesh, "mujoco", SIX_AXES, cfg, cache,
-                                                                   body_cache))
+                    row["six_axis_mujoco"] = trial("mujoco", SIX_AXES)
             else:
-                row["pybullet"] = _trial_summary(_trial(g, mesh, "pybullet", DOWN, cfg, cache, body_cache))
+                row["pybullet"] = trial("pybullet", DOWN)
+                if cfg.mass == "real":
+                    row["pybullet_uniform"] = trial("pybullet", DOWN, "uniform")
                 if mujoco:
-                    row["mujoco"] = _trial_summary(_trial(g, mesh, "mujoco", DOWN, cfg, cache, body_cache))
+                    row["mujoco"] = trial("mujoco", DOWN)
                 if six_here:
-                    row["six_axis"] = _trial_summary(_trial(g, mesh, "pybullet", SIX_AXES, cfg, cache, body_cache))
+                    row["six_axis"] = trial("pybullet", SIX_AXES)
             yield row
         if progress:
             progress(n + 1, len(all_items), item.name)
@@ -489,6 +510,7 @@ def summarise(rows: list[dict]) -> dict[str, Any]:
             out[source] = None
             continue
         block: dict[str, Any] = {"pybullet": _rates(rs, "pybullet"), "mujoco": _rates(rs, "mujoco"),
+                                 "uniform_density": _rates(rs, "pybullet_uniform"),
                                  "six_axis": _rates(rs, "six_axis"), "agreement_mujoco": _agreement(rs),
                                  "failure_reasons": _reasons(rs, "pybullet"),
                                  "failure_reasons_mujoco": _reasons(rs, "mujoco"),
@@ -560,7 +582,17 @@ def headline(report: dict[str, Any]) -> dict[str, Any]:
     six = (best.get("six_axis") or {})
     ycb = best.get("ycb") or {}
     agree = best.get("agreement_mujoco") or {}
+    def uniform(block):
+        r = (block or {}).get("uniform_density")
+        return None if not r else {k: r[k] for k in ("seen_avg", "unseen_avg", "headline_seen_avg",
+                                                     "headline_unseen_avg", "per_category")}
+
     return {"predicted": row(f.get("predicted")), "ground_truth": row(f.get("ground_truth")),
+            "uniform_density": {"predicted": uniform(f.get("predicted")),
+                                "ground_truth": uniform(f.get("ground_truth"))},
+            "masses": "predicted and ground_truth rows: real masses (the ontology's masses section; a YCB scan's "
+                      f"own); uniform_density: the same grasps at "
+                      f"{report.get('settings', {}).get('density_kg_m3', DEFAULT_DENSITY):.0f} kg/m^3",
             "six_axis": {"seen_avg": six.get("seen_avg"), "unseen_avg": six.get("unseen_avg"), "codes": src,
                          "per_category": six.get("per_category")},
             "ycb": {"avg": ycb.get("avg"), "per_object": ycb.get("per_object"), "codes": src},

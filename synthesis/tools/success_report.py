@@ -22,8 +22,8 @@ def _table2(block: dict[str, Any], title: str) -> list[str]:
     cats = list(HEADLINE_SEEN + HEADLINE_UNSEEN)
     lines = [f"| {title} | " + " | ".join(cats) + " | seen avg (all) | unseen avg (all) |",
              "|---|" + "---|" * (len(cats) + 2)]
-    for name, key in (("pybullet, gravity -z", "pybullet"), ("MuJoCo, gravity -z", "mujoco"),
-                      ("pybullet, six axes", "six_axis")):
+    for name, key in (("pybullet, gravity -z", "pybullet"), ("pybullet, -z, uniform density", "uniform_density"),
+                      ("MuJoCo, gravity -z", "mujoco"), ("pybullet, six axes", "six_axis")):
         r = block.get(key)
         if not r:
             continue
@@ -117,7 +117,10 @@ def report_markdown(report: dict[str, Any], bench: dict[str, Any] | None = None,
               f"self_collision (> {p['self_collision_m'] * 1000:.0f} mm), missed_contact "
               f"(< {p['min_contact_links']} links touching after closing), slip; no_grasp: the pipeline gave no "
               "grasp to try (say, predicted codes that touch nothing), counted as a failed trial in every rate.", "",
-              f"Object: mass = {report['settings']['density_kg_m3']:.0f} kg/m³ × volume (mesh volume if watertight, "
+              "Object: real masses (the `masses` section of the ontology: the category's range read off by the "
+              "object's size, solid or thin-walled shell, heavy parts such as a hammer's head by their fraction; "
+              "a YCB scan's own published mass) in every row but the uniform-density one, which is mass = "
+              f"{report['settings']['density_kg_m3']:.0f} kg/m³ × volume (mesh volume if watertight, "
               "else convex hull), uniform; collision shape = pybullet V-HACD pieces (cached by mesh sha256) "
               f"{report['settings']['vhacd']}.", "",
               f"pybullet: {report['settings']['pybullet']}.", "", f"MuJoCo: {report['settings']['mujoco']}.", ""]

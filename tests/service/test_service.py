@@ -146,6 +146,23 @@ def test_grasp_of_a_stored_object_with_scene_and_picture(client):
     is_problem(client.post("/v1/grasps", json={"object": "mug/9999"}), 404)
 
 
+def test_grasp_holding_measure_takes_the_objects_mass(client):
+    """A stored object's holding measure uses its category's mass by its size (the ontology's masses);
+    a given ``mass_kg`` wins; a mass out of range is a 422 problem."""
+    from ccfg.kg.ontology import default_ontology
+
+    lo, hi = default_ontology().masses["mug"].kg
+    doc = client.post("/v1/grasps", json={"object": "mug/0000", "k": 2, "seed": 1}).json()
+    held = [g["holding"] for g in doc["grasps"] if g.get("holding")]
+    assert all(lo <= h["mass_kg"] <= hi for h in held)
+    doc = client.post("/v1/grasps", json={"object": "mug/0000", "k": 2, "seed": 1, "mass_kg": 30.0}).json()
+    for g in doc["grasps"]:
+        if g.get("holding"):
+            assert g["holding"]["mass_kg"] == 30.0 and not g["holding"]["holds"] and not g["success"]
+    for bad in (0, -1, 51, "heavy"):
+        is_problem(client.post("/v1/grasps", json={"object": "mug/0000", "mass_kg": bad}), 422)
+
+
 def test_stored_object_models_are_reused_and_change_nothing(client, home, monkeypatch):
     """A second request for the same stored object and seed reuses the worker's object model: the same
     grasps as the first and as the library's own path (`from_store(key).synthesize`)."""

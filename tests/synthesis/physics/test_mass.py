@@ -97,8 +97,9 @@ def test_masses_come_from_the_ontology(hammer_lm):
     assert (props.com - uniform.com) @ toward / np.linalg.norm(toward) > 0.3 * np.linalg.norm(toward)
     assert "YCB" in info["source"] and info["parts"] == {"head": 0.7}
     # a YCB scan's own published mass wins over the range
-    _, info = real_mass_properties(lm.mesh, "hammer", scan="048_hammer.ply")
-    assert info["mass_kg"] == pytest.approx(0.665)
+    for scan in ("048_hammer.ply", "048_hammer"):  # by file name or stem
+        _, info = real_mass_properties(lm.mesh, "hammer", scan=scan)
+        assert info["mass_kg"] == pytest.approx(0.665)
     # no category: the uniform density, said so
     props, info = real_mass_properties(lm.mesh, None)
     assert props.density == pytest.approx(500.0) and "no category" in info["source"]
