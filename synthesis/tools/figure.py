@@ -94,8 +94,7 @@ def grasp_types_figure(out: Path, candidates: int = 8, tile: int = 260) -> Path:
             inputs.append(GraspInput(scan, s.category, s.mesh, list(s.touch_codes), gtype, "m", "pca"))
         for gi in inputs:
             lm = gi.mesh_in_metres()
-            mass = (onto.ycb.get(gi.name, {}).get("mass_kg") if gi.name.endswith("") else None) \
-                or category_mass(lm.mesh, gi.category)
+            mass = (ycb_mass(gi.name) if gi.name == scan else None) or category_mass(lm.mesh, gi.category)
             g = gi.synthesize(k=candidates, seed=0, rotation_prior="default", mass_kg=mass)[0]
             pose = g.palm_matrix()
             pieces = grasp_pieces(hand, g.q(), pose, lm, gi.touch_codes)
