@@ -136,7 +136,7 @@ class Grasp(_Record):
     Attributes:
         schema_version: :data:`SCHEMA_VERSION`.
         grasp_type, seed: the request.
-        rank: 0 for the best of its batch (successes first, then by energy).
+        rank: 0 for the best of its batch (successes first, then criterion met, holding, energy).
         success: the grasp holds: every required link within 1 cm of its part, penetration <= 5 mm,
             the grasp type's criterion met and the holding measure passed (``criterion``,
             ``holding``); with ``success="contact"`` the first two only. ``reason`` says why not

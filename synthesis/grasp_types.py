@@ -19,9 +19,9 @@ object's labelled samples (normalised object frame, metres). The definitions, an
 * **mug** (handle hook): at least two of index, middle and ring pass *through* the handle (a point of
   the finger inside the convex hull of the handle's samples: the loop's opening) or the fingers and
   thumb enclose the handle bar (180 deg round its axis, a closed pitcher handle).
-* **mouse** (palm over the top): the palm faces the object (its normal within 45 deg of the
-  direction to the object's centroid) and the thumb opposes the ring or little finger across it
-  (their contact normals at least 120 deg apart: the side pinch that lifts a mouse).
+* **mouse** (palm over the top): the palm rests on the object, facing it (the palm touches, its normal
+  within 45 deg of the inward surface normal under it), and the thumb opposes the ring or little
+  finger across it (their contact normals at least 120 deg apart: the side pinch that lifts a mouse).
 * **pen** (tripod): thumb, index and middle distal pads all touch, spread round the shaft (the
   object's long axis) so that no gap between them exceeds 150 deg: three pads enclose the shaft,
   where a flat pinch (thumb against index and middle side by side) leaves a gap of about 180 deg.
@@ -61,7 +61,7 @@ TRIPOD_MAX_GAP_DEG = 150.0
 #: Opposition: the angle (deg) between two contact normals at least.
 PINCH_MIN_DEG = 120.0
 SCISSORS_MIN_DEG = 105.0
-#: Mouse: the palm's normal within this angle (deg) of the direction to the object's centroid.
+#: Mouse: the palm's normal within this angle (deg) of the inward surface normal under it.
 PALM_FACING_MAX_DEG = 45.0
 #: Key: the index contact normal within this angle (deg) of the palm's thumb direction.
 RADIAL_MAX_DEG = 60.0
@@ -224,15 +224,16 @@ def _mug(c: Contacts, points: np.ndarray, bits: np.ndarray) -> CriterionResult:
                                            f"covers {enc:.0f} deg round it (< {ENCLOSURE_MIN_DEG:.0f})")
 
 
-def _mouse(c: Contacts, points: np.ndarray) -> CriterionResult:
-    palm_pts = c.link_points[_PALM]
+def _mouse(c: Contacts) -> CriterionResult:
     facing = -c.palm_rotation[:, 1]  # the palm normal is -y of robot0:palm
-    ang = _angle(facing, points.mean(0) - palm_pts.mean(0))
+    ang = _angle(facing, -c.obj_normal[_PALM])  # against the surface it rests on
     side = _opposed(c, _FINGER["thumb"], _FINGER["ring"] + _FINGER["little"])
     m = {"palm_facing_deg": ang, **({"opposition_deg": side} if side is not None else {})}
     why = []
-    if ang > PALM_FACING_MAX_DEG:
-        why.append(f"palm turned {ang:.0f} deg from the object (> {PALM_FACING_MAX_DEG:.0f})")
+    if not c.touching[_PALM]:
+        why.append(f"palm {c.distance[_PALM] * 1000:.0f} mm off the object")
+    elif ang > PALM_FACING_MAX_DEG:
+        why.append(f"palm turned {ang:.0f} deg from the surface under it (> {PALM_FACING_MAX_DEG:.0f})")
     if side is None or side < PINCH_MIN_DEG:
         why.append("thumb does not oppose ring or little" + ("" if side is None else f" ({side:.0f} deg)"))
     return CriterionResult("mouse", not why, m, "; ".join(why) or None)
@@ -291,7 +292,7 @@ def measure(grasp_type: str, c: Contacts, points: np.ndarray, bits: np.ndarray) 
     if grasp_type == "mug":
         return _mug(c, points, bits)
     if grasp_type == "mouse":
-        return _mouse(c, points)
+        return _mouse(c)
     if grasp_type == "pen":
         return _pen(c, points)
     if grasp_type == "scissors":

@@ -5,7 +5,7 @@ requests (different objects) in one optimiser batch.
 
     from ccfg.synthesis.synthesize import GraspRequest, synthesize, synthesize_many
     grasps = synthesize(lm, part_codes, "drill", k=8, seed=0, frame="canonical")
-    best = grasps[0]            # successes first, then by final energy
+    best = grasps[0]            # successes first (see rank_grasps), then by final energy
     best.palm_pose.matrix      # robot0:palm in the caller's frame, metres
     best.to_json()
     per_request = synthesize_many([GraspRequest(lm, part_codes, "drill", k=1),
@@ -386,9 +386,15 @@ def synthesize_prepared(prepared: Sequence[PreparedRequest]) -> list[list[Grasp]
 
 
 def rank_grasps(grasps: Sequence[Grasp]) -> list[Grasp]:
-    """One request's grasps best first — successes first, then by final energy (a stable sort) — with
-    ``rank`` set to their place."""
-    ranked = sorted(grasps, key=lambda g: (not g.success, g.energy["total"]))
+    """One request's grasps best first — successes first; among the others those that meet their grasp
+    type's criterion, then those that hold; then by final energy (a stable sort) — with ``rank`` set
+    to their place. (Grasps not assessed, ``success="contact"`` ones, go by success and energy.)"""
+    def key(g: Grasp) -> tuple[bool, bool, bool, float]:
+        met = g.criterion is not None and g.criterion.met
+        holds = g.holding is not None and g.holding.holds
+        return (not g.success, not met, not holds, g.energy["total"])
+
+    ranked = sorted(grasps, key=key)
     for rank, g in enumerate(ranked):
         g.rank = rank
     return ranked
@@ -517,7 +523,7 @@ def synthesize(obj: ObjectInput, touch_codes: PartCodes | None = None, grasp_typ
                pregrasp: torch.Tensor | None = None, config: OptimizerConfig | None = None,
                candidates: list[int] | None = None, success: SuccessChoice = "holding",
                mass_kg: float | None = None) -> list[Grasp]:
-    """Synthesise ``k`` functional grasps, best first (successes first, then by final energy).
+    """Synthesise ``k`` functional grasps, best first (:func:`rank_grasps`: successes first, then by final energy).
 
     The one-request case of :func:`synthesize_many`.
 

@@ -177,6 +177,11 @@ def test_mouse_and_scissors_opposition():
                                           "thumb.distal": on_cylinder(r, 0, 0), "ring.distal": on_cylinder(r, 0, 180)},
                                          away, pts, nrm), pts, bits)
     assert not res.met and "palm turned" in res.reason
+    lifted = make_contacts({"palm": (np.array([0, 0.06, 0]), np.array([0, -1.0, 0])),
+                            "thumb.distal": on_cylinder(r, 0, 0), "ring.distal": on_cylinder(r, 0, 180)},
+                           over, pts, nrm)
+    res = measure("mouse", lifted, pts, bits)
+    assert not res.met and "off the object" in res.reason
     sc = make_contacts({"thumb.distal": on_cylinder(r, 0, 90), "index.distal": on_cylinder(r, 0, 270)}, over, pts, nrm)
     assert measure("scissors", sc, pts, bits).met
     sc = make_contacts({"thumb.distal": on_cylinder(r, 0, 90), "index.distal": on_cylinder(r, 0, 120)}, over, pts, nrm)

@@ -90,8 +90,9 @@ def _link_distances(hand, grasp: Grasp, points_m: np.ndarray, codes: np.ndarray)
 def test_outputs_are_valid(hand, canonical):
     grasps = canonical
     assert len(grasps) == 3 and [g.rank for g in grasps] == [0, 1, 2]
-    keys = [(not g.success, g.energy["total"]) for g in grasps]
-    assert keys == sorted(keys)  # successes first, then by energy
+    keys = [(not g.success, not (g.criterion and g.criterion.met), not (g.holding and g.holding.holds),
+             g.energy["total"]) for g in grasps]
+    assert keys == sorted(keys)  # successes first, then the type's criterion, holding, then by energy
     best = grasps[0]
     assert best.success and best.reason is None
     assert best.touch_satisfaction >= 0.9 and best.penetration_m <= 0.005
