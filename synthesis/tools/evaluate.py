@@ -53,6 +53,8 @@ def judge(grasp: Any, mesh: Any) -> dict[str, Any]:
         "estimated_penetration_m": grasp.penetration_m,
         "joints_within_limits": within, "coupling_violation_rad": coupling,
         "touch_satisfaction": grasp.touch_satisfaction, "success": grasp.success,
+        "criterion": bool(grasp.criterion is not None and grasp.criterion.met),
+        "criterion_reason": None if grasp.criterion is None else grasp.criterion.reason,
     }
 
 
@@ -64,6 +66,8 @@ def _summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "penetration_ok_rate": sum(r["penetration_ok"] for r in rows) / n,
         "joints_within_limits_rate": sum(r["joints_within_limits"] for r in rows) / n,
         "all_criteria_rate": sum(r["contact"] and r["penetration_ok"] and r["joints_within_limits"] for r in rows) / n,
+        "grasp_type_criterion_rate": sum(r.get("criterion", False) for r in rows) / n,
+        "success_flag_rate": sum(r["success"] for r in rows) / n,
         "median_penetration_mm": 1000 * statistics.median(r["penetration_m"] for r in rows),
         "max_penetration_mm": 1000 * max(r["penetration_m"] for r in rows),
         "median_estimated_penetration_mm": 1000 * statistics.median(r["estimated_penetration_m"] for r in rows),
@@ -77,12 +81,15 @@ def evaluate(per_category: int = 2, k: int = 8, seed: int = 0, categories: list[
              rotation_prior: RotationPriorChoice = "default",
              progress: Callable[[int, int, str], None] | None = None) -> dict[str, Any]:
     """Run the evaluation; returns the report (overall, per grasp type, per split, per object)."""
+    from ccfg.synthesis.physics.mass import category_mass
+
     keys = first_objects("test", per_category, categories)
     rows = []
     for i, (key, cat, split) in enumerate(keys):
         gi = from_store(key)
         t0 = time.perf_counter()
-        best = gi.synthesize(k=k, seed=seed, rotation_prior=rotation_prior)[0]
+        best = gi.synthesize(k=k, seed=seed, rotation_prior=rotation_prior,
+                             mass_kg=category_mass(gi.mesh_in_metres().mesh, gi.category))[0]
         row = {"key": key, "category": cat, "split": split, "grasp_type": gi.grasp_type,
                "seconds": time.perf_counter() - t0, **judge(best, gi.mesh_in_metres().mesh)}
         rows.append(row)
@@ -114,15 +121,20 @@ def report_markdown(report: dict[str, Any], bench: dict[str, Any] | None = None)
         "# Grasp synthesis: contact, penetration, limits and speed", "",
         f"Best of k={report['settings']['k']} candidates per object, {o['objects']} catalog test objects "
         f"({report['settings']['per_category']} per category), ground-truth touch codes; "
-        f"contact = every required link within {CONTACT_M * 100:.0f} cm of its part.", "",
-        "| group | objects | contact | penetration ≤ 5 mm | joints in limits | all three "
-        "| median pen. (mm) | max pen. (mm) | max estimate (mm) | median s |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        f"contact = every required link within {CONTACT_M * 100:.0f} cm of its part; grasp-type criterion: "
+        "`synthesis/grasp_types.py` (assessed where contact and penetration hold); `success` flag: contact, "
+        "penetration, criterion and the holding measure at the object's category mass "
+        "(`reports/grasp_types.md` measures it against the simulator).", "",
+        "| group | objects | contact | penetration ≤ 5 mm | joints in limits | all three | grasp-type criterion "
+        "| `success` flag | median pen. (mm) | max pen. (mm) | max estimate (mm) | median s |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
 
     def row(name: str, s: dict[str, Any]) -> str:
         return (f"| {name} | {s['objects']} | {s['contact_rate']:.1%} | {s['penetration_ok_rate']:.1%} | "
                 f"{s['joints_within_limits_rate']:.1%} | {s['all_criteria_rate']:.1%} | "
+                f"{s.get('grasp_type_criterion_rate', float('nan')):.1%} | "
+                f"{s.get('success_flag_rate', float('nan')):.1%} | "
                 f"{s['median_penetration_mm']:.1f} | {s['max_penetration_mm']:.1f} | "
                 f"{s['max_estimated_penetration_mm']:.1f} | {s['median_seconds']:.2f} |")
 
