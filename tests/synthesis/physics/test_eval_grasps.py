@@ -64,3 +64,15 @@ def test_no_grasp_counts_as_a_failed_trial():
     assert fig["failure_reasons"] == {"no_grasp": 1}
     assert fig["mujoco"]["per_category"] == {"drill": 1.0} and fig["agreement_mujoco"]["n"] == 1
     assert fig["ycb"]["per_object"] == {"006_mustard_bottle": False} and fig["ycb"]["avg"] == 0.0
+
+
+def test_uniform_density_row_beside_the_real_mass_rows():
+    """Real-mass verdicts fill the pybullet row, the same grasps at the uniform density their own row."""
+    rows = [_row("bottle/1", "bottle", "seen", True, True) | {"pybullet_uniform": _trial(False, "slip")},
+            _row("drill/1", "drill", "unseen", False, True) | {"pybullet_uniform": _trial(True)}]
+    fig = summarise(rows)["ground_truth"]
+    assert fig["pybullet"]["per_category"] == {"bottle": 1.0, "drill": 0.0}
+    assert fig["uniform_density"]["per_category"] == {"bottle": 0.0, "drill": 1.0}
+    h = headline({"figures": {"ground_truth": fig, "predicted": None}})
+    assert h["uniform_density"]["ground_truth"]["seen_avg"] == 0.0 and h["uniform_density"]["predicted"] is None
+    assert "real masses" in h["masses"]
