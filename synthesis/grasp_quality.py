@@ -19,11 +19,12 @@ of ``6 x contacts`` points (qhull), 1-4 ms per grasp here.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
+
+from ccfg.synthesis.grasp import HoldingRecord
 
 __all__ = ["CONE_EDGES", "LINK_FORCE_N", "MU", "N_DIRECTIONS", "Holding", "holding_margin", "wrench_margin"]
 
@@ -39,30 +40,15 @@ LOAD_IN_WEIGHTS = 2.0
 GRAVITY = 9.81
 
 
-@dataclass
-class Holding:
-    """The holding measure of one grasp.
-
-    Attributes:
-        holds: ``margin * squeeze >= load``.
-        margin: resistible force per unit of total normal force, worst direction (0: not force closure).
-        contacts: touching links counted.
-        squeeze_n: ``contacts * LINK_FORCE_N``; load_n: ``LOAD_IN_WEIGHTS * m g``; mass_kg: ``m``.
-        reason: why not (``None`` when it holds).
-    """
-
-    holds: bool
-    margin: float
-    contacts: int
-    squeeze_n: float
-    load_n: float
-    mass_kg: float
-    reason: str | None = None
+class Holding(HoldingRecord):
+    """The holding measure of one grasp, the record the grasp carries (:class:`~ccfg.synthesis.grasp.HoldingRecord`):
+    ``holds`` (``margin * squeeze_n >= load_n``), ``margin`` (resistible force per unit of total normal
+    force, worst direction; 0: not force closure), touching ``contacts``, ``squeeze_n`` (``contacts *
+    LINK_FORCE_N``), ``load_n`` (``LOAD_IN_WEIGHTS * m g``), ``mass_kg``, ``reason`` (``None`` when it
+    holds), ``mu``, ``units``."""
 
     def as_dict(self) -> dict[str, Any]:
-        return {"holds": self.holds, "margin": self.margin, "contacts": self.contacts, "squeeze_n": self.squeeze_n,
-                "load_n": self.load_n, "mass_kg": self.mass_kg, "reason": self.reason, "mu": MU,
-                "units": "newtons; margin in N resisted per N of total normal force"}
+        return self.model_dump()
 
 
 def _directions(n: int) -> np.ndarray:
@@ -115,4 +101,6 @@ def holding_margin(points: np.ndarray, inward: np.ndarray, com: np.ndarray, rho:
         reason = f"no force closure with {len(points)} contacts (mu {mu})"
     elif not holds:
         reason = f"resists {margin * squeeze:.1f} N < {load:.1f} N (2 m g at {mass_kg:.2f} kg)"
-    return Holding(bool(holds), margin, len(points), squeeze, load, mass_kg, reason)
+    return Holding(holds=bool(holds), margin=margin, contacts=len(points), squeeze_n=squeeze, load_n=load,
+                   mass_kg=float(mass_kg), reason=reason, mu=mu,
+                   units="newtons; margin in N resisted per N of total normal force")

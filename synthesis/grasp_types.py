@@ -335,7 +335,7 @@ class Assessment:
     """The grasp type's criterion and the holding measure of one grasp."""
 
     criterion: CriterionResult
-    holding: Any  # grasp_quality.Holding
+    holding: Any  # grasp_quality.Holding (the grasp's HoldingRecord)
 
     @property
     def ok(self) -> bool:
