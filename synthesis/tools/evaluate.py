@@ -171,8 +171,14 @@ def report_markdown(report: dict[str, Any], bench: dict[str, Any] | None = None)
                   f"(preprocessing per object, reported apart: p50 {bench['preprocess']['p50_s']:.3f} s); "
                   f"{bench['machine']}; {bench['settings']['runs_per_object']} runs per object after "
                   f"{bench['settings']['warmup_runs']} warm-up, 10 objects, rotation prior "
-                  f"{bench['settings']['rotation_prior']}. Made by `ccfg bench grasp --runs 5 --out "
-                  "reports/grasp_bench.json`."]
+                  f"{bench['settings']['rotation_prior']}. Made by `ccfg bench grasp --runs "
+                  f"{bench['settings']['runs_per_object']} --out reports/grasp_bench.json`."]
+        if "contact" in bench:
+            c = bench["contact"]
+            lines += ["", f"The synthesiser before grasp types (`success=\"contact\"`), timed side by side in the same "
+                      f"run: one grasp {c['single']['p50_s']:.3f} s, batch of 8 {c['batch8']['p50_s']:.3f} s; "
+                      f"with grasp types / before: {c['ratio_single']:.3f} and {c['ratio_batch8']:.3f} "
+                      "(goal: within 1.10)."]
     return "\n".join(lines) + "\n"
 
 
