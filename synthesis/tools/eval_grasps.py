@@ -50,6 +50,7 @@ SOURCES = ("ground_truth", "predicted")
 #: keys the grasp cache).
 SYNTHESIS_MODULES = ("synthesis.synthesize", "synthesis.optimizer", "synthesis.losses", "synthesis.object_model",
                      "synthesis.pregrasp", "synthesis.inputs", "synthesis.grasp", "synthesis.rotation",
+                     "synthesis.grasp_types", "synthesis.grasp_quality",
                      "synthesis.hand.shadow_hand", "synthesis.hand.kinematics", "models.rotation_prior.model",
                      "kg.mesh.frame", "kg.mesh.labelled")
 
