@@ -14,7 +14,8 @@ direction cannot be resisted at all. The grasp *holds* when that margin times th
 
 The friction coefficient is :data:`MU` (0.5: rubber-like pads on plastic, wood or steel are 0.4-0.8;
 the simulator's 1.0 is generous), the squeeze per link :data:`LINK_FORCE_N`. Cost: one 6-D convex hull
-of ``6 x contacts`` points (qhull), 1-4 ms per grasp here.
+of ``6 x contacts`` points (qhull): 11 ms for 6 contacts, 38 ms for 10, 89-93 ms for 15-16 (AMD EPYC, the
+other core busy), once per candidate that passes contact and penetration.
 """
 
 from __future__ import annotations
