@@ -26,7 +26,7 @@ class Settings(BaseSettings):
         warm_up: load the models when a worker starts (else at its first task).
         batching: let the in-process worker take several queued grasp requests at once and run their
             syntheses, of different objects, as one optimiser batch (each request gets the grasps it
-            would get alone); off: one request after another (see ``ccfg.service.worker``).
+            would get alone); off: one request after another (see ``ccfg.service.workers.backends``).
         batch_max: requests per batch pass.
         batch_wait_ms: how long the worker waits for more requests to join a batch.
         queue_size: requests waiting for the worker beyond which the API answers 503 with Retry-After.

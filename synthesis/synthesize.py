@@ -507,7 +507,7 @@ def deferred_synthesis(run: Callable[[PreparedRequest], list[Grasp]]) -> Iterato
 
     For a caller that runs several tasks, each in a thread of its own, and wants their syntheses
     in one batch: ``run`` collects the prepared requests, runs them with :func:`synthesize_prepared`
-    and hands each its grasps (the service's in-process worker, :mod:`ccfg.service.worker`).
+    and hands each its grasps (the service's in-process worker, :mod:`ccfg.service.workers.backends`).
     """
     token = _DEFERRED.set(run)
     try:

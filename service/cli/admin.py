@@ -13,7 +13,7 @@ def admin_key(
     """Print the admin API key kept in $CCFG_HOME/admin_key (mode 0600); --rotate makes a new one."""
     from ccfg.kg.errors import CcfgError
     from ccfg.kg.settings import get_settings
-    from ccfg.service.security import read_key_file, write_key_file
+    from ccfg.service.api.security import read_key_file, write_key_file
 
     settings = get_settings()
     path = settings.admin_key_file

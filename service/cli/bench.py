@@ -75,7 +75,7 @@ def startup(
     out: OutOpt = None,
 ) -> None:
     """Start-up cost of the CLI: `ccfg --help`, and a cold `ccfg grasp` beyond its synthesis time."""
-    from ccfg.service.startup import bench_startup
+    from ccfg.service.bench.startup import bench_startup
 
     result = bench_startup(key, runs)
     emit_json(result, out=out, echo=as_json)

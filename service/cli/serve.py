@@ -15,7 +15,7 @@ def serve(host: HostOpt = "127.0.0.1", port: PortOpt = 8000) -> None:
     """Serve the API with uvicorn (the worker: CCFG_WORKER=inprocess, or celery with `ccfg worker`)."""
     import uvicorn
 
-    from ccfg.service.app import create_app
+    from ccfg.service.api.app import create_app
 
     uvicorn.run(create_app(), host=host, port=port)
 
@@ -28,8 +28,8 @@ def up(
 ) -> None:
     """The main job: migrate the store, load the ontology, build the catalog, make an admin key, serve."""
     from ccfg.kg.settings import get_settings
+    from ccfg.service.api.security import ensure_admin_key
     from ccfg.service.cli.catalog import build_with_progress
-    from ccfg.service.security import ensure_admin_key
 
     t0 = time.perf_counter()
     settings = get_settings()

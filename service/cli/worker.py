@@ -12,7 +12,7 @@ def worker(
 ) -> None:
     """Serve model tasks from Redis (CCFG_REDIS_URL, queue CCFG_QUEUE_NAME): solo pool, late acks, prefetch 1."""
     from ccfg.kg.settings import get_settings
-    from ccfg.service.celery_app import run_worker
+    from ccfg.service.workers.celery_app import run_worker
 
     settings = get_settings()
     typer.echo(f"worker: store {settings.database_url}, broker {settings.redis_url}, queue {settings.queue_name}")

@@ -51,7 +51,7 @@ def fuzz_settings(home: Path) -> Settings:
 def _document() -> dict:
     """The OpenAPI document the fuzzed server serves (built here so that the cases can be made at collection;
     :func:`test_enough_cases_over_every_operation` checks that the live one is the same)."""
-    from ccfg.service.app import create_app
+    from ccfg.service.api.app import create_app
 
     with tempfile.TemporaryDirectory() as home:
         app = create_app(fuzz_settings(Path(home)))

@@ -106,7 +106,7 @@ def live_server(settings: Settings, wait_ready: bool = True) -> Iterator[httpx.C
     """
     import uvicorn
 
-    from ccfg.service.app import create_app
+    from ccfg.service.api.app import create_app
 
     port = free_port()
     server = uvicorn.Server(uvicorn.Config(create_app(settings), host="127.0.0.1", port=port, log_level="warning",

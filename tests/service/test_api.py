@@ -6,7 +6,7 @@ from ccfg.kg.ontology import default_ontology
 from ccfg.kg.ontology.sync import load_into
 from ccfg.kg.settings import get_settings
 from ccfg.kg.store import db
-from ccfg.service.app import create_app
+from ccfg.service.api.app import create_app
 
 
 @pytest.fixture

@@ -147,7 +147,7 @@ def test_celery_worker_serves_and_follows_admin_edits(celery_setup, ycb_dir):
 
 
 def test_celery_settings_redeliver_a_killed_workers_task(celery_setup):
-    from ccfg.service.celery_app import make_celery
+    from ccfg.service.workers.celery_app import make_celery
 
     settings, _, _ = celery_setup
     conf = make_celery(settings).conf

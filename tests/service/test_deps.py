@@ -6,7 +6,7 @@ import pytest
 import sqlalchemy as sa
 from sqlalchemy.orm import Session
 
-from ccfg.service.deps import get_session
+from ccfg.service.api.deps import get_session
 
 
 def test_a_failed_rollback_at_teardown_drops_the_connection_quietly(monkeypatch, tmp_path):

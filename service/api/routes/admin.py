@@ -19,12 +19,12 @@ from starlette.concurrency import run_in_threadpool
 from ccfg.kg import store
 from ccfg.kg.store import edits
 from ccfg.kg.store.db import session_scope
-from ccfg.service.deps import AdminDep, OntologyDep
-from ccfg.service.dispatch import call_worker, form_files, form_json, form_text, read_body
-from ccfg.service.openapi import body, merge, problems
+from ccfg.service.api.deps import AdminDep, OntologyDep
+from ccfg.service.api.dispatch import call_worker, form_files, form_json, form_text, read_body
+from ccfg.service.api.openapi import body, merge, problems
+from ccfg.service.api.routes.ontology import category_out
+from ccfg.service.api.schemas import AdminObjectOut, CategoryOut, CategoryRequest, Deleted, LinkOut, LinkRequest, parse
 from ccfg.service.problems import Problem, clip, quoted
-from ccfg.service.routes.ontology import category_out
-from ccfg.service.schemas import AdminObjectOut, CategoryOut, CategoryRequest, Deleted, LinkOut, LinkRequest, parse
 from ccfg.service.uploads import check_size, labels_for, mesh_format, parse_mesh, upload_name
 
 log = logging.getLogger(__name__)

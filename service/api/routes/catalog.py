@@ -11,11 +11,11 @@ from sqlalchemy.orm import selectinload
 
 from ccfg.kg import store
 from ccfg.kg import touch_code as tc
-from ccfg.service.deps import SessionDep
-from ccfg.service.dispatch import call_worker
-from ccfg.service.openapi import binary, merge, problems
+from ccfg.service.api.deps import SessionDep
+from ccfg.service.api.dispatch import call_worker
+from ccfg.service.api.openapi import binary, merge, problems
+from ccfg.service.api.routes.graph import MAX_OFFSET
 from ccfg.service.problems import Problem, quoted
-from ccfg.service.routes.graph import MAX_OFFSET
 
 router = APIRouter(tags=["catalog"])
 FRAME = ("object frame: origin at the bounding-box centre, +z up as the object stands or is held in use; "

@@ -19,8 +19,8 @@ from starlette.datastructures import UploadFile
 
 from ccfg.kg import store
 from ccfg.kg.settings import Settings
+from ccfg.service.api.schemas import JobItem, PointCloud, TouchCodesGiven
 from ccfg.service.problems import Problem, quoted
-from ccfg.service.schemas import JobItem, PointCloud, TouchCodesGiven
 from ccfg.service.uploads import (
     check_size,
     labels_for,

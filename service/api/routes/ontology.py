@@ -16,11 +16,11 @@ from ccfg.kg import store
 from ccfg.kg import touch_code as tc
 from ccfg.kg.ontology import Ontology
 from ccfg.kg.ontology.doc import summary_json
-from ccfg.service.deps import OntologyDep, SessionDep
-from ccfg.service.dispatch import call_worker
-from ccfg.service.openapi import binary, merge, problems
+from ccfg.service.api.deps import OntologyDep, SessionDep
+from ccfg.service.api.dispatch import call_worker
+from ccfg.service.api.openapi import binary, merge, problems
+from ccfg.service.api.schemas import CategoryOut, GraspTypeOut, GroupOut
 from ccfg.service.problems import Problem, quoted
-from ccfg.service.schemas import CategoryOut, GraspTypeOut, GroupOut
 
 router = APIRouter(tags=["ontology"])
 KindQuery = Annotated[str | None, Query(pattern="^(shape|layout|grasp_type)$",

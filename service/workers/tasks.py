@@ -1,8 +1,8 @@
 """What a worker does: every task that needs the models, the hand or the renderer, in one place.
 
-A worker (the in-process thread or a Celery process, :mod:`ccfg.service.worker`) holds one
+A worker (the in-process thread or a Celery process, :mod:`ccfg.service.workers.backends`) holds one
 :class:`WorkerContext`: the store, the stored ontology, the hand model and the touch-code model
-(:mod:`ccfg.service.inference`). Before each task it compares the knowledge-graph version with the one
+(:mod:`ccfg.service.workers.inference`). Before each task it compares the knowledge-graph version with the one
 it last saw and makes the touch-code model follow (objects, links and categories an admin added act at
 the next task, without a restart). Tasks take and give plain JSON data, so both backends run the same
 code; a task that cannot be done raises :class:`TaskError`, which both backends hand back as a problem
@@ -38,8 +38,8 @@ from ccfg.kg.ontology.stored import OntologyCache
 from ccfg.kg.settings import Settings
 from ccfg.kg.store.db import session_scope
 from ccfg.service.engine import service_engine
-from ccfg.service.inference import ModelNotReady, PredictionError, TouchCodeModel
 from ccfg.service.problems import STORE_ERRORS, STORE_RETRY_AFTER_S, quoted
+from ccfg.service.workers.inference import ModelNotReady, PredictionError, TouchCodeModel
 
 #: A job whose worker was lost this many times (killed, out of memory) is marked failed instead of run again.
 MAX_JOB_ATTEMPTS = 3

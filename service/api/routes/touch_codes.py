@@ -7,11 +7,11 @@ from typing import Any
 
 from fastapi import APIRouter, Request
 
-from ccfg.service.dispatch import call_worker, form_files, form_text, read_body
-from ccfg.service.openapi import body, merge, problems
+from ccfg.service.api.dispatch import call_worker, form_files, form_text, read_body
+from ccfg.service.api.openapi import body, merge, problems
+from ccfg.service.api.schemas import PointCloud, parse
+from ccfg.service.api.subjects import discard, mesh_subject, points_subject
 from ccfg.service.problems import Problem
-from ccfg.service.schemas import PointCloud, parse
-from ccfg.service.subjects import discard, mesh_subject, points_subject
 from ccfg.service.uploads import check_size, precheck_points
 
 router = APIRouter(tags=["touch codes"])

@@ -2,7 +2,7 @@
 
 The grasp candidates are :class:`ccfg.synthesis.grasp.Grasp` records, the same as ``ccfg grasp --json``
 prints: workers serialise them with ``Grasp.to_dict()`` and the OpenAPI document takes their schema from
-that model (:mod:`ccfg.service.grasp_schema`, imported only when the document is built, so the app starts
+that model (:mod:`ccfg.service.api.grasp_schema`, imported only when the document is built, so the app starts
 without torch).
 """
 
@@ -13,7 +13,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from ccfg.service.openapi import ProblemDetail
+from ccfg.service.api.openapi import ProblemDetail
 from ccfg.service.problems import Problem, validation_errors
 
 Units = Literal["m", "mm", "auto"]

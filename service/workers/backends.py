@@ -1,8 +1,8 @@
 """Where models run: the worker backends behind the API (``CCFG_WORKER``).
 
-Request handlers never load a model: they hand a task (:mod:`ccfg.service.work`) to the backend and
+Request handlers never load a model: they hand a task (:mod:`ccfg.service.workers.tasks`) to the backend and
 wait for its answer, at most ``request_timeout_s`` (then 504; the work goes on). Both backends run the
-same tasks on the same :class:`~ccfg.service.work.WorkerContext`.
+same tasks on the same :class:`~ccfg.service.workers.tasks.WorkerContext`.
 
 * :class:`InProcessWorker` (default): one worker thread of the API process, a bounded queue
   (``queue_size``; a full queue answers 503 with Retry-After), and micro-batching: with ``batching`` on,
@@ -15,7 +15,7 @@ same tasks on the same :class:`~ccfg.service.work.WorkerContext`.
   another. Jobs run when no request waits, oldest first, claimed from the store, so jobs left queued
   or running by a stopped process are picked up by the next one.
 * :class:`CeleryWorker` (``CCFG_WORKER=celery``): tasks go through Redis to ``ccfg worker`` processes
-  (:mod:`ccfg.service.celery_app`: solo pool, late acks, prefetch 1, a visibility timeout of
+  (:mod:`ccfg.service.workers.celery_app`: solo pool, late acks, prefetch 1, a visibility timeout of
   ``visibility_timeout_s``, so a killed worker's task is redelivered within minutes). Jobs are sent
   as tasks too and recorded in the store. Workers publish a heartbeat (their readiness) in Redis.
 """
@@ -35,7 +35,7 @@ from typing import Any, Protocol, cast
 
 from ccfg.kg.settings import Settings
 from ccfg.service.problems import STORE_ERRORS
-from ccfg.service.work import TaskError
+from ccfg.service.workers.tasks import TaskError
 
 log = logging.getLogger(__name__)
 
@@ -196,7 +196,7 @@ class InProcessWorker:
         return batch
 
     def _run(self) -> None:
-        from ccfg.service.work import WorkerContext, claim_job, execute, run_job
+        from ccfg.service.workers.tasks import WorkerContext, claim_job, execute, run_job
 
         self.ctx = WorkerContext(self.settings)
         try:
@@ -346,12 +346,12 @@ class InProcessWorker:
 
 
 class CeleryWorker:
-    """Tasks through Redis to ``ccfg worker`` processes (see :mod:`ccfg.service.celery_app`)."""
+    """Tasks through Redis to ``ccfg worker`` processes (see :mod:`ccfg.service.workers.celery_app`)."""
 
     name = "celery"
 
     def __init__(self, settings: Settings) -> None:
-        from ccfg.service.celery_app import make_celery
+        from ccfg.service.workers.celery_app import make_celery
 
         self.settings = settings
         self.app = make_celery(settings)
@@ -377,7 +377,7 @@ class CeleryWorker:
     async def call(self, task: str, payload: dict[str, Any], timeout: float) -> dict[str, Any]:
         from celery.exceptions import TimeoutError as CeleryTimeout
 
-        from ccfg.service.celery_app import RUN_TASK
+        from ccfg.service.workers.celery_app import RUN_TASK
 
         waiting, workers = await asyncio.to_thread(self._queue_and_workers)
         if not workers:  # a request would wait its whole time-out for nobody: say so at once
@@ -403,7 +403,7 @@ class CeleryWorker:
 
     def _queue_and_workers(self) -> tuple[int, int]:
         """``(tasks waiting, workers with a live heartbeat)``; :class:`Unavailable` when Redis does not answer."""
-        from ccfg.service.celery_app import heartbeat_pattern
+        from ccfg.service.workers.celery_app import heartbeat_pattern
 
         try:
             client = self._client()
@@ -420,7 +420,7 @@ class CeleryWorker:
 
     def submit_job(self, job_id: str) -> None:
         """Send the job to the workers (:class:`Unavailable` when the broker does not take it)."""
-        from ccfg.service.celery_app import RUN_TASK
+        from ccfg.service.workers.celery_app import RUN_TASK
 
         try:
             self.app.send_task(RUN_TASK, args=("job", {"job_id": job_id}), queue=self.settings.queue_name)
@@ -428,7 +428,7 @@ class CeleryWorker:
             raise self._broker_down(exc) from None
 
     def status(self) -> dict[str, Any]:
-        from ccfg.service.celery_app import heartbeat_pattern
+        from ccfg.service.workers.celery_app import heartbeat_pattern
 
         workers = []
         try:

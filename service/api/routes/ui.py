@@ -1,4 +1,4 @@
-"""The web page at ``/`` (``service/static``, shipped with the package) and the one read it needs beyond ``/v1``.
+"""The web page at ``/`` (``service/api/static``, shipped with the package) and the one read it needs beyond ``/v1``.
 
 The page is static HTML and JavaScript modules (the libraries vendored under ``static/vendor``, no CDN):
 it calls the same ``/v1`` endpoints as any client. ``GET /ui/touch-code-colours`` gives the fixed colour
@@ -17,7 +17,7 @@ from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel
 
 from ccfg.kg import touch_code as tc
-from ccfg.service.openapi import problems
+from ccfg.service.api.openapi import problems
 from ccfg.service.problems import Problem
 
 STATIC_DIR = Path(__file__).resolve().parent.parent / "static"

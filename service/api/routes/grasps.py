@@ -14,14 +14,14 @@ from fastapi.responses import FileResponse, JSONResponse
 
 from ccfg.kg import store
 from ccfg.kg.store.db import session_scope
-from ccfg.service.deps import SessionDep
-from ccfg.service.dispatch import call_worker, form_files, form_float, form_int, form_json, form_text, read_body
-from ccfg.service.openapi import binary, body, json_answer, merge, problems
+from ccfg.service.api.deps import SessionDep
+from ccfg.service.api.dispatch import call_worker, form_files, form_float, form_int, form_json, form_text, read_body
+from ccfg.service.api.openapi import binary, body, json_answer, merge, problems
+from ccfg.service.api.schemas import MAX_SEED, GraspOptions, GraspRequest, JobItem, parse
+from ccfg.service.api.subjects import discard, item_subject, mesh_subject
 from ccfg.service.problems import Problem, quoted
-from ccfg.service.schemas import MAX_SEED, GraspOptions, GraspRequest, JobItem, parse
-from ccfg.service.subjects import discard, item_subject, mesh_subject
 from ccfg.service.uploads import precheck_points
-from ccfg.service.work import answer_document
+from ccfg.service.workers.tasks import answer_document
 
 router = APIRouter(tags=["grasps"])
 

@@ -55,7 +55,7 @@ def get_ontology(request: Request, session: SessionDep) -> Ontology:
 
 
 def get_worker(request: Request) -> Any:
-    """The worker backend (:mod:`ccfg.service.worker`)."""
+    """The worker backend (:mod:`ccfg.service.workers.backends`)."""
     return request.app.state.worker
 
 
@@ -69,7 +69,7 @@ def require_admin(
     authorization: Annotated[str | None, Header(description="Bearer <admin API key>")] = None,
 ) -> None:
     """Refuse the request unless it carries an admin key (401 without one, 403 with a wrong one)."""
-    from ccfg.service.security import configured_keys, key_from_headers, key_matches
+    from ccfg.service.api.security import configured_keys, key_from_headers, key_matches
 
     given = key_from_headers(x_api_key, authorization)
     challenge = {"WWW-Authenticate": 'Bearer realm="ccfg admin", ApiKey header="X-API-Key"'}

@@ -9,8 +9,8 @@ from fastapi import Request
 from starlette.datastructures import FormData, UploadFile
 
 from ccfg.service.problems import STORE_ERRORS, Problem, clip, quoted, store_unavailable
-from ccfg.service.work import TaskError
-from ccfg.service.worker import QueueFull, Unavailable
+from ccfg.service.workers.backends import QueueFull, Unavailable
+from ccfg.service.workers.tasks import TaskError
 
 JSON_TYPES = ("application/json",)
 FORM_TYPES = ("multipart/form-data",)

@@ -10,10 +10,10 @@ from sqlalchemy import exc as sa_exc
 
 from ccfg.kg import store
 from ccfg.kg.store import db
-from ccfg.service.deps import SessionDep, SettingsDep
-from ccfg.service.openapi import problems
+from ccfg.service.api.deps import SessionDep, SettingsDep
+from ccfg.service.api.openapi import problems
+from ccfg.service.api.schemas import ReadyOut
 from ccfg.service.problems import PROBLEM_JSON
-from ccfg.service.schemas import ReadyOut
 
 router = APIRouter(tags=["health"])
 

@@ -11,15 +11,15 @@ from fastapi.responses import JSONResponse
 
 from ccfg.kg import store
 from ccfg.kg.store.db import session_scope
-from ccfg.service.deps import SessionDep
-from ccfg.service.dispatch import form_files, form_int, form_text, read_body
-from ccfg.service.openapi import body, merge, problems
+from ccfg.service.api.deps import SessionDep
+from ccfg.service.api.dispatch import form_files, form_int, form_text, read_body
+from ccfg.service.api.openapi import body, merge, problems
+from ccfg.service.api.routes.grasps import public
+from ccfg.service.api.schemas import MAX_SEED, GraspOptions, JobOut, JobRequest, parse
+from ccfg.service.api.subjects import discard, item_subject, mesh_subject, object_subject
 from ccfg.service.problems import Problem, quoted
-from ccfg.service.routes.grasps import public
-from ccfg.service.schemas import MAX_SEED, GraspOptions, JobOut, JobRequest, parse
-from ccfg.service.subjects import discard, item_subject, mesh_subject, object_subject
 from ccfg.service.uploads import precheck_points
-from ccfg.service.worker import Unavailable
+from ccfg.service.workers.backends import Unavailable
 
 router = APIRouter(tags=["jobs"])
 

@@ -120,7 +120,7 @@ def _register(schemas: dict[str, Any], models: list[type[BaseModel]]) -> None:
         schemas[model.__name__] = schema
 
 
-#: Answers any request may get from the HTTP edge (:mod:`ccfg.service.edge`), before a route sees it.
+#: Answers any request may get from the HTTP edge (:mod:`ccfg.service.api.edge`), before a route sees it.
 EDGE_CODES = (400, 414, 431)
 
 
@@ -150,7 +150,7 @@ def install(app: FastAPI) -> None:
         doc = get_openapi(title=app.title, version=app.version, summary=app.summary, description=app.description,
                           routes=app.routes, tags=app.openapi_tags)
         schemas = doc.setdefault("components", {}).setdefault("schemas", {})
-        from ccfg.service.grasp_schema import MODELS  # imports torch: only when the document is built
+        from ccfg.service.api.grasp_schema import MODELS  # imports torch: only when the document is built
 
         _register(schemas, [ProblemDetail, *REQUEST_MODELS.values(), *MODELS])
         schemas.pop("HTTPValidationError", None)

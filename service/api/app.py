@@ -11,12 +11,13 @@ from starlette.concurrency import run_in_threadpool
 
 from ccfg.kg.ontology.stored import OntologyCache
 from ccfg.kg.settings import Settings, get_settings
-from ccfg.service import docs, openapi, problems
-from ccfg.service.edge import EdgeGuard, EdgeSettings, SecurityHeaders
+from ccfg.service import problems
+from ccfg.service.api import docs, openapi
+from ccfg.service.api.edge import EdgeGuard, EdgeSettings, SecurityHeaders
+from ccfg.service.api.limits import BodyLimit
+from ccfg.service.api.routes import admin, catalog, graph, grasps, health, jobs, ontology, touch_codes, ui
 from ccfg.service.engine import service_engine
-from ccfg.service.limits import BodyLimit
-from ccfg.service.routes import admin, catalog, graph, grasps, health, jobs, ontology, touch_codes, ui
-from ccfg.service.worker import make_backend
+from ccfg.service.workers.backends import make_backend
 
 API_PREFIX = "/v1"
 log = logging.getLogger(__name__)
@@ -25,14 +26,14 @@ log = logging.getLogger(__name__)
 def create_app(settings: Settings | None = None, edge: EdgeSettings | None = None) -> FastAPI:
     """Build the app on ``settings`` (default: from the environment); the worker starts with the app.
 
-    ``edge``: the HTTP edge's limits (:mod:`ccfg.service.edge`, default from the environment).
+    ``edge``: the HTTP edge's limits (:mod:`ccfg.service.api.edge`, default from the environment).
     """
     settings = settings or get_settings()
     edge = edge or EdgeSettings()
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        from ccfg.service.sweep import sweep
+        from ccfg.service.workers.sweep import sweep
 
         try:  # what a killed process left behind (never fatal: the store may be down at start)
             await run_in_threadpool(sweep, app.state.engine, settings.home, edge.orphan_min_age_s)
@@ -56,7 +57,7 @@ def create_app(settings: Settings | None = None, edge: EdgeSettings | None = Non
         ),
         lifespan=lifespan,
         docs_url=None,
-        redoc_url=None,  # served with local assets by ccfg.service.docs
+        redoc_url=None,  # served with local assets by ccfg.service.api.docs
     )
     app.state.settings = settings
     app.state.edge = edge

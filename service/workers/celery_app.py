@@ -38,11 +38,11 @@ def heartbeat_pattern(settings: Settings) -> str:
 
 
 def context(settings: Settings) -> Any:
-    """This process's :class:`~ccfg.service.work.WorkerContext` (made and warmed once)."""
+    """This process's :class:`~ccfg.service.workers.tasks.WorkerContext` (made and warmed once)."""
     global _ctx
     with _ctx_lock:
         if _ctx is None:
-            from ccfg.service.work import WorkerContext
+            from ccfg.service.workers.tasks import WorkerContext
 
             ctx = WorkerContext(settings)
             ctx.warm()
@@ -64,7 +64,7 @@ def make_celery(settings: Settings) -> Celery:
 
     @app.task(name=RUN_TASK)
     def run(task: str, payload: dict[str, Any]) -> dict[str, Any]:
-        from ccfg.service.work import execute
+        from ccfg.service.workers.tasks import execute
 
         return execute(context(settings), task, payload)
 

@@ -10,10 +10,10 @@ from fastapi import APIRouter, Query
 from ccfg.kg import store
 from ccfg.kg.store.edits import link_record
 from ccfg.kg.store.neighbours import neighbours as find_neighbours
-from ccfg.service.deps import SessionDep
-from ccfg.service.openapi import problems
+from ccfg.service.api.deps import SessionDep
+from ccfg.service.api.openapi import problems
+from ccfg.service.api.schemas import ChangePage, LinkPage, NeighboursOut
 from ccfg.service.problems import Problem, quoted
-from ccfg.service.schemas import ChangePage, LinkPage, NeighboursOut
 
 router = APIRouter(tags=["graph"])
 KindQuery = Annotated[str | None, Query(pattern="^(shape|layout|grasp_type)$",
