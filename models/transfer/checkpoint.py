@@ -4,7 +4,9 @@ A checkpoint is a ``torch.save`` of plain data (loadable with ``weights_only=Tru
 ``kind`` (``autoencoder``, ``gat`` or ``classifier``), the model config, the ``state_dict``, metrics,
 the catalog fingerprint of the data it was trained on, ``extra`` (e.g. the GAT's training graphs) and
 the command that made it. The sidecar ``<name>.json`` repeats all but the weights, plus the SHA-256 of
-the ``.pt``. :func:`register` records a checkpoint in the store's ``model_checkpoints`` table.
+the ``.pt``. :func:`register` records a checkpoint in the store's ``model_checkpoints`` table. The names
+serving and training share (:data:`SERVED`, :data:`REGISTRY_PREFIX`) live here, so that serving never
+imports a trainer.
 """
 
 from __future__ import annotations
@@ -25,6 +27,11 @@ from ccfg.kg.errors import CcfgError
 
 FORMAT = "ccfg-transfer-checkpoint/1"
 KINDS = ("autoencoder", "gat", "classifier")
+#: Files of the served checkpoints (``models/weights`` ships them, ``ccfg train`` writes them).
+SERVED = {"autoencoder": "touch_ae.pt", "gat": "touch_gat.pt", "pointnet2": "touch_cls_pointnet2.pt",
+          "pointnet": "touch_cls_pointnet.pt"}
+#: Prefix of the touch-code models' names in the store's checkpoint registry.
+REGISTRY_PREFIX = "touch_code."
 
 
 class CheckpointError(CcfgError, ValueError):

@@ -45,6 +45,7 @@ from ccfg.kg.ontology import default_ontology
 from ccfg.kg.store.db import session_scope
 from ccfg.models.transfer import checkpoint as ck
 from ccfg.models.transfer.autoencoder import TouchAutoEncoder
+from ccfg.models.transfer.checkpoint import REGISTRY_PREFIX, SERVED
 from ccfg.models.transfer.classifiers import GroupClassifier, group_names
 from ccfg.models.transfer.codebook import Codebook, knn_graph, segment, smooth_decode
 from ccfg.models.transfer.embeddings import ensure_embeddings
@@ -53,7 +54,6 @@ from ccfg.models.transfer.gat import TransferGAT
 from ccfg.models.transfer.geometry.neighbours import S1, S2, PointIndex, build_index, fps_reorder, three_nn
 from ccfg.models.transfer.geometry.normalise import NormalisedCloud, normalise
 from ccfg.models.transfer.result import Contributor, Groups, Part, TouchCodeResult
-from ccfg.models.transfer.train.pipeline import REGISTRY_PREFIX, SERVED
 
 #: Known objects drawn from the store per relation kind.
 DEFAULT_M = 8

@@ -22,7 +22,7 @@ from ccfg.kg import store
 from ccfg.kg.machine import describe
 from ccfg.kg.progress import ProgressFn
 from ccfg.kg.store.db import session_scope
-from ccfg.models.transfer.checkpoint import sidecar_path
+from ccfg.models.transfer.checkpoint import SERVED, sidecar_path
 from ccfg.models.transfer.evaluate import ycb as ycb_eval
 from ccfg.models.transfer.evaluate.bench import bench
 from ccfg.models.transfer.evaluate.live_import import live_import
@@ -30,7 +30,7 @@ from ccfg.models.transfer.evaluate.metrics import DEFINITION
 from ccfg.models.transfer.evaluate.table1 import ROWS, EvalOptions, evaluate_table1, test_nodes
 from ccfg.models.transfer.evaluate.testset import predict_rows
 from ccfg.models.transfer.predictor import TouchCodePredictor
-from ccfg.models.transfer.train.pipeline import SERVED, TRAINING_KEY, TRAINING_SUMMARY_TABLE1
+from ccfg.models.transfer.train.pipeline import TRAINING_KEY, TRAINING_SUMMARY_TABLE1
 
 BarFactory = Callable[[str], AbstractContextManager[ProgressFn]]
 PAPER_SEEN = ("hammer", "pan", "gun", "mug")

@@ -32,6 +32,7 @@ from ccfg.kg.progress import ProgressFn
 from ccfg.kg.store.db import session_scope
 from ccfg.models.transfer import checkpoint as ck
 from ccfg.models.transfer.autoencoder import AEConfig, TouchAutoEncoder
+from ccfg.models.transfer.checkpoint import REGISTRY_PREFIX, SERVED
 from ccfg.models.transfer.classifiers import ClassifierConfig
 from ccfg.models.transfer.codebook import Codebook
 from ccfg.models.transfer.data import load_batch
@@ -41,16 +42,11 @@ from ccfg.models.transfer.train.ae import AETrainConfig, train_autoencoder
 from ccfg.models.transfer.train.classifiers import ClassifierTrainConfig, train_classifier
 from ccfg.models.transfer.train.gat import GATTrainConfig, build_node_table, train_gat
 
-#: Files of the served checkpoints.
-SERVED = {"autoencoder": "touch_ae.pt", "gat": "touch_gat.pt", "pointnet2": "touch_cls_pointnet2.pt",
-          "pointnet": "touch_cls_pointnet.pt"}
 #: Table 1 GAT variants: row name -> (relation subset, node features). ``S+L+G`` is the served GAT.
 VARIANTS: dict[str, tuple[str, str]] = {
     "No": ("No", "z+z'"), "S": ("S", "z+z'"), "L": ("L", "z+z'"), "G": ("G", "z+z'"), "S+L": ("S+L", "z+z'"),
     "S+G": ("S+G", "z+z'"), "L+G": ("L+G", "z+z'"), "S+L+G": ("S+L+G", "z+z'"), "z_only": ("S+L+G", "z"),
 }
-#: Registry names.
-REGISTRY_PREFIX = "touch_code."
 #: Where the training-time summaries go: the served run's into the auto-encoder's sidecar (key
 #: :data:`TRAINING_KEY`), the Table 1 run's into this file beside the variants.
 TRAINING_KEY = "training"
