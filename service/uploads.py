@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import io
 import uuid
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -236,7 +237,7 @@ def precheck_points(data: Any, limit: int, depth: int = 0) -> None:
             precheck_points(value, limit, depth + 1)
 
 
-def labels_for(up: MeshUpload, category: Any, labels: Any, categories: dict[str, Any]) -> dict[str, Any]:
+def labels_for(up: MeshUpload, category: Any, labels: Any, categories: Mapping[str, Any]) -> dict[str, Any]:
     """The part labels of a mesh given with its ``category``: the form's ``labels`` JSON, or the PLY's own face
     property ``part`` when its parts (named in its header) are the category's. 422 otherwise, naming the
     category the PLY's parts belong to when they are another's (a mug's labels sent as a hammer)."""

@@ -32,8 +32,7 @@ from ccfg.kg.mesh.labelled import (
 from ccfg.kg.ontology import default_ontology
 from ccfg.kg.settings import get_settings
 from ccfg.kg.store.db import make_engine, session_scope
-from ccfg.synthesis.grasp import Grasp
-from ccfg.synthesis.synthesize import RotationPriorChoice, synthesize
+from ccfg.synthesis.synthesize import GraspTarget
 
 
 class GraspInputError(CcfgError):
@@ -62,13 +61,14 @@ class GraspInput:
     units: str = "m"
     frame: Literal["pca", "canonical"] = "pca"
 
-    def synthesize(self, k: int = 8, seed: int = 0, *, rotation_prior: RotationPriorChoice = "none",
-                   support_plane_z: float | None = None, steps: int | tuple[int, int] | None = None,
-                   candidates: list[int] | None = None, mass_kg: float | None = None) -> list[Grasp]:
-        """:func:`~ccfg.synthesis.synthesize.synthesize` on this object, in its frame and units."""
-        return synthesize(self.mesh, self.touch_codes, self.grasp_type, k, seed, frame=self.frame, units=self.units,
-                          rotation_prior=rotation_prior, support_plane_z=support_plane_z, steps=steps,
-                          candidates=candidates, mass_kg=mass_kg)
+    def target(self) -> GraspTarget:
+        """This object as a :class:`~ccfg.synthesis.synthesize.GraspTarget`: in its frame and units, with
+        its category's mass by its size (``None`` for a predicted category: the grasp type's typical mass)."""
+        from ccfg.synthesis.physics.mass import category_mass
+
+        metres = self.mesh_in_metres()
+        return GraspTarget(obj=self.mesh, grasp_type=self.grasp_type, touch_codes=self.touch_codes, frame=self.frame,
+                           units=self.units, mass_kg=category_mass(metres.mesh, self.category), mesh=metres)
 
     def mesh_in_metres(self) -> LabelledMesh:
         """The mesh in the caller's frame, scaled to metres (the frame every answer is given in)."""

@@ -1,20 +1,24 @@
-"""The public grasp-synthesis API: :func:`synthesize`, and :func:`synthesize_many` for several
-requests (different objects) in one optimiser batch.
+"""The public grasp-synthesis API: :func:`synthesize` (one request) and :func:`synthesize_many` (several
+requests, different objects, in one optimiser batch).
 
 ::
 
-    from ccfg.synthesis.synthesize import GraspRequest, synthesize, synthesize_many
-    grasps = synthesize(lm, part_codes, "drill", k=8, seed=0, frame="canonical")
+    from ccfg.synthesis.options import GraspOptions
+    from ccfg.synthesis.synthesize import GraspTarget, SynthesisRequest, synthesize, synthesize_many
+    drill = GraspTarget(obj=lm, touch_codes=part_codes, grasp_type="drill", frame="canonical")
+    grasps = synthesize(drill, GraspOptions(k=8, seed=0))
     best = grasps[0]            # successes first (see rank_grasps), then by final energy
     best.palm_pose.matrix      # robot0:palm in the caller's frame, metres
     best.to_json()
-    per_request = synthesize_many([GraspRequest(lm, part_codes, "drill", k=1),
-                                   GraspRequest(mug, mug_codes, "mug", k=1, support_plane_z=0.0)])
+    per_request = synthesize_many([SynthesisRequest(drill, GraspOptions(k=1)),
+                                   SynthesisRequest(mug, GraspOptions(k=1, support_plane_z=0.0))])
 
-A request goes through :func:`prepare` (object model, candidate ranking, jitter scales) and
-:func:`synthesize_prepared` (the optimisation, the evaluation, the :class:`Grasp` answers);
-:func:`synthesize` is the one-request case, :func:`synthesize_many` runs all candidates of all its
-requests as one batch and gives each request what it would get alone.
+What is grasped is a :class:`GraspTarget`; how, a :class:`~ccfg.synthesis.options.GraspOptions` (the one
+typed record of a request's options, from the route to here); research overrides of the hand model, the
+pre-grasp or the optimiser settings are a :class:`Tuning`. A request goes through :func:`prepare` (object
+model, candidate ranking, jitter scales, grip axis) and :func:`synthesize_prepared` (the optimisation,
+the evaluation, the :class:`Grasp` answers, the mesh judge when asked); a caller that batches requests
+as they arrive (the service's in-process worker) calls these two itself.
 
 Objects: a :class:`~ccfg.kg.mesh.labelled.LabelledMesh` with one touch code per part (a list in
 ``part_names`` order or a ``{part: code}`` dict), an :class:`~ccfg.synthesis.object_model.ObjectModel`
@@ -25,31 +29,27 @@ default) puts a mesh or point set from elsewhere in its PCA frame (:func:`~ccfg.
 ``units``), an :class:`~ccfg.kg.mesh.frame.ObjectFrame` is used as given.
 Every pose comes back in the caller's original frame, in metres.
 
-Rotation candidates (``rotation_prior=``, a :data:`RotationPriorChoice`, resolved once by
-:func:`resolve_rotation_prior`): with ``"none"`` the 24 axis-aligned palm rotations are ranked by
+Rotation candidates (``options.rotation_prior``, resolved once by :func:`resolve_rotation_prior`): with
+``"none"`` the 24 axis-aligned palm rotations are ranked by
 :meth:`~ccfg.synthesis.optimizer.GraspOptimizer.score_candidates` (each candidate's pre-grasp placed
 rigidly in front of the touched parts and slid in along its approach axis; the lowest energy along
-the slide, ~8 ms for all 24); ``"default"`` uses the committed checkpoint ``rotation_prior.pt`` of
-:mod:`ccfg.models.weights` when it exists (else the heuristic, noted in ``rotation_candidate.source``),
-for single-candidate requests; a path or a loaded
+the slide, ~8 ms for all 24); ``"prior"`` uses the committed checkpoint ``rotation_prior.pt`` of
+:mod:`ccfg.models.weights` when it exists (else the heuristic, noted in ``rotation_candidate.source``);
+``"default"`` is ``"prior"`` for one candidate and ``"none"`` for more
+(:func:`~ccfg.synthesis.options.rotation_prior_for`); a path or a loaded
 :class:`~ccfg.models.rotation_prior.model.RotationPrior` is used directly. With a prior, R0 is the prior's
 first choice and the other K - 1 candidates follow the heuristic's ranking (:func:`prior_first`). With a
 support plane, candidates approaching from below the table go last.
-
-Over 500 lines because it is the whole public synthesis API (one request, many requests in one batch,
-the deferred form the service batches with) and its typed inputs.
 """
 
 from __future__ import annotations
 
 import functools
 import time
-from collections.abc import Callable, Iterator, Mapping, Sequence
-from contextlib import contextmanager
-from contextvars import ContextVar
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal, TypeAlias
+from typing import Any, Literal, TypeAlias
 
 import numpy as np
 import torch
@@ -70,6 +70,18 @@ from ccfg.synthesis.optimizer import (
     GraspOptimizer,
     OptimizerConfig,
 )
+from ccfg.synthesis.options import (
+    SUCCESS_CHOICES,
+    GraspOptions,
+    RotationPriorChoice,
+    SuccessChoice,
+    parse_rotation_prior,
+    rotation_prior_for,
+)
+
+__all__ = ["SUCCESS_CHOICES", "GraspOptions", "GraspTarget", "PointSet", "RotationPriorChoice", "SuccessChoice",
+           "SynthesisError", "SynthesisRequest", "Tuning", "parse_rotation_prior", "prepare", "synthesize",
+           "synthesize_many", "synthesize_prepared"]
 
 #: Where the rotation-prior checkpoint lives when one has been trained and committed.
 DEFAULT_PRIOR_PATH = weight_path("rotation_prior.pt")
@@ -94,18 +106,8 @@ def _load_prior(path: str) -> RotationPrior:
 
 #: How the caller's frame becomes the normalised frame grasps are made in (see the module docstring).
 FrameChoice: TypeAlias = Literal["pca", "canonical"] | ObjectFrame
-#: Which rotation prior ranks the 24 candidates: the committed one, none (geometric heuristic), a
-#: checkpoint file or a loaded model.
-RotationPriorChoice: TypeAlias = Literal["default", "none"] | Path | RotationPrior
 #: Touch codes of a labelled mesh: one per part in ``part_names`` order, or ``{part: code}``.
 PartCodes: TypeAlias = Sequence[int] | Mapping[str, int]
-#: What ``success`` means (:mod:`ccfg.synthesis.grasp_types`): ``"holding"`` (the default): every
-#: required link within 1 cm, penetration <= 5 mm, the grasp type's geometric criterion and the
-#: holding measure (:mod:`ccfg.synthesis.grasp_quality`), and wrap types' candidate rotations with the
-#: handle across the palm first; ``"contact"``: the synthesiser as it was before them (contact and
-#: penetration only, candidates by the heuristic alone), kept for comparisons and benchmarks.
-SuccessChoice: TypeAlias = Literal["holding", "contact"]
-SUCCESS_CHOICES: tuple[str, ...] = ("holding", "contact")
 
 
 @dataclass(frozen=True)
@@ -127,6 +129,68 @@ class PointSet:
 
 #: What :func:`synthesize` grasps.
 ObjectInput: TypeAlias = LabelledMesh | ObjectModel | PointSet
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class GraspTarget:
+    """What to grasp: the object, how its touch codes and frame are read, and what it weighs.
+
+    Attributes:
+        obj: a LabelledMesh, an ObjectModel or a PointSet (see the module docstring).
+        grasp_type: one of the nine grasp types (selects the pre-grasp and the criterion).
+        touch_codes: for a LabelledMesh, one code per part (list in part order, or ``{part: code}``).
+        frame: ``"pca"``, ``"canonical"``, or an ObjectFrame (caller -> normalised).
+        units: ``"m"`` or ``"mm"``, the caller's length unit.
+        mass_kg: the object's own mass for the holding measure (a stored or labelled object's category
+            mass by its size); ``options.mass_kg`` overrides it; neither: the grasp type's typical mass.
+        mesh: the object's mesh in the caller's frame, in metres, for ``penetration="mesh"`` (default: a
+            LabelledMesh ``obj`` scaled to metres; a point set has none).
+    """
+
+    obj: ObjectInput
+    grasp_type: str
+    touch_codes: PartCodes | None = None
+    frame: FrameChoice = "pca"
+    units: str = "m"
+    mass_kg: float | None = None
+    mesh: Any = None  # a trimesh.Trimesh or LabelledMesh, metres
+
+    def judge_mesh(self) -> Any:
+        """The mesh (metres) the mesh judge measures, or ``None``."""
+        if self.mesh is not None:
+            return self.mesh
+        if isinstance(self.obj, LabelledMesh) and self.units in UNIT_SCALE:
+            import trimesh
+
+            scaled = trimesh.Trimesh(self.obj.mesh.vertices * UNIT_SCALE[self.units], self.obj.mesh.faces,
+                                     process=False)
+            return LabelledMesh(scaled, self.obj.face_part, self.obj.part_names)
+        return None
+
+
+@dataclass(frozen=True, eq=False)
+class Tuning:
+    """Research overrides of a request (default: the shared hand, the grasp type's pre-grasp, the optimiser's
+    own settings).
+
+    Attributes:
+        hand: the hand model.
+        pregrasp: ``[22]`` pre-grasp joints overriding the grasp type's.
+        config: optimiser settings.
+    """
+
+    hand: ShadowHand | None = None
+    pregrasp: torch.Tensor | None = None
+    config: OptimizerConfig | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class SynthesisRequest:
+    """One object's request for :func:`prepare` / :func:`synthesize_many`: what, how, and any overrides."""
+
+    target: GraspTarget
+    options: GraspOptions = field(default_factory=GraspOptions)
+    tuning: Tuning = field(default_factory=Tuning)
 
 
 @dataclass(frozen=True)
@@ -151,35 +215,23 @@ def resolve_frame(frame: FrameChoice, units: str, points: np.ndarray,
     raise SynthesisError(f"frame must be 'pca', 'canonical' or an ObjectFrame, got {frame!r}")
 
 
-def resolve_rotation_prior(choice: RotationPriorChoice, k: int = 1) -> ResolvedPrior:
-    """Resolve ``choice`` for a request of ``k`` candidates.
-
-    ``"default"`` uses the committed prior where it was measured to help: for a single candidate
-    (its first pick succeeds more often, 72 % vs 56 %); a batch (``k > 1``) keeps the heuristic's
-    top-K, which gave the better best-of-8 (contact 93.2 % vs 88.4 % with the prior's R0 first on 147
-    test objects, seed 0; 92.5 % vs 90.5 % at seed 1). An explicit prior is always used for R0.
-    """
+def resolve_rotation_prior(options: GraspOptions) -> ResolvedPrior:
+    """The model ``options.rotation_prior`` ranks with (``None``: the heuristic) and the source each grasp
+    records (which prior, and why: ``"default"`` is made explicit by
+    :func:`~ccfg.synthesis.options.rotation_prior_for`)."""
+    choice, why = rotation_prior_for(options)
+    with_prior = "rotation_prior (R0) + heuristic"
     if isinstance(choice, RotationPrior):
-        return ResolvedPrior(choice, "rotation_prior (R0) + heuristic")
+        return ResolvedPrior(choice, f"{with_prior} ({why})")
     if isinstance(choice, Path):
         if not choice.is_file():
             raise SynthesisError(f"no rotation-prior checkpoint at {choice}")
-        return ResolvedPrior(_load_prior(str(choice)), "rotation_prior (R0) + heuristic")
+        return ResolvedPrior(_load_prior(str(choice)), f"{with_prior} ({why})")
     if choice == "none":
-        return ResolvedPrior(None, "heuristic")
-    if choice == "default":
-        if not DEFAULT_PRIOR_PATH.is_file():
-            return ResolvedPrior(None, "heuristic (no rotation-prior checkpoint)")
-        if k > 1:
-            return ResolvedPrior(None, "heuristic (batch; the default prior picks R0 for single-candidate requests)")
-        return ResolvedPrior(_load_prior(str(DEFAULT_PRIOR_PATH)), "rotation_prior (R0) + heuristic")
-    raise SynthesisError(f"rotation_prior must be 'default', 'none', a checkpoint Path or a RotationPrior, "
-                         f"got {choice!r}")
-
-
-def parse_rotation_prior(text: str) -> RotationPriorChoice:
-    """A rotation-prior choice from text (command line, API): ``"default"``, ``"none"`` or a checkpoint path."""
-    return text if text in ("default", "none") else Path(text)  # type: ignore[return-value]
+        return ResolvedPrior(None, f"heuristic ({why})")
+    if not DEFAULT_PRIOR_PATH.is_file():
+        return ResolvedPrior(None, f"heuristic ({why}; no rotation-prior checkpoint)")
+    return ResolvedPrior(_load_prior(str(DEFAULT_PRIOR_PATH)), f"{with_prior} ({why})")
 
 
 def object_model(obj: ObjectInput, touch_codes: PartCodes | None = None, *, frame: FrameChoice = "pca",
@@ -239,14 +291,12 @@ def _rank_candidates(opt: GraspOptimizer, q_pre: torch.Tensor, obj: ObjectModel,
     return order, score, resolved.source
 
 
-def heuristic_order(obj: ObjectInput, touch_codes: PartCodes | None, grasp_type: str, *,
-                    frame: FrameChoice = "pca", units: str = "m", seed: int = 0,
-                    hand: ShadowHand | None = None) -> list[int]:
+def heuristic_order(target: GraspTarget, seed: int = 0, hand: ShadowHand | None = None) -> list[int]:
     """The 24 candidate rotations best first by the geometric heuristic alone (no prior, no plane)."""
     hand = default_hand() if hand is None else hand
-    model = object_model(obj, touch_codes, frame=frame, units=units, seed=seed)
+    model = object_model(target.obj, target.touch_codes, frame=target.frame, units=target.units, seed=seed)
     opt = GraspOptimizer(hand, model, OptimizerConfig(), None)
-    order, _, _ = _rank_candidates(opt, _pregrasp(hand, grasp_type), model, grasp_type,
+    order, _, _ = _rank_candidates(opt, _pregrasp(hand, target.grasp_type), model, target.grasp_type,
                                    ResolvedPrior(None, "heuristic"), None)
     return order
 
@@ -255,29 +305,6 @@ def _pregrasp(hand: ShadowHand, grasp_type: str) -> torch.Tensor:
     from ccfg.synthesis.pregrasp import pregrasp_q
 
     return pregrasp_q(hand, grasp_type)
-
-
-@dataclass(frozen=True, eq=False)
-class GraspRequest:
-    """One object's grasp request for :func:`synthesize_many`: the arguments of :func:`synthesize`
-    (see there), with the same defaults."""
-
-    obj: ObjectInput
-    touch_codes: PartCodes | None = None
-    grasp_type: str | None = None
-    k: int = 8
-    seed: int = 0
-    frame: FrameChoice = "pca"
-    units: str = "m"
-    rotation_prior: RotationPriorChoice = "none"
-    support_plane_z: float | None = None
-    steps: int | tuple[int, int] | None = None
-    hand: ShadowHand | None = None
-    pregrasp: torch.Tensor | None = None
-    config: OptimizerConfig | None = None
-    candidates: list[int] | None = None
-    success: SuccessChoice = "holding"
-    mass_kg: float | None = None
 
 
 @dataclass(eq=False)
@@ -293,10 +320,14 @@ class PreparedRequest:
         candidates: ``[K]`` rotation candidate of each row; jitter: ``[K]`` their rotation jitter (rad).
         score: ``[24]`` the ranking's score per candidate; source: how they were ranked.
         timings: seconds for ``object`` and ``rank``.
-        mass_kg: the mass the holding measure uses (the request's, else the grasp type's typical mass).
+        mass_kg: the mass the holding measure uses (the options', else the target's, else the grasp type's
+            typical mass).
+        grip_axis: ``[3]`` the handle axis of a ``success="holding"`` wrap-type request, in the normalised
+            frame (:func:`~ccfg.synthesis.grasp_types.grip_axis`), else ``None``; computed once, used to
+            order the candidates and by the across-the-palm term.
     """
 
-    request: GraspRequest
+    request: SynthesisRequest
     hand: ShadowHand
     config: OptimizerConfig
     model: ObjectModel
@@ -309,14 +340,23 @@ class PreparedRequest:
     source: str
     timings: dict[str, float]
     mass_kg: float = 0.0
+    grip_axis: np.ndarray | None = None
+
+    @property
+    def options(self) -> GraspOptions:
+        return self.request.options
+
+    @property
+    def grasp_type(self) -> str:
+        return self.request.target.grasp_type
 
 
-def across_first(order: list[int], obj: ObjectModel, grasp_type: str) -> list[int]:
-    """For a wrap type (:data:`~ccfg.synthesis.grasp_types.WRAP_TYPES`), the candidates whose finger
-    direction is at least 60 deg from the handle axis first, the others after (each group in ``order``)."""
-    from ccfg.synthesis.grasp_types import ACROSS_MIN_DEG, across_palm_deg, grip_axis
+def across_first(order: list[int], axis: np.ndarray | None) -> list[int]:
+    """For a wrap type's handle ``axis`` (:func:`~ccfg.synthesis.grasp_types.grip_axis`; ``None``: no
+    change), the candidates whose finger direction is at least 60 deg from it first, the others after
+    (each group in ``order``)."""
+    from ccfg.synthesis.grasp_types import ACROSS_MIN_DEG, across_palm_deg
 
-    axis = grip_axis(grasp_type, obj.points.numpy().astype(np.float64), obj.bits.numpy())
     if axis is None:
         return order
     rots = candidate_rotations()
@@ -324,57 +364,56 @@ def across_first(order: list[int], obj: ObjectModel, grasp_type: str) -> list[in
     return [k for k in order if k in across] + [k for k in order if k not in across]
 
 
-def prepare(request: GraspRequest) -> PreparedRequest:
+def prepare(request: SynthesisRequest) -> PreparedRequest:
     """Check a request, build its object model and rank its rotation candidates (its input errors
     raise here: :class:`SynthesisError` and the other ``ValueError`` subclasses)."""
-    r = request
+    from ccfg.synthesis.grasp_types import grip_axis, typical_mass
+
+    target, opts, tuning = request.target, request.options, request.tuning
     t0 = time.perf_counter()
     torch.set_num_threads(1)
-    if r.grasp_type is None:
+    if not target.grasp_type:
         raise SynthesisError("grasp_type is required (one of the nine grasp types)")
-    if r.k < 1:
-        raise SynthesisError(f"k must be >= 1, got {r.k}")
-    if r.success not in SUCCESS_CHOICES:
-        raise SynthesisError(f"success must be one of {', '.join(SUCCESS_CHOICES)}, got {r.success!r}")
-    if r.mass_kg is not None and not 0 < r.mass_kg <= 50:
-        raise SynthesisError(f"mass_kg must be in (0, 50] kg, got {r.mass_kg!r}")
-    hand = default_hand() if r.hand is None else r.hand
-    model = object_model(r.obj, r.touch_codes, frame=r.frame, units=r.units, seed=r.seed)
+    if opts.penetration == "mesh" and target.judge_mesh() is None:
+        raise SynthesisError("penetration=mesh needs a mesh; this request gives points only")
+    hand = default_hand() if tuning.hand is None else tuning.hand
+    model = object_model(target.obj, target.touch_codes, frame=target.frame, units=target.units, seed=opts.seed)
     if not bool(model.required.any()):
         raise SynthesisError("no hand part touches the object: every touch code is 0")
-    plane = _support_plane(model, r.support_plane_z)
-    cfg = (r.config or OptimizerConfig()).with_steps(r.steps)
+    plane = _support_plane(model, opts.support_plane_z)
+    cfg = (tuning.config or OptimizerConfig()).with_steps(opts.steps)
     opt = GraspOptimizer(hand, model, cfg, plane)
-    q_pre = (_pregrasp(hand, r.grasp_type) if r.pregrasp is None else torch.as_tensor(r.pregrasp)).to(hand.lower.dtype)
+    q_pre = (_pregrasp(hand, target.grasp_type) if tuning.pregrasp is None
+             else torch.as_tensor(tuning.pregrasp)).to(hand.lower.dtype)
+    axis = (grip_axis(target.grasp_type, model.points.numpy().astype(np.float64), model.bits.numpy())
+            if opts.success == "holding" else None)
     t1 = time.perf_counter()
-    if r.candidates is not None:
-        cands = [int(c) for c in r.candidates]
-        if not cands or any(not 0 <= c < 24 for c in cands):
-            raise SynthesisError("candidates must be indices 0..23")
+    if opts.candidates is not None:
+        cands = list(opts.candidates)
         score, source = np.zeros(24), "given"
     else:
-        resolved = resolve_rotation_prior(r.rotation_prior, r.k)
-        order, score, source = _rank_candidates(opt, q_pre, model, r.grasp_type, resolved, plane)
-        if r.success == "holding":
-            order = across_first(order, model, r.grasp_type)
-        cands = [order[i % len(order)] for i in range(r.k)]
+        resolved = resolve_rotation_prior(opts)
+        order, score, source = _rank_candidates(opt, q_pre, model, target.grasp_type, resolved, plane)
+        order = across_first(order, axis)
+        cands = [order[i % len(order)] for i in range(opts.k)]
     jitter = torch.full((len(cands),), cfg.jitter_rotation)
     jitter[0] = 0.0
     for i in range(len(cands)):  # repeats of a rotation get a stronger turn
         if cands[i] in cands[:i]:
             jitter[i] = 2.5 * cfg.jitter_rotation
     t2 = time.perf_counter()
-    from ccfg.synthesis.grasp_types import typical_mass
-
-    mass = float(r.mass_kg) if r.mass_kg is not None else typical_mass(r.grasp_type)
-    return PreparedRequest(r, hand, cfg, model, plane, opt, q_pre, cands, jitter, score, source,
-                           {"object": t1 - t0, "rank": t2 - t1}, mass)
+    mass = opts.mass_kg if opts.mass_kg is not None else target.mass_kg
+    if mass is None:
+        mass = typical_mass(target.grasp_type)
+    return PreparedRequest(request, hand, cfg, model, plane, opt, q_pre, cands, jitter, score, source,
+                           {"object": t1 - t0, "rank": t2 - t1}, float(mass), axis)
 
 
 def synthesize_prepared(prepared: Sequence[PreparedRequest]) -> list[list[Grasp]]:
     """Optimise prepared requests together: one optimiser batch (both stages) and one evaluation for
     all their candidates (per hand model and optimiser config; requests that differ there run as
-    separate batches). Returns each request's grasps, ranked as :func:`synthesize` ranks them."""
+    separate batches). Returns each request's grasps, ranked as :func:`synthesize` ranks them, judged
+    by the mesh too where ``options.penetration == "mesh"``."""
     out: list[list[Grasp]] = [[] for _ in prepared]
     groups: dict[tuple[int, OptimizerConfig], list[int]] = {}
     for i, p in enumerate(prepared):
@@ -382,6 +421,11 @@ def synthesize_prepared(prepared: Sequence[PreparedRequest]) -> list[list[Grasp]
     for idx in groups.values():
         for i, grasps in zip(idx, _optimise([prepared[i] for i in idx]), strict=True):
             out[i] = grasps
+    for i, p in enumerate(prepared):
+        if p.options.penetration == "mesh":
+            from ccfg.synthesis.physics.penetration import judge_by_mesh
+
+            out[i] = judge_by_mesh(out[i], p.request.target.judge_mesh())
     return out
 
 
@@ -400,6 +444,16 @@ def rank_grasps(grasps: Sequence[Grasp]) -> list[Grasp]:
     return ranked
 
 
+@dataclass(frozen=True, eq=False)
+class _Batch:
+    """One optimiser batch's outcome: the optimiser, its result and its evaluation."""
+
+    hand: ShadowHand
+    opt: GraspOptimizer
+    res: Any  # OptimResult
+    ev: Any  # Evaluation
+
+
 def _optimise(group: list[PreparedRequest]) -> list[list[Grasp]]:
     """One optimiser batch of ``B = sum K`` rows for requests sharing a hand and a config."""
     t2 = time.perf_counter()
@@ -415,7 +469,7 @@ def _optimise(group: list[PreparedRequest]) -> list[list[Grasp]]:
         q_start = torch.cat([p.q_pre[None].expand(n, -1) for p, n in zip(group, sizes, strict=True)])
     cands = [c for p in group for c in p.candidates]
     jitter = torch.cat([p.jitter for p in group])
-    res = opt.run(q_start, cands, seed=[p.request.seed for p in group], jitter=jitter, obj=obj,
+    res = opt.run(q_start, cands, seed=[p.options.seed for p in group], jitter=jitter, obj=obj,
                   across=_across_rows(group))
     t3 = time.perf_counter()
     ev = opt.evaluate(res.q, res.rotation, res.translation, obj)
@@ -424,12 +478,11 @@ def _optimise(group: list[PreparedRequest]) -> list[list[Grasp]]:
     shared = {"stage1": res.timings["stage1"], "stage2": res.timings["stage2"], "evaluate": t4 - t3}
     if len(group) > 1:
         shared["batch_requests"] = float(len(group))
+    batch = _Batch(hand, opt, res, ev)
     results = []
     row = 0
     for p, n in zip(group, sizes, strict=True):
-        r = p.request
-        grasps = [_grasp(hand, p.model, opt, res, ev, b, str(r.grasp_type), r.seed, p.score, p.source, judged[b])
-                  for b in range(row, row + n)]
+        grasps = [_grasp(p, batch, b, judged[b]) for b in range(row, row + n)]
         row += n
         ranked = rank_grasps(grasps)
         total = p.timings["object"] + p.timings["rank"] + time.perf_counter() - t2
@@ -441,17 +494,11 @@ def _optimise(group: list[PreparedRequest]) -> list[list[Grasp]]:
 
 def _across_rows(group: list[PreparedRequest]) -> torch.Tensor | None:
     """``[B, 3]`` the handle axis of each row of a ``success="holding"`` wrap-type request (zero
-    elsewhere), or ``None`` when no row has one."""
-    from ccfg.synthesis.grasp_types import grip_axis
-
-    rows, any_axis = [], False
-    for p in group:
-        axis = None
-        if p.request.success == "holding":
-            axis = grip_axis(str(p.request.grasp_type), p.model.points.numpy().astype(np.float64), p.model.bits.numpy())
-        any_axis |= axis is not None
-        rows += [np.zeros(3) if axis is None else axis] * len(p.candidates)
-    return torch.tensor(np.stack(rows), dtype=torch.float32) if any_axis else None
+    elsewhere), or ``None`` when no row has one (the axis :func:`prepare` kept)."""
+    rows = [np.zeros(3) if p.grip_axis is None else p.grip_axis for p in group for _ in p.candidates]
+    if all(p.grip_axis is None for p in group):
+        return None
+    return torch.tensor(np.stack(rows), dtype=torch.float32)
 
 
 def _assess(group: list[PreparedRequest], hand: ShadowHand, res, ev) -> list:
@@ -460,7 +507,7 @@ def _assess(group: list[PreparedRequest], hand: ShadowHand, res, ev) -> list:
     from ccfg.synthesis.grasp_types import assess
 
     rows = [(b, p) for b, p in enumerate(p for p in group for _ in p.candidates)]
-    todo = [(b, p) for b, p in rows if p.request.success == "holding" and bool(ev.success[b])]
+    todo = [(b, p) for b, p in rows if p.options.success == "holding" and bool(ev.success[b])]
     out: list = [None] * len(rows)
     if not todo:
         return out
@@ -469,12 +516,12 @@ def _assess(group: list[PreparedRequest], hand: ShadowHand, res, ev) -> list:
         pts_t, nrm_t = hand.surface_points(res.q[idx], res.translation[idx], res.rotation[idx], with_normals=True)
     pts, nrm = pts_t.double().numpy(), nrm_t.double().numpy()
     for i, (b, p) in enumerate(todo):
-        out[b] = assess(pts[i], nrm[i], res.rotation[b].double().numpy(), p.model, str(p.request.grasp_type),
+        out[b] = assess(pts[i], nrm[i], res.rotation[b].double().numpy(), p.model, p.grasp_type,
                         p.mass_kg)
     return out
 
 
-def synthesize_many(requests: Sequence[GraspRequest]) -> list[list[Grasp]]:
+def synthesize_many(requests: Sequence[SynthesisRequest]) -> list[list[Grasp]]:
     """Synthesise the grasps of several requests (different objects, grasp types, ``k``, seeds,
     frames, planes) in one optimiser batch; returns each request's grasps as :func:`synthesize`
     would (the same grasps up to float round-off: each request keeps its own random generator).
@@ -495,72 +542,29 @@ def synthesize_many(requests: Sequence[GraspRequest]) -> list[list[Grasp]]:
     return synthesize_prepared([prepare(r) for r in requests])
 
 
-#: Within :func:`deferred_synthesis`: where :func:`synthesize` hands its prepared request.
-_DEFERRED: ContextVar[Callable[[PreparedRequest], list[Grasp]] | None] = ContextVar("ccfg_deferred_synthesis",
-                                                                                     default=None)
-
-
-@contextmanager
-def deferred_synthesis(run: Callable[[PreparedRequest], list[Grasp]]) -> Iterator[None]:
-    """Within this context (this thread's), :func:`synthesize` prepares its request as always (input
-    errors raise in the caller) but returns ``run(prepared)`` instead of optimising it alone.
-
-    For a caller that runs several tasks, each in a thread of its own, and wants their syntheses
-    in one batch: ``run`` collects the prepared requests, runs them with :func:`synthesize_prepared`
-    and hands each its grasps (the service's in-process worker, :mod:`ccfg.service.workers.backends`).
-    """
-    token = _DEFERRED.set(run)
-    try:
-        yield
-    finally:
-        _DEFERRED.reset(token)
-
-
-def synthesize(obj: ObjectInput, touch_codes: PartCodes | None = None, grasp_type: str | None = None,
-               k: int = 8, seed: int = 0, *, frame: FrameChoice = "pca", units: str = "m",
-               rotation_prior: RotationPriorChoice = "none", support_plane_z: float | None = None,
-               steps: int | tuple[int, int] | None = None, hand: ShadowHand | None = None,
-               pregrasp: torch.Tensor | None = None, config: OptimizerConfig | None = None,
-               candidates: list[int] | None = None, success: SuccessChoice = "holding",
-               mass_kg: float | None = None) -> list[Grasp]:
-    """Synthesise ``k`` functional grasps, best first (:func:`rank_grasps`: successes first, then by final energy).
-
-    The one-request case of :func:`synthesize_many`.
+def synthesize(target: GraspTarget, options: GraspOptions | None = None, tuning: Tuning | None = None
+               ) -> list[Grasp]:
+    """Synthesise ``options.k`` functional grasps of ``target``, best first (:func:`rank_grasps`:
+    successes first, then by final energy): the one-request case of :func:`synthesize_many`.
 
     Args:
-        obj: a LabelledMesh, an ObjectModel or a PointSet (see the module docstring).
-        touch_codes: for a LabelledMesh, one code per part (list in part order, or ``{part: code}``).
-        grasp_type: one of the nine grasp types (selects the pre-grasp).
-        k: candidates optimised together (the top ``k`` rotations; beyond 24 they repeat, jittered).
-        seed: seeds jitter and sampling (same inputs and seed, same grasps).
-        frame: ``"pca"``, ``"canonical"``, or an ObjectFrame (caller -> normalised).
-        units: ``"m"`` or ``"mm"``, the caller's length unit.
-        rotation_prior: ``"none"`` (geometric heuristic), ``"default"``, a checkpoint Path or a RotationPrior.
-        support_plane_z: the object rests on the plane ``z = support_plane_z`` of the caller's frame
-            (caller units); no hand point goes below it.
-        steps: ``(stage1, stage2)`` steps, or a total split 1:2; default the config's.
-        hand: the hand model (default: a shared float32 one).
-        pregrasp: ``[22]`` pre-grasp joints overriding the grasp type's.
-        config: optimiser settings.
-        candidates: explicit rotation candidates (0..23) instead of the ranked top ``k``.
-        success: what ``success`` means (:data:`SuccessChoice`): ``"holding"`` or ``"contact"`` (as before).
-        mass_kg: the object's mass for the holding measure (default: the grasp type's typical mass).
+        target: what to grasp (:class:`GraspTarget`).
+        options: how (:class:`~ccfg.synthesis.options.GraspOptions`; default ``GraspOptions()``).
+        tuning: research overrides (:class:`Tuning`).
 
     Returns:
-        ``k`` (or ``len(candidates)``) :class:`Grasp` objects; ``success`` is false, with a
+        ``k`` (or ``len(options.candidates)``) :class:`Grasp` objects; ``success`` is false, with a
         ``reason``, for those missing the contact, penetration, grasp-type or holding test (the best
         attempt still comes back).
     """
-    prepared = prepare(GraspRequest(obj, touch_codes, grasp_type, k, seed, frame, units, rotation_prior,
-                                    support_plane_z, steps, hand, pregrasp, config, candidates, success, mass_kg))
-    deferred = _DEFERRED.get()
-    if deferred is not None:
-        return deferred(prepared)
-    return synthesize_prepared([prepared])[0]
+    request = SynthesisRequest(target, options or GraspOptions(), tuning or Tuning())
+    return synthesize_prepared([prepare(request)])[0]
 
 
-def _grasp(hand, obj: ObjectModel, opt: GraspOptimizer, res, ev, b: int, grasp_type: str, seed: int,
-           score: np.ndarray, source: str, judged=None) -> Grasp:
+def _grasp(p: PreparedRequest, batch: _Batch, b: int, judged: Any = None) -> Grasp:
+    """Row ``b`` of ``batch`` as request ``p``'s :class:`Grasp` (``judged``: its grasp-type assessment)."""
+    hand, opt, res, ev, obj = batch.hand, batch.opt, batch.res, batch.ev, p.model
+    grasp_type, seed, score, source = p.grasp_type, p.options.seed, p.score, p.source
     q = res.q[b : b + 1]
     fr = obj.frame
     pose_n = np.eye(4)

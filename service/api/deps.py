@@ -4,7 +4,7 @@ the worker backend and the admin key check."""
 from __future__ import annotations
 
 from collections.abc import Iterator
-from typing import Annotated, Any
+from typing import Annotated
 
 from fastapi import Depends, Header, Request
 from sqlalchemy.engine import Engine
@@ -12,17 +12,24 @@ from sqlalchemy.exc import SQLAlchemyError
 from sqlalchemy.orm import Session
 
 from ccfg.kg.ontology import Ontology
+from ccfg.kg.ontology.stored import OntologyCache
 from ccfg.kg.settings import Settings
 from ccfg.kg.store.db import session_factory
 from ccfg.service.problems import Problem
+from ccfg.service.workers.backends import Backend
 
 
 def get_settings_dep(request: Request) -> Settings:
+    """The app's settings (:func:`ccfg.service.api.app.create_app`)."""
     return request.app.state.settings
 
 
 def get_engine(request: Request) -> Engine:
+    """The app's store engine."""
     return request.app.state.engine
+
+
+EngineDep = Annotated[Engine, Depends(get_engine)]
 
 
 def get_session(engine: Annotated[Engine, Depends(get_engine)]) -> Iterator[Session]:
@@ -49,18 +56,26 @@ SettingsDep = Annotated[Settings, Depends(get_settings_dep)]
 SessionDep = Annotated[Session, Depends(get_session)]
 
 
-def get_ontology(request: Request, session: SessionDep) -> Ontology:
+def get_ontology_cache(request: Request) -> OntologyCache:
+    """The app's cache of the stored ontology (for routes that read it in a session of their own)."""
+    return request.app.state.ontology
+
+
+OntologyCacheDep = Annotated[OntologyCache, Depends(get_ontology_cache)]
+
+
+def get_ontology(ontologies: OntologyCacheDep, session: SessionDep) -> Ontology:
     """The ontology as stored (the packaged file's categories and those made through the API)."""
-    return request.app.state.ontology.get(session)
+    return ontologies.get(session)
 
 
-def get_worker(request: Request) -> Any:
+def get_worker(request: Request) -> Backend:
     """The worker backend (:mod:`ccfg.service.workers.backends`)."""
     return request.app.state.worker
 
 
 OntologyDep = Annotated[Ontology, Depends(get_ontology)]
-WorkerDep = Annotated[Any, Depends(get_worker)]
+WorkerDep = Annotated[Backend, Depends(get_worker)]
 
 
 def require_admin(

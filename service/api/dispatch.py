@@ -3,15 +3,21 @@
 from __future__ import annotations
 
 import json
-from typing import Any
+from typing import Any, TypeVar, cast
 
 from fastapi import Request
+from pydantic import BaseModel
 from starlette.datastructures import FormData, UploadFile
 
+from ccfg.kg.settings import Settings
+from ccfg.service.api.schemas import parse
 from ccfg.service.problems import STORE_ERRORS, Problem, clip, quoted, store_unavailable
-from ccfg.service.workers.backends import QueueFull, Unavailable
-from ccfg.service.workers.tasks import TaskError
+from ccfg.service.workers.backends import Backend, QueueFull, Unavailable
+from ccfg.service.workers.errors import TaskError
 
+M = TypeVar("M", bound=BaseModel)
+#: Form fields a route reads itself, beside its options model's (:func:`form_model`).
+FORM_EXTRA = frozenset({"category", "labels", "units", "format", "kind", "objects"})
 JSON_TYPES = ("application/json",)
 FORM_TYPES = ("multipart/form-data",)
 
@@ -59,30 +65,32 @@ def form_text(data: FormData, name: str, default: str | None = None) -> str | No
     return value
 
 
-def form_int(data: FormData, name: str, default: int) -> int:
-    text = form_text(data, name)
-    try:
-        return default if text in (None, "") else int(text)
-    except ValueError:
-        raise Problem(422, f"form field {name!r} must be an integer, got {quoted(text)}", "/problems/validation") \
-            from None
-
-
-def form_float(data: FormData, name: str) -> float | None:
-    """A finite number from a form field (``None`` when absent or empty; 422 otherwise)."""
-    import math
-
-    text = form_text(data, name)
-    if text in (None, ""):
-        return None
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not math.isfinite(value):
-        raise Problem(422, f"form field {name!r} must be a finite number, got {quoted(text)}",
+def form_model(data: FormData, model: type[M]) -> M:
+    """``model`` validated from the form's text fields (a 422 like a JSON body's: unknown fields included)."""
+    files = {"mesh", "meshes"}
+    known = set(model.model_fields) | FORM_EXTRA
+    unknown = sorted(k for k in data.keys() if k not in known and k not in files)
+    values = {name: form_text(data, name) for name in model.model_fields}
+    values = {k: v for k, v in values.items() if v not in (None, "")}
+    if unknown:
+        raise Problem(422, f"unknown form field(s): {', '.join(quoted(k) for k in unknown[:10])}",
                       "/problems/validation")
-    return value
+    return cast(M, parse(model, values))
+
+
+def form_schema(model: type[BaseModel]) -> dict[str, Any]:
+    """The JSON schema of ``model``'s fields as multipart text fields (for ``openapi_extra``)."""
+    props = model.model_json_schema()["properties"]
+    out: dict[str, Any] = {}
+    for name, prop in props.items():
+        prop = dict(prop)
+        if "anyOf" in prop:  # "X or null": a form field that is left out
+            kinds = [p for p in prop.pop("anyOf") if p.get("type") != "null"]
+            prop |= kinds[0] if len(kinds) == 1 else {"anyOf": kinds}
+            prop.pop("default", None)
+        prop.pop("title", None)
+        out[name] = prop
+    return out
 
 
 def form_files(data: FormData, name: str) -> list[UploadFile]:
@@ -102,11 +110,10 @@ def form_json(data: FormData, name: str) -> Any:
             from None
 
 
-async def call_worker(request: Request, task: str, payload: dict[str, Any]) -> dict[str, Any]:
+async def call_worker(worker: Backend, settings: Settings, task: str, payload: dict[str, Any]) -> dict[str, Any]:
     """Run ``task`` on the worker backend: its answer, or the problem it (or the queue, or the clock) gives."""
-    settings = request.app.state.settings
     try:
-        return await request.app.state.worker.call(task, payload, settings.request_timeout_s)
+        return await worker.call(task, payload, settings.request_timeout_s)
     except QueueFull as exc:
         raise Problem(503, str(exc), "/problems/queue-full", headers={"Retry-After": str(exc.retry_after)},
                       retry_after_s=exc.retry_after) from None

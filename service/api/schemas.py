@@ -8,6 +8,7 @@ without torch).
 
 from __future__ import annotations
 
+import dataclasses
 from datetime import datetime
 from typing import Annotated, Any, Literal
 
@@ -15,6 +16,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from ccfg.service.api.openapi import ProblemDetail
 from ccfg.service.problems import Problem, validation_errors
+from ccfg.synthesis.options import MAX_K, MAX_MASS_KG, MAX_SEED, GraspOptions
 
 Units = Literal["m", "mm", "auto"]
 Kind = Literal["shape", "layout", "grasp_type"]
@@ -24,8 +26,6 @@ Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 Code = Annotated[int, Field(ge=0, le=0xFFFF)]
 #: Names a client gives (object keys, category, group and grasp-type names): short text.
 Name = Annotated[str, Field(min_length=1, max_length=200)]
-#: Largest seed (numpy and torch take 32-bit seeds).
-MAX_SEED = 2**32 - 1
 
 
 class _In(BaseModel):
@@ -69,23 +69,43 @@ class TouchCodesGiven(_In):
         return self
 
 
-class GraspOptions(_In):
-    """How many candidates and how they are made."""
+#: The library's defaults (:class:`ccfg.synthesis.options.GraspOptions`): the API's are the same, by construction.
+_DEFAULT: dict[str, Any] = {f.name: f.default for f in dataclasses.fields(GraspOptions)}
+#: Options a client does not set: the server's ``CCFG_SYNTHESIS_STEPS``, the library's ``success`` and
+#: ``candidates`` (evaluations and research); a test fails when a new option is in neither list.
+SERVER_OPTIONS = ("steps", "success", "candidates")
 
-    k: int = Field(1, ge=1, description="candidates, best first (at most the server's max_candidates)")
-    seed: int = Field(0, ge=0, le=MAX_SEED)
-    support_plane_z: float | None = Field(None, description="the object rests on z = this (caller's frame, m)")
-    rotation_prior: Literal["default", "none"] = "default"
+
+class GraspOptionsIn(_In):
+    """How many candidates and how they are made: the client's side of
+    :class:`ccfg.synthesis.options.GraspOptions` (same names, defaults and limits)."""
+
+    k: int = Field(_DEFAULT["k"], ge=1, le=MAX_K,
+                   description="candidates, best first (at most the server's max_candidates)")
+    seed: int = Field(_DEFAULT["seed"], ge=0, le=MAX_SEED)
+    support_plane_z: float | None = Field(_DEFAULT["support_plane_z"],
+                                          description="the object rests on z = this (caller's frame, m)")
+    rotation_prior: Literal["default", "prior", "none"] = Field(
+        _DEFAULT["rotation_prior"], description="which prior ranks the 24 palm rotations: 'default' (the committed "
+                                                "prior for k = 1, the heuristic for k > 1), 'prior' (the committed "
+                                                "prior at any k), 'none' (the heuristic); recorded in each grasp's "
+                                                "rotation_candidate.source")
     penetration: Literal["estimate", "mesh"] = Field(
-        "estimate", description="judge each candidate's success flag by the optimiser's penetration estimate, or by "
-                                "the mesh measure as well (a mesh is needed; 0.06-0.65 s per candidate checked)")
+        _DEFAULT["penetration"], description="judge each candidate's success flag by the optimiser's penetration "
+                                             "estimate, or by the mesh measure as well (a mesh is needed; 0.06-0.65 s "
+                                             "per candidate checked)")
     mass_kg: float | None = Field(
-        None, gt=0, le=50, description="the object's mass (kg) the holding measure of the success flag uses; default: "
-                                       "a stored object's category mass by its size (the ontology's masses), else "
-                                       "the grasp type's typical mass")
+        _DEFAULT["mass_kg"], gt=0, le=MAX_MASS_KG,
+        description="the object's mass (kg) the holding measure of the success flag uses; default: a stored or "
+                    "labelled object's category mass by its size (the ontology's masses), else the grasp type's "
+                    "typical mass")
+
+    def grasp_options(self, steps: tuple[int, int] | None = None) -> GraspOptions:
+        """The library's options: these, with the server's optimiser ``steps``."""
+        return GraspOptions(**self.model_dump(include=set(GraspOptionsIn.model_fields)), steps=steps)
 
 
-class GraspRequest(GraspOptions):
+class GraspRequest(GraspOptionsIn):
     """A JSON grasp request: exactly one of a stored object, a touch-code answer, or an unlabelled point cloud."""
 
     object: Name | None = Field(None, description="a stored object key, e.g. drill/0000")
@@ -113,7 +133,7 @@ class JobItem(_In):
         return self
 
 
-class JobRequest(GraspOptions):
+class JobRequest(GraspOptionsIn):
     """A JSON job: several objects for grasps (``k`` candidates each) or touch codes."""
 
     kind: Literal["grasps", "touch_codes"] = "grasps"

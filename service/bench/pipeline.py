@@ -134,12 +134,14 @@ class PipelineRunner:
         return p.predict(points, normals, units="m", ordered=True, seed=self.seed)
 
     def grasp(self, result: Any, k: int, paper: bool = False) -> list[Any]:
-        from ccfg.synthesis.synthesize import PointSet, parse_rotation_prior, synthesize
+        from ccfg.synthesis.options import GraspOptions
+        from ccfg.synthesis.synthesize import GraspTarget, PointSet, synthesize
 
         pts, nrm, codes, frame = result.synthesis_inputs()
-        return synthesize(PointSet(pts, nrm, codes, np.asarray(result.part_ids, dtype=np.int64)), None,
-                          str(result.grasp_type), k, self.seed, frame=frame, units="m",
-                          rotation_prior=parse_rotation_prior("default"), steps=PAPER_STEPS if paper else None)
+        target = GraspTarget(obj=PointSet(pts, nrm, codes, np.asarray(result.part_ids, dtype=np.int64)),
+                             grasp_type=str(result.grasp_type), frame=frame, units="m")
+        return synthesize(target, GraspOptions(k=k, seed=self.seed, rotation_prior="default",
+                                               steps=PAPER_STEPS if paper else None))
 
     def run(self, obj: BenchObject, k_beside: int) -> dict[str, float | None]:
         """One pass of every in-process stage and variant on ``obj`` (seconds; a grasp stage is ``None``

@@ -38,7 +38,9 @@ def new_app(help: str, no_args_is_help: bool = True) -> typer.Typer:
 
 #: ``--rotation-prior``: which prior ranks the 24 candidate palm rotations.
 RotationPriorOpt = Annotated[
-    str, typer.Option("--rotation-prior", help="'default' (committed checkpoint), 'none' (heuristic) or a path")
+    str, typer.Option("--rotation-prior", help="'default' (the committed prior for one candidate, the heuristic for "
+                                              "more), 'prior' (the committed prior at any count), 'none' (the "
+                                              "heuristic) or a checkpoint path")
 ]
 #: ``--json``: print JSON instead of a summary line.
 JsonOpt = Annotated[bool, typer.Option("--json", help="print JSON")]

@@ -53,7 +53,8 @@ def grasp(
     category: Annotated[str | None, typer.Option(help="category of a labelled MESH (its parts name the labels)")] \
         = None,
     units: Annotated[str, typer.Option(help="length unit of MESH: m or mm")] = "m",
-    candidates: Annotated[int, typer.Option(min=1, max=64, help="candidates optimised in one batch")] = 8,
+    candidates: Annotated[int, typer.Option(
+        min=1, max=64, help="candidates optimised in one batch (8 here; the library and the API default to 1)")] = 8,
     seed: Annotated[int, typer.Option(help="random seed")] = 0,
     support_plane: Annotated[str | None, typer.Option(help="object rests on a table: z=VALUE (caller units)")] = None,
     rotation_prior: RotationPriorOpt = "default",
@@ -72,15 +73,17 @@ def grasp(
 
     from ccfg.kg.mesh.labelled import UNIT_SCALE
     from ccfg.synthesis.inputs import GraspInputError, from_mesh_file, from_store, from_unlabelled_mesh
+    from ccfg.synthesis.options import GraspOptions, parse_rotation_prior
     from ccfg.synthesis.scene import write_grasp_outputs
-    from ccfg.synthesis.synthesize import parse_rotation_prior
+    from ccfg.synthesis.synthesize import synthesize
 
     if (mesh is None) == (object_key is None):
         raise GraspInputError("give either a MESH file or --object KEY")
     if units not in UNIT_SCALE:
         raise GraspInputError(f"--units must be m or mm, got {units!r}")
-    if penetration not in ("estimate", "mesh"):
-        raise GraspInputError(f"--penetration must be estimate or mesh, got {penetration[:40]!r}")
+    options = GraspOptions(k=candidates, seed=seed, rotation_prior=parse_rotation_prior(rotation_prior),
+                           support_plane_z=parse_support_plane(support_plane), mass_kg=mass_kg,
+                           penetration=penetration)  # type: ignore[arg-type]  # checked by GraspOptions
     prediction = None
     if object_key:
         gi = from_store(object_key)
@@ -89,18 +92,9 @@ def grasp(
         prediction = result.to_dict()
     else:
         gi = from_mesh_file(mesh, category, units)  # type: ignore[arg-type]
-    prior = parse_rotation_prior(rotation_prior)
-    if prior == "default" and object_key:
+    if options.rotation_prior in ("default", "prior") and object_key:
         warn_stale_checkpoints()
-    from ccfg.synthesis.physics.mass import category_mass
-
-    mass = mass_kg or category_mass(gi.mesh_in_metres().mesh, gi.category)
-    grasps = gi.synthesize(k=candidates, seed=seed, rotation_prior=prior,
-                           support_plane_z=parse_support_plane(support_plane), mass_kg=mass)
-    if penetration == "mesh":
-        from ccfg.synthesis.physics.penetration import judge_by_mesh
-
-        grasps = judge_by_mesh(grasps, gi.mesh_in_metres())
+    grasps = synthesize(gi.target(), options)
     best = grasps[0]
     if render or scene:
         write_grasp_outputs(gi, best, render, scene)

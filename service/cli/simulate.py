@@ -120,9 +120,11 @@ def simulate_cmd(
         if grasp_file is not None or mesh is not None:
             raise _error("give either GRASP.json MESH or --object KEY, not both")
         from ccfg.synthesis.inputs import from_store
+        from ccfg.synthesis.options import GraspOptions
+        from ccfg.synthesis.synthesize import synthesize
 
         gi = from_store(object_key)
-        grasps = gi.synthesize(k=max(8, rank + 1), seed=seed, rotation_prior="default")
+        grasps = synthesize(gi.target(), GraspOptions(k=max(8, rank + 1), seed=seed, rotation_prior="default"))
         grasp, obj, name = grasps[rank], gi.mesh_in_metres(), object_key
         default_axes = DOWN if gi.frame == "canonical" else SIX_AXES
     else:

@@ -8,11 +8,13 @@ same tasks on the same :class:`~ccfg.service.workers.tasks.WorkerContext`.
   (``queue_size``; a full queue answers 503 with Retry-After), and micro-batching: with ``batching`` on,
   the worker takes up to ``batch_max`` grasp requests that are waiting (or arrive within
   ``batch_wait_ms``) in one pass, and their syntheses, of different objects or the same, run as one
-  optimiser batch (one :func:`~ccfg.synthesis.synthesize.synthesize_prepared` call: both stages and the
-  evaluation for all their candidates; each request gets the grasps it would get alone). Each request's
-  task still does its own work around the synthesis (its subject, its input errors, its stored answer;
-  :meth:`InProcessWorker._grasps_together`). With ``batching`` off every request runs alone, one after
-  another. Jobs run when no request waits, oldest first, claimed from the store, so jobs left queued
+  optimiser batch: each request's first half (:func:`~ccfg.service.workers.tasks.begin_grasps`: its
+  subject, its input errors, its prepared synthesis request), then one
+  :func:`~ccfg.synthesis.synthesize.synthesize_prepared` call for all of them (both stages and the
+  evaluation for all their candidates; each request gets the grasps it would get alone), then each
+  request's second half (:func:`~ccfg.service.workers.tasks.finish_grasps`: its stored answer), all on
+  the worker thread (:meth:`InProcessWorker._grasps_together`). With ``batching`` off every request runs
+  alone, one after another. Jobs run when no request waits, oldest first, claimed from the store, so jobs left queued
   or running by a stopped process are picked up by the next one.
 * :class:`CeleryWorker` (``CCFG_WORKER=celery``): tasks go through Redis to ``ccfg worker`` processes
   (:mod:`ccfg.service.workers.celery_app`: solo pool, late acks, prefetch 1, a visibility timeout of
@@ -31,11 +33,14 @@ import threading
 import time
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Any, Protocol, cast
+from typing import TYPE_CHECKING, Any, Protocol, cast
 
 from ccfg.kg.settings import Settings
 from ccfg.service.problems import STORE_ERRORS
-from ccfg.service.workers.tasks import TaskError
+from ccfg.service.workers.errors import TaskError
+
+if TYPE_CHECKING:
+    from ccfg.service.workers.tasks import WorkerContext
 
 log = logging.getLogger(__name__)
 
@@ -93,18 +98,6 @@ class _Item:
     cancelled: bool = False
 
 
-@dataclass
-class _Turn:
-    """One grasp task of a joint batch pass (:meth:`InProcessWorker._grasps_together`)."""
-
-    item: _Item
-    prepared: Any = None  # the request its synthesize() handed over
-    answer: Any = None  # its grasps from the joint run, or the exception to raise in its task
-    out: dict[str, Any] | None = None  # execute()'s result, once the task ended
-    paused: threading.Event = field(default_factory=threading.Event)  # handed over, or ended
-    resume: threading.Event = field(default_factory=threading.Event)
-
-
 class InProcessWorker:
     """One worker thread with a bounded queue and micro-batching (see the module docstring)."""
 
@@ -117,7 +110,7 @@ class InProcessWorker:
         self._stop = threading.Event()
         self._jobs = threading.Event()
         self._thread: threading.Thread | None = None
-        self.ctx: Any = None
+        self.ctx: WorkerContext | None = None
         self.ready = threading.Event()
         self.stats = {"tasks": 0, "batches": 0, "batched_requests": 0, "largest_batch": 0, "jobs": 0,
                       "store_errors": 0}
@@ -196,7 +189,7 @@ class InProcessWorker:
         return batch
 
     def _run(self) -> None:
-        from ccfg.service.workers.tasks import WorkerContext, claim_job, execute, run_job
+        from ccfg.service.workers.tasks import WorkerContext
 
         self.ctx = WorkerContext(self.settings)
         try:
@@ -210,7 +203,7 @@ class InProcessWorker:
         self._jobs.set()
         while not self._stop.is_set():
             try:
-                self._step(claim_job, execute, run_job)
+                self._step()
             except STORE_ERRORS as exc:  # the store went away: wait, then requeue what it interrupted
                 self.stats["store_errors"] += 1
                 log.warning("worker: the store is not reachable (%s); retrying", type(exc).__name__)
@@ -220,8 +213,14 @@ class InProcessWorker:
                 log.exception("worker step failed")
                 self._stop.wait(0.2)
 
-    def _step(self, claim_job: Any, execute: Any, run_job: Any) -> None:
+    def _context(self) -> WorkerContext:
+        assert self.ctx is not None, "the worker thread has not started"
+        return self.ctx
+
+    def _step(self) -> None:
         """One turn of the worker thread: a batch of waiting requests, else the oldest queued job."""
+        from ccfg.service.workers.tasks import claim_job, run_job
+
         if self._store_lost:  # jobs a store outage interrupted go back to queued once it answers
             self._recover_jobs()
             self._store_lost = False
@@ -229,30 +228,32 @@ class InProcessWorker:
         first = self._next(0.2)
         if first is None:
             if self._jobs.is_set():
-                job_id = claim_job(self.ctx)
+                job_id = claim_job(self._context())
                 if job_id is None:
                     self._jobs.clear()
                 else:
                     self.stats["jobs"] += 1
-                    run_job(self.ctx, job_id)
+                    run_job(self._context(), job_id)
             return
         batch = [i for i in self._collect(first) if not (i.cancelled or i.future.cancelled())]
         if len(batch) > 1:
             self.stats["batches"] += 1
             self.stats["batched_requests"] += len(batch)
         self.stats["largest_batch"] = max(self.stats["largest_batch"], len(batch))
-        self._run_batch(batch, execute)
+        self._run_batch(batch)
 
-    def _run_batch(self, batch: list[_Item], execute: Any) -> None:
+    def _run_batch(self, batch: list[_Item]) -> None:
         """The batch path: several grasp requests (batching on) together, see :meth:`_grasps_together`;
         a single request as it is."""
+        from ccfg.service.workers.tasks import execute
+
         if len(batch) > 1 and self.settings.batching and batch[0].task == "grasps":
             items = [i for i in batch if i.future.set_running_or_notify_cancel()]  # others timed out (504)
             t0 = time.perf_counter()
             for item in items:
-                item.payload["_queued_s"] = t0 - item.queued_at
-            outs = self._grasps_together(items, execute) if len(items) > 1 else [
-                execute(self.ctx, i.task, i.payload) for i in items]
+                item.payload["queued_s"] = t0 - item.queued_at
+            outs = self._grasps_together(items) if len(items) > 1 else [
+                execute(self._context(), i.task, i.payload) for i in items]
             share = (time.perf_counter() - t0) / max(1, len(items))
             for item, out in zip(items, outs, strict=True):
                 self._durations.append(share)
@@ -263,70 +264,56 @@ class InProcessWorker:
             if not item.future.set_running_or_notify_cancel():  # its request timed out before it ran
                 continue
             t0 = time.perf_counter()
-            item.payload["_queued_s"] = t0 - item.queued_at
-            out = execute(self.ctx, item.task, item.payload)
+            if item.task in ("grasps", "touch_codes"):
+                item.payload["queued_s"] = t0 - item.queued_at
+            out = execute(self._context(), item.task, item.payload)
             self._durations.append(time.perf_counter() - t0)
             item.future.set_result(out)
             self.stats["tasks"] += 1
 
-    def _grasps_together(self, items: list[_Item], execute: Any) -> list[dict[str, Any]]:
+    def _grasps_together(self, items: list[_Item]) -> list[dict[str, Any]]:
         """Run grasp tasks so that their syntheses are one optimiser batch; ``execute``'s result per item.
 
-        Each task runs in a short-lived thread of its own, one at a time: until its ``synthesize()``
-        hands over its prepared request (:func:`~ccfg.synthesis.synthesize.deferred_synthesis`; its
-        object model is built and its candidates ranked by then), or until it ends without one (a 4xx,
-        say). This thread then runs every handed-over request in one
-        :func:`~ccfg.synthesis.synthesize.synthesize_prepared` call and lets the tasks finish, again one
-        at a time (each stores its own answer). Only one thread runs task code at any moment, so the
-        tasks meet the worker context as they would back to back. Should the joint run fail, each
-        request is run alone, so that only one that fails alone gets the error.
+        Each task's first half (:func:`~ccfg.service.workers.tasks.begin_grasps`) runs in turn: a request
+        whose input cannot be used gets its problem here, the others their prepared synthesis requests.
+        Those run in one :func:`~ccfg.synthesis.synthesize.synthesize_prepared` call, and each task's second
+        half stores its answer. Should the joint run fail, each request is run alone, so that only one that
+        fails alone gets the error.
         """
+        from ccfg.service.workers.tasks import GraspWork, begin_grasps, finish_grasps, guarded
         from ccfg.synthesis.synthesize import synthesize_prepared
 
-        turns = [_Turn(item) for item in items]
-        for turn in turns:
-            threading.Thread(target=self._grasp_turn, args=(turn, execute), name="ccfg-grasp-task",
-                             daemon=True).start()
-            turn.paused.wait()  # handed over its request, or ended
-        waiting = [t for t in turns if t.out is None]
+        ctx = self._context()
+        outs: list[dict[str, Any]] = []
+        works: list[tuple[int, GraspWork]] = []
+        for i, item in enumerate(items):
+            def begin(payload: dict[str, Any] = item.payload) -> GraspWork:
+                return begin_grasps(ctx, payload)
+
+            begun = guarded("grasps", begin)
+            outs.append(begun)
+            if "ok" in begun:
+                works.append((i, begun["ok"]))
         answers: list[Any]
         try:
-            answers = list(synthesize_prepared([t.prepared for t in waiting])) if waiting else []
+            answers = list(synthesize_prepared([w.prepared for _, w in works])) if works else []
         except Exception:  # noqa: BLE001 - each request alone: only the one it concerns fails
-            log.exception("joint synthesis of %d grasp requests failed; running them one by one", len(waiting))
+            log.exception("joint synthesis of %d grasp requests failed; running them one by one", len(works))
             answers = []
-            for t in waiting:
+            for _, w in works:
                 try:
-                    answers.append(synthesize_prepared([t.prepared])[0])
-                except Exception as exc:  # noqa: BLE001 - raised in its task, which answers a problem
+                    answers.append(synthesize_prepared([w.prepared])[0])
+                except Exception as exc:  # noqa: BLE001 - answered as that request's problem
                     answers.append(exc)
-        for turn, answer in zip(waiting, answers, strict=True):
-            turn.answer = answer
-            turn.paused.clear()
-            turn.resume.set()
-            turn.paused.wait()  # ended
-        return [t.out or {"problem": TaskError(500, "the grasp task ended without an answer",
-                                                "/problems/internal").problem()} for t in turns]
+        for (i, work), answer in zip(works, answers, strict=True):
+            def finish(work: GraspWork = work, answer: Any = answer) -> dict[str, Any]:
+                if isinstance(answer, BaseException):
+                    work.discard(ctx.home)
+                    raise answer
+                return finish_grasps(ctx, work, answer)
 
-    def _grasp_turn(self, turn: _Turn, execute: Any) -> None:
-        """A grasp task's thread in :meth:`_grasps_together`."""
-        from ccfg.synthesis.synthesize import deferred_synthesis, synthesize_prepared
-
-        def hand_over(prepared: Any) -> Any:
-            if turn.prepared is not None:  # a second synthesis in one task runs alone
-                return synthesize_prepared([prepared])[0]
-            turn.prepared = prepared
-            turn.paused.set()
-            turn.resume.wait()
-            if isinstance(turn.answer, BaseException):
-                raise turn.answer
-            return turn.answer
-
-        try:
-            with deferred_synthesis(hand_over):
-                turn.out = execute(self.ctx, turn.item.task, turn.item.payload)
-        finally:
-            turn.paused.set()
+            outs[i] = guarded("grasps", finish)
+        return outs
 
     def _recover_jobs(self) -> None:
         """Jobs a stopped process left running go back to queued (this backend owns every job it runs)."""
@@ -335,7 +322,7 @@ class InProcessWorker:
         from ccfg.kg import store
         from ccfg.kg.store.db import session_scope
 
-        with session_scope(self.ctx.engine) as s:
+        with session_scope(self._context().engine) as s:
             result = s.execute(sa.update(store.Job).where(store.Job.state == "running").values(state="queued"))
             n = cast(sa.CursorResult, result).rowcount
         if n:

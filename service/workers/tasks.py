@@ -2,18 +2,17 @@
 
 A worker (the in-process thread or a Celery process, :mod:`ccfg.service.workers.backends`) holds one
 :class:`WorkerContext`: the store, the stored ontology, the hand model and the touch-code model
-(:mod:`ccfg.service.workers.inference`). Before each task it compares the knowledge-graph version with the one
-it last saw and makes the touch-code model follow (objects, links and categories an admin added act at
-the next task, without a restart). Tasks take and give plain JSON data, so both backends run the same
-code; a task that cannot be done raises :class:`TaskError`, which both backends hand back as a problem
-document.
+(:mod:`ccfg.service.workers.inference`). Before each task it compares the knowledge-graph version with the
+one it last saw and makes the touch-code model follow (objects, links and categories an admin added act at
+the next task, without a restart). Tasks take and give JSON data (:mod:`ccfg.service.subjects` types
+inside), so both backends run the same code; a task that cannot be done raises
+:class:`~ccfg.service.workers.errors.TaskError`, which both backends hand back as a problem document.
 
-Tasks: ``touch_codes``, ``grasps`` (stores a :class:`~ccfg.kg.store.GraspAnswer`), ``encode_object``,
-``render`` (a grasp answer's GLB scene or PNG, an object's PLY/GLB, a grasp type's pre-grasp picture;
-written once under ``$CCFG_HOME/cache``), ``job`` (:func:`run_job`).
-
-Over 500 lines because every task a worker runs (touch codes, grasps, jobs, admin writes, pictures) is
-here, one function each, so both worker backends run the same code.
+Tasks: ``touch_codes``, ``grasps`` (stores a :class:`~ccfg.kg.store.GraspAnswer`; in two halves,
+:func:`begin_grasps` and :func:`finish_grasps`, so that a backend can run the syntheses of several requests
+between them as one optimiser batch), ``encode_object``, ``render`` (a grasp answer's GLB scene or PNG, an
+object's GLB, a grasp type's pre-grasp picture; written once under ``$CCFG_HOME/cache``), ``job``
+(:func:`run_job`).
 """
 
 from __future__ import annotations
@@ -23,14 +22,14 @@ import threading
 import time
 import traceback
 import uuid
-from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal, cast
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 import sqlalchemy as sa
+from pydantic import ValidationError
 
 from ccfg.kg import store
 from ccfg.kg.ontology import Ontology
@@ -39,7 +38,17 @@ from ccfg.kg.settings import Settings
 from ccfg.kg.store.db import session_scope
 from ccfg.service.engine import service_engine
 from ccfg.service.problems import STORE_ERRORS, STORE_RETRY_AFTER_S, quoted
-from ccfg.service.workers.inference import ModelNotReady, PredictionError, TouchCodeModel
+from ccfg.service.subjects import CodeTask, GraspTask, JobSpec, MeshUpload, PointsUpload, SubjectRecord
+from ccfg.service.uploads import load_arrays
+from ccfg.service.workers.errors import TaskError, not_ready
+from ccfg.service.workers.inference import ModelNotReady, Prediction, PredictionError, TouchCodeModel
+from ccfg.service.workers.subjects import ObjectModels, resolve
+
+if TYPE_CHECKING:
+    from ccfg.synthesis.grasp import Grasp
+    from ccfg.synthesis.synthesize import PreparedRequest
+
+__all__ = ["TASKS", "GraspWork", "TaskError", "WorkerContext", "begin_grasps", "execute", "finish_grasps", "guarded"]
 
 #: A job whose worker was lost this many times (killed, out of memory) is marked failed instead of run again.
 MAX_JOB_ATTEMPTS = 3
@@ -47,30 +56,6 @@ MAX_JOB_ATTEMPTS = 3
 log = logging.getLogger(__name__)
 
 FRAME_TEXT = "the input's own frame; every length in metres, quaternions (w, x, y, z)"
-
-
-class TaskError(Exception):
-    """A task that cannot be done: an HTTP status and an RFC 9457 problem (type, detail, extensions)."""
-
-    def __init__(self, status: int, detail: str, type_: str = "about:blank", **extra: Any) -> None:
-        super().__init__(detail)
-        self.status, self.detail, self.type, self.extra = status, detail, type_, extra
-
-    def problem(self) -> dict[str, Any]:
-        from http import HTTPStatus
-
-        return {"type": self.type, "title": HTTPStatus(self.status).phrase, "status": self.status,
-                "detail": self.detail, **self.extra}
-
-    @classmethod
-    def from_problem(cls, doc: dict[str, Any]) -> TaskError:
-        extra = {k: v for k, v in doc.items() if k not in ("type", "title", "status", "detail", "instance")}
-        return cls(int(doc.get("status", 500)), str(doc.get("detail", "")), str(doc.get("type", "about:blank")),
-                   **extra)
-
-
-def not_ready(reason: str) -> TaskError:
-    return TaskError(503, f"model not ready: {reason}", "/problems/model-not-ready")
 
 
 class WorkerContext:
@@ -119,284 +104,140 @@ class WorkerContext:
     def onto(self, session: sa.orm.Session) -> Ontology:
         return self.ontology.get(session)
 
+    def predict(self, subject: MeshUpload | PointsUpload) -> Prediction:
+        """The touch-code model on an uploaded mesh or point cloud (503 not ready, 422 refused)."""
+        arrays = load_arrays(self.home, subject.arrays)
+        mesh = None
+        if "faces" in arrays:
+            import trimesh
+
+            mesh = trimesh.Trimesh(arrays["vertices"], arrays["faces"], process=False)
+            points, normals = np.asarray(arrays["vertices"]), None
+        else:
+            points, normals = arrays["points"], arrays.get("normals")
+        try:
+            return self.touch.predict(points, normals, subject.units, mesh=mesh)
+        except ModelNotReady as exc:
+            raise not_ready(str(exc)) from exc
+        except PredictionError as exc:
+            raise TaskError(422, f"{subject.name}: {exc}", "/problems/invalid-input") from exc
+
     def dispose(self) -> None:
         self.engine.dispose()
+
+
+def _task(model: Any, payload: dict[str, Any]) -> Any:
+    """A task's payload as its record (a 400 problem when it is not one: a job row from an older version)."""
+    try:
+        return model.model_validate(payload)
+    except ValidationError as exc:
+        raise TaskError(400, f"the task's request cannot be read: {exc.error_count()} error(s) in it",
+                        "/problems/bad-task") from None
 
 
 # ------------------------------------------------------------------------------- touch codes
 
 
-def _prediction(ctx: WorkerContext, subject: dict[str, Any]) -> Any:
-    """Run the touch-code model on an uploaded mesh or point cloud (``subject`` as the API made it)."""
-    from ccfg.service.uploads import load_arrays
-
-    arrays = load_arrays(ctx.home, subject["arrays"])
-    mesh = None
-    if "faces" in arrays:
-        import trimesh
-
-        mesh = trimesh.Trimesh(arrays["vertices"], arrays["faces"], process=False)
-        points, normals = np.asarray(arrays["vertices"]), None
-    else:
-        points, normals = arrays["points"], arrays.get("normals")
-    try:
-        return ctx.touch.predict(points, normals, subject["units"], mesh=mesh)
-    except ModelNotReady as exc:
-        raise not_ready(str(exc)) from exc
-    except PredictionError as exc:
-        raise TaskError(422, f"{subject.get('name')}: {exc}", "/problems/invalid-input") from exc
-
-
 def touch_codes(ctx: WorkerContext, payload: dict[str, Any]) -> dict[str, Any]:
     """``POST /v1/touch-codes``: the predictor's answer, with the graph version the worker used."""
+    task: CodeTask = _task(CodeTask, payload)
     t0 = time.perf_counter()
     with session_scope(ctx.engine) as s:
         version = ctx.sync(s)
     if not ctx.touch.ready and not ctx.touch.load():
         raise not_ready(ctx.touch.reason or "not loaded")
-    pred = _prediction(ctx, payload["subject"])
+    pred = ctx.predict(task.subject)
     answer = dict(pred.answer)
     answer["graph"] = dict(answer.get("graph") or {}) | {"worker_kg_version": version}
     timings = dict(answer.get("timings") or {})
     timings["worker_total"] = time.perf_counter() - t0
     answer["timings"] = timings
-    answer["input"] = {k: payload["subject"].get(k) for k in ("name", "units", "units_how", "format")}
+    sub = task.subject
+    answer["input"] = {"name": sub.name, "units": sub.units, "units_how": sub.units_how, "format": sub.format}
     return answer
 
 
 # ------------------------------------------------------------------------------------ grasps
 
 
-@dataclass(frozen=True)
-class StoredTarget:
-    """A stored object made ready to grasp: its object model (cached) and what its answer records."""
+@dataclass(eq=False)
+class GraspWork:
+    """A grasp task between :func:`begin_grasps` and :func:`finish_grasps`: the prepared synthesis request
+    and what the answer will record."""
 
-    model: Any  # ObjectModel
-    grasp_type: str
-    part_names: list[str]
-    touch_codes: list[int]
-    mass_kg: float | None = None  # the category's mass by the object's size (the ontology's masses)
+    answer_id: str
+    task: GraspTask
+    record: SubjectRecord
+    version: int
+    prepared: PreparedRequest
+    started: float
 
-
-class ObjectModels:
-    """The object models of stored objects a worker built, most recently used kept (``size`` of them).
-
-    A model is what :func:`~ccfg.synthesis.synthesize.synthesize` builds from the mesh before it optimises
-    (surface samples, normals, per-point codes, frame); it depends on the mesh, the codes, the frame and the
-    seed alone, so a request for the same object and seed reuses it instead of reading and sampling the mesh
-    again (measured with ``ccfg bench grasp``: the model is about a third of a stored object's grasp time).
-    Keyed by the mesh's sha256, so a changed mesh or relabelled category is a new entry.
-    """
-
-    def __init__(self, size: int = 64) -> None:
-        self.size = size
-        self._models: OrderedDict[tuple, Any] = OrderedDict()
-        self._lock = threading.Lock()
-        self.hits = self.misses = 0
-
-    def stats(self) -> dict[str, int]:
-        """Models held, and the hits and misses so far."""
-        with self._lock:
-            return {"cached": len(self._models), "hits": self.hits, "misses": self.misses}
-
-    def get(self, key: tuple, build: Any) -> Any:
-        """The model under ``key``, built by ``build()`` (and kept) when it is not held."""
-        with self._lock:
-            if key in self._models:
-                self._models.move_to_end(key)
-                self.hits += 1
-                return self._models[key]
-        model = build()
-        with self._lock:
-            self.misses += 1
-            self._models[key] = model
-            while len(self._models) > self.size:
-                self._models.popitem(last=False)
-        return model
+    def discard(self, home: Path) -> None:
+        """Remove what the task wrote before its answer (the answer's mesh): it will have none."""
+        (home / "answers" / f"{self.answer_id}.ply").unlink(missing_ok=True)
 
 
-def _stored_subject(ctx: WorkerContext, session: sa.orm.Session, key: str, seed: int
-                    ) -> tuple[StoredTarget, dict[str, Any]]:
-    """A stored object as a grasp target (its object model from the worker's cache) and the subject record."""
-    from ccfg.kg.mesh.labelled import PlyError, read_ply
-    from ccfg.synthesis.physics.mass import category_mass
-    from ccfg.synthesis.synthesize import object_model
+def begin_grasps(ctx: WorkerContext, payload: dict[str, Any]) -> GraspWork:
+    """The first half of ``grasps``: the subject resolved and the synthesis request prepared (object model,
+    ranked candidates); every input error of the request raises here, as a :class:`TaskError`."""
+    from ccfg.synthesis.options import OptionsError
+    from ccfg.synthesis.synthesize import SynthesisRequest, prepare
 
-    row = session.execute(sa.select(store.Object.mesh_path, store.Category.name, store.Object.source,
-                                    store.Object.mesh_sha256)
-                          .join(store.Category).where(store.Object.key == key)).first()
-    if row is None:
-        raise TaskError(404, f"no object {quoted(key)}", "/problems/not-found")
-    mesh_path, category, source, sha = row
-    cat = ctx.onto(session).categories[category]
-    codes = [p.touch_code for p in cat.parts]
-    frame: Literal["canonical", "pca"] = "canonical" if source == "catalog" else "pca"
-
-    def build() -> Any:
-        try:
-            lm = read_ply(ctx.home / mesh_path, cat.part_names)
-        except PlyError as exc:
-            raise TaskError(500, f"object {key!r}: {exc}", "/problems/store-inconsistent") from exc
-        return object_model(lm, codes, frame=frame, units="m", seed=seed)
-
-    model = ctx.models.get((key, sha, tuple(cat.part_names), tuple(codes), frame, seed), build)
-    target = StoredTarget(model, cat.grasp_type, list(cat.part_names), [int(c) for c in codes],
-                          category_mass(model.points.numpy(), category))
-    return target, {"name": key, "object": key, "category": category, "mesh_path": mesh_path}
-
-
-def _labelled_subject(ctx: WorkerContext, session: sa.orm.Session, answer_id: str,
-                      subject: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
-    """An uploaded mesh with part labels and its category."""
-    from ccfg.kg.store.edits import EditError, check_labelled
-    from ccfg.service.uploads import load_arrays
-    from ccfg.synthesis.inputs import GraspInput
-
-    arrays = load_arrays(ctx.home, subject["arrays"])
-    onto = ctx.onto(session)
-    if subject["category"] not in onto.categories:
-        raise TaskError(422, f"unknown category {subject['category']!r}", "/problems/invalid-input")
-    cat = onto.categories[subject["category"]]
-    labels = subject.get("labels") or {}
-    if not labels and "face_part" in arrays:
-        names = [str(n) for n in arrays["part_names"]]
-        if names != cat.part_names:
-            raise TaskError(422, f"{subject['name']}: the PLY's parts {names} are not those of {cat.name} "
-                                 f"({cat.part_names})", "/problems/invalid-labels")
-        labels = {"face_labels": [names[i] for i in arrays["face_part"]]}
-    if not labels:
-        raise TaskError(422, f"{subject['name']}: a mesh with a category needs part labels (a PLY face property "
-                             "'part', or the field 'labels')", "/problems/invalid-labels")
+    t0 = time.perf_counter()
+    task: GraspTask = _task(GraspTask, payload)
+    answer_id = uuid.uuid4().hex
+    name = task.subject.name
     try:
-        item = check_labelled(subject["name"], arrays["vertices"], arrays["faces"], labels, cat, subject["units"])
-    except EditError as exc:
-        raise TaskError(422, str(exc), "/problems/invalid-labels") from exc
-    rel = f"answers/{answer_id}.ply"
-    (ctx.home / "answers").mkdir(parents=True, exist_ok=True)
-    item.mesh.write_ply(ctx.home / rel)
-    gi = GraspInput(subject["name"], cat.name, item.mesh, [p.touch_code for p in cat.parts], cat.grasp_type, "m",
-                    "pca")
-    return gi, {"name": subject["name"], "category": cat.name, "mesh_path": rel}
+        options = task.grasp_options()
+        with session_scope(ctx.engine) as s:
+            version = ctx.sync(s)
+            resolved = resolve(ctx, s, task.subject, answer_id, options)
+        prepared = prepare(SynthesisRequest(resolved.target, options))
+    except OptionsError as exc:
+        _discard(ctx.home, answer_id)
+        raise TaskError(422, f"{name}: {exc}", "/problems/validation") from exc
+    except ValueError as exc:  # SynthesisError, ObjectFrameError and friends: the object cannot be framed or sized
+        _discard(ctx.home, answer_id)
+        raise TaskError(422, f"{name}: {exc}", "/problems/synthesis-input") from exc
+    except BaseException:
+        _discard(ctx.home, answer_id)
+        raise
+    return GraspWork(answer_id, task, resolved.record, version, prepared, t0)
 
 
-def _predicted_subject(ctx: WorkerContext, answer_id: str, subject: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
-    """An unlabelled mesh or point cloud: touch codes from the predictor, then a point set to grasp."""
-    import trimesh
-
-    from ccfg.kg.mesh.labelled import UNIT_SCALE, coded_mesh
-    from ccfg.service.uploads import load_arrays
-    from ccfg.synthesis.synthesize import PointSet
-
-    pred = _prediction(ctx, subject)
-    pts = PointSet(pred.points, pred.normals, pred.codes, pred.part)
-    record: dict[str, Any] = {"name": subject["name"], "category": None, "prediction": pred.answer}
-    arrays = load_arrays(ctx.home, subject["arrays"])
-    if "faces" in arrays:
-        scale = UNIT_SCALE[subject["units"]]
-        mesh = trimesh.Trimesh(arrays["vertices"] * scale, arrays["faces"], process=False)
-        lm, distinct = coded_mesh(mesh, pred.points * scale, pred.codes)
-        rel = f"answers/{answer_id}.ply"
-        (ctx.home / "answers").mkdir(parents=True, exist_ok=True)
-        lm.write_ply(ctx.home / rel)
-        record |= {"mesh_path": rel, "part_names": lm.part_names, "touch_codes": distinct}
-    return (pts, pred.grasp_type, subject["units"], pred.frame), record
+def finish_grasps(ctx: WorkerContext, work: GraspWork, grasps: list[Grasp]) -> dict[str, Any]:
+    """The second half of ``grasps``: the answer stored with its candidates, and returned."""
+    try:
+        ctx.synthesis_ready = True
+        record = work.record.document() | {"frame": FRAME_TEXT}
+        timings = {"queue": work.task.queued_s, "synthesis": float(grasps[0].timings.get("total", 0.0)),
+                   "worker_total": time.perf_counter() - work.started}
+        doc = {"id": work.answer_id, "kg_version": work.version, "object": record,
+               "grasps": [g.to_dict() for g in grasps], "timings": timings}
+        with session_scope(ctx.engine) as s:
+            s.add(store.GraspAnswer(id=work.answer_id, kg_version=work.version, subject=record, grasps=doc["grasps"],
+                                    timings=timings))
+    except BaseException:
+        work.discard(ctx.home)
+        raise
+    return doc
 
 
 def grasps(ctx: WorkerContext, payload: dict[str, Any]) -> dict[str, Any]:
     """``POST /v1/grasps``: synthesise ``k`` candidates, store them as one answer, return it."""
-    from ccfg.synthesis.synthesize import parse_rotation_prior
+    from ccfg.synthesis.synthesize import synthesize_prepared
 
-    t0 = time.perf_counter()
-    answer_id = uuid.uuid4().hex
-    subject = payload["subject"]
-    k, seed = int(payload.get("k", 1)), int(payload.get("seed", 0))
-    steps = ctx.settings.synthesis_steps
-    plane = payload.get("support_plane_z")
-    prior = parse_rotation_prior(str(payload.get("rotation_prior", "default")))
-    record: dict[str, Any] = {"name": subject.get("name") or subject.get("object")}
+    work = begin_grasps(ctx, payload)
     try:
-        return _grasps(ctx, payload, answer_id, subject, record, k, seed, steps, plane, prior, t0)
-    except BaseException:  # no answer row: the answer's mesh file goes too
-        (ctx.home / "answers" / f"{answer_id}.ply").unlink(missing_ok=True)
+        out = synthesize_prepared([work.prepared])[0]
+    except BaseException:
+        work.discard(ctx.home)
         raise
+    return finish_grasps(ctx, work, out)
 
 
-def _grasps(ctx: WorkerContext, payload: dict[str, Any], answer_id: str, subject: dict[str, Any],
-            record: dict[str, Any], k: int, seed: int, steps: Any, plane: Any, prior: Any, t0: float) -> dict[str, Any]:
-    from ccfg.synthesis.physics.mass import category_mass
-    from ccfg.synthesis.synthesize import PointSet, SynthesisError, synthesize
-
-    mass = payload.get("mass_kg")
-    with session_scope(ctx.engine) as s:
-        version = ctx.sync(s)
-        grasp_types = set(ctx.onto(s).grasp_types)
-        gi, stored = None, None
-        if "object" in subject:
-            stored, record = _stored_subject(ctx, s, subject["object"], seed)
-        elif subject.get("category"):
-            gi, record = _labelled_subject(ctx, s, answer_id, subject)
-    try:
-        if stored is not None:
-            out = synthesize(stored.model, None, stored.grasp_type, k, seed, rotation_prior=prior,
-                             support_plane_z=plane, steps=steps, mass_kg=mass or stored.mass_kg)
-            record |= {"grasp_type": stored.grasp_type, "units_in": "m", "part_names": stored.part_names,
-                       "touch_codes": stored.touch_codes}
-        elif gi is not None:
-            out = gi.synthesize(k=k, seed=seed, rotation_prior=prior, support_plane_z=plane, steps=steps,
-                                mass_kg=mass or category_mass(gi.mesh_in_metres().mesh, record.get("category")))
-            record |= {"grasp_type": gi.grasp_type, "units_in": gi.units, "part_names": list(gi.mesh.part_names),
-                       "touch_codes": [int(c) for c in gi.touch_codes]}
-        else:
-            if subject.get("given"):
-                from ccfg.service.uploads import load_arrays
-
-                arr = load_arrays(ctx.home, subject["arrays"])
-                target: Any = PointSet(arr["points"], arr["normals"], arr["codes"].astype(np.int64))
-                grasp_type, units = subject["grasp_type"], subject["units"]
-                frame: Any = "pca"
-                record = {"name": subject["name"], "category": None}
-                if grasp_type not in grasp_types:
-                    raise TaskError(422, f"unknown grasp type {quoted(grasp_type)}", "/problems/invalid-input")
-            else:
-                (target, grasp_type, units, frame), record = _predicted_subject(ctx, answer_id, subject)
-            out = synthesize(target, None, grasp_type, k, seed, frame=frame, units=units, rotation_prior=prior,
-                             support_plane_z=plane, steps=steps, mass_kg=mass)
-            record |= {"grasp_type": grasp_type, "units_in": units}
-    except SynthesisError as exc:
-        raise TaskError(422, f"{record.get('name')}: {exc}", "/problems/synthesis-input") from exc
-    except ValueError as exc:  # ObjectFrameError and friends: the object cannot be framed or sized
-        raise TaskError(422, f"{record.get('name')}: {exc}", "/problems/synthesis-input") from exc
-    if payload.get("penetration", "estimate") == "mesh":
-        out = _judged_by_mesh(ctx, out, record, gi)
-    ctx.synthesis_ready = True
-    record["frame"] = FRAME_TEXT
-    timings = {"queue": float(payload.get("_queued_s", 0.0)), "synthesis": float(out[0].timings.get("total", 0.0)),
-               "worker_total": time.perf_counter() - t0}
-    doc = {"id": answer_id, "kg_version": version, "object": record, "grasps": [g.to_dict() for g in out],
-           "timings": timings}
-    with session_scope(ctx.engine) as s:
-        s.add(store.GraspAnswer(id=answer_id, kg_version=version, subject=record, grasps=doc["grasps"],
-                                timings=timings))
-    return doc
-
-
-def _judged_by_mesh(ctx: WorkerContext, grasps: list[Any], record: dict[str, Any], gi: Any) -> list[Any]:
-    """``penetration=mesh``: the candidates' success flags judged by the mesh measure too
-    (:func:`~ccfg.synthesis.physics.penetration.judge_by_mesh`), on the request's mesh in metres."""
-    from ccfg.kg.mesh.labelled import PlyError, read_ply
-    from ccfg.synthesis.physics.penetration import judge_by_mesh
-
-    if gi is not None:
-        mesh = gi.mesh_in_metres()
-    elif record.get("mesh_path"):  # stored objects and predicted answers' meshes are kept in metres
-        try:
-            mesh = read_ply(ctx.home / record["mesh_path"])
-        except PlyError as exc:
-            raise TaskError(500, f"{record.get('name')}: {exc}", "/problems/store-inconsistent") from exc
-    else:
-        raise TaskError(422, f"{record.get('name')}: penetration=mesh needs a mesh; this request gives points only",
-                        "/problems/invalid-input")
-    return judge_by_mesh(grasps, mesh)
+def _discard(home: Path, answer_id: str) -> None:
+    (home / "answers" / f"{answer_id}.ply").unlink(missing_ok=True)
 
 
 def answer_document(row: store.GraspAnswer) -> dict[str, Any]:
@@ -567,11 +408,14 @@ def run_job(ctx: WorkerContext, job_id: str) -> str:
             return "skipped"
         kind, request = job.kind, dict(job.request)
     task = TASKS[kind]
-    items, problem = [], None
+    items: list[dict[str, Any]] = []
+    problem = None
+    spec: JobSpec | None = None
     try:
-        for i, subject in enumerate(request["items"]):
+        spec = _task(JobSpec, request)
+        for i in range(len(spec.items)):
             try:
-                items.append(task(ctx, {**request.get("options", {}), "subject": subject}))
+                items.append(task(ctx, spec.task(kind, i)))
             except TaskError as exc:
                 doc = exc.problem()
                 doc["detail"] = f"item {i}: {doc['detail']}"
@@ -585,9 +429,9 @@ def run_job(ctx: WorkerContext, job_id: str) -> str:
         log.exception("job %s failed", job_id)
         problem = {"type": "/problems/internal", "title": "Internal Server Error", "status": 500,
                    "detail": f"{type(exc).__name__}: {exc}"}
-    for subject in request["items"]:  # the uploads are done with
-        if subject.get("arrays"):
-            (ctx.home / subject["arrays"]).unlink(missing_ok=True)
+    for item in spec.items if spec is not None else ():  # the uploads are done with
+        if hasattr(item, "arrays"):
+            (ctx.home / item.arrays).unlink(missing_ok=True)
     with session_scope(ctx.engine) as s:
         job = s.get(store.Job, job_id)
         assert job is not None
@@ -613,10 +457,10 @@ TASKS: dict[str, Callable[[WorkerContext, dict[str, Any]], dict[str, Any]]] = {
 }
 
 
-def execute(ctx: WorkerContext, name: str, payload: dict[str, Any]) -> dict[str, Any]:
-    """Run task ``name``: ``{"ok": result}`` or ``{"problem": problem document}`` (never raises)."""
+def guarded(name: str, run: Callable[[], Any]) -> dict[str, Any]:
+    """``{"ok": run()}`` or ``{"problem": problem document}`` for task ``name`` (never raises)."""
     try:
-        return {"ok": TASKS[name](ctx, payload)}
+        return {"ok": run()}
     except TaskError as exc:
         return {"problem": exc.problem()}
     except STORE_ERRORS as exc:
@@ -628,3 +472,8 @@ def execute(ctx: WorkerContext, name: str, payload: dict[str, Any]) -> dict[str,
         log.error("task %s failed:\n%s", name, traceback.format_exc())
         return {"problem": {"type": "/problems/internal", "title": "Internal Server Error", "status": 500,
                             "detail": f"{type(exc).__name__}: {exc}"}}
+
+
+def execute(ctx: WorkerContext, name: str, payload: dict[str, Any]) -> dict[str, Any]:
+    """Run task ``name``: ``{"ok": result}`` or ``{"problem": problem document}`` (never raises)."""
+    return guarded(name, lambda: TASKS[name](ctx, payload))

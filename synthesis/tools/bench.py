@@ -63,7 +63,8 @@ def bench_grasp(runs: int = 5, rotation_prior: RotationPriorChoice = "default",
                 success: Sequence[SuccessChoice] = ("holding", "contact")) -> dict[str, Any]:
     """Time the synthesis of the bench objects under each ``success`` meaning; returns the JSON-able result."""
     from ccfg.synthesis.optimizer import GraspOptimizer
-    from ccfg.synthesis.synthesize import default_hand, object_model, synthesize
+    from ccfg.synthesis.options import GraspOptions
+    from ccfg.synthesis.synthesize import GraspTarget, default_hand, object_model, synthesize
 
     torch.set_num_threads(1)
     hand = default_hand()  # built once, outside the timings
@@ -76,15 +77,16 @@ def bench_grasp(runs: int = 5, rotation_prior: RotationPriorChoice = "default",
         t0 = time.perf_counter()
         obj = object_model(lm, codes, frame="canonical")
         GraspOptimizer(hand, obj)  # builds and caches the object's nearest-sample grid
+        target = GraspTarget(obj=obj, grasp_type=grasp_type)
         pre.append(time.perf_counter() - t0)
         times: dict[tuple[str, int], list[float]] = {(m, k): [] for m in success for k in (1, 8)}
         for k in (1, 8):
             for m in success:  # warm-up
-                synthesize(obj, grasp_type=grasp_type, k=k, seed=0, rotation_prior=rotation_prior, success=m)
+                synthesize(target, GraspOptions(k=k, seed=0, rotation_prior=rotation_prior, success=m))
             for r in range(runs):
                 for m in success:
                     t0 = time.perf_counter()
-                    synthesize(obj, grasp_type=grasp_type, k=k, seed=r, rotation_prior=rotation_prior, success=m)
+                    synthesize(target, GraspOptions(k=k, seed=r, rotation_prior=rotation_prior, success=m))
                     times[m, k].append(time.perf_counter() - t0)
         per_object[key] = {"grasp_type": grasp_type, "preprocess_s": pre[-1]}
         for m in success:

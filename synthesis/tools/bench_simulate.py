@@ -32,14 +32,17 @@ def bench_simulate(runs: int = 3, simulators: tuple[Simulator, ...] = ("pybullet
     """Time the protocol; returns ``{"p50_s": pybullet p50, simulator: {...}, "per_object": ...}``."""
     from ccfg.kg.catalog.build import first_objects
     from ccfg.synthesis.inputs import from_store
+    from ccfg.synthesis.options import GraspOptions
     from ccfg.synthesis.physics.simulate import object_body, simulate
+    from ccfg.synthesis.synthesize import synthesize
 
     load = os.getloadavg()
     objects = []
     for key, _, _ in first_objects("test", 1, list(BENCH_CATEGORIES)):
         gi = from_store(key)
         mesh = gi.mesh_in_metres()
-        objects.append((key, gi.synthesize(k=8, seed=0, rotation_prior="default")[0], mesh, object_body(mesh)))
+        best = synthesize(gi.target(), GraspOptions(k=8, seed=0, rotation_prior="default"))[0]
+        objects.append((key, best, mesh, object_body(mesh)))
     out: dict[str, Any] = {"per_object": {}}
     done, total = 0, len(objects) * len(simulators)
     for sim in simulators:

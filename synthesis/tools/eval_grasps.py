@@ -7,7 +7,7 @@ pybullet (the Table 2 row), the same trial in MuJoCo (the cross-check), and, for
 by ``six_axis``, gravity along each of the six axes in pybullet (the stricter row). YCB scans (arbitrary
 frames) get the six-axis row in both simulators. Touch codes come from the ontology's part labels
 (``ground_truth``, the upper bound) or from the touch-code predictor (``predicted``, the full pipeline:
-:func:`predicted_input`, a hook until ``ccfg.models.transfer.TouchCodePredictor`` exists).
+:func:`predicted_input`: ``ccfg.models.transfer.TouchCodePredictor``, groups predicted, no category given).
 
 Everything is cached in a JSONL file keyed by content (object mesh, codes, synthesis sources, grasp,
 protocol, simulator settings), so an interrupted run resumes where it stopped and a changed input is
@@ -50,13 +50,9 @@ SOURCES = ("ground_truth", "predicted")
 #: keys the grasp cache).
 SYNTHESIS_MODULES = ("synthesis.synthesize", "synthesis.optimizer", "synthesis.losses", "synthesis.object_model",
                      "synthesis.pregrasp", "synthesis.inputs", "synthesis.grasp", "synthesis.rotation",
-                     "synthesis.grasp_types", "synthesis.grasp_quality",
+                     "synthesis.grasp_types", "synthesis.grasp_quality", "synthesis.options",
                      "synthesis.hand.shadow_hand", "synthesis.hand.kinematics", "models.rotation_prior.model",
                      "kg.mesh.frame", "kg.mesh.labelled")
-
-
-class PredictorUnavailable(RuntimeError):
-    """The touch-code predictor has not landed yet: the predicted rows are left out."""
 
 
 @dataclass
@@ -198,17 +194,12 @@ _PREDICTOR: list = []
 
 
 def predictor():
-    """The touch-code predictor (``ccfg.models.transfer``), loaded once; :class:`PredictorUnavailable` if absent."""
+    """The touch-code predictor (``ccfg.models.transfer``), loaded once. One that cannot be loaded (no store, stale
+    checkpoints) stops the evaluation: its rows would otherwise all count as failed grasps."""
     if not _PREDICTOR:
-        try:
-            from ccfg.models.transfer.predictor import TouchCodePredictor
-        except ImportError as exc:
-            raise PredictorUnavailable(f"the touch-code predictor has not landed ({exc})") from exc
-        try:
-            _PREDICTOR.append(TouchCodePredictor.from_settings())
-        except Exception as exc:  # noqa: BLE001 - no weights, no store: the row is left out, with the reason
-            raise PredictorUnavailable(f"the touch-code predictor cannot be loaded: {type(exc).__name__}: {exc}"
-                                       ) from exc
+        from ccfg.models.transfer.predictor import TouchCodePredictor
+
+        _PREDICTOR.append(TouchCodePredictor.from_settings())
     return _PREDICTOR[0]
 
 
@@ -229,16 +220,16 @@ def predicted_input(mesh, seed: int):
 # ------------------------------------------------------------------------------ work
 def _grasp(item: Item, source: str, cfg: EvalConfig, cache: Cache, synth_fp: str):
     """``(grasp record, mesh)``; the record holds the grasp JSON or an error."""
+    from ccfg.synthesis.options import GraspOptions, parse_rotation_prior
     from ccfg.synthesis.physics.assets import mesh_key
-    from ccfg.synthesis.synthesize import parse_rotation_prior, synthesize
+    from ccfg.synthesis.synthesize import GraspTarget, synthesize
 
     mesh, codes, grasp_type, frame = item.load()
     obj, ident = mesh, {"codes": codes}
     if source == "predicted":
+        predictor()  # loaded outside the try: a predictor that cannot load is no failed prediction
         try:
             obj, frame, grasp_type, ident = predicted_input(mesh, cfg.seed)
-        except PredictorUnavailable:
-            raise
         except Exception as exc:  # noqa: BLE001 - a failed prediction is a failed pipeline, reported
             return {"error": f"prediction: {type(exc).__name__}: {exc}"}, mesh
     key = "grasp:" + _digest(item.name, source, ident, grasp_type, repr(frame), cfg.seed, cfg.k, cfg.rotation_prior,
@@ -247,8 +238,10 @@ def _grasp(item: Item, source: str, cfg: EvalConfig, cache: Cache, synth_fp: str
     if rec is None:
         t0 = time.perf_counter()
         try:
-            g = synthesize(obj, codes if source == "ground_truth" else None, grasp_type, cfg.k, cfg.seed, frame=frame,
-                           units="m", rotation_prior=parse_rotation_prior(cfg.rotation_prior))[0]
+            target = GraspTarget(obj=obj, touch_codes=codes if source == "ground_truth" else None,
+                                 grasp_type=grasp_type, frame=frame, units="m")
+            opts = GraspOptions(k=cfg.k, seed=cfg.seed, rotation_prior=parse_rotation_prior(cfg.rotation_prior))
+            g = synthesize(target, opts)[0]
             rec = {"grasp": g.to_dict(), "seconds": time.perf_counter() - t0, "grasp_type": grasp_type}
         except Exception as exc:  # noqa: BLE001 - recorded and reported, never hidden
             rec = {"error": f"{type(exc).__name__}: {exc}"}
@@ -348,12 +341,7 @@ def iter_rows(cfg: EvalConfig, cache: Cache, progress: Callable[[int, int, str],
         for source in cfg.sources:
             row: dict[str, Any] = {"name": item.name, "category": item.category, "split": item.split,
                                    "grasp_type": grasp_types.get(item.category), "source": source}
-            try:
-                grec, mesh = _grasp(item, source, cfg, cache, synth_fp)
-            except PredictorUnavailable as exc:
-                row["skipped"] = str(exc)
-                yield row
-                continue
+            grec, mesh = _grasp(item, source, cfg, cache, synth_fp)
             if "error" in grec:  # no grasp (say, predicted codes that touch nothing): a failure of every trial
                 row["error"] = grec["error"]
                 mj = cfg.mujoco_for(item.category, item.split)
@@ -507,7 +495,7 @@ def summarise(rows: list[dict]) -> dict[str, Any]:
     for source in SOURCES:
         rs = [r for r in rows if r["source"] == source and r["split"] != "ycb"]
         ycb = [r for r in rows if r["source"] == source and r["split"] == "ycb"]
-        if not rs and not ycb or all("skipped" in r for r in rs + ycb):
+        if not rs and not ycb:
             out[source] = None
             continue
         block: dict[str, Any] = {"pybullet": _rates(rs, "pybullet"), "mujoco": _rates(rs, "mujoco"),
@@ -568,7 +556,7 @@ def evaluate(cfg: EvalConfig, cache_path: Path, progress: Callable[[int, int, st
 
 
 def headline(report: dict[str, Any]) -> dict[str, Any]:
-    """The issue's summary shape: ``predicted``, ``ground_truth``, ``six_axis``, ``ycb``, ``agreement_mujoco``."""
+    """What `ccfg eval grasps` prints: ``predicted``, ``ground_truth``, ``six_axis``, ``ycb``, ``agreement_mujoco``."""
     f = report["figures"]
 
     def row(block):

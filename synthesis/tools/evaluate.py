@@ -24,7 +24,8 @@ import torch
 
 from ccfg.kg.catalog.build import first_objects
 from ccfg.synthesis.inputs import from_store
-from ccfg.synthesis.synthesize import RotationPriorChoice
+from ccfg.synthesis.options import GraspOptions
+from ccfg.synthesis.synthesize import RotationPriorChoice, synthesize
 
 CONTACT_M = 0.01
 PENETRATION_M = 0.005
@@ -81,15 +82,12 @@ def evaluate(per_category: int = 2, k: int = 8, seed: int = 0, categories: list[
              rotation_prior: RotationPriorChoice = "default",
              progress: Callable[[int, int, str], None] | None = None) -> dict[str, Any]:
     """Run the evaluation; returns the report (overall, per grasp type, per split, per object)."""
-    from ccfg.synthesis.physics.mass import category_mass
-
     keys = first_objects("test", per_category, categories)
     rows = []
     for i, (key, cat, split) in enumerate(keys):
         gi = from_store(key)
         t0 = time.perf_counter()
-        best = gi.synthesize(k=k, seed=seed, rotation_prior=rotation_prior,
-                             mass_kg=category_mass(gi.mesh_in_metres().mesh, gi.category))[0]
+        best = synthesize(gi.target(), GraspOptions(k=k, seed=seed, rotation_prior=rotation_prior))[0]
         row = {"key": key, "category": cat, "split": split, "grasp_type": gi.grasp_type,
                "seconds": time.perf_counter() - t0, **judge(best, gi.mesh_in_metres().mesh)}
         rows.append(row)

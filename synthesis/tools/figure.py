@@ -47,11 +47,13 @@ def grasp_figure(out: Path, categories: list[str], candidates: int = 8) -> int:
     """``docs/grasps.png``: the best of ``candidates`` grasps on the first test object of each category."""
     from ccfg.kg.catalog.build import first_objects
     from ccfg.synthesis.inputs import from_store
+    from ccfg.synthesis.options import GraspOptions
+    from ccfg.synthesis.synthesize import synthesize
 
     entries = []
     for key, _, _ in first_objects("test", 1, categories):
         gi = from_store(key)
-        entries.append((gi, gi.synthesize(k=candidates, seed=0, rotation_prior="default")[0]))
+        entries.append((gi, synthesize(gi.target(), GraspOptions(k=candidates, seed=0, rotation_prior="default"))[0]))
     grasp_sheet(entries, out)
     return len(entries)
 
@@ -80,8 +82,9 @@ def grasp_types_figure(out: Path, candidates: int = 8, tile: int = 260) -> Path:
     from ccfg.kg.catalog.build import first_objects
     from ccfg.kg.scans.ycb import labelled_scan
     from ccfg.synthesis.inputs import GraspInput, from_store
+    from ccfg.synthesis.options import GraspOptions
     from ccfg.synthesis.physics.mass import category_mass, ycb_mass
-    from ccfg.synthesis.synthesize import default_hand
+    from ccfg.synthesis.synthesize import default_hand, synthesize
 
     hand = default_hand()
     images, labels, codes = [], [], set()
@@ -95,7 +98,7 @@ def grasp_types_figure(out: Path, candidates: int = 8, tile: int = 260) -> Path:
         for gi in inputs:
             lm = gi.mesh_in_metres()
             mass = (ycb_mass(gi.name) if gi.name == scan else None) or category_mass(lm.mesh, gi.category)
-            g = gi.synthesize(k=candidates, seed=0, rotation_prior="default", mass_kg=mass)[0]
+            g = synthesize(gi.target(), GraspOptions(k=candidates, seed=0, rotation_prior="default", mass_kg=mass))[0]
             pose = g.palm_matrix()
             pieces = grasp_pieces(hand, g.q(), pose, lm, gi.touch_codes)
             codes |= {int(gi.touch_codes[k]) for k in np.unique(lm.face_part)}

@@ -154,9 +154,10 @@ def _simulate(g, lm, axes, props, cache: Cache, tag: str) -> dict:
 def iter_rows(cfg: TypesConfig, cache: Cache, progress: Callable[[int, int, str], None] | None = None
               ) -> Iterator[dict]:
     from ccfg.synthesis.grasp import Grasp
+    from ccfg.synthesis.options import GraspOptions
     from ccfg.synthesis.physics.assets import mesh_key
     from ccfg.synthesis.physics.mass import mass_properties, real_mass_properties
-    from ccfg.synthesis.synthesize import synthesize
+    from ccfg.synthesis.synthesize import GraspTarget, synthesize
 
     synth_fp = synthesis_fingerprint()
     items = select(cfg)
@@ -175,8 +176,10 @@ def iter_rows(cfg: TypesConfig, cache: Cache, progress: Callable[[int, int, str]
             if rec is None:
                 t0 = time.perf_counter()
                 try:
-                    g = synthesize(lm, codes, gtype, cfg.k, cfg.seed, frame=frame, units="m", rotation_prior="default",
-                                   success=mode, mass_kg=real.mass, steps=cfg.steps)[0]
+                    target = GraspTarget(obj=lm, touch_codes=codes, grasp_type=gtype, frame=frame, units="m")
+                    opts = GraspOptions(k=cfg.k, seed=cfg.seed, rotation_prior="default", success=mode,
+                                        mass_kg=real.mass, steps=cfg.steps)
+                    g = synthesize(target, opts)[0]
                     rec = {"grasp": g.to_dict(), "seconds": time.perf_counter() - t0}
                 except Exception as exc:  # noqa: BLE001
                     rec = {"error": f"{type(exc).__name__}: {exc}"}

@@ -22,7 +22,8 @@ from pathlib import Path
 from ccfg.kg.catalog.build import first_objects, samples_path
 from ccfg.kg.settings import get_settings
 from ccfg.synthesis.inputs import from_store
-from ccfg.synthesis.synthesize import heuristic_order
+from ccfg.synthesis.options import GraspOptions
+from ccfg.synthesis.synthesize import heuristic_order, synthesize
 
 N_CANDIDATES = 24
 
@@ -52,7 +53,8 @@ def label_object(key: str, seed: int = 0, steps: int | None = None) -> dict:
     """Run all 24 candidates on one stored object; returns its label line (a dict)."""
     gi = from_store(key)
     t0 = time.perf_counter()
-    grasps = gi.synthesize(seed=seed, candidates=list(range(N_CANDIDATES)), steps=steps)
+    every = GraspOptions(k=N_CANDIDATES, seed=seed, candidates=tuple(range(N_CANDIDATES)), steps=steps)
+    grasps = synthesize(gi.target(), every)
     energies: list[float | None] = [None] * N_CANDIDATES
     success = [False] * N_CANDIDATES
     for g in grasps:
@@ -60,7 +62,7 @@ def label_object(key: str, seed: int = 0, steps: int | None = None) -> dict:
         energies[k], success[k] = g.energy["total"], g.success
     if any(success):
         energies = [e if ok else None for e, ok in zip(energies, success)]
-    heuristic = heuristic_order(gi.mesh, gi.touch_codes, gi.grasp_type, frame=gi.frame, units=gi.units, seed=seed)
+    heuristic = heuristic_order(gi.target(), seed=seed)
     return {
         "key": key, "category": gi.category, "grasp_type": gi.grasp_type,
         "best": grasps[0].rotation_candidate.index, "energies": energies, "success": success,

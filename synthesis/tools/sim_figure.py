@@ -25,15 +25,16 @@ def simulation_figure(out: Path, objects: Sequence[str] = DEFAULT_OBJECTS, simul
     """Simulate each object's best grasp and write the strip sheet to ``out`` (PNG)."""
     from ccfg.synthesis.hand.shadow_hand import license_path
     from ccfg.synthesis.inputs import from_store
+    from ccfg.synthesis.options import GraspOptions
     from ccfg.synthesis.physics.frames import frame_strip
     from ccfg.synthesis.physics.simulate import frame_times, object_body
     from ccfg.synthesis.physics.simulate import simulate as run
-    from ccfg.synthesis.synthesize import default_hand
+    from ccfg.synthesis.synthesize import default_hand, synthesize
 
     rows = []
     for key in objects:
         gi = from_store(key)
-        grasp = gi.synthesize(k=8, seed=seed, rotation_prior="default")[0]
+        grasp = synthesize(gi.target(), GraspOptions(k=8, seed=seed, rotation_prior="default"))[0]
         mesh = gi.mesh_in_metres()
         body = object_body(mesh)
         res = run(grasp, mesh, simulator=simulator, seed=seed, body=body, snapshot_times=frame_times())

@@ -75,18 +75,24 @@ def test_health_and_readyz(client):
                                "kg_version": checks["store"]["kg_version"]}
     worker = checks["worker"]["workers"][0]
     assert checks["worker"]["backend"] == "inprocess" and worker["synthesis"] is True
-    if worker["touch_code_model"]:
-        assert r.status_code == 200 and r.json()["status"] == "ready"
-    else:  # until the predictor and its checkpoints are there: 503 saying so
-        assert is_problem(r, 503)["detail"].startswith("model not ready")
+    assert worker["touch_code_model"] is True and worker["touch_code_model_reason"] is None
+    assert r.status_code == 200 and r.json()["status"] == "ready"
 
 
 def test_groups_grasp_types_and_pregrasp_picture(client):
+    from ccfg.kg.ontology import default_ontology
+
+    onto = default_ontology()
+    assert [len(onto.groups[k]) for k in ("shape", "layout", "grasp_type")] == [12, 17, 9]
+    # the ontology's groups and those of the categories an admin made on this module's server, if any
+    made = [c for c in client.get("/v1/categories").json() if c["origin"] == "api"]
+    names = {kind: set(onto.groups[kind]) | {c[field] for c in made}
+             for kind, field in (("shape", "shape_group"), ("layout", "layout_group"), ("grasp_type", "grasp_type"))}
     layout = client.get("/v1/groups", params={"kind": "layout"}).json()
-    assert len(layout) == 17 and all(g["kind"] == "layout" for g in layout)
+    assert sorted(g["name"] for g in layout) == sorted(names["layout"]) and all(g["kind"] == "layout" for g in layout)
     trig = next(g for g in layout if g["name"] == "trigger_below_barrel")
     assert "drill" in trig["categories"] and "glue_gun" in trig["categories"]
-    assert len(client.get("/v1/groups").json()) == 12 + 17 + 9
+    assert len(client.get("/v1/groups").json()) == sum(len(v) for v in names.values())
     is_problem(client.get("/v1/groups", params={"kind": "colour"}), 422)
     drill = client.get("/v1/grasp-types/drill").json()
     assert drill["opposition"] == "palm" and "gun" in drill["categories"]
@@ -167,6 +173,8 @@ def test_stored_object_models_are_reused_and_change_nothing(client, home, monkey
     """A second request for the same stored object and seed reuses the worker's object model: the same
     grasps as the first and as the library's own path (`from_store(key).synthesize`)."""
     from ccfg.synthesis.inputs import from_store
+    from ccfg.synthesis.options import GraspOptions
+    from ccfg.synthesis.synthesize import synthesize
     from tests.service.conftest import STEPS
 
     def models() -> dict:
@@ -184,7 +192,8 @@ def test_stored_object_models_are_reused_and_change_nothing(client, home, monkey
     monkeypatch.setenv("CCFG_DATABASE_URL", f"sqlite:///{home / 'ccfg.sqlite'}")
     get_settings.cache_clear()
     try:
-        direct = from_store("hammer/0001", home).synthesize(k=2, seed=3, rotation_prior="default", steps=STEPS)
+        direct = synthesize(from_store("hammer/0001", home).target(),
+                            GraspOptions(k=2, seed=3, rotation_prior="default", steps=STEPS))
     finally:
         get_settings.cache_clear()
     for g, d in zip(a["grasps"], direct, strict=True):
@@ -250,13 +259,9 @@ def test_grasp_given_touch_codes(client, home):
 
 
 def test_touch_codes_of_ycb_scans(client, ycb_dir):
-    """Unlabelled real scans: well-formed touch codes from the predictor, or 503 "model not ready" until it is there."""
-    ready = client.get("/readyz").status_code == 200
+    """Unlabelled real scans: well-formed touch codes from the predictor."""
     for name in (DRILL, "025_mug"):
         r = client.post("/v1/touch-codes", files={"mesh": (f"{name}.ply", ycb_ply(ycb_dir, name))})
-        if not ready:
-            assert is_problem(r, 503)["type"] == "/problems/model-not-ready"
-            continue
         assert r.status_code == 200, r.text
         doc = r.json()
         assert doc["graph"]["kg_version"] >= 1 and "request_total" in doc["timings"] and doc["input"]["units"] == "m"
@@ -264,12 +269,9 @@ def test_touch_codes_of_ycb_scans(client, ycb_dir):
         assert set(doc["groups"]) == {"shape", "layout", "grasp_type"} and doc["model"]["gat"]
     pts = read_ply_bytes(ycb_ply(ycb_dir)).mesh.vertices[::40]
     r = client.post("/v1/touch-codes", json={"points": (pts * 1000).tolist(), "units": "auto"})
-    if ready:
-        assert r.status_code == 200 and r.json()["input"]["units"] == "mm"
-    else:
-        is_problem(r, 503)
+    assert r.status_code == 200 and r.json()["input"]["units"] == "mm"
     r = client.post("/v1/grasps", files={"mesh": (f"{DRILL}.ply", ycb_ply(ycb_dir))}, data={"k": "1"})
-    assert r.status_code == (201 if ready else 503), r.text
+    assert r.status_code == 201, r.text
 
 
 def test_bad_uploads_get_problem_details(client, ycb_dir):
@@ -334,13 +336,18 @@ def test_job_reaches_done(client):
 
 
 def test_failed_job_has_a_problem(client, ycb_dir):
-    if client.get("/readyz").status_code == 200:
-        pytest.skip("the touch-code model is ready: nothing fails")
-    r = client.post("/v1/jobs", files=[("meshes", (f"{DRILL}.ply", ycb_ply(ycb_dir)))], data={"kind": "touch_codes"})
+    """A job the worker cannot finish fails with the problem of the item that failed: here the predictor refuses
+    the second point cloud (valid for the API, too few points for the model)."""
+    good = (read_ply_bytes(ycb_ply(ycb_dir)).mesh.vertices[::40]).tolist()
+    few = [[0.002 * i, 0.01 * (i % 3), 0.0] for i in range(60)]
+    r = client.post("/v1/jobs", json={"kind": "touch_codes", "items": [{"point_cloud": {"points": good, "units": "m"}},
+                                                                     {"point_cloud": {"points": few, "units": "m"}}]})
     assert r.status_code == 202, r.text
     job = wait_for_job(client, r.headers["location"])
-    assert job["state"] == "failed" and job["problem"]["status"] == 503
-    assert job["problem"]["detail"].startswith("item 0: model not ready")
+    assert job["state"] == "failed" and job["result"] is None
+    assert job["problem"]["status"] == 422 and job["problem"]["type"] == "/problems/invalid-input"
+    assert job["problem"]["item"] == 1 and job["problem"]["detail"].startswith("item 1: ")
+    assert "at least" in job["problem"]["detail"]
 
 
 # ------------------------------------------------------------------------------------ admin
@@ -369,9 +376,8 @@ def test_admin_object_and_link_change_the_next_neighbours(client, ycb_dir):
     scan = labelled_scan(DRILL, ycb_dir)
     labels = [scan.mesh.part_names[i] for i in scan.mesh.face_part]
     before = client.get("/v1/graph/neighbours/drill/0000", params={"kind": "layout", "limit": 1000}).json()
-    ready = client.get("/readyz").status_code == 200
-    if ready:  # the unlabelled scan's touch codes before an admin labels it
-        tc_before = client.post("/v1/touch-codes", files={"mesh": (f"{DRILL}.ply", ycb_ply(ycb_dir))}).json()
+    # the unlabelled scan's touch codes before an admin labels it
+    tc_before = client.post("/v1/touch-codes", files={"mesh": (f"{DRILL}.ply", ycb_ply(ycb_dir))}).json()
     r = client.post("/v1/admin/objects", headers=ADMIN,
                     files={"mesh": (f"{DRILL}.ply", ycb_ply(ycb_dir))},
                     data={"category": "drill", "units": "m", "labels": json.dumps({"face_labels": labels})})
@@ -382,13 +388,13 @@ def test_admin_object_and_link_change_the_next_neighbours(client, ycb_dir):
     assert added["parts"]["trigger"] > 0 and r.headers["location"] == f"/v1/objects/{key}"
     after = client.get("/v1/graph/neighbours/drill/0000", params={"kind": "layout", "limit": 1000}).json()
     assert after["total"] == before["total"] + 1 and after["neighbours"][0]["key"] == key  # added objects first
-    if ready:  # the next prediction already receives from the labelled object (no restart, no retraining)
-        tc_after = client.post("/v1/touch-codes", files={"mesh": (f"{DRILL}.ply", ycb_ply(ycb_dir))}).json()
-        assert tc_after["graph"]["kg_version"] == added["kg_version"] > tc_before["graph"]["kg_version"]
-        assert tc_after["graph"]["neighbours"] == tc_before["graph"]["neighbours"] + 1, (tc_before["graph"],
-                                                                                         tc_after["graph"])
-        assert key in [c["key"] for c in tc_after["explanation"]]
-        assert key not in [c["key"] for c in tc_before["explanation"]]
+    # the next prediction already receives from the labelled object (no restart, no retraining)
+    tc_after = client.post("/v1/touch-codes", files={"mesh": (f"{DRILL}.ply", ycb_ply(ycb_dir))}).json()
+    assert tc_after["graph"]["kg_version"] == added["kg_version"] > tc_before["graph"]["kg_version"]
+    assert tc_after["graph"]["neighbours"] == tc_before["graph"]["neighbours"] + 1, (tc_before["graph"],
+                                                                                     tc_after["graph"])
+    assert key in [c["key"] for c in tc_after["explanation"]]
+    assert key not in [c["key"] for c in tc_before["explanation"]]
     # the same mesh again is a conflict; a bad label a 422
     again = client.post("/v1/admin/objects", headers=ADMIN, files={"mesh": (f"{DRILL}.ply", ycb_ply(ycb_dir))},
                         data={"category": "drill", "labels": json.dumps({"face_labels": labels})})

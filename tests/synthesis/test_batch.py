@@ -1,6 +1,7 @@
 """Several objects in one optimiser batch: synthesize_many() gives each request what it gets alone
-(different objects, k, seeds, a support plane on one request only), the batched energy and its
-analytic gradient against the reference terms, and synthesize() unchanged from before batching."""
+(different objects, k, seeds, a support plane on one request only), prepare() + synthesize_prepared()
+(the service's batching path) the same, the batched energy and its analytic gradient against the
+reference terms, and synthesize() unchanged from before batching."""
 
 from __future__ import annotations
 
@@ -17,11 +18,13 @@ from ccfg.kg.ontology import default_ontology
 from ccfg.synthesis import losses as L
 from ccfg.synthesis.grasp import Grasp
 from ccfg.synthesis.object_model import FieldStack, ObjectModel
+from ccfg.synthesis.options import GraspOptions
 from ccfg.synthesis.synthesize import (
-    GraspRequest,
+    GraspTarget,
+    SynthesisRequest,
     default_hand,
-    deferred_synthesis,
     object_model,
+    prepare,
     synthesize,
     synthesize_many,
     synthesize_prepared,
@@ -59,15 +62,20 @@ def _same(a: list[Grasp], b: list[Grasp], tol: float = TOL) -> None:
 
 
 @pytest.fixture(scope="module")
-def requests(objects) -> list[GraspRequest]:
+def requests(objects) -> list[SynthesisRequest]:
     """Different objects, k and seeds; a support plane on the mug only; the hammer twice (once
     resting on a plane), so that one object with and without a plane shares a batch."""
     (hammer, ht, _), (mug, mt, mz), (drill, dt, _) = objects["hammer"], objects["mug"], objects["drill"]
+
+    def req(obj: ObjectModel, grasp_type: str, **options) -> SynthesisRequest:
+        return SynthesisRequest(GraspTarget(obj=obj, grasp_type=grasp_type),
+                                GraspOptions(steps=STEPS, rotation_prior="none", **options))
+
     return [
-        GraspRequest(hammer, None, ht, k=3, seed=0, steps=STEPS),
-        GraspRequest(mug, None, mt, k=1, seed=5, steps=STEPS, support_plane_z=mz),
-        GraspRequest(drill, None, dt, k=2, seed=1, steps=STEPS),
-        GraspRequest(hammer, None, ht, k=2, seed=4, steps=STEPS, support_plane_z=objects["hammer"][2]),
+        req(hammer, ht, k=3, seed=0),
+        req(mug, mt, k=1, seed=5, support_plane_z=mz),
+        req(drill, dt, k=2, seed=1),
+        req(hammer, ht, k=2, seed=4, support_plane_z=objects["hammer"][2]),
     ]
 
 
@@ -79,8 +87,7 @@ def batched(requests) -> list[list[Grasp]]:
 def test_a_batch_gives_each_request_what_it_gets_alone(requests, batched):
     assert [len(g) for g in batched] == [3, 1, 2, 2]  # k per request
     for req, got in zip(requests, batched, strict=True):
-        alone = synthesize(req.obj, None, req.grasp_type, req.k, req.seed, steps=req.steps,
-                           support_plane_z=req.support_plane_z)
+        alone = synthesize(req.target, req.options)
         _same(alone, got)
         assert all(g.timings["batch_requests"] == 4 for g in got)
         assert "batch_requests" not in alone[0].timings
@@ -95,22 +102,15 @@ def test_batch_order_and_company_do_not_matter(requests, batched):
     _same(again[1], batched[0])
 
 
-def test_deferred_synthesis_hands_over_the_prepared_request(requests, batched):
-    seen = []
-
-    def run(prepared):
-        seen.append(prepared)
-        return synthesize_prepared([prepared])[0]
-
-    req = requests[2]
-    with deferred_synthesis(run):
-        got = synthesize(req.obj, None, req.grasp_type, req.k, req.seed, steps=req.steps)
-    assert len(seen) == 1 and sorted(seen[0].candidates) == sorted(g.rotation_candidate.index for g in got)
-    _same(got, batched[2])
-    with pytest.raises(ValueError, match="grasp_type"):  # input errors still raise in the caller
-        with deferred_synthesis(run):
-            synthesize(req.obj, None, None)
-    assert len(seen) == 1
+def test_prepared_requests_run_together_as_each_alone(requests, batched):
+    """The service's path: prepare() each request as it arrives, then one synthesize_prepared() call."""
+    prepared = [prepare(r) for r in requests[1:3]]
+    assert sorted(prepared[1].candidates) == sorted(g.rotation_candidate.index for g in batched[2])
+    together = synthesize_prepared(prepared)
+    _same(together[0], batched[1])
+    _same(together[1], batched[2])
+    with pytest.raises(ValueError, match="grasp_type"):  # input errors raise in prepare, before any optimisation
+        prepare(SynthesisRequest(GraspTarget(obj=requests[0].target.obj, grasp_type="")))
 
 
 #: Across CPUs the outcome, not the bits (the golden outputs were saved on an Intel AVX-512 machine; on
@@ -127,8 +127,9 @@ def test_synthesize_unchanged_by_batching():
     golden = json.loads(GOLDEN.read_text())
     for case in golden["cases"]:
         obj, grasp_type, z = _catalog(case["category"], case["shape_seed"])
-        got = synthesize(obj, None, grasp_type, case["k"], case["seed"], frame="canonical",
-                         support_plane_z=z if case["plane"] else None, steps=STEPS, success="contact")
+        got = synthesize(GraspTarget(obj=obj, grasp_type=grasp_type, frame="canonical"),
+                         GraspOptions(k=case["k"], seed=case["seed"], support_plane_z=z if case["plane"] else None,
+                                      steps=STEPS, success="contact", rotation_prior="none"))
         assert len(got) == len(case["grasps"])
         for g, ref in zip(got, case["grasps"], strict=True):
             assert g.success == ref["success"] and g.rotation_candidate.index == ref["candidate"]

@@ -16,7 +16,16 @@ from ccfg.kg.mesh.sampling import sample_surface
 from ccfg.kg.ontology import default_ontology
 from ccfg.models.rotation_prior.model import RotationPrior
 from ccfg.synthesis.grasp import Grasp
-from ccfg.synthesis.synthesize import PointSet, SynthesisError, default_hand, synthesize
+from ccfg.synthesis.options import GraspOptions, OptionsError
+from ccfg.synthesis.synthesize import (
+    GraspTarget,
+    PointSet,
+    SynthesisError,
+    SynthesisRequest,
+    Tuning,
+    default_hand,
+    synthesize,
+)
 
 STEPS = (50, 100)
 CATEGORY, GRASP_TYPE = "hammer", "hammer"
@@ -48,10 +57,15 @@ def hammer():
     return lm, [cat.part(n).touch_code for n in lm.part_names]
 
 
-def _run(hand, obj, codes=None, **kw):
-    kw.setdefault("k", 3)
-    kw.setdefault("steps", STEPS)
-    return synthesize(obj, codes, GRASP_TYPE, pregrasp=_pregrasp(hand), **kw)
+def _target(obj, codes=None, grasp_type=GRASP_TYPE, **kw) -> GraspTarget:
+    return GraspTarget(obj=obj, touch_codes=codes, grasp_type=grasp_type, **kw)
+
+
+def _run(hand, obj, codes=None, frame="pca", units="m", **options):
+    """The test's hammer pre-grasp, 3 candidates, the heuristic (unless ``options`` say otherwise)."""
+    options = {"k": 3, "steps": STEPS, "rotation_prior": "none", **options}
+    return synthesize(_target(obj, codes, frame=frame, units=units), GraspOptions(**options),
+                      Tuning(pregrasp=_pregrasp(hand)))
 
 
 @pytest.fixture(scope="module")
@@ -120,7 +134,7 @@ def test_outputs_are_valid(hand, canonical):
         assert [d.hand_part for d in g.link_distances][:3] == ["thumb.distal", "thumb.middle", "thumb.proximal"]
         assert all(d.distance_m is not None for d in g.link_distances if d.required)
         assert set(g.energy) >= {"attraction", "repulsion", "penetration", "self_collision", "total"}
-        assert 0 <= g.rotation_candidate.index < 24 and g.rotation_candidate.source == "heuristic"
+        assert 0 <= g.rotation_candidate.index < 24 and g.rotation_candidate.source == "heuristic (rotation_prior=none)"
         assert g.timings["total"] > 0
         assert Grasp.from_json(g.to_json()) == g
 
@@ -170,12 +184,16 @@ def test_rotation_prior_choice(hand, hammer):
     order, _ = prior.rank(sample_surface(lm, codes, 512, 0)["xyz"], sample_surface(lm, codes, 512, 0)["touch_code"],
                           GRASP_TYPE)
     grasps = _run(hand, lm, codes, frame="canonical", rotation_prior=prior, k=2, steps=(5, 5))
-    assert {g.rotation_candidate.source for g in grasps} == {"rotation_prior (R0) + heuristic"}
+    sources = {g.rotation_candidate.source for g in grasps}
+    assert sources == {"rotation_prior (R0) + heuristic (rotation_prior=given model)"}
     default = _run(hand, lm, codes, frame="canonical", rotation_prior="default", k=1, steps=(5, 5))[0]
     assert default.rotation_candidate.source.startswith(("rotation_prior", "heuristic"))
     batch = _run(hand, lm, codes, frame="canonical", rotation_prior="default", k=2, steps=(5, 5))
-    assert all(g.rotation_candidate.source.startswith("heuristic") for g in batch)
-    given = _run(hand, lm, codes, frame="canonical", candidates=[5, 7], steps=(5, 5))
+    assert all(g.rotation_candidate.source == "heuristic (rotation_prior=default with k > 1)" for g in batch)
+    forced = _run(hand, lm, codes, frame="canonical", rotation_prior="prior", k=2, steps=(5, 5))  # an explicit choice
+    assert all(g.rotation_candidate.source.startswith(("rotation_prior (R0)", "heuristic (rotation_prior=prior; no"))
+               for g in forced)
+    given = _run(hand, lm, codes, frame="canonical", candidates=(5, 7), k=2, steps=(5, 5))
     assert sorted(g.rotation_candidate.index for g in given) == [5, 7]
     assert all(g.rotation_candidate.source == "given" for g in given)
     assert order  # the prior ranks all 24
@@ -184,21 +202,33 @@ def test_rotation_prior_choice(hand, hammer):
 def test_input_errors(hand, hammer):
     lm, codes = hammer
     with pytest.raises(SynthesisError, match="grasp_type"):
-        synthesize(lm, codes)
+        synthesize(_target(lm, codes, grasp_type=""))
     with pytest.raises(SynthesisError, match="touch_codes"):
-        synthesize(lm, None, GRASP_TYPE)
+        synthesize(_target(lm))
     with pytest.raises(SynthesisError, match="frame"):
-        synthesize(lm, codes, GRASP_TYPE, frame="sideways")
+        synthesize(_target(lm, codes, frame="sideways"))
     with pytest.raises(ValueError, match="touch codes for"):
-        synthesize(lm, codes[:1], GRASP_TYPE, frame="canonical")
+        synthesize(_target(lm, codes[:1], frame="canonical"))
     with pytest.raises(ValueError, match="across"):  # metres given as millimetres
-        synthesize(lm, codes, GRASP_TYPE, units="mm")
+        synthesize(_target(lm, codes, units="mm"))
     with pytest.raises(ValueError, match="every touch code is 0"):
-        synthesize(lm, [0] * len(codes), GRASP_TYPE, frame="canonical")
-    with pytest.raises(SynthesisError, match="success must be"):
-        synthesize(lm, codes, GRASP_TYPE, frame="canonical", success="touching")
-    with pytest.raises(SynthesisError, match="mass_kg"):
-        synthesize(lm, codes, GRASP_TYPE, frame="canonical", mass_kg=0.0)
+        synthesize(_target(lm, [0] * len(codes), frame="canonical"))
+    with pytest.raises(SynthesisError, match="penetration=mesh needs a mesh"):  # points only
+        pts = sample_surface(lm, codes, 256, seed=0)
+        synthesize(_target(PointSet(pts["xyz"], pts["normal"], pts["touch_code"])), GraspOptions(penetration="mesh"))
+    # options are checked when they are made, before any work
+    with pytest.raises(OptionsError, match="success must be"):
+        GraspOptions(success="touching")  # type: ignore[arg-type]
+    with pytest.raises(OptionsError, match="mass_kg"):
+        GraspOptions(mass_kg=0.0)
+    with pytest.raises(OptionsError, match="k must be"):
+        GraspOptions(k=0)
+    with pytest.raises(OptionsError, match="candidates"):
+        GraspOptions(candidates=(24,))
+    with pytest.raises(OptionsError, match="rotation_prior"):
+        GraspOptions(rotation_prior="always")  # type: ignore[arg-type]
+    with pytest.raises(TypeError):  # keyword-only
+        GraspOptions(3)  # type: ignore[misc]
 
 
 def test_success_means_holding(hand, canonical, hammer):
@@ -229,21 +259,24 @@ def test_wrap_candidates_put_the_handle_across_the_palm(hand, hammer):
     poses (the along one made with the old synthesiser, which keeps its rotation)."""
     from ccfg.models.rotation_prior.model import candidate_rotations
     from ccfg.synthesis.grasp_types import across_palm_deg, assess, grip_axis
-    from ccfg.synthesis.synthesize import GraspRequest, across_first, object_model, prepare
+    from ccfg.synthesis.synthesize import across_first, object_model, prepare
 
     lm, codes = hammer
     model = object_model(lm, codes, frame="canonical")
     axis = grip_axis("hammer", model.points.numpy().astype(np.float64), model.bits.numpy())
     angle = {k: across_palm_deg(axis, np.asarray(r, dtype=np.float64)) for k, r in enumerate(candidate_rotations())}
-    new = prepare(GraspRequest(model, None, "hammer", k=24, success="holding"))
+    new = prepare(SynthesisRequest(_target(model, grasp_type="hammer"), GraspOptions(k=24, success="holding")))
+    np.testing.assert_allclose(new.grip_axis, axis)  # computed once, kept for the across-the-palm term
     assert all(angle[k] >= 60 for k in new.candidates[:16]) and all(angle[k] < 60 for k in new.candidates[16:])
-    order = across_first(list(range(24)), model, "hammer")  # whatever the heuristic's order was
+    order = across_first(list(range(24)), axis)  # whatever the heuristic's order was
     assert [angle[k] >= 60 for k in order] == [True] * 16 + [False] * 8 and sorted(order) == list(range(24))
-    assert across_first(list(range(24)), model, "pen") == list(range(24))  # not a wrap type
+    pen = prepare(SynthesisRequest(_target(model, grasp_type="pen"), GraspOptions(k=2)))
+    assert pen.grip_axis is None and across_first(list(range(24)), None) == list(range(24))  # not a wrap type
     along = min(angle, key=angle.get)
     across = new.candidates[0]
-    (g_along,) = synthesize(model, None, "hammer", candidates=[along], steps=STEPS, success="contact")
-    (g_across,) = synthesize(model, None, "hammer", candidates=[across], steps=STEPS)
+    (g_along,) = synthesize(_target(model, grasp_type="hammer"),
+                            GraspOptions(candidates=(along,), steps=STEPS, success="contact"))
+    (g_across,) = synthesize(_target(model, grasp_type="hammer"), GraspOptions(candidates=(across,), steps=STEPS))
 
     def judged(g):
         m = np.asarray(g.palm_pose_normalised.matrix)
@@ -273,7 +306,7 @@ def test_object_model_builders(hand, hammer):
     # a point set without parts gets one pseudo-part per distinct code
     from_pts = ObjectModel.from_points(cache["xyz"], cache["normal"], cache["touch_code"], n_points=512)
     assert from_pts.n_points == 512 and len(from_pts.part_names) == 2
-    grasps = synthesize(from_cache, grasp_type=GRASP_TYPE, k=1, steps=(5, 5), pregrasp=_pregrasp(hand))
+    grasps = synthesize(_target(from_cache), GraspOptions(k=1, steps=(5, 5)), Tuning(pregrasp=_pregrasp(hand)))
     assert len(grasps) == 1 and grasps[0].link_distances[3].parts == ["handle"]
 
 

@@ -17,15 +17,17 @@ from sqlalchemy import exc as sa_exc
 from starlette.concurrency import run_in_threadpool
 
 from ccfg.kg import store
+from ccfg.kg.settings import Settings
 from ccfg.kg.store import edits
 from ccfg.kg.store.db import session_scope
-from ccfg.service.api.deps import AdminDep, OntologyDep
+from ccfg.service.api.deps import AdminDep, EngineDep, OntologyCacheDep, OntologyDep, SettingsDep, WorkerDep
 from ccfg.service.api.dispatch import call_worker, form_files, form_json, form_text, read_body
 from ccfg.service.api.openapi import body, merge, problems
 from ccfg.service.api.routes.ontology import category_out
 from ccfg.service.api.schemas import AdminObjectOut, CategoryOut, CategoryRequest, Deleted, LinkOut, LinkRequest, parse
 from ccfg.service.problems import Problem, clip, quoted
 from ccfg.service.uploads import check_size, labels_for, mesh_format, parse_mesh, upload_name
+from ccfg.service.workers.backends import Backend
 
 log = logging.getLogger(__name__)
 router = APIRouter(prefix="/admin", tags=["admin"], dependencies=[AdminDep])
@@ -51,10 +53,10 @@ def _edit_problem(exc: edits.EditError) -> Problem:
     return Problem(422, clip(exc, 500), "/problems/invalid-input")
 
 
-async def _encode(request: Request, object_id: int) -> bool:
+async def _encode(worker: Backend, settings: Settings, object_id: int) -> bool:
     """Have the worker encode the new object (its embeddings cached); ``False`` when the model is not ready."""
     try:
-        out = await call_worker(request, "encode_object", {"object_id": object_id})
+        out = await call_worker(worker, settings, "encode_object", {"object_id": object_id})
     except Problem as exc:
         log.warning("object %s stored but not encoded: %s", object_id, exc.detail)
         return False
@@ -64,9 +66,9 @@ async def _encode(request: Request, object_id: int) -> bool:
 @router.post("/objects", status_code=201, response_model=AdminObjectOut,
              responses=merge(AUTH, problems(400, 409, 413, 415, 422)),
              openapi_extra=body(None, OBJECT_FORM, ("mesh", "category")))
-async def add_object(request: Request, onto: OntologyDep) -> JSONResponse:
+async def add_object(request: Request, onto: OntologyDep, settings: SettingsDep, engine: EngineDep,
+                     worker: WorkerDep) -> JSONResponse:
     """Add a labelled object (checked like ``ccfg catalog import``), stored, encoded, the graph version bumped."""
-    settings = request.app.state.settings
     kind, data = await read_body(request)
     if kind != "form":
         raise Problem(415, "send multipart/form-data: mesh, category, labels, units",
@@ -95,14 +97,14 @@ async def add_object(request: Request, onto: OntologyDep) -> JSONResponse:
     except edits.EditError as exc:
         raise Problem(422, clip(exc, 500), "/problems/invalid-labels") from None
     try:  # all or nothing: no row and no file is left when this fails (kg.store.edits.store_object)
-        key, object_id, version = await run_in_threadpool(edits.store_object, request.app.state.engine,
-                                                          settings.home, item, split)
+        key, object_id, version = await run_in_threadpool(edits.store_object, engine, settings.home, item,
+                                                          split)
     except edits.EditError as exc:
         raise _edit_problem(exc) from None
     except sa_exc.IntegrityError:
         raise Problem(409, f"{clip(name)}: an object of this mesh was stored at the same time",
                       "/problems/conflict") from None
-    encoded = await _encode(request, object_id)
+    encoded = await _encode(worker, settings, object_id)
     counts = np.bincount(item.mesh.face_part, minlength=len(cat.part_names))
     out = {"key": key, "category": category, "split": split, "kg_version": version, "encoded": encoded,
            "faces": int(len(item.mesh.face_part)),
@@ -111,20 +113,20 @@ async def add_object(request: Request, onto: OntologyDep) -> JSONResponse:
 
 
 @router.delete("/objects/{key:path}", response_model=Deleted, responses=merge(AUTH, problems(404)))
-def delete_object(key: str, request: Request) -> dict[str, Any]:
+def delete_object(key: str, settings: SettingsDep, engine: EngineDep) -> dict[str, Any]:
     """Delete an object (its parts, links and cached embeddings go with it); the graph version is bumped."""
     try:
-        with session_scope(request.app.state.engine) as s:
+        with session_scope(engine) as s:
             version = edits.delete_object(s, key)
     except edits.EditError as exc:
         raise _edit_problem(exc) from None
-    edits.remove_object_files(request.app.state.settings.home, key)
+    edits.remove_object_files(settings.home, key)
     return {"deleted": key, "kg_version": version}
 
 
 @router.post("/similarity-links", status_code=201, response_model=LinkOut,
              responses=merge(AUTH, problems(400, 404, 409, 415, 422)), openapi_extra=body(LinkRequest))
-async def add_link(request: Request) -> JSONResponse:
+async def add_link(request: Request, engine: EngineDep) -> JSONResponse:
     """Add an object-object or category-category similarity of kind shape, layout or grasp_type."""
     _, data = await read_body(request, form=False)
     req = parse(LinkRequest, data)
@@ -132,7 +134,7 @@ async def add_link(request: Request) -> JSONResponse:
                           categories=tuple(req.categories) if req.categories else None)
 
     def write() -> dict[str, Any]:
-        with session_scope(request.app.state.engine) as s:
+        with session_scope(engine) as s:
             row = edits.add_link(s, req.kind, ends, req.note)
             return edits.link_record(s, row)
 
@@ -144,10 +146,10 @@ async def add_link(request: Request) -> JSONResponse:
 
 
 @router.delete("/similarity-links/{link_id}", response_model=Deleted, responses=merge(AUTH, problems(404, 422)))
-def delete_link(link_id: Annotated[int, Path(ge=1, le=2**63 - 1)], request: Request) -> dict[str, Any]:
+def delete_link(link_id: Annotated[int, Path(ge=1, le=2**63 - 1)], engine: EngineDep) -> dict[str, Any]:
     """Delete a similarity link; the graph version is bumped."""
     try:
-        with session_scope(request.app.state.engine) as s:
+        with session_scope(engine) as s:
             version = edits.delete_link(s, link_id)
     except edits.EditError as exc:
         raise _edit_problem(exc) from None
@@ -156,7 +158,7 @@ def delete_link(link_id: Annotated[int, Path(ge=1, le=2**63 - 1)], request: Requ
 
 @router.post("/categories", status_code=201, response_model=CategoryOut,
              responses=merge(AUTH, problems(400, 409, 415, 422)), openapi_extra=body(CategoryRequest))
-async def add_category(request: Request) -> JSONResponse:
+async def add_category(request: Request, engine: EngineDep, cache: OntologyCacheDep) -> JSONResponse:
     """Add a category (origin ``api``: ``ccfg up``'s ontology sync leaves it alone) with parts, touch codes,
     an existing grasp type and existing or new shape and layout groups."""
     _, data = await read_body(request, form=False)
@@ -166,12 +168,11 @@ async def add_category(request: Request) -> JSONResponse:
         layout_group=req.layout_group, size_m=req.size_m, split=req.split,
         parts=tuple(edits.PartSpec(p.name, p.touch_code, p.required) for p in req.parts),
         shape_description=req.shape_description, layout_description=req.layout_description)
-    cache = request.app.state.ontology
 
     def write() -> dict[str, Any]:
-        with session_scope(request.app.state.engine) as s:
+        with session_scope(engine) as s:
             edits.add_category(s, spec, cache.get(s))
-        with session_scope(request.app.state.engine) as s:
+        with session_scope(engine) as s:
             return category_out(cache.get(s), req.name, "api")
 
     try:

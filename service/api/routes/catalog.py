@@ -11,7 +11,7 @@ from sqlalchemy.orm import selectinload
 
 from ccfg.kg import store
 from ccfg.kg import touch_code as tc
-from ccfg.service.api.deps import SessionDep
+from ccfg.service.api.deps import SessionDep, SettingsDep, WorkerDep
 from ccfg.service.api.dispatch import call_worker
 from ccfg.service.api.openapi import binary, merge, problems
 from ccfg.service.api.routes.graph import MAX_OFFSET
@@ -96,6 +96,8 @@ async def object_mesh(
     key: str,
     request: Request,
     session: SessionDep,
+    settings: SettingsDep,
+    worker: WorkerDep,
     format: Annotated[str | None, Query(pattern="^(ply|glb)$", description="ply or glb (else by Accept)")] = None,
 ) -> FileResponse:
     """The object's labelled mesh: PLY as stored, or GLB coloured by touch code (by ``format`` or Accept)."""
@@ -104,10 +106,10 @@ async def object_mesh(
     if row is None:
         raise Problem(404, f"no object {quoted(key)}", "/problems/not-found")
     name = key.replace("/", "_")
-    home = request.app.state.settings.home
+    home = settings.home
     if fmt == "ply":
         return FileResponse(home / row[0], media_type=PLY_MEDIA, filename=f"{name}.ply")
-    out = await call_worker(request, "render", {"what": "object", "key": key})
+    out = await call_worker(worker, settings, "render", {"what": "object", "key": key})
     return FileResponse(home / out["path"], media_type=GLB_MEDIA, filename=f"{name}.glb")
 
 

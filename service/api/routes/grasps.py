@@ -11,20 +11,27 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Query, Request
 from fastapi.responses import FileResponse, JSONResponse
+from sqlalchemy.engine import Engine
 
 from ccfg.kg import store
+from ccfg.kg.ontology.stored import OntologyCache
+from ccfg.kg.settings import Settings
 from ccfg.kg.store.db import session_scope
-from ccfg.service.api.deps import SessionDep
-from ccfg.service.api.dispatch import call_worker, form_files, form_float, form_int, form_json, form_text, read_body
+from ccfg.service.api.deps import EngineDep, OntologyCacheDep, SessionDep, SettingsDep, WorkerDep
+from ccfg.service.api.dispatch import call_worker, form_files, form_json, form_model, form_schema, form_text, read_body
 from ccfg.service.api.openapi import binary, body, json_answer, merge, problems
-from ccfg.service.api.schemas import MAX_SEED, GraspOptions, GraspRequest, JobItem, parse
-from ccfg.service.api.subjects import discard, item_subject, mesh_subject
+from ccfg.service.api.schemas import GraspOptionsIn, GraspRequest, JobItem, parse
+from ccfg.service.api.subjects import Labelling, discard, item_subject, mesh_subject
 from ccfg.service.problems import Problem, quoted
+from ccfg.service.subjects import GraspSubject, GraspTask
 from ccfg.service.uploads import precheck_points
+from ccfg.service.workers.backends import Backend
 from ccfg.service.workers.tasks import answer_document
+from ccfg.synthesis.options import GraspOptions
 
 router = APIRouter(tags=["grasps"])
 
+#: The multipart form: the mesh and how it is labelled, then every option of :class:`GraspOptionsIn`.
 GRASP_FORM = {
     "mesh": {"type": "string", "format": "binary", "description": "OBJ, STL, PLY, GLB or OFF"},
     "category": {"type": "string", "description": "the mesh's category, when it comes with part labels (a PLY "
@@ -32,15 +39,10 @@ GRASP_FORM = {
     "labels": {"type": "string", "description": 'JSON {"face_labels": [...]} or {"vertex_labels": [...]}'},
     "units": {"type": "string", "enum": ["m", "mm", "auto"], "default": "auto"},
     "format": {"type": "string", "enum": ["ply", "obj", "stl", "glb", "off"]},
-    "k": {"type": "integer", "default": 1, "minimum": 1, "description": "at most the server's max_candidates"},
-    "seed": {"type": "integer", "default": 0, "minimum": 0, "maximum": MAX_SEED},
-    "support_plane_z": {"type": "number", "description": "a finite number (caller's frame, m)"},
-    "rotation_prior": {"type": "string", "enum": ["default", "none"], "default": "default"},
-    "penetration": {"type": "string", "enum": ["estimate", "mesh"], "default": "estimate"},
-    "mass_kg": {"type": "number", "exclusiveMinimum": 0, "maximum": 50,
-                "description": "the object's mass (kg) for the holding measure of the success flag"},
+    **form_schema(GraspOptionsIn),
 }
 Rank = Annotated[int, Query(ge=0, description="candidate rank (0: the best)")]
+MEDIA = {"glb": "model/gltf-binary", "png": "image/png"}
 
 
 def links(answer_id: str, rank: int = 0) -> dict[str, str]:
@@ -56,53 +58,51 @@ def public(doc: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-async def options_and_subject(request: Request) -> tuple[dict[str, Any], dict[str, Any]]:
-    settings = request.app.state.settings
+def check_k(options: GraspOptionsIn, settings: Settings) -> None:
+    """422 when a request asks more candidates than the server gives (before any upload is written)."""
+    if options.k > settings.max_candidates:
+        raise Problem(422, f"k must be at most {settings.max_candidates}", "/problems/validation")
+
+
+async def _options_and_subject(request: Request, settings: Settings, engine: Engine, ontologies: OntologyCache
+                               ) -> tuple[GraspOptions, GraspSubject]:
+    """The request's options (checked first) and its subject (uploads saved)."""
     kind, data = await read_body(request)
     if kind == "json":
         precheck_points(data, settings.max_points)
         req = parse(GraspRequest, data)
+        check_k(req, settings)
         item = JobItem(object=req.object, touch_codes=req.touch_codes, point_cloud=req.point_cloud)
-        with session_scope(request.app.state.engine) as session:
-            subject = item_subject(session, item, settings)
-        options = GraspOptions.model_validate(req.model_dump(include=set(GraspOptions.model_fields))).model_dump()
-    else:
-        files = form_files(data, "mesh")
-        if len(files) != 1:
-            raise Problem(422, "send one mesh file in the form field 'mesh'", "/problems/validation")
-        options = parse(GraspOptions, {"k": form_int(data, "k", 1), "seed": form_int(data, "seed", 0),
-                                       "support_plane_z": form_float(data, "support_plane_z"),
-                                       "rotation_prior": form_text(data, "rotation_prior", "default"),
-                                       "penetration": form_text(data, "penetration", "estimate"),
-                                       "mass_kg": form_float(data, "mass_kg")}).model_dump()
-        category = form_text(data, "category") or None
-        labels = form_json(data, "labels")
-        categories = None
-        if category is not None:
-            with session_scope(request.app.state.engine) as session:
-                categories = request.app.state.ontology.get(session).categories
-        subject = await mesh_subject(files[0], settings, form_text(data, "units"), form_text(data, "format"),
-                                     category, labels, categories)
-    if options["k"] > settings.max_candidates:
-        discard(settings.home, [subject])
-        raise Problem(422, f"k must be at most {settings.max_candidates}", "/problems/validation")
-    return options, subject
+        with session_scope(engine) as session:
+            return req.grasp_options(settings.synthesis_steps), item_subject(session, item, settings)
+    options = form_model(data, GraspOptionsIn)
+    check_k(options, settings)
+    files = form_files(data, "mesh")
+    if len(files) != 1:
+        raise Problem(422, "send one mesh file in the form field 'mesh'", "/problems/validation")
+    category, labelling = form_text(data, "category") or None, None
+    if category is not None:
+        with session_scope(engine) as session:
+            labelling = Labelling(category, ontologies.get(session).categories, form_json(data, "labels"))
+    subject = await mesh_subject(files[0], settings, form_text(data, "units"), form_text(data, "format"), labelling)
+    return options.grasp_options(settings.synthesis_steps), subject
 
 
 @router.post("/grasps", status_code=201,
              responses=merge(json_answer("GraspAnswerOut", "The answer, stored under its id", 201),
                              problems(400, 404, 413, 415, 422, 503, 504)),
              openapi_extra=body(GraspRequest, GRASP_FORM, ("mesh",)))
-async def create_grasps(request: Request) -> JSONResponse:
+async def create_grasps(request: Request, settings: SettingsDep, engine: EngineDep, ontologies: OntologyCacheDep,
+                        worker: WorkerDep) -> JSONResponse:
     """Ranked grasp candidates (``k``) for a stored ``object``, a ``touch_codes`` answer, a JSON ``point_cloud``
     or a mesh upload (multipart: with ``category`` and part labels its codes are the ontology's; without, the
     predictor's). Every candidate is the ``ccfg grasp --json`` record."""
     t0 = time.perf_counter()
-    options, subject = await options_and_subject(request)
+    options, subject = await _options_and_subject(request, settings, engine, ontologies)
     try:
-        doc = await call_worker(request, "grasps", {**options, "subject": subject})
+        doc = await call_worker(worker, settings, "grasps", GraspTask.of(subject, options).model_dump(mode="json"))
     finally:
-        discard(request.app.state.settings.home, [subject])
+        discard(settings.home, [subject])
     doc["timings"]["request_total"] = time.perf_counter() - t0
     out = public(doc)
     return JSONResponse(out, status_code=201, headers={"Location": out["links"]["self"]})
@@ -117,23 +117,24 @@ def grasp_answer(answer_id: str, session: SessionDep) -> JSONResponse:
     return JSONResponse(public(answer_document(row)))
 
 
-async def _picture(request: Request, answer_id: str, rank: int, fmt: str, media: str) -> FileResponse:
-    out = await call_worker(request, "render", {"what": "answer", "id": answer_id, "rank": rank, "format": fmt})
-    return FileResponse(request.app.state.settings.home / out["path"], media_type=media,
+async def _picture(worker: Backend, settings: Settings, answer_id: str, rank: int, fmt: str) -> FileResponse:
+    what = {"what": "answer", "id": answer_id, "rank": rank, "format": fmt}
+    out = await call_worker(worker, settings, "render", what)
+    return FileResponse(settings.home / out["path"], media_type=MEDIA[fmt],
                         filename=f"grasp-{answer_id[:8]}-{rank}.{fmt}")
 
 
 @router.get("/grasps/{answer_id}/scene.glb", response_class=FileResponse,
             responses=merge(binary({"model/gltf-binary": "object parts by touch code and hand links, object frame, "
                                     "metres"}, "The candidate's scene"), problems(404, 422, 503, 504)))
-async def scene(answer_id: str, request: Request, rank: Rank = 0) -> FileResponse:
+async def scene(answer_id: str, settings: SettingsDep, worker: WorkerDep, rank: Rank = 0) -> FileResponse:
     """The candidate as a GLB scene: one node per object part (``object/<part>``) and hand link (``hand/<link>``)."""
-    return await _picture(request, answer_id, rank, "glb", "model/gltf-binary")
+    return await _picture(worker, settings, answer_id, rank, "glb")
 
 
 @router.get("/grasps/{answer_id}/render.png", response_class=FileResponse,
             responses=merge(binary({"image/png": "multi-view picture"}, "The candidate's picture"),
                             problems(404, 422, 503, 504)))
-async def render(answer_id: str, request: Request, rank: Rank = 0) -> FileResponse:
+async def render(answer_id: str, settings: SettingsDep, worker: WorkerDep, rank: Rank = 0) -> FileResponse:
     """The candidate drawn from several views, the object coloured by touch code."""
-    return await _picture(request, answer_id, rank, "png", "image/png")
+    return await _picture(worker, settings, answer_id, rank, "png")

@@ -10,7 +10,7 @@ from sqlalchemy import exc as sa_exc
 
 from ccfg.kg import store
 from ccfg.kg.store import db
-from ccfg.service.api.deps import SessionDep, SettingsDep
+from ccfg.service.api.deps import EngineDep, SessionDep, SettingsDep, WorkerDep
 from ccfg.service.api.openapi import problems
 from ccfg.service.api.schemas import ReadyOut
 from ccfg.service.problems import PROBLEM_JSON
@@ -46,18 +46,18 @@ def health(session: SessionDep, settings: SettingsDep) -> dict:
 
 
 @router.get("/readyz", response_model=ReadyOut, responses=problems(503))
-def readyz(request: Request) -> Any:
+def readyz(request: Request, engine: EngineDep, worker_dep: WorkerDep) -> Any:
     """Ready when the store answers at the newest schema and a worker holds the hand model, the
     touch-code model and the graph; else 503 with every check (``checks``) in the problem document."""
     checks: dict[str, Any] = {}
     try:
-        with db.session_scope(request.app.state.engine) as s:
+        with db.session_scope(engine) as s:
             revision = s.connection().exec_driver_sql("SELECT version_num FROM alembic_version").scalar()
             checks["store"] = {"ok": revision == db.head_revision(), "schema_revision": revision,
                                "kg_version": store.current_version(s)}
     except (sa_exc.SQLAlchemyError, db.DatabaseError) as exc:
         checks["store"] = {"ok": False, "error": str(exc).splitlines()[0]}
-    worker = request.app.state.worker.status()
+    worker = worker_dep.status()
     ready = [w for w in worker.get("workers", []) if w.get("synthesis") and w.get("touch_code_model")]
     reasons = sorted({w.get("touch_code_model_reason") or w.get("synthesis_error") or "" for w in worker["workers"]}
                      - {""})

@@ -3,21 +3,25 @@
 from __future__ import annotations
 
 import uuid
-from typing import Any
+from typing import Any, cast
 
 import sqlalchemy as sa
 from fastapi import APIRouter, Request
 from fastapi.responses import JSONResponse
+from sqlalchemy.engine import Engine
+from starlette.datastructures import FormData
 
 from ccfg.kg import store
+from ccfg.kg.settings import Settings
 from ccfg.kg.store.db import session_scope
-from ccfg.service.api.deps import SessionDep
-from ccfg.service.api.dispatch import form_files, form_int, form_text, read_body
+from ccfg.service.api.deps import EngineDep, SessionDep, SettingsDep, WorkerDep
+from ccfg.service.api.dispatch import form_files, form_model, form_schema, form_text, read_body
 from ccfg.service.api.openapi import body, merge, problems
-from ccfg.service.api.routes.grasps import public
-from ccfg.service.api.schemas import MAX_SEED, GraspOptions, JobOut, JobRequest, parse
+from ccfg.service.api.routes.grasps import check_k, public
+from ccfg.service.api.schemas import GraspOptionsIn, JobOut, JobRequest, parse
 from ccfg.service.api.subjects import discard, item_subject, mesh_subject, object_subject
 from ccfg.service.problems import Problem, quoted
+from ccfg.service.subjects import GraspSubject, JobSpec, StoredObject
 from ccfg.service.uploads import precheck_points
 from ccfg.service.workers.backends import Unavailable
 
@@ -29,8 +33,7 @@ JOB_FORM = {
                "description": "mesh files (OBJ, STL, PLY, GLB, OFF): their touch codes are predicted"},
     "objects": {"type": "array", "items": {"type": "string"}, "description": "stored object keys"},
     "units": {"type": "string", "enum": ["m", "mm", "auto"], "default": "auto"},
-    "k": {"type": "integer", "default": 1, "minimum": 1},
-    "seed": {"type": "integer", "default": 0, "minimum": 0, "maximum": MAX_SEED},
+    **form_schema(GraspOptionsIn),
 }
 MAX_ITEMS = 64
 
@@ -44,42 +47,47 @@ def job_out(job: store.Job) -> dict[str, Any]:
             "items": len(job.request.get("items", [])), "result": result, "problem": job.problem}
 
 
-async def _request(request: Request) -> tuple[str, dict[str, Any], list[dict[str, Any]]]:
-    settings = request.app.state.settings
+async def _form_request(data: FormData, settings: Settings, engine: Engine, subjects: list[GraspSubject]
+                        ) -> tuple[str, GraspOptionsIn]:
+    """A multipart job: its kind and options; its items appended to ``subjects`` as they are saved."""
+    job_kind = form_text(data, "kind", "grasps") or "grasps"
+    if job_kind not in store.JOB_KINDS:
+        raise Problem(422, f"kind must be one of {', '.join(store.JOB_KINDS)}", "/problems/validation")
+    options = form_model(data, GraspOptionsIn)
+    check_k(options, settings)
+    keys = [v for v in data.getlist("objects") if isinstance(v, str) and v]
+    files = form_files(data, "meshes")
+    if not 0 < len(keys) + len(files) <= MAX_ITEMS:
+        raise Problem(422, f"a job holds 1..{MAX_ITEMS} items (form fields 'objects' and 'meshes')",
+                      "/problems/validation")
+    with session_scope(engine) as s:
+        subjects.extend(object_subject(s, k) for k in keys)
+    for f in files:
+        subjects.append(await mesh_subject(f, settings, form_text(data, "units")))
+    return job_kind, options
+
+
+async def _request(request: Request, settings: Settings, engine: Engine) -> tuple[str, JobSpec]:
     kind, data = await read_body(request)
-    subjects: list[dict[str, Any]] = []
+    subjects: list[GraspSubject] = []
     try:
         if kind == "json":
             precheck_points(data, settings.max_points)
             req = parse(JobRequest, data)
-            with session_scope(request.app.state.engine) as s:
+            check_k(req, settings)
+            with session_scope(engine) as s:
                 for item in req.items:  # one by one: a later item's 4xx discards the earlier ones' uploads
                     subjects.append(item_subject(s, item, settings))
-            job_kind = req.kind
-            options = GraspOptions.model_validate(req.model_dump(include=set(GraspOptions.model_fields))).model_dump()
+            job_kind, options = req.kind, cast(GraspOptionsIn, req)
         else:
-            job_kind = form_text(data, "kind", "grasps") or "grasps"
-            if job_kind not in store.JOB_KINDS:
-                raise Problem(422, f"kind must be one of {', '.join(store.JOB_KINDS)}", "/problems/validation")
-            keys = [v for v in data.getlist("objects") if isinstance(v, str) and v]
-            files = form_files(data, "meshes")
-            if not 0 < len(keys) + len(files) <= MAX_ITEMS:
-                raise Problem(422, f"a job holds 1..{MAX_ITEMS} items (form fields 'objects' and 'meshes')",
-                              "/problems/validation")
-            with session_scope(request.app.state.engine) as s:
-                subjects.extend(object_subject(s, k) for k in keys)
-            for f in files:
-                subjects.append(await mesh_subject(f, settings, form_text(data, "units")))
-            options = parse(GraspOptions, {"k": form_int(data, "k", 1), "seed": form_int(data, "seed", 0)}).model_dump()
-        if job_kind == "touch_codes" and any("object" in s for s in subjects):
+            job_kind, options = await _form_request(data, settings, engine, subjects)
+        if job_kind == "touch_codes" and any(isinstance(s, StoredObject) for s in subjects):
             raise Problem(422, "touch-code jobs take meshes or point clouds, not stored objects (their codes are "
                                "known: GET /v1/objects/{key})", "/problems/validation")
-        if options["k"] > settings.max_candidates:
-            raise Problem(422, f"k must be at most {settings.max_candidates}", "/problems/validation")
     except BaseException:  # a 4xx, or the client went away: nothing is kept
         discard(settings.home, subjects)
         raise
-    return job_kind, options, subjects
+    return job_kind, JobSpec(items=subjects, options=options.grasp_options(settings.synthesis_steps).to_json())
 
 
 @router.post("/jobs", status_code=202, response_model=JobOut,
@@ -87,27 +95,26 @@ async def _request(request: Request) -> tuple[str, dict[str, Any], list[dict[str
                  "Location": {"description": "the job's URL", "schema": {"type": "string"}}}}},
                  problems(400, 404, 413, 415, 422, 503)),
              openapi_extra=body(JobRequest, JOB_FORM))
-async def create_job(request: Request) -> JSONResponse:
+async def create_job(request: Request, settings: SettingsDep, engine: EngineDep, worker: WorkerDep) -> JSONResponse:
     """Queue several objects (stored keys, point clouds, touch-code answers or mesh uploads) for grasps with ``k``
     candidates each, or meshes for touch codes. Answers 202 with the job's Location."""
-    kind, options, subjects = await _request(request)
+    kind, spec = await _request(request, settings, engine)
     job_id = uuid.uuid4().hex
     try:
-        with session_scope(request.app.state.engine) as s:
-            job = store.Job(id=job_id, kind=kind, state="queued", request={"items": subjects, "options": options},
-                            attempts=0)
+        with session_scope(engine) as s:
+            job = store.Job(id=job_id, kind=kind, state="queued", request=spec.model_dump(mode="json"), attempts=0)
             s.add(job)
             s.flush()
             out = job_out(job)
     except BaseException:  # not stored (the store went away, the client left): its uploads go too
-        discard(request.app.state.settings.home, subjects)
+        discard(settings.home, spec.items)
         raise
     try:
-        request.app.state.worker.submit_job(job_id)
+        worker.submit_job(job_id)
     except Unavailable as exc:  # not handed to a worker: not accepted, nothing kept
-        with session_scope(request.app.state.engine) as s:
+        with session_scope(engine) as s:
             s.execute(sa.delete(store.Job).where(store.Job.id == job_id))
-        discard(request.app.state.settings.home, subjects)
+        discard(settings.home, spec.items)
         raise Problem(503, exc.detail, exc.type, headers={"Retry-After": str(exc.retry_after)},
                       retry_after_s=exc.retry_after) from None
     return JSONResponse(JobOut.model_validate(out).model_dump(mode="json"), status_code=202,

@@ -9,14 +9,14 @@ from __future__ import annotations
 from typing import Annotated
 
 import sqlalchemy as sa
-from fastapi import APIRouter, Query, Request
+from fastapi import APIRouter, Query
 from fastapi.responses import FileResponse
 
 from ccfg.kg import store
 from ccfg.kg import touch_code as tc
 from ccfg.kg.ontology import Ontology
 from ccfg.kg.ontology.doc import summary_json
-from ccfg.service.api.deps import OntologyDep, SessionDep
+from ccfg.service.api.deps import OntologyDep, SessionDep, SettingsDep, WorkerDep
 from ccfg.service.api.dispatch import call_worker
 from ccfg.service.api.openapi import binary, merge, problems
 from ccfg.service.api.schemas import CategoryOut, GraspTypeOut, GroupOut
@@ -105,7 +105,7 @@ def grasp_type(name: str, onto: OntologyDep) -> dict:
 @router.get("/grasp-types/{name}/pregrasp.png", response_class=FileResponse,
             responses=merge(binary({"image/png": "palm and side view"}, "The pre-grasp of the grasp type"),
                             problems(404, 503, 504)))
-async def pregrasp_picture(name: str, request: Request) -> FileResponse:
+async def pregrasp_picture(name: str, settings: SettingsDep, worker: WorkerDep) -> FileResponse:
     """The hand in the grasp type's pre-grasp, fingers coloured by finger group (drawn once by a worker)."""
-    out = await call_worker(request, "render", {"what": "pregrasp", "grasp_type": name})
-    return FileResponse(request.app.state.settings.home / out["path"], media_type="image/png")
+    out = await call_worker(worker, settings, "render", {"what": "pregrasp", "grasp_type": name})
+    return FileResponse(settings.home / out["path"], media_type="image/png")

@@ -7,11 +7,14 @@ from typing import Any
 
 from fastapi import APIRouter, Request
 
+from ccfg.kg.settings import Settings
+from ccfg.service.api.deps import SettingsDep, WorkerDep
 from ccfg.service.api.dispatch import call_worker, form_files, form_text, read_body
 from ccfg.service.api.openapi import body, merge, problems
 from ccfg.service.api.schemas import PointCloud, parse
 from ccfg.service.api.subjects import discard, mesh_subject, points_subject
 from ccfg.service.problems import Problem
+from ccfg.service.subjects import CodeTask, MeshUpload, PointsUpload
 from ccfg.service.uploads import check_size, precheck_points
 
 router = APIRouter(tags=["touch codes"])
@@ -29,9 +32,8 @@ ANSWER: dict[int | str, dict[str, Any]] = {200: {
     "content": {"application/json": {"schema": {"type": "object", "additionalProperties": True}}}}}
 
 
-async def subject_of(request: Request) -> dict[str, Any]:
+async def subject_of(request: Request, settings: Settings) -> MeshUpload | PointsUpload:
     """The object of a touch-code request: a mesh upload or a JSON point cloud."""
-    settings = request.app.state.settings
     kind, data = await read_body(request)
     if kind == "json":
         precheck_points(data, settings.max_points)
@@ -41,19 +43,21 @@ async def subject_of(request: Request) -> dict[str, Any]:
     files = form_files(data, "mesh")
     if len(files) != 1:
         raise Problem(422, "send one mesh file in the form field 'mesh'", "/problems/validation")
-    return await mesh_subject(files[0], settings, form_text(data, "units"), form_text(data, "format"))
+    subject = await mesh_subject(files[0], settings, form_text(data, "units"), form_text(data, "format"))
+    assert isinstance(subject, MeshUpload)  # no labelling: an unlabelled mesh
+    return subject
 
 
 @router.post("/touch-codes", responses=merge(ANSWER, problems(400, 413, 415, 422, 503, 504)),
              openapi_extra=body(PointCloud, MESH_FORM, ("mesh",)))
-async def touch_codes(request: Request) -> Any:
+async def touch_codes(request: Request, settings: SettingsDep, worker: WorkerDep) -> Any:
     """Touch codes of a mesh (multipart ``mesh``; units m or mm, declared or guessed from the size) or of a JSON
     point cloud. 503 "model not ready" while the touch-code model is not loaded."""
     t0 = time.perf_counter()
-    subject = await subject_of(request)
+    subject = await subject_of(request, settings)
     try:
-        answer = await call_worker(request, "touch_codes", {"subject": subject})
+        answer = await call_worker(worker, settings, "touch_codes", CodeTask(subject=subject).model_dump(mode="json"))
     finally:
-        discard(request.app.state.settings.home, [subject])
+        discard(settings.home, [subject])
     answer.setdefault("timings", {})["request_total"] = time.perf_counter() - t0
     return answer

@@ -148,7 +148,10 @@ def test_an_unlabelled_mesh_becomes_a_grasp_input(tiny, predictor, tmp_path):
     assert set(gi.touch_codes) <= {int(c) for c in result.codes}
     assert len(gi.mesh.face_part) == len(mesh.faces)
     assert set(gi.mesh.face_part.tolist()) == set(range(len(gi.touch_codes)))
-    grasps = gi.synthesize(k=1, steps=(2, 3))
+    from ccfg.synthesis.options import GraspOptions
+    from ccfg.synthesis.synthesize import synthesize
+
+    grasps = synthesize(gi.target(), GraspOptions(k=1, steps=(2, 3)))
     assert len(grasps) == 1 and len(grasps[0].joint_names) == 22
     with pytest.raises(GraspInputError, match="cannot read mesh"):
         (tmp_path / "bad.obj").write_text("v 1 2\nf 1 2 3\n")
