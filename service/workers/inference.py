@@ -1,13 +1,13 @@
-"""The one place the service calls the touch-code predictor (:mod:`ccfg.models.transfer`, issue 8).
+"""The one place the service calls the touch-code predictor (:mod:`ccfg.models.transfer`).
 
 A worker (never a request handler) holds one :class:`TouchCodeModel`: it loads the
 :class:`~ccfg.models.transfer.predictor.TouchCodePredictor` (auto-encoder, GAT and classifier
 checkpoints, training graphs, cached embeddings of known objects) once, makes it follow the store when
 the knowledge-graph version changes (objects, links and categories added or removed), encodes objects
 an admin adds so that the next prediction can attach to them without retraining, and predicts touch
-codes for a mesh or a point cloud. Until the predictor and its checkpoints are there, :meth:`load`
-records why, and every prediction raises :class:`ModelNotReady` (the API answers 503 "model not
-ready" with problem details; nothing is ever made up).
+codes for a mesh or a point cloud. When the checkpoints cannot be loaded (missing, or made for another
+catalog than the store's), :meth:`load` records why, and every prediction raises :class:`ModelNotReady`
+(the API answers 503 "model not ready" with problem details; nothing is ever made up).
 """
 
 from __future__ import annotations
@@ -25,12 +25,9 @@ from ccfg.kg.store.db import session_scope
 
 log = logging.getLogger(__name__)
 
-#: The predictor's module.
-MODULE = "ccfg.models.transfer.predictor"
-
 
 class ModelNotReady(RuntimeError):
-    """The touch-code model is not loaded (missing code or checkpoints): the reason is the message."""
+    """The touch-code model is not loaded (missing or stale checkpoints): the reason is the message."""
 
 
 class PredictionError(ValueError):
@@ -69,11 +66,8 @@ class TouchCodeModel:
         with self._lock:
             if self._predictor is not None:
                 return True
-            try:
-                from ccfg.models.transfer.predictor import TouchCodePredictor
-            except ImportError as exc:
-                self.reason = f"the touch-code predictor ({MODULE}) is not installed: {exc}"
-                return False
+            from ccfg.models.transfer.predictor import TouchCodePredictor
+
             try:
                 self._predictor = TouchCodePredictor(self.engine, self.home)
             except Exception as exc:  # noqa: BLE001 - missing or stale checkpoints: reported, not fatal

@@ -63,9 +63,7 @@ def report_markdown(report: dict[str, Any], bench: dict[str, Any] | None = None,
         block = f.get(source)
         lines += [f"## {title}", ""]
         if not block:
-            why = next((r["skipped"] for r in report["rows"] if r["source"] == source and "skipped" in r), None)
-            lines += [f"Not measured: {why or 'no rows'}. `ccfg eval grasps` adds this row by itself once the "
-                      "touch-code predictor (`ccfg.models.transfer`) and its weights are in place.", ""]
+            lines += [f"Not measured: `EvalConfig.sources` left `{source}` out.", ""]
             continue
         split = {r["category"]: r["split"] for r in report["rows"] if r["source"] == source and r["split"] != "ycb"}
         block = {**block, "_split": split}

@@ -119,8 +119,6 @@ def page(browser: Any, ui_server: Server, console: Console) -> Iterator[Any]:
     pg = context.new_page()
     pg.on("console", console.on_console)
     pg.on("pageerror", console.on_page_error)
-    if ui_server.client.get("/readyz").status_code == 503:
-        console.allow(503, "/readyz")  # the header asks once; not ready until the touch-code model is there
     try:
         yield pg
         pg.wait_for_timeout(200)  # late console messages

@@ -1,9 +1,8 @@
 """The page at ``/`` in a real browser (headless Chromium): the knowledge graph, a category, an object in 3D with
 its grasps, a YCB scan's touch codes and grasp, a bad upload's problem, an admin link drawn, a narrow window.
 
-Every test fails on a console error it did not provoke (see ``Console`` in the conftest). The YCB test needs the
-touch-code predictor: while ``/readyz`` says the model is not ready it checks that the page shows the 503 problem
-(title and detail) and is marked xfail with that detail; once the checkpoints are there it runs for real.
+Every test fails on a console error it did not provoke (see ``Console`` in the conftest). The YCB test runs the
+touch-code predictor (the shipped checkpoints) and grasp synthesis through the page.
 """
 
 from __future__ import annotations
@@ -14,8 +13,6 @@ import re
 import time
 from pathlib import Path
 from typing import Any
-
-import pytest
 
 from tests.browser.conftest import ADMIN_KEY, Console, Server
 
@@ -177,16 +174,9 @@ def test_view_object_and_grasp_it(page: Any, ui_server: Server, shots: Path) -> 
 
 def test_upload_ycb_scan_touch_codes_and_grasp(page: Any, ui_server: Server, console: Console, ycb_dir: Path,
                                                shots: Path) -> None:
-    ready = ui_server.client.get("/readyz")
+    assert ui_server.client.get("/readyz").status_code == 200  # the touch-code model is loaded
     open_page(page, "#/try")
     page.set_input_files("#try-file", str(ycb_dir / SCAN))
-    if ready.status_code != 200:
-        console.allow(503, "/v1/touch-codes")
-        page.click("#try-predict")
-        title, detail = wait_problem(page, "#try-problem", 503)
-        assert title == "Service Unavailable" and detail.startswith("model not ready")
-        shot(page, shots, "try-not-ready")
-        pytest.xfail(f"the touch-code model is not ready (issue 8): {ready.json()['detail']}")
     page.click("#try-predict")
     result = page.locator("#try-result[data-state=ready]")
     result.wait_for(timeout=150_000)

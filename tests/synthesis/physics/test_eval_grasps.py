@@ -36,8 +36,7 @@ def test_cache_resumes_and_survives_a_cut_line(tmp_path):
 def test_summaries():
     rows = [_row("bottle/1", "bottle", "seen", True, True), _row("bottle/2", "bottle", "seen", False, True),
             _row("drill/1", "drill", "unseen", True, False), _row("drill/2", "drill", "unseen", True, True),
-            _row("knife/1", "knife", "seen", True, True),
-            {"name": "x", "category": "bottle", "split": "seen", "source": "predicted", "skipped": "no predictor"}]
+            _row("knife/1", "knife", "seen", True, True)]
     fig = summarise(rows)
     gt = fig["ground_truth"]
     assert gt["pybullet"]["per_category"] == {"bottle": 0.5, "drill": 1.0, "knife": 1.0}
