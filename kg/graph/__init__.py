@@ -9,9 +9,10 @@ object to a graph and to a bounded neighbourhood drawn from the store.
 from ccfg.kg.graph.assemble import GraphSpec, build_graph, draw_graphs, group_index
 from ccfg.kg.graph.attach import Neighbour, attach_to_graph, store_neighbours
 from ccfg.kg.graph.nodes import GraphNode, LinkSet, TrainingDataError, assert_seen_only, load_links, load_nodes
-from ccfg.kg.graph.relations import EDGE_DIM, KINDS, edge_vector, parse_relations, relation_name
+from ccfg.kg.graph.relations import EDGE_COLUMNS, EDGE_DIM, KINDS, edge_vector, parse_relations, relation_name
 
 __all__ = [
+    "EDGE_COLUMNS",
     "EDGE_DIM",
     "KINDS",
     "GraphNode",

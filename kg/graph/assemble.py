@@ -52,8 +52,10 @@ def group_index(nodes: Iterable[GraphNode], kinds: Sequence[str] = KINDS) -> Gro
 def build_graph(nodes: Sequence[GraphNode], kinds: Sequence[str], links: LinkSet | None = None) -> nx.Graph:
     """The graph over ``nodes`` for relation ``kinds`` (node key: object id; attribute ``node``).
 
-    ``graph.graph`` holds ``kinds`` and the :func:`group_index` of its nodes. Shared groups are compared
-    for all pairs at once (one boolean matrix per kind), so a 360-node graph takes milliseconds.
+    ``graph.graph`` holds ``kinds`` and the :func:`group_index` of its nodes; every edge ``kinds`` and
+    ``link``, added in node order (``u`` before ``v`` in ``nodes``). Shared groups are compared for all pairs
+    at once (one boolean matrix per kind). The GAT reads the graph through one conversion to a PyG ``Data``
+    (:func:`ccfg.models.transfer.graph.graph_data`).
     """
     kinds = tuple(k for k in KINDS if k in set(kinds))
     g = nx.Graph(kinds=kinds)
@@ -90,8 +92,6 @@ def build_graph(nodes: Sequence[GraphNode], kinds: Sequence[str], links: LinkSet
     iu, ju = np.triu_indices(n, 1)
     keep = (bits[iu, ju] > 0) | link[iu, ju]
     names = {m: tuple(k for b, k in enumerate(kinds) if m >> b & 1) for m in range(1 << len(kinds))}
-    #: the same edges as arrays (object ids, shared-kind bit masks over ``kinds``, link flags), for tensors
-    g.graph["pairs"] = (ids[iu[keep]], ids[ju[keep]], bits[iu[keep], ju[keep]], link[iu[keep], ju[keep]])
     g.add_edges_from((int(ids[i]), int(ids[j]), {"kinds": names[int(bits[i, j])], "link": bool(link[i, j])})
                      for i, j in zip(iu[keep], ju[keep]))
     return g

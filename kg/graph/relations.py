@@ -2,8 +2,10 @@
 
 A relation subset is written as in the paper's Table 1: ``No`` (no relation), ``S``, ``L``, ``G``
 or any ``+``-joined combination (``S+L+G``), S = shape, L = layout, G = grasp type. An edge carries
-:data:`EDGE_DIM` features: one bit per kind the two objects share (of the enabled kinds), a bit for an
-explicit admin link, and a bit marking a node's self-loop.
+:data:`EDGE_DIM` features, named by :data:`EDGE_COLUMNS`: one column per kind of :data:`KINDS` (1 where
+the two objects share that kind's group and the kind is enabled, or an admin linked them by it) and an
+admin-link flag. A new kind or an edge weight is one more column here; self loops are the GAT's
+(:mod:`ccfg.models.transfer.gat`), not the graph's.
 """
 
 from __future__ import annotations
@@ -15,9 +17,10 @@ from ccfg.kg.errors import CcfgError
 #: The three similarity kinds, in edge-feature order.
 KINDS: tuple[str, ...] = ("shape", "layout", "grasp_type")
 ABBREVIATIONS: dict[str, str] = {"S": "shape", "L": "layout", "G": "grasp_type"}
-LINK_BIT = len(KINDS)
-SELF_BIT = LINK_BIT + 1
-EDGE_DIM = SELF_BIT + 1
+#: Edge feature columns: the kinds, then the admin-link flag.
+EDGE_COLUMNS: tuple[str, ...] = (*KINDS, "link")
+LINK_COLUMN = EDGE_COLUMNS.index("link")
+EDGE_DIM = len(EDGE_COLUMNS)
 
 
 class RelationError(CcfgError, ValueError):
@@ -49,7 +52,7 @@ def relation_name(kinds: Iterable[str]) -> str:
     return "+".join(short) if short else "No"
 
 
-def edge_vector(kinds: Iterable[str], link: bool = False, self_loop: bool = False) -> list[float]:
-    """The :data:`EDGE_DIM` edge features of an edge sharing ``kinds``."""
+def edge_vector(kinds: Iterable[str], link: bool = False) -> list[float]:
+    """The :data:`EDGE_DIM` edge features of an edge sharing ``kinds`` (admin-linked if ``link``)."""
     ks = set(kinds)
-    return [1.0 if k in ks else 0.0 for k in KINDS] + [float(bool(link)), float(bool(self_loop))]
+    return [1.0 if k in ks else 0.0 for k in KINDS] + [float(bool(link))]

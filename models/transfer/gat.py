@@ -2,9 +2,14 @@
 
 Nodes enter as ``[z, z' * known, known]`` (our default: known objects carry what we know of them, a
 query only its geometry ``z``), or as ``z`` alone (``node_features="z"``, the paper's variant). Two or
-three GATv2 layers (Brody et al. 2022) with the edge's relation kinds as edge features
-(:data:`ccfg.kg.graph.relations.EDGE_DIM`: shared shape/layout/grasp-type bits, admin link, self
-loop), each with a residual connection and layer norm, then a readout MLP on ``[h, z]`` gives ``z'``.
+three GATv2 layers (Brody et al. 2022) with the edge's relation kinds as edge features, each with a
+residual connection and layer norm, then a readout MLP on ``[h, z]`` gives ``z'``.
+
+The GAT reads a graph as a PyG ``Data`` (:func:`ccfg.models.transfer.graph.graph_data`): ``edge_attr``
+holds the graph's :data:`~ccfg.kg.graph.relations.EDGE_COLUMNS` (shared shape/layout/grasp-type, admin
+link). The convolutions see :data:`CONV_EDGE_DIM` features: those and a self-loop flag, every node
+receiving from itself along a flagged loop that :func:`conv_edges` appends after the graph's edges (as
+PyG's ``add_self_loops`` does, with our own fill); the shipped checkpoints were trained so.
 
 Every layer is written bipartite (:meth:`TransferGAT.layer`: sources and targets apart) so inference
 can run the layers for new nodes only, over cached states of a graph's known nodes; on a whole graph
@@ -14,7 +19,7 @@ it is the same function with sources = targets.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import torch
 from torch import nn
@@ -24,7 +29,29 @@ from torch_geometric.nn import GATv2Conv
 from ccfg.kg.graph.relations import EDGE_DIM, KINDS
 from ccfg.models.transfer.encoders.layers import mlp
 
+if TYPE_CHECKING:
+    from torch_geometric.data import Data
+
 NODE_FEATURES = ("z+z'", "z")
+#: The convolutions' edge features: the graph's, then the self-loop flag.
+SELF_COLUMN = EDGE_DIM
+CONV_EDGE_DIM = EDGE_DIM + 1
+
+
+def conv_edge_attr(edge_attr: torch.Tensor) -> torch.Tensor:
+    """Graph edge features (E, EDGE_DIM) as the convolutions' (E, CONV_EDGE_DIM): self-loop flag 0."""
+    return F.pad(edge_attr, (0, 1))
+
+
+def conv_edges(edge_index: torch.Tensor, edge_attr: torch.Tensor, n_dst: int, src_offset: int = 0
+               ) -> tuple[torch.Tensor, torch.Tensor]:
+    """The convolutions' edges: the graph's ``edge_index`` (2, E) with :func:`conv_edge_attr`, then one
+    flagged self loop per target ``i`` (from source ``src_offset + i``), in target order."""
+    loop = torch.arange(n_dst)
+    self_attr = torch.zeros(n_dst, CONV_EDGE_DIM)
+    self_attr[:, SELF_COLUMN] = 1.0
+    return (torch.cat([edge_index, torch.stack([loop + src_offset, loop])], 1),
+            torch.cat([conv_edge_attr(edge_attr), self_attr]))
 
 
 @dataclass(frozen=True)
@@ -76,7 +103,8 @@ class TransferGAT(nn.Module):
         in_dim = 2 * c.z_dim + 1 if c.uses_known else c.z_dim
         self.inp = mlp((in_dim, c.hidden))
         self.convs = nn.ModuleList(
-            GATv2Conv(c.hidden, c.hidden // c.heads, heads=c.heads, edge_dim=EDGE_DIM, add_self_loops=False)
+            GATv2Conv(c.hidden, c.hidden // c.heads, heads=c.heads, edge_dim=CONV_EDGE_DIM,
+                      add_self_loops=False)
             for _ in range(c.layers)
         )
         self.norms = nn.ModuleList(nn.LayerNorm(c.hidden) for _ in range(c.layers))
@@ -93,8 +121,8 @@ class TransferGAT(nn.Module):
     def layer(self, i: int, x_src: torch.Tensor, x_dst: torch.Tensor, edge_index: torch.Tensor,
               edge_attr: torch.Tensor, attention: bool = False
               ) -> tuple[torch.Tensor, torch.Tensor | None]:
-        """Layer ``i`` for targets ``x_dst`` receiving from ``x_src`` along ``edge_index`` (2, E) (row 0 into
-        ``x_src``, row 1 into ``x_dst``); returns the new target states and, if asked, the attention (E, heads)."""
+        """Layer ``i`` for targets ``x_dst`` receiving from ``x_src`` along the convolutions' edges (2, E) (row 0
+        into ``x_src``, row 1 into ``x_dst``); returns the new target states and, if asked, the attention (E, heads)."""
         alpha = None
         if attention:
             out, (_, alpha) = self.convs[i]((x_src, x_dst), edge_index, edge_attr, return_attention_weights=True)
@@ -102,9 +130,14 @@ class TransferGAT(nn.Module):
             out = self.convs[i]((x_src, x_dst), edge_index, edge_attr)
         return self.norms[i](x_dst + F.elu(out)), alpha
 
-    def forward(self, x0: torch.Tensor, edge_index: torch.Tensor, edge_attr: torch.Tensor
-                ) -> tuple[torch.Tensor, list[torch.Tensor]]:
-        """All layers on one graph: ``(final states (N, hidden), [states before each layer])``."""
+    def forward(self, x0: torch.Tensor, data: Data) -> tuple[torch.Tensor, list[torch.Tensor]]:
+        """All layers on the graph ``data`` (its nodes' layer-0 states ``x0``, rows as ``data.object_id``):
+        ``(final states (N, hidden), [states before each layer])``."""
+        return self.layers(x0, *conv_edges(data.edge_index, data.edge_attr, len(x0)))
+
+    def layers(self, x0: torch.Tensor, edge_index: torch.Tensor, edge_attr: torch.Tensor
+               ) -> tuple[torch.Tensor, list[torch.Tensor]]:
+        """:meth:`forward` on the convolutions' edges (:func:`conv_edges`, self loops included)."""
         states = [x0]
         h = x0
         for i in range(self.config.layers):

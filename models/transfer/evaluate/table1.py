@@ -29,11 +29,12 @@ from ccfg.models.transfer import checkpoint as ck
 from ccfg.models.transfer.classifiers import GroupClassifier
 from ccfg.models.transfer.codebook import segment, smooth_decode
 from ccfg.models.transfer.data import code_bits
-from ccfg.models.transfer.engine import graph_tensors, run_full
+from ccfg.models.transfer.engine import run_full
 from ccfg.models.transfer.evaluate.metrics import aggregate, object_miou
 from ccfg.models.transfer.evaluate.testset import TestSet, encode_test_set, predict_rows, score_row
+from ccfg.models.transfer.graph import graph_data
 from ccfg.models.transfer.predictor import TouchCodePredictor
-from ccfg.models.transfer.train.pipeline import SERVED, VARIANTS, variant_file
+from ccfg.models.transfer.train.pipeline import VARIANTS, variant_file
 
 ROWS = ("No", "S", "L", "G", "S+L", "S+G", "L+G", "S+L+G", "PointNet", "PointNet++", "z_only", "ensemble")
 BarFactory = Callable[[str], AbstractContextManager[ProgressFn]]
@@ -72,7 +73,7 @@ def test_nodes(engine: Engine, per_category: int | None = None) -> list:
 def load_classifiers(weights_dir: Path) -> dict[str, GroupClassifier]:
     out = {}
     for name in ("pointnet2", "pointnet"):
-        m = ck.build(ck.load(weights_dir / SERVED[name], "classifier"))
+        m = ck.build(ck.load(weights_dir / ck.SERVED[name], "classifier"))
         assert isinstance(m, GroupClassifier)
         out[name] = m
     return out
@@ -134,10 +135,10 @@ def test_only(predictor: TouchCodePredictor, test: TestSet, n_nodes: int, seed: 
     res: dict[int, tuple[np.ndarray, float]] = {}
     for chunk in np.array_split(order, n_graphs):
         nodes = [test.nodes[i] for i in chunk]
-        t = graph_tensors(build_graph(nodes, predictor.kinds))
+        data = graph_data(build_graph(nodes, predictor.kinds))
         row_of = {n.object_id: int(i) for n, i in zip(nodes, chunk)}
-        rows = torch.tensor([row_of[oid] for oid in t.ids])
-        zp = run_full(predictor.gat, test.z[rows], None, torch.zeros(len(rows)), t)
+        rows = torch.tensor([row_of[oid] for oid in data.object_id.tolist()])
+        zp = run_full(predictor.gat, test.z[rows], None, torch.zeros(len(rows)), data)
         for j, r in enumerate(rows.tolist()):
             res[r] = score_row(predictor, test, r, [zp[j]])
     return _rows_result(test, res)

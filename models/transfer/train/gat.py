@@ -26,12 +26,12 @@ import torch
 from torch.nn import functional as F
 
 from ccfg.kg.graph.nodes import GraphNode, assert_seen_only
-from ccfg.kg.graph.relations import SELF_BIT, edge_vector
+from ccfg.kg.graph.relations import edge_vector
 from ccfg.kg.progress import ProgressFn
 from ccfg.models.transfer.autoencoder import TouchAutoEncoder
 from ccfg.models.transfer.classifiers import group_names
-from ccfg.models.transfer.engine import graph_tensors
-from ccfg.models.transfer.gat import GATConfig, TransferGAT
+from ccfg.models.transfer.gat import SELF_COLUMN, GATConfig, TransferGAT, conv_edge_attr, conv_edges
+from ccfg.models.transfer.graph import graph_data
 
 
 @dataclass(frozen=True)
@@ -89,15 +89,17 @@ def train_gat(table: NodeTable, graphs: Sequence[nx.Graph], ae: TouchAutoEncoder
     gat = TransferGAT(config)
     for p in ae.parameters():
         p.requires_grad_(False)
-    tensors = [graph_tensors(g) for g in graphs]
-    rows = [table.rows_of(t.ids) for t in tensors]
-    cats = [np.array([g.nodes[i]["node"].category for i in t.ids]) for g, t in zip(graphs, tensors)]
+    datas = [graph_data(g) for g in graphs]
+    ids = [d.object_id.tolist() for d in datas]
+    edges = [conv_edges(d.edge_index, d.edge_attr, len(i)) for d, i in zip(datas, ids)]
+    rows = [table.rows_of(i) for i in ids]
+    cats = [np.array([g.nodes[o]["node"].category for o in i]) for g, i in zip(graphs, ids)]
     vocab = {k: {name: j for j, name in enumerate(group_names(k))} for k in config.kinds}
-    group_ids = [torch.tensor([[vocab[k][g.nodes[i]["node"].groups[k]] for k in config.kinds] for i in t.ids],
-                              dtype=torch.long).view(len(t.ids), len(config.kinds)) for g, t in zip(graphs, tensors)]
+    group_ids = [torch.tensor([[vocab[k][g.nodes[o]["node"].groups[k]] for k in config.kinds] for o in i],
+                              dtype=torch.long).view(len(i), len(config.kinds)) for g, i in zip(graphs, ids)]
     sizes = torch.tensor([len(vocab[k]) for k in config.kinds], dtype=torch.long)
-    edge_table = torch.tensor([edge_vector([k for b, k in enumerate(config.kinds) if m >> b & 1])
-                               for m in range(1 << len(config.kinds))], dtype=torch.float32)
+    edge_table = conv_edge_attr(torch.tensor([edge_vector([k for b, k in enumerate(config.kinds) if m >> b & 1])
+                                              for m in range(1 << len(config.kinds))], dtype=torch.float32))
     opt = torch.optim.AdamW(gat.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     total = cfg.epochs * len(graphs)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=cfg.lr, total_steps=total, pct_start=0.1)
@@ -109,11 +111,11 @@ def train_gat(table: NodeTable, graphs: Sequence[nx.Graph], ae: TouchAutoEncoder
     for epoch in range(cfg.epochs):
         run = 0.0
         for gi in torch.randperm(len(graphs), generator=gen).tolist():
-            t, r = tensors[gi], rows[gi]
+            r = rows[gi]
             n = len(r)
             z = table.z[r] + torch.randn(n, table.z.shape[1], generator=gen) * cfg.z_noise * z_std
             zp = table.z_prime[r]
-            ei, ea = t.edge_index, t.edge_attr
+            ei, ea = edges[gi]
             if config.uses_known:
                 hidden = torch.rand(n, generator=gen) < cfg.hidden_share
                 present = np.unique(cats[gi])
@@ -126,7 +128,7 @@ def train_gat(table: NodeTable, graphs: Sequence[nx.Graph], ae: TouchAutoEncoder
                 loss_rows = torch.rand(n, generator=gen) < cfg.supervised_share
             if not bool(loss_rows.any()):
                 continue
-            h, _ = gat(gat.node_input(z, zp, known), ei, ea)
+            h, _ = gat.layers(gat.node_input(z, zp, known), ei, ea)
             zhat = gat.readout(h[loss_rows], z[loss_rows])
             lr_rows = r[loss_rows]
             logits = ae.decode_prepared(table.prepared[lr_rows], zhat)
@@ -143,8 +145,8 @@ def train_gat(table: NodeTable, graphs: Sequence[nx.Graph], ae: TouchAutoEncoder
         losses.append(run / len(graphs))
     gat.eval()
     return gat, {"loss_per_epoch": losses, "seconds": time.perf_counter() - t0, "graphs": len(graphs),
-                 "nodes_per_graph": int(np.mean([len(t.ids) for t in tensors])),
-                 "edges_per_graph": int(np.mean([t.edge_index.shape[1] for t in tensors]))}
+                 "nodes_per_graph": int(np.mean([len(i) for i in ids])),
+                 "edges_per_graph": int(np.mean([e[0].shape[1] for e in edges]))}
 
 
 def attach_hidden(edge_index: torch.Tensor, edge_attr: torch.Tensor, hidden: torch.Tensor, groups: torch.Tensor,
@@ -154,15 +156,16 @@ def attach_hidden(edge_index: torch.Tensor, edge_attr: torch.Tensor, hidden: tor
     the known nodes sharing its groups, each kind's group replaced by a wrong one with probability ``noise``.
 
     Args:
-        edge_index, edge_attr: the graph's edges (both ways, self loops included).
+        edge_index, edge_attr: the convolutions' edges (:func:`~ccfg.models.transfer.gat.conv_edges`: both
+            ways, self loops included).
         hidden: (n,) bool.
         groups: (n, n_kinds) group index per enabled kind.
         sizes: (n_kinds,) groups per kind.
         noise: probability of a wrong group per hidden node and kind.
-        table: (2 ** n_kinds, EDGE_DIM) edge features by shared-kind bit mask.
+        table: (2 ** n_kinds, CONV_EDGE_DIM) edge features by shared-kind bit mask.
         gen: random generator.
     """
-    is_self = edge_attr[:, SELF_BIT] > 0
+    is_self = edge_attr[:, SELF_COLUMN] > 0
     keep = is_self | (~hidden[edge_index[0]] & ~hidden[edge_index[1]])
     ei, ea = edge_index[:, keep], edge_attr[keep]
     h = torch.nonzero(hidden).flatten()

@@ -1,6 +1,14 @@
 import pytest
 
-from ccfg.kg.graph.relations import EDGE_DIM, KINDS, RelationError, edge_vector, parse_relations, relation_name
+from ccfg.kg.graph.relations import (
+    EDGE_COLUMNS,
+    EDGE_DIM,
+    KINDS,
+    RelationError,
+    edge_vector,
+    parse_relations,
+    relation_name,
+)
 
 
 @pytest.mark.parametrize("text, kinds", [
@@ -17,7 +25,7 @@ def test_unknown_relation_is_a_user_error():
         parse_relations("S+X")
 
 
-def test_edge_vector_bits():
-    assert len(edge_vector(())) == EDGE_DIM
-    assert edge_vector(("layout",), link=True) == [0.0, 1.0, 0.0, 1.0, 0.0]
-    assert edge_vector((), self_loop=True) == [0.0, 0.0, 0.0, 0.0, 1.0]
+def test_edge_vector_has_a_column_per_kind_and_the_link_flag():
+    assert EDGE_COLUMNS == (*KINDS, "link") and len(edge_vector(())) == EDGE_DIM
+    assert edge_vector(("layout",), link=True) == [0.0, 1.0, 0.0, 1.0]
+    assert edge_vector(("grasp_type", "shape")) == [1.0, 0.0, 1.0, 0.0]

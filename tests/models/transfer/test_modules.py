@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 import torch
+from torch_geometric.data import Data
 
 from ccfg.kg.graph.assemble import build_graph
 from ccfg.kg.graph.attach import Neighbour, attach_to_graph
@@ -9,10 +10,11 @@ from ccfg.kg.graph.relations import EDGE_DIM, KINDS, edge_vector
 from ccfg.kg.ontology import default_ontology
 from ccfg.models.transfer.autoencoder import AEConfig, TouchAutoEncoder
 from ccfg.models.transfer.classifiers import ClassifierConfig, GroupClassifier, group_names
-from ccfg.models.transfer.engine import GraphEngine, Query, graph_tensors
-from ccfg.models.transfer.gat import GATConfig, TransferGAT
+from ccfg.models.transfer.engine import GraphEngine, Query
+from ccfg.models.transfer.gat import CONV_EDGE_DIM, GATConfig, TransferGAT, conv_edge_attr, conv_edges
 from ccfg.models.transfer.geometry.neighbours import PointIndex, build_index, fps_reorder
 from ccfg.models.transfer.geometry.normalise import normalise
+from ccfg.models.transfer.graph import graph_data, node_rows
 
 ONTO = default_ontology()
 
@@ -74,40 +76,56 @@ def test_engine_equals_a_forward_pass_over_the_graph_with_the_query_attached(nod
     out = GraphEngine(gat, g, emb).run([Query(zq, nbs)], emb)[0]
 
     # the same by hand: graph + extra + query, the extra and the query receive only
-    t = graph_tensors(g)
-    n = len(t.ids)
-    src, dst, attr = t.edge_index[0].tolist(), t.edge_index[1].tolist(), t.edge_attr.tolist()
+    data = graph_data(g)
+    row, n = node_rows(data), data.num_nodes
+    src, dst, attr = data.edge_index[0].tolist(), data.edge_index[1].tolist(), data.edge_attr.tolist()
     for nb in attach_to_graph(g, extra.groups, query_object_id=extra.object_id):
-        src.append(t.row[nb.node.object_id]); dst.append(n); attr.append(edge_vector(nb.kinds, nb.link))  # noqa: E702
+        src.append(row[nb.node.object_id]); dst.append(n); attr.append(edge_vector(nb.kinds, nb.link))  # noqa: E702
     for nb in nbs:
-        s = t.row[nb.node.object_id] if nb.in_graph else n
+        s = row[nb.node.object_id] if nb.in_graph else n
         src.append(s); dst.append(n + 1); attr.append(edge_vector(nb.kinds, nb.link))  # noqa: E702
-    for d in (n, n + 1):
-        src.append(d); dst.append(d); attr.append(edge_vector((), self_loop=True))  # noqa: E702
-    z = torch.stack([emb[i][0] for i in t.ids] + [emb[99][0], zq])
-    zp = torch.stack([emb[i][1] for i in t.ids] + [emb[99][1], torch.zeros(16)])
+    whole = Data(edge_index=torch.tensor([src, dst]), edge_attr=torch.tensor(attr).view(-1, EDGE_DIM), num_nodes=n + 2)
+    z = torch.stack([emb[i][0] for i in row] + [emb[99][0], zq])
+    zp = torch.stack([emb[i][1] for i in row] + [emb[99][1], torch.zeros(16)])
     known = torch.tensor([1.0] * (n + 1) + [0.0])
-    h, _ = gat(gat.node_input(z, zp, known), torch.tensor([src, dst]), torch.tensor(attr).view(-1, EDGE_DIM))
+    h, _ = gat(gat.node_input(z, zp, known), whole)
     assert torch.allclose(out.z_prime, gat.readout(h[-1:], zq[None])[0], atol=1e-5)
     assert len(out.attention) == len(nbs) and abs(sum(w for _, w in out.attention) + out.self_attention - 1) < 1e-4
 
 
-def test_graph_tensors_from_arrays_equal_those_from_edges():
+def test_graph_data_is_the_graph_both_ways_in_node_id_order():
     from ccfg.kg.graph.nodes import LinkSet
 
-    nodes = [_node(10 * j + i, c) for j, c in enumerate(["hammer", "pen", "mug", "electric_shaver"]) for i in range(2)]
+    cats = ["pen", "hammer", "mug", "electric_shaver"]
+    nodes = [_node(10 * j + i, c) for j, c in enumerate(cats) for i in range(2)][::-1]  # added in falling id order
     links = LinkSet()
     links.add_objects(0, 10, "layout")
     g = build_graph(nodes, ("shape", "layout"), links)
-    fast = graph_tensors(g)
-    g.graph.pop("pairs")
-    slow = graph_tensors(g)
+    data = graph_data(g)
+    ids = data.object_id.tolist()
+    assert ids == sorted(g.nodes) and data.kinds == ("shape", "layout") and "pairs" not in g.graph
+    e = g.number_of_edges()
+    assert data.edge_index.shape == (2, 2 * e) and data.edge_attr.shape == (2 * e, EDGE_DIM)
+    assert [(ids[a], ids[b]) for a, b in data.edge_index[:, :e].T.tolist()] == list(g.edges)  # networkx's order
+    assert torch.equal(data.edge_index[:, e:], data.edge_index.flip(0)[:, :e])
+    assert torch.equal(data.edge_attr[e:], data.edge_attr[:e])
+    for (a, b), attr in zip(data.edge_index[:, :e].T.tolist(), data.edge_attr[:e].tolist()):
+        assert attr == edge_vector(g.edges[ids[a], ids[b]]["kinds"], g.edges[ids[a], ids[b]]["link"])
+    edges = {(ids[a], ids[b]): tuple(x) for (a, b), x in zip(data.edge_index.T.tolist(), data.edge_attr.tolist())}
+    assert edges[1, 0] == (1.0, 1.0, 0.0, 0.0)  # two hammers: shape + layout (grasp type disabled)
+    assert edges[0, 10] == edges[10, 0] == (0.0, 1.0, 0.0, 1.0)  # hammer - pen: layout by an admin link
+    assert graph_data(build_graph(nodes[:1], KINDS)).edge_index.shape == (2, 0)
 
-    def edges(t):
-        return sorted(zip(t.edge_index[0].tolist(), t.edge_index[1].tolist(), map(tuple, t.edge_attr.tolist())))
 
-    assert edges(fast) == edges(slow)
-    assert (0, 1, (1.0, 1.0, 0.0, 0.0, 0.0)) in edges(fast)  # two hammers: shape + layout (grasp type disabled)
+def test_the_gat_adds_flagged_self_loops_after_the_graph_edges():
+    data = graph_data(build_graph([_node(i, "hammer") for i in range(3)], KINDS))
+    ei, ea = conv_edges(data.edge_index, data.edge_attr, 3)
+    e = data.edge_index.shape[1]
+    assert torch.equal(ei[:, :e], data.edge_index) and ei[:, e:].tolist() == [[0, 1, 2], [0, 1, 2]]
+    assert ea.shape == (e + 3, CONV_EDGE_DIM) and torch.equal(ea[:e, :EDGE_DIM], data.edge_attr)
+    assert ea[:e, EDGE_DIM].sum() == 0 and ea[e:].tolist() == [[0.0] * EDGE_DIM + [1.0]] * 3
+    ei, _ = conv_edges(data.edge_index, data.edge_attr, 2, src_offset=5)  # bipartite: targets 0, 1 are sources 5, 6
+    assert ei[:, e:].tolist() == [[5, 6], [0, 1]]
 
 
 def test_hidden_nodes_become_queries_in_gat_training():
@@ -115,21 +133,24 @@ def test_hidden_nodes_become_queries_in_gat_training():
 
     nodes = [_node(10 * j + i, c) for j, c in enumerate(["hammer", "axe", "mug", "pen"]) for i in range(3)]
     g = build_graph(nodes, KINDS)
-    t = graph_tensors(g)
-    groups = torch.tensor([[group_names(k).index(g.nodes[i]["node"].groups[k]) for k in KINDS] for i in t.ids])
+    data = graph_data(g)
+    ids = data.object_id.tolist()
+    groups = torch.tensor([[group_names(k).index(g.nodes[i]["node"].groups[k]) for k in KINDS] for i in ids])
     sizes = torch.tensor([len(group_names(k)) for k in KINDS])
-    table = torch.tensor([edge_vector([k for b, k in enumerate(KINDS) if m >> b & 1]) for m in range(8)])
-    hidden = torch.zeros(len(t.ids), dtype=torch.bool)
+    table = conv_edge_attr(torch.tensor([edge_vector([k for b, k in enumerate(KINDS) if m >> b & 1])
+                                         for m in range(8)]))
+    hidden = torch.zeros(len(ids), dtype=torch.bool)
     hidden[[0, 7]] = True
     gen = torch.Generator().manual_seed(0)
-    ei, ea = attach_hidden(t.edge_index, t.edge_attr, hidden, groups, sizes, 0.0, table, gen)
+    edge_index, edge_attr = conv_edges(data.edge_index, data.edge_attr, len(ids))
+    ei, ea = attach_hidden(edge_index, edge_attr, hidden, groups, sizes, 0.0, table, gen)
 
     def edges(index, attr):
         return sorted(zip(index[0].tolist(), index[1].tolist(), map(tuple, attr.tolist())))
 
-    original = [e for e in edges(t.edge_index, t.edge_attr) if not hidden[e[0]] or e[0] == e[1]]
+    original = [e for e in edges(edge_index, edge_attr) if not hidden[e[0]] or e[0] == e[1]]
     assert edges(ei, ea) == original  # without noise: the same edges, minus those hidden nodes sent
-    ei, ea = attach_hidden(t.edge_index, t.edge_attr, hidden, groups, sizes, 1.0, table, gen)
+    ei, ea = attach_hidden(edge_index, edge_attr, hidden, groups, sizes, 1.0, table, gen)
     into_hammer = {(s, tuple(a)) for s, d, a in edges(ei, ea) if d == 0 and s != 0}
     assert all(not hidden[s] for s, _ in into_hammer)
     assert all(a[:3] != (1.0, 1.0, 1.0) for _, a in into_hammer)  # every group is wrong now
