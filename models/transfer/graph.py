@@ -68,10 +68,10 @@ def graph_data(g: nx.Graph) -> Data:
     e = int(first.sum())
     attrs = list(compress(chain.from_iterable(map(dict.values, adj.values())), first.tolist()))
     kinds = _Codes()
-    k = np.fromiter(map(kinds.__getitem__, map(itemgetter("kinds"), attrs)), dtype=np.int64, count=e)
+    code = np.fromiter(map(kinds.__getitem__, map(itemgetter("kinds"), attrs)), dtype=np.int64, count=e)
     link = np.fromiter(map(itemgetter("link"), attrs), dtype=bool, count=e)
     table = torch.tensor([edge_vector(ks, lk) for lk in (False, True) for ks in kinds], dtype=torch.float32)
-    k = torch.from_numpy(k + len(kinds) * link)
+    k = torch.from_numpy(code + len(kinds) * link)
     s, d = torch.from_numpy(src[first]), torch.from_numpy(nbr[first])
     table = table.view(-1, EDGE_DIM)
     return Data(edge_index=torch.stack([torch.cat([s, d]), torch.cat([d, s])]), edge_attr=table[torch.cat([k, k])],
