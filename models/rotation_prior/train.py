@@ -54,6 +54,7 @@ from ccfg.models.rotation_prior.model import (
     top_k_accuracy,
     touch_bits_torch,
 )
+from ccfg.models.training import optimiser_step
 
 TARGETS = ("soft", "hard")
 
@@ -447,11 +448,7 @@ def train_rotation_prior(labels: Path | str, out: Path | str, fingerprint: str,
             idx = perm[i : i + cfg.batch_size]
             xyz, bits, normal, onehot = _batch(data, idx, mcfg.n_points, cfg, gen)
             logp = torch.log_softmax(model(xyz, bits, onehot, normal), dim=-1)
-            loss = -(data.target[idx] * logp).sum(-1).mean()
-            opt.zero_grad(set_to_none=True)
-            loss.backward()
-            opt.step()
-            losses.append(loss.item())
+            losses.append(optimiser_step(opt, -(data.target[idx] * logp).sum(-1).mean()))
             step += 1
             if progress:
                 progress(step, total, f"epoch {epoch}/{cfg.epochs} loss {np.mean(losses):.3f}")

@@ -18,6 +18,7 @@ from torch.nn import functional as F
 
 from ccfg.kg.graph.nodes import assert_seen_only
 from ccfg.kg.progress import ProgressFn
+from ccfg.models.training import optimiser_step
 from ccfg.models.transfer.autoencoder import AEConfig, TouchAutoEncoder
 from ccfg.models.transfer.data import ObjectBatch, code_bits
 from ccfg.models.transfer.train.augment import augmented, permute_codes
@@ -99,12 +100,7 @@ def train_autoencoder(data: ObjectBatch, codebook: np.ndarray, cfg: AETrainConfi
         run = 0.0
         for s in range(steps_per_epoch):
             rows = perm[s * cfg.batch : (s + 1) * cfg.batch]
-            loss = ae_step_loss(model, data, rows, cfg, codebook, gen, rng)
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-            sched.step()
-            run += float(loss.detach())
+            run += optimiser_step(opt, ae_step_loss(model, data, rows, cfg, codebook, gen, rng), sched)
             step += 1
             if progress:
                 progress(step, total, f"epoch {epoch + 1} loss {run / (s + 1):.4f}")

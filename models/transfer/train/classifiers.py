@@ -12,6 +12,7 @@ from torch.nn import functional as F
 from ccfg.kg.graph.nodes import assert_seen_only
 from ccfg.kg.graph.relations import KINDS
 from ccfg.kg.progress import ProgressFn
+from ccfg.models.training import optimiser_step
 from ccfg.models.transfer.classifiers import ClassifierConfig, GroupClassifier, group_names
 from ccfg.models.transfer.data import ObjectBatch
 from ccfg.models.transfer.train.augment import augmented
@@ -69,11 +70,7 @@ def train_classifier(data: ObjectBatch, config: ClassifierConfig, cfg: Classifie
             out = model(xyz, normals, size, data.index.rows(rows))
             loss = cast(torch.Tensor, sum(F.cross_entropy(out[k], labels[k][rows], label_smoothing=cfg.label_smoothing)
                                           for k in KINDS))
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-            sched.step()
-            run += float(loss.detach())
+            run += optimiser_step(opt, loss, sched)
             step += 1
             if progress:
                 progress(step, total, f"epoch {epoch + 1} loss {run / (s + 1):.3f}")

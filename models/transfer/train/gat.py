@@ -28,6 +28,7 @@ from torch.nn import functional as F
 from ccfg.kg.graph.nodes import GraphNode, assert_seen_only
 from ccfg.kg.graph.relations import edge_vector
 from ccfg.kg.progress import ProgressFn
+from ccfg.models.training import optimiser_step
 from ccfg.models.transfer.autoencoder import TouchAutoEncoder
 from ccfg.models.transfer.classifiers import group_names
 from ccfg.models.transfer.gat import SELF_COLUMN, GATConfig, TransferGAT, conv_edge_attr, conv_edges
@@ -134,11 +135,7 @@ def train_gat(table: NodeTable, graphs: Sequence[nx.Graph], ae: TouchAutoEncoder
             logits = ae.decode_prepared(table.prepared[lr_rows], zhat)
             loss = F.binary_cross_entropy_with_logits(logits, table.bits[lr_rows])
             loss = loss + cfg.mse_weight * F.mse_loss(zhat, zp[loss_rows])
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-            sched.step()
-            run += float(loss.detach())
+            run += optimiser_step(opt, loss, sched)
             step += 1
             if progress:
                 progress(step, total, f"epoch {epoch + 1} loss {run / max(1, step - epoch * len(graphs)):.4f}")

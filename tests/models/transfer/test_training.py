@@ -8,6 +8,7 @@ from ccfg.kg.graph.assemble import GraphSpec, build_graph, draw_graphs
 from ccfg.kg.graph.nodes import TrainingDataError, load_nodes
 from ccfg.kg.graph.relations import KINDS
 from ccfg.kg.store import db
+from ccfg.models.training import optimiser_step
 from ccfg.models.transfer import checkpoint as ck
 from ccfg.models.transfer.autoencoder import AEConfig, TouchAutoEncoder
 from ccfg.models.transfer.classifiers import ClassifierConfig
@@ -44,10 +45,7 @@ def test_autoencoder_steps_lower_the_loss(train_batch):
     opt = torch.optim.Adam(model.parameters(), lr=3e-3)
     gen, rng = torch.Generator().manual_seed(1), np.random.default_rng(1)
     for _ in range(15):
-        loss = ae_step_loss(model, train_batch, torch.arange(len(train_batch)), cfg, codebook, gen, rng)
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
+        optimiser_step(opt, ae_step_loss(model, train_batch, torch.arange(len(train_batch)), cfg, codebook, gen, rng))
     assert _fixed_loss(model, train_batch, cfg, codebook) < 0.9 * before
 
 
