@@ -18,6 +18,7 @@ from sqlalchemy import exc as sa_exc
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from ccfg.kg.errors import CcfgError
+from ccfg.service.types import JsonObject
 
 log = logging.getLogger(__name__)
 
@@ -65,9 +66,9 @@ class Problem(Exception):
 
 
 def problem_body(status: int, detail: str, type_: str = "about:blank", instance: str | None = None,
-                 **extra: Any) -> dict[str, Any]:
+                 **extra: Any) -> JsonObject:
     """The problem document itself (``instance`` clipped: it is the request path)."""
-    body: dict[str, Any] = {"type": type_, "title": HTTPStatus(status).phrase, "status": status, "detail": detail}
+    body: JsonObject = {"type": type_, "title": HTTPStatus(status).phrase, "status": status, "detail": detail}
     if instance:
         body["instance"] = clip(instance, 256)
     body.update(extra)
@@ -88,7 +89,7 @@ def store_unavailable(exc: BaseException) -> Problem:
                    headers={"Retry-After": str(STORE_RETRY_AFTER_S)}, retry_after_s=STORE_RETRY_AFTER_S)
 
 
-def validation_errors(errors: Any, prefix: tuple[Any, ...] = ()) -> list[dict[str, Any]]:
+def validation_errors(errors: Any, prefix: tuple[Any, ...] = ()) -> list[JsonObject]:
     """Pydantic errors as ``[{loc, msg}]``: at most :data:`MAX_ERRORS`, locations and messages clipped."""
     out = []
     for e in list(errors)[:MAX_ERRORS]:

@@ -11,8 +11,9 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from ccfg.service.types import JsonObject
 from ccfg.synthesis.options import GraspOptions
 
 
@@ -42,7 +43,7 @@ class LabelledUpload(_Upload):
     kind: Literal["labelled"] = "labelled"
     faces: int
     category: str
-    labels: dict[str, Any] | None = None
+    labels: JsonObject | None = None
 
 
 class MeshUpload(_Upload):
@@ -80,7 +81,7 @@ class GraspTask(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     subject: GraspSubject
-    options: dict[str, Any] = Field(default_factory=dict)
+    options: JsonObject = Field(default_factory=dict)
     queued_s: float = Field(default=0.0, description="seconds the request waited for the worker (set by the backend)")
 
     @classmethod
@@ -100,15 +101,38 @@ class CodeTask(BaseModel):
     queued_s: float = 0.0
 
 
+def _untagged(doc: Any) -> Any:
+    """A subject as the versions before subject kinds stored it in a job's row (no ``kind``), tagged by its fields."""
+    if not isinstance(doc, dict) or "kind" in doc:
+        return doc
+    doc = {k: v for k, v in doc.items() if k != "given"}
+    if "object" in doc:
+        kind = "stored"
+    elif "grasp_type" in doc:
+        kind = "codes"
+    elif doc.get("category"):
+        kind = "labelled"
+    elif "faces" in doc:
+        kind, doc = "mesh", {k: v for k, v in doc.items() if k not in ("category", "labels")}
+    else:
+        kind = "points"
+    return doc | {"kind": kind}
+
+
 class JobSpec(BaseModel):
     """What a job's row holds: its items (the task's subject each) and the options they share."""
 
     model_config = ConfigDict(extra="forbid")
 
     items: list[GraspSubject]
-    options: dict[str, Any] = Field(default_factory=dict)
+    options: JsonObject = Field(default_factory=dict)
 
-    def task(self, kind: str, i: int) -> dict[str, Any]:
+    @field_validator("items", mode="before")
+    @classmethod
+    def _tag(cls, items: Any) -> Any:
+        return [_untagged(i) for i in items] if isinstance(items, list) else items
+
+    def task(self, kind: str, i: int) -> JsonObject:
         """The payload of item ``i``'s task (``grasps`` or ``touch_codes``)."""
         if kind == "grasps":
             return GraspTask(subject=self.items[i], options=self.options).model_dump(mode="json")
@@ -128,9 +152,9 @@ class SubjectRecord(BaseModel):
     units_in: str | None = None
     part_names: list[str] | None = None
     touch_codes: list[int] | None = None
-    prediction: dict[str, Any] | None = None
+    prediction: JsonObject | None = None
     frame: str | None = None
 
-    def document(self) -> dict[str, Any]:
+    def document(self) -> JsonObject:
         """The record as stored: the fields that were given (a predicted subject's ``category`` is ``None``)."""
         return self.model_dump(exclude_unset=True)

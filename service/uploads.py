@@ -20,8 +20,9 @@ from typing import Any
 
 import numpy as np
 
-from ccfg.kg.settings import Settings
 from ccfg.service.problems import Problem, clip, quoted
+from ccfg.service.settings import Settings
+from ccfg.service.types import JsonObject
 
 MESH_FORMATS = ("ply", "obj", "stl", "glb", "off")
 #: Content types taken for each format (``application/octet-stream`` defers to the file name).
@@ -182,7 +183,7 @@ def resolve_units(points: np.ndarray, declared: str | None) -> tuple[str, str]:
                        f"grasps ({MIN_EXTENT_M}-{MAX_EXTENT_M} m)", "/problems/implausible-size")
 
 
-def parse_points(body: dict[str, Any], settings: Settings) -> tuple[np.ndarray, np.ndarray | None]:
+def parse_points(body: JsonObject, settings: Settings) -> tuple[np.ndarray, np.ndarray | None]:
     """``points`` (N, 3) and optional ``normals`` of a JSON point cloud (422 when malformed, 413 over the limit)."""
     pts = body.get("points")
     if not isinstance(pts, list) or not pts:
@@ -237,7 +238,7 @@ def precheck_points(data: Any, limit: int, depth: int = 0) -> None:
             precheck_points(value, limit, depth + 1)
 
 
-def labels_for(up: MeshUpload, category: Any, labels: Any, categories: Mapping[str, Any]) -> dict[str, Any]:
+def labels_for(up: MeshUpload, category: Any, labels: Any, categories: Mapping[str, Any]) -> JsonObject:
     """The part labels of a mesh given with its ``category``: the form's ``labels`` JSON, or the PLY's own face
     property ``part`` when its parts (named in its header) are the category's. 422 otherwise, naming the
     category the PLY's parts belong to when they are another's (a mug's labels sent as a hammer)."""

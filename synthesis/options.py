@@ -86,11 +86,7 @@ class GraspOptions:
         _check_int("k", self.k, 1, MAX_K)
         _check_int("seed", self.seed, 0, MAX_SEED)
         if self.steps is not None:
-            steps = (self.steps,) if isinstance(self.steps, int) else tuple(self.steps)
-            if len(steps) not in (1, 2) or any(not isinstance(s, int) or isinstance(s, bool) or s < 0 for s in steps):
-                raise OptionsError(f"steps must be a whole number or (stage1, stage2) >= 0, got {self.steps!r}")
-            if not isinstance(self.steps, int):
-                object.__setattr__(self, "steps", (steps[0], steps[1]))
+            object.__setattr__(self, "steps", _checked_steps(self.steps))
         _check_rotation_prior(self.rotation_prior)
         if self.support_plane_z is not None:
             object.__setattr__(self, "support_plane_z", _finite("support_plane_z", self.support_plane_z))
@@ -165,6 +161,18 @@ def rotation_prior_for(options: GraspOptions) -> tuple[RotationPriorChoice, str]
             return "none", "rotation_prior=default with k > 1"
         return "prior", "rotation_prior=default with k = 1"
     return choice, f"rotation_prior={choice if isinstance(choice, str | Path) else 'given model'}"
+
+
+def _checked_steps(steps: Any) -> int | tuple[int, int]:
+    """``steps`` as a total or a ``(stage1, stage2)`` pair of whole numbers >= 0 (else :class:`OptionsError`)."""
+    def whole(v: Any) -> bool:
+        return isinstance(v, int) and not isinstance(v, bool) and v >= 0
+
+    if whole(steps):
+        return int(steps)
+    if isinstance(steps, tuple | list) and len(steps) == 2 and all(whole(s) for s in steps):
+        return int(steps[0]), int(steps[1])
+    raise OptionsError(f"steps must be a whole number or (stage1, stage2) >= 0, got {steps!r}")
 
 
 def _check_int(name: str, value: Any, lo: int, hi: int) -> None:

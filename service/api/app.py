@@ -10,13 +10,13 @@ from fastapi import FastAPI
 from starlette.concurrency import run_in_threadpool
 
 from ccfg.kg.ontology.stored import OntologyCache
-from ccfg.kg.settings import Settings, get_settings
 from ccfg.service import problems
 from ccfg.service.api import docs, openapi
 from ccfg.service.api.edge import EdgeGuard, EdgeSettings, SecurityHeaders
 from ccfg.service.api.limits import BodyLimit
 from ccfg.service.api.routes import admin, catalog, graph, grasps, health, jobs, ontology, touch_codes, ui
 from ccfg.service.engine import service_engine
+from ccfg.service.settings import Settings, get_settings
 from ccfg.service.workers.backends import make_backend
 
 API_PREFIX = "/v1"

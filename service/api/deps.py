@@ -13,9 +13,9 @@ from sqlalchemy.orm import Session
 
 from ccfg.kg.ontology import Ontology
 from ccfg.kg.ontology.stored import OntologyCache
-from ccfg.kg.settings import Settings
 from ccfg.kg.store.db import session_factory
 from ccfg.service.problems import Problem
+from ccfg.service.settings import Settings
 from ccfg.service.workers.backends import Backend
 
 

@@ -9,9 +9,10 @@ from fastapi import Request
 from pydantic import BaseModel
 from starlette.datastructures import FormData, UploadFile
 
-from ccfg.kg.settings import Settings
 from ccfg.service.api.schemas import parse
 from ccfg.service.problems import STORE_ERRORS, Problem, clip, quoted, store_unavailable
+from ccfg.service.settings import Settings
+from ccfg.service.types import JsonObject
 from ccfg.service.workers.backends import Backend, QueueFull, Unavailable
 from ccfg.service.workers.errors import TaskError
 
@@ -78,10 +79,10 @@ def form_model(data: FormData, model: type[M]) -> M:
     return cast(M, parse(model, values))
 
 
-def form_schema(model: type[BaseModel]) -> dict[str, Any]:
+def form_schema(model: type[BaseModel]) -> JsonObject:
     """The JSON schema of ``model``'s fields as multipart text fields (for ``openapi_extra``)."""
     props = model.model_json_schema()["properties"]
-    out: dict[str, Any] = {}
+    out: JsonObject = {}
     for name, prop in props.items():
         prop = dict(prop)
         if "anyOf" in prop:  # "X or null": a form field that is left out
@@ -110,7 +111,7 @@ def form_json(data: FormData, name: str) -> Any:
             from None
 
 
-async def call_worker(worker: Backend, settings: Settings, task: str, payload: dict[str, Any]) -> dict[str, Any]:
+async def call_worker(worker: Backend, settings: Settings, task: str, payload: JsonObject) -> JsonObject:
     """Run ``task`` on the worker backend: its answer, or the problem it (or the queue, or the clock) gives."""
     try:
         return await worker.call(task, payload, settings.request_timeout_s)

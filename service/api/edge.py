@@ -21,16 +21,14 @@ page set its own (the docs pages do: scripts from this server only). Refusals ar
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
 from http import HTTPStatus
 from typing import Any
 
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from ccfg.service.problems import PROBLEM_JSON, clip
-
-Scope = dict[str, Any]
 
 DATA_CSP = "default-src 'none'; frame-ancestors 'none'"
 PAGE_CSP = "frame-ancestors 'none'; base-uri 'self'; object-src 'none'"
@@ -70,7 +68,7 @@ def host_allowed(host: str, allowed: list[str]) -> bool:
     return False
 
 
-async def send_problem(send: Callable[..., Any], scope: Scope, status: int, detail: str, type_: str,
+async def send_problem(send: Send, scope: Scope, status: int, detail: str, type_: str,
                        **extra: Any) -> None:
     """Answer a refused request from a middleware: a problem document, the connection closed."""
     body = json.dumps({"type": type_, "title": HTTPStatus(status).phrase, "status": status, "detail": detail,
@@ -85,10 +83,10 @@ async def send_problem(send: Callable[..., Any], scope: Scope, status: int, deta
 class EdgeGuard:
     """ASGI middleware refusing untrusted hosts (400), overlong URLs (414) and oversized headers (431)."""
 
-    def __init__(self, app: Any, edge: EdgeSettings) -> None:
+    def __init__(self, app: ASGIApp, edge: EdgeSettings) -> None:
         self.app, self.edge, self.allowed = app, edge, edge.hosts()
 
-    async def __call__(self, scope: Scope, receive: Any, send: Any) -> None:
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
@@ -114,15 +112,15 @@ class EdgeGuard:
 class SecurityHeaders:
     """ASGI middleware adding the security headers of the module docstring to every answer."""
 
-    def __init__(self, app: Any) -> None:
+    def __init__(self, app: ASGIApp) -> None:
         self.app = app
 
-    async def __call__(self, scope: Scope, receive: Any, send: Any) -> None:
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
 
-        async def with_headers(message: Any) -> None:
+        async def with_headers(message: Message) -> None:
             if message["type"] == "http.response.start":
                 headers = list(message.get("headers") or [])
                 present = {k.lower() for k, _ in headers}

@@ -6,10 +6,9 @@ workers' ``Grasp.to_dict()`` output through unchanged, so there is one schema an
 
 from __future__ import annotations
 
-from typing import Any
-
 from pydantic import BaseModel, Field
 
+from ccfg.service.types import JsonObject
 from ccfg.synthesis.grasp import Grasp
 
 
@@ -24,7 +23,7 @@ class GraspSubjectOut(BaseModel):
     part_names: list[str] | None = None
     touch_codes: list[int] | None = Field(None, description="one per part")
     frame: str
-    prediction: dict[str, Any] | None = Field(None, description="the touch-code answer, when predicted")
+    prediction: JsonObject | None = Field(None, description="the touch-code answer, when predicted")
 
 
 class GraspAnswerOut(BaseModel):

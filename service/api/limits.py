@@ -8,11 +8,10 @@ from __future__ import annotations
 
 import json
 from http import HTTPStatus
-from typing import Any
+
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from ccfg.service.problems import PROBLEM_JSON
-
-Scope = dict[str, Any]
 
 
 class _TooLarge(Exception):
@@ -22,10 +21,10 @@ class _TooLarge(Exception):
 class BodyLimit:
     """ASGI middleware enforcing ``limit`` bytes per request body."""
 
-    def __init__(self, app: Any, limit: int) -> None:
+    def __init__(self, app: ASGIApp, limit: int) -> None:
         self.app, self.limit = app, limit
 
-    async def _refuse(self, scope: Scope, send: Any) -> None:
+    async def _refuse(self, scope: Scope, send: Send) -> None:
         body = json.dumps({"type": "/problems/too-large", "title": HTTPStatus(413).phrase, "status": 413,
                            "detail": f"the request body is larger than the limit of {self.limit} bytes",
                            "instance": scope.get("path", ""), "limit": self.limit}).encode()
@@ -34,7 +33,7 @@ class BodyLimit:
                                 (b"connection", b"close")]})
         await send({"type": "http.response.body", "body": body})
 
-    async def __call__(self, scope: Scope, receive: Any, send: Any) -> None:
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
@@ -45,7 +44,7 @@ class BodyLimit:
         seen = 0
         started = False
 
-        async def counted_receive() -> Any:
+        async def counted_receive() -> Message:
             nonlocal seen
             message = await receive()
             if message["type"] == "http.request":
@@ -54,7 +53,7 @@ class BodyLimit:
                     raise _TooLarge
             return message
 
-        async def tracked_send(message: Any) -> None:
+        async def tracked_send(message: Message) -> None:
             nonlocal started
             if message["type"] == "http.response.start":
                 started = True

@@ -8,13 +8,13 @@ Every route lists its error answers through :func:`problems` (RFC 9457 problem d
 from __future__ import annotations
 
 from http import HTTPStatus
-from typing import Any
 
 from fastapi import FastAPI
 from fastapi.openapi.utils import get_openapi
 from pydantic import BaseModel, ConfigDict, Field
 
 from ccfg.service.problems import PROBLEM_JSON
+from ccfg.service.types import JsonObject
 
 
 class ProblemDetail(BaseModel):
@@ -51,11 +51,11 @@ MEANINGS = {
 }
 
 
-def problems(*codes: int) -> dict[int | str, dict[str, Any]]:
+def problems(*codes: int) -> dict[int | str, JsonObject]:
     """OpenAPI ``responses`` entries for the error ``codes``, each a problem document."""
-    out: dict[int | str, dict[str, Any]] = {}
+    out: dict[int | str, JsonObject] = {}
     for code in codes:
-        entry: dict[str, Any] = {
+        entry: JsonObject = {
             "description": f"{HTTPStatus(code).phrase}: {MEANINGS.get(code, '')}".rstrip(": "),
             "content": {PROBLEM_JSON: {"schema": {"$ref": PROBLEM_REF}}},
         }
@@ -70,15 +70,15 @@ def problems(*codes: int) -> dict[int | str, dict[str, Any]]:
     return out
 
 
-def binary(media_types: dict[str, str], description: str) -> dict[int | str, dict[str, Any]]:
+def binary(media_types: dict[str, str], description: str) -> dict[int | str, JsonObject]:
     """An OpenAPI ``200`` entry for a binary answer in one of ``media_types`` (media type -> what it is)."""
     return {200: {"description": description + " (" + "; ".join(f"{m}: {w}" for m, w in media_types.items()) + ")",
                   "content": {m: {"schema": {"type": "string", "format": "binary"}} for m in media_types}}}
 
 
-def merge(*parts: dict[int | str, dict[str, Any]]) -> dict[int | str, dict[str, Any]]:
+def merge(*parts: dict[int | str, JsonObject]) -> dict[int | str, JsonObject]:
     """Several ``responses`` dictionaries in one."""
-    out: dict[int | str, dict[str, Any]] = {}
+    out: dict[int | str, JsonObject] = {}
     for p in parts:
         out.update(p)
     return out
@@ -92,13 +92,13 @@ def _ref(name: str) -> dict[str, str]:
     return {"$ref": f"#/components/schemas/{name}"}
 
 
-def body(json_model: type[BaseModel] | None = None, form: dict[str, Any] | None = None,
-         required_form: tuple[str, ...] = ()) -> dict[str, Any]:
+def body(json_model: type[BaseModel] | None = None, form: JsonObject | None = None,
+         required_form: tuple[str, ...] = ()) -> JsonObject:
     """``openapi_extra`` of a route that reads its body itself: a JSON model and/or multipart form fields.
 
     ``form`` maps field name -> JSON schema (``{"type": "string", "format": "binary"}`` for a file).
     """
-    content: dict[str, Any] = {}
+    content: JsonObject = {}
     if json_model is not None:
         REQUEST_MODELS[json_model.__name__] = json_model
         content["application/json"] = {"schema": _ref(json_model.__name__)}
@@ -108,12 +108,12 @@ def body(json_model: type[BaseModel] | None = None, form: dict[str, Any] | None 
     return {"requestBody": {"required": True, "content": content}}
 
 
-def json_answer(name: str, description: str, status: int = 200) -> dict[int | str, dict[str, Any]]:
+def json_answer(name: str, description: str, status: int = 200) -> dict[int | str, JsonObject]:
     """A ``responses`` entry whose JSON schema is the component ``name`` (registered lazily)."""
     return {status: {"description": description, "content": {"application/json": {"schema": _ref(name)}}}}
 
 
-def _register(schemas: dict[str, Any], models: list[type[BaseModel]]) -> None:
+def _register(schemas: JsonObject, models: list[type[BaseModel]]) -> None:
     for model in models:
         schema = model.model_json_schema(ref_template="#/components/schemas/{model}")
         schemas.update(schema.pop("$defs", {}))
@@ -124,7 +124,7 @@ def _register(schemas: dict[str, Any], models: list[type[BaseModel]]) -> None:
 EDGE_CODES = (400, 414, 431)
 
 
-def _limit_candidates(doc: dict[str, Any], max_candidates: int) -> None:
+def _limit_candidates(doc: JsonObject, max_candidates: int) -> None:
     """Every ``k`` (grasp candidates) in a request schema gets the server's ``maximum``."""
     bodies = [media.get("schema", {}) for path in doc.get("paths", {}).values() for op in path.values()
               for media in op.get("requestBody", {}).get("content", {}).values()]
@@ -144,7 +144,7 @@ def install(app: FastAPI) -> None:
     ``max_candidates`` as its maximum.
     """
 
-    def openapi() -> dict[str, Any]:
+    def openapi() -> JsonObject:
         if app.openapi_schema:
             return app.openapi_schema
         doc = get_openapi(title=app.title, version=app.version, summary=app.summary, description=app.description,

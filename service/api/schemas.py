@@ -16,6 +16,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from ccfg.service.api.openapi import ProblemDetail
 from ccfg.service.problems import Problem, validation_errors
+from ccfg.service.types import JsonObject
 from ccfg.synthesis.options import MAX_K, MAX_MASS_KG, MAX_SEED, GraspOptions
 
 Units = Literal["m", "mm", "auto"]
@@ -70,7 +71,7 @@ class TouchCodesGiven(_In):
 
 
 #: The library's defaults (:class:`ccfg.synthesis.options.GraspOptions`): the API's are the same, by construction.
-_DEFAULT: dict[str, Any] = {f.name: f.default for f in dataclasses.fields(GraspOptions)}
+_DEFAULT: JsonObject = {f.name: f.default for f in dataclasses.fields(GraspOptions)}
 #: Options a client does not set: the server's ``CCFG_SYNTHESIS_STEPS``, the library's ``success`` and
 #: ``candidates`` (evaluations and research); a test fails when a new option is in neither list.
 SERVER_OPTIONS = ("steps", "success", "candidates")
@@ -278,7 +279,7 @@ class JobOut(BaseModel):
     started_at: datetime | None
     finished_at: datetime | None
     items: int
-    result: dict[str, Any] | None = Field(None, description="when done: {items: [answer per item]}")
+    result: JsonObject | None = Field(None, description="when done: {items: [answer per item]}")
     problem: ProblemDetail | None = Field(None, description="when failed: what went wrong")
 
 
@@ -299,4 +300,4 @@ class Deleted(BaseModel):
 
 class ReadyOut(BaseModel):
     status: str
-    checks: dict[str, Any]
+    checks: JsonObject

@@ -15,7 +15,7 @@ import os
 import secrets
 from pathlib import Path
 
-from ccfg.kg.settings import Settings
+from ccfg.service.settings import Settings
 
 #: Bytes of randomness in a generated key (URL-safe base64 text of 43 characters).
 KEY_BYTES = 32

@@ -21,10 +21,11 @@ from starlette.concurrency import run_in_threadpool
 from starlette.datastructures import UploadFile
 
 from ccfg.kg import store
-from ccfg.kg.settings import Settings
 from ccfg.service.api.schemas import JobItem, PointCloud, TouchCodesGiven
 from ccfg.service.problems import Problem, quoted
+from ccfg.service.settings import Settings
 from ccfg.service.subjects import GivenCodes, LabelledUpload, MeshUpload, PointsUpload, StoredObject, Upload
+from ccfg.service.types import JsonObject
 from ccfg.service.uploads import (
     check_size,
     labels_for,
@@ -44,7 +45,7 @@ class Labelling:
 
     category: str
     categories: Mapping[str, Any]
-    labels: dict[str, Any] | None = None
+    labels: JsonObject | None = None
 
 
 async def mesh_subject(upload: UploadFile, settings: Settings, units: str | None = None, fmt: str | None = None,
@@ -64,7 +65,7 @@ async def mesh_subject(upload: UploadFile, settings: Settings, units: str | None
     if labelling is not None:
         labels_for(parsed, labelling.categories[labelling.category], labelling.labels, labelling.categories)
     units_, how = resolve_units(parsed.vertices, units)
-    arrays: dict[str, Any] = {"vertices": parsed.vertices, "faces": parsed.faces}
+    arrays: dict[str, np.ndarray] = {"vertices": parsed.vertices, "faces": parsed.faces}
     if parsed.face_part is not None and parsed.part_names is not None:
         arrays |= {"face_part": parsed.face_part, "part_names": np.array(parsed.part_names)}
     rel = await run_in_threadpool(save_arrays, settings.home, **arrays)

@@ -16,11 +16,11 @@ import threading
 import time
 from collections import Counter
 from collections.abc import Sequence
-from typing import Any
 
 import numpy as np
 
 from ccfg.kg.machine import describe
+from ccfg.service.types import JsonObject
 
 
 def default_objects() -> list[str]:
@@ -55,7 +55,7 @@ def _client(url: str, keys: Sequence[str], offset: int, deadline: float, lat: li
 
 
 def load_once(url: str, keys: Sequence[str], clients: int = 8, seconds: float = 60.0,
-              timeout_s: float = 120.0) -> dict[str, Any]:
+              timeout_s: float = 120.0) -> JsonObject:
     """One load run against ``url``: throughput, latency quantiles, errors."""
     import httpx
 
@@ -82,13 +82,13 @@ def load_once(url: str, keys: Sequence[str], clients: int = 8, seconds: float = 
 
 
 def bench_load(keys: Sequence[str] | None = None, clients: int = 8, seconds: float = 60.0,
-               modes: Sequence[bool] = (True, False)) -> dict[str, Any]:
+               modes: Sequence[bool] = (True, False)) -> JsonObject:
     """:func:`load_once` with micro-batching on and off (a fresh service each); the headline figures are
     those of the default setting (on), ``errors`` the sum of both runs."""
     from ccfg.service.bench.server import running_service
 
     keys = list(keys) if keys else default_objects()
-    out: dict[str, Any] = {}
+    out: JsonObject = {}
     for on in modes:
         env = {"CCFG_BATCHING": "true" if on else "false", "CCFG_WORKER": "inprocess",
                "CCFG_QUEUE_SIZE": str(max(32, 4 * clients))}

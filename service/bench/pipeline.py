@@ -35,6 +35,7 @@ import numpy as np
 
 from ccfg.kg.machine import describe
 from ccfg.kg.progress import ProgressFn
+from ccfg.service.types import JsonObject
 
 #: The paper's per-stage times (s) on an RTX 2080 Ti: data processing, touch-code transfer, grasp
 #: generation, whole pipeline (Wu et al. 2024, Sec. V).
@@ -177,15 +178,15 @@ def post_grasp(client: Any, url: str, obj: BenchObject, k: int, seed: int = 0,
     return dt
 
 
-def _q(rows: list[dict[str, Any]], *keys: str) -> dict[str, Any]:
+def _q(rows: list[JsonObject], *keys: str) -> JsonObject:
     """Quantiles of the sum of ``keys`` over the rows where each is measured, with the count left out."""
     vals = [sum(r[k] for k in keys) for r in rows if all(r.get(k) is not None for k in keys)]
     out = quantiles(vals) if vals else {"p50": None, "p90": None, "n": 0}
     return out | {"not_graspable": len(rows) - len(vals)}
 
 
-def _block(rows: list[dict[str, Any]]) -> dict[str, Any]:
-    out: dict[str, Any] = {f"{s}_s": _q(rows, s) for s in STAGES if any(s in r for r in rows)}
+def _block(rows: list[JsonObject]) -> JsonObject:
+    out: JsonObject = {f"{s}_s": _q(rows, s) for s in STAGES if any(s in r for r in rows)}
     paper = {"transfer_s": _q(rows, "paper_transfer"), "grasp_s": _q(rows, "paper_grasp"),
              "end_to_end_s": _q(rows, "data", "paper_transfer", "paper_grasp")}
     ours_sum = _q(rows, "data", "transfer", "grasp")
@@ -203,7 +204,7 @@ def _block(rows: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def bench_pipeline(objects: Sequence[BenchObject], repeats: int = 3, k_beside: int = 8, http: bool = True,
-                   seed: int = 0, progress: ProgressFn | None = None) -> dict[str, Any]:
+                   seed: int = 0, progress: ProgressFn | None = None) -> JsonObject:
     """Per-stage p50/p90 over ``objects`` × ``repeats`` (one warm-up pass first, not counted).
 
     The top-level stage figures are the worse (higher p50) of the catalog and YCB groups.
@@ -213,7 +214,7 @@ def bench_pipeline(objects: Sequence[BenchObject], repeats: int = 3, k_beside: i
     from ccfg.service.bench.server import running_service
 
     runner = PipelineRunner(seed)
-    rows: list[dict[str, Any]] = []
+    rows: list[JsonObject] = []
     runner.run(objects[0], k_beside)  # warm-up: caches of the graph, the hand, the rotation prior
     total = len(objects) * repeats
     for r in range(repeats):
@@ -237,7 +238,7 @@ def bench_pipeline(objects: Sequence[BenchObject], repeats: int = 3, k_beside: i
                         progress(total + n, 2 * total, f"HTTP: {obj.name}")
     groups = {g: _block([x for x in rows if x["group"] == g]) for g in ("catalog", "ycb")
               if any(x["group"] == g for x in rows)}
-    out: dict[str, Any] = {}
+    out: JsonObject = {}
     for s in STAGES:
         have = [groups[g][f"{s}_s"] for g in groups if groups[g].get(f"{s}_s", {}).get("p50") is not None]
         if have:

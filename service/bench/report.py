@@ -9,13 +9,14 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
+
+from ccfg.service.types import JsonObject
 
 STAGE_NAMES = {"data": "data (mesh → points)", "transfer": "touch-code transfer", "grasp": "grasp generation",
                "end_to_end": "end to end (HTTP)"}
 
 
-def assemble(pipeline: dict[str, Any], load: dict[str, Any], scale: dict[str, Any]) -> dict[str, Any]:
+def assemble(pipeline: JsonObject, load: JsonObject, scale: JsonObject) -> JsonObject:
     """The report JSON (see the module docstring)."""
     stages = ("data_s", "transfer_s", "grasp_s", "end_to_end_s")
     pipe = {k: pipeline[k] for k in stages if k in pipeline} | {"paper_config_ratio": pipeline["paper_config_ratio"]}
@@ -25,12 +26,12 @@ def assemble(pipeline: dict[str, Any], load: dict[str, Any], scale: dict[str, An
                                                    "in_process_sum_s") if k in pipeline[g]}
     pipe |= {"paper_s": pipeline["paper_s"], "goals_s": pipeline["goals_s"], "k": pipeline["k"],
              "k_beside": pipeline["k_beside"], "objects": pipeline["objects"], "command": pipeline.get("command")}
-    ld: dict[str, Any] = {k: load[k] for k in ("throughput_rps", "p50_s", "p99_s", "errors", "clients", "seconds",
+    ld: JsonObject = {k: load[k] for k in ("throughput_rps", "p50_s", "p99_s", "errors", "clients", "seconds",
                                                "command") if k in load}
     for mode in ("batching_on", "batching_off"):
         if mode in load:
             ld[mode] = {k: v for k, v in load[mode].items()}
-    sc: dict[str, Any] = {k: scale[k] for k in ("latency_ratio_100k", "add_object_s", "sizes", "command") if k in scale}
+    sc: JsonObject = {k: scale[k] for k in ("latency_ratio_100k", "add_object_s", "sizes", "command") if k in scale}
     for db in ("sqlite", "postgresql"):
         if db in scale:
             sc[db] = scale[db]
@@ -39,7 +40,7 @@ def assemble(pipeline: dict[str, Any], load: dict[str, Any], scale: dict[str, An
                         (("pipeline", pipeline), ("load", load), ("scale", scale))}}
 
 
-def _machine(m: dict[str, Any] | None) -> str:
+def _machine(m: JsonObject | None) -> str:
     from ccfg.kg.machine import describe_text
 
     return describe_text(m) if m else "an unnamed machine"
@@ -49,7 +50,7 @@ def _ms(x: float | None) -> str:
     return "-" if x is None else f"{1000 * x:.0f} ms"
 
 
-def markdown(report: dict[str, Any]) -> str:
+def markdown(report: JsonObject) -> str:
     """The report as Markdown."""
     p, ld, sc, m = report["pipeline"], report["load"], report["scale"], report["machine"]
     out = ["# Benchmarks: pipeline latency, load, knowledge-graph scale", "",
@@ -117,7 +118,7 @@ def markdown(report: dict[str, Any]) -> str:
     return "\n".join(out) + "\n"
 
 
-def latency_figure(report: dict[str, Any], path: Path) -> None:
+def latency_figure(report: JsonObject, path: Path) -> None:
     """Per-stage bars: ours (catalog, YCB), the paper configuration here, the paper's published times."""
     import matplotlib
 
@@ -153,7 +154,7 @@ def latency_figure(report: dict[str, Any], path: Path) -> None:
     plt.close(fig)
 
 
-def scale_figure(report: dict[str, Any], path: Path) -> None:
+def scale_figure(report: JsonObject, path: Path) -> None:
     """Touch-code and add-object latency against the number of stored objects, per database."""
     import matplotlib
 
@@ -188,7 +189,7 @@ def scale_figure(report: dict[str, Any], path: Path) -> None:
     plt.close(fig)
 
 
-def write_report(pipeline: dict[str, Any], load: dict[str, Any], scale: dict[str, Any], out: Path,
+def write_report(pipeline: JsonObject, load: JsonObject, scale: JsonObject, out: Path,
                  docs: Path) -> list[Path]:
     """Write the JSON, the Markdown beside it and the two figures; returns their paths."""
     report = assemble(pipeline, load, scale)

@@ -42,6 +42,7 @@ from ccfg.kg import store
 from ccfg.kg.machine import describe
 from ccfg.kg.progress import ProgressFn
 from ccfg.service.bench.pipeline import quantiles
+from ccfg.service.types import JsonObject
 
 DEFAULT_SIZES = (1768, 10_000, 30_000, 100_000)
 SYNTHETIC_SOURCE = "import"
@@ -106,7 +107,7 @@ def scratch_database(kind: str, server_url: str | None = None) -> Iterator[str]:
 
 
 # ------------------------------------------------------------------------------ growth
-def _templates(engine: Engine, checkpoint: str) -> list[dict[str, Any]]:
+def _templates(engine: Engine, checkpoint: str) -> list[JsonObject]:
     """Catalog training objects with embeddings under ``checkpoint``: their row, parts and vectors."""
     with engine.connect() as c:
         objs = c.execute(
@@ -237,7 +238,7 @@ def _upload(engine: Engine, home: Path, i: int) -> Any:
 
 
 def measure(engine: Engine, home: Path, predictor: Any, queries: list[tuple[np.ndarray, np.ndarray]], adds: int,
-            add_offset: int, reference: Any = None) -> dict[str, Any]:
+            add_offset: int, reference: Any = None) -> JsonObject:
     """Touch-code and add-object latency on the store as it is now; with ``reference`` (a predictor on an
     ungrown copy of the store) each prediction is followed by the same one there, so that the two are
     measured side by side under the same load."""
@@ -276,14 +277,14 @@ def measure(engine: Engine, home: Path, predictor: Any, queries: list[tuple[np.n
             "encode_s": quantiles(enc_t), "synthetic_neighbour_rate": synth / len(queries)}
 
 
-def query_plans(engine: Engine, predictor: Any) -> dict[str, Any]:
+def query_plans(engine: Engine, predictor: Any) -> JsonObject:
     """The database's plans of the attach path's store look-ups, and whether each uses an index."""
     from ccfg.kg.graph.attach import known_ids_query
 
     with engine.connect() as c:  # the three categories with the most objects
         cat_ids = list(c.scalars(sa.select(store.Object.category_id).group_by(store.Object.category_id)
                                  .order_by(sa.func.count().desc()).limit(3)))
-    plans: dict[str, Any] = {}
+    plans: JsonObject = {}
     for name, q in known_ids_query(cat_ids, 8, 0, exclude=[1, 2, 3]).items():
         sql = str(q.compile(engine, compile_kwargs={"literal_binds": True}))
         prefix = "EXPLAIN QUERY PLAN " if engine.dialect.name == "sqlite" else "EXPLAIN "
@@ -300,7 +301,7 @@ def query_plans(engine: Engine, predictor: Any) -> dict[str, Any]:
 
 def bench_scale_one(src: Engine, home: Path, url: str, sizes: Sequence[int] = DEFAULT_SIZES, queries: int = 10,
                     adds: int = 5, seed: int = 0, weights_dir: Path | None = None,
-                    progress: ProgressFn | None = None, reference_url: str | None = None) -> dict[str, Any]:
+                    progress: ProgressFn | None = None, reference_url: str | None = None) -> JsonObject:
     """The measurements of one database (``url``, empty) grown through ``sizes``.
 
     With ``reference_url`` (another empty database of the same kind) the store is copied there too and left
@@ -321,7 +322,7 @@ def bench_scale_one(src: Engine, home: Path, url: str, sizes: Sequence[int] = DE
             for p in (predictor, reference):
                 if p is not None:
                     p.predict(points=pts, normals=nrm, units="mm", seed=0)
-        rows = []
+        rows: list[JsonObject] = []
         for n, size in enumerate(sizes):
             have = object_count(engine)
             t0 = time.perf_counter()
@@ -336,9 +337,11 @@ def bench_scale_one(src: Engine, home: Path, url: str, sizes: Sequence[int] = DE
         engine.dispose()
         if ref_engine is not None:
             ref_engine.dispose()
-    base = rows[-1] if reference_url else rows[0]
-    first = base.get("reference_touch_code_s", base["touch_code_s"])["p50"]
-    first_attach = base.get("reference_attach_s", base["attach_s"])["p50"]
+    base: JsonObject = rows[-1] if reference_url else rows[0]
+    def ref(name: str) -> float:  # the reference copy's figure where it ran beside, else the store's own
+        return float(base[f"reference_{name}" if f"reference_{name}" in base else name]["p50"])
+
+    first, first_attach = ref("touch_code_s"), ref("attach_s")
     last = rows[-1]["touch_code_s"]["p50"]
     return {"dialect": engine.dialect.name, "sizes": rows, "latency_ratio_100k": last / first,
             "ratio_against": "the ungrown store, side by side" if reference_url else "the first size",
@@ -348,11 +351,11 @@ def bench_scale_one(src: Engine, home: Path, url: str, sizes: Sequence[int] = DE
 
 def bench_scale(src: Engine, home: Path, postgres_url: str | None, sizes: Sequence[int] = DEFAULT_SIZES,
                 queries: int = 10, adds: int = 5, seed: int = 0, weights_dir: Path | None = None,
-                progress: ProgressFn | None = None) -> dict[str, Any]:
+                progress: ProgressFn | None = None) -> JsonObject:
     """:func:`bench_scale_one` on SQLite and (with ``postgres_url``, a server URL) PostgreSQL; the
     top-level figures are the worse of the two."""
     ensure_known_embeddings(src, home, weights_dir)
-    out: dict[str, Any] = {}
+    out: JsonObject = {}
     for kind in ("sqlite", "postgresql") if postgres_url else ("sqlite",):
         with scratch_database(kind, postgres_url) as url, scratch_database(kind, postgres_url) as ref_url:
             out[kind] = bench_scale_one(src, home, url, sizes, queries, adds, seed, weights_dir, progress, ref_url)

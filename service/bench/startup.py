@@ -14,9 +14,9 @@ import statistics
 import subprocess
 import sys
 import time
-from typing import Any
 
 from ccfg.kg.machine import describe_text
+from ccfg.service.types import JsonObject
 
 
 def _ccfg(*args: str) -> tuple[float, str]:
@@ -29,7 +29,7 @@ def _ccfg(*args: str) -> tuple[float, str]:
     return wall, r.stdout
 
 
-def bench_startup(key: str, runs: int = 5) -> dict[str, Any]:
+def bench_startup(key: str, runs: int = 5) -> JsonObject:
     """``{"help_s": {...}, "grasp": {"wall_s", "synthesis_s", "overhead_s"}, ...}``, medians over ``runs``."""
     help_s = [_ccfg("--help")[0] for _ in range(runs)]
     walls, synth = [], []

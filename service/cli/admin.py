@@ -12,8 +12,8 @@ def admin_key(
 ) -> None:
     """Print the admin API key kept in $CCFG_HOME/admin_key (mode 0600); --rotate makes a new one."""
     from ccfg.kg.errors import CcfgError
-    from ccfg.kg.settings import get_settings
     from ccfg.service.api.security import read_key_file, write_key_file
+    from ccfg.service.settings import get_settings
 
     settings = get_settings()
     path = settings.admin_key_file

@@ -11,6 +11,7 @@ from typing import Annotated, cast
 import typer
 
 from ccfg.service.cli.common import JsonOpt, OutOpt, RotationPriorOpt, emit_json, new_app
+from ccfg.service.types import JsonObject
 
 bench_app = new_app("Speed benchmarks (JSON out).")
 
@@ -98,15 +99,16 @@ def pipeline(
     """p50/p90 per stage (data, touch-code transfer, grasp, end-to-end HTTP), ours beside the paper's configuration."""
     from ccfg.kg.errors import CcfgError
     from ccfg.kg.progress import progress_bar
-    from ccfg.kg.settings import get_settings
     from ccfg.service.bench.pipeline import bench_pipeline, catalog_objects, scan_objects
+    from ccfg.service.settings import get_settings
 
     objects = (catalog_objects(get_settings().home, per_category=catalog) if catalog else []) + (
         scan_objects() if ycb else [])
     if not objects:
         raise CcfgError("no objects to run: give --catalog N or --ycb (with the scans in place)")
     with progress_bar("bench pipeline", disable=as_json) as progress:
-        result = {"command": _command()} | bench_pipeline(objects, repeats, k_beside, http, progress=progress)
+        result: JsonObject = {"command": _command()}
+        result |= bench_pipeline(objects, repeats, k_beside, http, progress=progress)
     emit_json(result, out=out, echo=as_json)
     if not as_json:
         typer.echo("p50 (s): " + ", ".join(f"{s} {result[f'{s}_s']['p50']:.3f}" for s in
@@ -125,7 +127,7 @@ def load(
     """Concurrent grasp requests against a service on loopback, micro-batching on and off."""
     from ccfg.service.bench.load import bench_load
 
-    result = {"command": _command()} | bench_load(clients=clients, seconds=seconds)
+    result: JsonObject = {"command": _command()} | bench_load(clients=clients, seconds=seconds)
     emit_json(result, out=out, echo=as_json)
     if not as_json:
         for mode in ("batching_on", "batching_off"):
@@ -148,9 +150,9 @@ def scale(
     """Touch-code and add-object latency as synthetic known objects grow the store (scratch copies)."""
     from ccfg.kg.errors import CcfgError
     from ccfg.kg.progress import progress_bar
-    from ccfg.kg.settings import get_settings
     from ccfg.kg.store.db import make_engine
     from ccfg.service.bench.scale import bench_scale
+    from ccfg.service.settings import get_settings
 
     try:
         ns = [int(x) for x in sizes.split(",")]
@@ -161,8 +163,8 @@ def scale(
     engine = make_engine()
     try:
         with progress_bar("bench scale", disable=as_json) as progress:
-            result = {"command": _command()} | bench_scale(engine, get_settings().home, postgres, ns, queries, adds,
-                                                           progress=progress)
+            result: JsonObject = {"command": _command()}
+            result |= bench_scale(engine, get_settings().home, postgres, ns, queries, adds, progress=progress)
     finally:
         engine.dispose()
     emit_json(result, out=out, echo=as_json)

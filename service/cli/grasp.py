@@ -3,20 +3,25 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
 from ccfg.service.cli.common import JsonOpt, RotationPriorOpt, emit_json, parse_support_plane
+from ccfg.service.types import JsonObject
 
 if TYPE_CHECKING:
     from ccfg.synthesis.grasp import Grasp
     from ccfg.synthesis.inputs import GraspInput
 
 
-def grasp_document(gi: GraspInput, grasps: list[Grasp], prediction: dict[str, Any] | None = None) -> dict[str, Any]:
+#: The flag of each grasp option whose name differs from the option's.
+FLAGS = {"k": "candidates", "support_plane_z": "support-plane"}
+
+
+def grasp_document(gi: GraspInput, grasps: list[Grasp], prediction: JsonObject | None = None) -> JsonObject:
     """The JSON answer: the object (with the touch-code prediction, when predicted), then the grasps best first."""
-    obj: dict[str, Any] = {
+    obj: JsonObject = {
         "name": gi.name, "category": gi.category, "grasp_type": gi.grasp_type, "units_in": gi.units,
         "part_names": gi.mesh.part_names, "touch_codes": gi.touch_codes,
         "frame": "the input's own frame; every length in metres, quaternions (w, x, y, z)"}
@@ -73,7 +78,7 @@ def grasp(
 
     from ccfg.kg.mesh.labelled import UNIT_SCALE
     from ccfg.synthesis.inputs import GraspInputError, from_mesh_file, from_store, from_unlabelled_mesh
-    from ccfg.synthesis.options import GraspOptions, parse_rotation_prior
+    from ccfg.synthesis.options import GraspOptions, OptionsError, parse_rotation_prior
     from ccfg.synthesis.scene import write_grasp_outputs
     from ccfg.synthesis.synthesize import synthesize
 
@@ -81,9 +86,13 @@ def grasp(
         raise GraspInputError("give either a MESH file or --object KEY")
     if units not in UNIT_SCALE:
         raise GraspInputError(f"--units must be m or mm, got {units!r}")
-    options = GraspOptions(k=candidates, seed=seed, rotation_prior=parse_rotation_prior(rotation_prior),
-                           support_plane_z=parse_support_plane(support_plane), mass_kg=mass_kg,
-                           penetration=penetration)  # type: ignore[arg-type]  # checked by GraspOptions
+    try:
+        options = GraspOptions(k=candidates, seed=seed, rotation_prior=parse_rotation_prior(rotation_prior),
+                               support_plane_z=parse_support_plane(support_plane), mass_kg=mass_kg,
+                               penetration=penetration)  # type: ignore[arg-type]  # checked by GraspOptions
+    except OptionsError as exc:  # named as the flag the user typed
+        field, _, rest = str(exc).partition(" ")
+        raise GraspInputError(f"--{FLAGS.get(field, field.replace('_', '-'))} {rest}") from None
     prediction = None
     if object_key:
         gi = from_store(object_key)

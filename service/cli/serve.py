@@ -27,9 +27,9 @@ def up(
     no_serve: Annotated[bool, typer.Option("--no-serve", help="prepare only")] = False,
 ) -> None:
     """The main job: migrate the store, load the ontology, build the catalog, make an admin key, serve."""
-    from ccfg.kg.settings import get_settings
     from ccfg.service.api.security import ensure_admin_key
     from ccfg.service.cli.catalog import build_with_progress
+    from ccfg.service.settings import get_settings
 
     t0 = time.perf_counter()
     settings = get_settings()

@@ -10,11 +10,12 @@ import json
 import shlex
 import sys
 from pathlib import Path
-from typing import Annotated, Any, cast
+from typing import Annotated, cast
 
 import typer
 
 from ccfg.service.cli.common import JsonOpt, OutOpt, emit_json, write_text
+from ccfg.service.types import JsonObject
 
 AXES_HELP = "gravity axes: 'down' (-z, catalog objects), 'six' (all six axes), or a list like '-z,+x'"
 
@@ -244,7 +245,7 @@ def bench_simulate_cmd(
     """p50 wall time of one simulated trial (gravity -z, 10.5 s simulated), pybullet and MuJoCo."""
     from ccfg.synthesis.tools.bench_simulate import bench_simulate
 
-    result: dict[str, Any] = bench_simulate(runs)
+    result: JsonObject = bench_simulate(runs)
     emit_json(result, out=out, echo=as_json)
     if not as_json:
         typer.echo(f"one trial p50: pybullet {result['pybullet']['p50_s']:.2f} s, "

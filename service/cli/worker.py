@@ -11,7 +11,7 @@ def worker(
     loglevel: Annotated[str, typer.Option(help="Celery log level")] = "INFO",
 ) -> None:
     """Serve model tasks from Redis (CCFG_REDIS_URL, queue CCFG_QUEUE_NAME): solo pool, late acks, prefetch 1."""
-    from ccfg.kg.settings import get_settings
+    from ccfg.service.settings import get_settings
     from ccfg.service.workers.celery_app import run_worker
 
     settings = get_settings()

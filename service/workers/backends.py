@@ -35,11 +35,14 @@ from collections import deque
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Protocol, cast
 
-from ccfg.kg.settings import Settings
 from ccfg.service.problems import STORE_ERRORS
+from ccfg.service.settings import Settings
+from ccfg.service.types import JsonObject
 from ccfg.service.workers.errors import TaskError
 
 if TYPE_CHECKING:
+    import redis
+
     from ccfg.service.workers.tasks import WorkerContext
 
 log = logging.getLogger(__name__)
@@ -73,14 +76,14 @@ class Backend(Protocol):
 
     def stop(self) -> None: ...
 
-    async def call(self, task: str, payload: dict[str, Any], timeout: float) -> dict[str, Any]: ...
+    async def call(self, task: str, payload: JsonObject, timeout: float) -> JsonObject: ...
 
     def submit_job(self, job_id: str) -> None: ...
 
-    def status(self) -> dict[str, Any]: ...
+    def status(self) -> JsonObject: ...
 
 
-def _unwrap(out: dict[str, Any]) -> dict[str, Any]:
+def _unwrap(out: JsonObject) -> JsonObject:
     if "problem" in out:
         raise TaskError.from_problem(out["problem"])
     return out["ok"]
@@ -92,7 +95,7 @@ def _unwrap(out: dict[str, Any]) -> dict[str, Any]:
 @dataclass
 class _Item:
     task: str
-    payload: dict[str, Any]
+    payload: JsonObject
     future: concurrent.futures.Future = field(default_factory=concurrent.futures.Future)
     queued_at: float = field(default_factory=time.perf_counter)
     cancelled: bool = False
@@ -142,7 +145,7 @@ class InProcessWorker:
         mean = sum(self._durations) / len(self._durations) if self._durations else 1.0
         return max(1, round(mean * (self.queue.qsize() + 1)))
 
-    async def call(self, task: str, payload: dict[str, Any], timeout: float) -> dict[str, Any]:
+    async def call(self, task: str, payload: JsonObject, timeout: float) -> JsonObject:
         item = _Item(task, payload)
         try:
             self.queue.put_nowait(item)
@@ -158,7 +161,7 @@ class InProcessWorker:
     def submit_job(self, job_id: str) -> None:
         self._jobs.set()
 
-    def status(self) -> dict[str, Any]:
+    def status(self) -> JsonObject:
         ctx = self.ctx.status() if self.ctx is not None and self.ready.is_set() else None
         alive = self._thread is not None and self._thread.is_alive()
         return {"backend": self.name, "started": self.ready.is_set(), "alive": alive, "queued": self.queue.qsize(),
@@ -271,7 +274,7 @@ class InProcessWorker:
             item.future.set_result(out)
             self.stats["tasks"] += 1
 
-    def _grasps_together(self, items: list[_Item]) -> list[dict[str, Any]]:
+    def _grasps_together(self, items: list[_Item]) -> list[JsonObject]:
         """Run grasp tasks so that their syntheses are one optimiser batch; ``execute``'s result per item.
 
         Each task's first half (:func:`~ccfg.service.workers.tasks.begin_grasps`) runs in turn: a request
@@ -284,10 +287,10 @@ class InProcessWorker:
         from ccfg.synthesis.synthesize import synthesize_prepared
 
         ctx = self._context()
-        outs: list[dict[str, Any]] = []
+        outs: list[JsonObject] = []
         works: list[tuple[int, GraspWork]] = []
         for i, item in enumerate(items):
-            def begin(payload: dict[str, Any] = item.payload) -> GraspWork:
+            def begin(payload: JsonObject = item.payload) -> GraspWork:
                 return begin_grasps(ctx, payload)
 
             begun = guarded("grasps", begin)
@@ -306,7 +309,7 @@ class InProcessWorker:
                 except Exception as exc:  # noqa: BLE001 - answered as that request's problem
                     answers.append(exc)
         for (i, work), answer in zip(works, answers, strict=True):
-            def finish(work: GraspWork = work, answer: Any = answer) -> dict[str, Any]:
+            def finish(work: GraspWork = work, answer: Any = answer) -> JsonObject:
                 if isinstance(answer, BaseException):
                     work.discard(ctx.home)
                     raise answer
@@ -342,9 +345,9 @@ class CeleryWorker:
 
         self.settings = settings
         self.app = make_celery(settings)
-        self._redis: Any = None
+        self._redis: redis.Redis | None = None
 
-    def _client(self) -> Any:
+    def _client(self) -> redis.Redis:
         if self._redis is None:
             import redis
 
@@ -361,7 +364,7 @@ class CeleryWorker:
     def queued(self) -> int:
         return int(self._client().llen(self.settings.queue_name))
 
-    async def call(self, task: str, payload: dict[str, Any], timeout: float) -> dict[str, Any]:
+    async def call(self, task: str, payload: JsonObject, timeout: float) -> JsonObject:
         from celery.exceptions import TimeoutError as CeleryTimeout
 
         from ccfg.service.workers.celery_app import RUN_TASK
@@ -414,7 +417,7 @@ class CeleryWorker:
         except Exception as exc:  # noqa: BLE001 - kombu's connection errors
             raise self._broker_down(exc) from None
 
-    def status(self) -> dict[str, Any]:
+    def status(self) -> JsonObject:
         from ccfg.service.workers.celery_app import heartbeat_pattern
 
         workers = []

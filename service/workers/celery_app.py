@@ -14,18 +14,22 @@ import json
 import logging
 import socket
 import threading
-from typing import Any
+from typing import TYPE_CHECKING
 
 from celery import Celery
 
-from ccfg.kg.settings import Settings
+from ccfg.service.settings import Settings
+from ccfg.service.types import JsonObject
+
+if TYPE_CHECKING:
+    from ccfg.service.workers.tasks import WorkerContext
 
 log = logging.getLogger(__name__)
 
 RUN_TASK = "ccfg.run"
 HEARTBEAT_S, HEARTBEAT_TTL_S = 5.0, 20
 
-_ctx: Any = None
+_ctx: WorkerContext | None = None
 _ctx_lock = threading.Lock()
 
 
@@ -37,14 +41,14 @@ def heartbeat_pattern(settings: Settings) -> str:
     return f"{settings.queue_name}:worker:*"
 
 
-def context(settings: Settings) -> Any:
+def context(settings: Settings) -> WorkerContext:
     """This process's :class:`~ccfg.service.workers.tasks.WorkerContext` (made and warmed once)."""
     global _ctx
     with _ctx_lock:
         if _ctx is None:
-            from ccfg.service.workers.tasks import WorkerContext
+            from ccfg.service.workers.tasks import WorkerContext as Context
 
-            ctx = WorkerContext(settings)
+            ctx = Context(settings)
             ctx.warm()
             _ctx = ctx
         return _ctx
@@ -63,7 +67,7 @@ def make_celery(settings: Settings) -> Celery:
     )
 
     @app.task(name=RUN_TASK)
-    def run(task: str, payload: dict[str, Any]) -> dict[str, Any]:
+    def run(task: str, payload: JsonObject) -> JsonObject:
         from ccfg.service.workers.tasks import execute
 
         return execute(context(settings), task, payload)

@@ -5,6 +5,8 @@ from __future__ import annotations
 from http import HTTPStatus
 from typing import Any
 
+from ccfg.service.types import JsonObject
+
 
 class TaskError(Exception):
     """A task that cannot be done: an HTTP status and an RFC 9457 problem (type, detail, extensions)."""
@@ -13,13 +15,13 @@ class TaskError(Exception):
         super().__init__(detail)
         self.status, self.detail, self.type, self.extra = status, detail, type_, extra
 
-    def problem(self) -> dict[str, Any]:
+    def problem(self) -> JsonObject:
         """The problem document (JSON data)."""
         return {"type": self.type, "title": HTTPStatus(self.status).phrase, "status": self.status,
                 "detail": self.detail, **self.extra}
 
     @classmethod
-    def from_problem(cls, doc: dict[str, Any]) -> TaskError:
+    def from_problem(cls, doc: JsonObject) -> TaskError:
         """The error a problem document describes (a Celery worker's answer, a job item's)."""
         extra = {k: v for k, v in doc.items() if k not in ("type", "title", "status", "detail", "instance")}
         return cls(int(doc.get("status", 500)), str(doc.get("detail", "")), str(doc.get("type", "about:blank")),

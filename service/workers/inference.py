@@ -16,12 +16,19 @@ import logging
 import threading
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from sqlalchemy.engine import Engine
 
 from ccfg.kg.store.db import session_scope
+
+if TYPE_CHECKING:
+    import trimesh
+
+    from ccfg.kg.mesh.frame import ObjectFrame
+    from ccfg.models.transfer.predictor import TouchCodePredictor
+from ccfg.service.types import JsonObject
 
 log = logging.getLogger(__name__)
 
@@ -39,12 +46,12 @@ class Prediction:
     """A prediction: the JSON answer (the predictor's ``TouchCodeResult``) and what grasp synthesis needs:
     points in the caller's frame and units with one code each, and the frame the predictor normalised with."""
 
-    answer: dict[str, Any]
+    answer: JsonObject
     grasp_type: str
     points: np.ndarray
     normals: np.ndarray
     codes: np.ndarray
-    frame: Any  # ccfg.kg.mesh.frame.ObjectFrame
+    frame: ObjectFrame
     part: np.ndarray | None = None
 
 
@@ -54,7 +61,7 @@ class TouchCodeModel:
     def __init__(self, engine: Engine, home: Path) -> None:
         self.engine, self.home = engine, Path(home)
         self._lock = threading.RLock()
-        self._predictor: Any = None
+        self._predictor: TouchCodePredictor | None = None
         self.reason: str | None = "not loaded yet"
 
     @property
@@ -77,9 +84,10 @@ class TouchCodeModel:
             self.reason = None
             return True
 
-    def _need(self) -> Any:
+    def _need(self) -> TouchCodePredictor:
         if self._predictor is None and not self.load():
             raise ModelNotReady(self.reason or "model not ready")
+        assert self._predictor is not None
         return self._predictor
 
     def refresh(self, version: int) -> None:
@@ -97,7 +105,8 @@ class TouchCodeModel:
         with self._lock, session_scope(self.engine) as s:
             return bool(self._predictor.add_known(s, object_id))
 
-    def predict(self, points: np.ndarray, normals: np.ndarray | None, units: str, mesh: Any = None) -> Prediction:
+    def predict(self, points: np.ndarray, normals: np.ndarray | None, units: str,
+                mesh: trimesh.Trimesh | None = None) -> Prediction:
         """Touch codes of a point cloud (caller frame and ``units``), or of ``mesh`` (a trimesh, sampled)."""
         predictor = self._need()
         from ccfg.models.transfer.predictor import PredictorError

@@ -14,7 +14,7 @@ from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 import sqlalchemy as sa
@@ -30,6 +30,7 @@ from ccfg.service.subjects import (
     StoredObject,
     SubjectRecord,
 )
+from ccfg.service.types import JsonObject
 from ccfg.service.uploads import load_arrays
 from ccfg.service.workers.errors import TaskError
 from ccfg.synthesis.options import GraspOptions
@@ -201,7 +202,7 @@ def _predicted(ctx: WorkerContext, subject: MeshUpload | PointsUpload, answer_id
     from ccfg.synthesis.synthesize import GraspTarget, PointSet
 
     pred = ctx.predict(subject)
-    mesh, drawn = None, dict[str, Any]()
+    mesh, drawn = None, JsonObject()
     if isinstance(subject, MeshUpload):
         arrays = load_arrays(ctx.home, subject.arrays)
         scale = UNIT_SCALE[subject.units]

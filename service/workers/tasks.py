@@ -34,11 +34,12 @@ from pydantic import ValidationError
 from ccfg.kg import store
 from ccfg.kg.ontology import Ontology
 from ccfg.kg.ontology.stored import OntologyCache
-from ccfg.kg.settings import Settings
 from ccfg.kg.store.db import session_scope
 from ccfg.service.engine import service_engine
 from ccfg.service.problems import STORE_ERRORS, STORE_RETRY_AFTER_S, quoted
+from ccfg.service.settings import Settings
 from ccfg.service.subjects import CodeTask, GraspTask, JobSpec, MeshUpload, PointsUpload, SubjectRecord
+from ccfg.service.types import JsonObject
 from ccfg.service.uploads import load_arrays
 from ccfg.service.workers.errors import TaskError, not_ready
 from ccfg.service.workers.inference import ModelNotReady, Prediction, PredictionError, TouchCodeModel
@@ -95,7 +96,7 @@ class WorkerContext:
             self.version = version
         return version
 
-    def status(self) -> dict[str, Any]:
+    def status(self) -> JsonObject:
         """Readiness: the hand model, the touch-code model (or why not) and the graph version seen."""
         return {"synthesis": self.synthesis_ready, "synthesis_error": self.synthesis_error,
                 "touch_code_model": self.touch.ready, "touch_code_model_reason": self.touch.reason,
@@ -126,7 +127,7 @@ class WorkerContext:
         self.engine.dispose()
 
 
-def _task(model: Any, payload: dict[str, Any]) -> Any:
+def _task(model: Any, payload: JsonObject) -> Any:
     """A task's payload as its record (a 400 problem when it is not one: a job row from an older version)."""
     try:
         return model.model_validate(payload)
@@ -138,7 +139,7 @@ def _task(model: Any, payload: dict[str, Any]) -> Any:
 # ------------------------------------------------------------------------------- touch codes
 
 
-def touch_codes(ctx: WorkerContext, payload: dict[str, Any]) -> dict[str, Any]:
+def touch_codes(ctx: WorkerContext, payload: JsonObject) -> JsonObject:
     """``POST /v1/touch-codes``: the predictor's answer, with the graph version the worker used."""
     task: CodeTask = _task(CodeTask, payload)
     t0 = time.perf_counter()
@@ -177,7 +178,7 @@ class GraspWork:
         (home / "answers" / f"{self.answer_id}.ply").unlink(missing_ok=True)
 
 
-def begin_grasps(ctx: WorkerContext, payload: dict[str, Any]) -> GraspWork:
+def begin_grasps(ctx: WorkerContext, payload: JsonObject) -> GraspWork:
     """The first half of ``grasps``: the subject resolved and the synthesis request prepared (object model,
     ranked candidates); every input error of the request raises here, as a :class:`TaskError`."""
     from ccfg.synthesis.options import OptionsError
@@ -205,7 +206,7 @@ def begin_grasps(ctx: WorkerContext, payload: dict[str, Any]) -> GraspWork:
     return GraspWork(answer_id, task, resolved.record, version, prepared, t0)
 
 
-def finish_grasps(ctx: WorkerContext, work: GraspWork, grasps: list[Grasp]) -> dict[str, Any]:
+def finish_grasps(ctx: WorkerContext, work: GraspWork, grasps: list[Grasp]) -> JsonObject:
     """The second half of ``grasps``: the answer stored with its candidates, and returned."""
     try:
         ctx.synthesis_ready = True
@@ -223,7 +224,7 @@ def finish_grasps(ctx: WorkerContext, work: GraspWork, grasps: list[Grasp]) -> d
     return doc
 
 
-def grasps(ctx: WorkerContext, payload: dict[str, Any]) -> dict[str, Any]:
+def grasps(ctx: WorkerContext, payload: JsonObject) -> JsonObject:
     """``POST /v1/grasps``: synthesise ``k`` candidates, store them as one answer, return it."""
     from ccfg.synthesis.synthesize import synthesize_prepared
 
@@ -240,7 +241,7 @@ def _discard(home: Path, answer_id: str) -> None:
     (home / "answers" / f"{answer_id}.ply").unlink(missing_ok=True)
 
 
-def answer_document(row: store.GraspAnswer) -> dict[str, Any]:
+def answer_document(row: store.GraspAnswer) -> JsonObject:
     """A stored grasp answer as the API gives it."""
     return {"id": row.id, "kg_version": row.kg_version, "object": row.subject, "grasps": row.grasps,
             "timings": row.timings}
@@ -249,7 +250,7 @@ def answer_document(row: store.GraspAnswer) -> dict[str, Any]:
 # ------------------------------------------------------------------------------------ objects
 
 
-def encode_object(ctx: WorkerContext, payload: dict[str, Any]) -> dict[str, Any]:
+def encode_object(ctx: WorkerContext, payload: JsonObject) -> JsonObject:
     """Encode an object an admin added so that the next prediction can attach to it."""
     with session_scope(ctx.engine) as s:
         ctx.sync(s)
@@ -346,7 +347,7 @@ def _pregrasp_picture(ctx: WorkerContext, grasp_type: str) -> Path:
     return out
 
 
-def render_file(ctx: WorkerContext, payload: dict[str, Any]) -> dict[str, Any]:
+def render_file(ctx: WorkerContext, payload: JsonObject) -> JsonObject:
     """Write (once) a picture or scene and return its path relative to ``$CCFG_HOME``."""
     what = payload["what"]
     if what == "answer":
@@ -393,7 +394,7 @@ def claim_job(ctx: WorkerContext, job_id: str | None = None) -> str | None:
     return job_id if n else None
 
 
-def worker_lost_problem() -> dict[str, Any]:
+def worker_lost_problem() -> JsonObject:
     """The problem of a job given up on: each of its :data:`MAX_JOB_ATTEMPTS` runs lost its worker."""
     return {"type": "/problems/worker-lost", "title": "Internal Server Error", "status": 500,
             "detail": f"the job was started {MAX_JOB_ATTEMPTS} times and each time its worker stopped before it "
@@ -408,7 +409,7 @@ def run_job(ctx: WorkerContext, job_id: str) -> str:
             return "skipped"
         kind, request = job.kind, dict(job.request)
     task = TASKS[kind]
-    items: list[dict[str, Any]] = []
+    items: list[JsonObject] = []
     problem = None
     spec: JobSpec | None = None
     try:
@@ -442,13 +443,13 @@ def run_job(ctx: WorkerContext, job_id: str) -> str:
     return job.state
 
 
-def job_task(ctx: WorkerContext, payload: dict[str, Any]) -> dict[str, Any]:
+def job_task(ctx: WorkerContext, payload: JsonObject) -> JsonObject:
     """Claim and run the job ``payload['job_id']`` (the Celery backend's entry)."""
     job_id = claim_job(ctx, payload["job_id"])
     return {"state": run_job(ctx, job_id) if job_id else "skipped"}
 
 
-TASKS: dict[str, Callable[[WorkerContext, dict[str, Any]], dict[str, Any]]] = {
+TASKS: dict[str, Callable[[WorkerContext, JsonObject], JsonObject]] = {
     "touch_codes": touch_codes,
     "grasps": grasps,
     "encode_object": encode_object,
@@ -457,7 +458,7 @@ TASKS: dict[str, Callable[[WorkerContext, dict[str, Any]], dict[str, Any]]] = {
 }
 
 
-def guarded(name: str, run: Callable[[], Any]) -> dict[str, Any]:
+def guarded(name: str, run: Callable[[], Any]) -> JsonObject:
     """``{"ok": run()}`` or ``{"problem": problem document}`` for task ``name`` (never raises)."""
     try:
         return {"ok": run()}
@@ -474,6 +475,6 @@ def guarded(name: str, run: Callable[[], Any]) -> dict[str, Any]:
                             "detail": f"{type(exc).__name__}: {exc}"}}
 
 
-def execute(ctx: WorkerContext, name: str, payload: dict[str, Any]) -> dict[str, Any]:
+def execute(ctx: WorkerContext, name: str, payload: JsonObject) -> JsonObject:
     """Run task ``name``: ``{"ok": result}`` or ``{"problem": problem document}`` (never raises)."""
     return guarded(name, lambda: TASKS[name](ctx, payload))

@@ -23,9 +23,9 @@ import httpx
 import pytest
 import sqlalchemy as sa
 
-from ccfg.kg.settings import Settings
 from ccfg.kg.store import db
 from ccfg.service.bench.server import free_port, stop_process
+from ccfg.service.settings import Settings
 from tests.conftest import in_ci
 
 #: Categories of the test store: drill (unseen, test objects), glue_gun (drill's layout, train), mug, hammer.

@@ -4,9 +4,9 @@ from fastapi.testclient import TestClient
 from ccfg.kg.catalog.build import Made, Task, insert_object
 from ccfg.kg.ontology import default_ontology
 from ccfg.kg.ontology.sync import load_into
-from ccfg.kg.settings import get_settings
 from ccfg.kg.store import db
 from ccfg.service.api.app import create_app
+from ccfg.service.settings import get_settings
 
 
 @pytest.fixture

@@ -17,6 +17,8 @@ import sqlalchemy as sa
 
 from ccfg.kg import store
 from ccfg.kg.store import db
+from ccfg.service.subjects import JobSpec, StoredObject
+from ccfg.synthesis.options import GraspOptions
 from tests.service.conftest import (
     ADMIN_KEY,
     celery_worker,
@@ -63,7 +65,8 @@ def leave_running_job(url: str, keys: list[str]) -> str:
     engine = db.make_engine(url)
     with db.session_scope(engine) as s:
         s.add(store.Job(id=job_id, kind="grasps", state="running", attempts=1, started_at=store.utcnow(),
-                        request={"items": [{"object": k, "name": k} for k in keys], "options": {"k": 1, "seed": 0}}))
+                        request=JobSpec(items=[StoredObject(object=k, name=k) for k in keys],
+                                        options=GraspOptions(k=1).to_json()).model_dump(mode="json")))
     engine.dispose()
     return job_id
 

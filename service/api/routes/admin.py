@@ -8,7 +8,7 @@ touch-code request can attach to it, without retraining or restart.
 from __future__ import annotations
 
 import logging
-from typing import Annotated, Any
+from typing import Annotated
 
 import numpy as np
 from fastapi import APIRouter, Path, Request
@@ -17,7 +17,6 @@ from sqlalchemy import exc as sa_exc
 from starlette.concurrency import run_in_threadpool
 
 from ccfg.kg import store
-from ccfg.kg.settings import Settings
 from ccfg.kg.store import edits
 from ccfg.kg.store.db import session_scope
 from ccfg.service.api.deps import AdminDep, EngineDep, OntologyCacheDep, OntologyDep, SettingsDep, WorkerDep
@@ -26,6 +25,8 @@ from ccfg.service.api.openapi import body, merge, problems
 from ccfg.service.api.routes.ontology import category_out
 from ccfg.service.api.schemas import AdminObjectOut, CategoryOut, CategoryRequest, Deleted, LinkOut, LinkRequest, parse
 from ccfg.service.problems import Problem, clip, quoted
+from ccfg.service.settings import Settings
+from ccfg.service.types import JsonObject
 from ccfg.service.uploads import check_size, labels_for, mesh_format, parse_mesh, upload_name
 from ccfg.service.workers.backends import Backend
 
@@ -113,7 +114,7 @@ async def add_object(request: Request, onto: OntologyDep, settings: SettingsDep,
 
 
 @router.delete("/objects/{key:path}", response_model=Deleted, responses=merge(AUTH, problems(404)))
-def delete_object(key: str, settings: SettingsDep, engine: EngineDep) -> dict[str, Any]:
+def delete_object(key: str, settings: SettingsDep, engine: EngineDep) -> JsonObject:
     """Delete an object (its parts, links and cached embeddings go with it); the graph version is bumped."""
     try:
         with session_scope(engine) as s:
@@ -133,7 +134,7 @@ async def add_link(request: Request, engine: EngineDep) -> JSONResponse:
     ends = edits.LinkEnds(objects=tuple(req.objects) if req.objects else None,
                           categories=tuple(req.categories) if req.categories else None)
 
-    def write() -> dict[str, Any]:
+    def write() -> JsonObject:
         with session_scope(engine) as s:
             row = edits.add_link(s, req.kind, ends, req.note)
             return edits.link_record(s, row)
@@ -146,7 +147,7 @@ async def add_link(request: Request, engine: EngineDep) -> JSONResponse:
 
 
 @router.delete("/similarity-links/{link_id}", response_model=Deleted, responses=merge(AUTH, problems(404, 422)))
-def delete_link(link_id: Annotated[int, Path(ge=1, le=2**63 - 1)], engine: EngineDep) -> dict[str, Any]:
+def delete_link(link_id: Annotated[int, Path(ge=1, le=2**63 - 1)], engine: EngineDep) -> JsonObject:
     """Delete a similarity link; the graph version is bumped."""
     try:
         with session_scope(engine) as s:
@@ -169,7 +170,7 @@ async def add_category(request: Request, engine: EngineDep, cache: OntologyCache
         parts=tuple(edits.PartSpec(p.name, p.touch_code, p.required) for p in req.parts),
         shape_description=req.shape_description, layout_description=req.layout_description)
 
-    def write() -> dict[str, Any]:
+    def write() -> JsonObject:
         with session_scope(engine) as s:
             edits.add_category(s, spec, cache.get(s))
         with session_scope(engine) as s:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import Annotated
 
 import sqlalchemy as sa
 from fastapi import APIRouter, Query, Request
@@ -16,6 +16,7 @@ from ccfg.service.api.dispatch import call_worker
 from ccfg.service.api.openapi import binary, merge, problems
 from ccfg.service.api.routes.graph import MAX_OFFSET
 from ccfg.service.problems import Problem, quoted
+from ccfg.service.types import JsonObject
 
 router = APIRouter(tags=["catalog"])
 FRAME = ("object frame: origin at the bounding-box centre, +z up as the object stands or is held in use; "
@@ -25,7 +26,7 @@ PLY_ACCEPT = (PLY_MEDIA, "model/ply", "application/ply", "*/*", "model/*", "appl
 
 
 def _object(o: store.Object, parts: bool) -> dict:
-    out: dict[str, Any] = {
+    out: JsonObject = {
         "key": o.key, "category": o.category.name, "source": o.source, "split": o.split,
         "mesh_sha256": o.mesh_sha256, "units": "m", "source_units": o.units, "frame": FRAME,
         "created_at": o.created_at.isoformat(),

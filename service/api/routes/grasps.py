@@ -7,7 +7,7 @@ and a PNG picture per candidate (drawn once, on first request, by a worker).
 from __future__ import annotations
 
 import time
-from typing import Annotated, Any
+from typing import Annotated
 
 from fastapi import APIRouter, Query, Request
 from fastapi.responses import FileResponse, JSONResponse
@@ -15,7 +15,6 @@ from sqlalchemy.engine import Engine
 
 from ccfg.kg import store
 from ccfg.kg.ontology.stored import OntologyCache
-from ccfg.kg.settings import Settings
 from ccfg.kg.store.db import session_scope
 from ccfg.service.api.deps import EngineDep, OntologyCacheDep, SessionDep, SettingsDep, WorkerDep
 from ccfg.service.api.dispatch import call_worker, form_files, form_json, form_model, form_schema, form_text, read_body
@@ -23,7 +22,9 @@ from ccfg.service.api.openapi import binary, body, json_answer, merge, problems
 from ccfg.service.api.schemas import GraspOptionsIn, GraspRequest, JobItem, parse
 from ccfg.service.api.subjects import Labelling, discard, item_subject, mesh_subject
 from ccfg.service.problems import Problem, quoted
+from ccfg.service.settings import Settings
 from ccfg.service.subjects import GraspSubject, GraspTask
+from ccfg.service.types import JsonObject
 from ccfg.service.uploads import precheck_points
 from ccfg.service.workers.backends import Backend
 from ccfg.service.workers.tasks import answer_document
@@ -50,7 +51,7 @@ def links(answer_id: str, rank: int = 0) -> dict[str, str]:
     return {"self": base, "scene": f"{base}/scene.glb?rank={rank}", "render": f"{base}/render.png?rank={rank}"}
 
 
-def public(doc: dict[str, Any]) -> dict[str, Any]:
+def public(doc: JsonObject) -> JsonObject:
     """An answer as the API gives it (the mesh path under CCFG_HOME stays inside)."""
     out = dict(doc)
     out["object"] = {k: v for k, v in doc["object"].items() if k != "mesh_path"}

@@ -14,6 +14,7 @@ from ccfg.service.api.deps import EngineDep, SessionDep, SettingsDep, WorkerDep
 from ccfg.service.api.openapi import problems
 from ccfg.service.api.schemas import ReadyOut
 from ccfg.service.problems import PROBLEM_JSON
+from ccfg.service.types import JsonObject
 
 router = APIRouter(tags=["health"])
 
@@ -49,7 +50,7 @@ def health(session: SessionDep, settings: SettingsDep) -> dict:
 def readyz(request: Request, engine: EngineDep, worker_dep: WorkerDep) -> Any:
     """Ready when the store answers at the newest schema and a worker holds the hand model, the
     touch-code model and the graph; else 503 with every check (``checks``) in the problem document."""
-    checks: dict[str, Any] = {}
+    checks: JsonObject = {}
     try:
         with db.session_scope(engine) as s:
             revision = s.connection().exec_driver_sql("SELECT version_num FROM alembic_version").scalar()

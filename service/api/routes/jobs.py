@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import uuid
-from typing import Any, cast
+from typing import cast
 
 import sqlalchemy as sa
 from fastapi import APIRouter, Request
@@ -12,7 +12,6 @@ from sqlalchemy.engine import Engine
 from starlette.datastructures import FormData
 
 from ccfg.kg import store
-from ccfg.kg.settings import Settings
 from ccfg.kg.store.db import session_scope
 from ccfg.service.api.deps import EngineDep, SessionDep, SettingsDep, WorkerDep
 from ccfg.service.api.dispatch import form_files, form_model, form_schema, form_text, read_body
@@ -21,7 +20,9 @@ from ccfg.service.api.routes.grasps import check_k, public
 from ccfg.service.api.schemas import GraspOptionsIn, JobOut, JobRequest, parse
 from ccfg.service.api.subjects import discard, item_subject, mesh_subject, object_subject
 from ccfg.service.problems import Problem, quoted
+from ccfg.service.settings import Settings
 from ccfg.service.subjects import GraspSubject, JobSpec, StoredObject
+from ccfg.service.types import JsonObject
 from ccfg.service.uploads import precheck_points
 from ccfg.service.workers.backends import Unavailable
 
@@ -38,7 +39,7 @@ JOB_FORM = {
 MAX_ITEMS = 64
 
 
-def job_out(job: store.Job) -> dict[str, Any]:
+def job_out(job: store.Job) -> JsonObject:
     result = job.result
     if result and job.kind == "grasps":
         result = {"items": [public(doc) for doc in result["items"]]}
@@ -122,7 +123,7 @@ async def create_job(request: Request, settings: SettingsDep, engine: EngineDep,
 
 
 @router.get("/jobs/{job_id}", response_model=JobOut, responses=problems(404))
-def get_job(job_id: str, session: SessionDep) -> dict[str, Any]:
+def get_job(job_id: str, session: SessionDep) -> JsonObject:
     """A job: queued, running, done (with one answer per item) or failed (with a problem document)."""
     job = session.get(store.Job, job_id)
     if job is None:

@@ -7,14 +7,15 @@ from typing import Any
 
 from fastapi import APIRouter, Request
 
-from ccfg.kg.settings import Settings
 from ccfg.service.api.deps import SettingsDep, WorkerDep
 from ccfg.service.api.dispatch import call_worker, form_files, form_text, read_body
 from ccfg.service.api.openapi import body, merge, problems
 from ccfg.service.api.schemas import PointCloud, parse
 from ccfg.service.api.subjects import discard, mesh_subject, points_subject
 from ccfg.service.problems import Problem
+from ccfg.service.settings import Settings
 from ccfg.service.subjects import CodeTask, MeshUpload, PointsUpload
+from ccfg.service.types import JsonObject
 from ccfg.service.uploads import check_size, precheck_points
 
 router = APIRouter(tags=["touch codes"])
@@ -25,7 +26,7 @@ MESH_FORM = {
     "format": {"type": "string", "enum": ["ply", "obj", "stl", "glb", "off"],
                "description": "mesh format, when the file name and content type do not tell"},
 }
-ANSWER: dict[int | str, dict[str, Any]] = {200: {
+ANSWER: dict[int | str, JsonObject] = {200: {
     "description": "per-point touch codes, parts with one code each, predicted groups with probabilities, the "
                    "explanation (contributing known objects and relation kinds), timings, model and graph versions "
                    "(the predictor's TouchCodeResult, plus 'input': name, units and how they were told)",
