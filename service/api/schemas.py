@@ -106,32 +106,22 @@ class GraspOptionsIn(_In):
         return GraspOptions(**self.model_dump(include=set(GraspOptionsIn.model_fields)), steps=steps)
 
 
-class GraspRequest(GraspOptionsIn):
-    """A JSON grasp request: exactly one of a stored object, a touch-code answer, or an unlabelled point cloud."""
+class JobItem(_In):
+    """One object to grasp: exactly one of a stored object, a touch-code answer, or an unlabelled point cloud."""
 
     object: Name | None = Field(None, description="a stored object key, e.g. drill/0000")
     touch_codes: TouchCodesGiven | None = None
     point_cloud: PointCloud | None = Field(None, description="unlabelled: touch codes come from the predictor")
 
     @model_validator(mode="after")
-    def _one(self) -> GraspRequest:
-        if sum(x is not None for x in (self.object, self.touch_codes, self.point_cloud)) != 1:
-            raise ValueError("give exactly one of object, touch_codes, point_cloud")
-        return self
-
-
-class JobItem(_In):
-    """One object of a job: a stored object, a touch-code answer or a point cloud."""
-
-    object: Name | None = None
-    touch_codes: TouchCodesGiven | None = None
-    point_cloud: PointCloud | None = None
-
-    @model_validator(mode="after")
     def _one(self) -> JobItem:
         if sum(x is not None for x in (self.object, self.touch_codes, self.point_cloud)) != 1:
             raise ValueError("give exactly one of object, touch_codes, point_cloud")
         return self
+
+
+class GraspRequest(JobItem, GraspOptionsIn):
+    """A JSON grasp request: one object (as a job item) and the options."""
 
 
 class JobRequest(GraspOptionsIn):

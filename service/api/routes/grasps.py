@@ -19,7 +19,7 @@ from ccfg.kg.store.db import session_scope
 from ccfg.service.api.deps import EngineDep, OntologyCacheDep, SessionDep, SettingsDep, WorkerDep
 from ccfg.service.api.dispatch import call_worker, form_files, form_json, form_model, form_schema, form_text, read_body
 from ccfg.service.api.openapi import binary, body, json_answer, merge, problems
-from ccfg.service.api.schemas import GraspOptionsIn, GraspRequest, JobItem, parse
+from ccfg.service.api.schemas import GraspOptionsIn, GraspRequest, parse
 from ccfg.service.api.subjects import Labelling, discard, item_subject, mesh_subject
 from ccfg.service.problems import Problem, quoted
 from ccfg.service.settings import Settings
@@ -73,9 +73,8 @@ async def _options_and_subject(request: Request, settings: Settings, engine: Eng
         precheck_points(data, settings.max_points)
         req = parse(GraspRequest, data)
         check_k(req, settings)
-        item = JobItem(object=req.object, touch_codes=req.touch_codes, point_cloud=req.point_cloud)
         with session_scope(engine) as session:
-            return req.grasp_options(settings.synthesis_steps), item_subject(session, item, settings)
+            return req.grasp_options(settings.synthesis_steps), item_subject(session, req, settings)
     options = form_model(data, GraspOptionsIn)
     check_k(options, settings)
     files = form_files(data, "mesh")
