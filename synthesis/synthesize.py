@@ -286,8 +286,8 @@ def _rank_candidates(opt: GraspOptimizer, q_pre: torch.Tensor, obj: ObjectModel,
         order = prior_first(prior_order, order)
         score = -np.asarray(probs)
     if plane is not None:
-        below = {k for k in range(24) if candidate_rotations()[k][:, 1] @ plane[0] < BELOW_TABLE_COS}
-        order = [k for k in order if k not in below] + [k for k in order if k in below]
+        below = {c for c in range(24) if candidate_rotations()[c][:, 1] @ plane[0] < BELOW_TABLE_COS}
+        order = [c for c in order if c not in below] + [c for c in order if c in below]
     return order, score, resolved.source
 
 
@@ -360,8 +360,8 @@ def across_first(order: list[int], axis: np.ndarray | None) -> list[int]:
     if axis is None:
         return order
     rots = candidate_rotations()
-    across = {k for k in order if across_palm_deg(axis, np.asarray(rots[k], dtype=np.float64)) >= ACROSS_MIN_DEG}
-    return [k for k in order if k in across] + [k for k in order if k not in across]
+    across = {c for c in order if across_palm_deg(axis, np.asarray(rots[c], dtype=np.float64)) >= ACROSS_MIN_DEG}
+    return [c for c in order if c in across] + [c for c in order if c not in across]
 
 
 def prepare(request: SynthesisRequest) -> PreparedRequest:
@@ -575,8 +575,8 @@ def _grasp(p: PreparedRequest, batch: _Batch, b: int, judged: Any = None) -> Gra
     caller = {**frame_info, "frame": "caller: the input's own frame, lengths in metres",
               "object_frame": fr.to_json()}
     w = opt.config.weights.as_dict()
-    terms = {k: float(v[b]) for k, v in res.terms.items()}
-    energy = {k: w[k] * v for k, v in terms.items()}
+    terms = {name: float(v[b]) for name, v in res.terms.items()}
+    energy = {name: w[name] * v for name, v in terms.items()}
     energy["total"] = float(res.energy[b])
     required = obj.required.numpy()
     parts_with = [[n for n, c in zip(obj.part_names, obj.part_codes) if (c >> l) & 1] for l in range(16)]
@@ -605,7 +605,7 @@ def _grasp(p: PreparedRequest, batch: _Batch, b: int, judged: Any = None) -> Gra
     if judged is not None:
         reasons += judged.reasons()
         success = success and judged.ok
-    k = int(res.candidate[b])
+    cand = int(res.candidate[b])
     with torch.no_grad():
         act = hand.actuator_targets(q)[0].tolist()
         act_real = hand.actuator_targets(q, real=True)[0].tolist()
@@ -621,11 +621,11 @@ def _grasp(p: PreparedRequest, batch: _Batch, b: int, judged: Any = None) -> Gra
         palm_pose_normalised=pose_dict(pose_n, **frame_info, frame="normalised object frame"),
         approach_pose=pose_dict(fr.pose_to_original(approach_n), **caller, offset_m=APPROACH_OFFSET_M,
                                 joint_positions=[float(v) for v in res.q_start[b].double()]),
-        energy=energy, energy_terms=terms, energy_weights={k2: float(v) for k2, v in w.items()},
+        energy=energy, energy_terms=terms, energy_weights={name: float(v) for name, v in w.items()},
         link_distances=links, touch_satisfaction=float(ev.touch_satisfaction[b]),
         penetration_m=float(ev.penetration[b]),
-        rotation_candidate={"index": k, "description": describe_candidate(k), "source": source,
-                            "score": float(score[k])},
+        rotation_candidate={"index": cand, "description": describe_candidate(cand), "source": source,
+                            "score": float(score[cand])},
         criterion=None if judged is None else judged.criterion.as_dict(),
         holding=None if judged is None else judged.holding.as_dict(),
         timings={},
