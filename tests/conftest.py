@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import secrets
+import shutil
 from collections.abc import Iterator
 from pathlib import Path
 from typing import NoReturn
@@ -122,10 +123,58 @@ def db_url(request: pytest.FixtureRequest) -> str:
     return request.getfixturevalue("sqlite_url" if request.param == "sqlite" else "postgres_url")
 
 
+def _server_admin() -> Engine:
+    """An AUTOCOMMIT engine on the server of ``CCFG_TEST_POSTGRES_URL`` (to create and drop databases)."""
+    return sa.create_engine(sa.make_url(os.environ[POSTGRES_ENV].strip()), isolation_level="AUTOCOMMIT",
+                            poolclass=sa.pool.NullPool)
+
+
+def _drop_database(admin: Engine, name: str) -> None:
+    with admin.connect() as conn:
+        conn.execute(sa.text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
+
+
+@pytest.fixture(scope="session")
+def migrated_sqlite(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A SQLite file migrated to the newest schema, once a session: :func:`db_engine` starts from a copy."""
+    path = tmp_path_factory.mktemp("migrated_sqlite") / "ccfg.sqlite"
+    db.upgrade(f"sqlite:///{path}")
+    return path
+
+
+@pytest.fixture(scope="session")
+def migrated_postgres(postgres_database: str) -> Iterator[str]:
+    """Name of a PostgreSQL database migrated to the newest schema, once a session: the template
+    :func:`db_engine` makes the session's database from."""
+    url = sa.make_url(postgres_database)
+    name = f"{url.database}_migrated"
+    admin = _server_admin()
+    try:
+        with admin.connect() as conn:
+            conn.execute(sa.text(f'CREATE DATABASE "{name}"'))
+        db.upgrade(url.set(database=name).render_as_string(hide_password=False))
+        yield name
+    finally:
+        _drop_database(admin, name)
+        admin.dispose()
+
+
 @pytest.fixture
-def db_engine(db_url: str) -> Iterator[Engine]:
-    """An engine on ``db_url`` migrated to the newest schema."""
-    db.upgrade(db_url)
+def db_engine(db_url: str, request: pytest.FixtureRequest) -> Iterator[Engine]:
+    """An engine on ``db_url`` migrated to the newest schema (a copy of the session's migrated database: the
+    same rows and schema as ``db.upgrade(db_url)`` makes, without running the migrations in every test)."""
+    url = sa.make_url(db_url)
+    if url.get_backend_name() == "sqlite":
+        shutil.copyfile(request.getfixturevalue("migrated_sqlite"), str(url.database))
+    else:
+        template = request.getfixturevalue("migrated_postgres")
+        admin = _server_admin()
+        try:
+            _drop_database(admin, str(url.database))
+            with admin.connect() as conn:
+                conn.execute(sa.text(f'CREATE DATABASE "{url.database}" TEMPLATE "{template}"'))
+        finally:
+            admin.dispose()
     engine = db.make_engine(db_url)
     yield engine
     engine.dispose()
@@ -140,19 +189,34 @@ def db_session(db_engine: Engine) -> Iterator[Session]:
 
 
 @pytest.fixture(scope="session")
-def make_store() -> Iterator:
-    """A factory: ``make_store(folder)`` -> engine on a migrated SQLite store in ``folder``, ontology loaded."""
+def make_store(tmp_path_factory: pytest.TempPathFactory) -> Iterator:
+    """A factory: ``make_store(folder)`` -> engine on a migrated SQLite store in ``folder``, ontology loaded (a copy
+    of one made so once a session, where ``folder`` has no store yet)."""
     from ccfg.kg.ontology import default_ontology
     from ccfg.kg.ontology.sync import load_into
 
     engines: list[Engine] = []
+    template: list[Path] = []
 
-    def make(folder: Path) -> Engine:
-        url = f"sqlite:///{Path(folder) / 'ccfg.sqlite'}"
+    def prepare(path: Path) -> Engine:
+        url = f"sqlite:///{path}"
         db.upgrade(url)
         engine = db.make_engine(url)
         with db.session_scope(engine) as s:
             load_into(s, default_ontology())
+        return engine
+
+    def make(folder: Path) -> Engine:
+        path = Path(folder) / "ccfg.sqlite"
+        if path.exists():  # an existing store: migrated and synced in place
+            engine = prepare(path)
+        else:
+            if not template:
+                template.append(tmp_path_factory.mktemp("store_template") / "ccfg.sqlite")
+                prepare(template[0]).dispose()
+            path.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(template[0], path)
+            engine = db.make_engine(f"sqlite:///{path}")
         engines.append(engine)
         return engine
 
@@ -161,15 +225,24 @@ def make_store() -> Iterator:
         engine.dispose()
 
 
-@pytest.fixture
-def small_store(ccfg_home: Path, sqlite_url: str, make_store) -> Path:
-    """``CCFG_HOME`` with a migrated SQLite store holding the scale-0.02 catalog objects of mug and hammer."""
+@pytest.fixture(scope="session")
+def small_store_template(tmp_path_factory: pytest.TempPathFactory, make_store) -> Path:
+    """A home with a migrated SQLite store holding the scale-0.02 catalog objects of mug and hammer (built once)."""
     from ccfg.kg.catalog.build import insert_object, make, plan_tasks
     from ccfg.kg.ontology import default_ontology
 
-    engine = make_store(ccfg_home)
+    home = tmp_path_factory.mktemp("small_store")
+    engine = make_store(home)
     tasks = [t for t in plan_tasks(default_ontology(), scale=0.02) if t.category in ("mug", "hammer")]
     with db.session_scope(engine) as s:
         for t in tasks:
-            insert_object(s, make(t, ccfg_home))
+            insert_object(s, make(t, home))
+    engine.dispose()
+    return home
+
+
+@pytest.fixture
+def small_store(ccfg_home: Path, sqlite_url: str, small_store_template: Path) -> Path:
+    """``CCFG_HOME`` with a copy of :func:`small_store_template` (its own, the test may change it)."""
+    shutil.copytree(small_store_template, ccfg_home, dirs_exist_ok=True)
     return ccfg_home

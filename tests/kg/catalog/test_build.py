@@ -105,7 +105,7 @@ def test_interrupted_build_leaves_no_half_object(tmp_path, make_store):
     with db.session_scope(engine) as s:
         objs = s.scalars(sa.select(store.Object)).all()
         assert len(objs) == 3 and all(o.parts for o in objs)
-    fp = build_catalog(engine, tmp_path, scale=SCALE, workers=1)
+    fp = build_catalog(engine, tmp_path, scale=SCALE, workers=2)  # resumed, in parallel this time
     assert fp["objects"] == 170
 
 
