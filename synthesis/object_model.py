@@ -21,7 +21,8 @@ that maps it back to the caller's frame. It holds
 
 Build one with :meth:`ObjectModel.from_mesh` (a :class:`~ccfg.kg.mesh.labelled.LabelledMesh` and one
 code per part), :meth:`ObjectModel.from_samples` (a sample cache of :mod:`ccfg.kg.mesh.sampling`) or
-:meth:`ObjectModel.from_points` (points, normals and per-point codes, any order).
+:meth:`ObjectModel.from_points` (points, normals and per-point codes, any order; optionally their
+:class:`PartLabels`).
 
 Repulsion sets (:meth:`ObjectModel.masks`): link ``l`` is kept away from the points whose bit ``l``
 is 0 *and* that lie farther than :data:`REPEL_EXCLUSION_M` (1 cm) from every point of the link's
@@ -35,7 +36,7 @@ Over 500 lines because the object model's nearest-sample grid, its stacked multi
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
@@ -62,6 +63,22 @@ class ObjectModelError(ObjectFrameError):
 
 def _bits(codes: np.ndarray) -> np.ndarray:
     return ((codes.astype(np.int64)[:, None] >> np.arange(N_LINKS)) & 1).astype(bool)
+
+
+@dataclass(frozen=True, eq=False)
+class PartLabels:
+    """The parts of points given one by one (:meth:`ObjectModel.from_points`).
+
+    Attributes:
+        index: ``(N,)`` part index of each point into ``names``.
+        names: the part names.
+        codes: one touch code per part (``names`` order) or ``{part name: code}``; default: each
+            part takes the code of its first point (0 for a part without points).
+    """
+
+    index: np.ndarray | Sequence[int]
+    names: Sequence[str]
+    codes: Sequence[int] | dict[str, int] | None = None
 
 
 @dataclass(eq=False)
@@ -124,8 +141,8 @@ class ObjectModel:
             lm = LabelledMesh(trimesh.Trimesh(verts, lm.mesh.faces, process=False), lm.face_part, list(lm.part_names))
         check_extent(np.asarray(lm.mesh.vertices), "m")
         samples = sample_surface(lm, codes, n_points, seed)
-        return cls._build(samples["xyz"], samples["normal"], samples["touch_code"], samples["part"],
-                          tuple(lm.part_names), tuple(codes), frame, lm)
+        return cls._build(samples["xyz"], samples["normal"], samples["touch_code"],
+                          PartLabels(samples["part"], tuple(lm.part_names), tuple(codes)), frame, lm)
 
     @classmethod
     def from_samples(cls, samples: dict[str, np.ndarray], part_names=None, part_codes=None,
@@ -137,17 +154,20 @@ class ObjectModel:
         """
         sl = slice(None, n_points)
         part = samples.get("part")
-        return cls._from_arrays(samples["xyz"][sl], samples["normal"][sl], samples["touch_code"][sl],
-                                None if part is None else part[sl], part_names, part_codes,
-                                ObjectFrame.identity() if frame is None else frame, reorder=False)
+        xyz = samples["xyz"][sl]
+        parts = None if part is None or part_names is None else PartLabels(part[sl], part_names, part_codes)
+        codes, labels = _labels(xyz, samples["touch_code"][sl], parts)
+        return cls._build(xyz, samples["normal"][sl], codes, labels,
+                          ObjectFrame.identity() if frame is None else frame, None)
 
     @classmethod
-    def from_points(cls, points, normals, codes, part=None, part_names=None, part_codes=None,
-                    frame: ObjectFrame | None = None, n_points: int | None = N_MODEL_POINTS) -> ObjectModel:
+    def from_points(cls, points, normals, codes, parts: PartLabels | None = None, frame: ObjectFrame | None = None,
+                    n_points: int | None = N_MODEL_POINTS) -> ObjectModel:
         """Points ``(N, 3)`` and outward normals in the caller's frame and units, per-point codes ``(N,)``.
 
-        ``frame`` maps the caller's frame to the normalised one (default identity: points already in
-        metres, normalised). The points are put in farthest-point order and at most ``n_points`` kept.
+        ``parts`` names the parts (default: one pseudo-part per distinct code). ``frame`` maps the
+        caller's frame to the normalised one (default identity: points already in metres,
+        normalised). The points are put in farthest-point order and at most ``n_points`` kept.
         """
         frame = ObjectFrame.identity() if frame is None else frame
         pts = np.asarray(points, dtype=np.float64)
@@ -159,38 +179,19 @@ class ObjectModel:
         length = np.linalg.norm(nrm, axis=1, keepdims=True)
         if not np.all(length > 1e-9):
             raise ObjectModelError("every normal must be non-zero")
-        return cls._from_arrays(pts, nrm / length, np.asarray(codes), part, part_names, part_codes, frame,
-                                reorder=True, n_points=n_points)
+        xyz, normal = pts, nrm / length
+        codes, labels = _labels(xyz, codes, parts)
+        n = len(xyz) if n_points is None else min(n_points, len(xyz))
+        order = farthest_point_order(np.asarray(xyz), n)
+        labels = replace(labels, index=np.asarray(labels.index)[order])
+        return cls._build(xyz[order], normal[order], codes[order], labels, frame, None)
 
     @classmethod
-    def _from_arrays(cls, xyz, normal, codes, part, part_names, part_codes, frame, reorder, n_points=None):
-        codes = np.asarray(codes).astype(np.int64)
-        if codes.ndim != 1 or len(codes) != len(xyz):
-            raise ObjectModelError(f"{codes.shape} codes for {len(xyz)} points: need one per point")
-        if codes.size and (codes.min() < 0 or codes.max() > tc.MAX_CODE):
-            raise ObjectModelError(f"touch codes must be in [0, {tc.MAX_CODE}]")
-        check_extent(np.asarray(xyz, dtype=np.float64), "m")
-        if part is None or part_names is None:
-            distinct = sorted(set(codes.tolist()))
-            part = np.searchsorted(np.asarray(distinct), codes)
-            part_names = tuple(f"code_{tc.to_text(c).replace(',', '_')}" for c in distinct)
-            part_codes = tuple(distinct)
-        else:
-            part = np.asarray(part).astype(np.int64)
-            part_codes = tuple(_part_codes(part_names, part_codes)) if part_codes is not None else tuple(
-                int(codes[part == i][0]) if (part == i).any() else 0 for i in range(len(part_names)))
-        if reorder:
-            n = len(xyz) if n_points is None else min(n_points, len(xyz))
-            order = farthest_point_order(np.asarray(xyz), n)
-            xyz, normal, codes, part = xyz[order], normal[order], codes[order], part[order]
-        return cls._build(xyz, normal, codes, part, tuple(part_names), tuple(int(c) for c in part_codes), frame, None)
-
-    @classmethod
-    def _build(cls, xyz, normal, codes, part, part_names, part_codes, frame, mesh) -> ObjectModel:
+    def _build(cls, xyz, normal, codes, labels: PartLabels, frame, mesh) -> ObjectModel:
         f32 = lambda a: torch.as_tensor(np.ascontiguousarray(a, dtype=np.float32))  # noqa: E731
         return cls(f32(xyz), f32(normal), torch.as_tensor(np.asarray(codes, dtype=np.int32)),
-                   torch.as_tensor(np.asarray(part, dtype=np.int64)), tuple(part_names),
-                   tuple(int(c) for c in part_codes), frame, mesh)
+                   torch.as_tensor(np.asarray(labels.index, dtype=np.int64)), tuple(labels.names),
+                   tuple(int(c) for c in labels.codes or ()), frame, mesh)
 
     # ------------------------------------------------------------------------------ derived
     @property
@@ -309,6 +310,25 @@ class ObjectModel:
     def to_original(self, points_m: np.ndarray) -> np.ndarray:
         """Normalised points (m) -> the caller's frame (m)."""
         return self.frame.to_original(points_m)
+
+
+def _labels(xyz, codes, parts: PartLabels | None) -> tuple[np.ndarray, PartLabels]:
+    """The checked ``int64`` touch codes of the points ``xyz`` and their parts: ``parts`` with its codes
+    filled in, or one pseudo-part per distinct code (named ``code_<text>``)."""
+    codes = np.asarray(codes).astype(np.int64)
+    if codes.ndim != 1 or len(codes) != len(xyz):
+        raise ObjectModelError(f"{codes.shape} codes for {len(xyz)} points: need one per point")
+    if codes.size and (codes.min() < 0 or codes.max() > tc.MAX_CODE):
+        raise ObjectModelError(f"touch codes must be in [0, {tc.MAX_CODE}]")
+    check_extent(np.asarray(xyz, dtype=np.float64), "m")
+    if parts is None:
+        distinct = sorted(set(codes.tolist()))
+        names = tuple(f"code_{tc.to_text(c).replace(',', '_')}" for c in distinct)
+        return codes, PartLabels(np.searchsorted(np.asarray(distinct), codes), names, tuple(distinct))
+    part = np.asarray(parts.index).astype(np.int64)
+    part_codes = tuple(_part_codes(parts.names, parts.codes)) if parts.codes is not None else tuple(
+        int(codes[part == i][0]) if (part == i).any() else 0 for i in range(len(parts.names)))
+    return codes, PartLabels(part, tuple(parts.names), part_codes)
 
 
 def _part_codes(part_names, part_codes) -> list[int]:

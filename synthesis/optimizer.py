@@ -179,6 +179,28 @@ def _cosine(i: int, n: int, final: float) -> float:
     return final + (1.0 - final) * 0.5 * (1.0 + math.cos(math.pi * i / max(1, n)))
 
 
+# ------------------------------------------------------------------------------ inputs
+@dataclass(frozen=True)
+class OptimRows:
+    """The rows of one :meth:`GraspOptimizer.run`: one candidate each, in batch order.
+
+    Attributes:
+        q_start: ``[B, 22]`` pre-grasps.
+        candidates: ``[B]`` rotation candidate (0..23) of each row.
+        jitter: ``[B]`` rotation jitter scale (rad) of each row (default: the config's for all but
+            each object's first row, which also keeps its joints and translation unjittered).
+        obj: ``[B]`` each row's object (needed with several objects).
+        across: ``[B, 3]`` a handle axis per row (zero rows: none) that the palm's finger direction
+            is kept across, by :func:`across_grad` (wrap grasp types, :mod:`ccfg.synthesis.grasp_types`).
+    """
+
+    q_start: Tensor
+    candidates: list[int]
+    jitter: Tensor | None = None
+    obj: Tensor | Sequence[int] | None = None
+    across: Tensor | None = None
+
+
 # ------------------------------------------------------------------------------ results
 @dataclass
 class OptimResult:
@@ -415,25 +437,20 @@ class GraspOptimizer:
         m = torch.bmm(rot.transpose(1, 2), g_rot)
         return torch.stack((m[:, 2, 1] - m[:, 1, 2], m[:, 0, 2] - m[:, 2, 0], m[:, 1, 0] - m[:, 0, 1]), -1)
 
-    def run(self, q_start: Tensor, candidates: list[int], seed: int | Sequence[int] = 0,
-            jitter: Tensor | None = None, record: bool = False,
-            obj: Tensor | Sequence[int] | None = None, across: Tensor | None = None) -> OptimResult:
-        """Optimise candidates with pre-grasps ``q_start [B, 22]`` and rotations ``candidates`` (0..23).
+    def run(self, rows: OptimRows, seed: int | Sequence[int] = 0, record: bool = False) -> OptimResult:
+        """Optimise the candidates ``rows`` (pre-grasps, rotations 0..23 and per-row options).
 
-        ``obj [B]``: each row's object (needed with several objects). ``seed``: one per object (an
-        int: the same for all); each object's rows draw their jitter from a generator of their own,
-        in row order. ``jitter [B]``: rotation jitter scale (rad) of each candidate (default: the
-        config's for all but each object's first row, which also keeps its joints and translation
-        unjittered). ``record`` keeps the total energy after every step (``history``).
-        ``across [B, 3]``: a handle axis per row (zero rows: none) that the palm's finger direction is
-        kept across, by :func:`across_grad` (wrap grasp types, :mod:`ccfg.synthesis.grasp_types`).
+        ``seed``: one per object (an int: the same for all); each object's rows draw their jitter
+        from a generator of their own, in row order. ``record`` keeps the total energy after every
+        step (``history``).
         """
         torch.set_num_threads(1)
         with torch.no_grad():
-            return self._run(q_start, candidates, seed, jitter, record, obj, across)
+            return self._run(rows, seed, record)
 
-    def _run(self, q_start: Tensor, candidates: list[int], seed: int | Sequence[int], jitter: Tensor | None,
-             record: bool, obj: Tensor | Sequence[int] | None, across: Tensor | None = None) -> OptimResult:
+    def _run(self, batch: OptimRows, seed: int | Sequence[int], record: bool) -> OptimResult:
+        q_start, candidates, jitter = batch.q_start, batch.candidates, batch.jitter
+        obj, across = batch.obj, batch.across
         cfg, hand, energy = self.config, self.hand, self.energy
         t0 = time.perf_counter()
         n = len(candidates)

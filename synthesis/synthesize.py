@@ -69,6 +69,7 @@ from ccfg.synthesis.optimizer import (
     PENETRATION_TOL_M,
     GraspOptimizer,
     OptimizerConfig,
+    OptimRows,
 )
 from ccfg.synthesis.options import (
     SUCCESS_CHOICES,
@@ -249,7 +250,8 @@ def object_model(obj: ObjectInput, touch_codes: PartCodes | None = None, *, fram
     if isinstance(obj, PointSet):
         pts = np.asarray(obj.points, dtype=np.float64)
         fr = resolve_frame(frame, units, pts)
-        return ObjectModel.from_points(pts, obj.normals, obj.codes, part=obj.part, frame=fr, n_points=n_points)
+        # a PointSet's part indices come without names: its parts are its distinct codes (as before)
+        return ObjectModel.from_points(pts, obj.normals, obj.codes, frame=fr, n_points=n_points)
     raise SynthesisError("the object must be a LabelledMesh, an ObjectModel or a PointSet")
 
 
@@ -469,8 +471,8 @@ def _optimise(group: list[PreparedRequest]) -> list[list[Grasp]]:
         q_start = torch.cat([p.q_pre[None].expand(n, -1) for p, n in zip(group, sizes, strict=True)])
     cands = [c for p in group for c in p.candidates]
     jitter = torch.cat([p.jitter for p in group])
-    res = opt.run(q_start, cands, seed=[p.options.seed for p in group], jitter=jitter, obj=obj,
-                  across=_across_rows(group))
+    res = opt.run(OptimRows(q_start, cands, jitter=jitter, obj=obj, across=_across_rows(group)),
+                  seed=[p.options.seed for p in group])
     t3 = time.perf_counter()
     ev = opt.evaluate(res.q, res.rotation, res.translation, obj)
     judged = _assess(group, hand, res, ev)

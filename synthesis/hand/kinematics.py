@@ -356,11 +356,21 @@ class ForwardKinematics(torch.nn.Module):
             rotation = rotation_6d_to_matrix(rotation, analytic_grad)
         select = self._to_depth_order if links is None else self._to_depth_order[links]
         if analytic_grad:
-            return _AnalyticFK.apply(q, rotation, translation, self, select, points)
+            return _AnalyticFK.apply(q, rotation, translation, _FKQuery(self, select, points))
         tf = self.chain(q).index_select(1, select)
         base = pose_matrix(translation, rotation)
         tf = tf if base is None else torch.matmul(base.unsqueeze(1), tf)
         return tf if points is None else transform_points(tf, points[..., :3])
+
+
+@dataclass(frozen=True, eq=False)
+class _FKQuery:
+    """What :class:`_AnalyticFK` computes: the transforms of the links ``select`` (indices in ``fk``'s
+    depth order), or the positions of link-local ``points`` ``[K, P, 3 or 4]`` fixed to them."""
+
+    fk: ForwardKinematics
+    select: Tensor
+    points: Tensor | None
 
 
 class _AnalyticFK(torch.autograd.Function):
@@ -371,12 +381,13 @@ class _AnalyticFK(torch.autograd.Function):
     """
 
     @staticmethod
-    def forward(ctx, q, rotation, translation, fk: ForwardKinematics, select, points):  # noqa: D102
-        with limit_threads(fk.max_threads):
-            return _AnalyticFK._forward(ctx, q, rotation, translation, fk, select, points)
+    def forward(ctx, q, rotation, translation, query: _FKQuery):  # noqa: D102
+        with limit_threads(query.fk.max_threads):
+            return _AnalyticFK._forward(ctx, q, rotation, translation, query)
 
     @staticmethod
-    def _forward(ctx, q, rotation, translation, fk, select, points):
+    def _forward(ctx, q, rotation, translation, query: _FKQuery):
+        fk, select, points = query.fk, query.select, query.points
         rel = fk.chain(q)
         if rotation is None and translation is None:
             world = rel
@@ -418,7 +429,7 @@ class _AnalyticFK(torch.autograd.Function):
             pose_grad = torch.matmul(g, rel.transpose(-1, -2)).sum(1)  # [B, 3, 4]
             grad_rot = pose_grad[..., :3] if ctx.has_rot and ctx.needs_input_grad[1] else None
             grad_trans = pose_grad[..., 3] if ctx.has_trans and ctx.needs_input_grad[2] else None
-        return grad_q, grad_rot, grad_trans, None, None, None
+        return grad_q, grad_rot, grad_trans, None
 
 
 def _points_matmul(points_h: Tensor, tf: Tensor) -> Tensor:

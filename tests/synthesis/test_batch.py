@@ -207,14 +207,14 @@ def test_field_stack_looks_up_each_rows_own_object(objects):
 
 
 def test_a_multi_object_optimiser_needs_each_rows_object(objects):
-    from ccfg.synthesis.optimizer import GraspOptimizer
+    from ccfg.synthesis.optimizer import GraspOptimizer, OptimRows
 
     hammer, mug = objects["hammer"][0], objects["mug"][0]
     opt = GraspOptimizer(default_hand(), [hammer, mug])
     q = torch.zeros(2, 22)
     with pytest.raises(ValueError, match="object index"):
-        opt.run(q, [0, 1])
+        opt.run(OptimRows(q, [0, 1]))
     with pytest.raises(ValueError, match="seeds"):
-        opt.run(q, [0, 1], seed=[0, 1, 2], obj=[0, 1])
+        opt.run(OptimRows(q, [0, 1], obj=[0, 1]), seed=[0, 1, 2])
     with pytest.raises(ValueError, match="support planes"):
         GraspOptimizer(default_hand(), [hammer, mug], plane=[None])

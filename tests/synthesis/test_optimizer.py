@@ -12,7 +12,7 @@ from ccfg.kg.catalog.shapes import generate
 from ccfg.kg.ontology import default_ontology
 from ccfg.synthesis.hand.shadow_hand import ShadowHand
 from ccfg.synthesis.object_model import ObjectModel
-from ccfg.synthesis.optimizer import GraspOptimizer, OptimizerConfig
+from ccfg.synthesis.optimizer import GraspOptimizer, OptimizerConfig, OptimRows
 from ccfg.synthesis.rotation import so3_exp
 
 
@@ -82,7 +82,7 @@ def test_optimizer_lowers_energy_and_meets_the_contact_criterion(hand, hammer):
     opt = GraspOptimizer(hand, hammer, OptimizerConfig(steps1=50, steps2=100))
     order = torch.argsort(opt.score_candidates(pregrasp(hand, "hammer")))[:3].tolist()
     q0 = pregrasp(hand, "hammer")[None].expand(3, -1)
-    res = opt.run(q0, order, seed=0, record=True)
+    res = opt.run(OptimRows(q0, order), seed=0, record=True)
     first, last = res.history[0], res.history[-1]
     assert (last < 0.5 * first).all()
     ev = opt.evaluate(res.q, res.rotation, res.translation)
@@ -95,6 +95,6 @@ def test_optimizer_lowers_energy_and_meets_the_contact_criterion(hand, hammer):
     assert (res.q >= hand.lower).all() and (res.q <= hand.upper).all()
     assert hand.coupling_violation(res.q).max() <= 1e-6
     # same seed, same result
-    again = opt.run(q0, order, seed=0)
+    again = opt.run(OptimRows(q0, order), seed=0)
     torch.testing.assert_close(again.q, res.q)
     torch.testing.assert_close(again.translation, res.translation)
