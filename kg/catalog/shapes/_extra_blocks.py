@@ -38,16 +38,20 @@ def superellipse_uv(a: float, bp: float, bn: float, power: float, m: int) -> tup
     return u, v
 
 
-def loft(centers: np.ndarray, a: PerStation, bp: PerStation, bn: PerStation | None = None,
-         u_axis: b.Axis = "x", v_axis: b.Axis = "y", power: PerStation = 2.0, m: int = 32) -> Solid:
+def loft(centers: np.ndarray, half_axes: tuple[PerStation, PerStation] | tuple[PerStation, PerStation, PerStation],
+         frame: tuple[b.Axis, b.Axis] = ("x", "y"), power: PerStation = 2.0, m: int = 32) -> Solid:
     """A solid through superellipse stations.
 
-    ``centers`` (n, 3): station centres (the path); station i is the ring ``centers[i] + u*U + v*V`` with
-    half-axis ``a[i]`` along ``u_axis`` and ``bp[i]`` (v > 0) / ``bn[i]`` (v < 0, defaults to ``bp``) along
-    ``v_axis``; ``power`` (scalar or per station) 2 = ellipse, larger = boxier. ``u_axis``/``v_axis`` are
-    fixed world directions (not transported), so keep the path roughly normal to them. Ends are capped
-    flat; give the end stations small half-axes (see :func:`round_ends`) for a rounded closure.
+    ``centers`` (n, 3): station centres (the path); station i is the ring ``centers[i] + u*U + v*V``.
+    ``half_axes`` is ``(a, bp)`` or ``(a, bp, bn)``: half-axis ``a[i]`` along ``frame[0]`` (u) and ``bp[i]``
+    (v > 0) / ``bn[i]`` (v < 0, defaults to ``bp``) along ``frame[1]`` (v); ``power`` (scalar or per station)
+    2 = ellipse, larger = boxier. The ``frame`` axes are fixed world directions (not transported), so keep
+    the path roughly normal to them. Ends are capped flat; give the end stations small half-axes (see
+    :func:`round_ends`) for a rounded closure.
     """
+    a, bp = half_axes[0], half_axes[1]
+    bn = half_axes[2] if len(half_axes) == 3 else None
+    u_axis, v_axis = frame
     P = np.asarray(centers, dtype=float)
     n = len(P)
     A = np.broadcast_to(np.asarray(a, float), (n,))
@@ -116,10 +120,11 @@ def end_stations(n: int, r0: float = 0.15, r1: float = 0.15) -> np.ndarray:
     return np.unique(np.round(t, 12))
 
 
-def saddle(r_in: float, r_out: float, z0: float, z1: float, arc_deg: float, azimuth_deg: float = 0.0,
+def saddle(radii: tuple[float, float], heights: tuple[float, float], arc_deg: float, azimuth_deg: float = 0.0,
            seg: int = 12, edge: float = 0.0) -> Solid:
-    """Partial ring between radii ``r_in``/``r_out`` and heights ``z0``/``z1`` round the z axis, spanning
+    """Partial ring between ``radii`` (inner, outer) and ``heights`` (z0, z1) round the z axis, spanning
     ``arc_deg`` centred on ``azimuth_deg`` (0 = +x); ``edge`` chamfers the outer corners."""
+    (r_in, r_out), (z0, z1) = radii, heights
     e = min(edge, (r_out - r_in) * 0.8, (z1 - z0) * 0.3)
     prof = np.array([[r_in, z0], [r_out - e, z0], [r_out, z0 + e], [r_out, z1 - e], [r_out - e, z1], [r_in, z1]])
     s = b.lathe(prof, seg, arc_deg)

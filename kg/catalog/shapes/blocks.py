@@ -58,8 +58,8 @@ Blocks (all return a :data:`Solid`; angles in degrees):
 
 * primitives: :func:`box`, :func:`rounded_box`, :func:`cylinder`, :func:`sphere`, :func:`ellipsoid`,
   :func:`capsule` (tapered, between two points), :func:`handle` / :func:`grip` (a grip along a line or
-  path with swelling, taper, knob and oval section), :func:`torus`, :func:`ring` (elliptical loop),
-  :func:`hull`.
+  path, formed by a :class:`GripShape`: swelling, taper, knob and oval section), :func:`torus`,
+  :func:`ring` (elliptical loop), :func:`hull`.
 * revolved profiles: :func:`lathe` (closed (r, z) polygon or open profile from the axis to the axis),
   :func:`solid_of_revolution`, :func:`vessel` (hollow body from an outer profile and a wall thickness,
   rounded rim) and :func:`vessel_cavity` (its inside, to cut again after adding handles/spouts),
@@ -84,6 +84,7 @@ splitting them by primitive would scatter one vocabulary over many files.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
 from typing import TypeAlias
 
 import manifold3d as mf
@@ -341,10 +342,14 @@ def capsule(p0: Vec, p1: Vec, r0: float, r1: float | None = None, seg: int = SEG
 
 
 def torus(major: float, minor: float, center: Vec = (0, 0, 0), axis: Axis = "z",
-          seg: int = 32, minor_seg: int = 12, section_scale: tuple[float, float] = (1.0, 1.0)) -> Solid:
-    """Ring of centre radius ``major`` and tube radius ``minor`` round ``axis`` (e.g. scissor rings)."""
-    path = arc_path(major, 0, 360, seg, closed=True)
-    sec = ellipse(minor * section_scale[0], minor * section_scale[1], minor_seg)
+          seg: tuple[int, int] = (32, 12), section_scale: tuple[float, float] = (1.0, 1.0)) -> Solid:
+    """Ring of centre radius ``major`` and tube radius ``minor`` round ``axis`` (e.g. scissor rings).
+
+    ``seg`` is (segments along the centre line, segments round the tube); ``section_scale`` stretches the
+    tube's section (u, v) into an oval.
+    """
+    path = arc_path(major, (0, 360), seg[0], closed=True)
+    sec = ellipse(minor * section_scale[0], minor * section_scale[1], seg[1])
     s = sweep(path, sec, closed=True, up="z")
     m = np.eye(4)
     m[:3, :3] = align_matrix("z", axis)
@@ -352,21 +357,52 @@ def torus(major: float, minor: float, center: Vec = (0, 0, 0), axis: Axis = "z",
     return transform(s, m)
 
 
-def handle(p0: Vec, p1: Vec, radius: float, **kw) -> Solid:
-    """A straight grip from ``p0`` to ``p1``; keywords as :func:`grip`."""
+@dataclass(frozen=True, kw_only=True)
+class GripShape:
+    """The form of a :func:`grip` besides its path and radius: its profile along the path and its section.
+
+    Attributes:
+        swell: bulge, a fraction of the radius (0 = none).
+        swell_at: where the bulge peaks, 0..1 of the length.
+        swell_width: the bulge's width (Gaussian scale), 0..1 of the length.
+        taper: radius scale at the end (linear from 1 at the start).
+        knob: flare at the start, a fraction of the radius.
+        oval: section radius ratio along ``x_hint`` / across.
+        x_hint: the direction the section's u axis follows.
+        seg: points round the section.
+        round_ends: round the (start, end) or both ends.
+        section: a unit section (scaled by the radius) instead of the ellipse.
+    """
+
+    swell: float = 0.0
+    swell_at: float = 0.5
+    swell_width: float = 0.28
+    taper: float = 1.0
+    knob: float = 0.0
+    oval: float = 1.0
+    x_hint: Axis = "x"
+    seg: int = SEG
+    round_ends: bool | tuple[bool, bool] = True
+    section: np.ndarray | None = None
+
+
+def handle(p0: Vec, p1: Vec, radius: float, shape: GripShape = GripShape(), stations: int = 14) -> Solid:
+    """A straight grip from ``p0`` to ``p1`` through ``stations`` points; ``shape`` as :func:`grip`."""
     p0, p1 = _vec(p0), _vec(p1)
-    n = int(kw.pop("stations", 14))
-    t = np.linspace(0.0, 1.0, n)[:, None]
-    return grip(p0[None] + (p1 - p0)[None] * t, radius, **kw)
+    t = np.linspace(0.0, 1.0, int(stations))[:, None]
+    return grip(p0[None] + (p1 - p0)[None] * t, radius, shape)
 
 
-def grip(path: np.ndarray, radius: float, *, swell: float = 0.0, swell_at: float = 0.5, swell_width: float = 0.28,
-         taper: float = 1.0, knob: float = 0.0, oval: float = 1.0, x_hint: Axis = "x",
-         seg: int = SEG, round_ends: bool | tuple[bool, bool] = True, section: np.ndarray | None = None) -> Solid:
-    """A handle along ``path`` (n, 3): oval section (``oval`` = radius ratio along ``x_hint`` / across),
-    radius ``radius`` at the start, scaled linearly to ``taper`` x at the end, bulging by ``swell`` (fraction)
-    round ``swell_at`` (0..1 of the length), with a ``knob`` (fraction) flare at the start, and rounded ends.
-    ``section`` replaces the ellipse (unit size: it is scaled by ``radius``)."""
+def grip(path: np.ndarray, radius: float, shape: GripShape = GripShape()) -> Solid:
+    """A handle along ``path`` (n, 3) of radius ``radius`` at the start, formed by ``shape``.
+
+    The section is an oval (``oval`` = radius ratio along ``x_hint`` / across) or ``section``; the radius
+    scales linearly to ``taper`` x at the end, bulges by ``swell`` (fraction) round ``swell_at`` (0..1 of the
+    length), flares by ``knob`` (fraction) at the start, and the ends are rounded as ``round_ends`` says.
+    """
+    swell, swell_at, swell_width = shape.swell, shape.swell_at, shape.swell_width
+    taper, knob, oval, x_hint, seg = shape.taper, shape.knob, shape.oval, shape.x_hint, shape.seg
+    round_ends, section = shape.round_ends, shape.section
     P = np.asarray(path, dtype=float)
     seglen = ex.norm(np.diff(P, axis=0), axis=1)
     t = np.r_[0, np.cumsum(seglen)] / seglen.sum()
@@ -392,11 +428,14 @@ def grip(path: np.ndarray, radius: float, *, swell: float = 0.0, swell_at: float
     return sweep(P, sec, scale=prof, up=x_hint)
 
 
-def ring(a: float, b: float, tube: float, center: Vec = (0, 0, 0), plane: str = "xz", n: int = 32,
-         tube_seg: int = 12, thickness: float | None = None) -> Solid:
-    """Elliptical ring (scissor/handle loop): centre-line semi-axes ``a`` (first plane axis) and ``b``,
-    tube radius ``tube`` in the plane and ``thickness`` / 2 across it (default round)."""
-    path = arc_path(1.0, 0, 360, n, plane=plane, closed=True) * _plane_scale(plane, a, b)
+def ring(axes: tuple[float, float], tube: float, center: Vec = (0, 0, 0), plane: str = "xz",
+         seg: tuple[int, int] = (32, 12), thickness: float | None = None) -> Solid:
+    """Elliptical ring (scissor/handle loop): centre-line semi-axes ``axes`` (along the first plane axis, the
+    second), tube radius ``tube`` in the plane and ``thickness`` / 2 across it (default round); ``seg`` is
+    (segments along the centre line, segments round the tube)."""
+    a, b = axes
+    n, tube_seg = seg
+    path = arc_path(1.0, (0, 360), n, plane=plane, closed=True) * _plane_scale(plane, a, b)
     half = tube if thickness is None else thickness / 2
     normal = {"xy": "z", "xz": "y", "yz": "x"}[plane]
     # u follows the plane normal (across the ring), v lies in the plane
@@ -454,10 +493,11 @@ def superellipse(a: float, b: float, power: float = 4.0, n: int = SEG) -> np.nda
 # -------------------------------------------------------------------------------------------- paths
 
 
-def arc_path(radius: float, start_deg: float, end_deg: float, n: int = 16, center: Vec = (0, 0, 0),
+def arc_path(radius: float, span_deg: tuple[float, float], n: int = 16, center: Vec = (0, 0, 0),
              plane: str = "xy", closed: bool = False) -> np.ndarray:
-    """Points on a circular arc in ``plane`` ('xy', 'xz' or 'yz'); angles from the plane's first axis."""
-    ang = np.radians(np.linspace(start_deg, end_deg, n, endpoint=not closed))
+    """Points on a circular arc in ``plane`` ('xy', 'xz' or 'yz') from ``span_deg[0]`` to ``span_deg[1]``
+    degrees, angles from the plane's first axis."""
+    ang = np.radians(np.linspace(span_deg[0], span_deg[1], n, endpoint=not closed))
     u, v = radius * ex.cos(ang), radius * ex.sin(ang)
     z = np.zeros_like(u)
     pts = {"xy": (u, v, z), "xz": (u, z, v), "yz": (z, u, v)}[plane]

@@ -7,6 +7,8 @@ rounded-rectangle sections) or lathes.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ccfg.kg.catalog.shapes import _extra_blocks as xb
@@ -15,13 +17,28 @@ from ccfg.kg.catalog.shapes import exact as ex
 from ccfg.kg.catalog.shapes.registry import Generated, Params, finish, generator
 
 
-def _bottle_body(height: float, ax: float, ay: float, top_r: float, *, shoulder: float, cone: float,
-                 heel: float, waist: float, waist_at: float, power: float, n: int = 30, m: int = 48,
-                 center_top_x: float = 0.0) -> b.Solid:
+@dataclass(frozen=True, kw_only=True)
+class _BottleForm:
+    """A bottle body's form besides its size (see :func:`_bottle_body`); ``n`` stations of ``m`` points."""
+
+    shoulder: float
+    cone: float
+    heel: float
+    waist: float
+    waist_at: float
+    power: float
+    center_top_x: float = 0.0
+    n: int = 30
+    m: int = 48
+
+
+def _bottle_body(height: float, ax: float, ay: float, top_r: float, form: _BottleForm) -> b.Solid:
     """Loft of a bottle body from z=0 to ``height``: half-axes ``ax``/``ay`` below the shoulder, closing to a
-    round mouth of radius ``top_r`` over the top ``shoulder`` fraction (``cone`` 0 = dome, 1 = straight
+    round mouth of radius ``top_r`` over the top ``form.shoulder`` fraction (``cone`` 0 = dome, 1 = straight
     cone) whose centre moves to x = ``center_top_x``; rounded heel of ``heel`` metres, optional grip
     ``waist`` (fraction of the half-axes) centred at ``waist_at`` (fraction of the straight part)."""
+    shoulder, cone, heel, waist, waist_at = form.shoulder, form.cone, form.heel, form.waist, form.waist_at
+    power, n, m, center_top_x = form.power, form.n, form.m, form.center_top_x
     z_s = height * (1 - shoulder)
     z_low = np.r_[heel * (1 - ex.cos(np.linspace(0, np.pi / 2, 5))), np.linspace(heel, z_s, 10)[1:]]
     t = np.linspace(0, 1, max(n - len(z_low), 6) + 1)[1:]
@@ -42,7 +59,7 @@ def _bottle_body(height: float, ax: float, ay: float, top_r: float, *, shoulder:
     pw = np.r_[np.full(len(z_low), power), power + (2.0 - power) * ex.power(t, 0.7)]
     cx = np.r_[np.zeros(len(z_low)), center_top_x * ex.power(t, 1.5)]
     centers = np.column_stack([cx, np.zeros_like(z), z])
-    return xb.loft(centers, np.r_[ax_low, ax_up], np.r_[ay_low, ay_up], u_axis="x", v_axis="y", power=pw, m=m)
+    return xb.loft(centers, (np.r_[ax_low, ax_up], np.r_[ay_low, ay_up]), frame=("x", "y"), power=pw, m=m)
 
 
 def _screw_cap(r: float, h: float, z0: float, style: str, x: float = 0.0, seg: int = 40) -> b.Solid:
@@ -94,8 +111,8 @@ def bottle(rng: np.random.Generator) -> Generated:
         rn = p.uniform("neck_radius", 0.011, 0.016)
         neck_len = p.uniform("neck_length", 0.03, 0.075) * (total / 0.25)
         body_h = total - cap_h - neck_len
-        body = _bottle_body(body_h, r, r * oval, rn, shoulder=shoulder_frac, cone=cone, heel=heel,
-                            waist=waist, waist_at=waist_at, power=power)
+        body = _bottle_body(body_h, r, r * oval, rn, _BottleForm(shoulder=shoulder_frac, cone=cone, heel=heel,
+                                                              waist=waist, waist_at=waist_at, power=power))
         asm.add("body", body)
         z0, z1 = body_h - 0.006, body_h + neck_len
         ring_z = z1 - 0.006
@@ -108,8 +125,8 @@ def bottle(rng: np.random.Generator) -> Generated:
         rm = p.uniform("mouth_radius", 0.013, 0.021)
         rm = min(rm, r * 0.75)
         body_h = total - cap_h
-        body = _bottle_body(body_h, r, r * oval, rm, shoulder=shoulder_frac, cone=cone, heel=heel,
-                            waist=waist, waist_at=waist_at, power=power)
+        body = _bottle_body(body_h, r, r * oval, rm, _BottleForm(shoulder=shoulder_frac, cone=cone, heel=heel,
+                                                              waist=waist, waist_at=waist_at, power=power))
         finish_ring = b.cylinder(rm * 0.92, 0.012, center=(0, 0, body_h - 0.002))
         asm.add("body", body, finish_ring)
         asm.add("cap", _screw_cap(rm * 1.04, cap_h, body_h - 0.005, cap_style))
@@ -139,8 +156,8 @@ def detergent_bottle(rng: np.random.Generator) -> Generated:
     body_h = total - cap_h - 0.008
     r_sp = cap_r - 0.003
     x_sp = ax - r_sp - 0.006
-    body = _bottle_body(body_h, ax, ay, r_sp, shoulder=shoulder, cone=0.9, heel=0.006, waist=0.0,
-                        waist_at=0.5, power=power, center_top_x=x_sp)
+    body = _bottle_body(body_h, ax, ay, r_sp, _BottleForm(shoulder=shoulder, cone=0.9, heel=0.006, waist=0.0,
+                                                          waist_at=0.5, power=power, center_top_x=x_sp))
     spout = b.cylinder(r_sp, 0.014, center=(x_sp, 0, body_h + 0.003))
     asm = b.Assembly("detergent_bottle")
     asm.add("body", body, spout)
@@ -189,8 +206,8 @@ def lotion_pump(rng: np.random.Generator) -> Generated:
     nozzle_drop = p.uniform("nozzle_drop_deg", 0.0, 15.0)
     square_head = p.bool("square_head", 0.4)
     body_h = total - collar_h - stem_len - head_h + 0.006
-    body = _bottle_body(body_h, r, r * oval, collar_r * 0.8, shoulder=shoulder, cone=0.2, heel=0.005,
-                        waist=0.0, waist_at=0.5, power=power)
+    body = _bottle_body(body_h, r, r * oval, collar_r * 0.8, _BottleForm(shoulder=shoulder, cone=0.2, heel=0.005,
+                                                                         waist=0.0, waist_at=0.5, power=power))
     asm = b.Assembly("lotion_pump")
     asm.add("body", body)
     zc = body_h - 0.003
@@ -297,8 +314,8 @@ def trigger_sprayer(rng: np.random.Generator) -> Generated:
     trig_curve = p.uniform("trigger_curve", 0.002, 0.008)
     trig_len = min(trig_len, neck_len - 0.002)
     body_h = total - neck_len - head_h
-    body = _bottle_body(body_h, ax, ay, rn * 0.92, shoulder=0.18, cone=0.3, heel=0.006, waist=waist,
-                        waist_at=0.55, power=power)
+    body = _bottle_body(body_h, ax, ay, rn * 0.92, _BottleForm(shoulder=0.18, cone=0.3, heel=0.006, waist=waist,
+                                                               waist_at=0.55, power=power))
     asm = b.Assembly("trigger_sprayer")
     asm.add("body", body)
     z0 = body_h - 0.004
@@ -316,7 +333,7 @@ def trigger_sprayer(rng: np.random.Generator) -> Generated:
     hz = head_h * (1 - 0.35 * t) / 2
     zc = z1 - 0.002 + head_h / 2 - (head_h / 2 - hz) * 0.6 + 0.0 * t
     centers = np.column_stack([x, np.zeros_like(x), zc])
-    head = xb.loft(centers, head_w / 2 * (1 - 0.25 * t) * env, hz * env, u_axis="y", v_axis="z", power=2.8, m=28)
+    head = xb.loft(centers, (head_w / 2 * (1 - 0.25 * t) * env, hz * env), frame=("y", "z"), power=2.8, m=28)
     zn = zc[-1]
     nozzle = b.rounded_box((0.012, head_w * 0.62, hz[-1] * 2 * 0.95), 0.002, center=(xf - 0.002, 0, zn))
     asm.add("head", head, nozzle)

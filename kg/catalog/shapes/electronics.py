@@ -13,6 +13,8 @@ shared blocks.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ccfg.kg.catalog.shapes import _extra_blocks as xb
@@ -27,12 +29,27 @@ def _dir_xz(deg_from_down: float) -> np.ndarray:
     return np.array([-ex.sin(t), 0.0, -ex.cos(t)])
 
 
-def _pistol_grip(top: np.ndarray, rake_deg: float, length: float, depth: float, width: float, *,
-                 swell: float = 0.06, bottom_flare: float = 0.0, taper: float = 0.9, n: int = 16,
-                 m: int = 24, power: float = 2.4, delta: float = 0.0) -> tuple[b.Solid, np.ndarray, np.ndarray]:
+@dataclass(frozen=True, kw_only=True)
+class _GripForm:
+    """A pistol grip's form besides its size: palm ``swell``, ``bottom_flare``, ``taper`` (end scale),
+    ``n`` stations of ``m`` points, superellipse ``power``, and ``delta`` (metres) added to every half-axis."""
+
+    swell: float = 0.06
+    bottom_flare: float = 0.0
+    taper: float = 0.9
+    n: int = 16
+    m: int = 24
+    power: float = 2.4
+    delta: float = 0.0
+
+
+def _pistol_grip(top: np.ndarray, rake_deg: float, length: float, depth: float, width: float,
+                 form: _GripForm = _GripForm()) -> tuple[b.Solid, np.ndarray, np.ndarray]:
     """A grip from ``top`` going down, raked back by ``rake_deg``: superellipse sections ``depth`` (in the
-    x-z plane, across the axis) by ``width`` (y), a palm swell, a rounded bottom. Returns (solid, axis
-    direction, front direction)."""
+    x-z plane, across the axis) by ``width`` (y), a palm swell, a rounded bottom (``form``). Returns (solid,
+    axis direction, front direction)."""
+    swell, bottom_flare, taper, n, m = form.swell, form.bottom_flare, form.taper, form.n, form.m
+    power, delta = form.power, form.delta
     d = _dir_xz(rake_deg)
     front = np.array([-d[2], 0.0, d[0]])  # perpendicular to the axis, toward +x
     front = front if front[0] > 0 else -front
@@ -41,7 +58,7 @@ def _pistol_grip(top: np.ndarray, rake_deg: float, length: float, depth: float, 
     prof = (1 + swell * ex.sin(np.pi * np.clip(t / 0.9, 0, 1)) + bottom_flare * np.clip((t - 0.8) / 0.2, 0, 1) ** 2)
     prof = prof * (1 - (1 - taper) * t)
     centers = top[None, :] + (t * length)[:, None] * d[None, :]
-    s = xb.loft(centers, depth / 2 * prof * env + delta, width / 2 * prof * env + delta, u_axis=front, v_axis="y",
+    s = xb.loft(centers, (depth / 2 * prof * env + delta, width / 2 * prof * env + delta), frame=(front, "y"),
                 power=power, m=m)
     return s, d, front
 
@@ -97,8 +114,8 @@ def mouse(rng: np.random.Generator) -> Generated:
     centers = np.column_stack([x, np.zeros_like(x), np.full_like(x, bot)])
 
     def shell(delta: float) -> b.Solid:
-        return xb.loft(centers, w + delta, np.maximum(h, 0.002) + delta, np.full_like(x, bot) + min(delta, 0.0005),
-                       u_axis="y", v_axis="z", power=power, m=40)
+        return xb.loft(centers, (w + delta, np.maximum(h, 0.002) + delta, np.full_like(x, bot) + min(delta, 0.0005)),
+                       frame=("y", "z"), power=power, m=40)
 
     body = shell(0.0)
     asm = b.Assembly("mouse")
@@ -199,7 +216,7 @@ def gun(rng: np.random.Generator) -> Generated:
         asm.add("barrel", frame, cyl, barrel, rib, ejector, back, hammer)
         z_bottom = 0.0
     top = np.array([-0.002, 0.0, z_bottom + 0.006])
-    grip, d, front = _pistol_grip(top, rake, grip_len, gd, gw, swell=0.05, n=22, m=36)
+    grip, d, front = _pistol_grip(top, rake, grip_len, gd, gw, _GripForm(swell=0.05, n=22, m=36))
     asm.add("grip", grip)
     grip_front_x = top[0] + gd / 2 * front[0]
     xt = grip_front_x + trig_gap + 0.004
@@ -252,12 +269,12 @@ def barcode_scanner(rng: np.random.Generator) -> Generated:
     hz = (head_h0 + (head_h1 - head_h0) * g) / 2
     zc = head_h0 / 2 + ex.tan(np.radians(tilt)) * (x - x[0])
     centers = np.column_stack([x, np.zeros_like(x), zc])
-    head = xb.loft(centers, wy * env, hz * env, u_axis="y", v_axis="z", power=power, m=32)
+    head = xb.loft(centers, (wy * env, hz * env), frame=("y", "z"), power=power, m=32)
     asm = b.Assembly("barcode_scanner")
     window = b.box((0.004, head_w1 * 0.8, head_h1 * 0.7), (x[-1] - 0.0015, 0, zc[-1]))
     asm.add("head", head, window)
     top = np.array([0.0, 0.0, 0.01])
-    grip, d, front = _pistol_grip(top, rake, grip_len, gd, gw, swell=0.04, bottom_flare=flare, taper=0.95)
+    grip, d, front = _pistol_grip(top, rake, grip_len, gd, gw, _GripForm(swell=0.04, bottom_flare=flare, taper=0.95))
     asm.add("grip", grip)
     xt = top[0] + gd / 2 * front[0] - 0.002
     z0 = 0.006
@@ -308,9 +325,8 @@ def hair_dryer(rng: np.random.Generator) -> Generated:
         a = r_end * 0.95 + (nw - r_end * 0.95) * ex.power(t, 0.8)
         bb = r_end * 0.95 + (nh - r_end * 0.95) * ex.sin(t * np.pi / 2)
         pw = 2.0 + 2.5 * t
-        noz = xb.loft(
-            np.column_stack([x, np.zeros_like(x), np.zeros_like(x)]), a, bb, u_axis="y", v_axis="z", power=pw, m=40
-        )
+        noz = xb.loft(np.column_stack([x, np.zeros_like(x), np.zeros_like(x)]), (a, bb), frame=("y", "z"), power=pw,
+                      m=40)
     else:
         rtip = p.uniform("nozzle_tip_radius", 0.55, 0.75) * r_end
         prof = np.array(
@@ -319,13 +335,15 @@ def hair_dryer(rng: np.random.Generator) -> Generated:
         noz = b.move(b.rotate(b.lathe(prof, 40), "y", 90), (Lb - 0.006, 0, 0))
     asm.add("nozzle", noz)
     top = np.array([h_at * Lb + hd * 0.2, 0.0, -rb * 0.6])
-    handle, d, front = _pistol_grip(top, rake, hl + rb * 0.4, hd, hw, swell=0.03, taper=0.88, bottom_flare=0.12)
+    form = _GripForm(swell=0.03, taper=0.88, bottom_flare=0.12)
+    handle, d, front = _pistol_grip(top, rake, hl + rb * 0.4, hd, hw, form)
     relief = b.capsule(top + d * (hl + rb * 0.4 - 0.004), top + d * (hl + rb * 0.4 + 0.012), 0.0055, 0.004, seg=16)
     asm.add("handle", handle, relief)
     # switch: a panel hugging the front third of the handle just below the body, with slider knobs
     s0 = rb * 0.4 + 0.004
     hl_all = hl + rb * 0.4
-    shell, _, _ = _pistol_grip(top, rake, hl_all, hd, hw, swell=0.03, taper=0.88, bottom_flare=0.12, delta=0.0025)
+    shell, _, _ = _pistol_grip(top, rake, hl_all, hd, hw,
+                                _GripForm(swell=0.03, taper=0.88, bottom_flare=0.12, delta=0.0025))
     region = _local_box(top, front, d, (hd * 0.12, -hw, s0), (hd, hw, s0 + sw_len))
     parts = [b.intersection(shell, region)]
     n_k = 2 if two_sliders else 1
@@ -377,7 +395,7 @@ def flashlight(rng: np.random.Generator) -> Generated:
     zs = tail_len + (zb - tail_len) * sw_at
     sw_l = p.uniform("switch_length", 0.026, 0.036) * (0.85 + 0.15 * L / 0.2)
     arc = p.uniform("switch_arc_deg", 65.0, 95.0)
-    housing = xb.saddle(rb - 0.002, rb + 0.003, zs - sw_l / 2, zs + sw_l / 2, arc, 0.0, seg=12, edge=0.0012)
+    housing = xb.saddle((rb - 0.002, rb + 0.003), (zs - sw_l / 2, zs + sw_l / 2), arc, 0.0, seg=12, edge=0.0012)
     btn_r = min(sw_l * 0.3, rb * 0.6)
     button = b.scale(b.sphere(1.0, seg=16), (0.004, btn_r, btn_r))
     button = b.move(button, (rb + 0.003, 0, zs))
@@ -422,7 +440,7 @@ def microphone(rng: np.random.Generator) -> Generated:
     sw_l = p.uniform("switch_length", 0.03, 0.04)
     r_at = r0 + (r1 - r0) * sw_at ** 1.3 - concave * (r1 - r0) * ex.sin(np.pi * sw_at)
     arc = p.uniform("switch_arc_deg", 60.0, 85.0)
-    plate = xb.saddle(r_at - 0.003, r_at + 0.0025, zs - sw_l / 2, zs + sw_l / 2, arc, 0.0, seg=10, edge=0.001)
+    plate = xb.saddle((r_at - 0.003, r_at + 0.0025), (zs - sw_l / 2, zs + sw_l / 2), arc, 0.0, seg=10, edge=0.001)
     knob = b.rounded_box((0.008, r_at * 0.6, 0.011), 0.002, center=(r_at + 0.0035, 0, zs + sw_l * 0.15), seg=8)
     asm.add("switch", plate, knob)
     return finish(asm, p)
@@ -455,9 +473,9 @@ def remote_control(rng: np.random.Generator) -> Generated:
     centers = np.column_stack([np.zeros_like(z), np.zeros_like(z), z])
     lo = z <= zw + 1e-9
     hi = z >= zw - 1e-9
-    body = xb.loft(centers[lo], (th * env)[lo], (W / 2 * wf * env)[lo], u_axis="x", v_axis="y", power=power, m=36)
-    cap = xb.loft(centers[hi], (th * env)[hi] + 0.0003, (W / 2 * wf * env)[hi] + 0.0003,
-                  u_axis="x", v_axis="y", power=power, m=36)
+    body = xb.loft(centers[lo], ((th * env)[lo], (W / 2 * wf * env)[lo]), frame=("x", "y"), power=power, m=36)
+    cap = xb.loft(centers[hi], ((th * env)[hi] + 0.0003, (W / 2 * wf * env)[hi] + 0.0003), frame=("x", "y"),
+                  power=power, m=36)
     asm = b.Assembly("remote_control")
     asm.add("body", body)
     asm.add("ir_window", cap)

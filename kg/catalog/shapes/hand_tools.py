@@ -64,8 +64,9 @@ def hammer(rng: np.random.Generator) -> Generated:
     face_r = p.uniform("face_radius", 0.0115, 0.0155) * (1.0 if claw else 1.5)
     asm = b.Assembly("hammer")
     head_z = size - face_r
-    asm.add("handle", b.handle((0, 0, 0.0), (0, 0, head_z + face_r * 0.4), r, swell=swell, swell_at=swell_at,
-                                taper=taper, knob=0.05, oval=oval, x_hint="x", round_ends=(True, False)))
+    shape = b.GripShape(swell=swell, swell_at=swell_at, taper=taper, knob=0.05, oval=oval, x_hint="x",
+                        round_ends=(True, False))
+    asm.add("handle", b.handle((0, 0, 0.0), (0, 0, head_z + face_r * 0.4), r, shape))
     if claw:
         claw_curve = p.uniform("claw_curve", 0.3, 1.0)
         front = 0.42 * head_len
@@ -125,8 +126,8 @@ def axe(rng: np.random.Generator) -> Generated:
     hz = L - eye_h / 2
     asm = b.Assembly("axe")
     path = b.bezier([(0, 0, 0), (curve, 0, 0.3 * L), (-curve * 0.8, 0, 0.7 * L), (0, 0, hz + eye_h * 0.35)], 18)
-    asm.add("handle", b.grip(path, r, taper=0.85, knob=0.28, swell=0.06, swell_at=0.2, oval=oval, x_hint="x",
-                             round_ends=(True, False)))
+    asm.add("handle", b.grip(path, r, b.GripShape(taper=0.85, knob=0.28, swell=0.06, swell_at=0.2, oval=oval,
+                                                  x_hint="x", round_ends=(True, False))))
     asm.add("head", b.rounded_box((0.042, cheek, eye_h), 0.006, (-0.004, 0, hz)))
 
     def bit(sign: float, length: float, height: float, beard: float) -> b.Solid:
@@ -182,8 +183,8 @@ def mallet(rng: np.random.Generator) -> Generated:
     head_r = p.uniform("head_radius", 0.024, 0.036)
     asm = b.Assembly("mallet")
     hz = L - head_r
-    asm.add("handle", b.handle((0, 0, 0), (0, 0, hz), r, swell=swell, swell_at=0.3, taper=0.85, knob=0.05,
-                                oval=oval, round_ends=(True, False)))
+    asm.add("handle", b.handle((0, 0, 0), (0, 0, hz), r, b.GripShape(swell=swell, swell_at=0.3, taper=0.85, knob=0.05,
+                                                                     oval=oval, round_ends=(True, False))))
     if style == "rubber":
         half = head_len / 2
         ch = p.uniform("face_chamfer", 0.003, 0.009)
@@ -285,8 +286,8 @@ def screwdriver(rng: np.random.Generator) -> Generated:
     sec = b.circle(1.0, 32) if lobes == 0 else b.lobed(1.0, lobes, 0.08 if lobes > 3 else 0.12, 36)
     zs = np.linspace(0, hl, 16)
     path = np.column_stack([np.zeros(16), np.zeros(16), zs])
-    asm.add("handle", b.grip(path, hr, swell=bulge, swell_at=0.35, taper=0.72, section=sec, x_hint="x",
-                             round_ends=(True, False)))
+    asm.add("handle", b.grip(path, hr, b.GripShape(swell=bulge, swell_at=0.35, taper=0.72, section=sec, x_hint="x",
+                                                   round_ends=(True, False))))
     asm.add("handle", b.cylinder(hr * 0.55, hl * 0.12, center=(0, 0, hl + hl * 0.04), r_top=hr * 0.4, seg=24))
     top = hl + sl
     asm.add("shaft", b.cylinder(sr, sl, center=(0, 0, hl + sl / 2 - 0.004), seg=16))
@@ -349,8 +350,9 @@ def saw(rng: np.random.Generator) -> Generated:
         path = b.bezier(
             [(0, 0, 0), (0.004, 0, hl * 0.4), (-0.006 if style == "pruning" else 0.0, 0, hl * 0.8), (0, 0, hl)], 14
         )
-        asm.add("handle", b.grip(path, r, swell=0.12, swell_at=0.45, taper=0.9, knob=0.1 if style == "pruning" else 0.0,
-                                 oval=1.35, x_hint="x", round_ends=(True, False)))
+        asm.add("handle", b.grip(path, r, b.GripShape(swell=0.12, swell_at=0.45, taper=0.9,
+                                                      knob=0.1 if style == "pruning" else 0.0, oval=1.35, x_hint="x",
+                                                      round_ends=(True, False))))
         asm.add("handle", b.rounded_box((r * 2.4, r * 1.6, 0.016), 0.004, (0.0, 0, hl)))
         z0 = hl - 0.01
         bl = L - z0
@@ -497,7 +499,7 @@ def scissors(rng: np.random.Generator) -> Generated:
         a = ring_r if sgn < 0 else ring_r * 1.05
         bz = a * (finger_len if sgn > 0 else 1.0)
         rz = -hl + bz + tube
-        ring = b.ring(a, bz, tube, center=(rx, y * 2, rz), plane="xz", n=32, thickness=tube * 2.2)
+        ring = b.ring((a, bz), tube, center=(rx, y * 2, rz), plane="xz", seg=(32, 12), thickness=tube * 2.2)
         shank = b.sweep(
             b.bezier([(0, y * 2, -0.004), (rx * 0.3, y * 2, rz * 0.45), (rx * 0.75, y * 2, rz + bz * 0.8)], 10),
             b.rounded_rect(0.0065, tube * 2, tube * 0.8, 2),
@@ -513,15 +515,16 @@ def scissors(rng: np.random.Generator) -> Generated:
 # ------------------------------------------------------------------------------------------- pistols
 
 
-def _pistol_grip(asm: b.Assembly, top_x: float, top_z: float, length: float, depth: float, width: float,
+def _pistol_grip(asm: b.Assembly, top_xz: tuple[float, float], length: float, depth: float, width: float,
                  rake_deg: float) -> tuple[np.ndarray, np.ndarray]:
-    """A raked pistol grip from (top_x, top_z) down; returns its bottom point and its down direction."""
+    """A raked pistol grip from ``top_xz`` (x, z) down; returns its bottom point and its down direction."""
     d = ex.matmul(b.rotation_matrix("y", -rake_deg), [0.0, 0, -1.0])
-    p0 = np.array([top_x, 0, top_z])
+    p0 = np.array([top_xz[0], 0, top_xz[1]])
     p1 = p0 + d * length
     sec = b.superellipse(depth / 2, width / 2, 2.6, 28)
     path = np.linspace(p0, p1, 10)
-    asm.add("handle", b.grip(path, 1.0, swell=0.06, swell_at=0.55, section=sec, x_hint="x", round_ends=(False, True)))
+    asm.add("handle", b.grip(path, 1.0, b.GripShape(swell=0.06, swell_at=0.55, section=sec, x_hint="x",
+                                                    round_ends=(False, True))))
     return p1, d
 
 
@@ -564,7 +567,7 @@ def drill(rng: np.random.Generator) -> Generated:
     if bit:
         asm.add("chuck", b.cylinder(0.003, 0.05, axis="x", center=(x1 + chuck_len + 0.01, 0, 0), seg=12))
     gx = x0 + body_len * 0.35
-    bot, d = _pistol_grip(asm, gx, -body_r * 0.5, grip_len + body_r * 0.5, grip_d, grip_d * 0.78, rake)
+    bot, d = _pistol_grip(asm, (gx, -body_r * 0.5), grip_len + body_r * 0.5, grip_d, grip_d * 0.78, rake)
     # trigger: a chunky curved lever in front of the grip top, right under the body
     th = p.uniform("trigger_height", 0.036, 0.046)
     tz = -body_r * 0.75
@@ -627,7 +630,7 @@ def glue_gun(rng: np.random.Generator) -> Generated:
     asm.add("nozzle", b.cylinder(body_r * 0.62, 0.008, axis="x", center=(nx, 0, 0), seg=24))
     gx = x0 + body_len * 0.3
     gd = body_r * 1.45
-    _pistol_grip(asm, gx, -body_r * 0.4, grip_len + body_r * 0.4, gd, gd * 0.75, rake)
+    _pistol_grip(asm, (gx, -body_r * 0.4), grip_len + body_r * 0.4, gd, gd * 0.75, rake)
     tx = gx + gd * 0.5 + 0.004
     z_top = -body_r * 0.6
     trig = b.sweep(
@@ -660,8 +663,8 @@ def paint_roller(rng: np.random.Generator) -> Generated:
     rise = p.uniform("frame_rise", 0.07, 0.12)
     offset = p.uniform("frame_offset", 0.012, 0.025)
     asm = b.Assembly("paint_roller")
-    asm.add("handle", b.handle((0, 0, 0), (0, 0, hl), hr, swell=0.12, swell_at=0.45, taper=0.8, knob=0.08,
-                                oval=1.0, round_ends=(True, False)))
+    asm.add("handle", b.handle((0, 0, 0), (0, 0, hl), hr, b.GripShape(swell=0.12, swell_at=0.45, taper=0.8, knob=0.08,
+                                                                      oval=1.0, round_ends=(True, False))))
     asm.add("handle", b.cylinder(hr * 0.55, 0.016, center=(0, 0, hl + 0.004), r_top=hr * 0.4, seg=20))
     zr = hl + rise + rr
     side = -(width / 2 + offset)

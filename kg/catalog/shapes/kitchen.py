@@ -48,8 +48,8 @@ def pan(rng: np.random.Generator) -> Generated:
     d = np.array([-ex.cos(np.radians(rise)), 0, ex.sin(np.radians(rise))])
     start = np.array([x_wall + wall * 0.5, 0, zh])
     path = np.linspace(start, start + d * hl, 14)
-    asm.add("handle", b.grip(path, hr, taper=1.25, swell=0.08, swell_at=0.75, oval=0.72, x_hint="z",
-                             round_ends=(False, True)))
+    asm.add("handle", b.grip(path, hr, b.GripShape(taper=1.25, swell=0.08, swell_at=0.75, oval=0.72, x_hint="z",
+                                                   round_ends=(False, True))))
     asm.add("handle", b.rounded_box((0.03, hr * 2.6, hr * 2.2), 0.004, (x_wall - 0.008, 0, zh)))
     if helper:
         hp = b.loop_handle((-b.profile_radius(outer, depth * 0.8) * -1, 0, depth * 0.8 + 0.008),
@@ -106,7 +106,7 @@ def ladle(rng: np.random.Generator) -> Generated:
         asm.add("handle", b.cylinder(hw * 0.85, ht, axis="x", center=(0, 0, hw * 0.2), seg=24))
         asm.cut(b.cylinder(hw * 0.4, ht * 4, axis="x", center=(0, 0, hw * 0.2), seg=16), "handle")
     else:
-        hook = b.arc_path(0.012, 180, 360, 10, center=(0.012, 0, 0.0), plane="xz")[::-1]
+        hook = b.arc_path(0.012, (180, 360), 10, center=(0.012, 0, 0.0), plane="xz")[::-1]
         asm.add(
             "handle", b.sweep(np.vstack([[[0, 0, 0.01]], hook]), b.rounded_rect(ht, hw * 1.2, ht * 0.45, 3), up="x")
         )
@@ -165,8 +165,8 @@ def knife(rng: np.random.Generator) -> Generated:
     path = b.bezier(
         [(spine + hr * 0.9, 0, hl + 0.002), (spine + hr * 0.9, 0, hl * 0.5), (spine + hr * 1.1, 0, 0.0)], 14
     )[::-1]
-    asm.add("handle", b.grip(path, hr, swell=0.1, swell_at=0.55, taper=0.9, knob=0.1, oval=1.3, x_hint="x",
-                             round_ends=(True, False)))
+    asm.add("handle", b.grip(path, hr, b.GripShape(swell=0.1, swell_at=0.55, taper=0.9, knob=0.1, oval=1.3,
+                                                   x_hint="x", round_ends=(True, False))))
     return finish(asm, p)
 
 
@@ -190,8 +190,8 @@ def spatula(rng: np.random.Generator) -> Generated:
     bend = p.uniform("neck_bend_deg", 8.0, 25.0) if style != "scraper" else p.uniform("neck_bend_deg", 0.0, 5.0)
     ht = 0.0025 if style != "scraper" else 0.006
     asm = b.Assembly("spatula")
-    asm.add("handle", b.handle((0, 0, 0), (0, 0, hl), hr, swell=0.1, swell_at=0.4, taper=0.75, knob=0.08, oval=0.8,
-                                x_hint="x", round_ends=(True, False)))
+    asm.add("handle", b.handle((0, 0, 0), (0, 0, hl), hr, b.GripShape(swell=0.1, swell_at=0.4, taper=0.75, knob=0.08,
+                                                                      oval=0.8, x_hint="x", round_ends=(True, False))))
     # neck: a flat bar bending toward +x, then the head continues along the neck's end direction
     ang = np.radians(bend)
     nz = hl + neck_l
@@ -239,8 +239,8 @@ def peeler(rng: np.random.Generator) -> Generated:
     prong = p.uniform("prong_radius", 0.0022, 0.0035)
     hole = p.bool("hang_hole", 0.6)
     asm = b.Assembly("peeler")
-    asm.add("handle", b.handle((0, 0, 0), (0, 0, hl), hr, swell=0.12, swell_at=0.45, taper=0.8, oval=1.15, x_hint="x",
-                                round_ends=(True, False)))
+    asm.add("handle", b.handle((0, 0, 0), (0, 0, hl), hr, b.GripShape(swell=0.12, swell_at=0.45, taper=0.8, oval=1.15,
+                                                                      x_hint="x", round_ends=(True, False))))
     slot = mf.CrossSection([b.rounded_rect(blade_w * 0.25, blade_l * 0.78, blade_w * 0.1, 3)])
     if style == "straight":
         top = hl + blade_l + 0.012
@@ -281,12 +281,12 @@ def peeler(rng: np.random.Generator) -> Generated:
 # ------------------------------------------------------------------------------------------- pots
 
 
-def _side_handle(asm: b.Assembly, part: str, top: np.ndarray, bottom: np.ndarray, reach: float, shape: str,
-                 thick: float, width: float) -> None:
+def _side_handle(top: np.ndarray, bottom: np.ndarray, reach: float, shape: str, thick: float,
+                 width: float) -> b.Solid:
     """A loop handle on -x from ``top`` to ``bottom`` (points on the body's outer wall)."""
     path = b.loop_handle(top, bottom, reach, shape, 24)
     sec = b.ellipse(width / 2, thick / 2, 16)  # u: across (y), v: in the handle's plane
-    asm.add(part, b.sweep(path, sec, up="y"))
+    return b.sweep(path, sec, up="y")
 
 
 @generator("teapot")
@@ -329,7 +329,7 @@ def teapot(rng: np.random.Generator) -> Generated:
     elif knob == "button":
         asm.add("lid", b.cylinder(0.012, 0.008, center=(0, 0, kz + 0.004), r_top=0.01, seg=24))
     else:
-        asm.add("lid", b.torus(0.009, 0.0035, center=(0, 0, kz + 0.007), axis="y", seg=20, minor_seg=8))
+        asm.add("lid", b.torus(0.009, 0.0035, center=(0, 0, kz + 0.007), axis="y", seg=(20, 8)))
     # spout: tapering tube from low on the body out and up along +x
     zs = H * 0.3
     xs = b.profile_radius(np.vstack([[R * 0.5, 0], outer[1:]]), zs) - 0.012
@@ -350,7 +350,7 @@ def teapot(rng: np.random.Generator) -> Generated:
     zt, zb = H * 0.82, H * 0.25
     top = np.array([-b.profile_radius(prof, zt) + 0.004, 0, zt])
     bot = np.array([-b.profile_radius(prof, zb) + 0.004, 0, zb])
-    _side_handle(asm, "handle", top, bot, reach, handle_shape, 0.011, 0.014)
+    asm.add("handle", _side_handle(top, bot, reach, handle_shape, 0.011, 0.014))
     return finish(asm, p)
 
 
@@ -454,6 +454,6 @@ def pitcher(rng: np.random.Generator) -> Generated:
     zt, zb = H * 0.85, H * 0.25
     top = np.array([-b.profile_radius(outer, zt) + wall * 0.5, 0, zt])
     bot = np.array([-b.profile_radius(outer, zb) + wall * 0.5, 0, zb])
-    _side_handle(asm, "handle", top, bot, reach, handle_shape, 0.012, 0.02)
+    asm.add("handle", _side_handle(top, bot, reach, handle_shape, 0.012, 0.02))
     asm.cut(b.vessel_cavity(outer, wall, seg=40), "body")
     return finish(asm, p)

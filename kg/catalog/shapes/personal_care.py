@@ -9,6 +9,8 @@ and their flat faces normal to x (thin along y).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ccfg.kg.catalog.shapes import _extra_blocks as xb
@@ -20,12 +22,22 @@ from ccfg.kg.catalog.shapes.registry import Generated, Params, finish, generator
 def _handle_loft(z: np.ndarray, ax: np.ndarray, ay: np.ndarray, power: float, delta: float = 0.0,
                  m: int = 32) -> b.Solid:
     centers = np.column_stack([np.zeros_like(z), np.zeros_like(z), z])
-    return xb.loft(centers, ax + delta, ay + delta, u_axis="x", v_axis="y", power=power, m=m)
+    return xb.loft(centers, (ax + delta, ay + delta), frame=("x", "y"), power=power, m=m)
 
 
-def _front_patch(z: np.ndarray, ax: np.ndarray, ay: np.ndarray, power: float, z0: float, z1: float,
-                 half_w: float, delta: float = 0.002) -> b.Solid:
-    """A raised pad hugging the +x face of a z-loft between heights z0 and z1, ``half_w`` wide (y)."""
+@dataclass(frozen=True)
+class _Pad:
+    """A switch pad's extent: heights ``z0`` to ``z1``, ``half_w`` either side in y, ``delta`` proud."""
+
+    z0: float
+    z1: float
+    half_w: float
+    delta: float = 0.002
+
+
+def _front_patch(z: np.ndarray, ax: np.ndarray, ay: np.ndarray, power: float, pad: _Pad) -> b.Solid:
+    """A raised pad hugging the +x face of a z-loft (stations ``z``, half-axes ``ax``/``ay``) over ``pad``."""
+    z0, z1, half_w, delta = pad.z0, pad.z1, pad.half_w, pad.delta
     shell = _handle_loft(z, ax, ay, power, delta, m=40)
     region = b.box((0.05, 2 * half_w, z1 - z0), (0.025 + float(np.min(ax)) * 0.2, 0, (z0 + z1) / 2))
     return b.intersection(shell, region)
@@ -97,7 +109,7 @@ def electric_shaver(rng: np.random.Generator) -> Generated:
     asm.add("head", head)
     zs = Lb * sw_at
     half_w = min(float(np.interp(zs, z, ay)) * 0.62, 0.014)
-    pad = _front_patch(z, ax, ay, power, zs - sw_len / 2, zs + sw_len / 2, half_w, delta=0.0025)
+    pad = _front_patch(z, ax, ay, power, _Pad(zs - sw_len / 2, zs + sw_len / 2, half_w, delta=0.0025))
     x_s = _surface_x(z, ax, zs) + 0.0025
     btn = b.rounded_box((0.007, half_w * 1.2, sw_len * 0.45), 0.0022, center=(x_s, 0, zs + sw_len * 0.08), seg=8)
     asm.add("switch", pad, btn)
@@ -163,7 +175,7 @@ def electric_toothbrush(rng: np.random.Generator) -> Generated:
     zs = Lh * sw_at
     sw_l = 0.032 if has_mode else 0.025
     half_w = min(float(np.interp(zs, z, ay)) * 0.62, 0.0105)
-    pad = _front_patch(z, ax, ay, power, zs - sw_l / 2, zs + sw_l / 2, half_w, delta=0.002)
+    pad = _front_patch(z, ax, ay, power, _Pad(zs - sw_l / 2, zs + sw_l / 2, half_w, delta=0.002))
     xs = _surface_x(z, ax, zs) + 0.002
     btn_r = p.uniform("button_radius", 0.0045, 0.006)
     btns = [b.scale(b.sphere(1.0, (0, 0, 0), seg=16), (0.003, btn_r, btn_r))]
@@ -285,8 +297,8 @@ def hairbrush(rng: np.random.Generator) -> Generated:
         planc = ex.power(np.maximum(1 - ex.power(np.abs(uc), squareness), 0.02), 1 / squareness)
         cush_w = np.interp(zc, z, ay) * 0.86 * np.maximum(planc, 0.25)
         xc = Tp / 2 * 0.8
-        cush = xb.loft(np.column_stack([np.full_like(zc, xc), np.zeros_like(zc), zc]), np.full_like(zc, 0.0025),
-                       cush_w, u_axis="x", v_axis="y", power=2.6, m=32)
+        cush = xb.loft(np.column_stack([np.full_like(zc, xc), np.zeros_like(zc), zc]),
+                       (np.full_like(zc, 0.0025), cush_w), frame=("x", "y"), power=2.6, m=32)
         # pins on a grid inside the cushion outline
         pin_pts: list[list[float]] = []
         nz = int(np.clip(round((zc1 - zc0) / 0.009), 7, 11))
@@ -367,8 +379,8 @@ def perfume(rng: np.random.Generator) -> Generated:
         t = xb.end_stations(18, 0.05, 0.08)
         zs = t * bh
         env = xb.round_ends(t, 0.05, 0.08, floor=0.75)
-        body = xb.loft(np.column_stack([np.zeros_like(zs), np.zeros_like(zs), zs]), db / 2 * env, wb / 2 * env,
-                       u_axis="x", v_axis="y", power=pw, m=56)
+        body = xb.loft(np.column_stack([np.zeros_like(zs), np.zeros_like(zs), zs]), (db / 2 * env, wb / 2 * env),
+                       frame=("x", "y"), power=pw, m=56)
     neck_h = 0.006
     neck = b.cylinder(rn, neck_h + 0.004, center=(0, 0, bh + neck_h / 2 - 0.002), seg=28)
     asm.add("body", body, neck)

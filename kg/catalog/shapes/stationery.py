@@ -159,9 +159,8 @@ def paintbrush(rng: np.random.Generator) -> Generated:
         ax = rf + (tf / 2 - rf) * g
         ay = rf + (wf / 2 - rf) * g
         pw = 2.0 + 2.5 * g
-        fer = xb.loft(
-            np.column_stack([np.zeros_like(z), np.zeros_like(z), z]), ax, ay, u_axis="x", v_axis="y", power=pw, m=44
-        )
+        fer = xb.loft(np.column_stack([np.zeros_like(z), np.zeros_like(z), z]), (ax, ay), frame=("x", "y"), power=pw,
+                      m=44)
         asm.add("ferrule", fer)
         t2 = np.linspace(0, 1, 10)
         zb2 = z1 - 0.003 + t2 * (Lb + 0.003)
@@ -170,15 +169,8 @@ def paintbrush(rng: np.random.Generator) -> Generated:
             ay2 = wf / 2 * 0.97 * np.sqrt(np.clip(1 - np.clip((t2 - 0.55) / 0.45, 0, 1) ** 2, 0.04, 1))
         else:
             ay2 = wf / 2 * 0.97 * (1 + 0.04 * t2)
-        brist = xb.loft(
-            np.column_stack([np.zeros_like(zb2), np.zeros_like(zb2), zb2]),
-            ax2,
-            ay2,
-            u_axis="x",
-            v_axis="y",
-            power=4.0,
-            m=44,
-        )
+        brist = xb.loft(np.column_stack([np.zeros_like(zb2), np.zeros_like(zb2), zb2]), (ax2, ay2), frame=("x", "y"),
+                        power=4.0, m=44)
         asm.add("bristles", brist)
     return finish(asm, p)
 
@@ -207,15 +199,8 @@ def stapler(rng: np.random.Generator) -> Generated:
     t = xb.end_stations(18, 0.05, 0.08)
     x = x_b + t * Lb
     env = xb.round_ends(t, 0.05, 0.08, floor=0.6)
-    base = xb.loft(
-        np.column_stack([x, np.zeros_like(x), np.full_like(x, tb / 2)]),
-        wb / 2 * env,
-        tb / 2 * np.ones_like(x),
-        u_axis="y",
-        v_axis="z",
-        power=4.0,
-        m=28,
-    )
+    base = xb.loft(np.column_stack([x, np.zeros_like(x), np.full_like(x, tb / 2)]),
+                   (wb / 2 * env, tb / 2 * np.ones_like(x)), frame=("y", "z"), power=4.0, m=28)
     hp = rise + 0.004
     post = b.rounded_box(
         (post_len, wa * 0.9, hp + 0.004), 0.003, center=(x_b + post_len / 2 + 0.004, 0, tb + hp / 2 - 0.001), seg=8
@@ -233,8 +218,8 @@ def stapler(rng: np.random.Generator) -> Generated:
     z_under = tb + rise - 0.001 * ta
     top_h = ha + hump * ex.sin(np.pi * np.clip(ta / 0.85, 0, 1)) - 0.002 * ta
     centers = np.column_stack([xa, np.zeros_like(xa), z_under + 0.003])
-    arm = xb.loft(centers, wa / 2 * (1 - 0.08 * ta) * np.sqrt(enva), (top_h - 0.003) * enva, np.full_like(xa, 0.003),
-                  u_axis="y", v_axis="z", power=2.6, m=32)
+    arm = xb.loft(centers, (wa / 2 * (1 - 0.08 * ta) * np.sqrt(enva), (top_h - 0.003) * enva, np.full_like(xa, 0.003)),
+                  frame=("y", "z"), power=2.6, m=32)
     asm.add("top_arm", arm)
     zt = tb + rise + ha * 0.85
     zb_ = tb + slot
@@ -270,8 +255,8 @@ def usb_drive(rng: np.random.Generator) -> Generated:
     z = t * lz
     env = xb.round_ends(t, 0.08, 0.03, floor=0.55)
     taper = 1 - p.uniform("front_taper", 0.0, 0.25) * np.clip((t - 0.6) / 0.4, 0, 1)
-    body = xb.loft(np.column_stack([np.zeros_like(z), np.zeros_like(z), z]), wx / 2 * env * taper, ty / 2 * env,
-                   u_axis="x", v_axis="y", power=pw, m=48)
+    body = xb.loft(np.column_stack([np.zeros_like(z), np.zeros_like(z), z]), (wx / 2 * env * taper, ty / 2 * env),
+                   frame=("x", "y"), power=pw, m=48)
     asm = b.Assembly("usb_drive")
     asm.add("body", body)
     if has_hole:
@@ -299,8 +284,8 @@ def usb_drive(rng: np.random.Generator) -> Generated:
             tc = np.linspace(0, 1, 10)
             zc = -0.004 - 0.0 * tc + tc * cl_
             envc = xb.round_ends(tc, 0.25, 0.0, floor=0.6)
-            cap = xb.loft(np.column_stack([np.zeros_like(zc), np.zeros_like(zc), zc]), (wx / 2 + 0.0011) * envc,
-                          (ty / 2 + 0.0011) * envc, u_axis="x", v_axis="y", power=pw, m=48)
+            cap = xb.loft(np.column_stack([np.zeros_like(zc), np.zeros_like(zc), zc]),
+                          ((wx / 2 + 0.0011) * envc, (ty / 2 + 0.0011) * envc), frame=("x", "y"), power=pw, m=48)
             asm.add("cap", cap)
         else:
             sl = p.uniform("cap_length", lz * 0.7, lz * 0.95)

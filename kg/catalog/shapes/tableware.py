@@ -71,7 +71,7 @@ def cup(rng: np.random.Generator) -> Generated:
         outer = b.smooth_profile([(R * base, 0.0), (R * (base + 1) / 2 * 1.01, H * 0.5), (R, H)], 12)
     shell = b.vessel(outer, wall, seg=48, bottom=wall * 2.2)
     if style == "paper":
-        shell = b.union(shell, b.torus(R - wall * 0.2, 0.0018, center=(0, 0, H - 0.0012), seg=48, minor_seg=8))
+        shell = b.union(shell, b.torus(R - wall * 0.2, 0.0018, center=(0, 0, H - 0.0012), seg=(48, 8)))
     if style == "bowl":
         shell = b.union(shell, b.solid_of_revolution(np.array([[R * 0.5, -0.006], [R * 0.52, 0.002]]), 40))
     rim, body = b.split(shell, "z", H - band)

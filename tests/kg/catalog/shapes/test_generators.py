@@ -64,7 +64,7 @@ def test_paint_and_disconnected():
     "solid",
     [
         lambda: b.torus(0.03, 0.006),
-        lambda: b.handle((0, 0, 0), (0, 0, 0.12), 0.015, swell=0.15, oval=1.3),
+        lambda: b.handle((0, 0, 0), (0, 0, 0.12), 0.015, b.GripShape(swell=0.15, oval=1.3)),
         lambda: b.vessel(np.array([[0.035, 0], [0.04, 0.05], [0.042, 0.1]]), 0.004),
         lambda: b.tube(b.loop_handle((0, 0, 0.08), (0, 0, 0.02), 0.03, "square"), 0.005),
         lambda: b.tube(b.loop_handle((0, 0, 0.08), (0, 0, 0.02), 0.03, "ear"), 0.005),
