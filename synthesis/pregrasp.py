@@ -235,11 +235,12 @@ def pregrasp_images(hand: ShadowHand, grasp_type: str, finger_groups: Sequence[S
     Every pose is drawn in its palm frame with the same camera (fixed centre and distance), so sizes
     compare between grasp types.
     """
-    from ccfg.kg.render.raster import render
+    from ccfg.kg.render.raster import Camera, render
     from ccfg.synthesis.hand.meshes import finger_highlight, hand_pieces
 
     pieces = hand_pieces(hand, pregrasp_q(hand, grasp_type), highlight=finger_highlight(finger_groups), wrist=wrist)
-    return [render(pieces, tile, tile, azimuth=az, elevation=el, center=SHEET_CENTER, radius=SHEET_RADIUS)
+    return [render(pieces, tile, tile,
+                   Camera(azimuth=az, elevation=el, center=SHEET_CENTER, radius=SHEET_RADIUS))
             for _label, az, el in SHEET_VIEWS]
 
 

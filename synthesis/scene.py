@@ -37,6 +37,7 @@ from ccfg.kg.errors import CcfgError
 from ccfg.kg.mesh.labelled import LabelledMesh
 from ccfg.kg.render.raster import (
     VIEWS,
+    Camera,
     Piece,
     contact_sheet,
     export_glb,
@@ -186,7 +187,7 @@ def render_grasp_png(
     images, labels = [], []
     for v in views:
         az, el = view_angles(v, pose)
-        images.append(render(pieces, tile, tile, azimuth=az, elevation=el))
+        images.append(render(pieces, tile, tile, Camera(azimuth=az, elevation=el)))
         labels.append(f"{title} - {v}" if title else v)
     entries = None
     if legend:

@@ -27,6 +27,7 @@ import sys
 import threading
 from collections import deque
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import pybullet as p
@@ -48,7 +49,9 @@ __all__ = [
     "COMMON_CODES",
     "GREY",
     "VIEWS",
+    "Camera",
     "Piece",
+    "Style",
     "contact_sheet",
     "describe_code",
     "export_glb",
@@ -219,23 +222,54 @@ def _unit(x: np.ndarray) -> np.ndarray:
 # rendering
 
 
+@dataclass(frozen=True, kw_only=True)
+class Camera:
+    """Where a picture is taken from and how the pieces are fitted into it.
+
+    Attributes:
+        view: one of :data:`VIEWS` ("iso", "front", "side", "top", ...).
+        azimuth: degrees about +z from +x to the camera; overrides the view's.
+        elevation: degrees of the camera above the xy plane; overrides the view's.
+        fov: vertical field of view, degrees.
+        margin: bounding-sphere scale for the fit (1 = touching the frame).
+        center: fit centre, metres, instead of the bounding sphere's (e.g. fixed across frames).
+        radius: fit radius, metres, instead of the bounding sphere's.
+    """
+
+    view: str = "iso"
+    azimuth: float | None = None
+    elevation: float | None = None
+    fov: float = 30.0
+    margin: float = 1.1
+    center: Sequence[float] | np.ndarray | None = None
+    radius: float | None = None
+
+
+@dataclass(frozen=True, kw_only=True)
+class Style:
+    """How a picture is drawn.
+
+    Attributes:
+        supersample: render at this factor and box-filter down (1 = no anti-aliasing).
+        outline: draw dark lines at silhouettes, part boundaries and depth jumps.
+        smooth_angle: crease angle, degrees, below which normals are averaged (0 = flat shading).
+        double_sided: add reversed faces so the inside of open meshes is lit, not culled.
+        shadow: let TinyRenderer cast shadows from the key light.
+    """
+
+    supersample: int = 2
+    outline: bool = True
+    smooth_angle: float = 35.0
+    double_sided: bool = True
+    shadow: bool = False
+
+
 def render(
     pieces: Sequence[Piece],
     width: int = 256,
     height: int = 256,
-    view: str = "iso",
-    *,
-    azimuth: float | None = None,
-    elevation: float | None = None,
-    fov: float = 30.0,
-    margin: float = 1.1,
-    center: Sequence[float] | np.ndarray | None = None,
-    radius: float | None = None,
-    supersample: int = 2,
-    outline: bool = True,
-    smooth_angle: float = 35.0,
-    double_sided: bool = True,
-    shadow: bool = False,
+    camera: Camera | str = "iso",
+    style: Style = Style(),
 ) -> np.ndarray:
     """Render pieces with a z-buffer on a white background.
 
@@ -246,22 +280,17 @@ def render(
         pieces: what to draw.
         width: image width in pixels.
         height: image height in pixels.
-        view: one of :data:`VIEWS` ("iso", "front", "side", "top", ...).
-        azimuth: degrees about +z from +x to the camera; overrides the view's.
-        elevation: degrees of the camera above the xy plane; overrides the view's.
-        fov: vertical field of view, degrees.
-        margin: bounding-sphere scale for the fit (1 = touching the frame).
-        center: fit centre, metres, instead of the bounding sphere's (e.g. fixed across frames).
-        radius: fit radius, metres, instead of the bounding sphere's.
-        supersample: render at this factor and box-filter down (1 = no anti-aliasing).
-        outline: draw dark lines at silhouettes, part boundaries and depth jumps.
-        smooth_angle: crease angle, degrees, below which normals are averaged (0 = flat shading).
-        double_sided: add reversed faces so the inside of open meshes is lit, not culled.
-        shadow: let TinyRenderer cast shadows from the key light.
+        camera: a :class:`Camera`, or the name of one of :data:`VIEWS` ("iso", "front", "side", "top", ...).
+        style: how to draw (:class:`Style`).
 
     Returns:
         ``(height, width, 3)`` uint8 RGB image.
     """
+    cam = Camera(view=camera) if isinstance(camera, str) else camera
+    view, azimuth, elevation, fov, margin = cam.view, cam.azimuth, cam.elevation, cam.fov, cam.margin
+    center, radius = cam.center, cam.radius
+    supersample, outline, smooth_angle = style.supersample, style.outline, style.smooth_angle
+    double_sided, shadow = style.double_sided, style.shadow
     if width < 1 or height < 1 or supersample < 1:
         raise ValueError("width, height and supersample must be positive")
     az0, el0 = VIEWS[view] if view in VIEWS else (None, None)

@@ -26,7 +26,7 @@ from PIL import Image
 
 from ccfg.kg.errors import CcfgError
 from ccfg.kg.mesh.labelled import LabelledMesh
-from ccfg.kg.render.raster import contact_sheet, legend_for_codes, pieces_from_labelled, render
+from ccfg.kg.render.raster import Camera, contact_sheet, legend_for_codes, pieces_from_labelled, render
 from ccfg.kg.scans.rules import TESTS
 from ccfg.kg.scans.ycb import LABELS_FILE, LabelledScan, labelled_scans, rule_frame, scan_specs, unlabelled_names
 
@@ -63,16 +63,16 @@ def render_scan(scan: LabelledScan, tile: int = 240) -> np.ndarray:
     pieces = pieces_from_labelled(lm, scan.touch_codes)
     views = scan_views(lm)
     if views is STANDING_VIEWS:
-        shots = [render(pieces, tile, tile, azimuth=az, elevation=el) for _, az, el in views]
+        shots = [render(pieces, tile, tile, Camera(azimuth=az, elevation=el)) for _, az, el in views]
         return np.concatenate(shots, axis=1)
     (_, az0, el0), (_, az1, el1) = views
     v = np.asarray(lm.mesh.vertices)
     lo, hi = v.min(0), v.max(0)
     half = (hi - lo) / 2
     # from above, fit the bounding box (not the sphere) into a 2:1 frame so a long tool spans its width
-    top = render(pieces, 2 * tile, tile, azimuth=az0, elevation=el0, center=(lo + hi) / 2,
-                 radius=float(max(half[0] / 2, half[1], 1e-3)) * 1.04)
-    return np.concatenate([top, render(pieces, tile, tile, azimuth=az1, elevation=el1)], axis=1)
+    fit = Camera(azimuth=az0, elevation=el0, center=(lo + hi) / 2, radius=float(max(half[0] / 2, half[1], 1e-3)) * 1.04)
+    top = render(pieces, 2 * tile, tile, fit)
+    return np.concatenate([top, render(pieces, tile, tile, Camera(azimuth=az1, elevation=el1))], axis=1)
 
 
 def _label(scan: LabelledScan) -> str:

@@ -50,7 +50,7 @@ def render_snapshot(snapshot, mesh, hand, com: np.ndarray, weight_n: float, cent
     """One frame ``(H, W, 3)`` uint8 of a :class:`~ccfg.synthesis.physics.runner.Snapshot`."""
     import trimesh
 
-    from ccfg.kg.render.raster import Piece, render
+    from ccfg.kg.render.raster import Camera, Piece, render
     from ccfg.synthesis.hand.meshes import hand_pieces
 
     obj_pose = np.asarray(snapshot.object)
@@ -62,7 +62,8 @@ def render_snapshot(snapshot, mesh, hand, com: np.ndarray, weight_n: float, cent
     if weight_n > 0 and np.linalg.norm(force) > 0:
         c = (obj_pose @ np.append(com, 1.0))[:3]
         pieces.append(Piece.from_trimesh(_arrow(c, force / weight_n * ARROW_M_PER_WEIGHT), ARROW_RGBA, "force"))
-    return render(pieces, FRAME_PX, FRAME_PX, azimuth=AZIMUTH, elevation=ELEVATION, center=centre, radius=radius)
+    camera = Camera(azimuth=AZIMUTH, elevation=ELEVATION, center=centre, radius=radius)
+    return render(pieces, FRAME_PX, FRAME_PX, camera)
 
 
 def trial_frames(trial, mesh, hand, com: np.ndarray, mass: float, gravity: float = 9.81) -> list[np.ndarray]:

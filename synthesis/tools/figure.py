@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from ccfg.kg.render.raster import contact_sheet, legend_for_codes, render
+from ccfg.kg.render.raster import Camera, contact_sheet, legend_for_codes, render
 from ccfg.synthesis.hand.shadow_hand import license_path
 from ccfg.synthesis.scene import grasp_pieces, view_angles
 
@@ -33,7 +33,7 @@ def grasp_sheet(entries: list[tuple[Any, Any]], out: Path, views: tuple[str, ...
         verdict = "ok" if g.success else "miss"
         for v in views:
             az, el = view_angles(v, pose)
-            images.append(render(pieces, tile, tile, azimuth=az, elevation=el))
+            images.append(render(pieces, tile, tile, Camera(azimuth=az, elevation=el)))
             labels.append(f"{gi.category} ({gi.grasp_type}) {v} [{verdict}]")
     sheet = contact_sheet(images, labels, ncols, legend_for_codes(sorted(codes)))
     out = Path(out)
@@ -104,7 +104,7 @@ def grasp_types_figure(out: Path, candidates: int = 8, tile: int = 260) -> Path:
             codes |= {int(gi.touch_codes[k]) for k in np.unique(lm.face_part)}
             for v in FIGURE_VIEWS:
                 az, el = view_angles(v, pose)
-                images.append(render(pieces, tile, tile, azimuth=az, elevation=el))
+                images.append(render(pieces, tile, tile, Camera(azimuth=az, elevation=el)))
                 labels.append(f"{gtype}: {gi.name} ({v})" if v == FIGURE_VIEWS[0] else _verdict(g))
         for _ in range(2 * (2 - len(inputs))):
             images.append(blank)

@@ -17,7 +17,9 @@ from ccfg.kg.render import raster as R
 from ccfg.kg.render.raster import (
     COMMON_CODES,
     GREY,
+    Camera,
     Piece,
+    Style,
     contact_sheet,
     describe_code,
     export_glb,
@@ -73,7 +75,7 @@ def test_red_box_red_centre_white_corners():
     for y, x in [(0, 0), (0, 63), (63, 0), (63, 63)]:
         assert tuple(img[y, x]) == (255, 255, 255)
     # the faces are shaded differently (lighting reads shape), but none is black
-    flat = render([box_piece()], 64, 64, "iso", outline=False)
+    flat = render([box_piece()], 64, 64, "iso", Style(outline=False))
     reds = flat[..., 0][np.any(flat < 250, axis=2)]
     assert np.percentile(reds, 2) > 110 and reds.max() - np.percentile(reds, 5) > 40
 
@@ -112,7 +114,7 @@ def test_views_and_explicit_angles():
     front = render(pieces, 64, 64, "front")
     cols = np.nonzero([is_blue(px) for px in front.reshape(-1, 3)])[0] % 64
     assert cols.size and cols.mean() > 32
-    behind = render(pieces, 64, 64, azimuth=180.0, elevation=0.0)
+    behind = render(pieces, 64, 64, Camera(azimuth=180.0, elevation=0.0))
     assert not any(is_blue(px) for px in behind.reshape(-1, 3))
     with pytest.raises(ValueError):
         render(pieces, 32, 32, "nowhere")
@@ -122,9 +124,9 @@ def test_views_and_explicit_angles():
 def test_double_sided_open_mesh_is_lit_from_behind():
     tri = Piece(np.array([[-1, 0, -1], [1, 0, -1], [0, 0, 1]], float), np.array([[0, 1, 2]]), GREEN)
     # the triangle's winding faces -y; look at it from +y (its back)
-    back = render([tri], 32, 32, azimuth=90.0, elevation=0.0)
+    back = render([tri], 32, 32, Camera(azimuth=90.0, elevation=0.0))
     assert back[16, 16, 1] > 100 and back[16, 16, 0] < 60
-    culled = render([tri], 32, 32, azimuth=90.0, elevation=0.0, double_sided=False)
+    culled = render([tri], 32, 32, Camera(azimuth=90.0, elevation=0.0), Style(double_sided=False))
     assert tuple(culled[16, 16]) == (255, 255, 255)
 
 
@@ -138,12 +140,12 @@ def test_large_pieces_are_split_without_changing_the_picture(monkeypatch):
 
 def test_repeated_renders_leave_no_bodies_and_leak_nothing():
     pieces = [sphere_piece(0.1, (0, 0, 0), RED, subdivisions=4), box_piece(0.1, (0.2, 0, 0), BLUE)]
-    render(pieces, 32, 32, supersample=1)
+    render(pieces, 32, 32, style=Style(supersample=1))
     tracemalloc.start()
     try:
         before = tracemalloc.get_traced_memory()[0]
         for _ in range(10):
-            render(pieces, 32, 32, supersample=1)
+            render(pieces, 32, 32, style=Style(supersample=1))
         grown = tracemalloc.get_traced_memory()[0] - before
     finally:
         tracemalloc.stop()

@@ -8,7 +8,7 @@ import torch
 import trimesh
 
 from ccfg.kg.mesh.labelled import LabelledMesh
-from ccfg.kg.render.raster import render, touch_code_color
+from ccfg.kg.render.raster import Camera, render, touch_code_color
 from ccfg.kg.touch_code import from_parts
 from ccfg.synthesis.hand.meshes import (
     FINGER_LINKS,
@@ -108,7 +108,7 @@ def test_hand_pieces_render_with_highlights(hand):
     assert len(pieces) == N_DRAWN_LINKS and pieces[0].name == "hand/robot0:palm"
     assert np.allclose(pieces[0].rgba, HAND_GREY)
     assert np.allclose([p.rgba for p in pieces if p.name == "hand/robot0:ffdistal"][0], red)
-    img = render(pieces, 96, 96, azimuth=-60.0, elevation=15.0).astype(int)
+    img = render(pieces, 96, 96, Camera(azimuth=-60.0, elevation=15.0)).astype(int)
     assert (img.sum(-1) < 600).mean() > 0.05  # something drawn
     reddish = (img[..., 0] > 150) & (img[..., 1] < 80) & (img[..., 2] < 80)
     assert reddish.sum() > 5
