@@ -236,9 +236,10 @@ def pregrasp_images(hand: ShadowHand, grasp_type: str, finger_groups: Sequence[S
     compare between grasp types.
     """
     from ccfg.kg.render.raster import Camera, render
-    from ccfg.synthesis.hand.meshes import finger_highlight, hand_pieces
+    from ccfg.synthesis.hand.meshes import HandStyle, finger_highlight, hand_pieces
 
-    pieces = hand_pieces(hand, pregrasp_q(hand, grasp_type), highlight=finger_highlight(finger_groups), wrist=wrist)
+    style = HandStyle(highlight=finger_highlight(finger_groups), wrist=wrist)
+    pieces = hand_pieces(hand, pregrasp_q(hand, grasp_type), style=style)
     return [render(pieces, tile, tile,
                    Camera(azimuth=az, elevation=el, center=SHEET_CENTER, radius=SHEET_RADIUS))
             for _label, az, el in SHEET_VIEWS]

@@ -20,13 +20,17 @@ Views: the named views of :data:`ccfg.kg.render.raster.VIEWS` (object frame: ``"
 Pictures and GLBs show the gymnasium-robotics Shadow hand meshes: a file that is *committed* must
 travel with that project's ``envs/assets/LICENSE.md``; pass ``license_copy=True`` to write it next to
 the output as ``<stem>.LICENSE.md``.
+
+What is drawn is one :class:`GraspScene` (hand, joints, palm pose, object, part codes); how the hand
+is drawn a :class:`~ccfg.synthesis.hand.meshes.HandStyle`; a picture's tiles a :class:`SheetLayout`.
 """
 
 from __future__ import annotations
 
 import os
 import shutil
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, cast
 
@@ -45,16 +49,20 @@ from ccfg.kg.render.raster import (
     pieces_from_labelled,
     render,
 )
-from ccfg.synthesis.hand.meshes import HAND_GREY, hand_pieces, touch_highlight
+from ccfg.synthesis.hand.meshes import HAND_GREY, HandStyle, hand_pieces, touch_highlight
 from ccfg.synthesis.hand.shadow_hand import ShadowHand, license_path
 
 if TYPE_CHECKING:
+    from torch import Tensor
+
     from ccfg.synthesis.grasp import Grasp
     from ccfg.synthesis.inputs import GraspInput
 
 __all__ = [
     "DEFAULT_VIEWS",
     "HAND_VIEWS",
+    "GraspScene",
+    "SheetLayout",
     "export_grasp_glb",
     "grasp_pieces",
     "render_grasp_png",
@@ -98,49 +106,62 @@ def view_angles(view: str, palm_pose=None) -> tuple[float, float]:
     return float(np.degrees(np.arctan2(d[1], d[0]))), float(np.degrees(np.arcsin(np.clip(d[2], -1.0, 1.0))))
 
 
-def grasp_pieces(
-    hand: ShadowHand,
-    q,
-    palm_pose,
-    object_lm: LabelledMesh,
-    part_codes: Sequence[int],
-    *,
-    hand_color: Sequence[float] = HAND_GREY,
-    highlight: Mapping[str, Sequence[float]] | bool = True,
-    source: str = "visual",
-    wrist: bool = False,
-) -> list[Piece]:
+@dataclass(frozen=True)
+class GraspScene:
+    """A grasp to draw: the hand posed on the object.
+
+    Attributes:
+        hand: the hand model.
+        q: ``[22]`` joint angles (``hand.joint_names`` order).
+        palm_pose: 4x4 palm pose in the object frame, metres (``None``: identity).
+        object_lm: the object, in its object frame.
+        part_codes: one touch code per entry of ``object_lm.part_names``.
+    """
+
+    hand: ShadowHand
+    q: Tensor | np.ndarray
+    palm_pose: np.ndarray | None
+    object_lm: LabelledMesh
+    part_codes: Sequence[int]
+
+
+@dataclass(frozen=True)
+class SheetLayout:
+    """The tiles of :func:`render_grasp_png`.
+
+    Attributes:
+        views: view names (see :func:`view_angles`), one tile each.
+        tile: tile size in pixels (square).
+        title: prefix of every tile label (e.g. the category and grasp type).
+        ncols: tiles per row (default: all in one row).
+        legend: add the touch-code colour legend (codes present on the object) and the hand colour.
+    """
+
+    views: Sequence[str] = DEFAULT_VIEWS
+    tile: int = 320
+    title: str | None = None
+    ncols: int | None = None
+    legend: bool = True
+
+
+def grasp_pieces(scene: GraspScene, style: HandStyle | None = None) -> list[Piece]:
     """The object's parts (coloured by touch code) followed by the hand's links, as pieces.
 
     Args:
-        hand: the hand model.
-        q: ``[22]`` joint angles (``hand.joint_names`` order).
-        palm_pose: 4x4 palm pose in the object frame, metres.
-        object_lm: the object, in its object frame.
-        part_codes: one touch code per entry of ``object_lm.part_names``.
-        hand_color: colour of the hand links that are not highlighted.
-        highlight: ``True`` colours each touch link named in a code in that code's colour
-            (:func:`~ccfg.synthesis.hand.meshes.touch_highlight`), ``False`` none, or an explicit
-            ``{link name: rgba}``.
-        source, wrist: as :func:`~ccfg.synthesis.hand.meshes.hand_meshes`.
+        scene: the hand on the object.
+        style: how the hand is drawn (:func:`~ccfg.synthesis.hand.meshes.hand_pieces`); default: grey
+            visual meshes with each touch link named in a code in that code's colour
+            (:func:`~ccfg.synthesis.hand.meshes.touch_highlight`).
 
     Returns:
         Pieces named ``object/<part>`` (parts with faces, in part order) then ``hand/<link>``.
     """
-    codes = [int(c) for c in part_codes]
-    obj = pieces_from_labelled(object_lm, codes)
+    codes = [int(c) for c in scene.part_codes]
+    obj = pieces_from_labelled(scene.object_lm, codes)
     for pc in obj:
         pc.name = f"{OBJECT_PREFIX}{pc.name}"
-    colours: Mapping[str, Sequence[float]]
-    if highlight is True:
-        colours = touch_highlight(codes)
-    elif highlight is False or highlight is None:
-        colours = {}
-    else:
-        colours = dict(highlight)
-    return obj + hand_pieces(
-        hand, q, _pose(palm_pose), hand_color, colours, source=source, wrist=wrist, prefix=HAND_PREFIX
-    )
+    style = HandStyle(highlight=touch_highlight(codes)) if style is None else style
+    return obj + hand_pieces(scene.hand, scene.q, _pose(scene.palm_pose), style, prefix=HAND_PREFIX)
 
 
 def _copy_license(out: Path) -> None:
@@ -148,52 +169,41 @@ def _copy_license(out: Path) -> None:
 
 
 def render_grasp_png(
-    hand: ShadowHand,
-    q,
-    palm_pose,
-    object_lm: LabelledMesh,
-    part_codes: Sequence[int],
+    scene: GraspScene,
     out: str | os.PathLike[str],
-    views: Sequence[str] = DEFAULT_VIEWS,
-    tile: int = 320,
+    layout: SheetLayout | None = None,
     *,
-    title: str | None = None,
-    ncols: int | None = None,
-    legend: bool = True,
+    style: HandStyle | None = None,
     license_copy: bool = False,
-    **piece_options,
 ) -> Path:
     """Write a labelled multi-view PNG of a grasp (object by touch code + hand).
 
     Args:
-        hand, q, palm_pose, object_lm, part_codes: as :func:`grasp_pieces`.
+        scene: the hand on the object.
         out: the PNG path (parent folders are created).
-        views: view names (see :func:`view_angles`), one tile each.
-        tile: tile size in pixels (square).
-        title: prefix of every tile label (e.g. the category and grasp type).
-        ncols: tiles per row (default: all in one row).
-        legend: add the touch-code colour legend (codes present on the object) and the hand colour.
+        layout: views, tile size, title, columns and legend (default :class:`SheetLayout`).
+        style: as :func:`grasp_pieces`.
         license_copy: also write the gymnasium-robotics licence as ``<stem>.LICENSE.md`` beside it.
-        piece_options: passed to :func:`grasp_pieces` (``highlight``, ``hand_color``, ``source``,
-            ``wrist``).
 
     Returns:
         The PNG path.
     """
-    if not views:
+    layout = SheetLayout() if layout is None else layout
+    if not layout.views:
         raise ValueError("at least one view is needed")
-    pose = _pose(palm_pose)
-    pieces = grasp_pieces(hand, q, pose, object_lm, part_codes, **piece_options)
+    pose = _pose(scene.palm_pose)
+    pieces = grasp_pieces(scene, style)
     images, labels = [], []
-    for v in views:
+    tile, title = layout.tile, layout.title
+    for v in layout.views:
         az, el = view_angles(v, pose)
         images.append(render(pieces, tile, tile, Camera(azimuth=az, elevation=el)))
         labels.append(f"{title} - {v}" if title else v)
     entries = None
-    if legend:
-        present = sorted({int(part_codes[k]) for k in np.unique(object_lm.face_part)})
-        entries = legend_for_codes(present) + [(tuple(piece_options.get("hand_color", HAND_GREY)), "hand")]
-    sheet = contact_sheet(images, labels, ncols or len(images), entries)
+    if layout.legend:
+        present = sorted({int(scene.part_codes[k]) for k in np.unique(scene.object_lm.face_part)})
+        entries = legend_for_codes(present) + [(tuple(HAND_GREY if style is None else style.color), "hand")]
+    sheet = contact_sheet(images, labels, layout.ncols or len(images), entries)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     sheet.save(out, format="PNG")
@@ -203,22 +213,18 @@ def render_grasp_png(
 
 
 def export_grasp_glb(
-    hand: ShadowHand,
-    q,
-    palm_pose,
-    object_lm: LabelledMesh,
-    part_codes: Sequence[int],
+    scene: GraspScene,
     out: str | os.PathLike[str],
     *,
+    style: HandStyle | None = None,
     y_up: bool = False,
     license_copy: bool = False,
-    **piece_options,
 ) -> Path:
     """Write the grasp as a GLB: one named node per object part (``object/<part>``) and per hand link
     (``hand/<link>``), in the object frame (metres; ``y_up`` turns it to glTF's y-up).
 
     Args:
-        hand, q, palm_pose, object_lm, part_codes, piece_options: as :func:`grasp_pieces`.
+        scene, style: as :func:`grasp_pieces`.
         out: the ``.glb`` path (parent folders are created).
         y_up: rotate z-up to y-up for viewers that expect it.
         license_copy: also write the gymnasium-robotics licence as ``<stem>.LICENSE.md`` beside it.
@@ -226,7 +232,7 @@ def export_grasp_glb(
     Returns:
         The GLB path.
     """
-    pieces = grasp_pieces(hand, q, palm_pose, object_lm, part_codes, **piece_options)
+    pieces = grasp_pieces(scene, style)
     path = export_glb(pieces, out, y_up=y_up)
     if license_copy:
         _copy_license(path)
@@ -246,15 +252,14 @@ def write_grasp_outputs(gi: GraspInput, grasp: Grasp, png: Path | None = None, g
     """
     from ccfg.synthesis.synthesize import default_hand
 
-    hand, lm = default_hand(), gi.mesh_in_metres()
-    args = (hand, grasp.q(), grasp.palm_matrix(), lm, gi.touch_codes)
+    scene = GraspScene(default_hand(), grasp.q(), grasp.palm_matrix(), gi.mesh_in_metres(), gi.touch_codes)
     what = gi.category or "touch codes predicted"
     title = f"{gi.name} ({what}, {gi.grasp_type} grasp): " + (
         "success" if grasp.success else f"FAILED: {grasp.reason}")
     try:
         if png:
-            render_grasp_png(*args, png, title=title)
+            render_grasp_png(scene, png, SheetLayout(title=title))
         if glb:
-            export_grasp_glb(*args, glb)
+            export_grasp_glb(scene, glb)
     except OSError as exc:
         raise CcfgError(f"cannot write {exc.filename}: {exc.strerror}") from exc

@@ -270,7 +270,7 @@ def cache_path(home: Path, *parts: str) -> Path:
 def _answer_pictures(ctx: WorkerContext, answer_id: str, rank: int, fmt: str) -> Path:
     from ccfg.kg.mesh.labelled import read_ply
     from ccfg.synthesis.grasp import Grasp
-    from ccfg.synthesis.scene import export_grasp_glb, render_grasp_png
+    from ccfg.synthesis.scene import GraspScene, SheetLayout, export_grasp_glb, render_grasp_png
     from ccfg.synthesis.synthesize import default_hand
 
     with session_scope(ctx.engine) as s:
@@ -289,14 +289,14 @@ def _answer_pictures(ctx: WorkerContext, answer_id: str, rank: int, fmt: str) ->
         return out
     g = Grasp.from_dict(candidates[rank])
     lm = read_ply(ctx.home / subject["mesh_path"], subject["part_names"])
-    args = (default_hand(), g.q(), g.palm_matrix(), lm, subject["touch_codes"])
+    scene = GraspScene(default_hand(), g.q(), g.palm_matrix(), lm, subject["touch_codes"])
     tmp = out.with_name(f".{uuid.uuid4().hex}.{fmt}")
     if fmt == "png":
         title = f"{subject['name']} ({subject.get('category') or 'predicted'}, {subject['grasp_type']} grasp): " + (
             "success" if g.success else f"FAILED: {g.reason}")
-        render_grasp_png(*args, tmp, title=title)
+        render_grasp_png(scene, tmp, SheetLayout(title=title))
     else:
-        export_grasp_glb(*args, tmp)
+        export_grasp_glb(scene, tmp)
     tmp.replace(out)
     return out
 

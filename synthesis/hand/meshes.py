@@ -26,6 +26,7 @@ drawing it could suggest a clash the optimiser never saw).
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from functools import lru_cache
 from typing import cast
 
@@ -50,6 +51,7 @@ __all__ = [
     "GROUP_COLORS",
     "HAND_GREY",
     "SOURCES",
+    "HandStyle",
     "WRIST_LINK",
     "hand_meshes",
     "hand_pieces",
@@ -197,27 +199,36 @@ def hand_meshes(
     return out
 
 
+@dataclass(frozen=True)
+class HandStyle:
+    """How :func:`hand_pieces` draws the hand.
+
+    Attributes:
+        color: RGBA (or RGB) of every link not in ``highlight``.
+        highlight: per-link colours by link name (e.g. :func:`touch_highlight`); unknown names are an
+            error so typos do not pass silently.
+        source, wrist: as :func:`hand_meshes`.
+    """
+
+    color: Sequence[float] = HAND_GREY
+    highlight: Mapping[str, Sequence[float]] | None = None
+    source: str = "visual"
+    wrist: bool = False
+
+
 def hand_pieces(
-    hand: ShadowHand,
-    q,
-    palm_pose=None,
-    color: Sequence[float] = HAND_GREY,
-    highlight: Mapping[str, Sequence[float]] | None = None,
-    *,
-    source: str = "visual",
-    wrist: bool = False,
-    prefix: str = "hand/",
+    hand: ShadowHand, q, palm_pose=None, style: HandStyle | None = None, *, prefix: str = "hand/"
 ) -> list[Piece]:
     """One :class:`~ccfg.kg.render.raster.Piece` per link for :func:`ccfg.kg.render.raster.render` or GLB export.
 
     Args:
-        hand, q, palm_pose, source, wrist: as :func:`hand_meshes`.
-        color: RGBA (or RGB) of every link not in ``highlight``.
-        highlight: per-link colours by link name (e.g. :func:`touch_highlight`); unknown names are an
-            error so typos do not pass silently.
+        hand, q, palm_pose: as :func:`hand_meshes`.
+        style: colours, mesh source and wrist (default :class:`HandStyle`: grey visual meshes).
         prefix: prepended to the link name to name each piece (GLB node names), e.g. ``hand/robot0:palm``.
     """
-    highlight = dict(highlight or {})
+    style = HandStyle() if style is None else style
+    color, source, wrist = style.color, style.source, style.wrist
+    highlight = dict(style.highlight or {})
     known = set(hand.link_names) | {WRIST_LINK}
     unknown = set(highlight) - known
     if unknown:

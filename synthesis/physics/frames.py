@@ -51,13 +51,13 @@ def render_snapshot(snapshot, mesh, hand, com: np.ndarray, weight_n: float, cent
     import trimesh
 
     from ccfg.kg.render.raster import Camera, Piece, render
-    from ccfg.synthesis.hand.meshes import hand_pieces
+    from ccfg.synthesis.hand.meshes import HandStyle, hand_pieces
 
     obj_pose = np.asarray(snapshot.object)
     body = trimesh.Trimesh(np.asarray(mesh.vertices), np.asarray(mesh.faces), process=False)
     body.apply_transform(obj_pose)
     pieces = [Piece.from_trimesh(body, OBJECT_RGBA, "object")]
-    pieces += hand_pieces(hand, np.asarray(snapshot.q), np.asarray(snapshot.palm), HAND_RGBA)
+    pieces += hand_pieces(hand, np.asarray(snapshot.q), np.asarray(snapshot.palm), HandStyle(color=HAND_RGBA))
     force = np.asarray(snapshot.force)
     if weight_n > 0 and np.linalg.norm(force) > 0:
         c = (obj_pose @ np.append(com, 1.0))[:3]

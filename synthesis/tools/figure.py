@@ -10,7 +10,7 @@ import numpy as np
 
 from ccfg.kg.render.raster import Camera, contact_sheet, legend_for_codes, render
 from ccfg.synthesis.hand.shadow_hand import license_path
-from ccfg.synthesis.scene import grasp_pieces, view_angles
+from ccfg.synthesis.scene import GraspScene, grasp_pieces, view_angles
 
 FIGURE_VIEWS = ("palm", "thumb")
 
@@ -28,7 +28,7 @@ def grasp_sheet(entries: list[tuple[Any, Any]], out: Path, views: tuple[str, ...
     for gi, g in entries:
         lm = gi.mesh_in_metres()
         pose = g.palm_matrix()
-        pieces = grasp_pieces(hand, g.q(), pose, lm, gi.touch_codes)
+        pieces = grasp_pieces(GraspScene(hand, g.q(), pose, lm, gi.touch_codes))
         codes |= {int(gi.touch_codes[k]) for k in np.unique(lm.face_part)}
         verdict = "ok" if g.success else "miss"
         for v in views:
@@ -100,7 +100,7 @@ def grasp_types_figure(out: Path, candidates: int = 8, tile: int = 260) -> Path:
             mass = (ycb_mass(gi.name) if gi.name == scan else None) or category_mass(lm.mesh, gi.category)
             g = synthesize(gi.target(), GraspOptions(k=candidates, seed=0, rotation_prior="default", mass_kg=mass))[0]
             pose = g.palm_matrix()
-            pieces = grasp_pieces(hand, g.q(), pose, lm, gi.touch_codes)
+            pieces = grasp_pieces(GraspScene(hand, g.q(), pose, lm, gi.touch_codes))
             codes |= {int(gi.touch_codes[k]) for k in np.unique(lm.face_part)}
             for v in FIGURE_VIEWS:
                 az, el = view_angles(v, pose)

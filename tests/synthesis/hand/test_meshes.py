@@ -14,6 +14,7 @@ from ccfg.synthesis.hand.meshes import (
     FINGER_LINKS,
     HAND_GREY,
     WRIST_LINK,
+    HandStyle,
     finger_highlight,
     hand_meshes,
     hand_pieces,
@@ -24,6 +25,8 @@ from ccfg.synthesis.hand.shadow_hand import ShadowHand
 from ccfg.synthesis.pregrasp import pregrasp_q
 from ccfg.synthesis.scene import (
     HAND_VIEWS,
+    GraspScene,
+    SheetLayout,
     export_grasp_glb,
     grasp_pieces,
     load_glb_nodes,
@@ -104,7 +107,7 @@ def test_wrist_is_optional_and_below_the_palm(hand):
 
 def test_hand_pieces_render_with_highlights(hand):
     red = (1.0, 0.0, 0.0, 1.0)
-    pieces = hand_pieces(hand, pregrasp_q(hand, "mouse"), highlight={"robot0:ffdistal": red})
+    pieces = hand_pieces(hand, pregrasp_q(hand, "mouse"), style=HandStyle(highlight={"robot0:ffdistal": red}))
     assert len(pieces) == N_DRAWN_LINKS and pieces[0].name == "hand/robot0:palm"
     assert np.allclose(pieces[0].rgba, HAND_GREY)
     assert np.allclose([p.rgba for p in pieces if p.name == "hand/robot0:ffdistal"][0], red)
@@ -113,7 +116,7 @@ def test_hand_pieces_render_with_highlights(hand):
     reddish = (img[..., 0] > 150) & (img[..., 1] < 80) & (img[..., 2] < 80)
     assert reddish.sum() > 5
     with pytest.raises(ValueError):
-        hand_pieces(hand, torch.zeros(22), highlight={"robot0:ffdistl": red})
+        hand_pieces(hand, torch.zeros(22), style=HandStyle(highlight={"robot0:ffdistl": red}))
 
 
 def test_touch_and_finger_highlights():
@@ -152,7 +155,7 @@ def _palm_pose() -> np.ndarray:
 def test_grasp_pieces_and_views(hand):
     lm, codes = _two_part_object()
     pose = _palm_pose()
-    pieces = grasp_pieces(hand, pregrasp_q(hand, "electric_shaver"), pose, lm, codes)
+    pieces = grasp_pieces(GraspScene(hand, pregrasp_q(hand, "electric_shaver"), pose, lm, codes))
     names = [p.name for p in pieces]
     assert names[:2] == ["object/handle", "object/switch"] and len(pieces) == 2 + N_DRAWN_LINKS
     by_name = {p.name: p for p in pieces}
@@ -172,15 +175,16 @@ def test_render_grasp_png_and_glb_round_trip(hand, tmp_path):
 
     lm, codes = _two_part_object()
     q, pose = pregrasp_q(hand, "electric_shaver"), _palm_pose()
-    png = render_grasp_png(hand, q, pose, lm, codes, tmp_path / "g.png", views=("palm", "iso"), tile=64,
-                           title="shaver", license_copy=True)
+    scene = GraspScene(hand, q, pose, lm, codes)
+    png = render_grasp_png(scene, tmp_path / "g.png", SheetLayout(views=("palm", "iso"), tile=64, title="shaver"),
+                           license_copy=True)
     img = np.asarray(Image.open(png).convert("RGB"))
     assert img.shape[1] == 2 * 64 and (img[:64] < 200).any()
     assert (tmp_path / "g.LICENSE.md").exists()
-    glb = export_grasp_glb(hand, q, pose, lm, codes, tmp_path / "g.glb")
+    glb = export_grasp_glb(scene, tmp_path / "g.glb")
     nodes = load_glb_nodes(glb)
     assert len(nodes) == 2 + N_DRAWN_LINKS
     assert "object/switch" in nodes and "hand/robot0:thdistal" in nodes
-    scene = trimesh.load(str(glb), force="scene")
-    lo, hi = scene.bounds
+    loaded = trimesh.load(str(glb), force="scene")
+    lo, hi = loaded.bounds
     assert 0.15 < float((hi - lo).max()) < 0.4
