@@ -43,6 +43,23 @@ class Neighbour:
     in_graph: bool
 
 
+@dataclass(frozen=True)
+class StoreDraw:
+    """What :func:`store_neighbours` draws from the store.
+
+    Attributes:
+        kinds: enabled relation kinds.
+        m: objects per kind.
+        exclude: object ids already attached (the graph's nodes): never returned.
+        seed: seeds the order among catalog objects.
+    """
+
+    kinds: Sequence[str]
+    m: int
+    exclude: Collection[int] = ()
+    seed: int = 0
+
+
 def _shared(query_groups: Mapping[str, str | None], node_groups: Mapping[str, str], kinds: Sequence[str]) -> set[str]:
     return {k for k in kinds if query_groups.get(k) is not None and node_groups.get(k) == query_groups.get(k)}
 
@@ -87,24 +104,21 @@ def _by_category(graph: nx.Graph) -> dict[str, list[int]]:
     return out
 
 
-def store_neighbours(session: Session, query_groups: Mapping[str, str | None], kinds: Sequence[str], m: int,
-                     exclude: Collection[int] = (), links: LinkSet | None = None,
-                     query_category: str | None = None, query_object_id: int | None = None,
-                     seed: int = 0) -> list[Neighbour]:
-    """At most ``m`` known objects per enabled kind from the store (see the module docstring).
+def store_neighbours(session: Session, query_groups: Mapping[str, str | None], draw: StoreDraw,
+                     links: LinkSet | None = None, query_category: str | None = None,
+                     query_object_id: int | None = None) -> list[Neighbour]:
+    """At most ``draw.m`` known objects per enabled kind from the store (see the module docstring).
 
     Args:
         session: a store session.
         query_groups: the query's group per kind (``None`` for unknown).
-        kinds: enabled relation kinds.
-        m: objects per kind.
-        exclude: object ids already attached (the graph's nodes): never returned.
+        draw: the enabled kinds, objects per kind, the ids never returned and the order's seed.
         links: admin links (objects and categories linked to the query come first).
         query_category: the query's category, when known (for category links).
         query_object_id: the query's own id when it is a stored object (never returned).
-        seed: seeds the order among catalog objects.
     """
-    kinds = tuple(k for k in KINDS if k in set(kinds))
+    m, exclude, seed = draw.m, draw.exclude, draw.seed
+    kinds = tuple(k for k in KINDS if k in set(draw.kinds))
     if m <= 0 or not kinds:
         return []
     skip = set(exclude) | ({query_object_id} if query_object_id is not None else set())

@@ -17,7 +17,7 @@ point parts while ``z'`` changes (GAT training).
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import torch
 from torch import nn
@@ -44,6 +44,15 @@ class AEConfig:
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
+
+
+class QueryPoints(NamedTuple):
+    """Points outside the encoder's input to give features at: ``xyz``/``normals`` (B, Q, 3) and their
+    interpolation indices ``up = (up1, w1, up2, w2)``."""
+
+    xyz: torch.Tensor
+    normals: torch.Tensor
+    up: tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]
 
 
 class TouchAutoEncoder(nn.Module):
@@ -81,14 +90,12 @@ class TouchAutoEncoder(nn.Module):
         return z, self.points(levels, xyz[b, query], normals[b, query], size, index.points(query))
 
     def encode_at(self, xyz: torch.Tensor, normals: torch.Tensor, size: torch.Tensor, index: PointIndex,
-                  qxyz: torch.Tensor, qnormals: torch.Tensor,
-                  up: tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]
-                  ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Like :meth:`encode_geometry` but with per-point features at points outside the encoder's input:
-        ``qxyz``/``qnormals`` (B, Q, 3) with their interpolation indices ``up = (up1, w1, up2, w2)``."""
+                  at: QueryPoints) -> tuple[torch.Tensor, torch.Tensor]:
+        """Like :meth:`encode_geometry` but with per-point features at points outside the encoder's input
+        (``at``)."""
         levels = self.backbone(xyz, normals, index)
         z = self.z_head(torch.cat([levels.glob, size.view(-1, 1)], -1))
-        return z, self.points(levels, qxyz, qnormals, size, up)
+        return z, self.points(levels, at.xyz, at.normals, size, at.up)
 
     def encode_codes(self, point_feats: torch.Tensor, bits: torch.Tensor) -> torch.Tensor:
         """``z'`` (B, z_dim) from per-point features (B, M, point_dim) and their bits (B, M, 16)."""

@@ -53,6 +53,23 @@ class Checkpoint:
     path: Path | None = None
 
 
+@dataclass(frozen=True)
+class Provenance:
+    """What a checkpoint records besides its weights: how well it did and where it came from.
+
+    Attributes:
+        metrics: training and validation metrics.
+        catalog_fingerprint: the fingerprint of the catalog it was trained on.
+        extra: further tensors and values (graph keys, the training options, ...).
+        command: the command line that trained it.
+    """
+
+    metrics: dict[str, Any]
+    catalog_fingerprint: str | None
+    extra: dict[str, Any] | None = None
+    command: str = ""
+
+
 def sidecar_path(path: Path) -> Path:
     return Path(path).with_suffix(".json")
 
@@ -61,9 +78,10 @@ def file_sha256(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-def save(path: Path, kind: str, config: dict[str, Any], model: nn.Module, metrics: dict[str, Any],
-         catalog_fingerprint: str | None, extra: dict[str, Any] | None = None, command: str = "") -> Checkpoint:
+def save(path: Path, kind: str, config: dict[str, Any], model: nn.Module, provenance: Provenance) -> Checkpoint:
     """Write ``path`` and its sidecar; returns the checkpoint with its SHA-256."""
+    metrics, catalog_fingerprint = provenance.metrics, provenance.catalog_fingerprint
+    extra, command = provenance.extra, provenance.command
     if kind not in KINDS:
         raise ValueError(f"kind must be one of {KINDS}")
     path = Path(path)

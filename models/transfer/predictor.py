@@ -37,14 +37,14 @@ from ccfg.kg import store
 from ccfg.kg import touch_code as tc
 from ccfg.kg.errors import CcfgError
 from ccfg.kg.graph.assemble import build_graph
-from ccfg.kg.graph.attach import Neighbour, attach_to_graph, store_neighbours
+from ccfg.kg.graph.attach import Neighbour, StoreDraw, attach_to_graph, store_neighbours
 from ccfg.kg.graph.nodes import GraphNode, LinkSet, load_links, load_nodes
 from ccfg.kg.graph.relations import KINDS
 from ccfg.kg.mesh.labelled import LabelledMesh, read_ply_bytes
 from ccfg.kg.ontology import default_ontology
 from ccfg.kg.store.db import session_scope
 from ccfg.models.transfer import checkpoint as ck
-from ccfg.models.transfer.autoencoder import TouchAutoEncoder
+from ccfg.models.transfer.autoencoder import QueryPoints, TouchAutoEncoder
 from ccfg.models.transfer.checkpoint import REGISTRY_PREFIX, SERVED
 from ccfg.models.transfer.classifiers import GroupClassifier, group_names
 from ccfg.models.transfer.codebook import Codebook, knn_graph, segment, smooth_decode
@@ -62,6 +62,37 @@ ENCODER_POINTS = 2048
 MIN_POINTS = S1
 #: Contributors listed in an explanation.
 EXPLAIN_TOP = 8
+
+
+@dataclass(frozen=True, kw_only=True)
+class PredictOptions:
+    """What a caller of :meth:`TouchCodePredictor.predict` knows about the query, and where it attaches.
+
+    Attributes:
+        ordered: the points are in farthest-point order (skips the ordering step).
+        groups: known ``{kind: group}`` (the others are predicted).
+        category: a known category (its groups are used; admin category links apply).
+        graphs: training graphs to attach to; several form an ensemble.
+        object_id: the stored object this is, if any (never its own neighbour).
+    """
+
+    ordered: bool = False
+    groups: Mapping[str, str] | None = None
+    category: str | None = None
+    graphs: Sequence[int] = (0,)
+    object_id: int | None = None
+
+
+@dataclass(frozen=True)
+class _Decoded:
+    """What :meth:`TouchCodePredictor.predict` worked out for one query, before it is reported."""
+
+    codes: np.ndarray
+    part: np.ndarray
+    part_codes: np.ndarray
+    groups: dict[str, str]
+    info: dict[str, Groups]
+    outs: list[QueryOutput]
 
 
 class PredictorError(CcfgError, ValueError):
@@ -301,8 +332,9 @@ class TouchCodePredictor:
         """The known objects a query with ``groups`` receives from: graph nodes and store draws."""
         g = self.graph(graph)
         nbs = attach_to_graph(g, groups, self.links, category, object_id)
-        extra = store_neighbours(session, groups, self.kinds, self.m_per_kind if m is None else m, exclude=set(g.nodes),
-                                 links=self.links, query_category=category, query_object_id=object_id, seed=graph)
+        draw = StoreDraw(self.kinds, self.m_per_kind if m is None else m, exclude=set(g.nodes), seed=graph)
+        extra = store_neighbours(session, groups, draw, links=self.links, query_category=category,
+                                 query_object_id=object_id)
         return nbs + extra
 
     def transfer(self, session: Session, graph: int, queries: Sequence[Query]) -> list[QueryOutput]:
@@ -323,8 +355,8 @@ class TouchCodePredictor:
         size = torch.tensor([c.size_feature], dtype=torch.float32)
         e = q.enc_rows
         up = tuple(u.unsqueeze(0) for u in q.up)
-        z, feats = self.ae.encode_at(xyz[e][None], nrm[e][None], size, _batched(q.index), xyz[None], nrm[None],
-                                     up)  # type: ignore[arg-type]
+        at = QueryPoints(xyz[None], nrm[None], up)  # type: ignore[arg-type]
+        z, feats = self.ae.encode_at(xyz[e][None], nrm[e][None], size, _batched(q.index), at)
         return z[0], feats[0]
 
     @torch.no_grad()
@@ -347,9 +379,8 @@ class TouchCodePredictor:
 
     # ------------------------------------------------------------------------------ the API
     def predict(self, points: np.ndarray | None = None, normals: np.ndarray | None = None, *,
-                mesh: LabelledMesh | Path | str | object | None = None, units: str = "m", ordered: bool = False,
-                groups: Mapping[str, str] | None = None, category: str | None = None,
-                graphs: Sequence[int] = (0,), object_id: int | None = None, seed: int = 0) -> TouchCodeResult:
+                mesh: LabelledMesh | Path | str | object | None = None, units: str = "m", seed: int = 0,
+                options: PredictOptions = PredictOptions()) -> TouchCodeResult:
         """Predict the touch codes of one object.
 
         Args:
@@ -357,13 +388,12 @@ class TouchCodePredictor:
             normals: (N, 3) outward normals, or ``None`` (estimated).
             mesh: a mesh file path, trimesh or LabelledMesh; 2048 surface points are sampled from it.
             units: ``"m"`` or ``"mm"``.
-            ordered: the points are in farthest-point order (skips the ordering step).
-            groups: known ``{kind: group}`` (the others are predicted).
-            category: a known category (its groups are used; admin category links apply).
-            graphs: training graphs to attach to; several form an ensemble.
-            object_id: the stored object this is, if any (never its own neighbour).
             seed: seeds mesh sampling and point subsampling.
+            options: point order, known groups or category, graphs and the stored object's id
+                (:class:`PredictOptions`).
         """
+        ordered, groups, category = options.ordered, options.groups, options.category
+        graphs, object_id = options.graphs, options.object_id
         t0 = time.perf_counter()
         if mesh is not None:
             points, normals = (load_mesh(Path(mesh), seed=seed) if isinstance(mesh, str | Path)
@@ -391,7 +421,7 @@ class TouchCodePredictor:
         t6 = time.perf_counter()
         timings = {"normalise": t1 - t0, "encode": t2 - t1, "classify": t3 - t2, "attach": t4 - t3,
                    "gat": t5 - t4, "decode": t6 - t5, "total": t6 - t0}
-        return self._result(q, codes, part, part_codes, chosen, group_info, outs, graphs, units, timings)
+        return self._result(q, _Decoded(codes, part, part_codes, chosen, group_info, outs), graphs, units, timings)
 
     def resolve_groups(self, q: QueryCloud, groups: Mapping[str, str] | None, category: str | None
                        ) -> tuple[dict[str, str], dict[str, Groups]]:
@@ -418,9 +448,9 @@ class TouchCodePredictor:
                              probabilities={n: float(x) for n, x in zip(names, p)})
         return chosen, info
 
-    def _result(self, q: QueryCloud, codes: np.ndarray, part: np.ndarray, part_codes: np.ndarray,
-                groups: dict[str, str], info: dict[str, Groups], outs: list[QueryOutput], graphs: Sequence[int],
-                units: str, timings: dict[str, float]) -> TouchCodeResult:
+    def _result(self, q: QueryCloud, d: _Decoded, graphs: Sequence[int], units: str,
+                timings: dict[str, float]) -> TouchCodeResult:
+        codes, part, part_codes, groups, info, outs = d.codes, d.part, d.part_codes, d.groups, d.info, d.outs
         c = q.cloud
         pts_n = c.points_m()
         pts = c.frame.to_original(pts_n)

@@ -132,7 +132,9 @@ class PipelineRunner:
         p = self.paper if paper else self.ours
         if paper:
             p.forget_graph_states()  # the whole graph's forward pass for every query, as the paper runs it
-        return p.predict(points, normals, units="m", ordered=True, seed=self.seed)
+        from ccfg.models.transfer.predictor import PredictOptions
+
+        return p.predict(points, normals, units="m", seed=self.seed, options=PredictOptions(ordered=True))
 
     def grasp(self, result: Any, k: int, paper: bool = False) -> list[Any]:
         from ccfg.synthesis.options import GraspOptions

@@ -39,7 +39,7 @@ def touch_code(
     """Predict the per-point touch codes, parts and groups of an unlabelled mesh."""
     import torch
 
-    from ccfg.models.transfer.predictor import TouchCodePredictor, load_mesh
+    from ccfg.models.transfer.predictor import PredictOptions, TouchCodePredictor, load_mesh
 
     torch.set_num_threads(1)
     if units not in ("m", "mm"):
@@ -47,7 +47,8 @@ def touch_code(
     points, normals = load_mesh(mesh, seed=seed)
     predictor = TouchCodePredictor.from_settings(weights_dir=weights)
     graphs = list(range(min(ensemble, predictor.n_graphs)))
-    result = predictor.predict(points, normals, units=units, ordered=True, category=category, graphs=graphs, seed=seed)
+    result = predictor.predict(points, normals, units=units, seed=seed,
+                               options=PredictOptions(ordered=True, category=category, graphs=graphs))
     if render is not None:
         _render(mesh, units, result, render)
     if as_json or out is not None:

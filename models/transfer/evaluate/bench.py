@@ -17,7 +17,7 @@ import numpy as np
 from ccfg.kg.catalog.build import samples_path
 from ccfg.kg.machine import describe
 from ccfg.kg.mesh.sampling import load_samples
-from ccfg.models.transfer.predictor import TouchCodePredictor
+from ccfg.models.transfer.predictor import PredictOptions, TouchCodePredictor
 
 
 def _random_pose(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -40,7 +40,7 @@ def bench_predictor(predictor: TouchCodePredictor, home: Path, keys: list[str], 
     totals, stages = [], []
     for i in range(warmup + runs):
         pts, nrm = inputs[i % len(inputs)]
-        r = predictor.predict(points=pts, normals=nrm, units="mm", ordered=ordered, seed=i)
+        r = predictor.predict(points=pts, normals=nrm, units="mm", seed=i, options=PredictOptions(ordered=ordered))
         if i >= warmup:
             totals.append(r.timings["total"])
             stages.append(r.timings)

@@ -13,7 +13,7 @@ import numpy as np
 
 from ccfg.kg.mesh.sampling import sample_surface
 from ccfg.models.transfer.evaluate.metrics import object_miou
-from ccfg.models.transfer.predictor import TouchCodePredictor
+from ccfg.models.transfer.predictor import PredictOptions, TouchCodePredictor
 
 
 def available() -> bool:
@@ -33,7 +33,7 @@ def evaluate_scans(predictor: TouchCodePredictor, seed: int = 0) -> dict[str, An
     for scan in labelled_scans():
         s = sample_surface(scan.mesh, scan.touch_codes, n=2048, seed=seed)
         r = predictor.predict(points=s["xyz"].astype(np.float64), normals=s["normal"].astype(np.float64),
-                              units="m", ordered=True, seed=seed)
+                              units="m", seed=seed, options=PredictOptions(ordered=True))
         v = object_miou(s["touch_code"].astype(np.int64), np.asarray(r.codes))
         per[scan.name] = v
         details[scan.name] = {"category": scan.category, "groups": {k: g.group for k, g in r.groups.items()},

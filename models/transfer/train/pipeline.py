@@ -159,8 +159,8 @@ def train_all(engine: Engine, home: Path, options: TrainOptions, bar: BarFactory
     else:
         with bar("auto-encoder") as p:
             ae, m = train_autoencoder(data, codebook.codes, o.ae, AEConfig(), p)
-        ae_ck = ck.save(o.out_dir / SERVED["autoencoder"], "autoencoder", ae.config.to_dict(), ae, m | common, fp,
-                        {"train": o.ae.to_dict()}, o.command)
+        ae_ck = ck.save(o.out_dir / SERVED["autoencoder"], "autoencoder", ae.config.to_dict(), ae,
+                        ck.Provenance(m | common, fp, {"train": o.ae.to_dict()}, o.command))
         _register(engine, "autoencoder", ae_ck)
         files["autoencoder"] = str(ae_ck.path)
         seconds["autoencoder"] = time.perf_counter() - t
@@ -180,8 +180,8 @@ def train_all(engine: Engine, home: Path, options: TrainOptions, bar: BarFactory
             with bar(f"classifier {backbone}") as p:
                 init = ae.backbone.state_dict() if backbone == "pointnet2" else None
                 cls, m = train_classifier(data, ClassifierConfig(backbone=backbone), o.classifier, p, init)
-            c = ck.save(o.out_dir / SERVED[backbone], "classifier", cls.config.to_dict(), cls, m | common, fp,
-                        {"train": o.classifier.to_dict()}, o.command)
+            c = ck.save(o.out_dir / SERVED[backbone], "classifier", cls.config.to_dict(), cls,
+                        ck.Provenance(m | common, fp, {"train": o.classifier.to_dict()}, o.command))
             _register(engine, f"classifier.{backbone}", c)
             files[backbone] = str(c.path)
             seconds[f"classifier_{backbone}"] = time.perf_counter() - t
@@ -201,7 +201,8 @@ def train_all(engine: Engine, home: Path, options: TrainOptions, bar: BarFactory
         extra = {"train": o.gat.to_dict(), "row": row, "autoencoder_sha256": ae_ck.sha256,
                  "graph_keys": key_list, "graphs": graph_index}
         where = o.variants_dir if o.table1 else o.out_dir
-        c = ck.save(where / variant_file(row), "gat", config.to_dict(), gat, m | common, fp, extra, o.command)
+        provenance = ck.Provenance(m | common, fp, extra, o.command)
+        c = ck.save(where / variant_file(row), "gat", config.to_dict(), gat, provenance)
         _register(engine, f"gat.{row}", c)
         files[f"gat {row}"] = str(c.path)
         seconds[f"gat {row}"] = time.perf_counter() - t

@@ -5,7 +5,7 @@ import pytest
 import sqlalchemy as sa
 
 from ccfg.kg import store
-from ccfg.kg.graph.attach import store_neighbours
+from ccfg.kg.graph.attach import StoreDraw, store_neighbours
 from ccfg.kg.graph.nodes import load_links, load_nodes
 from ccfg.kg.graph.relations import KINDS
 from ccfg.kg.ontology import default_ontology
@@ -45,20 +45,20 @@ def groups(category):
 
 def test_at_most_m_per_kind_known_objects_only(engine):
     with db.session_scope(engine) as s:
-        nbs = store_neighbours(s, groups("mallet"), KINDS, m=3)
+        nbs = store_neighbours(s, groups("mallet"), StoreDraw(KINDS, m=3))
     assert 1 <= len(nbs) <= 3 * len(KINDS)
     assert all(nb.node.split == "train" and not nb.in_graph for nb in nbs)
     assert {nb.node.category for nb in nbs} == {"hammer"}  # mallet shares every group with hammer
     assert all(nb.kinds == KINDS for nb in nbs)
     with db.session_scope(engine) as s:
-        assert store_neighbours(s, groups("mallet"), (), m=3) == []
-        assert store_neighbours(s, groups("mallet"), KINDS, m=0) == []
+        assert store_neighbours(s, groups("mallet"), StoreDraw((), m=3)) == []
+        assert store_neighbours(s, groups("mallet"), StoreDraw(KINDS, m=0)) == []
 
 
 def test_graph_nodes_are_excluded(engine):
     with db.session_scope(engine) as s:
         hammers = [n.object_id for n in load_nodes(s, categories=["hammer"])]
-        nbs = store_neighbours(s, groups("mallet"), ("shape",), m=10, exclude=hammers[:4])
+        nbs = store_neighbours(s, groups("mallet"), StoreDraw(("shape",), m=10, exclude=hammers[:4]))
     assert {nb.node.object_id for nb in nbs} == set(hammers[4:])
 
 
@@ -70,10 +70,11 @@ def test_objects_added_after_training_and_links_come_first(engine):
         pen_cat = s.scalar(sa.select(store.Category.id).where(store.Category.name == "pen"))
         s.add(store.SimilarityLink(kind="shape", category_a_id=shaver_cat, category_b_id=pen_cat))
     with db.session_scope(engine) as s:
-        nbs = store_neighbours(s, groups("mallet"), ("shape",), m=1)
+        nbs = store_neighbours(s, groups("mallet"), StoreDraw(("shape",), m=1))
         assert [nb.node.object_id for nb in nbs] == [new]
         links = load_links(s)
-        nbs = store_neighbours(s, groups("flashlight"), ("shape",), m=2, links=links, query_category="electric_shaver")
+        nbs = store_neighbours(s, groups("flashlight"), StoreDraw(("shape",), m=2), links=links,
+                               query_category="electric_shaver")
     assert nbs[0].node.object_id == pen and nbs[0].link and nbs[0].kinds == ("shape",)
 
 
@@ -84,10 +85,10 @@ def test_newest_added_objects_first_past_excluded_ones(engine):
         added = [_add(s, f"{cat}/import-{i}", cat, source="import")
                  for i, cat in enumerate(["hammer", "electric_shaver", "hammer", "hammer"])]
     with db.session_scope(engine) as s:
-        ids = [nb.node.object_id for nb in store_neighbours(s, groups("mallet"), ("shape",), m=3)]
+        ids = [nb.node.object_id for nb in store_neighbours(s, groups("mallet"), StoreDraw(("shape",), m=3))]
         assert ids == [added[3], added[2], added[0]]  # mallet's shape group: hammer's, not the shaver's
-        ids = [nb.node.object_id for nb in store_neighbours(s, groups("mallet"), ("shape",), m=3,
-                                                           exclude=[added[3], added[2]])]
+        draw = StoreDraw(("shape",), m=3, exclude=[added[3], added[2]])
+        ids = [nb.node.object_id for nb in store_neighbours(s, groups("mallet"), draw)]
         assert ids[0] == added[0] and len(ids) == 3
-        catalog = [nb.node for nb in store_neighbours(s, groups("mallet"), ("shape",), m=6)][3:]
+        catalog = [nb.node for nb in store_neighbours(s, groups("mallet"), StoreDraw(("shape",), m=6))][3:]
     assert len(catalog) == 3 and all(n.source == "catalog" and n.category == "hammer" for n in catalog)

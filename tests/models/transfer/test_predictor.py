@@ -16,7 +16,7 @@ from ccfg.kg.mesh.sampling import load_samples
 from ccfg.kg.ontology import default_ontology
 from ccfg.kg.store import db
 from ccfg.models.transfer.classifiers import group_names
-from ccfg.models.transfer.predictor import PredictorError, TouchCodePredictor
+from ccfg.models.transfer.predictor import PredictOptions, PredictorError, TouchCodePredictor
 from ccfg.models.transfer.result import TouchCodeResult
 
 
@@ -67,16 +67,16 @@ def test_result_is_well_formed_and_in_the_callers_frame(tiny, predictor):
 def test_same_object_in_any_frame_gets_the_same_codes(tiny, predictor):
     _, home = tiny
     s = _sample(home, "mug/0003")
-    a = predictor.predict(points=s["xyz"], normals=s["normal"], ordered=True, groups=None)
+    a = predictor.predict(points=s["xyz"], normals=s["normal"], options=PredictOptions(ordered=True, groups=None))
     rot = _rotation(2)
-    b = predictor.predict(points=s["xyz"] @ rot.T, normals=s["normal"] @ rot.T, ordered=True)
+    b = predictor.predict(points=s["xyz"] @ rot.T, normals=s["normal"] @ rot.T, options=PredictOptions(ordered=True))
     assert np.mean(np.asarray(a.codes) == np.asarray(b.codes)) > 0.9
 
 
 def test_explanation_names_real_known_neighbours(tiny, predictor):
     engine, home = tiny
     s = _sample(home, "mallet/0000")
-    r = predictor.predict(points=s["xyz"], normals=s["normal"], ordered=True, category="mallet")
+    r = predictor.predict(points=s["xyz"], normals=s["normal"], options=PredictOptions(ordered=True, category="mallet"))
     assert r.explanation and all(g.source == "given" for g in r.groups.values())
     with db.session_scope(engine) as sess:
         known = dict(sess.execute(sa.select(store.Object.key, store.Object.split)).all())
@@ -97,14 +97,15 @@ def test_bad_input_is_a_user_error(predictor):
     with pytest.raises(PredictorError, match="shape"):
         predictor.predict(points=np.zeros((500, 2)))
     with pytest.raises(PredictorError, match="unknown category"):
-        predictor.predict(points=np.random.default_rng(0).normal(size=(500, 3)) * 0.05, category="spaceship")
+        predictor.predict(points=np.random.default_rng(0).normal(size=(500, 3)) * 0.05,
+                          options=PredictOptions(category="spaceship"))
 
 
 def test_an_imported_object_joins_the_graph_and_relabelling_changes_the_prediction(tiny, tiny_weights, tmp_path):
     engine, home = tiny
     predictor = TouchCodePredictor(engine, home, tiny_weights[0])
     s = _sample(home, "flashlight/0001")
-    query = {"points": s["xyz"], "normals": s["normal"], "ordered": True, "category": "flashlight"}
+    query = {"points": s["xyz"], "normals": s["normal"], "options": PredictOptions(ordered=True, category="flashlight")}
     before = predictor.predict(**query)
     assert not any(c.category == "flashlight" for c in before.explanation)
     # a labelled flashlight arrives (as `ccfg catalog import` stores it): known at once, no retraining
