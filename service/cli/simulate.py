@@ -134,11 +134,12 @@ def simulate_cmd(
         grasp, obj, name = _grasp_from_file(grasp_file, rank), _mesh_from_file(mesh, units), mesh.name
         default_axes = SIX_AXES
     from ccfg.synthesis.physics.mass import MassError
-    from ccfg.synthesis.physics.simulate import Simulator, simulate
+    from ccfg.synthesis.physics.simulate import Simulator, TrialSpec, object_body, simulate
 
     try:
-        res = simulate(grasp, obj, simulator=cast(Simulator, simulator), gravity_axes=parse_axes(axes, default_axes),
-                       seed=seed, density=density, mass=mass, frames_dir=frames)
+        res = simulate(grasp, obj, simulator=cast(Simulator, simulator),
+                       trials=TrialSpec(gravity_axes=parse_axes(axes, default_axes), seed=seed),
+                       body=object_body(obj, density=density, mass=mass), frames_dir=frames)
     except (ProtocolError, MassError) as exc:
         raise _error(str(exc)) from exc
     if as_json:

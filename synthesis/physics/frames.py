@@ -16,6 +16,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
+    from ccfg.kg.render.raster import Camera
+    from ccfg.synthesis.physics.mass import MassProperties
     from ccfg.synthesis.physics.runner import TrialResult
 
 #: Frame size in pixels, camera azimuth and elevation (degrees, lab frame).
@@ -45,12 +47,12 @@ def _arrow(start: np.ndarray, vec: np.ndarray):
     return arrow
 
 
-def render_snapshot(snapshot, mesh, hand, com: np.ndarray, weight_n: float, centre: np.ndarray, radius: float
-                    ) -> np.ndarray:
-    """One frame ``(H, W, 3)`` uint8 of a :class:`~ccfg.synthesis.physics.runner.Snapshot`."""
+def render_snapshot(snapshot, mesh, hand, com: np.ndarray, weight_n: float, camera: Camera) -> np.ndarray:
+    """One frame ``(H, W, 3)`` uint8 of a :class:`~ccfg.synthesis.physics.runner.Snapshot` seen by ``camera``
+    (the trial's, :func:`trial_frames`)."""
     import trimesh
 
-    from ccfg.kg.render.raster import Camera, Piece, render
+    from ccfg.kg.render.raster import Piece, render
     from ccfg.synthesis.hand.meshes import HandStyle, hand_pieces
 
     obj_pose = np.asarray(snapshot.object)
@@ -62,12 +64,13 @@ def render_snapshot(snapshot, mesh, hand, com: np.ndarray, weight_n: float, cent
     if weight_n > 0 and np.linalg.norm(force) > 0:
         c = (obj_pose @ np.append(com, 1.0))[:3]
         pieces.append(Piece.from_trimesh(_arrow(c, force / weight_n * ARROW_M_PER_WEIGHT), ARROW_RGBA, "force"))
-    camera = Camera(azimuth=AZIMUTH, elevation=ELEVATION, center=centre, radius=radius)
     return render(pieces, FRAME_PX, FRAME_PX, camera)
 
 
 def trial_frames(trial, mesh, hand, com: np.ndarray, mass: float, gravity: float = 9.81) -> list[np.ndarray]:
     """Frames of every snapshot of a trial, with one camera fitted to the start and the lifted hand."""
+    from ccfg.kg.render.raster import Camera
+
     v = np.asarray(mesh.vertices)
     corners = np.array(np.meshgrid(*zip(v.min(0), v.max(0)))).reshape(3, -1).T
     pts = [np.asarray(s.object)[:3, :3] @ corners.T + np.asarray(s.object)[:3, 3:] for s in trial.snapshots]
@@ -75,7 +78,8 @@ def trial_frames(trial, mesh, hand, com: np.ndarray, mass: float, gravity: float
     allp = np.concatenate(pts, 1).T
     lo, hi = allp.min(0), allp.max(0)
     centre, radius = (lo + hi) / 2, float(np.linalg.norm(hi - lo) / 2) * 0.85
-    return [render_snapshot(s, mesh, hand, com, mass * gravity, centre, radius) for s in trial.snapshots]
+    camera = Camera(azimuth=AZIMUTH, elevation=ELEVATION, center=centre, radius=radius)
+    return [render_snapshot(s, mesh, hand, com, mass * gravity, camera) for s in trial.snapshots]
 
 
 def label(snapshot, trial) -> str:
@@ -87,15 +91,17 @@ def label(snapshot, trial) -> str:
     return text
 
 
-def write_frames(trial, mesh, out_dir: Path, hand, simulator: str, mass: float | None = None,
-                 com: np.ndarray | None = None) -> list[Path]:
-    """Write one PNG per snapshot of ``trial`` into ``out_dir`` (created); returns the paths."""
+def write_frames(trial, mesh, out_dir: Path, hand, simulator: str, props: MassProperties | None = None) -> list[Path]:
+    """Write one PNG per snapshot of ``trial`` into ``out_dir`` (created); returns the paths.
+
+    ``props`` places the disturbance arrow (centre of mass) and scales it (mass); without it none is drawn.
+    """
     from PIL import Image
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    com = np.zeros(3) if com is None else com
-    images = trial_frames(trial, mesh, hand, com, mass or 0.0)
+    com = np.zeros(3) if props is None else props.com
+    images = trial_frames(trial, mesh, hand, com, (props.mass if props is not None else None) or 0.0)
     paths = []
     for k, (s, im) in enumerate(zip(trial.snapshots, images)):
         path = out_dir / f"{simulator}_{trial.axis}_{k:02d}_{s.phase}_{s.t:05.2f}s.png"

@@ -11,11 +11,12 @@ from __future__ import annotations
 
 import time
 from dataclasses import asdict, dataclass, field
-from typing import TypedDict
+from typing import TYPE_CHECKING, TypedDict
 
 import numpy as np
 
 from ccfg.synthesis.physics.protocol import (
+    DOWN,
     PROTOCOL,
     Protocol,
     closing_targets,
@@ -28,8 +29,45 @@ from ccfg.synthesis.physics.protocol import (
 )
 from ccfg.synthesis.physics.scene import World
 
+if TYPE_CHECKING:
+    from ccfg.synthesis.physics.mass import MassProperties
+
 #: The drop check runs every this many seconds of simulated time.
 DROP_CHECK_S = 0.1
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    """The trials of one simulation: gravity axes, disturbance seed, protocol, snapshots, the hand control.
+
+    Attributes:
+        gravity_axes: object-frame axes gravity acts along, one trial each (``DOWN`` or ``SIX_AXES``).
+        seed: seeds the disturbance directions.
+        protocol: the protocol constants (change them only for tests and ablations).
+        snapshot_times: simulated times (s) at which to record a :class:`Snapshot` (by
+            :func:`~ccfg.synthesis.physics.simulate.simulate`: in its first trial only).
+        with_hand: ``False`` simulates the object alone (a control: it must fall).
+    """
+
+    gravity_axes: tuple[str, ...] = DOWN
+    seed: int = 0
+    protocol: Protocol = PROTOCOL
+    snapshot_times: tuple[float, ...] = ()
+    with_hand: bool = True
+
+
+@dataclass(frozen=True)
+class HandJoints:
+    """The hand's joints as a trial drives them, in the hand's joint order.
+
+    Attributes:
+        names: the joint names.
+        lower, upper: ``[J]`` joint limits (rad).
+    """
+
+    names: tuple[str, ...]
+    lower: np.ndarray
+    upper: np.ndarray
 
 
 @dataclass
@@ -102,22 +140,25 @@ def _steps(seconds: float, dt: float) -> int:
     return int(round(seconds / dt))
 
 
-def run_trial(world: World, q: np.ndarray, joint_names: tuple[str, ...], lower: np.ndarray, upper: np.ndarray,
-              com: np.ndarray, mass: float, axis: str, *, seed: int = 0, protocol: Protocol = PROTOCOL,
-              snapshot_times: tuple[float, ...] = ()) -> TrialResult:
+def run_trial(world: World, q: np.ndarray, joints: HandJoints, props: MassProperties, axis: str,
+              spec: TrialSpec | None = None) -> TrialResult:
     """Run the protocol once with gravity along ``axis`` of the object frame.
 
     Args:
         world: a built simulator world (it is reset first).
         q: ``[22]`` grasp joint angles (rad); the closing targets are made from it.
-        joint_names, lower, upper: the hand's joint names and limits (rad).
-        com: the object's centre of mass in its frame (m).
-        mass: the object's mass (kg), for the disturbance force ``m g``.
+        joints: the hand's joint names and limits (rad).
+        props: the object's mass properties: its centre of mass (object frame, m) and its mass (kg),
+            for the disturbance force ``m g``.
         axis: gravity axis name (see :data:`~ccfg.synthesis.physics.protocol.AXES`).
-        seed: seeds the disturbance directions.
-        protocol: the protocol constants.
-        snapshot_times: simulated times (s) at which to record a :class:`Snapshot`.
+        spec: the seed of the disturbance directions, the protocol constants and the simulated
+            times (s) at which to record a :class:`Snapshot` (its gravity axes and hand control are the
+            caller's: ``axis`` and ``world``).
     """
+    spec = TrialSpec() if spec is None else spec
+    seed, protocol, snapshot_times = spec.seed, spec.protocol, spec.snapshot_times
+    joint_names, lower, upper = joints.names, joints.lower, joints.upper
+    com, mass = props.com, props.mass
     t_wall = time.perf_counter()
     g_obj = gravity_vector(axis, protocol)
     directions = disturbance_directions(seed, axis, protocol)

@@ -2,27 +2,29 @@
 
 ::
 
-    from ccfg.synthesis.physics import simulate
-    res = simulate(grasp, mesh, gravity_axes=("-z",))      # grasp: a Grasp or a HandPose
+    from ccfg.synthesis.physics.simulate import TrialSpec, simulate
+    res = simulate(grasp, mesh, trials=TrialSpec(gravity_axes=("-z",)))   # grasp: a Grasp or a HandPose
     res.success, res.trials[0].translation_m, res.trials[0].reason
 
 ``mesh`` is a ``trimesh.Trimesh`` or a :class:`~ccfg.kg.mesh.labelled.LabelledMesh` in the grasp's
-caller frame, in metres (``GraspInput.mesh_in_metres()``). The object's mass is ``density`` times its
-volume (:mod:`ccfg.synthesis.physics.mass`) unless ``mass`` is given; its collision shape is the cached
-convex decomposition (:mod:`ccfg.synthesis.physics.assets`). One world is built per call and reset
-between the gravity axes; the same inputs give the same result.
+caller frame, in metres (``GraspInput.mesh_in_metres()``). The object's rigid body is
+:func:`object_body`'s: the mass is ``density`` times its volume (:mod:`ccfg.synthesis.physics.mass`)
+unless ``mass`` is given (pass ``body=object_body(mesh, mass=...)``), the collision shape the cached
+convex decomposition (:mod:`ccfg.synthesis.physics.assets`). The trials (gravity axes, seed, protocol,
+snapshots) are one :class:`~ccfg.synthesis.physics.runner.TrialSpec`. One world is built per call and
+reset between the gravity axes; the same inputs give the same result.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal, TypeAlias
 
 from ccfg.synthesis.physics.mass import DEFAULT_DENSITY, MassProperties, VolumeModel, mass_properties
-from ccfg.synthesis.physics.protocol import AXES, DOWN, PROTOCOL, Protocol, ProtocolError
-from ccfg.synthesis.physics.runner import TrialResult, run_trial
+from ccfg.synthesis.physics.protocol import AXES, PROTOCOL, Protocol, ProtocolError
+from ccfg.synthesis.physics.runner import HandJoints, TrialResult, TrialSpec, run_trial
 from ccfg.synthesis.physics.scene import HandPose, ObjectBody
 
 #: Bumped whenever the simulation's behaviour changes (worlds, runner, assets): keys cached verdicts.
@@ -124,31 +126,26 @@ def object_body(mesh, *, density: float | None = DEFAULT_DENSITY, mass: float | 
     return ObjectBody(read_pieces(path), path, props)
 
 
-def simulate(grasp, mesh, *, simulator: Simulator = "pybullet", gravity_axes: tuple[str, ...] = DOWN,
-             seed: int = 0, density: float | None = DEFAULT_DENSITY, mass: float | None = None,
-             volume_model: VolumeModel = "auto", protocol: Protocol = PROTOCOL, with_hand: bool = True,
-             frames_dir: str | Path | None = None, body: ObjectBody | None = None,
-             snapshot_times: tuple[float, ...] = ()) -> SimResult:
+def simulate(grasp, mesh, *, simulator: Simulator = "pybullet", trials: TrialSpec | None = None,
+             body: ObjectBody | None = None, frames_dir: str | Path | None = None) -> SimResult:
     """Run the success protocol on one grasp (see the module docstring).
 
     Args:
         grasp: a :class:`~ccfg.synthesis.grasp.Grasp` or a :class:`HandPose` (object frame, metres).
         mesh: the object (trimesh or LabelledMesh) in the grasp's frame, metres.
         simulator: ``"pybullet"`` or ``"mujoco"``.
-        gravity_axes: object-frame axes gravity acts along, one trial each (``DOWN`` or ``SIX_AXES``).
-        seed: seeds the disturbance directions.
-        density: kg/m^3, used when ``mass`` is not given.
-        mass: kg (overrides the density).
-        volume_model: see :data:`~ccfg.synthesis.physics.mass.VolumeModel`.
-        protocol: the protocol constants (change them only for tests and ablations).
-        with_hand: ``False`` simulates the object alone (a control: it must fall).
+        trials: gravity axes (one trial each), disturbance seed, protocol, snapshot times and the
+            no-hand control (default :class:`~ccfg.synthesis.physics.runner.TrialSpec`: ``DOWN``, seed
+            0, :data:`~ccfg.synthesis.physics.protocol.PROTOCOL`). Snapshots are recorded in the first
+            trial only; ``frames_dir`` records :func:`frame_times` by itself.
+        body: the object's rigid body, :func:`object_body` (default: ``object_body(mesh)``, the
+            default density); a prebuilt one also saves the decomposition lookup for repeated calls.
         frames_dir: write a PNG per snapshot of the first trial here.
-        body: a prebuilt :func:`object_body` (saves the decomposition lookup for repeated calls).
-        snapshot_times: record :class:`~ccfg.synthesis.physics.runner.Snapshot` s of the first trial at these
-            simulated times (s); ``frames_dir`` records :func:`frame_times` by itself.
     """
     from ccfg.synthesis.synthesize import default_hand
 
+    spec = TrialSpec() if trials is None else trials
+    gravity_axes, protocol, snapshot_times = spec.gravity_axes, spec.protocol, spec.snapshot_times
     t0 = time.perf_counter()
     if simulator not in SIMULATORS:
         raise ProtocolError(f"unknown simulator {simulator!r}; use pybullet or mujoco")
@@ -157,17 +154,15 @@ def simulate(grasp, mesh, *, simulator: Simulator = "pybullet", gravity_axes: tu
         raise ProtocolError(f"gravity axes must be among {', '.join(AXES)}, got {list(gravity_axes)}")
     pose = grasp if isinstance(grasp, HandPose) else HandPose.from_grasp(grasp)
     hand = default_hand()
-    names = tuple(hand.joint_names)
-    lower, upper = hand.lower.double().numpy(), hand.upper.double().numpy()
-    body = body or object_body(mesh, density=density, mass=mass, volume_model=volume_model)
-    world = make_world(simulator, pose, body, names, friction=protocol.friction, with_hand=with_hand)
+    joints = HandJoints(tuple(hand.joint_names), hand.lower.double().numpy(), hand.upper.double().numpy())
+    body = body or object_body(mesh)
+    world = make_world(simulator, pose, body, joints.names, friction=protocol.friction, with_hand=spec.with_hand)
     t1 = time.perf_counter()
-    trials = []
+    results = []
     try:
         for k, axis in enumerate(gravity_axes):
             times = (snapshot_times or frame_times(protocol)) if (frames_dir or snapshot_times) and k == 0 else ()
-            trials.append(run_trial(world, pose.q, names, lower, upper, body.mass.com, body.mass.mass, axis,
-                                    seed=seed, protocol=protocol, snapshot_times=times))
+            results.append(run_trial(world, pose.q, joints, body.mass, axis, replace(spec, snapshot_times=times)))
     finally:
         world.close()
     t2 = time.perf_counter()
@@ -175,8 +170,9 @@ def simulate(grasp, mesh, *, simulator: Simulator = "pybullet", gravity_axes: tu
     if frames_dir:
         from ccfg.synthesis.physics.frames import write_frames
 
-        frames = [str(f) for f in write_frames(trials[0], _trimesh(mesh), Path(frames_dir), hand, simulator,
-                                                body.mass.mass, body.mass.com)]
-    return SimResult(simulator=simulator, success=all(t.success for t in trials), trials=trials, mass=body.mass,
-                     pieces=len(body.pieces), seed=seed, protocol=protocol, settings=simulator_settings(simulator),
+        frames = [str(f) for f in write_frames(results[0], _trimesh(mesh), Path(frames_dir), hand, simulator,
+                                                body.mass)]
+    return SimResult(simulator=simulator, success=all(t.success for t in results), trials=results, mass=body.mass,
+                     pieces=len(body.pieces), seed=spec.seed, protocol=protocol,
+                     settings=simulator_settings(simulator),
                      timings={"build": t1 - t0, "trials": t2 - t1, "total": time.perf_counter() - t0}, frames=frames)

@@ -261,13 +261,32 @@ def _body(mesh, item: Item, mass: str, cfg: EvalConfig):
     return object_body(mesh, props=props)
 
 
-def _trial(grasp_json: dict, mesh, simulator: Simulator, axes: tuple[str, ...], cfg: EvalConfig, cache: Cache,
-           body_cache: dict, item: Item, mass: str | None = None) -> dict:
+@dataclass(frozen=True)
+class _Column:
+    """One simulated column of a row: the simulator, the gravity axes and the mass (``None``: the config's)."""
+
+    simulator: Simulator
+    axes: tuple[str, ...]
+    mass: str | None = None
+
+
+@dataclass(frozen=True)
+class _EvalContext:
+    """What every trial of one evaluation shares: the config, the result cache and the last rigid body
+    (``{(mesh key, mass): body}``, one entry)."""
+
+    cfg: EvalConfig
+    cache: Cache
+    bodies: dict
+
+
+def _trial(grasp_json: dict, mesh, item: Item, column: _Column, ctx: _EvalContext) -> dict:
     from ccfg.synthesis.grasp import Grasp
     from ccfg.synthesis.physics.assets import mesh_key
-    from ccfg.synthesis.physics.simulate import simulate
+    from ccfg.synthesis.physics.simulate import TrialSpec, simulate
 
-    mass = mass or cfg.mass
+    simulator, axes, cfg, cache, body_cache = column.simulator, column.axes, ctx.cfg, ctx.cache, ctx.bodies
+    mass = column.mass or cfg.mass
     mk = mesh_key(mesh.mesh.vertices, mesh.mesh.faces)
     g = Grasp.from_dict(grasp_json)
     # the uniform-density key is the one the Table 2 runs before real masses used
@@ -280,7 +299,7 @@ def _trial(grasp_json: dict, mesh, simulator: Simulator, axes: tuple[str, ...], 
             body_cache.clear()
             body_cache[(mk, mass)] = _body(mesh, item, mass, cfg)
         try:
-            rec = simulate(g, mesh, simulator=simulator, gravity_axes=axes, seed=cfg.seed,
+            rec = simulate(g, mesh, simulator=simulator, trials=TrialSpec(gravity_axes=axes, seed=cfg.seed),
                            body=body_cache[(mk, mass)]).as_dict()
         except Exception as exc:  # noqa: BLE001
             rec = {"error": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc()[-2000:]}
@@ -331,7 +350,7 @@ def iter_rows(cfg: EvalConfig, cache: Cache, progress: Callable[[int, int, str],
     # the Table 2 categories first, then the scans, then the other categories: a partial run has the headline
     first = [i for i in items if i.category in HEADLINE_SEEN + HEADLINE_UNSEEN]
     all_items = first + scans + [i for i in items if i not in first]
-    body_cache: dict = {}
+    ctx = _EvalContext(cfg, cache, {})
     grasp_types = {c: cat.grasp_type for c, cat in default_ontology().categories.items()}
     rank: dict[str, int] = defaultdict(int)
     for n, item in enumerate(all_items):
@@ -358,7 +377,7 @@ def iter_rows(cfg: EvalConfig, cache: Cache, progress: Callable[[int, int, str],
                             "touch_satisfaction": g["touch_satisfaction"], "seconds": grec.get("seconds")}
             mujoco = cfg.mujoco_for(item.category, item.split)
             def trial(simulator, axes, mass=None, g=g, mesh=mesh, item=item):
-                return _trial_summary(_trial(g, mesh, simulator, axes, cfg, cache, body_cache, item, mass))
+                return _trial_summary(_trial(g, mesh, item, _Column(simulator, axes, mass), ctx))
 
             if item.split == "ycb":
                 row["six_axis"] = trial("pybullet", SIX_AXES)

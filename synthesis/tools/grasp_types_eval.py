@@ -135,7 +135,7 @@ def _criterion(g, lm, codes, frame, grasp_type: str, mass: float) -> dict:
 
 def _simulate(g, lm, axes, props, cache: Cache, tag: str) -> dict:
     from ccfg.synthesis.physics.assets import mesh_key
-    from ccfg.synthesis.physics.simulate import object_body, simulate
+    from ccfg.synthesis.physics.simulate import TrialSpec, object_body, simulate
 
     mk = mesh_key(lm.mesh.vertices, lm.mesh.faces)
     key = "gt-trial:" + _digest(g.joint_positions, g.palm_pose.matrix, mk, axes, tag, props.mass,
@@ -143,7 +143,7 @@ def _simulate(g, lm, axes, props, cache: Cache, tag: str) -> dict:
     rec = cache.get(key)
     if rec is None:
         try:
-            res = simulate(g, lm, gravity_axes=axes, body=object_body(lm, props=props))
+            res = simulate(g, lm, trials=TrialSpec(gravity_axes=axes), body=object_body(lm, props=props))
             rec = {"success": res.success, "reason": res.reason, "wall_s": res.timings["total"]}
         except Exception as exc:  # noqa: BLE001 - a failed simulation is reported, never hidden
             rec = {"error": f"{type(exc).__name__}: {exc}"}

@@ -27,7 +27,7 @@ def simulation_figure(out: Path, objects: Sequence[str] = DEFAULT_OBJECTS, simul
     from ccfg.synthesis.inputs import from_store
     from ccfg.synthesis.options import GraspOptions
     from ccfg.synthesis.physics.frames import frame_strip
-    from ccfg.synthesis.physics.simulate import frame_times, object_body
+    from ccfg.synthesis.physics.simulate import TrialSpec, frame_times, object_body
     from ccfg.synthesis.physics.simulate import simulate as run
     from ccfg.synthesis.synthesize import default_hand, synthesize
 
@@ -37,7 +37,8 @@ def simulation_figure(out: Path, objects: Sequence[str] = DEFAULT_OBJECTS, simul
         grasp = synthesize(gi.target(), GraspOptions(k=8, seed=seed, rotation_prior="default"))[0]
         mesh = gi.mesh_in_metres()
         body = object_body(mesh)
-        res = run(grasp, mesh, simulator=simulator, seed=seed, body=body, snapshot_times=frame_times())
+        res = run(grasp, mesh, simulator=simulator, trials=TrialSpec(seed=seed, snapshot_times=frame_times()),
+                  body=body)
         rows.append((f"{key} ({simulator})", res.trials[0], mesh.mesh, body.mass.com, body.mass.mass))
     out = frame_strip(rows, default_hand(), Path(out))
     shutil.copyfile(license_path(), out.with_name(f"{out.stem}.LICENSE.md"))
