@@ -139,6 +139,49 @@ class JobSpec(BaseModel):
         return CodeTask.model_validate({"subject": self.items[i].model_dump(mode="json")}).model_dump(mode="json")
 
 
+class _Task(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class AnswerPicture(_Task):
+    """The ``render`` task for a grasp answer's candidate: its GLB scene or PNG picture."""
+
+    what: Literal["answer"] = "answer"
+    id: str
+    rank: int = Field(default=0, ge=0)
+    format: Literal["glb", "png"]
+
+
+class ObjectScene(_Task):
+    """The ``render`` task for a stored object's GLB, coloured by touch code."""
+
+    what: Literal["object"] = "object"
+    key: str
+
+
+class PregraspPicture(_Task):
+    """The ``render`` task for a grasp type's pre-grasp picture (PNG)."""
+
+    what: Literal["pregrasp"] = "pregrasp"
+    grasp_type: str
+
+
+#: What the ``render`` task draws (once: later calls get the cached file).
+RenderTask = Annotated[AnswerPicture | ObjectScene | PregraspPicture, Field(discriminator="what")]
+
+
+class EncodeTask(_Task):
+    """The ``encode_object`` task: an object an admin added, encoded for the next prediction."""
+
+    object_id: int
+
+
+class JobTask(_Task):
+    """The ``job`` task (Celery): claim and run this job."""
+
+    job_id: str
+
+
 class SubjectRecord(BaseModel):
     """What a grasp answer says of its object (``object`` of the answer; ``mesh_path`` stays inside)."""
 

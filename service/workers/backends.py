@@ -37,6 +37,7 @@ from typing import TYPE_CHECKING, Any, Protocol, cast
 
 from ccfg.service.problems import STORE_ERRORS
 from ccfg.service.settings import Settings
+from ccfg.service.subjects import JobTask
 from ccfg.service.types import JsonObject
 from ccfg.service.workers.errors import TaskError
 
@@ -413,7 +414,8 @@ class CeleryWorker:
         from ccfg.service.workers.celery_app import RUN_TASK
 
         try:
-            self.app.send_task(RUN_TASK, args=("job", {"job_id": job_id}), queue=self.settings.queue_name)
+            self.app.send_task(RUN_TASK, args=("job", JobTask(job_id=job_id).model_dump()),
+                               queue=self.settings.queue_name)
         except Exception as exc:  # noqa: BLE001 - kombu's connection errors
             raise self._broker_down(exc) from None
 

@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 import sqlalchemy as sa
-from pydantic import ValidationError
+from pydantic import TypeAdapter, ValidationError
 
 from ccfg.kg import store
 from ccfg.kg.ontology import Ontology
@@ -38,7 +38,19 @@ from ccfg.kg.store.db import session_scope
 from ccfg.service.engine import service_engine
 from ccfg.service.problems import STORE_ERRORS, STORE_RETRY_AFTER_S, quoted
 from ccfg.service.settings import Settings
-from ccfg.service.subjects import CodeTask, GraspTask, JobSpec, MeshUpload, PointsUpload, SubjectRecord
+from ccfg.service.subjects import (
+    AnswerPicture,
+    CodeTask,
+    EncodeTask,
+    GraspTask,
+    JobSpec,
+    JobTask,
+    MeshUpload,
+    ObjectScene,
+    PointsUpload,
+    RenderTask,
+    SubjectRecord,
+)
 from ccfg.service.types import JsonObject
 from ccfg.service.uploads import load_arrays
 from ccfg.service.workers.errors import TaskError, not_ready
@@ -57,6 +69,7 @@ MAX_JOB_ATTEMPTS = 3
 log = logging.getLogger(__name__)
 
 FRAME_TEXT = "the input's own frame; every length in metres, quaternions (w, x, y, z)"
+RENDER_TASK: TypeAdapter[RenderTask] = TypeAdapter(RenderTask)
 
 
 class WorkerContext:
@@ -128,9 +141,10 @@ class WorkerContext:
 
 
 def _task(model: Any, payload: JsonObject) -> Any:
-    """A task's payload as its record (a 400 problem when it is not one: a job row from an older version)."""
+    """A task's payload as its record (``model``: a pydantic model or a TypeAdapter of a union of them; a 400
+    problem when it is not one)."""
     try:
-        return model.model_validate(payload)
+        return model.validate_python(payload) if isinstance(model, TypeAdapter) else model.model_validate(payload)
     except ValidationError as exc:
         raise TaskError(400, f"the task's request cannot be read: {exc.error_count()} error(s) in it",
                         "/problems/bad-task") from None
@@ -254,7 +268,8 @@ def encode_object(ctx: WorkerContext, payload: JsonObject) -> JsonObject:
     """Encode an object an admin added so that the next prediction can attach to it."""
     with session_scope(ctx.engine) as s:
         ctx.sync(s)
-    return {"encoded": ctx.touch.add_object(int(payload["object_id"])), "reason": ctx.touch.reason}
+    task: EncodeTask = _task(EncodeTask, payload)
+    return {"encoded": ctx.touch.add_object(task.object_id), "reason": ctx.touch.reason}
 
 
 # ------------------------------------------------------------------------------------ pictures
@@ -349,15 +364,13 @@ def _pregrasp_picture(ctx: WorkerContext, grasp_type: str) -> Path:
 
 def render_file(ctx: WorkerContext, payload: JsonObject) -> JsonObject:
     """Write (once) a picture or scene and return its path relative to ``$CCFG_HOME``."""
-    what = payload["what"]
-    if what == "answer":
-        path = _answer_pictures(ctx, payload["id"], int(payload["rank"]), payload["format"])
-    elif what == "object":
-        path = _object_mesh(ctx, payload["key"], "glb")
-    elif what == "pregrasp":
-        path = _pregrasp_picture(ctx, payload["grasp_type"])
+    task: RenderTask = _task(RENDER_TASK, payload)
+    if isinstance(task, AnswerPicture):
+        path = _answer_pictures(ctx, task.id, task.rank, task.format)
+    elif isinstance(task, ObjectScene):
+        path = _object_mesh(ctx, task.key, "glb")
     else:
-        raise TaskError(400, f"unknown render target {what!r}")
+        path = _pregrasp_picture(ctx, task.grasp_type)
     return {"path": path.relative_to(ctx.home).as_posix()}
 
 
@@ -444,8 +457,8 @@ def run_job(ctx: WorkerContext, job_id: str) -> str:
 
 
 def job_task(ctx: WorkerContext, payload: JsonObject) -> JsonObject:
-    """Claim and run the job ``payload['job_id']`` (the Celery backend's entry)."""
-    job_id = claim_job(ctx, payload["job_id"])
+    """Claim and run the job the payload names (the Celery backend's entry)."""
+    job_id = claim_job(ctx, _task(JobTask, payload).job_id)
     return {"state": run_job(ctx, job_id) if job_id else "skipped"}
 
 

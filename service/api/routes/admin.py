@@ -26,6 +26,7 @@ from ccfg.service.api.routes.ontology import category_out
 from ccfg.service.api.schemas import AdminObjectOut, CategoryOut, CategoryRequest, Deleted, LinkOut, LinkRequest, parse
 from ccfg.service.problems import Problem, clip, quoted
 from ccfg.service.settings import Settings
+from ccfg.service.subjects import EncodeTask
 from ccfg.service.types import JsonObject
 from ccfg.service.uploads import check_size, labels_for, mesh_format, parse_mesh, upload_name
 from ccfg.service.workers.backends import Backend
@@ -57,7 +58,7 @@ def _edit_problem(exc: edits.EditError) -> Problem:
 async def _encode(worker: Backend, settings: Settings, object_id: int) -> bool:
     """Have the worker encode the new object (its embeddings cached); ``False`` when the model is not ready."""
     try:
-        out = await call_worker(worker, settings, "encode_object", {"object_id": object_id})
+        out = await call_worker(worker, settings, "encode_object", EncodeTask(object_id=object_id).model_dump())
     except Problem as exc:
         log.warning("object %s stored but not encoded: %s", object_id, exc.detail)
         return False

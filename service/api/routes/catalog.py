@@ -16,6 +16,7 @@ from ccfg.service.api.dispatch import call_worker
 from ccfg.service.api.openapi import binary, merge, problems
 from ccfg.service.api.routes.graph import MAX_OFFSET
 from ccfg.service.problems import Problem, quoted
+from ccfg.service.subjects import ObjectScene
 from ccfg.service.types import JsonObject
 
 router = APIRouter(tags=["catalog"])
@@ -110,7 +111,7 @@ async def object_mesh(
     home = settings.home
     if fmt == "ply":
         return FileResponse(home / row[0], media_type=PLY_MEDIA, filename=f"{name}.ply")
-    out = await call_worker(worker, settings, "render", {"what": "object", "key": key})
+    out = await call_worker(worker, settings, "render", ObjectScene(key=key).model_dump())
     return FileResponse(home / out["path"], media_type=GLB_MEDIA, filename=f"{name}.glb")
 
 

@@ -23,7 +23,7 @@ from ccfg.service.api.schemas import GraspOptionsIn, GraspRequest, parse
 from ccfg.service.api.subjects import Labelling, discard, item_subject, mesh_subject
 from ccfg.service.problems import Problem, quoted
 from ccfg.service.settings import Settings
-from ccfg.service.subjects import GraspSubject, GraspTask
+from ccfg.service.subjects import AnswerPicture, GraspSubject, GraspTask
 from ccfg.service.types import JsonObject
 from ccfg.service.uploads import precheck_points
 from ccfg.service.workers.backends import Backend
@@ -118,8 +118,8 @@ def grasp_answer(answer_id: str, session: SessionDep) -> JSONResponse:
 
 
 async def _picture(worker: Backend, settings: Settings, answer_id: str, rank: int, fmt: str) -> FileResponse:
-    what = {"what": "answer", "id": answer_id, "rank": rank, "format": fmt}
-    out = await call_worker(worker, settings, "render", what)
+    what = AnswerPicture(id=answer_id, rank=rank, format=fmt)  # type: ignore[arg-type]  # "glb" or "png"
+    out = await call_worker(worker, settings, "render", what.model_dump())
     return FileResponse(settings.home / out["path"], media_type=MEDIA[fmt],
                         filename=f"grasp-{answer_id[:8]}-{rank}.{fmt}")
 

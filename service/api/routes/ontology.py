@@ -21,6 +21,7 @@ from ccfg.service.api.dispatch import call_worker
 from ccfg.service.api.openapi import binary, merge, problems
 from ccfg.service.api.schemas import CategoryOut, GraspTypeOut, GroupOut
 from ccfg.service.problems import Problem, quoted
+from ccfg.service.subjects import PregraspPicture
 
 router = APIRouter(tags=["ontology"])
 KindQuery = Annotated[str | None, Query(pattern="^(shape|layout|grasp_type)$",
@@ -107,5 +108,5 @@ def grasp_type(name: str, onto: OntologyDep) -> dict:
                             problems(404, 503, 504)))
 async def pregrasp_picture(name: str, settings: SettingsDep, worker: WorkerDep) -> FileResponse:
     """The hand in the grasp type's pre-grasp, fingers coloured by finger group (drawn once by a worker)."""
-    out = await call_worker(worker, settings, "render", {"what": "pregrasp", "grasp_type": name})
+    out = await call_worker(worker, settings, "render", PregraspPicture(grasp_type=name).model_dump())
     return FileResponse(settings.home / out["path"], media_type="image/png")
