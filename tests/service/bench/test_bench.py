@@ -4,6 +4,8 @@ and the report made from their results."""
 from __future__ import annotations
 
 import json
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -22,29 +24,88 @@ def bench_home(store_template: Path, tmp_path_factory: pytest.TempPathFactory) -
     return make_home(store_template, tmp_path_factory.mktemp("bench") / "home")
 
 
-@pytest.fixture
-def bench_env(bench_home: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+@contextmanager
+def bench_env(home: Path) -> Iterator[Path]:
     """The bench store as the process's (and its child services') settings; few optimiser steps served."""
     from ccfg.kg.settings import get_settings
 
-    monkeypatch.setenv("CCFG_HOME", str(bench_home))
-    monkeypatch.setenv("CCFG_DATABASE_URL", f"sqlite:///{bench_home / 'ccfg.sqlite'}")
-    monkeypatch.setenv("CCFG_SYNTHESIS_STEPS", "[10,20]")
-    get_settings.cache_clear()
-    yield bench_home
-    get_settings.cache_clear()
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("CCFG_HOME", str(home))
+        mp.setenv("CCFG_DATABASE_URL", f"sqlite:///{home / 'ccfg.sqlite'}")
+        mp.setenv("CCFG_SYNTHESIS_STEPS", "[10,20]")
+        get_settings.cache_clear()
+        try:
+            yield home
+        finally:
+            get_settings.cache_clear()
 
 
 @pytest.fixture(scope="module")
-def results() -> dict:
-    return {}
+def pipeline_run(bench_home: Path, ycb_dir: Path) -> tuple[list, dict]:
+    """One short pipeline benchmark (a catalog mug and a YCB mug, once each, over HTTP): its objects and result."""
+    with bench_env(bench_home):
+        objects = pipeline.catalog_objects(bench_home, ("mug",), 1) + pipeline.scan_objects(("025_mug",))
+        return objects, pipeline.bench_pipeline(objects, repeats=1, k_beside=2, http=True)
 
 
-def test_pipeline_stages_ours_and_paper_config(bench_env: Path, ycb_dir: Path, results: dict) -> None:
-    objects = pipeline.catalog_objects(bench_env, ("mug",), 1) + pipeline.scan_objects(("025_mug",))
+@pytest.fixture(scope="module")
+def load_run(bench_home: Path) -> dict:
+    """A short load benchmark (3 clients, 4 s, micro-batching on and off) on three stored test objects."""
+    with bench_env(bench_home):
+        engine = db.make_engine()
+        try:
+            with db.session_scope(engine) as s:
+                keys = list(s.scalars(sa.select(store.Object.key).where(store.Object.split == "test").limit(3)))
+        finally:
+            engine.dispose()
+        return load.bench_load(keys, clients=3, seconds=4.0)
+
+
+def _scale_run(home: Path, url: str) -> dict:
+    """The scale benchmark on the empty database ``url`` grown by 600 synthetic objects, with the synthetic rows
+    it left there (``rows``: key and embedding size) and the starting size (``n0``)."""
+    from ccfg.kg.settings import get_settings
+
+    src = db.make_engine(f"sqlite:///{home / 'ccfg.sqlite'}")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("CCFG_DATABASE_URL", url)
+        get_settings.cache_clear()
+        try:
+            scale.ensure_known_embeddings(src, home)
+            n0 = scale.object_count(src)
+            r = scale.bench_scale_one(src, home, url, scale.ScaleRun(sizes=(n0, n0 + 600), queries=2, adds=1))
+        finally:
+            src.dispose()
+            get_settings.cache_clear()
+    check = db.make_engine(url)
+    try:
+        with check.connect() as c:
+            rows = c.execute(sa.select(store.Object.key, store.ObjectEmbedding.dim)
+                             .join(store.ObjectEmbedding, store.ObjectEmbedding.object_id == store.Object.id)
+                             .where(store.Object.key.like(f"%/{scale.SYNTHETIC_TAG}%"))).all()
+    finally:
+        check.dispose()
+    return {"result": r, "n0": n0, "rows": [tuple(row) for row in rows]}
+
+
+@pytest.fixture(scope="module")
+def scale_sqlite(bench_home: Path, tmp_path_factory: pytest.TempPathFactory) -> dict:
+    return _scale_run(bench_home, f"sqlite:///{tmp_path_factory.mktemp('scale') / 'scale.sqlite'}")
+
+
+@pytest.fixture(scope="module")
+def scale_postgres(bench_home: Path, postgres_database: str) -> dict:
+    engine = sa.create_engine(postgres_database, poolclass=sa.pool.NullPool)
+    with engine.begin() as conn:  # the session's database, emptied
+        conn.execute(sa.text("DROP SCHEMA public CASCADE"))
+        conn.execute(sa.text("CREATE SCHEMA public"))
+    engine.dispose()
+    return _scale_run(bench_home, postgres_database)
+
+
+def test_pipeline_stages_ours_and_paper_config(pipeline_run: tuple[list, dict]) -> None:
+    objects, r = pipeline_run
     assert [o.group for o in objects] == ["catalog", "ycb"]
-    r = pipeline.bench_pipeline(objects, repeats=1, k_beside=2, http=True)
-    results["pipeline"] = r
     for stage in ("data_s", "transfer_s", "grasp_s", "end_to_end_s"):
         assert r[stage]["p50"] > 0 and r[stage]["p90"] >= r[stage]["p50"]
         # the headline is the worse group
@@ -58,11 +119,8 @@ def test_pipeline_stages_ours_and_paper_config(bench_env: Path, ycb_dir: Path, r
     assert r["paper_s"] == pipeline.PAPER_S and "cpu" in r["machine"]
 
 
-def test_load_batching_on_and_off(bench_env: Path, results: dict) -> None:
-    with db.session_scope(db.make_engine()) as s:
-        keys = list(s.scalars(sa.select(store.Object.key).where(store.Object.split == "test").limit(3)))
-    r = load.bench_load(keys, clients=3, seconds=4.0)
-    results["load"] = r
+def test_load_batching_on_and_off(load_run: dict) -> None:
+    r = load_run
     for mode in ("batching_on", "batching_off"):
         m = r[mode]
         assert m["errors"] == 0 and m["requests_ok"] >= 1, m
@@ -72,16 +130,10 @@ def test_load_batching_on_and_off(bench_env: Path, results: dict) -> None:
     assert r["errors"] == 0 and r["throughput_rps"] == r["batching_on"]["throughput_rps"]
 
 
-@pytest.mark.parametrize("db_url", ["sqlite", "postgres"], indirect=True)
-def test_scale_synthetic_objects_are_drawn_and_indexed(bench_home: Path, tmp_path: Path, db_url: str,
-                                                       results: dict) -> None:
-    src = db.make_engine(f"sqlite:///{bench_home / 'ccfg.sqlite'}")
-    try:
-        scale.ensure_known_embeddings(src, bench_home)
-        n0 = scale.object_count(src)
-        r = scale.bench_scale_one(src, bench_home, db_url, sizes=(n0, n0 + 600), queries=2, adds=1)
-    finally:
-        src.dispose()
+@pytest.mark.parametrize("kind", ["sqlite", pytest.param("postgres", marks=pytest.mark.postgres)])
+def test_scale_synthetic_objects_are_drawn_and_indexed(kind: str, request: pytest.FixtureRequest) -> None:
+    run = request.getfixturevalue(f"scale_{kind}")
+    r, n0 = run["result"], run["n0"]
     first, grown = r["sizes"]
     assert first["added"] == 0 and first["synthetic_neighbour_rate"] == 0.0
     assert grown["added"] == 600 - 1 and grown["objects"] == n0 + 600 + 1  # one object added at each size
@@ -91,26 +143,17 @@ def test_scale_synthetic_objects_are_drawn_and_indexed(bench_home: Path, tmp_pat
     assert set(r["query_plans"]) == {"newest", "catalog"}
     for plan in r["query_plans"].values():
         assert plan["uses_index"] and not plan["full_scan"], plan["plan"]
-    check = db.make_engine(db_url)
-    try:
-        with check.connect() as c:
-            rows = c.execute(sa.select(store.Object.key, store.ObjectEmbedding.dim)
-                             .join(store.ObjectEmbedding, store.ObjectEmbedding.object_id == store.Object.id)
-                             .where(store.Object.key.like(f"%/{scale.SYNTHETIC_TAG}%"))).all()
-    finally:
-        check.dispose()
+    rows = run["rows"]
     assert len(rows) == 599 and all(d > 0 for _, d in rows)  # real rows, each with its embeddings
-    results.setdefault("scale", {"latency_ratio_100k": 0.0, "add_object_s": 0.0, "sizes": [n0, n0 + 600]})
-    key = "sqlite" if db_url.startswith("sqlite") else "postgresql"
-    results["scale"][key] = r
-    results["scale"]["latency_ratio_100k"] = max(results["scale"]["latency_ratio_100k"], r["latency_ratio_100k"])
-    results["scale"]["add_object_s"] = max(results["scale"]["add_object_s"], r["add_object_s"])
 
 
-def test_report_from_the_three(results: dict, tmp_path: Path) -> None:
-    if not {"pipeline", "load", "scale"} <= set(results):
-        pytest.skip("needs the three benchmark tests of this module")
-    paths = write_report(results["pipeline"], results["load"], results["scale"], out=tmp_path / "benchmarks.json",
+def test_report_from_the_three(pipeline_run: tuple[list, dict], load_run: dict, scale_sqlite: dict,
+                               scale_postgres: dict, tmp_path: Path) -> None:
+    runs = {"sqlite": scale_sqlite["result"], "postgresql": scale_postgres["result"]}
+    scale_results = {"latency_ratio_100k": max(r["latency_ratio_100k"] for r in runs.values()),
+                     "add_object_s": max(r["add_object_s"] for r in runs.values()),
+                     "sizes": [scale_sqlite["n0"], scale_sqlite["n0"] + 600], **runs}
+    paths = write_report(pipeline_run[1], load_run, scale_results, out=tmp_path / "benchmarks.json",
                          docs=tmp_path / "docs")
     rep = json.loads(paths[0].read_text())
     p = rep["pipeline"]
