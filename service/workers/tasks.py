@@ -189,7 +189,7 @@ class GraspWork:
 
     def discard(self, home: Path) -> None:
         """Remove what the task wrote before its answer (the answer's mesh): it will have none."""
-        (home / "answers" / f"{self.answer_id}.ply").unlink(missing_ok=True)
+        _discard(home, self.answer_id)
 
 
 def begin_grasps(ctx: WorkerContext, payload: JsonObject) -> GraspWork:
@@ -252,6 +252,7 @@ def grasps(ctx: WorkerContext, payload: JsonObject) -> JsonObject:
 
 
 def _discard(home: Path, answer_id: str) -> None:
+    """Remove an answer's mesh (written by a labelled or predicted subject) when the answer is not stored."""
     (home / "answers" / f"{answer_id}.ply").unlink(missing_ok=True)
 
 
