@@ -143,7 +143,7 @@ def eval_touch_codes(
     from ccfg.kg.progress import progress_bar
     from ccfg.kg.settings import get_settings
     from ccfg.kg.store import db
-    from ccfg.models.transfer.evaluate.report import goals, run_evaluation
+    from ccfg.models.transfer.evaluate.report import ReportFiles, goals, run_evaluation
     from ccfg.models.transfer.evaluate.table1 import EvalOptions
     from ccfg.models.weights import weight_path
 
@@ -151,9 +151,9 @@ def eval_touch_codes(
     home = get_settings().home
     opts = EvalOptions(weights_dir=weights or weight_path("touch_ae.pt").parent,
                        variants_dir=variants_dir or home / "transfer" / "variants", seed=seed, ensemble=ensemble,
-                       per_category=per_category)
-    report = run_evaluation(db.make_engine(), home, opts, progress_bar, out, out.with_suffix(".md"), figure,
-                            live_category, bench_runs, _command())
+                       per_category=per_category, live_category=live_category, bench_runs=bench_runs)
+    files = ReportFiles(out, out.with_suffix(".md"), figure)
+    report = run_evaluation(db.make_engine(), home, opts, progress_bar, files, _command())
     if as_json:
         typer.echo(json.dumps(report, indent=2))
         return
@@ -172,7 +172,6 @@ def bench_touch_code(
     """p50/p90 of one prediction for 2048 points (normalise, encode, classify, attach, GAT, decode)."""
     import torch
 
-    from ccfg.kg.settings import get_settings
     from ccfg.models.transfer.evaluate.bench import bench
     from ccfg.models.transfer.evaluate.table1 import test_nodes
     from ccfg.models.transfer.predictor import TouchCodePredictor
@@ -181,7 +180,7 @@ def bench_touch_code(
     predictor = TouchCodePredictor.from_settings(weights_dir=weights)
     nodes = test_nodes(predictor.engine)
     keys = [n.key for n in nodes[:: max(1, len(nodes) // 10)]][:10]
-    result = bench(predictor, get_settings().home, keys, runs=runs, seed=seed)
+    result = bench(predictor, keys, runs=runs, seed=seed)
     emit_json(result, out=out, echo=as_json)
     if not as_json:
         typer.echo(f"touch code p50 {1000 * result['p50_s']:.1f} ms, p90 {1000 * result['p90_s']:.1f} ms "

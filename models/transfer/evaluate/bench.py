@@ -9,7 +9,6 @@ not counted.
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -28,13 +27,14 @@ def _random_pose(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     return q, rng.normal(size=3) * 0.3
 
 
-def bench_predictor(predictor: TouchCodePredictor, home: Path, keys: list[str], runs: int = 30, warmup: int = 3,
+def bench_predictor(predictor: TouchCodePredictor, keys: list[str], runs: int = 30, warmup: int = 3,
                     ordered: bool = False, seed: int = 0) -> dict[str, Any]:
-    """p50/p90 of :meth:`TouchCodePredictor.predict` over ``runs`` runs (objects ``keys`` in turn)."""
+    """p50/p90 of :meth:`TouchCodePredictor.predict` over ``runs`` runs (objects ``keys`` in turn, their samples
+    under the predictor's home)."""
     rng = np.random.default_rng(seed)
     inputs = []
     for key in keys:
-        s = load_samples(samples_path(home, key))
+        s = load_samples(samples_path(predictor.home, key))
         rot, shift = _random_pose(rng)
         inputs.append(((s["xyz"] @ rot.T + shift) * 1000.0, s["normal"] @ rot.T))
     totals, stages = [], []
@@ -50,9 +50,9 @@ def bench_predictor(predictor: TouchCodePredictor, home: Path, keys: list[str], 
             "stages_p50_s": {k: float(np.median([s[k] for s in stages])) for k in stages[0]}}
 
 
-def bench(predictor: TouchCodePredictor, home: Path, keys: list[str], runs: int = 30, seed: int = 0) -> dict[str, Any]:
+def bench(predictor: TouchCodePredictor, keys: list[str], runs: int = 30, seed: int = 0) -> dict[str, Any]:
     """The bench JSON: raw points (the headline ``p50_s``/``p90_s``) and points in sample order."""
-    raw = bench_predictor(predictor, home, keys, runs, ordered=False, seed=seed)
-    fps = bench_predictor(predictor, home, keys, runs, ordered=True, seed=seed)
+    raw = bench_predictor(predictor, keys, runs, ordered=False, seed=seed)
+    fps = bench_predictor(predictor, keys, runs, ordered=True, seed=seed)
     return {"p50_s": raw["p50_s"], "p90_s": raw["p90_s"], "raw_points": raw, "sample_order": fps,
             "objects": keys, "machine": describe()}

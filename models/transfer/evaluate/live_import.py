@@ -24,7 +24,7 @@ from ccfg.kg.errors import CcfgError
 from ccfg.kg.store.db import make_engine, session_scope
 from ccfg.models.transfer.evaluate.metrics import aggregate
 from ccfg.models.transfer.evaluate.table1 import load_classifiers, test_nodes
-from ccfg.models.transfer.evaluate.testset import encode_test_set, predict_rows
+from ccfg.models.transfer.evaluate.testset import QueryPlan, encode_test_set, predict_rows
 from ccfg.models.transfer.predictor import TouchCodePredictor
 
 
@@ -53,8 +53,12 @@ def _scratch_store(engine: Engine, home: Path, category: str, tmp: Path) -> tupl
     return make_engine(f"sqlite:///{db}"), tmp
 
 
-def live_import(engine: Engine, home: Path, weights_dir: Path, category: str, n_import: int = 5, seed: int = 0,
-                graphs: int = 90) -> dict[str, Any]:
+#: Test objects are attached to one of the first this many training graphs (drawn at random).
+LIVE_GRAPHS = 90
+
+
+def live_import(engine: Engine, home: Path, weights_dir: Path, category: str, n_import: int = 5,
+                seed: int = 0) -> dict[str, Any]:
     """``{"category", "before", "after", "imported", "evaluated"}`` (mIoU as fractions)."""
     nodes = [n for n in test_nodes(engine) if n.category == category]
     if len(nodes) <= n_import:
@@ -69,14 +73,14 @@ def live_import(engine: Engine, home: Path, weights_dir: Path, category: str, n_
             rest = nodes[n_import:]
             predictor = TouchCodePredictor(eng, scratch_home, weights_dir)
             with session_scope(eng) as s:
-                test = encode_test_set(predictor, s, scratch_home, rest, load_classifiers(weights_dir))
-            graph_of = rng.integers(0, min(graphs, predictor.n_graphs), size=len(rest))
+                test = encode_test_set(predictor, s, rest, load_classifiers(weights_dir))
+            graph_of = rng.integers(0, min(LIVE_GRAPHS, predictor.n_graphs), size=len(rest))
             rows = list(range(len(rest)))
             with session_scope(eng) as s:
-                before = predict_rows(predictor, s, test, rows, "pointnet2", graph_of)
+                before = predict_rows(predictor, s, test, rows, QueryPlan("pointnet2", graph_of))
             imported = import_dir(eng, scratch_home, tmp / "export", split="train", source="import")
             with session_scope(eng) as s:
-                after = predict_rows(predictor, s, test, rows, "pointnet2", graph_of)
+                after = predict_rows(predictor, s, test, rows, QueryPlan("pointnet2", graph_of))
                 n_known = s.scalar(sa.text("SELECT count(*) FROM object_embeddings"))
         finally:
             eng.dispose()

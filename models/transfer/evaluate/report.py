@@ -12,6 +12,7 @@ import json
 import time
 from collections.abc import Callable
 from contextlib import AbstractContextManager
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +29,7 @@ from ccfg.models.transfer.evaluate.bench import bench
 from ccfg.models.transfer.evaluate.live_import import live_import
 from ccfg.models.transfer.evaluate.metrics import DEFINITION
 from ccfg.models.transfer.evaluate.table1 import ROWS, EvalOptions, evaluate_table1, test_nodes
-from ccfg.models.transfer.evaluate.testset import predict_rows
+from ccfg.models.transfer.evaluate.testset import QueryPlan, predict_rows
 from ccfg.models.transfer.predictor import TouchCodePredictor
 from ccfg.models.transfer.train.pipeline import TRAINING_KEY, TRAINING_SUMMARY_TABLE1
 
@@ -51,10 +52,20 @@ def _training(weights_dir: Path, variants_dir: Path) -> dict[str, Any]:
     return out
 
 
-def run_evaluation(engine: Engine, home: Path, opts: EvalOptions, bar: BarFactory, out_json: Path | None,
-                   out_md: Path | None, figure: Path | None, live_category: str = "auto", bench_runs: int = 20,
+@dataclass(frozen=True)
+class ReportFiles:
+    """Where :func:`run_evaluation` writes: the JSON report, its Markdown and the figure (each optional)."""
+
+    json: Path | None = None
+    md: Path | None = None
+    figure: Path | None = None
+
+
+def run_evaluation(engine: Engine, home: Path, opts: EvalOptions, bar: BarFactory, files: ReportFiles,
                    command: str = "") -> dict[str, Any]:
-    """Measure everything (see the module docstring) and write the files that are given."""
+    """Measure everything (see the module docstring) and write the ``files`` that are given."""
+    out_json, out_md, figure = files.json, files.md, files.figure
+    live_category, bench_runs = opts.live_category, opts.bench_runs
     t0 = time.perf_counter()
     t1 = evaluate_table1(engine, home, opts, bar)
     test, graph_of = t1.pop("_test"), t1.pop("_graph_of")
@@ -77,7 +88,7 @@ def run_evaluation(engine: Engine, home: Path, opts: EvalOptions, bar: BarFactor
         live = live_import(engine, home, opts.weights_dir, live_category, seed=opts.seed)
     keys = [n.key for n in test.nodes[:: max(1, len(test.nodes) // 10)]][:10]
     with bar("bench"):
-        speed = bench(predictor, home, keys, runs=bench_runs, seed=opts.seed)
+        speed = bench(predictor, keys, runs=bench_runs, seed=opts.seed)
     with session_scope(engine) as s:
         fp = store.get_meta(s, "catalog_fingerprint")
     report = {
@@ -100,12 +111,13 @@ def run_evaluation(engine: Engine, home: Path, opts: EvalOptions, bar: BarFactor
         Path(out_md).write_text(markdown(report))
     if figure is not None:
         with bar("figure"):
-            _figure(engine, home, predictor, test, graph_of, scan_results, figure)
+            _figure(engine, predictor, test, graph_of, scan_results, figure)
     return report
 
 
-def _figure(engine: Engine, home: Path, predictor: TouchCodePredictor, test: Any, graph_of: np.ndarray,
-            scans: dict[str, Any], out: Path) -> None:
+def _figure(engine: Engine, predictor: TouchCodePredictor, test: Any, graph_of: np.ndarray, scans: dict[str, Any],
+            out: Path) -> None:
+    home = predictor.home
     from ccfg.kg.catalog.build import samples_path
     from ccfg.kg.mesh.labelled import read_ply
     from ccfg.kg.mesh.sampling import load_samples
@@ -119,7 +131,7 @@ def _figure(engine: Engine, home: Path, predictor: TouchCodePredictor, test: Any
         if idx:
             rows.append(idx[0])
     with session_scope(engine) as s:
-        res = predict_rows(predictor, s, test, rows, "pointnet2", graph_of)
+        res = predict_rows(predictor, s, test, rows, QueryPlan("pointnet2", graph_of))
         paths = dict(s.execute(_paths_query([test.nodes[i].key for i in rows])).all())
     items = []
     for i in rows:

@@ -31,7 +31,7 @@ from ccfg.models.transfer.codebook import segment, smooth_decode
 from ccfg.models.transfer.data import code_bits
 from ccfg.models.transfer.engine import run_full
 from ccfg.models.transfer.evaluate.metrics import aggregate, object_miou
-from ccfg.models.transfer.evaluate.testset import TestSet, encode_test_set, predict_rows, score_row
+from ccfg.models.transfer.evaluate.testset import QueryPlan, TestSet, encode_test_set, predict_rows, score_row
 from ccfg.models.transfer.graph import graph_data
 from ccfg.models.transfer.predictor import TouchCodePredictor
 from ccfg.models.transfer.train.pipeline import VARIANTS, variant_file
@@ -50,6 +50,8 @@ class EvalOptions:
     ensemble: int = 5
     per_category: int | None = None
     test_graph_nodes: int = 360
+    live_category: str = "auto"
+    bench_runs: int = 20
 
 
 def _rows_result(test: TestSet, res: dict[int, tuple[np.ndarray, float]]) -> dict[str, Any]:
@@ -84,7 +86,7 @@ def evaluate_table1(engine: Engine, home: Path, opts: EvalOptions, bar: BarFacto
     predictor = TouchCodePredictor(engine, home, opts.weights_dir)
     nodes = test_nodes(engine, opts.per_category)
     with session_scope(engine) as s, bar("test set") as p:
-        test = encode_test_set(predictor, s, home, nodes, load_classifiers(opts.weights_dir), progress=p)
+        test = encode_test_set(predictor, s, nodes, load_classifiers(opts.weights_dir), progress=p)
     rng = np.random.default_rng(opts.seed)
     graph_of = rng.integers(0, predictor.n_graphs, size=len(test.nodes))
     rows_all = list(range(len(test.nodes)))
@@ -98,23 +100,24 @@ def evaluate_table1(engine: Engine, home: Path, opts: EvalOptions, bar: BarFacto
             continue
         predictor.use_gat(Path(path))
         with session_scope(engine) as s, bar(f"row {row}") as p:
-            res = predict_rows(predictor, s, test, rows_all, "true", graph_of, progress=p)
+            res = predict_rows(predictor, s, test, rows_all, QueryPlan("true", graph_of), progress=p)
         rows[row] = _rows_result(test, res)
     assert served_gat is not None
     predictor.use_gat(served_gat)
     with session_scope(engine) as s:
         for row, source in (("PointNet", "pointnet"), ("PointNet++", "pointnet2")):
             with bar(f"row {row}") as p:
-                rows[row] = _rows_result(test, predict_rows(predictor, s, test, rows_all, source, graph_of, progress=p))
+                plan = QueryPlan(source, graph_of)
+                rows[row] = _rows_result(test, predict_rows(predictor, s, test, rows_all, plan, progress=p))
         with bar("row ensemble") as p:
-            rows["ensemble"] = _rows_result(test, predict_rows(predictor, s, test, rows_all, "true", graph_of,
-                                                               ensemble=opts.ensemble, progress=p))
+            plan = QueryPlan("true", graph_of, ensemble=opts.ensemble)
+            rows["ensemble"] = _rows_result(test, predict_rows(predictor, s, test, rows_all, plan, progress=p))
         with bar("ensemble, PointNet++ groups") as p:
-            ens_pred = _rows_result(test, predict_rows(predictor, s, test, rows_all, "pointnet2", graph_of,
-                                                       ensemble=opts.ensemble, progress=p))
+            plan = QueryPlan("pointnet2", graph_of, ensemble=opts.ensemble)
+            ens_pred = _rows_result(test, predict_rows(predictor, s, test, rows_all, plan, progress=p))
         with bar("ablation II: random links") as p:
-            random_links = _rows_result(test, predict_rows(predictor, s, test, rows_all, "true", graph_of,
-                                                           random_links=True, seed=opts.seed, progress=p))
+            plan = QueryPlan("true", graph_of, random_links=True, seed=opts.seed)
+            random_links = _rows_result(test, predict_rows(predictor, s, test, rows_all, plan, progress=p))
     ablation = {"test_only": test_only(predictor, test, opts.test_graph_nodes, opts.seed),
                 "random_links": random_links}
     seen_rows = [i for i, n in enumerate(test.nodes) if n.category_split == "seen"]

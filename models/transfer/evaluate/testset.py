@@ -11,7 +11,6 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import torch
@@ -61,11 +60,12 @@ class TestSet:
 
 
 @torch.no_grad()
-def encode_test_set(predictor: TouchCodePredictor, session: Session, home: Path, nodes: Sequence[GraphNode],
+def encode_test_set(predictor: TouchCodePredictor, session: Session, nodes: Sequence[GraphNode],
                     classifiers: Mapping[str, GroupClassifier], chunk: int = 16,
                     progress: ProgressFn | None = None) -> TestSet:
-    """Encode ``nodes`` with the predictor's auto-encoder and run ``classifiers`` on them."""
-    batch = load_batch(session, home, nodes)
+    """Encode ``nodes`` (their samples under the predictor's home) with the predictor's auto-encoder and run
+    ``classifiers`` on them."""
+    batch = load_batch(session, predictor.home, nodes)
     zs, feats = [], []
     probs: dict[str, dict[str, list[np.ndarray]]] = {name: {k: [] for k in KINDS} for name in classifiers}
     for s in range(0, len(batch), chunk):
@@ -94,16 +94,11 @@ def randomise(neighbours: Sequence[Neighbour], graph_nodes: Sequence[GraphNode],
     return [Neighbour(graph_nodes[p], kinds[j], False, True) for j, p in enumerate(picks)]
 
 
-def predict_rows(predictor: TouchCodePredictor, session: Session, test: TestSet, rows: Sequence[int], source: str,
-                 graph_of: np.ndarray, ensemble: int = 1, random_links: bool = False, seed: int = 0,
-                 progress: ProgressFn | None = None) -> dict[int, tuple[np.ndarray, float]]:
-    """``{row: (predicted codes (N,), mIoU)}`` of test objects ``rows``.
+@dataclass(frozen=True)
+class QueryPlan:
+    """How :func:`predict_rows` queries each test object: its groups' source and the graphs it attaches to.
 
-    Args:
-        predictor: holds the auto-encoder and the GAT variant to measure.
-        session: a store session.
-        test: the encoded test set.
-        rows: which test objects.
+    Attributes:
         source: where groups come from (:data:`GROUP_SOURCES`).
         graph_of: (len(test),) the training graph of each object; an ensemble also uses the next
             ``ensemble - 1`` graphs.
@@ -111,6 +106,28 @@ def predict_rows(predictor: TouchCodePredictor, session: Session, test: TestSet,
         random_links: attach to random graph nodes instead (Ablation II).
         seed: seeds the random links.
     """
+
+    source: str
+    graph_of: np.ndarray
+    ensemble: int = 1
+    random_links: bool = False
+    seed: int = 0
+
+
+def predict_rows(predictor: TouchCodePredictor, session: Session, test: TestSet, rows: Sequence[int],
+                 plan: QueryPlan, progress: ProgressFn | None = None) -> dict[int, tuple[np.ndarray, float]]:
+    """``{row: (predicted codes (N,), mIoU)}`` of test objects ``rows``.
+
+    Args:
+        predictor: holds the auto-encoder and the GAT variant to measure.
+        session: a store session.
+        test: the encoded test set.
+        rows: which test objects.
+        plan: the groups' source and the graphs each object attaches to.
+        progress: called after each graph.
+    """
+    source, graph_of, ensemble = plan.source, plan.graph_of, plan.ensemble
+    random_links, seed = plan.random_links, plan.seed
     rng = np.random.default_rng(seed)
     predictor.refresh(session)
     n = predictor.n_graphs
