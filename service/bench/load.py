@@ -16,6 +16,7 @@ import threading
 import time
 from collections import Counter
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -31,10 +32,19 @@ def default_objects() -> list[str]:
     return [k for k, _, _ in first_objects("test", 1, list(DEFAULT_CATEGORIES))]
 
 
-def _client(url: str, keys: Sequence[str], offset: int, deadline: float, lat: list[float], errors: Counter,
-            lock: threading.Lock, timeout_s: float) -> None:
+@dataclass
+class _Tally:
+    """What the clients of one run count together: latencies (s) of answered requests, errors by kind."""
+
+    latencies: list[float] = field(default_factory=list)
+    errors: Counter = field(default_factory=Counter)
+    lock: threading.Lock = field(default_factory=threading.Lock)
+
+
+def _client(url: str, keys: Sequence[str], offset: int, deadline: float, tally: _Tally, timeout_s: float) -> None:
     import httpx
 
+    lat, errors, lock = tally.latencies, tally.errors, tally.lock
     i = 0
     with httpx.Client(timeout=timeout_s) as c:
         while time.perf_counter() < deadline:
@@ -59,12 +69,11 @@ def load_once(url: str, keys: Sequence[str], clients: int = 8, seconds: float = 
     """One load run against ``url``: throughput, latency quantiles, errors."""
     import httpx
 
-    lat: list[float] = []
-    errors: Counter = Counter()
-    lock = threading.Lock()
+    tally = _Tally()
+    lat, errors = tally.latencies, tally.errors
     t0 = time.perf_counter()
     deadline = t0 + seconds
-    threads = [threading.Thread(target=_client, args=(url, keys, j, deadline, lat, errors, lock, timeout_s))
+    threads = [threading.Thread(target=_client, args=(url, keys, j, deadline, tally, timeout_s))
                for j in range(clients)]
     for t in threads:
         t.start()

@@ -31,6 +31,7 @@ import shutil
 import tempfile
 import time
 from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -45,6 +46,26 @@ from ccfg.service.bench.pipeline import quantiles
 from ccfg.service.types import JsonObject
 
 DEFAULT_SIZES = (1768, 10_000, 30_000, 100_000)
+
+
+@dataclass(frozen=True)
+class ScaleRun:
+    """What one scale benchmark grows and measures, and with which model.
+
+    Attributes:
+        sizes: store sizes (objects) to grow through, ascending.
+        queries: touch-code predictions per size.
+        adds: objects added per size.
+        seed: seeds the synthetic objects and the queries.
+        weights_dir: the predictor's checkpoints (default: the shipped ones).
+    """
+
+    sizes: Sequence[int] = DEFAULT_SIZES
+    queries: int = 10
+    adds: int = 5
+    seed: int = 0
+    weights_dir: Path | None = None
+
 SYNTHETIC_SOURCE = "import"
 SYNTHETIC_TAG = "synthetic-"
 
@@ -237,11 +258,12 @@ def _upload(engine: Engine, home: Path, i: int) -> Any:
     return check_labelled(f"{key.replace('/', '_')}_{i}.ply", v, np.asarray(lm.mesh.faces), labels, category)
 
 
-def measure(engine: Engine, home: Path, predictor: Any, queries: list[tuple[np.ndarray, np.ndarray]], adds: int,
-            add_offset: int, reference: Any = None) -> JsonObject:
-    """Touch-code and add-object latency on the store as it is now; with ``reference`` (a predictor on an
-    ungrown copy of the store) each prediction is followed by the same one there, so that the two are
-    measured side by side under the same load."""
+def measure(engine: Engine, home: Path, predictor: Any, queries: list[tuple[np.ndarray, np.ndarray]], adds: range,
+            reference: Any = None) -> JsonObject:
+    """Touch-code and add-object latency on the store as it is now (``adds``: the indices of the uploads
+    added, see ``_upload``); with ``reference`` (a predictor on an ungrown copy of the store) each
+    prediction is followed by the same one there, so that the two are measured side by side under the
+    same load."""
     from ccfg.kg.store.db import session_scope
     from ccfg.kg.store.edits import store_object
 
@@ -261,8 +283,8 @@ def measure(engine: Engine, home: Path, predictor: Any, queries: list[tuple[np.n
             nbs = predictor.neighbours(s, 0, {k: v.group for k, v in r.groups.items()})
         synth += any(SYNTHETIC_TAG in nb.node.key for nb in nbs if not nb.in_graph)
     add_t, enc_t = [], []
-    for j in range(adds):
-        item = _upload(engine, home, add_offset + j)
+    for j in adds:
+        item = _upload(engine, home, j)
         t0 = time.perf_counter()
         _, oid, _ = store_object(engine, home, item, split="train", source="upload")
         add_t.append(time.perf_counter() - t0)
@@ -299,10 +321,9 @@ def query_plans(engine: Engine, predictor: Any) -> JsonObject:
     return plans
 
 
-def bench_scale_one(src: Engine, home: Path, url: str, sizes: Sequence[int] = DEFAULT_SIZES, queries: int = 10,
-                    adds: int = 5, seed: int = 0, weights_dir: Path | None = None,
-                    progress: ProgressFn | None = None, reference_url: str | None = None) -> JsonObject:
-    """The measurements of one database (``url``, empty) grown through ``sizes``.
+def bench_scale_one(src: Engine, home: Path, url: str, run: ScaleRun | None = None, *,
+                    reference_url: str | None = None, progress: ProgressFn | None = None) -> JsonObject:
+    """The measurements of one database (``url``, empty) grown through ``run.sizes`` (default :class:`ScaleRun`).
 
     With ``reference_url`` (another empty database of the same kind) the store is copied there too and left
     as it is; every prediction on the grown store is followed by the same one on it, and
@@ -312,12 +333,14 @@ def bench_scale_one(src: Engine, home: Path, url: str, sizes: Sequence[int] = DE
     """
     from ccfg.models.transfer.predictor import TouchCodePredictor
 
+    run = ScaleRun() if run is None else run
+    sizes, adds, seed, weights_dir = run.sizes, run.adds, run.seed, run.weights_dir
     engine = copy_store(src, url)
     ref_engine = copy_store(src, reference_url) if reference_url else None
     try:
         predictor = TouchCodePredictor(engine, home, weights_dir)
         reference = TouchCodePredictor(ref_engine, home, weights_dir) if ref_engine is not None else None
-        qs = _queries(engine, home, queries, seed)
+        qs = _queries(engine, home, run.queries, seed)
         for pts, nrm in qs:  # warm-up (compiled statements, caches): the first size is not paying for it
             for p in (predictor, reference):
                 if p is not None:
@@ -328,7 +351,7 @@ def bench_scale_one(src: Engine, home: Path, url: str, sizes: Sequence[int] = DE
             t0 = time.perf_counter()
             added = grow(engine, predictor.ae_ck.sha256, size - have, seed + n) if size > have else 0
             grow_s = time.perf_counter() - t0
-            rows.append(measure(engine, home, predictor, qs, adds, n * adds, reference)
+            rows.append(measure(engine, home, predictor, qs, range(n * adds, (n + 1) * adds), reference)
                         | {"target": size, "added": added, "grow_s": grow_s})
             if progress:
                 progress(n + 1, len(sizes), f"{engine.dialect.name}: {rows[-1]['objects']} objects")
@@ -349,17 +372,18 @@ def bench_scale_one(src: Engine, home: Path, url: str, sizes: Sequence[int] = DE
             "add_object_s": max(r["add_object_s"]["p50"] for r in rows), "query_plans": plans}
 
 
-def bench_scale(src: Engine, home: Path, postgres_url: str | None, sizes: Sequence[int] = DEFAULT_SIZES,
-                queries: int = 10, adds: int = 5, seed: int = 0, weights_dir: Path | None = None,
+def bench_scale(src: Engine, home: Path, postgres_url: str | None, run: ScaleRun | None = None, *,
                 progress: ProgressFn | None = None) -> JsonObject:
     """:func:`bench_scale_one` on SQLite and (with ``postgres_url``, a server URL) PostgreSQL; the
     top-level figures are the worse of the two."""
-    ensure_known_embeddings(src, home, weights_dir)
+    run = ScaleRun() if run is None else run
+    ensure_known_embeddings(src, home, run.weights_dir)
     out: JsonObject = {}
     for kind in ("sqlite", "postgresql") if postgres_url else ("sqlite",):
         with scratch_database(kind, postgres_url) as url, scratch_database(kind, postgres_url) as ref_url:
-            out[kind] = bench_scale_one(src, home, url, sizes, queries, adds, seed, weights_dir, progress, ref_url)
+            out[kind] = bench_scale_one(src, home, url, run, reference_url=ref_url, progress=progress)
     dbs = [out[k] for k in ("sqlite", "postgresql") if k in out]
     return {"latency_ratio_100k": max(d["latency_ratio_100k"] for d in dbs),
-            "add_object_s": max(d["add_object_s"] for d in dbs), **out, "sizes": list(sizes), "queries": queries,
-            "adds": adds, "goal": {"latency_ratio_100k": 1.2, "add_object_s": 0.05}, "machine": describe()}
+            "add_object_s": max(d["add_object_s"] for d in dbs), **out, "sizes": list(run.sizes),
+            "queries": run.queries, "adds": run.adds, "goal": {"latency_ratio_100k": 1.2, "add_object_s": 0.05},
+            "machine": describe()}

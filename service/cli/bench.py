@@ -151,7 +151,7 @@ def scale(
     from ccfg.kg.errors import CcfgError
     from ccfg.kg.progress import progress_bar
     from ccfg.kg.store.db import make_engine
-    from ccfg.service.bench.scale import bench_scale
+    from ccfg.service.bench.scale import ScaleRun, bench_scale
     from ccfg.service.settings import get_settings
 
     try:
@@ -164,7 +164,7 @@ def scale(
     try:
         with progress_bar("bench scale", disable=as_json) as progress:
             result: JsonObject = {"command": _command()}
-            result |= bench_scale(engine, get_settings().home, postgres, ns, queries, adds, progress=progress)
+            result |= bench_scale(engine, get_settings().home, postgres, ScaleRun(ns, queries, adds), progress=progress)
     finally:
         engine.dispose()
     emit_json(result, out=out, echo=as_json)
