@@ -410,15 +410,23 @@ def sidecar_path(out: Path) -> Path:
 # ------------------------------------------------------------------------------------ train
 
 
-def train_rotation_prior(labels: Path | str, out: Path | str, fingerprint: str,
+@dataclass(frozen=True)
+class Origin:
+    """Where a trained prior comes from, recorded in its sidecar: the catalog fingerprint and the command."""
+
+    fingerprint: str
+    command: str | None = None
+
+
+def train_rotation_prior(labels: Path | str, out: Path | str, origin: Origin,
                          model_config: RotationPriorConfig | None = None,
                          train_config: TrainConfig | None = None,
-                         progress: ProgressFn | None = None,
-                         command: str | None = None) -> dict[str, Any]:
+                         progress: ProgressFn | None = None) -> dict[str, Any]:
     """Train on ``labels``, write checkpoint ``out`` and its sidecar; returns the sidecar dict.
 
     ``progress(step, total_steps, description)`` is called after every optimiser step.
     """
+    fingerprint, command = origin.fingerprint, origin.command
     labels, out = Path(labels), Path(out)
     if out.suffix == ".json":
         raise LabelsError(f"--out {out} would clash with its .json sidecar; use e.g. a .pt name")

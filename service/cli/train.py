@@ -58,7 +58,7 @@ def rotation_prior(
     """Train the rotation prior and write the checkpoint and its .json sidecar."""
     from ccfg.kg.progress import progress_bar
     from ccfg.models.rotation_prior.model import RotationPriorConfig
-    from ccfg.models.rotation_prior.train import TrainConfig, load_labels, train_rotation_prior
+    from ccfg.models.rotation_prior.train import Origin, TrainConfig, load_labels, train_rotation_prior
 
     argv = sys.argv[sys.argv.index("rotation-prior") + 1:] if "rotation-prior" in sys.argv else []
     command = "ccfg train rotation-prior " + " ".join(shlex.quote(a) for a in argv)
@@ -68,7 +68,7 @@ def rotation_prior(
     tcfg.check()
     load_labels(labels, mcfg.grasp_types)  # report a bad file before any progress bar is drawn
     with progress_bar("rotation prior", disable=quiet) as progress:
-        side = train_rotation_prior(labels, out, fingerprint, mcfg, tcfg, progress=progress, command=command)
+        side = train_rotation_prior(labels, out, Origin(fingerprint, command), mcfg, tcfg, progress=progress)
     m = side["metrics"]
 
     def pct(v: float | None) -> str:

@@ -41,8 +41,10 @@ class AETrainConfig:
 
 
 def ae_step_loss(model: TouchAutoEncoder, data: ObjectBatch, rows: torch.Tensor, cfg: AETrainConfig,
-                 codebook: np.ndarray, gen: torch.Generator, rng: np.random.Generator) -> torch.Tensor:
-    """The loss of one training step on ``rows`` of ``data``."""
+                 codebook: np.ndarray, rngs: tuple[torch.Generator, np.random.Generator]) -> torch.Tensor:
+    """The loss of one training step on ``rows`` of ``data``; ``rngs`` = (torch generator: augmentation and
+    decoded points, numpy generator: code permutation)."""
+    gen, rng = rngs
     xyz, normals, size = augmented(data, rows, gen)
     codes = permute_codes(data.codes[rows], cfg.permute_p, codebook, rng)
     n = xyz.shape[1]
@@ -100,7 +102,7 @@ def train_autoencoder(data: ObjectBatch, codebook: np.ndarray, cfg: AETrainConfi
         run = 0.0
         for s in range(steps_per_epoch):
             rows = perm[s * cfg.batch : (s + 1) * cfg.batch]
-            run += optimiser_step(opt, ae_step_loss(model, data, rows, cfg, codebook, gen, rng), sched)
+            run += optimiser_step(opt, ae_step_loss(model, data, rows, cfg, codebook, (gen, rng)), sched)
             step += 1
             if progress:
                 progress(step, total, f"epoch {epoch + 1} loss {run / (s + 1):.4f}")

@@ -122,7 +122,7 @@ def train_gat(table: NodeTable, graphs: Sequence[nx.Graph], ae: TouchAutoEncoder
                 present = np.unique(cats[gi])
                 held = rng.choice(present, size=min(cfg.holdout_categories, len(present)), replace=False)
                 hidden |= torch.from_numpy(np.isin(cats[gi], held))
-                ei, ea = attach_hidden(ei, ea, hidden, group_ids[gi], sizes, cfg.group_noise, edge_table, gen)
+                ei, ea = attach_hidden((ei, ea), hidden, (group_ids[gi], sizes), cfg.group_noise, edge_table, gen)
                 known, loss_rows = (~hidden).float(), hidden
             else:
                 known = torch.zeros(n)
@@ -146,22 +146,22 @@ def train_gat(table: NodeTable, graphs: Sequence[nx.Graph], ae: TouchAutoEncoder
                  "edges_per_graph": int(np.mean([e[0].shape[1] for e in edges]))}
 
 
-def attach_hidden(edge_index: torch.Tensor, edge_attr: torch.Tensor, hidden: torch.Tensor, groups: torch.Tensor,
-                  sizes: torch.Tensor, noise: float, table: torch.Tensor, gen: torch.Generator
+def attach_hidden(edges: tuple[torch.Tensor, torch.Tensor], hidden: torch.Tensor,
+                  groups: tuple[torch.Tensor, torch.Tensor], noise: float, table: torch.Tensor, gen: torch.Generator
                   ) -> tuple[torch.Tensor, torch.Tensor]:
     """The graph's edges with every hidden node turned into a query: it sends nothing, and receives from
     the known nodes sharing its groups, each kind's group replaced by a wrong one with probability ``noise``.
 
     Args:
-        edge_index, edge_attr: the convolutions' edges (:func:`~ccfg.models.transfer.gat.conv_edges`: both
-            ways, self loops included).
+        edges: ``(edge_index, edge_attr)``, the convolutions' edges (:func:`~ccfg.models.transfer.gat.conv_edges`:
+            both ways, self loops included).
         hidden: (n,) bool.
-        groups: (n, n_kinds) group index per enabled kind.
-        sizes: (n_kinds,) groups per kind.
+        groups: ``(ids, sizes)``: (n, n_kinds) group index per enabled kind and (n_kinds,) groups per kind.
         noise: probability of a wrong group per hidden node and kind.
         table: (2 ** n_kinds, CONV_EDGE_DIM) edge features by shared-kind bit mask.
         gen: random generator.
     """
+    (edge_index, edge_attr), (groups, sizes) = edges, groups
     is_self = edge_attr[:, SELF_COLUMN] > 0
     keep = is_self | (~hidden[edge_index[0]] & ~hidden[edge_index[1]])
     ei, ea = edge_index[:, keep], edge_attr[keep]
@@ -182,10 +182,12 @@ def attach_hidden(edge_index: torch.Tensor, edge_attr: torch.Tensor, hidden: tor
 
 
 @torch.no_grad()
-def build_node_table(ae: TouchAutoEncoder, data: Any, z: torch.Tensor, z_prime: torch.Tensor, points: int = 256,
-                     seed: int = 0, chunk: int = 32) -> NodeTable:
+def build_node_table(ae: TouchAutoEncoder, data: Any, embeddings: tuple[torch.Tensor, torch.Tensor],
+                     points: int = 256, seed: int = 0, chunk: int = 32) -> NodeTable:
     """The :class:`NodeTable` of ``data`` (an :class:`~ccfg.models.transfer.data.ObjectBatch`) with its
-    encoded ``z``/``z'``: the frozen decoder's point parts at ``points`` random points of each object."""
+    encoded ``embeddings`` ``(z, z')``: the frozen decoder's point parts at ``points`` random points of each
+    object."""
+    z, z_prime = embeddings
     from ccfg.models.transfer.data import code_bits
 
     gen = torch.Generator().manual_seed(seed)

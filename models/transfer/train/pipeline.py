@@ -171,7 +171,7 @@ def train_all(engine: Engine, home: Path, options: TrainOptions, bar: BarFactory
         emb = ensure_embeddings(s, home, ae, ae_ck.sha256, nodes, progress=p)
     z = torch.stack([emb[n.object_id][0] for n in nodes])
     zp = torch.stack([emb[n.object_id][1] for n in nodes])
-    table = build_node_table(ae, data, z, zp, seed=o.seed)
+    table = build_node_table(ae, data, (z, zp), seed=o.seed)
     seconds["embeddings"] = time.perf_counter() - t
 
     if not o.table1:

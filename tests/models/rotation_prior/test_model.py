@@ -23,6 +23,7 @@ from ccfg.models.rotation_prior.model import (
     touch_bits,
 )
 from ccfg.models.rotation_prior.train import (
+    Origin,
     TrainConfig,
     load_labels,
     sidecar_path,
@@ -171,7 +172,7 @@ def trained(tmp_path_factory):
     root = tmp_path_factory.mktemp("rp")
     labels = _write_dataset(root, 60)
     out = root / "prior.pt"
-    side = train_rotation_prior(labels, out, "fp-test", RotationPriorConfig(**SMALL),
+    side = train_rotation_prior(labels, out, Origin("fp-test"), RotationPriorConfig(**SMALL),
                                 TrainConfig(epochs=60, batch_size=16, lr=3e-3, patience=60, seed=0))
     return root, labels, out, side
 

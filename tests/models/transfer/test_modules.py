@@ -143,14 +143,14 @@ def test_hidden_nodes_become_queries_in_gat_training():
     hidden[[0, 7]] = True
     gen = torch.Generator().manual_seed(0)
     edge_index, edge_attr = conv_edges(data.edge_index, data.edge_attr, len(ids))
-    ei, ea = attach_hidden(edge_index, edge_attr, hidden, groups, sizes, 0.0, table, gen)
+    ei, ea = attach_hidden((edge_index, edge_attr), hidden, (groups, sizes), 0.0, table, gen)
 
     def edges(index, attr):
         return sorted(zip(index[0].tolist(), index[1].tolist(), map(tuple, attr.tolist())))
 
     original = [e for e in edges(edge_index, edge_attr) if not hidden[e[0]] or e[0] == e[1]]
     assert edges(ei, ea) == original  # without noise: the same edges, minus those hidden nodes sent
-    ei, ea = attach_hidden(edge_index, edge_attr, hidden, groups, sizes, 1.0, table, gen)
+    ei, ea = attach_hidden((edge_index, edge_attr), hidden, (groups, sizes), 1.0, table, gen)
     into_hammer = {(s, tuple(a)) for s, d, a in edges(ei, ea) if d == 0 and s != 0}
     assert all(not hidden[s] for s, _ in into_hammer)
     assert all(a[:3] != (1.0, 1.0, 1.0) for _, a in into_hammer)  # every group is wrong now

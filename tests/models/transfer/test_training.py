@@ -33,7 +33,7 @@ def _fixed_loss(model, data, cfg, codebook):
     torch.manual_seed(0)
     with torch.no_grad():
         return float(ae_step_loss(model, data, torch.arange(len(data)), cfg, codebook,
-                                  torch.Generator().manual_seed(5), np.random.default_rng(5)))
+                                  (torch.Generator().manual_seed(5), np.random.default_rng(5))))
 
 
 def test_autoencoder_steps_lower_the_loss(train_batch):
@@ -45,7 +45,7 @@ def test_autoencoder_steps_lower_the_loss(train_batch):
     opt = torch.optim.Adam(model.parameters(), lr=3e-3)
     gen, rng = torch.Generator().manual_seed(1), np.random.default_rng(1)
     for _ in range(15):
-        optimiser_step(opt, ae_step_loss(model, train_batch, torch.arange(len(train_batch)), cfg, codebook, gen, rng))
+        optimiser_step(opt, ae_step_loss(model, train_batch, torch.arange(len(train_batch)), cfg, codebook, (gen, rng)))
     assert _fixed_loss(model, train_batch, cfg, codebook) < 0.9 * before
 
 
@@ -53,7 +53,7 @@ def test_gat_and_classifier_training_lower_their_losses(train_batch, tiny_weight
     torch.manual_seed(0)
     ae = ck.build(ck.load(tiny_weights[0] / SERVED["autoencoder"]))
     z, zp = encode_objects(ae, train_batch)
-    table = build_node_table(ae, train_batch, z, zp, points=64)
+    table = build_node_table(ae, train_batch, (z, zp), points=64)
     graphs = [build_graph(ns, KINDS) for ns in draw_graphs(train_batch.nodes, GraphSpec(2, 12, seed=0))]
     cfg = GATTrainConfig(epochs=20, lr=3e-3, z_noise=0, mse_weight=20)
     _, m = train_gat(table, graphs, ae, GATConfig(hidden=32, heads=2), cfg)
@@ -75,7 +75,7 @@ def test_no_stage_trains_on_unseen_categories_or_test_objects(tiny, train_batch)
         train_classifier(everything, ClassifierConfig(), ClassifierTrainConfig(epochs=1))
     ae = TouchAutoEncoder().eval()
     z, zp = encode_objects(ae, everything)
-    table = build_node_table(ae, everything, z, zp, points=16)
+    table = build_node_table(ae, everything, (z, zp), points=16)
     with pytest.raises(TrainingDataError):
         train_gat(table, [build_graph(everything.nodes, KINDS)], ae, GATConfig(), GATTrainConfig(epochs=1))
     assert all(n.category_split == "seen" and n.split == "train" for n in train_batch.nodes)
