@@ -147,7 +147,7 @@ def train_gat(table: NodeTable, graphs: Sequence[nx.Graph], ae: TouchAutoEncoder
 
 
 def attach_hidden(edges: tuple[torch.Tensor, torch.Tensor], hidden: torch.Tensor,
-                  groups: tuple[torch.Tensor, torch.Tensor], noise: float, table: torch.Tensor, gen: torch.Generator
+                  grouping: tuple[torch.Tensor, torch.Tensor], noise: float, table: torch.Tensor, gen: torch.Generator
                   ) -> tuple[torch.Tensor, torch.Tensor]:
     """The graph's edges with every hidden node turned into a query: it sends nothing, and receives from
     the known nodes sharing its groups, each kind's group replaced by a wrong one with probability ``noise``.
@@ -156,12 +156,12 @@ def attach_hidden(edges: tuple[torch.Tensor, torch.Tensor], hidden: torch.Tensor
         edges: ``(edge_index, edge_attr)``, the convolutions' edges (:func:`~ccfg.models.transfer.gat.conv_edges`:
             both ways, self loops included).
         hidden: (n,) bool.
-        groups: ``(ids, sizes)``: (n, n_kinds) group index per enabled kind and (n_kinds,) groups per kind.
+        grouping: ``(groups, sizes)``: (n, n_kinds) group index per enabled kind and (n_kinds,) groups per kind.
         noise: probability of a wrong group per hidden node and kind.
         table: (2 ** n_kinds, CONV_EDGE_DIM) edge features by shared-kind bit mask.
         gen: random generator.
     """
-    (edge_index, edge_attr), (groups, sizes) = edges, groups
+    (edge_index, edge_attr), (groups, sizes) = edges, grouping
     is_self = edge_attr[:, SELF_COLUMN] > 0
     keep = is_self | (~hidden[edge_index[0]] & ~hidden[edge_index[1]])
     ei, ea = edge_index[:, keep], edge_attr[keep]
