@@ -226,6 +226,19 @@ def make_store(tmp_path_factory: pytest.TempPathFactory) -> Iterator:
 
 
 @pytest.fixture(scope="session")
+def small_catalog(tmp_path_factory: pytest.TempPathFactory, make_store) -> tuple:
+    """The whole catalog at scale 0.02 (seed 0, 170 objects), built once a session with two workers:
+    ``(engine, home, fingerprint, progress calls)``. Read it, do not change it (copy the home to change it)."""
+    from ccfg.kg.catalog.build import build_catalog
+
+    home = tmp_path_factory.mktemp("small_catalog")
+    engine = make_store(home)
+    calls: list[tuple[int, int]] = []
+    fp = build_catalog(engine, home, seed=0, scale=0.02, workers=2, progress=lambda d, t, k: calls.append((d, t)))
+    return engine, home, fp, calls
+
+
+@pytest.fixture(scope="session")
 def small_store_template(tmp_path_factory: pytest.TempPathFactory, make_store) -> Path:
     """A home with a migrated SQLite store holding the scale-0.02 catalog objects of mug and hammer (built once)."""
     from ccfg.kg.catalog.build import insert_object, make, plan_tasks

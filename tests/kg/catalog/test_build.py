@@ -17,13 +17,10 @@ from ccfg.kg.store import db
 SCALE = 0.02  # 2 objects per (category, split): 170 objects
 
 
-@pytest.fixture(scope="module")
-def built(tmp_path_factory, make_store):
-    home = tmp_path_factory.mktemp("catalog_home")
-    engine = make_store(home)
-    calls = []
-    fp = build_catalog(engine, home, seed=0, scale=SCALE, workers=2, progress=lambda d, t, k: calls.append((d, t)))
-    yield engine, home, fp, calls
+@pytest.fixture
+def built(small_catalog):
+    """The session's scale-0.02 catalog (``tests/conftest.py``; ``ccfg up`` is tested on a copy of it)."""
+    return small_catalog
 
 
 def test_counts_and_splits(built):

@@ -44,13 +44,19 @@ def test_check_fails_naming_the_problem(tmp_path):
     assert "'drill' must be unseen" in r.stderr
 
 
-def test_up_prepares_store_and_catalog(tmp_path):
+def test_up_prepares_store_and_catalog(tmp_path, small_catalog):
+    """``ccfg up`` on a copy of the session's scale-0.02 catalog (the build itself is tested in
+    tests/kg/catalog/test_build.py): it migrates, loads the ontology and finds the catalog whole."""
     import os
+    import shutil
+
+    _, built, fp, _ = small_catalog
+    shutil.copytree(built, tmp_path / "home")
     env = dict(os.environ, CCFG_HOME=str(tmp_path / "home"))
     env.pop("CCFG_DATABASE_URL", None)
     r = ccfg("up", "--no-serve", "--scale", "0.02", env=env)
     assert r.returncode == 0, r.stderr
-    assert "catalog: 170 objects" in r.stdout
+    assert f"catalog: 170 objects, fingerprint {fp['sha256'][:16]}" in r.stdout
     stats = json.loads(ccfg("catalog", "stats", "--json", env=env).stdout)
     assert stats["objects"] == 170 and stats["categories"] == 51
     r = ccfg("catalog", "render", "--out", str(tmp_path / "mugs.png"), "--category", "mug", env=env)
