@@ -180,7 +180,10 @@ def test_killed_celery_worker_job_is_redone(store_template: Path, tmp_path: Path
             kill(w1)
         assert c.get("/health").status_code == 200
         assert c.get(job.headers["location"]).json()["state"] == "running"
-        time.sleep(21)  # the dead worker's heartbeat expires
+        deadline = time.monotonic() + 40  # the dead worker's heartbeat expires (20 s after its last beat, 5 s apart)
+        while c.get("/readyz").json()["checks"]["worker"].get("workers"):
+            assert time.monotonic() < deadline, "the killed worker's heartbeat never expired"
+            time.sleep(0.5)
         r = c.post("/v1/grasps", json={"object": "mug/0000"})
         assert r.status_code == 503 and r.json()["type"] == "/problems/no-worker", r.text
         with celery_worker(settings, tmp_path / "w2.log"):
