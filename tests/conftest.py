@@ -159,15 +159,51 @@ def migrated_postgres(postgres_database: str) -> Iterator[str]:
         admin.dispose()
 
 
-@pytest.fixture
-def db_engine(db_url: str, request: pytest.FixtureRequest) -> Iterator[Engine]:
-    """An engine on ``db_url`` migrated to the newest schema (a copy of the session's migrated database: the
-    same rows and schema as ``db.upgrade(db_url)`` makes, without running the migrations in every test)."""
+def _load_ontology(url: str) -> None:
+    from ccfg.kg.ontology import default_ontology
+    from ccfg.kg.ontology.sync import load_into
+
+    engine = db.make_engine(url)
+    try:
+        with db.session_scope(engine) as s:
+            load_into(s, default_ontology())
+    finally:
+        engine.dispose()
+
+
+@pytest.fixture(scope="session")
+def migrated_sqlite_ontology(migrated_sqlite: Path) -> Path:
+    """:func:`migrated_sqlite` with the ontology loaded (:func:`db_engine_ontology` starts from a copy)."""
+    path = migrated_sqlite.with_name("ccfg_ontology.sqlite")
+    shutil.copyfile(migrated_sqlite, path)
+    _load_ontology(f"sqlite:///{path}")
+    return path
+
+
+@pytest.fixture(scope="session")
+def migrated_postgres_ontology(postgres_database: str, migrated_postgres: str) -> Iterator[str]:
+    """:func:`migrated_postgres` with the ontology loaded, a template too."""
+    url = sa.make_url(postgres_database)
+    name = f"{url.database}_ontology"
+    admin = _server_admin()
+    try:
+        with admin.connect() as conn:
+            conn.execute(sa.text(f'CREATE DATABASE "{name}" TEMPLATE "{migrated_postgres}"'))
+        _load_ontology(url.set(database=name).render_as_string(hide_password=False))
+        yield name
+    finally:
+        _drop_database(admin, name)
+        admin.dispose()
+
+
+def _store_from_template(db_url: str, request: pytest.FixtureRequest, ontology: bool) -> Engine:
+    """An engine on ``db_url`` made a copy of the session's migrated database (with the ontology or not)."""
     url = sa.make_url(db_url)
+    suffix = "_ontology" if ontology else ""
     if url.get_backend_name() == "sqlite":
-        shutil.copyfile(request.getfixturevalue("migrated_sqlite"), str(url.database))
+        shutil.copyfile(request.getfixturevalue(f"migrated_sqlite{suffix}"), str(url.database))
     else:
-        template = request.getfixturevalue("migrated_postgres")
+        template = request.getfixturevalue(f"migrated_postgres{suffix}")
         admin = _server_admin()
         try:
             _drop_database(admin, str(url.database))
@@ -175,7 +211,22 @@ def db_engine(db_url: str, request: pytest.FixtureRequest) -> Iterator[Engine]:
                 conn.execute(sa.text(f'CREATE DATABASE "{url.database}" TEMPLATE "{template}"'))
         finally:
             admin.dispose()
-    engine = db.make_engine(db_url)
+    return db.make_engine(db_url)
+
+
+@pytest.fixture
+def db_engine(db_url: str, request: pytest.FixtureRequest) -> Iterator[Engine]:
+    """An engine on ``db_url`` migrated to the newest schema (a copy of the session's migrated database: the
+    same rows and schema as ``db.upgrade(db_url)`` makes, without running the migrations in every test)."""
+    engine = _store_from_template(db_url, request, ontology=False)
+    yield engine
+    engine.dispose()
+
+
+@pytest.fixture
+def db_engine_ontology(db_url: str, request: pytest.FixtureRequest) -> Iterator[Engine]:
+    """:func:`db_engine` with the packaged ontology loaded (as ``load_into(s, default_ontology())`` leaves it)."""
+    engine = _store_from_template(db_url, request, ontology=True)
     yield engine
     engine.dispose()
 

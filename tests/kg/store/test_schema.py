@@ -1,5 +1,6 @@
 """The store's constraints and helpers, on the migrated schema (SQLite and PostgreSQL)."""
 
+from collections.abc import Iterator
 from datetime import UTC, datetime, timedelta, timezone
 
 import pytest
@@ -8,17 +9,15 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from ccfg.kg import store
-from ccfg.kg.ontology import default_ontology
-from ccfg.kg.ontology.sync import load_into
 from ccfg.kg.store import db
 
 
 @pytest.fixture
-def session(db_session: Session) -> Session:
-    """A store with the ontology loaded and committed."""
-    load_into(db_session, default_ontology())
-    db_session.commit()
-    return db_session
+def session(db_engine_ontology) -> Iterator[Session]:
+    """A store with the ontology loaded and committed (rolled back and closed at the end)."""
+    with db.session_factory(db_engine_ontology)() as s:
+        yield s
+        s.rollback()
 
 
 def category(session: Session, name: str = "hammer") -> store.Category:
