@@ -9,7 +9,8 @@ scan), and runs through the stages the service runs for an unlabelled mesh:
   (:meth:`~ccfg.models.transfer.predictor.TouchCodePredictor.predict`: normalise, encode, classify, attach,
   GAT, decode);
 * **grasp** — codes → ``K`` ranked grasps (:func:`~ccfg.synthesis.synthesize.synthesize` on the point set,
-  the default rotation prior);
+  the default rotation prior, the optimiser steps the service serves: ``CCFG_SYNTHESIS_STEPS``, else the
+  optimiser's own);
 * **end to end** — ``POST /v1/grasps`` with the mesh file, over loopback HTTP, to a service in a child
   process (upload parse, data, transfer, grasp, storing the answer), measured at the client.
 
@@ -116,9 +117,11 @@ class PipelineRunner:
 
     def __init__(self, seed: int = 0) -> None:
         from ccfg.models.transfer.predictor import TouchCodePredictor
+        from ccfg.service.settings import get_settings
         from ccfg.synthesis.synthesize import default_hand
 
         self.seed = seed
+        self.steps = get_settings().synthesis_steps  # ours: what the service serves (CCFG_SYNTHESIS_STEPS)
         self.ours = TouchCodePredictor.from_settings()
         self.paper = TouchCodePredictor.from_settings(m_per_kind=0)
         default_hand()
@@ -144,7 +147,7 @@ class PipelineRunner:
         target = GraspTarget(obj=PointSet(pts, nrm, codes, np.asarray(result.part_ids, dtype=np.int64)),
                              grasp_type=str(result.grasp_type), frame=frame, units="m")
         return synthesize(target, GraspOptions(k=k, seed=self.seed, rotation_prior="default",
-                                               steps=PAPER_STEPS if paper else None))
+                                               steps=PAPER_STEPS if paper else self.steps))
 
     def run(self, obj: BenchObject, k_beside: int) -> dict[str, float | None]:
         """One pass of every in-process stage and variant on ``obj`` (seconds; a grasp stage is ``None``
