@@ -327,6 +327,7 @@ class PreparedRequest:
         grip_axis: ``[3]`` the handle axis of a ``success="holding"`` wrap-type request, in the normalised
             frame (:func:`~ccfg.synthesis.grasp_types.grip_axis`), else ``None``; computed once, used to
             order the candidates and by the across-the-palm term.
+        judge_mesh: the mesh (metres) the mesh judge measures, for ``penetration="mesh"`` (else ``None``).
     """
 
     request: SynthesisRequest
@@ -343,6 +344,7 @@ class PreparedRequest:
     timings: dict[str, float]
     mass_kg: float = 0.0
     grip_axis: np.ndarray | None = None
+    judge_mesh: Any = None
 
     @property
     def options(self) -> GraspOptions:
@@ -376,7 +378,8 @@ def prepare(request: SynthesisRequest) -> PreparedRequest:
     torch.set_num_threads(1)
     if not target.grasp_type:
         raise SynthesisError("grasp_type is required (one of the nine grasp types)")
-    if opts.penetration == "mesh" and target.judge_mesh() is None:
+    judge_mesh = target.judge_mesh() if opts.penetration == "mesh" else None
+    if opts.penetration == "mesh" and judge_mesh is None:
         raise SynthesisError("penetration=mesh needs a mesh; this request gives points only")
     hand = default_hand() if tuning.hand is None else tuning.hand
     model = object_model(target.obj, target.touch_codes, frame=target.frame, units=target.units, seed=opts.seed)
@@ -408,7 +411,7 @@ def prepare(request: SynthesisRequest) -> PreparedRequest:
     if mass is None:
         mass = typical_mass(target.grasp_type)
     return PreparedRequest(request, hand, cfg, model, plane, opt, q_pre, cands, jitter, score, source,
-                           {"object": t1 - t0, "rank": t2 - t1}, float(mass), axis)
+                           {"object": t1 - t0, "rank": t2 - t1}, float(mass), axis, judge_mesh)
 
 
 def synthesize_prepared(prepared: Sequence[PreparedRequest]) -> list[list[Grasp]]:
@@ -427,7 +430,7 @@ def synthesize_prepared(prepared: Sequence[PreparedRequest]) -> list[list[Grasp]
         if p.options.penetration == "mesh":
             from ccfg.synthesis.physics.penetration import judge_by_mesh
 
-            out[i] = judge_by_mesh(out[i], p.request.target.judge_mesh())
+            out[i] = judge_by_mesh(out[i], p.judge_mesh)
     return out
 
 
