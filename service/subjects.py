@@ -85,7 +85,9 @@ class GraspTask(BaseModel):
     queued_s: float = Field(default=0.0, description="seconds the request waited for the worker (set by the backend)")
 
     @classmethod
-    def of(cls, subject: Any, options: GraspOptions) -> GraspTask:
+    def of(cls, subject: StoredObject | LabelledUpload | MeshUpload | PointsUpload | GivenCodes,
+           options: GraspOptions) -> GraspTask:
+        """The task of ``subject`` with ``options`` (as :meth:`GraspOptions.to_json` data)."""
         return cls(subject=subject, options=options.to_json())
 
     def grasp_options(self) -> GraspOptions:

@@ -141,10 +141,15 @@ def _stored(ctx: WorkerContext, session: sa.orm.Session, subject: StoredObject, 
     return Resolved(target, record)
 
 
+def answer_mesh(answer_id: str) -> str:
+    """Where an answer's mesh lives, relative to ``$CCFG_HOME`` (written here, removed by the task if it fails)."""
+    return f"answers/{answer_id}.ply"
+
+
 def _answer_mesh(ctx: WorkerContext, answer_id: str) -> tuple[Path, str]:
-    """Where an answer's mesh goes: ``(absolute path, path relative to $CCFG_HOME)``."""
-    rel = f"answers/{answer_id}.ply"
-    (ctx.home / "answers").mkdir(parents=True, exist_ok=True)
+    """Where an answer's mesh goes: ``(absolute path, path relative to $CCFG_HOME)``, its folder made."""
+    rel = answer_mesh(answer_id)
+    (ctx.home / rel).parent.mkdir(parents=True, exist_ok=True)
     return ctx.home / rel, rel
 
 

@@ -55,7 +55,7 @@ from ccfg.service.types import JsonObject
 from ccfg.service.uploads import load_arrays
 from ccfg.service.workers.errors import TaskError, not_ready
 from ccfg.service.workers.inference import ModelNotReady, Prediction, PredictionError, TouchCodeModel
-from ccfg.service.workers.subjects import ObjectModels, resolve
+from ccfg.service.workers.subjects import ObjectModels, answer_mesh, resolve
 
 if TYPE_CHECKING:
     from ccfg.synthesis.grasp import Grasp
@@ -253,7 +253,7 @@ def grasps(ctx: WorkerContext, payload: JsonObject) -> JsonObject:
 
 def _discard(home: Path, answer_id: str) -> None:
     """Remove an answer's mesh (written by a labelled or predicted subject) when the answer is not stored."""
-    (home / "answers" / f"{answer_id}.ply").unlink(missing_ok=True)
+    (home / answer_mesh(answer_id)).unlink(missing_ok=True)
 
 
 def answer_document(row: store.GraspAnswer) -> JsonObject:
