@@ -296,7 +296,10 @@ class ObjectPart(Base):
 
 
 class SimilarityLink(Base):
-    """An explicit similarity added by an admin: object-object or category-category, not both."""
+    """An explicit similarity added by an admin: object-object or category-category, not both.
+
+    The ends are stored ordered (``a < b``), so a link and its reverse are one row.
+    """
 
     __tablename__ = "similarity_links"
     __table_args__ = (
@@ -309,6 +312,10 @@ class SimilarityLink(Base):
             name="one_pair",
         ),
         sa.CheckConstraint("object_a_id <> object_b_id AND category_a_id <> category_b_id", name="distinct_ends"),
+        # migration 0007: ends stored ordered, one row per (kind, a, b)
+        sa.CheckConstraint("object_a_id < object_b_id AND category_a_id < category_b_id", name="ordered_ends"),
+        sa.UniqueConstraint("kind", "object_a_id", "object_b_id"),
+        sa.UniqueConstraint("kind", "category_a_id", "category_b_id"),
     )
 
     id: Mapped[int] = mapped_column(primary_key=True)
