@@ -38,6 +38,16 @@ class Settings(kg_settings.Settings):
         max_candidates: most grasp candidates per object and request.
         synthesis_steps: optimiser steps ``[stage1, stage2]`` for the API's grasps (default: the
             optimiser's own); small values make tests fast.
+        answer_ttl_s: how long a stored grasp answer (``GET /v1/grasps/{id}``, its scene and picture) is kept
+            (``CCFG_ANSWER_TTL_S``, default a day); after it, the answer is 410 Gone.
+        answer_max_mb: most megabytes (10^6 bytes) of stored grasp answers in all, counted as their JSON text
+            and their mesh under ``answers/`` (``CCFG_ANSWER_MAX_MB``); beyond it the oldest go first (410 too).
+        answer_sweep_s: seconds between two sweeps of expired and over-cap answers in the API process
+            (default ``min(answer_ttl_s / 10, 300)``).
+        answer_tombstone_s: how long the server remembers an expired answer's id (so that it is 410, not
+            404), counted from its expiry; after it, or beyond ``answer_tombstones_max`` of them (oldest
+            first), the id is unknown (404). A tombstone is about 200 bytes.
+        answer_tombstones_max: most remembered expired answers.
     """
 
     admin_keys: str = Field(default="", repr=False)
@@ -55,6 +65,16 @@ class Settings(kg_settings.Settings):
     max_points: int = Field(default=100_000, ge=1)
     max_candidates: int = Field(default=16, ge=1, le=64)
     synthesis_steps: tuple[int, int] | None = None
+    answer_ttl_s: float = Field(default=86_400.0, gt=0)
+    answer_max_mb: float = Field(default=512.0, gt=0)
+    answer_sweep_s: float | None = Field(default=None, gt=0)
+    answer_tombstone_s: float = Field(default=7 * 86_400.0, ge=0)
+    answer_tombstones_max: int = Field(default=100_000, ge=0)
+
+    @property
+    def answer_sweep_every_s(self) -> float:
+        """Seconds between two answer sweeps: ``answer_sweep_s``, else ``min(answer_ttl_s / 10, 300)``."""
+        return self.answer_sweep_s or min(self.answer_ttl_s / 10, 300.0)
 
     @property
     def admin_key_file(self) -> Path:

@@ -464,9 +464,17 @@ class GraspAnswer(Base):
     ``subject`` names the object (key or upload name, category, grasp type, part names and touch
     codes, and ``mesh_path``: the labelled mesh under ``CCFG_HOME`` the scenes are drawn from);
     ``grasps`` holds the candidates best first, each the ``ccfg grasp --json`` record.
+
+    Answers are kept for a time and up to a total size (migration 0008, :mod:`ccfg.service.workers.sweep`):
+    ``size_bytes`` is the answer's size (its JSON text and its mesh file), measured by the sweep after the
+    insert (``NULL`` until then); an expired answer stays as a tombstone, ``expired_at`` set and its
+    payload emptied (``subject`` and ``timings`` ``{}``, ``grasps`` ``[]``), so that its id answers 410.
+    ``ix_grasp_answers_expiry`` covers what the sweep reads, so that it never reads a payload (on SQLite a
+    column after a large one is reached through its overflow pages).
     """
 
     __tablename__ = "grasp_answers"
+    __table_args__ = (sa.Index("ix_grasp_answers_expiry", "expired_at", "created_at", "size_bytes"),)
 
     id: Mapped[str] = mapped_column(sa.String(32), primary_key=True)
     kg_version: Mapped[int]
@@ -474,6 +482,8 @@ class GraspAnswer(Base):
     grasps: Mapped[list[Any]]
     timings: Mapped[dict[str, Any]]
     created_at: Mapped[datetime] = _timestamp()
+    size_bytes: Mapped[int | None] = mapped_column(sa.BigInteger)
+    expired_at: Mapped[datetime | None]
 
 
 class Job(Base):

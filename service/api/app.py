@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import asyncio
 import logging
-from collections.abc import AsyncIterator
-from contextlib import asynccontextmanager
+from collections.abc import AsyncIterator, Callable
+from contextlib import asynccontextmanager, suppress
+from typing import Any
 
 from fastapi import FastAPI
+from sqlalchemy.engine import Engine
 from starlette.concurrency import run_in_threadpool
 
 from ccfg.kg.ontology.stored import OntologyCache
@@ -18,9 +21,27 @@ from ccfg.service.api.routes import admin, catalog, graph, grasps, health, jobs,
 from ccfg.service.engine import service_engine
 from ccfg.service.settings import Settings, get_settings
 from ccfg.service.workers.backends import make_backend
+from ccfg.service.workers.sweep import AnswerLimits, sweep_answers
 
 API_PREFIX = "/v1"
 log = logging.getLogger(__name__)
+
+
+async def _never_fatal(what: str, fn: Callable[..., Any], *args: Any) -> None:
+    """``fn(*args)`` in a worker thread (off the event loop); an error is logged, its first line only."""
+    try:
+        await run_in_threadpool(fn, *args)
+    except Exception as exc:  # noqa: BLE001
+        log.warning("%s skipped: %s: %s", what, type(exc).__name__, (str(exc).splitlines() or [""])[0][:200])
+
+
+async def _sweep_answers(engine: Engine, settings: Settings) -> None:
+    """Bound the stored grasp answers now and every ``answer_sweep_s`` (:func:`ccfg.service.workers.sweep.
+    sweep_answers`) until cancelled; the first pass runs beside the start, not before it."""
+    limits = AnswerLimits.of(settings)
+    while True:
+        await _never_fatal("answer sweep", sweep_answers, engine, settings.home, limits)
+        await asyncio.sleep(settings.answer_sweep_every_s)
 
 
 def create_app(settings: Settings | None = None, edge: EdgeSettings | None = None) -> FastAPI:
@@ -35,14 +56,16 @@ def create_app(settings: Settings | None = None, edge: EdgeSettings | None = Non
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         from ccfg.service.workers.sweep import sweep
 
-        try:  # what a killed process left behind (never fatal: the store may be down at start)
-            await run_in_threadpool(sweep, app.state.engine, settings.home, edge.orphan_min_age_s)
-        except Exception as exc:  # noqa: BLE001
-            log.warning("start-up sweep skipped: %s: %s", type(exc).__name__, str(exc).splitlines()[0][:200])
+        # what a killed process left behind (never fatal: the store may be down at start)
+        await _never_fatal("start-up sweep", sweep, app.state.engine, settings.home, edge.orphan_min_age_s)
         app.state.worker.start()
+        answers = asyncio.create_task(_sweep_answers(app.state.engine, settings))
         try:
             yield
         finally:
+            answers.cancel()
+            with suppress(asyncio.CancelledError):
+                await answers
             app.state.worker.stop()
             app.state.engine.dispose()
 

@@ -7,11 +7,14 @@ and a PNG picture per candidate (drawn once, on first request, by a worker).
 from __future__ import annotations
 
 import time
+from datetime import timedelta
 from typing import Annotated
 
 from fastapi import APIRouter, Query, Request
 from fastapi.responses import FileResponse, JSONResponse
 from sqlalchemy.engine import Engine
+from sqlalchemy.orm import Session
+from starlette.concurrency import run_in_threadpool
 
 from ccfg.kg import store
 from ccfg.kg.ontology.stored import OntologyCache
@@ -108,33 +111,70 @@ async def create_grasps(request: Request, settings: SettingsDep, engine: EngineD
     return JSONResponse(out, status_code=201, headers={"Location": out["links"]["self"]})
 
 
-@router.get("/grasps/{answer_id}", responses=merge(json_answer("GraspAnswerOut", "A stored answer"), problems(404)))
-def grasp_answer(answer_id: str, session: SessionDep) -> JSONResponse:
-    """A stored grasp answer with every candidate."""
+def expired(row: store.GraspAnswer, settings: Settings) -> Problem:
+    """The 410 of an answer the sweep expired (:mod:`ccfg.service.workers.sweep`): when, and why (its time to
+    live, or the cap on all answers: it was the oldest beyond it)."""
+    ttl, created, at = settings.answer_ttl_s, row.created_at, row.expired_at or store.utcnow()
+    reason = "ttl" if at >= created + timedelta(seconds=ttl) else "cap"
+    why = (f"answers are kept {ttl:g} s" if reason == "ttl"
+           else f"the oldest answers go first beyond {settings.answer_max_mb:g} MB of answers in all")
+    return Problem(410, f"grasp answer {quoted(row.id)} expired at {at.isoformat(timespec='seconds')} ({why}); "
+                   "ask again with POST /v1/grasps", "/problems/expired", expired_at=at.isoformat(),
+                   created_at=created.isoformat(), reason=reason, ttl_s=ttl, max_mb=settings.answer_max_mb)
+
+
+def stored_answer(session: Session, settings: Settings, answer_id: str) -> store.GraspAnswer:
+    """The stored answer ``answer_id``: 404 when unknown, 410 when expired."""
     row = session.get(store.GraspAnswer, answer_id)
     if row is None:
         raise Problem(404, f"no grasp answer {quoted(answer_id)}", "/problems/not-found")
-    return JSONResponse(public(answer_document(row)))
+    if row.expired_at is not None:
+        raise expired(row, settings)
+    return row
 
 
-async def _picture(worker: Backend, settings: Settings, answer_id: str, rank: int, fmt: str) -> FileResponse:
+@router.get("/grasps/{answer_id}", responses=merge(json_answer("GraspAnswerOut", "A stored answer"),
+                                                   problems(404, 410)))
+def grasp_answer(answer_id: str, session: SessionDep, settings: SettingsDep) -> JSONResponse:
+    """A stored grasp answer with every candidate."""
+    return JSONResponse(public(answer_document(stored_answer(session, settings, answer_id))))
+
+
+def _check_kept(engine: Engine, settings: Settings, answer_id: str) -> None:
+    """404 or 410 before a worker is asked to draw an answer that is not kept (a short session of its own: none
+    stays open while the worker draws)."""
+    with session_scope(engine) as session:
+        stored_answer(session, settings, answer_id)
+
+
+async def _picture(worker: Backend, settings: Settings, engine: Engine, answer_id: str, rank: int,
+                   fmt: str) -> FileResponse:
+    await run_in_threadpool(_check_kept, engine, settings, answer_id)
     what = AnswerPicture(id=answer_id, rank=rank, format=fmt)  # type: ignore[arg-type]  # "glb" or "png"
-    out = await call_worker(worker, settings, "render", what.model_dump())
-    return FileResponse(settings.home / out["path"], media_type=MEDIA[fmt],
-                        filename=f"grasp-{answer_id[:8]}-{rank}.{fmt}")
+    try:
+        out = await call_worker(worker, settings, "render", what.model_dump())
+        path = settings.home / out["path"]
+        if not path.is_file():
+            raise FileNotFoundError("the drawn file is gone")
+    except Exception:  # the answer may have expired while it was drawn: then 410, not what the worker met
+        await run_in_threadpool(_check_kept, engine, settings, answer_id)
+        raise
+    return FileResponse(path, media_type=MEDIA[fmt], filename=f"grasp-{answer_id[:8]}-{rank}.{fmt}")
 
 
 @router.get("/grasps/{answer_id}/scene.glb", response_class=FileResponse,
             responses=merge(binary({"model/gltf-binary": "object parts by touch code and hand links, object frame, "
-                                    "metres"}, "The candidate's scene"), problems(404, 422, 503, 504)))
-async def scene(answer_id: str, settings: SettingsDep, worker: WorkerDep, rank: Rank = 0) -> FileResponse:
+                                    "metres"}, "The candidate's scene"), problems(404, 410, 422, 503, 504)))
+async def scene(answer_id: str, settings: SettingsDep, engine: EngineDep, worker: WorkerDep,
+                rank: Rank = 0) -> FileResponse:
     """The candidate as a GLB scene: one node per object part (``object/<part>``) and hand link (``hand/<link>``)."""
-    return await _picture(worker, settings, answer_id, rank, "glb")
+    return await _picture(worker, settings, engine, answer_id, rank, "glb")
 
 
 @router.get("/grasps/{answer_id}/render.png", response_class=FileResponse,
             responses=merge(binary({"image/png": "multi-view picture"}, "The candidate's picture"),
-                            problems(404, 422, 503, 504)))
-async def render(answer_id: str, settings: SettingsDep, worker: WorkerDep, rank: Rank = 0) -> FileResponse:
+                            problems(404, 410, 422, 503, 504)))
+async def render(answer_id: str, settings: SettingsDep, engine: EngineDep, worker: WorkerDep,
+                 rank: Rank = 0) -> FileResponse:
     """The candidate drawn from several views, the object coloured by touch code."""
-    return await _picture(worker, settings, answer_id, rank, "png")
+    return await _picture(worker, settings, engine, answer_id, rank, "png")
