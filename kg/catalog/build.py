@@ -11,6 +11,7 @@ built from the content digests, so it is the same on every machine that builds t
 
 from __future__ import annotations
 
+import hashlib
 import zlib
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor
@@ -29,8 +30,9 @@ from ccfg.kg.catalog.plan import catalog_plan
 from ccfg.kg.catalog.shapes import GENERATOR_VERSION, generate
 from ccfg.kg.errors import CcfgError
 from ccfg.kg.mesh.labelled import LabelledMesh, read_ply
-from ccfg.kg.mesh.sampling import sample_surface, save_samples
+from ccfg.kg.mesh.sampling import sample_surface
 from ccfg.kg.ontology import Category, Ontology, default_ontology
+from ccfg.kg.store import files
 from ccfg.kg.store.db import session_scope
 
 BUILD_META = "catalog_build"
@@ -99,16 +101,33 @@ def part_rows(lm: LabelledMesh, category: Category) -> list[tuple[str, int, int,
 
 
 def write_object_files(home: Path, key: str, lm: LabelledMesh, category: Category, seed: int) -> tuple[str, str]:
-    """Write the PLY and the sample cache of ``key``; returns (mesh path relative to home, sha256)."""
+    """Write the PLY and the sample cache of ``key``; returns (mesh path relative to home, sha256).
+
+    Both are written to temporary names of this writer (:func:`ccfg.kg.store.files.temp_path`) and then
+    published by ``os.replace``, the samples first, so a concurrent writer of the same key never meets a
+    half-written file or one another writer moved; on failure this writer's temporary files are removed.
+    A caller that stores a row naming the files holds the key's lock (:func:`ccfg.kg.store.files.key_lock`).
+    """
     rel = Path("catalog") / "meshes" / f"{key}.ply"
-    path = Path(home) / rel
+    path, samples = Path(home) / rel, samples_path(home, key)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    sha = lm.write_ply(tmp)
-    tmp.replace(path)
-    codes = [p.touch_code for p in category.parts]
-    save_samples(samples_path(home, key), sample_surface(lm, codes, seed=seed))
+    samples.parent.mkdir(parents=True, exist_ok=True)
+    tmp_mesh, tmp_samples = files.temp_path(path), files.temp_path(samples)
+    try:
+        sha = lm.write_ply(tmp_mesh)
+        write_samples(tmp_samples, sample_surface(lm, [p.touch_code for p in category.parts], seed=seed))
+        files.publish(tmp_samples, samples)
+        files.publish(tmp_mesh, path)
+    finally:
+        tmp_mesh.unlink(missing_ok=True)
+        tmp_samples.unlink(missing_ok=True)
     return rel.as_posix(), sha
+
+
+def write_samples(path: Path, samples: dict[str, np.ndarray]) -> None:
+    """Write a sample cache to exactly ``path`` (no temporary name of its own: the caller's is one)."""
+    with open(path, "wb") as fh:
+        np.savez_compressed(fh, **samples)  # type: ignore[arg-type]
 
 
 def make(task: Task, home: Path) -> Made:
@@ -225,7 +244,8 @@ def update_fingerprint(session: Session, params: dict[str, Any], home: Path | No
 
 
 def catalog_stats(session: Session) -> dict[str, Any]:
-    """Counts of the stored catalog: objects, categories, splits, per category."""
+    """Counts of the stored catalog: objects, categories, splits, per category; the fingerprint, ``modified``
+    and ``digest_now`` (:func:`present_digest`)."""
     rows = session.execute(
         sa.select(store.Category.name, store.Category.split, store.Object.split, sa.func.count(store.Object.id))
         .join(store.Object, store.Object.category_id == store.Category.id)
@@ -247,9 +267,35 @@ def catalog_stats(session: Session) -> dict[str, Any]:
         "unseen_categories": sum(1 for c in per if cat_split[c] == "unseen"),
         "test_categories": sum(1 for v in per.values() if v["test"]),
         "categories_without_test_objects": [c for c in order if per[c]["test"] == 0],
-        "fingerprint": store.get_meta(session, FINGERPRINT_META),
+        **present_digest(session),
         "per_category": {c: per[c] for c in order},
     }
+
+
+def _row_digest(key: str, content_sha256: str | None, mesh_sha256: str) -> str:
+    """An object's content digest; a row without one (written before it was stored) stands by its PLY hash."""
+    if content_sha256:
+        return content_sha256
+    return hashlib.sha256(f"mesh {key}\n{mesh_sha256}".encode()).hexdigest()
+
+
+def present_digest(session: Session) -> dict[str, Any]:
+    """The generated catalog's fingerprint beside what the store holds now.
+
+    ``fingerprint`` is left as the build wrote it (checkpoints cite it; admin edits never rewrite it).
+    ``digest_now`` hashes the content digests of every object present now (any source; the stored
+    ``content_sha256`` column, no file read) the way :func:`~ccfg.kg.catalog.fingerprint.catalog_fingerprint`
+    does, with the fingerprint's build parameters, so it equals ``fingerprint["sha256"]`` exactly when the
+    store holds the objects the fingerprint describes. ``modified`` says it does not: a catalog object was
+    deleted, or objects of other sources were added (``True`` too when objects exist and no fingerprint does).
+    """
+    fp = store.get_meta(session, FINGERPRINT_META)
+    rows = session.execute(sa.select(store.Object.key, store.Object.content_sha256, store.Object.mesh_sha256)
+                           .order_by(store.Object.key)).all()
+    params = {k: fp[k] for k in ("seed", "scale", "generator_version") if k in fp} if fp else {}
+    now = catalog_fingerprint([_row_digest(*r) for r in rows], params)["sha256"] if rows else None
+    modified = (fp.get("sha256") != now) if fp else bool(rows)
+    return {"fingerprint": fp, "modified": modified, "digest_now": now}
 
 
 def first_objects(split: str, per_category: int, categories: list[str] | None = None,

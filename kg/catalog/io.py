@@ -25,8 +25,7 @@ import trimesh
 from sqlalchemy.engine import Engine
 
 from ccfg.kg import store
-from ccfg.kg.catalog.build import CatalogError, Made, Task, existing_keys, insert_object, part_rows, write_object_files
-from ccfg.kg.catalog.fingerprint import object_digest
+from ccfg.kg.catalog.build import CatalogError, existing_keys
 from ccfg.kg.mesh.frame import ObjectFrameError, check_surface
 from ccfg.kg.mesh.labelled import UNIT_SCALE, LabelledMesh, PlyError, read_ply
 from ccfg.kg.ontology import Category, default_ontology
@@ -175,15 +174,22 @@ def import_dir(engine: Engine, home: Path, folder: Path, split: str = "train", s
     keys = []
     for item in items:
         key = f"{item.category.name}/{source}-{item.mesh.sha256()[:12]}"
-        if key in have:
-            continue
-        rel, sha = write_object_files(home, key, item.mesh, item.category, seed=0)
-        made = Made(Task(key, item.category.name, split, 0), rel, sha, {"imported_from": item.name},
-                    part_rows(item.mesh, item.category), object_digest(key, item.mesh))
-        with session_scope(engine) as s:
-            insert_object(s, made, source=source, units=item.units)
-        keys.append(key)
+        if key not in have and _store_new(engine, home, item, split, source):
+            keys.append(key)
     return keys
+
+
+def _store_new(engine: Engine, home: Path, item: Labelled, split: str, source: str) -> bool:
+    """Store one checked object the way an admin upload is (key lock, atomic publish, all or nothing);
+    ``False`` when it is stored already (by a writer at the same time)."""
+    from ccfg.kg.store.edits import ConflictError, LabelledUpload, store_object
+
+    upload = LabelledUpload(item.name, item.category, item.mesh, item.units)
+    try:
+        store_object(engine, home, upload, split=split, source=source, params={"imported_from": item.name})
+    except ConflictError:
+        return False
+    return True
 
 
 def export_dir(engine: Engine, home: Path, folder: Path, keys: list[str] | None = None,

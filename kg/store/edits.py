@@ -27,6 +27,7 @@ from ccfg.kg.errors import CcfgError
 from ccfg.kg.ontology import SIMILARITY_KINDS, Category, Ontology
 from ccfg.kg.ontology.model import PartTemplate as OntologyPart
 from ccfg.kg.ontology.model import _check_category
+from ccfg.kg.store import files
 
 __all__ = [
     "EditError",
@@ -40,6 +41,10 @@ __all__ = [
     "remove_object_files",
     "sweep_orphan_files",
     "delete_object",
+    "remove_object",
+    "remove_unstored_files",
+    "file_key",
+    "object_files",
     "LinkEnds",
     "add_link",
     "delete_link",
@@ -98,14 +103,16 @@ def check_labelled(name: str, vertices: np.ndarray, faces: np.ndarray, labels: M
 
 
 def add_object(session: Session, home: Path, item: LabelledUpload, split: str = "train",
-               source: str = "upload") -> store.Object:
+               source: str = "upload", params: Mapping[str, Any] | None = None) -> store.Object:
     """Store a checked object (files under ``home``, rows, a version bump); key ``<category>/<source>-<sha12>``.
 
     Raises :class:`ConflictError` when an object of the same mesh is stored already. The files are
-    written before the rows; if the caller's transaction rolls back, :func:`remove_object_files`
-    cleans them up.
+    published before the rows are inserted; the caller holds the key's lock (:func:`ccfg.kg.store.files.key_lock`)
+    until its commit and removes the files if it rolls back (:func:`store_object` does both). ``params``
+    (default ``{"uploaded_as": name}``) are kept as the object's ``generator_params``.
     """
     from ccfg.kg.catalog.build import Made, Task, insert_object, part_rows, write_object_files
+    from ccfg.kg.catalog.fingerprint import object_digest
 
     if split not in store.OBJECT_SPLITS:
         raise EditError(f"split must be one of {store.OBJECT_SPLITS}, got {str(split)[:40]!r}")
@@ -113,8 +120,8 @@ def add_object(session: Session, home: Path, item: LabelledUpload, split: str = 
     if session.scalar(sa.select(store.Object.id).where(store.Object.key == key)) is not None:
         raise ConflictError(f"object {key} holds this mesh already")
     rel, sha = write_object_files(home, key, item.mesh, item.category, seed=0)
-    made = Made(Task(key, item.category.name, split, 0), rel, sha, {"uploaded_as": item.name},
-                part_rows(item.mesh, item.category))
+    made = Made(Task(key, item.category.name, split, 0), rel, sha, dict(params or {"uploaded_as": item.name}),
+                part_rows(item.mesh, item.category), object_digest(key, item.mesh))
     return insert_object(session, made, source=source, units=item.units)
 
 
@@ -124,67 +131,112 @@ def object_key(item: LabelledUpload, source: str = "upload") -> str:
 
 
 def store_object(engine: Engine, home: Path, item: LabelledUpload, split: str = "train",
-                 source: str = "upload") -> tuple[str, int, int]:
-    """:func:`add_object` in a transaction of its own: ``(key, object id, new version)``.
+                 source: str = "upload", params: Mapping[str, Any] | None = None) -> tuple[str, int, int]:
+    """:func:`add_object` in a transaction of its own, under the key's lock: ``(key, object id, new version)``.
 
-    All or nothing: when anything fails before the commit is done (a store error, the commit itself, an
-    interruption), the files written for it are removed again, so no row and no file is left behind. Files
-    of a process killed between writing and committing are left for :func:`sweep_orphan_files`.
+    Writers of one key take turns (:func:`ccfg.kg.store.files.key_lock`): the first stores the object, each
+    later one finds its row and gets :class:`ConflictError` without writing a file. The files are final before
+    the row is committed, so a reader never sees a row without its files. All or nothing: when anything fails
+    before the commit is done (a store error, the commit itself, an interruption), the files written for it
+    are removed again. A process killed between publishing and committing leaves files whose lock is free:
+    :func:`sweep_orphan_files` takes them.
     """
     from ccfg.kg.store.db import session_scope
 
     key = object_key(item, source)
-    try:
-        with session_scope(engine) as s:
-            obj = add_object(s, home, item, split=split, source=source)
-            out = (obj.key, obj.id, store.current_version(s))
-        return out
-    except BaseException:
-        _remove_unless_stored(engine, home, key)
-        raise
+    with files.key_lock(home, key):
+        try:
+            with session_scope(engine) as s:
+                obj = add_object(s, home, item, split=split, source=source, params=params)
+                out = (obj.key, obj.id, store.current_version(s))
+            return out
+        except sa.exc.IntegrityError as exc:  # another store (not sharing this home's locks) won the race
+            _remove_unless_stored(engine, home, key)
+            raise ConflictError(f"object {key} was stored at the same time") from exc
+        except BaseException:
+            _remove_unless_stored(engine, home, key)
+            raise
+
+
+def _stored(engine: Engine, key: str) -> bool:
+    with engine.connect() as conn:
+        return conn.execute(sa.select(store.Object.id).where(store.Object.key == key)).first() is not None
 
 
 def _remove_unless_stored(engine: Engine, home: Path, key: str) -> None:
-    """After a failed insert: remove ``key``'s files unless a committed row names it (a duplicate insert that
-    lost a race must not take the winner's files). When the store cannot tell (it is what failed), the files go:
-    a row committed in that instant by an identical concurrent upload is the one case this gets wrong."""
+    """After a failed insert (the key's lock held): remove ``key``'s files unless a committed row names them
+    (a commit that succeeded but answered an error). When the store cannot tell, the files go."""
     try:
-        with engine.connect() as conn:
-            stored = conn.execute(sa.select(store.Object.id).where(store.Object.key == key)).first() is not None
+        stored = _stored(engine, key)
     except sa.exc.SQLAlchemyError:
         stored = False
     if not stored:
         remove_object_files(home, key)
 
 
-def sweep_orphan_files(engine: Engine, home: Path, min_age_s: float = 600.0,
-                       sources: tuple[str, ...] = ("upload",)) -> list[str]:
-    """Remove object files (mesh and samples) of ``sources`` that no row names and that are older than
-    ``min_age_s`` (what a process killed in the middle of :func:`store_object` leaves); returns their keys.
-
-    The age guard leaves alone the files of an insert that another process is committing right now.
-    """
+def object_files(home: Path) -> list[Path]:
+    """Every file under ``catalog/meshes/*/`` and ``catalog/samples/*/`` (final and temporary)."""
     from ccfg.kg.catalog.build import catalog_dir
 
-    meshes = catalog_dir(home) / "meshes"
-    if not meshes.is_dir():
-        return []
-    now = time.time()
-    found: dict[str, Path] = {}
-    samples = catalog_dir(home) / "samples"
-    candidates = [*meshes.glob("*/*.ply"), *meshes.glob("*/*.tmp"), *samples.glob("*/*.npz")]
-    for path in candidates:
-        stem = path.name.split(".", 1)[0]  # upload-<sha12>, of .ply, .tmp, .npz or .tmp.npz
-        if stem.split("-", 1)[0] in sources and now - path.stat().st_mtime >= min_age_s:
-            found[f"{path.parent.name}/{stem}"] = path
-    if not found:
-        return []
-    with engine.connect() as conn:
-        known = set(conn.execute(sa.select(store.Object.key).where(store.Object.key.in_(list(found)))).scalars())
-    orphans = sorted(set(found) - known)
-    for key in orphans:
+    root = catalog_dir(home)
+    return [p for sub in ("meshes", "samples") for p in (root / sub).glob("*/*") if p.is_file()]
+
+
+def file_key(path: Path) -> str:
+    """The object key a file under ``catalog/meshes`` or ``catalog/samples`` belongs to (final or temporary)."""
+    return f"{path.parent.name}/{path.name.split('.', 1)[0]}"
+
+
+def _legacy_temp(path: Path) -> bool:
+    """A temporary file of the old shared name (``<key>.tmp``, ``<key>.tmp.npz``): no writer information."""
+    return path.name.endswith((".tmp", ".tmp.npz")) and files.parse_temp(path) is None
+
+
+def _file_age(path: Path, now: float) -> float:
+    try:
+        return now - path.stat().st_mtime
+    except FileNotFoundError:
+        return -1.0
+
+
+def sweep_orphan_files(engine: Engine, home: Path, min_age_s: float = 600.0,
+                       sources: tuple[str, ...] = ("upload", "import"), stale_s: float | None = None) -> list[str]:
+    """Remove the object files that a writer which is gone left without a row; returns their keys.
+
+    * a temporary file (:func:`ccfg.kg.store.files.temp_path`) whose writer is gone: its process is not alive,
+      or it started ``stale_s`` (default ``min_age_s``) ago;
+    * a final mesh or samples file of ``sources`` that no row names, when the key's lock is free (its writer
+      died between publishing and committing; a live writer holds the lock until its commit);
+    * a temporary file of the old shared name (no writer information) of ``sources``, older than ``min_age_s``.
+
+    Nothing waits: run at start-up, it takes what a killed process left at once.
+    """
+    stale_s = min_age_s if stale_s is None else stale_s
+    now, removed, finals = time.time(), set(), set()
+    for path in object_files(home):
+        key, temp = file_key(path), files.parse_temp(path)
+        in_sources = key.split("/", 1)[1].split("-", 1)[0] in sources
+        if temp is not None or _legacy_temp(path):
+            gone = files.writer_gone(temp, stale_s, now) if temp else in_sources and _file_age(path, now) >= min_age_s
+            if gone:
+                path.unlink(missing_ok=True)
+                removed.add(key)
+        elif in_sources:
+            finals.add(key)
+    if finals:
+        with engine.connect() as conn:
+            known = set(conn.execute(sa.select(store.Object.key).where(store.Object.key.in_(list(finals)))).scalars())
+        removed |= {key for key in sorted(finals - known) if remove_unstored_files(engine, home, key)}
+    return sorted(removed)
+
+
+def remove_unstored_files(engine: Engine, home: Path, key: str) -> bool:
+    """Remove ``key``'s files if its lock is free and no row names it; returns whether they went."""
+    with files.try_key_lock(home, key) as free:
+        if not free or _stored(engine, key):
+            return False
         remove_object_files(home, key)
-    return orphans
+        return True
 
 
 def remove_object_files(home: Path, key: str) -> None:
@@ -196,17 +248,30 @@ def remove_object_files(home: Path, key: str) -> None:
         Path(path).unlink(missing_ok=True)
 
 
-def delete_object(session: Session, key: str) -> int:
+def delete_object(session: Session, key: str, reason: str | None = None) -> int:
     """Delete the object ``key`` (its parts, links and cached embeddings cascade); returns the new version.
 
-    The caller removes its files (:func:`remove_object_files`) after the commit.
+    One ``DELETE ... WHERE key = ...`` decides: of parallel deletes of one key, the one that removed the row
+    bumps the version, every other sees no row and gets :class:`NotFoundError`. The caller removes the
+    files after the commit (:func:`remove_object` does both, under the key's lock).
     """
-    obj = session.scalar(sa.select(store.Object).where(store.Object.key == key))
-    if obj is None:
+    gone = session.execute(sa.delete(store.Object).where(store.Object.key == key)
+                           .execution_options(synchronize_session=False)).rowcount
+    if not gone:
         raise NotFoundError(f"no object {key!r}")
-    session.delete(obj)
-    session.flush()
-    return store.bump_version(session, f"delete object {key}")
+    return store.bump_version(session, reason or f"delete object {key}")
+
+
+def remove_object(engine: Engine, home: Path, key: str, reason: str | None = None) -> int:
+    """:func:`delete_object` in a transaction of its own, then its files removed, all under the key's lock
+    (so a writer storing the key again cannot lose its new files to this removal); returns the new version."""
+    from ccfg.kg.store.db import session_scope
+
+    with files.key_lock(home, key):
+        with session_scope(engine) as s:
+            version = delete_object(s, key, reason)
+        remove_object_files(home, key)
+    return version
 
 
 # ------------------------------------------------------------------------------ similarity links
@@ -230,7 +295,11 @@ def _ids(session: Session, column: Any, id_column: Any, names: Sequence[str], wh
 
 
 def add_link(session: Session, kind: str, ends: LinkEnds, note: str = "") -> store.SimilarityLink:
-    """Add an explicit similarity of ``kind`` (shape, layout or grasp_type) between two objects or categories."""
+    """Add an explicit similarity of ``kind`` (shape, layout or grasp_type) between two objects or categories.
+
+    A link is symmetric: its ends are stored ordered (lower id first, migration 0007), so (a, b) after (b, a),
+    or a duplicate added in parallel (the unique key refuses it at the insert), is :class:`ConflictError`.
+    """
     if kind not in store.SIMILARITY_KINDS:
         raise EditError(f"kind must be one of {', '.join(store.SIMILARITY_KINDS)}, got {kind!r}")
     if (ends.objects is None) == (ends.categories is None):
@@ -246,26 +315,31 @@ def add_link(session: Session, kind: str, ends: LinkEnds, note: str = "") -> sto
             f"categories {ends.categories[0]} and {ends.categories[1]}"
     if a == b:
         raise EditError("a link joins two different ends")
-    same = session.scalar(sa.select(link.id).where(link.kind == kind, sa.or_(
-        sa.and_(cols[0] == a, cols[1] == b), sa.and_(cols[0] == b, cols[1] == a))))
+    a, b = min(a, b), max(a, b)
+    same = session.scalar(sa.select(link.id).where(link.kind == kind, cols[0] == a, cols[1] == b))
     if same is not None:
         raise ConflictError(f"a {kind} link between {label} exists already (id {same})")
-    row = (link(kind=kind, object_a_id=a, object_b_id=b, note=note) if ends.objects is not None
-           else link(kind=kind, category_a_id=a, category_b_id=b, note=note))
+    row = link(kind=kind, note=note, **{cols[0].key: a, cols[1].key: b})
     session.add(row)
-    session.flush()
+    try:
+        session.flush()
+    except sa.exc.IntegrityError as exc:  # the unique key: the same link added at the same time; or an end gone
+        raise ConflictError(f"a {kind} link between {label} was added or changed at the same time") from exc
     store.bump_version(session, f"add {kind} link {row.id} between {label}")
     return row
 
 
 def delete_link(session: Session, link_id: int) -> int:
-    """Delete the similarity link ``link_id``; returns the new version."""
-    row = session.get(store.SimilarityLink, link_id)
-    if row is None:
+    """Delete the similarity link ``link_id``; returns the new version.
+
+    One ``DELETE ... WHERE id = ...`` decides, so of parallel deletes only one bumps the version.
+    """
+    link = store.SimilarityLink
+    kind = session.execute(sa.delete(link).where(link.id == link_id).returning(link.kind)
+                           .execution_options(synchronize_session=False)).scalar_one_or_none()
+    if kind is None:
         raise NotFoundError(f"no similarity link {link_id}")
-    session.delete(row)
-    session.flush()
-    return store.bump_version(session, f"delete {row.kind} link {link_id}")
+    return store.bump_version(session, f"delete {kind} link {link_id}")
 
 
 def link_record(session: Session, row: store.SimilarityLink) -> dict[str, Any]:

@@ -117,12 +117,10 @@ async def add_object(request: Request, onto: OntologyDep, settings: SettingsDep,
 @router.delete("/objects/{key:path}", response_model=Deleted, responses=merge(AUTH, problems(404)))
 def delete_object(key: str, settings: SettingsDep, engine: EngineDep) -> JsonObject:
     """Delete an object (its parts, links and cached embeddings go with it); the graph version is bumped."""
-    try:
-        with session_scope(engine) as s:
-            version = edits.delete_object(s, key)
+    try:  # one DELETE decides: of parallel deletes one is 200, the others 404 (kg.store.edits.remove_object)
+        version = edits.remove_object(engine, settings.home, key)
     except edits.EditError as exc:
         raise _edit_problem(exc) from None
-    edits.remove_object_files(settings.home, key)
     return {"deleted": key, "kg_version": version}
 
 

@@ -45,7 +45,9 @@ def _object(o: store.Object, parts: bool) -> dict:
 
 @router.get("/catalog/stats")
 def stats(session: SessionDep) -> dict:
-    """Object counts by split and category, and the catalog fingerprint."""
+    """Object counts by split and category; the generated catalog's fingerprint (as checkpoints cite it),
+    ``modified`` (the objects present now are not those it describes: admins deleted or added objects) and
+    ``digest_now`` (the same digest over the objects present now; equal to the fingerprint's when unmodified)."""
     from ccfg.kg.catalog.build import catalog_stats
 
     return catalog_stats(session)

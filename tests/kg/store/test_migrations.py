@@ -240,3 +240,44 @@ def test_cli_bad_url():
 
 def test_cli_unwritable_sqlite_path():
     assert_one_line_error(run("upgrade", "--url", "sqlite:////proc/ccfg/x.sqlite"))
+
+
+def test_0007_orders_link_ends_and_keeps_the_oldest_duplicate(db_url):
+    """0007 swaps reversed ends, removes duplicates (the lowest id stays), then refuses reversed ends and
+    duplicates; its downgrade lifts both refusals and keeps the rows."""
+    from ccfg.kg.ontology import default_ontology
+    from ccfg.kg.ontology.sync import load_into
+
+    assert db.upgrade(db_url, "0006") == "0006"
+    engine = db.make_engine(db_url)
+    with db.session_scope(engine) as s:
+        load_into(s, default_ontology())
+    with engine.begin() as conn:
+        found = conn.execute(sa.text("SELECT name, id FROM categories WHERE name IN ('mug', 'cup', 'hammer')"))
+        ids = {n: i for n, i in found}
+        lo, hi = sorted((ids["mug"], ids["cup"]))
+        pairs = [(lo, hi), (hi, lo), (lo, hi), (ids["hammer"], ids["mug"]) if ids["hammer"] > ids["mug"]
+                 else (ids["mug"], ids["hammer"])]
+        for i, (a, b) in enumerate(pairs):
+            conn.execute(sa.text("INSERT INTO similarity_links (kind, category_a_id, category_b_id, note)"
+                                 " VALUES ('shape', :a, :b, :n)"), {"a": a, "b": b, "n": f"link {i}"})
+        conn.execute(sa.text("INSERT INTO similarity_links (kind, category_a_id, category_b_id, note)"
+                             " VALUES ('layout', :a, :b, 'other kind')"), {"a": hi, "b": lo})
+    engine.dispose()
+    assert db.upgrade(db_url, "0007") == "0007"
+    rows = _rows(db_url, "SELECT kind, category_a_id, category_b_id, note FROM similarity_links ORDER BY id")
+    h, m = sorted((ids["hammer"], ids["mug"]))
+    assert rows == [("shape", lo, hi, "link 0"), ("shape", h, m, "link 3"), ("layout", lo, hi, "other kind")]
+    engine = db.make_engine(db_url)
+    try:
+        for a, b in ((hi, lo), (lo, hi)):  # reversed: the CHECK; again: the unique key
+            with pytest.raises(sa.exc.IntegrityError), engine.begin() as conn:
+                conn.execute(sa.text("INSERT INTO similarity_links (kind, category_a_id, category_b_id, note)"
+                                     " VALUES ('shape', :a, :b, '')"), {"a": a, "b": b})
+        assert db.downgrade(db_url, "0006") == "0006"
+        with engine.begin() as conn:
+            conn.execute(sa.text("INSERT INTO similarity_links (kind, category_a_id, category_b_id, note)"
+                                 " VALUES ('shape', :a, :b, 'reversed again')"), {"a": hi, "b": lo})
+    finally:
+        engine.dispose()
+    assert len(_rows(db_url, "SELECT id FROM similarity_links")) == 4
