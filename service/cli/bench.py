@@ -174,6 +174,41 @@ def scale(
                    f"adding an object p50 {1000 * result['add_object_s']:.1f} ms")
 
 
+@bench_app.command("reliability")
+def reliability(
+    operations: Annotated[int, typer.Option(min=1, help="admin operations per database")] = 200,
+    crash_trials: Annotated[int, typer.Option(min=0, help="kill -9 trials (spread over the databases)")] = 10,
+    databases: Annotated[str, typer.Option(help="comma-separated: sqlite, postgresql")] = "sqlite,postgresql",
+    postgres: Annotated[str, typer.Option(help="PostgreSQL server URL (a scratch database is created and dropped)")
+                        ] = "postgresql+psycopg://postgres@127.0.0.1:5432/test",
+    seed: Annotated[int, typer.Option(help="seeds the operations and the crash delays")] = 0,
+    as_json: JsonOpt = False,
+    out: OutOpt = None,
+) -> None:
+    """Concurrent admin writes and kill -9 mid-upload on a tiny home: 5xx, inconsistent rows, orphans, lost writes
+    (the .md of --out beside it)."""
+    from ccfg.kg.errors import CcfgError
+    from ccfg.service.bench.reliability import ReliabilityRun, bench_reliability, report_md
+    from ccfg.service.cli.common import write_text
+
+    dbs = tuple(d.strip() for d in databases.split(",") if d.strip())
+    if not dbs or set(dbs) - {"sqlite", "postgresql"}:
+        raise CcfgError(f"--databases takes sqlite and/or postgresql, got {databases[:60]!r}")
+
+    def progress(done: int, total: int, what: str) -> None:
+        typer.echo(f"bench reliability: {done}/{total} {what}", err=True)
+
+    run = ReliabilityRun(operations, crash_trials, dbs, postgres, seed)
+    result: JsonObject = {"command": _command()} | bench_reliability(run, progress=progress)
+    emit_json(result, out=out, echo=as_json)
+    if out is not None:
+        write_text(out.with_suffix(".md"), report_md(result))
+    if not as_json:
+        typer.echo(f"5xx {result['server_errors']}, inconsistent rows {result['inconsistent_rows']}, lost accepted "
+                   f"writes {result['lost_accepted_writes']}, orphans after {result['crash']['trials']} crashes "
+                   f"{result['orphans_after_crashes']}: goals {'met' if result['goals_met'] else 'NOT met'}")
+
+
 @bench_app.command("report")
 def report(
     pipeline_json: Annotated[Path, typer.Option("--pipeline", help="ccfg bench pipeline JSON")] = Path(

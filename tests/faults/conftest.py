@@ -133,3 +133,29 @@ def kill(proc: subprocess.Popen) -> None:
     """``kill -9`` of a process and its group: no clean-up of any kind runs."""
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait(timeout=30)
+
+
+# ------------------------------------------------------------------------------------ reliability (issue 19)
+
+
+@pytest.fixture(scope="module")
+def reliability_template(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The reliability bench's tiny home (:func:`ccfg.service.bench.reliability.build_home`), built once a module."""
+    from ccfg.service.bench.reliability import build_home
+
+    return build_home(tmp_path_factory.mktemp("reliability") / "home")
+
+
+@pytest.fixture
+def postgres_server() -> str:
+    """``CCFG_TEST_POSTGRES_URL``, the server the reliability runs make a scratch database on (skip without it,
+    fail under ``CI=true``)."""
+    from tests.conftest import POSTGRES_ENV
+
+    url = os.environ.get(POSTGRES_ENV, "").strip()
+    if not url:
+        if in_ci():
+            pytest.fail(f"CI=true, so the PostgreSQL reliability test must run: {POSTGRES_ENV} is not set",
+                        pytrace=False)
+        pytest.skip(f"{POSTGRES_ENV} is not set")
+    return url
