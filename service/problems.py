@@ -3,12 +3,21 @@
 Nothing a client sent is echoed at length: every text taken from a request (a key, a file name, a
 field's value, a path) goes through :func:`clip` before it enters a ``detail``, and validation errors
 list at most :data:`MAX_ERRORS` entries with clipped locations and messages.
+
+Nothing of the server shows either: :func:`problem_body` passes every text through :func:`scrub`, which
+names the server's folders (``CCFG_HOME``, the code, the Python environment; :func:`hide_path`) by what
+they are (``$CCFG_HOME/catalog/...``) and turns a validator's dump ("3 validation errors for Grasp ...
+errors.pydantic.dev ...") into one line of fields and reasons. This is defence in depth: errors are meant
+to be worded where they arise.
 """
 
 from __future__ import annotations
 
 import logging
+import re
+import sys
 from http import HTTPStatus
+from pathlib import Path
 from typing import Any
 
 from fastapi import FastAPI, Request
@@ -33,6 +42,63 @@ STORE_RETRY_AFTER_S = 2
 #: a SQLite file locked past its busy timeout): 503, never 500.
 STORE_ERRORS: tuple[type[Exception], ...] = (sa_exc.OperationalError, sa_exc.InterfaceError,
                                              sa_exc.DisconnectionError, sa_exc.TimeoutError)
+
+
+#: Server folders never named in an answer: absolute path -> the name shown instead (:func:`hide_path`).
+_HIDDEN: dict[str, str] = {}
+_PYDANTIC_HEAD = re.compile(r"\b(\d+) validation errors? for [\w.\[\], ]+")
+_PYDANTIC_URL = re.compile(r"\s*For further information visit \S*")
+_PYDANTIC_META = re.compile(r"\s*\[type=[^\]]*\]")
+
+
+def hide_path(path: str | Path, name: str) -> None:
+    """Name the server folder ``path`` (as given and resolved) ``name`` in every problem document."""
+    for form in {str(Path(path)), str(Path(path).resolve())}:
+        if len(form) > 1 and Path(form).is_absolute():
+            _HIDDEN[form.rstrip("/")] = name
+
+
+def _validator_dump(text: str) -> str:
+    """A pydantic ``ValidationError`` text as one line: ``N invalid value(s): loc (reason); ...``."""
+    items: list[str] = []
+    for line in text.splitlines():
+        if not line.strip() or _PYDANTIC_URL.fullmatch(line):
+            continue
+        line = _PYDANTIC_META.sub("", line)
+        head = _PYDANTIC_HEAD.search(line)
+        if head:
+            n = int(head[1])
+            items.append(line[:head.start()] + f"{n} invalid value{'s' if n != 1 else ''}:")
+        elif line.startswith("  ") and items and not items[-1].endswith(")"):
+            items[-1] += f" ({line.strip()})"
+        else:
+            items.append(line.strip())
+    return " ".join(items[:1]) + (" " + "; ".join(items[1:]) if len(items) > 1 else "")
+
+
+def scrub(text: str) -> str:
+    """``text`` without server paths (see :func:`hide_path`) or a validator's dump (see the module docstring)."""
+    for path in sorted(_HIDDEN, key=len, reverse=True):
+        if path in text:  # the folder itself or a path under it, not /tmp/homely beside /tmp/home
+            text = re.sub(re.escape(path) + r"(?![\w-]|\.\w)", lambda _, p=path: _HIDDEN[p], text)
+    if "pydantic.dev" in text or _PYDANTIC_HEAD.search(text):
+        text = _validator_dump(text)
+    return text
+
+
+def _scrubbed(value: Any) -> Any:
+    """``value`` with :func:`scrub` applied to every text in it (lists and objects included)."""
+    if isinstance(value, str):
+        return scrub(value)
+    if isinstance(value, dict):
+        return {k: _scrubbed(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_scrubbed(v) for v in value]
+    return value
+
+
+hide_path(Path(__file__).resolve().parents[1], "<ccfg>")
+hide_path(sys.prefix, "<python>")
 
 
 def clip(value: Any, limit: int = CLIP) -> str:
@@ -67,11 +133,11 @@ class Problem(Exception):
 
 def problem_body(status: int, detail: str, type_: str = "about:blank", instance: str | None = None,
                  **extra: Any) -> JsonObject:
-    """The problem document itself (``instance`` clipped: it is the request path)."""
-    body: JsonObject = {"type": type_, "title": HTTPStatus(status).phrase, "status": status, "detail": detail}
+    """The problem document itself (``instance`` clipped: it is the request path; every text scrubbed)."""
+    body: JsonObject = {"type": type_, "title": HTTPStatus(status).phrase, "status": status, "detail": scrub(detail)}
     if instance:
         body["instance"] = clip(instance, 256)
-    body.update(extra)
+    body.update(_scrubbed(extra))
     return body
 
 
@@ -99,7 +165,11 @@ def validation_errors(errors: Any, prefix: tuple[Any, ...] = ()) -> list[JsonObj
 
 
 def install(app: FastAPI) -> None:
-    """Register handlers so that every error, ours or the framework's, is a problem document."""
+    """Register handlers so that every error, ours or the framework's, is a problem document (and hide the
+    app's ``CCFG_HOME`` in them)."""
+    home = getattr(getattr(app.state, "settings", None), "home", None)
+    if home is not None:
+        hide_path(home, "$CCFG_HOME")
 
     @app.exception_handler(Problem)
     async def _problem(request: Request, exc: Problem) -> JSONResponse:

@@ -203,7 +203,21 @@ def parse_points(body: JsonObject, settings: Settings) -> tuple[np.ndarray, np.n
                       "/problems/invalid-input")
     if not np.isfinite(points).all() or (normals is not None and not np.isfinite(normals).all()):
         raise Problem(422, "points and normals must be finite", "/problems/invalid-input")
+    if normals is not None:
+        check_normals(normals)
     return points, normals
+
+
+#: Shortest normal taken (its direction is all a normal gives; a shorter one has none to give).
+MIN_NORMAL_LENGTH = 1e-9
+
+
+def check_normals(normals: np.ndarray) -> None:
+    """422 when a normal has (nearly) zero length: a direction cannot be read from it."""
+    short = np.flatnonzero(np.linalg.norm(normals, axis=1) < MIN_NORMAL_LENGTH)
+    if len(short):
+        raise Problem(422, f"normals must have a length: {len(short)} of {len(normals)} are zero (the first is row "
+                           f"{int(short[0])})", "/problems/invalid-input")
 
 
 def save_arrays(home: Path, **arrays: Any) -> str:

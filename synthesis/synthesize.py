@@ -81,13 +81,16 @@ from ccfg.synthesis.options import (
 )
 
 __all__ = ["SUCCESS_CHOICES", "GraspOptions", "GraspTarget", "PointSet", "RotationPriorChoice", "SuccessChoice",
-           "SynthesisError", "SynthesisRequest", "Tuning", "parse_rotation_prior", "prepare", "synthesize",
-           "synthesize_many", "synthesize_prepared"]
+           "SynthesisError", "SynthesisRequest", "Tuning", "check_support_plane", "parse_rotation_prior", "prepare",
+           "synthesize", "synthesize_many", "synthesize_prepared"]
 
 #: Where the rotation-prior checkpoint lives when one has been trained and committed.
 DEFAULT_PRIOR_PATH = weight_path("rotation_prior.pt")
 #: A candidate whose approach axis points this much into the support plane's normal goes last.
 BELOW_TABLE_COS = -0.5
+#: Farthest a support plane may lie outside the object's extent along z (metres): a table farther away is
+#: physically meaningless (the object cannot rest on it), and pushing the hand against it gives no grasp.
+PLANE_SLACK_M = 0.05
 
 
 class SynthesisError(ObjectModelError):
@@ -255,11 +258,28 @@ def object_model(obj: ObjectInput, touch_codes: PartCodes | None = None, *, fram
     raise SynthesisError("the object must be a LabelledMesh, an ObjectModel or a PointSet")
 
 
+def check_support_plane(z: float, heights_m: np.ndarray, scale: float) -> None:
+    """Refuse (:class:`SynthesisError`) a support plane ``z`` (caller units) more than :data:`PLANE_SLACK_M`
+    outside the object's extent along z (``heights_m``: the z of its points in the caller's frame, metres;
+    ``scale``: caller units to metres). The message names the plane and the extent in the caller's units."""
+    lo, hi = float(np.min(heights_m)), float(np.max(heights_m))
+    plane = scale * float(z)
+    if np.isfinite(plane) and lo - PLANE_SLACK_M <= plane <= hi + PLANE_SLACK_M:
+        return
+    unit = next((u for u, s in UNIT_SCALE.items() if s == scale), "m")
+    per = 1.0 / UNIT_SCALE[unit]
+    raise SynthesisError(f"support plane z={float(z):g} {unit} is more than {PLANE_SLACK_M * 100:g} cm outside the "
+                         f"object's extent along z ({lo * per:.4g} to {hi * per:.4g} {unit}, in the object's frame): "
+                         "the object cannot rest on it")
+
+
 def _support_plane(obj: ObjectModel, z) -> tuple[np.ndarray, float] | None:
-    """The plane ``z = support_plane_z`` of the caller's frame (caller units) in the normalised frame."""
+    """The plane ``z = support_plane_z`` of the caller's frame (caller units) in the normalised frame
+    (checked by :func:`check_support_plane` first)."""
     if z is None:
         return None
     fr = obj.frame
+    check_support_plane(z, fr.to_original(obj.points.numpy())[:, 2], fr.scale)
     normal = fr.rotation @ np.array([0.0, 0.0, 1.0])
     point = fr.to_normalised(np.array([[0.0, 0.0, float(z)]]))[0]
     return normal, float(normal @ point)

@@ -49,8 +49,9 @@ async def read_body(request: Request, form: bool = True) -> tuple[str, Any]:
         except Problem:
             raise
         except Exception as exc:  # noqa: BLE001 - multipart parser errors
-            raise Problem(400, f"the multipart body cannot be read: {clip(exc, 200)}", "/problems/bad-form") \
-                from None
+            reason = clip(str(exc).strip(), 200)
+            raise Problem(400, "the multipart body cannot be read" + (f": {reason}" if reason else " (malformed)"),
+                          "/problems/bad-form") from None
     accepted = "application/json" + (" or multipart/form-data" if form else "")
     raise Problem(415, f"content type {quoted(media) if media else '(none)'} is not accepted here: send {accepted}",
                   "/problems/unsupported-media-type")

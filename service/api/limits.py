@@ -1,21 +1,26 @@
 """Request-size limit: a body over ``max_upload_bytes`` gets 413 (problem details) before it is read whole.
 
-A declared ``Content-Length`` over the limit is refused at once; a streamed body is counted as it arrives
-and refused when it passes the limit (while nothing has been answered yet).
+A declared ``Content-Length`` over the limit is refused at once; a streamed body (chunked, no
+``Content-Length``) is counted as it arrives and refused when it passes the limit: reading it raises
+:class:`TooLarge`, a 413 :class:`~ccfg.service.problems.Problem` that the route's reader lets through (a
+multipart or JSON body alike) and the app answers; should it reach this middleware before anything was
+answered, the middleware answers it.
 """
 
 from __future__ import annotations
 
-import json
-from http import HTTPStatus
-
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from ccfg.service.problems import PROBLEM_JSON
+from ccfg.service.api.edge import send_problem
+from ccfg.service.problems import Problem
 
 
-class _TooLarge(Exception):
-    pass
+class TooLarge(Problem):
+    """413: the request body passed ``limit`` bytes."""
+
+    def __init__(self, limit: int) -> None:
+        super().__init__(413, f"the request body is larger than the limit of {limit} bytes", "/problems/too-large",
+                         limit=limit)
 
 
 class BodyLimit:
@@ -24,14 +29,8 @@ class BodyLimit:
     def __init__(self, app: ASGIApp, limit: int) -> None:
         self.app, self.limit = app, limit
 
-    async def _refuse(self, scope: Scope, send: Send) -> None:
-        body = json.dumps({"type": "/problems/too-large", "title": HTTPStatus(413).phrase, "status": 413,
-                           "detail": f"the request body is larger than the limit of {self.limit} bytes",
-                           "instance": scope.get("path", ""), "limit": self.limit}).encode()
-        await send({"type": "http.response.start", "status": 413,
-                    "headers": [(b"content-type", PROBLEM_JSON.encode()), (b"content-length", str(len(body)).encode()),
-                                (b"connection", b"close")]})
-        await send({"type": "http.response.body", "body": body})
+    async def _refuse(self, scope: Scope, send: Send, exc: TooLarge) -> None:
+        await send_problem(send, scope, exc.status, exc.detail, exc.type, **exc.extra)
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
@@ -39,7 +38,7 @@ class BodyLimit:
             return
         length = dict(scope.get("headers") or []).get(b"content-length")
         if length is not None and length.isdigit() and int(length) > self.limit:
-            await self._refuse(scope, send)
+            await self._refuse(scope, send, TooLarge(self.limit))
             return
         seen = 0
         started = False
@@ -50,7 +49,7 @@ class BodyLimit:
             if message["type"] == "http.request":
                 seen += len(message.get("body", b""))
                 if seen > self.limit:
-                    raise _TooLarge
+                    raise TooLarge(self.limit)
             return message
 
         async def tracked_send(message: Message) -> None:
@@ -61,6 +60,6 @@ class BodyLimit:
 
         try:
             await self.app(scope, counted_receive, tracked_send)
-        except _TooLarge:
+        except TooLarge as exc:
             if not started:
-                await self._refuse(scope, send)
+                await self._refuse(scope, send, exc)
