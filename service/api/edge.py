@@ -16,6 +16,12 @@ Every answer carries ``X-Content-Type-Options: nosniff``, ``X-Frame-Options: DEN
 same-origin`` and a ``Content-Security-Policy``: ``default-src 'none'; frame-ancestors 'none'`` for data
 (JSON, meshes, pictures), and for pages one that forbids framing, plug-ins and foreign bases unless the
 page set its own (the docs pages do: scripts from this server only). Refusals are problem documents.
+
+``HEAD`` on a ``GET`` route answers as ``GET`` without the body (:func:`head_as_get`). Served by uvicorn
+with :func:`server_options` (``ccfg serve``, the tests' servers): no ``server`` banner, and the requests
+uvicorn refuses itself (a malformed request line, a request line or headers over its buffer) are answered
+by :class:`EdgeH11Protocol` as problem documents with the security headers too (414 for a request line too
+long to read, 431 for headers, 400 otherwise).
 """
 
 from __future__ import annotations
@@ -24,11 +30,14 @@ import json
 from http import HTTPStatus
 from typing import Any
 
+import h11
+from h11._connection import DEFAULT_MAX_INCOMPLETE_EVENT_SIZE
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
+from uvicorn.protocols.http.h11_impl import H11Protocol
 
-from ccfg.service.problems import PROBLEM_JSON, clip
+from ccfg.service.problems import PROBLEM_JSON, problem_body
 
 DATA_CSP = "default-src 'none'; frame-ancestors 'none'"
 PAGE_CSP = "frame-ancestors 'none'; base-uri 'self'; object-src 'none'"
@@ -68,16 +77,36 @@ def host_allowed(host: str, allowed: list[str]) -> bool:
     return False
 
 
+def refusal(status: int, detail: str, type_: str, instance: str = "", **extra: Any
+            ) -> tuple[list[tuple[bytes, bytes]], bytes]:
+    """``(headers, body)`` of a refusal answered below the app: a problem document with the security
+    headers, the connection closed."""
+    body = json.dumps(problem_body(status, detail, type_, instance or None, **extra)).encode()
+    return [(b"content-type", PROBLEM_JSON.encode()), (b"content-length", str(len(body)).encode()),
+            (b"connection", b"close"), *SECURITY_HEADERS, (b"content-security-policy", DATA_CSP.encode())], body
+
+
 async def send_problem(send: Send, scope: Scope, status: int, detail: str, type_: str,
                        **extra: Any) -> None:
     """Answer a refused request from a middleware: a problem document, the connection closed."""
-    body = json.dumps({"type": type_, "title": HTTPStatus(status).phrase, "status": status, "detail": detail,
-                       "instance": clip(scope.get("path", ""), 256), **extra}).encode()
-    await send({"type": "http.response.start", "status": status,
-                "headers": [(b"content-type", PROBLEM_JSON.encode()), (b"content-length", str(len(body)).encode()),
-                            (b"connection", b"close"), *SECURITY_HEADERS, (b"content-security-policy",
-                                                                          DATA_CSP.encode())]})
+    headers, body = refusal(status, detail, type_, scope.get("path", ""), **extra)
+    await send({"type": "http.response.start", "status": status, "headers": headers})
     await send({"type": "http.response.body", "body": body})
+
+
+async def head_as_get(app: ASGIApp, scope: Scope, receive: Receive, send: Send) -> None:
+    """Run ``app``; a ``HEAD`` request runs as ``GET`` and its answer goes without the body (its headers,
+    ``content-length`` included, are the ``GET``'s)."""
+    if scope.get("method") != "HEAD":
+        await app(scope, receive, send)
+        return
+
+    async def headers_only(message: Message) -> None:
+        if message["type"] == "http.response.body":
+            message = {**message, "body": b""}
+        await send(message)
+
+    await app({**scope, "method": "GET"}, receive, headers_only)
 
 
 class EdgeGuard:
@@ -106,7 +135,7 @@ class EdgeGuard:
             await send_problem(send, scope, 400, "the Host header is not one this service answers to (see "
                                                  "CCFG_ALLOWED_HOSTS)", "/problems/untrusted-host")
             return
-        await self.app(scope, receive, send)
+        await head_as_get(self.app, scope, receive, send)
 
 
 class SecurityHeaders:
@@ -133,3 +162,38 @@ class SecurityHeaders:
             await send(message)
 
         await self.app(scope, receive, with_headers)
+
+
+class EdgeH11Protocol(H11Protocol):
+    """uvicorn's h11 protocol whose own refusals are problem documents with the security headers.
+
+    uvicorn answers a request h11 cannot parse with a plain-text 400 from ``send_400_response``; this
+    one tells from what is left unread why (a first line longer than h11's buffer: 414; headers over it:
+    431; anything else: 400) and answers as the app's middlewares do.
+    """
+
+    def send_400_response(self, msg: str) -> None:
+        status, detail, type_ = self._why()
+        headers, body = refusal(status, detail, type_)
+        for event in (h11.Response(status_code=status, headers=headers, reason=HTTPStatus(status).phrase.encode()),
+                      h11.Data(data=body), h11.EndOfMessage()):
+            self.transport.write(self.conn.send(event) or b"")
+        self.transport.close()
+
+    def _why(self) -> tuple[int, str, str]:
+        data, _ = self.conn.trailing_data
+        limit = self.config.h11_max_incomplete_event_size or DEFAULT_MAX_INCOMPLETE_EVENT_SIZE
+        if len(data) > limit:
+            if b"\n" not in data:
+                return 414, f"the request line is more than {limit} bytes", "/problems/uri-too-long"
+            return 431, f"the request headers are more than {limit} bytes", "/problems/headers-too-large"
+        return 400, "the request is not valid HTTP/1.1 (request line or headers malformed)", "/problems/bad-request"
+
+
+def server_options(edge: EdgeSettings | None = None) -> dict[str, Any]:
+    """The ``uvicorn.Config`` keywords every server of the app is started with: :class:`EdgeH11Protocol`, no
+    ``server`` banner, and an h11 buffer that holds a request line and headers within this edge's limits (so
+    that the edge's 414 and 431 answer them, not h11)."""
+    edge = edge or EdgeSettings()
+    return {"http": EdgeH11Protocol, "server_header": False,
+            "h11_max_incomplete_event_size": edge.max_url_bytes + edge.max_header_bytes + 1024}

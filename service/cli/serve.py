@@ -16,8 +16,10 @@ def serve(host: HostOpt = "127.0.0.1", port: PortOpt = 8000) -> None:
     import uvicorn
 
     from ccfg.service.api.app import create_app
+    from ccfg.service.api.edge import server_options
 
-    uvicorn.run(create_app(), host=host, port=port)
+    app = create_app()
+    uvicorn.run(app, host=host, port=port, **server_options(app.state.edge))
 
 
 def up(

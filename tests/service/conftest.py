@@ -107,10 +107,12 @@ def live_server(settings: Settings, wait_ready: bool = True) -> Iterator[httpx.C
     import uvicorn
 
     from ccfg.service.api.app import create_app
+    from ccfg.service.api.edge import server_options
 
     port = free_port()
-    server = uvicorn.Server(uvicorn.Config(create_app(settings), host="127.0.0.1", port=port, log_level="warning",
-                                           lifespan="on"))
+    app = create_app(settings)
+    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning", lifespan="on",
+                                           **server_options(app.state.edge)))
     thread = threading.Thread(target=server.run, daemon=True)
     thread.start()
     try:
