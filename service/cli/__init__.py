@@ -7,7 +7,6 @@ naming: ``ccfg train <what>``, ``ccfg eval <what>``, ``ccfg bench <what>``, ``cc
 
 from __future__ import annotations
 
-import os
 import sys
 
 import typer
@@ -15,7 +14,7 @@ import typer
 from ccfg.service.cli import admin, serve, simulate, touch_codes, worker
 from ccfg.service.cli.bench import bench_app
 from ccfg.service.cli.catalog import catalog_app
-from ccfg.service.cli.common import new_app
+from ccfg.service.cli.common import debugging, new_app, quiet_libraries
 from ccfg.service.cli.db import db_app
 from ccfg.service.cli.evaluate import eval_app
 from ccfg.service.cli.figure import figure_app
@@ -40,9 +39,11 @@ touch_codes.register(app, train_app, eval_app, bench_app)
 
 
 def main() -> None:
-    """Run the CLI; a user error becomes one ``error:`` line and exit code 1, never a traceback."""
+    """Run the CLI; a user error becomes one ``error:`` line and exit code 1, never a traceback; what libraries
+    print to themselves (warnings, banners) stays off stderr unless ``CCFG_DEBUG=1``."""
     from ccfg.kg.errors import CcfgError
 
+    quiet_libraries()
     try:
         app()
     except CcfgError as exc:
@@ -52,7 +53,7 @@ def main() -> None:
         typer.echo("interrupted", err=True)
         sys.exit(130)
     except Exception as exc:  # noqa: BLE001 - last resort: no traceback for users
-        if os.environ.get("CCFG_DEBUG"):
+        if debugging():
             raise
         typer.echo(f"error: internal error ({type(exc).__name__}: {exc}); rerun with CCFG_DEBUG=1 for details",
                    err=True)

@@ -5,8 +5,16 @@ Nothing here imports more than the standard library and typer, so that ``ccfg --
 
 from __future__ import annotations
 
+import contextlib
+import importlib.abc
+import importlib.machinery
 import json
+import os
+import sys
+import warnings
+from collections.abc import Iterator, Sequence
 from pathlib import Path
+from types import ModuleType
 from typing import Annotated, Any
 
 import typer
@@ -25,6 +33,71 @@ class CcfgGroup(TyperGroup):
         except CcfgError as exc:
             typer.echo(f"error: {exc}", err=True)
             raise typer.Exit(1) from None
+
+
+#: Modules whose C code prints a banner on stderr when imported (pybullet: "pybullet build time: ...").
+NOISY_MODULES = ("pybullet",)
+
+
+def debugging() -> bool:
+    """Whether ``CCFG_DEBUG`` asks for everything libraries say (warnings, banners, tracebacks)."""
+    return os.environ.get("CCFG_DEBUG", "").strip().lower() not in ("", "0", "false", "no")
+
+
+@contextlib.contextmanager
+def quiet_fd(fd: int = 2) -> Iterator[None]:
+    """Point file descriptor ``fd`` at ``/dev/null`` for a while (what C code prints there is dropped)."""
+    for stream in (sys.stdout, sys.stderr):
+        stream.flush()
+    saved = os.dup(fd)
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), fd)
+        yield
+    finally:
+        os.dup2(saved, fd)
+        os.close(saved)
+
+
+class _QuietLoader(importlib.abc.Loader):
+    """A module's own loader, run with stderr silenced (:func:`quiet_fd`)."""
+
+    def __init__(self, loader: importlib.abc.Loader) -> None:
+        self.loader = loader
+
+    def create_module(self, spec: importlib.machinery.ModuleSpec) -> ModuleType | None:
+        with quiet_fd(2):
+            return self.loader.create_module(spec)
+
+    def exec_module(self, module: ModuleType) -> None:
+        with quiet_fd(2):
+            self.loader.exec_module(module)
+
+
+class QuietImports(importlib.abc.MetaPathFinder):
+    """Finds the modules ``names`` as Python would, and imports them with stderr silenced."""
+
+    def __init__(self, names: Sequence[str]) -> None:
+        self.names = frozenset(names)
+
+    def find_spec(self, fullname: str, path: Sequence[str] | None, target: ModuleType | None = None
+                  ) -> importlib.machinery.ModuleSpec | None:
+        if fullname not in self.names:
+            return None
+        spec = importlib.machinery.PathFinder.find_spec(fullname, path)
+        if spec is not None and spec.loader is not None:
+            spec.loader = _QuietLoader(spec.loader)
+        return spec
+
+
+def quiet_libraries() -> None:
+    """Keep what libraries print to themselves (unless :func:`debugging`): Python warnings (numpy's
+    ``RuntimeWarning``, torch's ``UserWarning``) ignored, the banners of :data:`NOISY_MODULES` dropped."""
+    if debugging():
+        return
+    warnings.simplefilter("ignore")
+    if not any(isinstance(f, QuietImports) for f in sys.meta_path):
+        sys.meta_path.insert(0, QuietImports(NOISY_MODULES))
 
 
 def new_app(help: str, no_args_is_help: bool = True) -> typer.Typer:

@@ -30,6 +30,18 @@ def grasp_document(gi: GraspInput, grasps: list[Grasp], prediction: JsonObject |
     return {"object": obj, "grasps": [g.to_dict() for g in grasps]}
 
 
+def check_as_service(gi: GraspInput) -> None:
+    """The checks the service applies to a labelled mesh with a category
+    (:func:`ccfg.kg.catalog.io.check_labelled`: a size plausible for the category after units, finite
+    coordinates, every required part present), refused in its words."""
+    from ccfg.kg.catalog.io import check_labelled
+    from ccfg.kg.ontology import default_ontology
+
+    category = default_ontology().categories[str(gi.category)]
+    labels = {"face_labels": [gi.mesh.part_names[i] for i in gi.mesh.face_part]}
+    check_labelled(gi.name, gi.mesh.mesh.vertices, gi.mesh.mesh.faces, labels, category, gi.units)
+
+
 def warn_stale_checkpoints() -> None:
     """Print a ``warning:`` line for each committed checkpoint trained on another catalog than the store's."""
     from sqlalchemy.exc import SQLAlchemyError
@@ -101,6 +113,7 @@ def grasp(
         prediction = result.to_dict()
     else:
         gi = from_mesh_file(mesh, category, units)  # type: ignore[arg-type]
+        check_as_service(gi)
     if options.rotation_prior in ("default", "prior") and object_key:
         warn_stale_checkpoints()
     grasps = synthesize(gi.target(), options)

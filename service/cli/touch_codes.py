@@ -39,12 +39,12 @@ def touch_code(
     """Predict the per-point touch codes, parts and groups of an unlabelled mesh."""
     import torch
 
-    from ccfg.models.transfer.predictor import PredictOptions, TouchCodePredictor, load_mesh
+    from ccfg.models.transfer.predictor import PredictOptions, TouchCodePredictor, sample_mesh
 
     torch.set_num_threads(1)
     if units not in ("m", "mm"):
         raise typer.BadParameter("must be m or mm", param_hint="--units")
-    points, normals = load_mesh(mesh, seed=seed)
+    points, normals = sample_mesh(read_checked(mesh), seed=seed)
     predictor = TouchCodePredictor.from_settings(weights_dir=weights)
     graphs = list(range(min(ensemble, predictor.n_graphs)))
     result = predictor.predict(points, normals, units=units, seed=seed,
@@ -63,6 +63,25 @@ def touch_code(
         if result.explanation:
             top = ", ".join(f"{c.key} [{'+'.join(c.relation_kinds) or 'link'}]" for c in result.explanation[:3])
             typer.echo(f"  from: {top}")
+
+
+def read_checked(path: Path):  # -> trimesh.Trimesh (trimesh is imported when it runs)
+    """A mesh file read and checked as the service checks an upload, refused in its words (a
+    :class:`~ccfg.kg.errors.CcfgError`): more faces than ``CCFG_MAX_FACES``, non-finite coordinates, no surface."""
+    from ccfg.kg.errors import CcfgError
+    from ccfg.kg.mesh.frame import ObjectFrameError, check_surface
+    from ccfg.kg.mesh.labelled import PlyTooLarge
+    from ccfg.kg.settings import get_settings
+    from ccfg.models.transfer.predictor import read_mesh
+
+    try:
+        tm = read_mesh(path, max_faces=get_settings().max_faces)
+        check_surface(tm.vertices, tm.faces)
+    except PlyTooLarge as exc:
+        raise CcfgError(f"{path.name}: {exc} (CCFG_MAX_FACES)") from exc
+    except ObjectFrameError as exc:
+        raise CcfgError(f"{path.name}: {exc}") from exc
+    return tm
 
 
 def _render(mesh_path: Path, units: str, result, out: Path) -> None:
