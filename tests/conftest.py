@@ -13,7 +13,7 @@ import secrets
 import shutil
 from collections.abc import Iterator
 from pathlib import Path
-from typing import NoReturn
+from typing import Any, NoReturn
 
 import pytest
 import sqlalchemy as sa
@@ -38,6 +38,70 @@ def _unavailable(reason: str) -> NoReturn:
     if in_ci():
         pytest.fail(f"CI=true, so PostgreSQL tests must run: {reason}", pytrace=False)
     pytest.skip(reason)
+
+
+def pytest_sessionstart(session: pytest.Session) -> None:
+    """Scan every problem document the suite receives (:mod:`tests.problem_scan`)."""
+    from tests import problem_scan
+
+    problem_scan.install(session.config._tmp_path_factory.getbasetemp())  # type: ignore[attr-defined]
+
+
+def _fail_on_findings(since: int) -> None:
+    from tests.problem_scan import SCAN
+
+    found = SCAN.new_findings(since)
+    if found:
+        pytest.fail("; ".join(found[:3]), pytrace=False)
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_setup(item: pytest.Item) -> Iterator[None]:
+    from tests.problem_scan import SCAN
+
+    since = len(SCAN.findings)
+    yield
+    _fail_on_findings(since)
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_call(item: pytest.Item) -> Iterator[None]:
+    from tests.problem_scan import SCAN
+
+    since = len(SCAN.findings)
+    yield
+    _fail_on_findings(since)
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_teardown(item: pytest.Item, nextitem: pytest.Item | None) -> Iterator[None]:
+    from tests.problem_scan import SCAN
+
+    since = len(SCAN.findings)
+    yield
+    _fail_on_findings(since)
+
+
+def pytest_sessionfinish(session: pytest.Session) -> None:
+    """An xdist worker hands its count to the controller (:func:`pytest_testnodedown`)."""
+    from tests.problem_scan import SCAN
+
+    if hasattr(session.config, "workeroutput"):
+        session.config.workeroutput["problem_documents"] = SCAN.seen  # type: ignore[attr-defined]
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_testnodedown(node: Any, error: Any) -> None:
+    from tests.problem_scan import SCAN
+
+    SCAN.seen += int(getattr(node, "workeroutput", {}).get("problem_documents", 0))
+
+
+def pytest_terminal_summary(terminalreporter: Any) -> None:
+    from tests.problem_scan import SCAN
+
+    terminalreporter.write_line(f"problem-document scan: {SCAN.seen} problem documents scanned, "
+                                f"{len(SCAN.findings)} naming a server path or a validator dump")
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
