@@ -26,6 +26,7 @@ from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from datetime import datetime, timedelta
 from pathlib import Path
+from typing import cast
 
 import sqlalchemy as sa
 from sqlalchemy.engine import Connection, Engine
@@ -40,7 +41,7 @@ log = logging.getLogger(__name__)
 #: Rows per transaction of the answer sweep.
 BATCH = 200
 #: The table of grasp answers (Core: the sweep reads and writes columns, never whole rows).
-ANSWERS = store.GraspAnswer.__table__
+ANSWERS = cast(sa.Table, store.GraspAnswer.__table__)
 #: What an expired answer's row keeps of its payload.
 TOMBSTONE = {"subject": {}, "grasps": [], "timings": {}, "size_bytes": 0}
 
