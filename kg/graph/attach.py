@@ -152,15 +152,15 @@ def store_neighbours(session: Session, query_groups: Mapping[str, str | None], d
         return []
     rows = session.execute(
         sa.select(store.Object.id, store.Object.key, store.Category.name, store.Category.split,
-                  store.Object.split, store.Object.source)
+                  store.Object.split, store.Object.source, store.Object.mesh_path)
         .join(store.Category, store.Category.id == store.Object.category_id)
         .where(store.Object.id.in_(list(chosen)))
     ).all()
     by_id = {r[0]: r for r in rows}
     out = []
     for oid in chosen:  # priority order: links, then added after training, then catalog
-        _, key, cat, cat_split, split, source = by_id[oid]
-        node = GraphNode(oid, key, cat, cat_split, groups.get(cat, {}), split, source)
+        _, key, cat, cat_split, split, source, mesh_path = by_id[oid]
+        node = GraphNode(oid, key, cat, cat_split, groups.get(cat, {}), split, source, mesh_path)
         ks, link = chosen[oid]
         ks = ks | _shared(query_groups, node.groups, kinds)
         out.append(Neighbour(node, tuple(k for k in kinds if k in ks), link, False))

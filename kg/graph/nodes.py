@@ -34,6 +34,8 @@ class GraphNode:
         groups: ``{kind: group name}`` for shape, layout and grasp_type.
         split: the object's split (``train`` objects are the known ones).
         source: ``catalog``, ``import``, ``upload`` or ``scan``.
+        mesh_path: its mesh file relative to ``$CCFG_HOME`` (``""``: not read), so that a reader can skip an
+            object whose files are gone (:mod:`ccfg.models.transfer.files`).
     """
 
     object_id: int
@@ -43,6 +45,7 @@ class GraphNode:
     groups: Mapping[str, str] = field(hash=False)
     split: str = "train"
     source: str = "catalog"
+    mesh_path: str = ""
 
 
 def category_groups(session: Session) -> dict[str, dict[str, str]]:
@@ -73,7 +76,7 @@ def load_nodes(session: Session, split: str | None = "train", sources: Sequence[
     """
     groups = category_groups(session)
     q = (sa.select(store.Object.id, store.Object.key, store.Category.name, store.Category.split,
-                   store.Object.split, store.Object.source)
+                   store.Object.split, store.Object.source, store.Object.mesh_path)
          .join(store.Category, store.Category.id == store.Object.category_id).order_by(store.Object.key))
     if split is not None:
         q = q.where(store.Object.split == split)
@@ -85,7 +88,8 @@ def load_nodes(session: Session, split: str | None = "train", sources: Sequence[
         q = q.where(store.Object.key.in_(list(keys)))
     if ids is not None:
         q = q.where(store.Object.id.in_(list(ids)))
-    return [GraphNode(i, k, c, cs, groups.get(c, {}), sp, src) for i, k, c, cs, sp, src in session.execute(q)]
+    return [GraphNode(i, k, c, cs, groups.get(c, {}), sp, src, mesh)
+            for i, k, c, cs, sp, src, mesh in session.execute(q)]
 
 
 def assert_seen_only(nodes: Iterable[GraphNode], what: str = "training data") -> None:

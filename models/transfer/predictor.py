@@ -17,6 +17,11 @@ from the store, run the GAT for the query (:class:`~ccfg.models.transfer.engine.
 Known objects come from the store: their ``z``/``z'`` are cached per auto-encoder checkpoint
 (:mod:`.embeddings`), and when the knowledge-graph version changes (an import, a relabelling) the
 predictor re-reads them before the next prediction, so new knowledge is used without retraining.
+
+A stored object whose mesh or sample file is missing or unreadable (:mod:`.files`) is left out of the training
+graphs when they are (re)built and out of the store draws (another object is drawn in its place), recorded in
+the home's :func:`~ccfg.models.transfer.files.skipped_objects` with one logged warning: it never fails a
+prediction of another object.
 """
 
 from __future__ import annotations
@@ -28,6 +33,7 @@ from pathlib import Path
 
 import networkx as nx
 import numpy as np
+import sqlalchemy as sa
 import torch
 import trimesh
 from sqlalchemy.engine import Engine
@@ -50,6 +56,7 @@ from ccfg.models.transfer.classifiers import GroupClassifier, group_names
 from ccfg.models.transfer.codebook import Codebook, knn_graph, segment, smooth_decode
 from ccfg.models.transfer.embeddings import ensure_embeddings
 from ccfg.models.transfer.engine import Embeddings, GraphEngine, Query, QueryOutput
+from ccfg.models.transfer.files import ObjectFilesError, files_problem, skipped_objects
 from ccfg.models.transfer.gat import TransferGAT
 from ccfg.models.transfer.geometry.neighbours import S1, S2, PointIndex, build_index, fps_reorder, three_nn
 from ccfg.models.transfer.geometry.normalise import NormalisedCloud, normalise
@@ -62,6 +69,8 @@ ENCODER_POINTS = 2048
 MIN_POINTS = S1
 #: Contributors listed in an explanation.
 EXPLAIN_TOP = 8
+#: Store draws tried per query when drawn objects have lost their files (each try excludes those found).
+MAX_DRAWS = 4
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -217,6 +226,7 @@ class TouchCodePredictor:
 
         wdir = Path(weights_dir) if weights_dir is not None else weight_path(SERVED["autoencoder"]).parent
         self.engine, self.home, self.m_per_kind = engine, Path(home), m_per_kind
+        self.skipped = skipped_objects(self.home)
         self.ae_ck = ck.load(wdir / SERVED["autoencoder"], "autoencoder")
         self.gat_ck = ck.load(Path(gat_path) if gat_path else wdir / SERVED["gat"], "gat")
         self.cls_ck = ck.load(wdir / SERVED[classifier], "classifier")
@@ -279,24 +289,28 @@ class TouchCodePredictor:
         version = store.current_version(session)
         if version == self.kg_version:
             return
+        self._recheck_skipped(session)
         nodes = {n.key: n for n in load_nodes(session, split="train", keys=self._keys)}
-        self.graph_nodes: list[list[GraphNode]] = [[nodes[self._keys[i]] for i in row if self._keys[i] in nodes]
-                                                   for row in self._sets]
         self.links: LinkSet = load_links(session)
         self.codebook = Codebook.from_store(session)
         known = list(nodes.values())
         others = sorted(set(self.embeddings) - {n.object_id for n in known})
         if others:  # store-drawn objects seen before: re-read too (a relabelled one is re-encoded)
             known += load_nodes(session, split="train", ids=others)
-        emb = ensure_embeddings(session, self.home, self.ae, self.ae_ck.sha256, known)
+        emb = self._embed(session, known)  # objects whose files cannot be read are left out
+        before = [{n.object_id for n in row} for row in getattr(self, "graph_nodes", ())]
+        self.graph_nodes: list[list[GraphNode]] = [
+            [nodes[self._keys[i]] for i in row if self._keys[i] in nodes and nodes[self._keys[i]].object_id in emb]
+            for row in self._sets]
         for gone in set(self.embeddings) - set(emb):
             del self.embeddings[gone]
         changed = {i for i, v in emb.items() if i not in self.embeddings
                    or not torch.equal(self.embeddings[i][1], v[1]) or not torch.equal(self.embeddings[i][0], v[0])}
         self.embeddings.update(emb)
         self._graphs.clear()
-        self._engines = {g: e for g, e in self._engines.items()
-                         if not changed & {n.object_id for n in self.graph_nodes[g]}}
+        self._engines = {g: e for g, e in self._engines.items()  # kept while the graph's nodes are the same
+                         if g < len(before) and before[g] == (ids := {n.object_id for n in self.graph_nodes[g]})
+                         and not changed & ids}
         self.kg_version = version
 
     def forget_graph_states(self) -> None:
@@ -310,9 +324,10 @@ class TouchCodePredictor:
         nodes = load_nodes(session, split=None, ids=[object_id])
         if not nodes:
             return False
-        self.embeddings.update(ensure_embeddings(session, self.home, self.ae, self.ae_ck.sha256, nodes))
+        emb = self._embed(session, nodes)
+        self.embeddings.update(emb)
         self.refresh(session)
-        return True
+        return object_id in emb
 
     def graph(self, i: int) -> nx.Graph:
         """Training graph ``i`` over the current store (built on first use)."""
@@ -332,19 +347,63 @@ class TouchCodePredictor:
         """The known objects a query with ``groups`` receives from: graph nodes and store draws."""
         g = self.graph(graph)
         nbs = attach_to_graph(g, groups, self.links, category, object_id)
-        draw = StoreDraw(self.kinds, self.m_per_kind if m is None else m, exclude=set(g.nodes), seed=graph)
-        extra = store_neighbours(session, groups, draw, links=self.links, query_category=category,
-                                 query_object_id=object_id)
+        extra: list[Neighbour] = []
+        for _ in range(MAX_DRAWS):  # objects whose files are gone are excluded, and others drawn instead
+            draw = StoreDraw(self.kinds, self.m_per_kind if m is None else m, exclude=set(g.nodes) | self.skipped.ids(),
+                             seed=graph)
+            drawn = store_neighbours(session, groups, draw, links=self.links, query_category=category,
+                                     query_object_id=object_id)
+            extra = [nb for nb in drawn if self._readable(nb.node)]
+            if len(extra) == len(drawn):
+                break
         return nbs + extra
 
     def transfer(self, session: Session, graph: int, queries: Sequence[Query]) -> list[QueryOutput]:
-        """Run the GAT for ``queries`` attached to graph ``graph`` (embeddings of store draws ensured)."""
+        """Run the GAT for ``queries`` attached to graph ``graph`` (embeddings of store draws ensured; a drawn
+        object whose sample file turns out unreadable is skipped, and left out of the queries' neighbours)."""
         extra = {nb.node.object_id: nb.node for q in queries for nb in q.neighbours if not nb.in_graph}
         missing = [n for i, n in extra.items() if i not in self.embeddings]
         if missing:
-            self.embeddings.update(ensure_embeddings(session, self.home, self.ae, self.ae_ck.sha256, missing))
+            self.embeddings.update(self._embed(session, missing))
+            queries = [Query(q.z, [nb for nb in q.neighbours if nb.in_graph or nb.node.object_id in self.embeddings])
+                       for q in queries]
         emb: Embeddings = self.embeddings
         return self.engine_for(graph).run(queries, emb)
+
+    # ------------------------------------------------------------------------------ unreadable objects
+    def _skip(self, node: GraphNode, reason: str) -> None:
+        self.skipped.add(node.key, reason, node.object_id)
+
+    def _readable(self, node: GraphNode) -> bool:
+        """Whether ``node``'s mesh and sample files are there (``stat`` only); if not it is skipped."""
+        problem = files_problem(self.home, node.key, node.mesh_path)
+        if problem:
+            self._skip(node, problem)
+        return problem is None
+
+    def _embed(self, session: Session, nodes: Sequence[GraphNode]) -> dict[int, tuple[torch.Tensor, torch.Tensor]]:
+        """:func:`ensure_embeddings` of the ``nodes`` whose files can be read (the others skipped)."""
+        todo = [n for n in nodes if self._readable(n)]
+        while True:
+            try:
+                return ensure_embeddings(session, self.home, self.ae, self.ae_ck.sha256, todo)
+            except ObjectFilesError as exc:  # present but unreadable (truncated): leave it out, encode the rest
+                bad = {n.key for n in todo if n.key == exc.key}
+                if not bad:
+                    raise
+                self._skip(next(n for n in todo if n.key == exc.key), exc.reason)
+                todo = [n for n in todo if n.key not in bad]
+
+    def _recheck_skipped(self, session: Session) -> None:
+        """Forget skipped objects that left the store or whose files are back (when the store changed)."""
+        keys = self.skipped.keys()
+        if not keys:
+            return
+        rows: dict[str, str] = {k: m for k, m in session.execute(
+            sa.select(store.Object.key, store.Object.mesh_path).where(store.Object.key.in_(sorted(keys))))}
+        for key in keys:
+            if key not in rows or files_problem(self.home, key, rows[key]) is None:
+                self.skipped.forget(key)
 
     # ------------------------------------------------------------------------------ models
     @torch.no_grad()

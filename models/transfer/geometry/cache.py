@@ -3,12 +3,17 @@
 For every stored object the transfer models need its sample points normalised (:mod:`.normalise`)
 and their neighbour indices (:mod:`.neighbours`). Both are deterministic functions of the sample file
 ``$CCFG_HOME/catalog/samples/<key>.npz``, so they are computed once and cached, keyed by the SHA-256
-of that file: a resampled object is recomputed, anything else is read back.
+of that file: a resampled object is recomputed, anything else is read back. A sample file that is missing or
+cannot be read raises :class:`~ccfg.models.transfer.files.ObjectFilesError` naming the key and the file relative
+to the home (never a server path).
 """
 
 from __future__ import annotations
 
 import hashlib
+import os
+import uuid
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -19,10 +24,13 @@ from ccfg.kg.catalog.build import samples_path
 from ccfg.kg.mesh.frame import ObjectFrame
 from ccfg.kg.mesh.sampling import load_samples
 from ccfg.kg.progress import ProgressFn
+from ccfg.models.transfer.files import ObjectFilesError, relative
 from ccfg.models.transfer.geometry.neighbours import PointIndex, build_index, build_index_batch
 from ccfg.models.transfer.geometry.normalise import NormalisedCloud, normalise
 
 CACHE_VERSION = 3
+#: What reading a truncated or corrupt ``.npz`` raises (numpy's zip reader, its header parser, short reads).
+UNREADABLE = (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile)
 
 
 @dataclass
@@ -62,7 +70,7 @@ def compute_geometry(key: str, samples: dict[str, np.ndarray], sample_sha256: st
 def _save(path: Path, g: ObjectGeometry) -> None:
     fr = g.cloud.frame
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp.npz")
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp.npz")  # one per writer
     np.savez(tmp, **{  # type: ignore[arg-type]  # numpy's stub: savez(file, *args, allow_pickle, **kwds)
         "version": np.array(CACHE_VERSION), "sample_sha256": np.array(g.sample_sha256),
         "xyz": g.cloud.xyz, "normal": g.cloud.normals, "part": g.part,
@@ -86,17 +94,30 @@ def _cached(home: Path, key: str) -> tuple[ObjectGeometry | None, str]:
     """The cached geometry of ``key`` if it is current (else ``None``), and the sample file's digest."""
     src = samples_path(home, key)
     if not src.is_file():
-        raise FileNotFoundError(f"no sample cache for {key} at {src}: build or import the object first")
-    sha = _sha(src)
+        raise ObjectFilesError(key, f"no sample cache {relative(home, src)}: build or import the object first")
+    try:
+        sha = _sha(src)
+    except OSError as exc:
+        raise ObjectFilesError(key, f"its sample file {relative(home, src)} cannot be read ({exc.strerror})") from None
     path = cache_path(home, key)
     if path.is_file():
         try:
             version, cached_sha, g = _load(path, key)
             if version == CACHE_VERSION and cached_sha == sha:
                 return g, sha
-        except (OSError, KeyError, ValueError):
+        except UNREADABLE:
             pass  # unreadable or old cache: recompute
     return None, sha
+
+
+def _samples(home: Path, key: str) -> dict[str, np.ndarray]:
+    """The sample file of ``key`` (:class:`ObjectFilesError` when it cannot be read: truncated, not an npz)."""
+    src = samples_path(home, key)
+    try:
+        return load_samples(src)
+    except UNREADABLE as exc:
+        why = exc.strerror if isinstance(exc, OSError) and exc.strerror else type(exc).__name__
+        raise ObjectFilesError(key, f"its sample file {relative(home, src)} cannot be read ({why})") from None
 
 
 def object_geometry(home: Path, key: str) -> ObjectGeometry:
@@ -106,7 +127,11 @@ def object_geometry(home: Path, key: str) -> ObjectGeometry:
 
 def object_geometries(home: Path, keys: list[str], batch: int = 64,
                       progress: ProgressFn | None = None) -> list[ObjectGeometry]:
-    """:func:`object_geometry` of many objects; missing ones are indexed in batches (much faster)."""
+    """:func:`object_geometry` of many objects; missing ones are indexed in batches (much faster).
+
+    Raises:
+        ObjectFilesError: an object's sample file is missing or cannot be read (the first one met).
+    """
     out: list[ObjectGeometry | None] = []
     todo: list[tuple[int, str]] = []
     for i, key in enumerate(keys):
@@ -120,7 +145,7 @@ def object_geometries(home: Path, keys: list[str], batch: int = 64,
         chunk = todo[start : start + batch]
         clouds, parts = [], []
         for i, _sha_i in chunk:
-            s = load_samples(samples_path(home, keys[i]))
+            s = _samples(home, keys[i])
             clouds.append(normalise(s["xyz"], s["normal"], "m"))
             parts.append(np.asarray(s["part"], dtype=np.int16))
         if len({len(c.xyz) for c in clouds}) == 1:
