@@ -5,6 +5,9 @@ One function per kind of :data:`~ccfg.service.subjects.GraspSubject`: a stored o
 mass from the worker's cache), a labelled upload (its labels checked against the stored ontology), an
 unlabelled mesh or point cloud (touch codes from the predictor), touch codes given back. A mesh an answer
 draws later is written to ``answers/<answer id>.ply`` (metres); the caller removes it if the task fails.
+
+A stored object whose mesh file is missing or unreadable is refused with :func:`object_files_missing` (409,
+naming the key, never a server path) and recorded in the home's skipped objects (``/readyz`` names them).
 """
 
 from __future__ import annotations
@@ -36,6 +39,7 @@ from ccfg.service.workers.errors import TaskError
 from ccfg.synthesis.options import GraspOptions
 
 if TYPE_CHECKING:
+    from ccfg.kg.mesh.labelled import LabelledMesh
     from ccfg.service.workers.tasks import WorkerContext
     from ccfg.synthesis.object_model import ObjectModel
     from ccfg.synthesis.synthesize import GraspTarget
@@ -106,9 +110,48 @@ def resolve(ctx: WorkerContext, session: sa.orm.Session, subject: GraspSubject, 
     return _predicted(ctx, subject, answer_id)
 
 
+#: The problem type of a stored object whose files are missing or unreadable.
+FILES_MISSING = "/problems/object-files-missing"
+
+
+def object_files_missing(key: str, reason: str) -> TaskError:
+    """409: stored object ``key`` is in the store but ``reason`` (its files are missing or unreadable).
+
+    409 rather than 503: the service is up and answers every other object; this object's stored state
+    conflicts with the request, and retrying does not mend it (an admin's repair or re-upload does).
+    """
+    return TaskError(409, f"object {quoted(key)} is in the store but {reason}; it cannot be used until an admin "
+                          "repairs the store (ccfg db repair) or deletes it and uploads it again", FILES_MISSING,
+                     object=key)
+
+
+def read_stored_mesh(ctx: WorkerContext, key: str, mesh_path: str, part_names: list[str]) -> LabelledMesh:
+    """A stored object's labelled mesh (``mesh_path`` relative to ``$CCFG_HOME``); when it is missing or cannot
+    be read, the object is recorded as skipped and :func:`object_files_missing` raised."""
+    from ccfg.kg.mesh.labelled import PlyError, read_ply
+    from ccfg.models.transfer.files import files_problem, relative, skipped_objects
+
+    reason = files_problem(ctx.home, key, mesh_path)
+    if reason is None:
+        try:
+            return read_ply(ctx.home / mesh_path, part_names)
+        except PlyError as exc:  # its text may name the server path: only its reason is kept
+            cause = exc.__cause__
+            why = cause.strerror if isinstance(cause, OSError) and cause.strerror else without_home(str(exc), ctx.home)
+            reason = f"its mesh file {relative(ctx.home, ctx.home / mesh_path)} cannot be read ({why})"
+    skipped_objects(ctx.home).add(key, reason)
+    raise object_files_missing(key, reason)
+
+
+def without_home(text: str, home: Path) -> str:
+    """``text`` with every mention of the server's ``$CCFG_HOME`` made relative (``<home>/a/b`` -> ``a/b``)."""
+    for prefix in {str(home), str(Path(home).resolve())}:
+        text = text.replace(prefix.rstrip("/") + "/", "").replace(prefix, "$CCFG_HOME")
+    return text
+
+
 def _stored(ctx: WorkerContext, session: sa.orm.Session, subject: StoredObject, options: GraspOptions) -> Resolved:
     """A stored object: its object model and mass from the worker's cache; its mesh read only for the mesh judge."""
-    from ccfg.kg.mesh.labelled import PlyError, read_ply
     from ccfg.synthesis.physics.mass import category_mass
     from ccfg.synthesis.synthesize import GraspTarget, object_model
 
@@ -123,14 +166,11 @@ def _stored(ctx: WorkerContext, session: sa.orm.Session, subject: StoredObject, 
     codes = [int(p.touch_code) for p in cat.parts]
     frame: Literal["canonical", "pca"] = "canonical" if source == "catalog" else "pca"
 
-    def read() -> object:
-        try:
-            return read_ply(ctx.home / mesh_path, cat.part_names)
-        except PlyError as exc:
-            raise TaskError(500, f"object {key!r}: {exc}", "/problems/store-inconsistent") from exc
+    def read() -> LabelledMesh:
+        return read_stored_mesh(ctx, key, mesh_path, list(cat.part_names))
 
     def build() -> StoredModel:
-        model = object_model(read(), codes, frame=frame, units="m", seed=options.seed)  # type: ignore[arg-type]
+        model = object_model(read(), codes, frame=frame, units="m", seed=options.seed)
         return StoredModel(model, category_mass(model.points.numpy(), category))
 
     held = ctx.models.get((key, sha, tuple(cat.part_names), tuple(codes), frame, options.seed), build)

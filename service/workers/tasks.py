@@ -55,7 +55,7 @@ from ccfg.service.types import JsonObject
 from ccfg.service.uploads import load_arrays
 from ccfg.service.workers.errors import TaskError, not_ready
 from ccfg.service.workers.inference import ModelNotReady, Prediction, PredictionError, TouchCodeModel
-from ccfg.service.workers.subjects import ObjectModels, answer_mesh, resolve
+from ccfg.service.workers.subjects import ObjectModels, answer_mesh, read_stored_mesh, resolve, without_home
 
 if TYPE_CHECKING:
     from ccfg.synthesis.grasp import Grasp
@@ -110,10 +110,14 @@ class WorkerContext:
         return version
 
     def status(self) -> JsonObject:
-        """Readiness: the hand model, the touch-code model (or why not) and the graph version seen."""
+        """Readiness: the hand model, the touch-code model (or why not), the graph version seen and the stored
+        objects skipped so far because their files are missing or unreadable (``{key: reason}``)."""
+        from ccfg.models.transfer.files import skipped_objects
+
         return {"synthesis": self.synthesis_ready, "synthesis_error": self.synthesis_error,
                 "touch_code_model": self.touch.ready, "touch_code_model_reason": self.touch.reason,
-                "graph_version": self.version, "object_models": self.models.stats()}
+                "graph_version": self.version, "object_models": self.models.stats(),
+                "skipped_objects": skipped_objects(self.home).snapshot()}
 
     def onto(self, session: sa.orm.Session) -> Ontology:
         return self.ontology.get(session)
@@ -318,7 +322,6 @@ def _answer_pictures(ctx: WorkerContext, answer_id: str, rank: int, fmt: str) ->
 
 
 def _object_mesh(ctx: WorkerContext, key: str, fmt: str) -> Path:
-    from ccfg.kg.mesh.labelled import read_ply
     from ccfg.kg.render.raster import export_glb, pieces_from_labelled
 
     with session_scope(ctx.engine) as s:
@@ -329,7 +332,7 @@ def _object_mesh(ctx: WorkerContext, key: str, fmt: str) -> Path:
         cat = ctx.onto(s).categories[row[2]]
     out = cache_path(ctx.home, "objects", f"{row[1][:16]}.glb")
     if not out.exists():
-        lm = read_ply(ctx.home / row[0], cat.part_names)
+        lm = read_stored_mesh(ctx, key, row[0], list(cat.part_names))  # a 409 when its mesh is gone
         tmp = out.with_name(f".{uuid.uuid4().hex}.glb")
         export_glb(pieces_from_labelled(lm, [p.touch_code for p in cat.parts]), tmp)
         tmp.replace(out)
@@ -415,35 +418,85 @@ def worker_lost_problem() -> JsonObject:
                       "finished (killed or out of memory); it is not tried again"}
 
 
+def internal_problem(exc: BaseException, home: Path | None = None) -> JsonObject:
+    """The 500 problem of a bug (its text with no path under ``home``; the traceback goes to the log)."""
+    detail = f"{type(exc).__name__}: {exc}"
+    return {"type": "/problems/internal", "title": "Internal Server Error", "status": 500,
+            "detail": without_home(detail, home) if home is not None else detail}
+
+
+@dataclass
+class JobItems:
+    """What a job's items gave, index by index: the answer (``None`` when the item failed) and the item's
+    problem document (``None`` when it was done)."""
+
+    answers: list[JsonObject | None]
+    problems: list[JsonObject | None]
+
+    def states(self) -> list[JsonObject]:
+        """``item_states``: ``{"state": "done" | "failed", "problem": problem document or null}`` per item."""
+        return [{"state": "failed" if p else "done", "problem": p} for p in self.problems]
+
+    def result(self) -> JsonObject:
+        """The job row's ``result``: ``{"items": [answer or null], "item_states": [...]}`` (same indices)."""
+        return {"items": self.answers, "item_states": self.states()}
+
+    def problem(self) -> JsonObject | None:
+        """The job's problem when every item failed (the first item's, its detail naming each failure), else
+        ``None``: a job some of whose items were done is done."""
+        if not self.problems or any(p is None for p in self.problems):
+            return None
+        docs = cast(list[JsonObject], self.problems)
+        head = ", ".join(f"item {i}: {p['detail']}" for i, p in enumerate(docs[:3])) + (", …" if len(docs) > 3 else "")
+        detail = head if len(docs) == 1 else f"every item failed ({len(docs)} of {len(docs)}); {head}"
+        return docs[0] | {"detail": detail, "item": 0}
+
+
+def _run_item(ctx: WorkerContext, kind: str, spec: JobSpec, i: int) -> tuple[JsonObject | None, JsonObject | None]:
+    """Item ``i`` of a job: ``(answer, None)`` or ``(None, its problem)``; a store outage is raised."""
+    try:
+        return TASKS[kind](ctx, spec.task(kind, i)), None
+    except TaskError as exc:
+        return None, exc.problem()
+    except STORE_ERRORS:
+        raise
+    except Exception as exc:  # noqa: BLE001 - a bug in one item: its problem, the others still run
+        log.exception("job item %d (%s) failed", i, kind)
+        return None, internal_problem(exc, ctx.home)
+
+
 def run_job(ctx: WorkerContext, job_id: str) -> str:
-    """Run a claimed job's items one after another; it ends done (with every answer) or failed (a problem)."""
+    """Run a claimed job's items one after another, keeping what succeeded.
+
+    The job ends ``done`` when at least one item was done: ``result.items[i]`` is item i's answer or ``null``,
+    and ``result.item_states[i]`` says ``done`` or ``failed`` with the item's problem. It ends ``failed`` with a
+    problem when it could not run at all (its request cannot be read, a bug) or every item failed (then the
+    first item's problem, naming each failure, and ``item_states`` still given). A store outage leaves it
+    running, to be requeued (attempts and lost workers as before).
+    """
     with session_scope(ctx.engine) as s:
         job = s.get(store.Job, job_id)
         if job is None or job.state != "running":
             return "skipped"
         kind, request = job.kind, dict(job.request)
-    task = TASKS[kind]
-    items: list[JsonObject] = []
+    done: JobItems | None = None
     problem = None
     spec: JobSpec | None = None
     try:
         spec = _task(JobSpec, request)
+        done = JobItems([], [])
         for i in range(len(spec.items)):
-            try:
-                items.append(task(ctx, spec.task(kind, i)))
-            except TaskError as exc:
-                doc = exc.problem()
-                doc["detail"] = f"item {i}: {doc['detail']}"
-                doc["item"] = i
-                raise TaskError.from_problem(doc) from exc
+            answer, item_problem = _run_item(ctx, kind, spec, i)
+            done.answers.append(answer)
+            done.problems.append(item_problem)
+        problem = done.problem()
     except TaskError as exc:
         problem = exc.problem()
     except STORE_ERRORS:
         raise  # the store went away: the job stays running, to be requeued once it answers (the worker's loop)
     except Exception as exc:  # noqa: BLE001 - recorded as the job's problem
         log.exception("job %s failed", job_id)
-        problem = {"type": "/problems/internal", "title": "Internal Server Error", "status": 500,
-                   "detail": f"{type(exc).__name__}: {exc}"}
+        problem = internal_problem(exc, ctx.home)
     for item in spec.items if spec is not None else ():  # the uploads are done with
         if hasattr(item, "arrays"):
             (ctx.home / item.arrays).unlink(missing_ok=True)
@@ -451,7 +504,7 @@ def run_job(ctx: WorkerContext, job_id: str) -> str:
         job = s.get(store.Job, job_id)
         assert job is not None
         job.state = "failed" if problem else "done"
-        job.result = None if problem else {"items": items}
+        job.result = done.result() if done is not None else None
         job.problem = problem
         job.finished_at = store.utcnow()
     return job.state
@@ -472,8 +525,9 @@ TASKS: dict[str, Callable[[WorkerContext, JsonObject], JsonObject]] = {
 }
 
 
-def guarded(name: str, run: Callable[[], Any]) -> JsonObject:
-    """``{"ok": run()}`` or ``{"problem": problem document}`` for task ``name`` (never raises)."""
+def guarded(name: str, run: Callable[[], Any], home: Path | None = None) -> JsonObject:
+    """``{"ok": run()}`` or ``{"problem": problem document}`` for task ``name`` (never raises; a bug's text
+    names no path under ``home``)."""
     try:
         return {"ok": run()}
     except TaskError as exc:
@@ -485,10 +539,9 @@ def guarded(name: str, run: Callable[[], Any]) -> JsonObject:
                             "retry_after_s": STORE_RETRY_AFTER_S}}
     except Exception as exc:  # noqa: BLE001 - a bug: a 500 problem, the traceback in the worker's log
         log.error("task %s failed:\n%s", name, traceback.format_exc())
-        return {"problem": {"type": "/problems/internal", "title": "Internal Server Error", "status": 500,
-                            "detail": f"{type(exc).__name__}: {exc}"}}
+        return {"problem": internal_problem(exc, home)}
 
 
 def execute(ctx: WorkerContext, name: str, payload: JsonObject) -> JsonObject:
     """Run task ``name``: ``{"ok": result}`` or ``{"problem": problem document}`` (never raises)."""
-    return guarded(name, lambda: TASKS[name](ctx, payload))
+    return guarded(name, lambda: TASKS[name](ctx, payload), ctx.home)

@@ -49,7 +49,10 @@ def health(session: SessionDep, settings: SettingsDep) -> dict:
 @router.get("/readyz", response_model=ReadyOut, responses=problems(503))
 def readyz(request: Request, engine: EngineDep, worker_dep: WorkerDep) -> Any:
     """Ready when the store answers at the newest schema and a worker holds the hand model, the
-    touch-code model and the graph; else 503 with every check (``checks``) in the problem document."""
+    touch-code model and the graph; else 503 with every check (``checks``) in the problem document.
+
+    ``checks.store_files`` names the stored objects the workers skipped so far because their files are missing
+    or unreadable (it does not make the service unready: every other object is served)."""
     checks: JsonObject = {}
     try:
         with db.session_scope(engine) as s:
@@ -63,6 +66,7 @@ def readyz(request: Request, engine: EngineDep, worker_dep: WorkerDep) -> Any:
     reasons = sorted({w.get("touch_code_model_reason") or w.get("synthesis_error") or "" for w in worker["workers"]}
                      - {""})
     checks["worker"] = worker | {"ok": bool(ready)}
+    checks["store_files"] = store_files_check(worker.get("workers", []))
     if checks["store"]["ok"] and ready:
         return {"status": "ready", "checks": checks}
     why = []
@@ -75,3 +79,14 @@ def readyz(request: Request, engine: EngineDep, worker_dep: WorkerDep) -> Any:
     body = {"type": "/problems/not-ready", "title": "Service Unavailable", "status": 503, "detail": "; ".join(why),
             "instance": request.url.path, "checks": checks}
     return JSONResponse(body, status_code=503, media_type=PROBLEM_JSON)
+
+
+def store_files_check(workers: list[JsonObject]) -> JsonObject:
+    """The stored objects the workers skipped (their files missing or unreadable), as they met them: no file
+    is read here, so ``/readyz`` stays cheap; ``ok`` is false while any is skipped."""
+    skipped: dict[str, str] = {}
+    for w in workers:
+        skipped.update(w.get("skipped_objects") or {})
+    return {"ok": not skipped, "skipped": dict(sorted(skipped.items())),
+            "detail": (f"{len(skipped)} stored object(s) skipped: their files are missing or unreadable; "
+                       "every other object is served") if skipped else "no stored object skipped so far"}

@@ -40,12 +40,21 @@ MAX_ITEMS = 64
 
 
 def job_out(job: store.Job) -> JsonObject:
-    result = job.result
-    if result and job.kind == "grasps":
-        result = {"items": [public(doc) for doc in result["items"]]}
+    """A job as the API gives it: ``result`` (when done: ``{"items": [answer or null]}``) and, beside it,
+    ``item_states`` (``{"state": "done" | "failed", "problem": ...}`` per item, kept in the row's ``result``;
+    a job stored before item states were kept has every item done when it is done, none given when failed)."""
+    stored = job.result or {}
+    answers = stored.get("items") if job.state == "done" else None
+    result = None
+    if answers is not None:
+        result = {"items": [public(doc) if doc is not None and job.kind == "grasps" else doc for doc in answers]}
+    states = stored.get("item_states")
+    if states is None and answers is not None:  # written before item states: every item was done
+        states = [{"state": "done", "problem": None} for _ in answers]
     return {"id": job.id, "kind": job.kind, "state": job.state, "attempts": job.attempts,
             "created_at": job.created_at, "started_at": job.started_at, "finished_at": job.finished_at,
-            "items": len(job.request.get("items", [])), "result": result, "problem": job.problem}
+            "items": len(job.request.get("items", [])), "result": result, "item_states": states,
+            "problem": job.problem}
 
 
 async def _form_request(data: FormData, settings: Settings, engine: Engine, subjects: list[GraspSubject]
@@ -95,7 +104,7 @@ async def _request(request: Request, settings: Settings, engine: Engine) -> tupl
              responses=merge({202: {"description": "queued; poll the Location", "headers": {
                  "Location": {"description": "the job's URL", "schema": {"type": "string"}}}}},
                  problems(400, 404, 413, 415, 422, 503)),
-             openapi_extra=body(JobRequest, JOB_FORM))
+             openapi_extra=body(JobRequest, JOB_FORM, one_of_form=("objects", "meshes")))
 async def create_job(request: Request, settings: SettingsDep, engine: EngineDep, worker: WorkerDep) -> JSONResponse:
     """Queue several objects (stored keys, point clouds, touch-code answers or mesh uploads) for grasps with ``k``
     candidates each, or meshes for touch codes. Answers 202 with the job's Location."""
@@ -124,7 +133,9 @@ async def create_job(request: Request, settings: SettingsDep, engine: EngineDep,
 
 @router.get("/jobs/{job_id}", response_model=JobOut, responses=problems(404))
 def get_job(job_id: str, session: SessionDep) -> JsonObject:
-    """A job: queued, running, done (with one answer per item) or failed (with a problem document)."""
+    """A job: queued, running, done (one answer per item, ``null`` where the item failed, and ``item_states``
+    saying which, with each failed item's problem) or failed (a problem document: it could not run, or every
+    item failed)."""
     job = session.get(store.Job, job_id)
     if job is None:
         raise Problem(404, f"no job {quoted(job_id)}", "/problems/not-found")
