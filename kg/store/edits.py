@@ -251,13 +251,13 @@ def remove_object_files(home: Path, key: str) -> None:
 def delete_object(session: Session, key: str, reason: str | None = None) -> int:
     """Delete the object ``key`` (its parts, links and cached embeddings cascade); returns the new version.
 
-    One ``DELETE ... WHERE key = ...`` decides: of parallel deletes of one key, the one that removed the row
+    One ``DELETE ... WHERE key = ... RETURNING`` decides: of parallel deletes of one key, the one that removed the row
     bumps the version, every other sees no row and gets :class:`NotFoundError`. The caller removes the
     files after the commit (:func:`remove_object` does both, under the key's lock).
     """
-    gone = session.execute(sa.delete(store.Object).where(store.Object.key == key)
-                           .execution_options(synchronize_session=False)).rowcount
-    if not gone:
+    gone = session.execute(sa.delete(store.Object).where(store.Object.key == key).returning(store.Object.id)
+                           .execution_options(synchronize_session=False)).first()
+    if gone is None:
         raise NotFoundError(f"no object {key!r}")
     return store.bump_version(session, reason or f"delete object {key}")
 
@@ -332,7 +332,7 @@ def add_link(session: Session, kind: str, ends: LinkEnds, note: str = "") -> sto
 def delete_link(session: Session, link_id: int) -> int:
     """Delete the similarity link ``link_id``; returns the new version.
 
-    One ``DELETE ... WHERE id = ...`` decides, so of parallel deletes only one bumps the version.
+    One ``DELETE ... WHERE id = ... RETURNING`` decides, so of parallel deletes only one bumps the version.
     """
     link = store.SimilarityLink
     kind = session.execute(sa.delete(link).where(link.id == link_id).returning(link.kind)
