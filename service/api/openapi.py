@@ -92,19 +92,42 @@ def _ref(name: str) -> dict[str, str]:
     return {"$ref": f"#/components/schemas/{name}"}
 
 
+def _non_empty(prop: JsonObject) -> JsonObject:
+    """A form field's schema when it must be given: the server reads an empty text field (or no value of a
+    repeated one) as left out, so a required one is non-empty."""
+    prop = dict(prop)
+    if prop.get("type") == "array":
+        prop["minItems"] = max(1, prop.get("minItems", 0))
+        prop["items"] = _non_empty(prop.get("items", {}))
+    elif prop.get("type") == "string" and prop.get("format") != "binary" and "enum" not in prop:
+        prop["minLength"] = max(1, prop.get("minLength", 0))
+    return prop
+
+
+def form_body(form: JsonObject, required: tuple[str, ...] = (), one_of: tuple[str, ...] = ()) -> JsonObject:
+    """The JSON schema of a multipart form: the fields of ``form`` and no other (the server refuses unknown
+    fields), the ``required`` ones non-empty, and at least one of ``one_of`` (each then non-empty)."""
+    props = {name: _non_empty(prop) if name in required else prop for name, prop in form.items()}
+    schema: JsonObject = {"type": "object", "properties": props, "required": list(required),
+                          "additionalProperties": False}
+    if one_of:
+        schema["anyOf"] = [{"required": [name], "properties": {name: _non_empty(form[name])}} for name in one_of]
+    return schema
+
+
 def body(json_model: type[BaseModel] | None = None, form: JsonObject | None = None,
-         required_form: tuple[str, ...] = ()) -> JsonObject:
+         required_form: tuple[str, ...] = (), one_of_form: tuple[str, ...] = ()) -> JsonObject:
     """``openapi_extra`` of a route that reads its body itself: a JSON model and/or multipart form fields.
 
-    ``form`` maps field name -> JSON schema (``{"type": "string", "format": "binary"}`` for a file).
+    ``form`` maps field name -> JSON schema (``{"type": "string", "format": "binary"}`` for a file); see
+    :func:`form_body` for ``required_form`` and ``one_of_form``.
     """
     content: JsonObject = {}
     if json_model is not None:
         REQUEST_MODELS[json_model.__name__] = json_model
         content["application/json"] = {"schema": _ref(json_model.__name__)}
     if form is not None:
-        content["multipart/form-data"] = {"schema": {"type": "object", "properties": form,
-                                                     "required": list(required_form)}}
+        content["multipart/form-data"] = {"schema": form_body(form, required_form, one_of_form)}
     return {"requestBody": {"required": True, "content": content}}
 
 

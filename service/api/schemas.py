@@ -27,6 +27,20 @@ Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 Code = Annotated[int, Field(ge=0, le=0xFFFF)]
 #: Names a client gives (object keys, category, group and grasp-type names): short text.
 Name = Annotated[str, Field(min_length=1, max_length=200)]
+#: Fewest points of a point cloud whose touch codes are predicted: the predictor's minimum
+#: (``ccfg.models.transfer.predictor.MIN_POINTS``, its encoder's first sampling; a test checks they agree).
+MIN_CLOUD_POINTS = 128
+#: Fewest points of a touch-code answer given back (the service's check in ``ccfg.service.uploads.parse_points``).
+MIN_GIVEN_POINTS = 16
+#: Largest ``|support_plane_z|`` (m): a support plane farther from the caller's origin is no physical table.
+MAX_SUPPORT_PLANE_Z = 10.0
+#: A touch code's text form (``ccfg.kg.touch_code.from_text``): five fingers of three bits, then the palm.
+CODE_TEXT = r"^\s*[01]{3},[01]{3},[01]{3},[01]{3},[01]{3},[01]\s*$"
+
+
+def exactly_one(*fields: str) -> dict[str, Any]:
+    """JSON-schema ``oneOf``: exactly one of ``fields`` is given and not null (what a model validator checks)."""
+    return {"oneOf": [{"required": [f], "properties": {f: {"not": {"type": "null"}}}} for f in fields]}
 
 
 class _In(BaseModel):
@@ -47,19 +61,22 @@ def parse(model: type[BaseModel], data: Any) -> Any:
 
 
 class PointCloud(_In):
-    """A point cloud in the caller's frame: at least 16 points, optional outward normals."""
+    """A point cloud in the caller's frame: at least :data:`MIN_CLOUD_POINTS` points, optional outward normals."""
 
-    points: list[Vec3] = Field(min_length=16, description="[x, y, z] per point, in `units`")
-    normals: list[Vec3] | None = Field(None, description="outward unit normal per point (estimated when absent)")
+    points: list[Vec3] = Field(min_length=MIN_CLOUD_POINTS, description="[x, y, z] per point, in `units`")
+    normals: list[Vec3] | None = Field(None, min_length=MIN_CLOUD_POINTS,
+                                       description="outward unit normal per point, as many as points (estimated "
+                                                   "when absent)")
     units: Units = Field("auto", description="m, mm, or auto (guessed from the size and reported)")
 
 
 class TouchCodesGiven(_In):
     """A touch-code answer given back for grasping: points with one code each and the grasp type."""
 
-    points: list[Vec3] = Field(min_length=16)
-    normals: list[Vec3]
-    codes: list[Code] = Field(description="16-bit touch code per point")
+    points: list[Vec3] = Field(min_length=MIN_GIVEN_POINTS)
+    normals: list[Vec3] = Field(min_length=MIN_GIVEN_POINTS, description="outward unit normal per point")
+    codes: list[Code] = Field(min_length=MIN_GIVEN_POINTS, json_schema_extra={"contains": {"minimum": 1}},
+                              description="16-bit touch code per point, at least one not 0 (a part to grasp by)")
     grasp_type: Name
     units: Literal["m", "mm"] = "m"
 
@@ -67,6 +84,8 @@ class TouchCodesGiven(_In):
     def _lengths(self) -> TouchCodesGiven:
         if not len(self.points) == len(self.normals) == len(self.codes):
             raise ValueError("points, normals and codes must have the same length")
+        if not any(self.codes):
+            raise ValueError("no point has a touch code: nothing to grasp by")
         return self
 
 
@@ -84,7 +103,8 @@ class GraspOptionsIn(_In):
     k: int = Field(_DEFAULT["k"], ge=1, le=MAX_K,
                    description="candidates, best first (at most the server's max_candidates)")
     seed: int = Field(_DEFAULT["seed"], ge=0, le=MAX_SEED)
-    support_plane_z: float | None = Field(_DEFAULT["support_plane_z"],
+    support_plane_z: float | None = Field(_DEFAULT["support_plane_z"], ge=-MAX_SUPPORT_PLANE_Z,
+                                          le=MAX_SUPPORT_PLANE_Z,
                                           description="the object rests on z = this (caller's frame, m)")
     rotation_prior: Literal["default", "prior", "none"] = Field(
         _DEFAULT["rotation_prior"], description="which prior ranks the 24 palm rotations: 'default' (the committed "
@@ -109,6 +129,8 @@ class GraspOptionsIn(_In):
 class JobItem(_In):
     """One object to grasp: exactly one of a stored object, a touch-code answer, or an unlabelled point cloud."""
 
+    model_config = ConfigDict(json_schema_extra=exactly_one("object", "touch_codes", "point_cloud"))
+
     object: Name | None = Field(None, description="a stored object key, e.g. drill/0000")
     touch_codes: TouchCodesGiven | None = None
     point_cloud: PointCloud | None = Field(None, description="unlabelled: touch codes come from the predictor")
@@ -132,11 +154,15 @@ class JobRequest(GraspOptionsIn):
 
 
 class LinkRequest(_In):
-    """An explicit similarity between two objects or two categories (exactly one pair)."""
+    """An explicit similarity between two objects or two categories (exactly one pair, two different ends)."""
+
+    model_config = ConfigDict(json_schema_extra=exactly_one("objects", "categories"))
 
     kind: Kind
-    objects: tuple[Name, Name] | None = Field(None, description="two object keys")
-    categories: tuple[Name, Name] | None = Field(None, description="two category names")
+    objects: tuple[Name, Name] | None = Field(None, description="two object keys",
+                                              json_schema_extra={"uniqueItems": True})
+    categories: tuple[Name, Name] | None = Field(None, description="two category names",
+                                                 json_schema_extra={"uniqueItems": True})
     note: str = Field("", max_length=2000)
 
     @model_validator(mode="after")
@@ -146,11 +172,19 @@ class LinkRequest(_In):
         return self
 
 
+#: Part, group and grasp-type names of a new category: no whitespace.
+Word = Annotated[str, Field(min_length=1, max_length=64, pattern=r"^\S+$")]
+
+
 class PartIn(_In):
-    name: str = Field(min_length=1, max_length=64)
-    touch_code: Code | Annotated[str, Field(max_length=32)] = Field(
+    name: Word
+    touch_code: Code | Annotated[str, Field(max_length=32, pattern=CODE_TEXT)] = Field(
         description="integer 0..65535 or text ttt,iii,mmm,rrr,lll,p")
     required: bool = True
+
+
+#: A category's size bound (m): the ontology's rule, 0.01-1 m.
+SizeM = Annotated[float, Field(ge=0.01, le=1.0)]
 
 
 class CategoryRequest(_In):
@@ -159,13 +193,13 @@ class CategoryRequest(_In):
     name: str = Field(min_length=1, max_length=64, pattern=r"^[a-z0-9_\-]+$")
     parent: str = Field("other", min_length=1, max_length=64)
     split: Literal["seen", "unseen"] = "unseen"
-    grasp_type: Annotated[str, Field(max_length=64)]
-    shape_group: Annotated[str, Field(max_length=64)]
-    layout_group: Annotated[str, Field(max_length=64)]
+    grasp_type: Word
+    shape_group: Annotated[str, Field(min_length=1, max_length=64)]
+    layout_group: Annotated[str, Field(min_length=1, max_length=64)]
     shape_description: str | None = Field(None, max_length=2000, description="makes a new shape group of this name")
     layout_description: str | None = Field(None, max_length=2000,
                                            description="makes a new layout group of this name")
-    size_m: tuple[float, float] = Field(description="range of the longest extent, metres")
+    size_m: tuple[SizeM, SizeM] = Field(description="range [low, high] of the longest extent, metres (low < high)")
     parts: list[PartIn] = Field(min_length=2, max_length=32)
 
 
@@ -260,6 +294,13 @@ class ChangePage(Page):
     items: list[ChangeOut]
 
 
+class ItemState(BaseModel):
+    """How one item of a job ended: ``done`` (its answer is ``result.items[i]``) or ``failed`` (that is null)."""
+
+    state: Literal["done", "failed"]
+    problem: ProblemDetail | None = Field(None, description="when failed: what went wrong with this item")
+
+
 class JobOut(BaseModel):
     id: str
     kind: str
@@ -269,8 +310,11 @@ class JobOut(BaseModel):
     started_at: datetime | None
     finished_at: datetime | None
     items: int
-    result: JsonObject | None = Field(None, description="when done: {items: [answer per item]}")
-    problem: ProblemDetail | None = Field(None, description="when failed: what went wrong")
+    result: JsonObject | None = Field(None, description="when done: {items: [answer per item, null for an item "
+                                                        "that failed]}")
+    problem: ProblemDetail | None = Field(None, description="when failed: what went wrong (the job could not run)")
+    item_states: list[ItemState] | None = Field(None, description="when done: per item (same index as "
+                                                                  "result.items), done or failed with its problem")
 
 
 class AdminObjectOut(BaseModel):
