@@ -151,11 +151,13 @@ class Server:
 
 
 def serve_env(home: Path, url: str, admin_key: str) -> dict[str, str]:
-    """The server's environment: the home, its store, the admin key, few optimiser steps. No orphan age is
-    set: the start-up sweep must clear what a killed writer left with its own defaults."""
+    """The server's environment: the home, its store, the admin key, few optimiser steps, the models loaded at
+    the first task that needs them (not at start: the crash trials start many servers). No orphan age is set:
+    the start-up sweep must clear what a killed writer left with its own defaults."""
     env = {k: v for k, v in os.environ.items() if not k.startswith("CCFG_")}
     return env | {"CCFG_HOME": str(home), "CCFG_DATABASE_URL": url, "CCFG_ADMIN_KEYS": admin_key,
-                  "CCFG_SYNTHESIS_STEPS": STEPS, "CCFG_WORKER": "inprocess", "CCFG_QUEUE_SIZE": "64"}
+                  "CCFG_SYNTHESIS_STEPS": STEPS, "CCFG_WORKER": "inprocess", "CCFG_QUEUE_SIZE": "64",
+                  "CCFG_WARM_UP": "false"}
 
 
 @contextlib.contextmanager
@@ -395,31 +397,26 @@ def files_check(home: Path, url: str) -> JsonObject:
     return {"rows_without_files": sorted(missing), "files_without_rows": orphans}
 
 
-def db_check(home: Path, url: str) -> JsonObject | None:
-    """``ccfg db check --json`` on the store (``None`` where this version has no such command)."""
-    env = serve_env(home, url, "unused")
-    probe = subprocess.run([sys.executable, "-m", "ccfg.service.cli", "db", "--help"], env=env, capture_output=True,
-                           text=True, timeout=120)
-    if " check " not in probe.stdout:
-        return None
-    done = subprocess.run([sys.executable, "-m", "ccfg.service.cli", "db", "check", "--json"], env=env,
-                          capture_output=True, text=True, timeout=300)
+def db_check(home: Path, url: str) -> JsonObject:
+    """``ccfg db check --json`` on the store: its exit status and report (``faults``: rows with missing or
+    unreadable files, ``orphans``: files without rows, ``temps``: leftovers of writers that are gone)."""
+    done = subprocess.run([sys.executable, "-m", "ccfg.service.cli", "db", "check", "--json"],
+                          env=serve_env(home, url, "unused"), capture_output=True, text=True, timeout=300)
     try:
-        out = json.loads(done.stdout)
+        report = json.loads(done.stdout)
     except json.JSONDecodeError:
-        out = {"unparsed": done.stdout[-500:], "stderr": done.stderr[-500:]}
-    return {"rc": done.returncode, "report": out}
+        report = {"unparsed": done.stdout[-500:], "stderr": done.stderr[-500:]}
+    return {"rc": done.returncode, "report": report}
 
 
 def consistency(home: Path, url: str) -> JsonObject:
-    """Rows and files (this bench's look and ``ccfg db check``): the counts and the names."""
-    own = files_check(home, url)
-    check = db_check(home, url)
-    out: JsonObject = {"own": own, "db_check": check,
-                       "inconsistent_rows": len(own["rows_without_files"]), "orphans": len(own["files_without_rows"])}
-    if check is not None:
-        out["db_check_clean"] = check["rc"] == 0
-    return out
+    """Rows and files by this bench's look and by ``ccfg db check`` (the larger count of each)."""
+    own, check = files_check(home, url), db_check(home, url)
+    report = check["report"]
+    stray = len(report.get("orphans", ())) + len(report.get("temps", ()))
+    return {"own": own, "db_check": check, "db_check_clean": check["rc"] == 0 and report.get("ok") is True,
+            "inconsistent_rows": max(len(own["rows_without_files"]), len(report.get("faults", ()))),
+            "orphans": max(len(own["files_without_rows"]), stray)}
 
 
 # ------------------------------------------------------------------------------ counting
@@ -588,7 +585,7 @@ class _Chain:
         self.server = self.start()
         state = store_state(self.url)
         statuses = [send(self.server, Op("read", p), lambda s: b"").status
-                    for p in ("/v1/objects?limit=1000", "/readyz")]
+                    for p in ("/v1/objects?limit=1000", "/health")]
         status = answer[0].status if answer else 0
         key = answer[0].body.get("key") if answer else None
         return {"delay_s": round(trial.delay_s, 3), "held_write_lock": trial.held, "upload_status": status,
@@ -596,25 +593,28 @@ class _Chain:
                 "lost_accepted_write": bool(status == 201 and key not in state.objects),
                 "after_restart_statuses": statuses} | consistency(self.home, self.url)
 
-    def time_upload(self, mesh: bytes) -> float:
-        """Seconds one upload of ``mesh`` takes without a crash (the object is deleted after)."""
-        t0 = time.perf_counter()
-        r = send(self.server, Op("upload", 0), lambda s: mesh)
-        took = time.perf_counter() - t0
-        if r.status != 201:
-            raise ReliabilityError(f"the crash trials' upload got {r.status} without a crash")
-        self.server.client.delete(f"/v1/admin/objects/{r.body['key']}", headers=self.server.admin)
+    def time_upload(self, meshes: Sequence[bytes]) -> float:
+        """Seconds the last upload of ``meshes`` takes without a crash, the ones before it warming the server up
+        (its models loaded); the objects are deleted after."""
+        took = 0.0
+        for mesh in meshes:
+            t0 = time.perf_counter()
+            r = send(self.server, Op("upload", 0), lambda s, m=mesh: m)
+            took = time.perf_counter() - t0
+            if r.status != 201:
+                raise ReliabilityError(f"the crash trials' upload got {r.status} without a crash")
+            self.server.client.delete(f"/v1/admin/objects/{r.body['key']}", headers=self.server.admin)
         return took
 
 
 def crash_trials(home: Path, url: str, trials: Callable[[float], Sequence[Crash]], meshes: Callable[[int], bytes],
                  progress: ProgressFn | None = None) -> JsonObject:
     """Crash trials on one home: ``trials(t)`` makes them from the time ``t`` (s) an upload takes without a crash
-    (measured first, with ``meshes(-1)``); trial ``i`` uploads ``meshes(i)``, a new mesh each (one that got 201
-    before its kill would make the next trial's a quick 409)."""
+    (measured first, with ``meshes(-1)`` after ``meshes(-2)``); trial ``i`` uploads ``meshes(i)``, a new mesh each
+    (one that got 201 before its kill would make the next trial's a quick 409)."""
     chain = _Chain(home, url)
     with chain.stack:
-        took = chain.time_upload(meshes(-1))
+        took = chain.time_upload([meshes(-2), meshes(-1)])
         runs: list[JsonObject] = []
         todo = trials(took)
         for i, trial in enumerate(todo):

@@ -84,7 +84,7 @@ def test_parallel_identical_writes(store: tuple[Path, str]) -> None:
     assert {r.status for r in records if not r.admin} <= {200, 404}, counts["anonymous_statuses"]
     check = consistency(home, url)
     assert check["own"] == {"rows_without_files": [], "files_without_rows": []}, check["own"]
-    assert check.get("db_check_clean", True), check["db_check"]
+    assert check["db_check_clean"], check["db_check"]
 
 
 def test_crash_trials(reliability_template: Path, tmp_path: Path) -> None:
@@ -100,4 +100,4 @@ def test_crash_trials(reliability_template: Path, tmp_path: Path) -> None:
     assert summary["orphans"] == 0, [r["own"]["files_without_rows"] for r in runs]
     assert summary["inconsistent_rows"] == 0 and summary["lost_accepted_writes"] == 0, runs
     assert all(r["after_restart_statuses"] == [200, 200] for r in runs), runs
-    assert all(r.get("db_check_clean", True) for r in runs), [r["db_check"] for r in runs]
+    assert all(r["db_check_clean"] for r in runs), [r["db_check"] for r in runs]
