@@ -60,9 +60,11 @@ def stats(as_json: JsonOpt = False) -> None:
     if as_json:
         emit_json(st)
         return
+    modified = f"; modified since the fingerprint (digest now {str(st.get('digest_now'))[:12]})" \
+        if st.get("modified") else ""
     typer.echo(f"{st['objects']} objects in {st['categories']} categories "
                f"({st['seen_categories']} seen, {st['unseen_categories']} unseen); "
-               f"{st['train_objects']} train, {st['test_objects']} test")
+               f"{st['train_objects']} train, {st['test_objects']} test{modified}")
 
 
 @catalog_app.command("render")

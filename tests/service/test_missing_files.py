@@ -91,6 +91,7 @@ def test_a_drawn_neighbour_whose_files_go_is_skipped_and_others_drawn(client, ho
     # its own routes say what is wrong; the grasp of another stored object is answered
     _is_files_missing(_keep(bodies, client.post("/v1/grasps", json={"object": gone, "k": 1})), gone)
     _is_files_missing(_keep(bodies, client.get(f"/v1/objects/{gone}/mesh", params={"format": "glb"})), gone)
+    _is_files_missing(_keep(bodies, client.get(f"/v1/objects/{gone}/mesh", params={"format": "ply"})), gone)
     ok = _keep(bodies, client.post("/v1/grasps", json={"object": "hammer/0000", "k": 1}))
     assert ok.status_code == 201, ok.text
 

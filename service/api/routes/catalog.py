@@ -18,6 +18,7 @@ from ccfg.service.api.routes.graph import MAX_OFFSET
 from ccfg.service.problems import Problem, quoted
 from ccfg.service.subjects import ObjectScene
 from ccfg.service.types import JsonObject
+from ccfg.service.workers.subjects import object_files_missing
 
 router = APIRouter(tags=["catalog"])
 FRAME = ("object frame: origin at the bounding-box centre, +z up as the object stands or is held in use; "
@@ -95,7 +96,7 @@ def _mesh_format(fmt: str | None, accept: str) -> str:
             responses=merge(binary({PLY_MEDIA: "binary PLY, metres, face property 'part' (index into the "
                                     "category's parts, named in a header comment)",
                                     GLB_MEDIA: "glTF binary, one node per part coloured by its touch code"},
-                                   "The object's mesh"), problems(404, 406, 422, 503, 504)))
+                                   "The object's mesh"), problems(404, 406, 409, 422, 503, 504)))
 async def object_mesh(
     key: str,
     request: Request,
@@ -112,6 +113,9 @@ async def object_mesh(
     name = key.replace("/", "_")
     home = settings.home
     if fmt == "ply":
+        if not (home / row[0]).is_file():
+            exc = object_files_missing(key, "its mesh file is missing")
+            raise Problem(exc.status, exc.detail, exc.type, **exc.extra)
         return FileResponse(home / row[0], media_type=PLY_MEDIA, filename=f"{name}.ply")
     out = await call_worker(worker, settings, "render", ObjectScene(key=key).model_dump())
     return FileResponse(home / out["path"], media_type=GLB_MEDIA, filename=f"{name}.glb")
