@@ -43,7 +43,8 @@ class Settings(kg_settings.Settings):
         answer_max_mb: most megabytes (10^6 bytes) of stored grasp answers in all, counted as their JSON text
             and their mesh under ``answers/`` (``CCFG_ANSWER_MAX_MB``); beyond it the oldest go first (410 too).
         answer_sweep_s: seconds between two sweeps of expired and over-cap answers in the API process
-            (default ``min(answer_ttl_s / 10, 300)``).
+            (default ``min(answer_ttl_s / 10, 60)``: the store may hold the cap plus what is written between
+            two sweeps, so a short interval keeps that small; a sweep with nothing to do is one index read).
         answer_tombstone_s: how long the server remembers an expired answer's id (so that it is 410, not
             404), counted from its expiry; after it, or beyond ``answer_tombstones_max`` of them (oldest
             first), the id is unknown (404). A tombstone is about 200 bytes.
@@ -73,8 +74,8 @@ class Settings(kg_settings.Settings):
 
     @property
     def answer_sweep_every_s(self) -> float:
-        """Seconds between two answer sweeps: ``answer_sweep_s``, else ``min(answer_ttl_s / 10, 300)``."""
-        return self.answer_sweep_s or min(self.answer_ttl_s / 10, 300.0)
+        """Seconds between two answer sweeps: ``answer_sweep_s``, else ``min(answer_ttl_s / 10, 60)``."""
+        return self.answer_sweep_s or min(self.answer_ttl_s / 10, 60.0)
 
     @property
     def admin_key_file(self) -> Path:

@@ -164,12 +164,22 @@ def measure_answers(engine: Engine, home: Path) -> int:
 
 
 def expire_answers(engine: Engine, home: Path, ids: Sequence[str], now: datetime) -> int:
-    """Make tombstones of the answers ``ids`` (those not expired yet) and remove their files; how many."""
+    """Make tombstones of the answers ``ids`` (those not expired yet) and remove their files; how many.
+
+    A tombstone is a new row (the answer's row deleted, then its id, version and creation time inserted with
+    the payload emptied), not the row updated in place: on SQLite a shrunk row keeps the B-tree leaf page its
+    large row had (about 4 kB a tombstone, measured), a new one packs with the other tombstones (about
+    100 bytes), and the freed pages are reused by the next answers.
+    """
     c, n = ANSWERS.c, 0
     for chunk in _batches(ids):
         with engine.begin() as conn:
-            n += conn.execute(ANSWERS.update().where(c.id.in_(chunk), c.expired_at.is_(None))
-                              .values(**TOMBSTONE, expired_at=now)).rowcount
+            gone = conn.execute(sa.delete(ANSWERS).where(c.id.in_(chunk), c.expired_at.is_(None))
+                                .returning(c.id, c.kg_version, c.created_at)).all()
+            if gone:
+                conn.execute(sa.insert(ANSWERS), [{"id": i, "kg_version": v, "created_at": t, **TOMBSTONE,
+                                                   "expired_at": now} for i, v, t in gone])
+        n += len(gone)
         for answer_id in chunk:
             (home / answer_mesh(answer_id)).unlink(missing_ok=True)
             shutil.rmtree(answer_renders(home, answer_id), ignore_errors=True)

@@ -97,7 +97,7 @@ def _gone_within(client: TestClient, answer_id: str, seconds: float) -> bool:
     return False
 
 
-def test_sweep_interval_defaults_to_a_tenth_of_the_ttl_at_most_five_minutes(tmp_path):
-    assert Settings(home=tmp_path, answer_ttl_s=600).answer_sweep_every_s == 60
-    assert Settings(home=tmp_path).answer_sweep_every_s == 300
+def test_sweep_interval_defaults_to_a_tenth_of_the_ttl_at_most_a_minute(tmp_path):
+    assert Settings(home=tmp_path, answer_ttl_s=200).answer_sweep_every_s == 20
+    assert Settings(home=tmp_path).answer_sweep_every_s == 60
     assert Settings(home=tmp_path, answer_sweep_s=7).answer_sweep_every_s == 7
