@@ -31,12 +31,15 @@ def grasp_document(gi: GraspInput, grasps: list[Grasp], prediction: JsonObject |
 
 
 def check_as_service(gi: GraspInput) -> None:
-    """The checks the service applies to a labelled mesh with a category
-    (:func:`ccfg.kg.catalog.io.check_labelled`: a size plausible for the category after units, finite
-    coordinates, every required part present), refused in its words."""
+    """The checks the service applies to a labelled mesh with a category, in its order and words: a size a
+    hand grasps in the declared units (:func:`ccfg.kg.mesh.frame.check_extent`), then
+    :func:`ccfg.kg.catalog.io.check_labelled` (a size plausible for the category, every required part)."""
     from ccfg.kg.catalog.io import check_labelled
+    from ccfg.kg.mesh.frame import check_extent
+    from ccfg.kg.mesh.labelled import UNIT_SCALE
     from ccfg.kg.ontology import default_ontology
 
+    check_extent(gi.mesh.mesh.vertices * UNIT_SCALE[gi.units], gi.units)
     category = default_ontology().categories[str(gi.category)]
     labels = {"face_labels": [gi.mesh.part_names[i] for i in gi.mesh.face_part]}
     check_labelled(gi.name, gi.mesh.mesh.vertices, gi.mesh.mesh.faces, labels, category, gi.units)
