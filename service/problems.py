@@ -80,7 +80,8 @@ def scrub(text: str) -> str:
     """``text`` without server paths (see :func:`hide_path`) or a validator's dump (see the module docstring)."""
     for path in sorted(_HIDDEN, key=len, reverse=True):
         if path in text:  # the folder itself or a path under it, not /tmp/homely beside /tmp/home
-            text = re.sub(re.escape(path) + r"(?![\w-]|\.\w)", lambda _, p=path: _HIDDEN[p], text)
+            name = _HIDDEN[path]
+            text = re.sub(re.escape(path) + r"(?![\w-]|\.\w)", lambda _: name, text)  # noqa: B023 - used at once
     if "pydantic.dev" in text or _PYDANTIC_HEAD.search(text):
         text = _validator_dump(text)
     return text
