@@ -57,7 +57,8 @@ def create_app(settings: Settings | None = None, edge: EdgeSettings | None = Non
         from ccfg.service.workers.sweep import sweep
 
         # what a killed process left behind (never fatal: the store may be down at start)
-        await _never_fatal("start-up sweep", sweep, app.state.engine, settings.home, edge.orphan_min_age_s)
+        await _never_fatal("start-up sweep", sweep, app.state.engine, settings.home, edge.orphan_min_age_s,
+                           settings.request_timeout_s)
         app.state.worker.start()
         answers = asyncio.create_task(_sweep_answers(app.state.engine, settings))
         try:

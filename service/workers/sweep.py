@@ -53,10 +53,14 @@ def _old(path: Path, now: float, min_age_s: float) -> bool:
         return False
 
 
-def sweep(engine: Engine, home: Path, min_age_s: float = 600.0) -> dict[str, int]:
-    """Remove orphaned files under ``home``; returns how many of each kind went."""
+def sweep(engine: Engine, home: Path, min_age_s: float = 600.0, stale_s: float | None = None) -> dict[str, int]:
+    """Remove orphaned files under ``home``; returns how many of each kind went.
+
+    ``stale_s``: a writer's temporary object file older than this is taken even if its process id is alive
+    again (reused): the request time-out, past which no writer still works on it.
+    """
     home, now = Path(home), time.time()
-    out = {"objects": len(sweep_orphan_files(engine, home, min_age_s))}
+    out = {"objects": len(sweep_orphan_files(engine, home, min_age_s, stale_s=stale_s))}
     answers = [p for p in (home / "answers").glob("*.ply") if _old(p, now, min_age_s)]
     uploads = [p for p in (home / "uploads").glob("*.npz") if _old(p, now, min_age_s)]
     with engine.connect() as conn:
