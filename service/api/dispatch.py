@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Iterable
 from typing import Any, TypeVar, cast
 
 from fastapi import Request
@@ -67,16 +68,20 @@ def form_text(data: FormData, name: str, default: str | None = None) -> str | No
     return value
 
 
-def form_model(data: FormData, model: type[M]) -> M:
-    """``model`` validated from the form's text fields (a 422 like a JSON body's: unknown fields included)."""
-    files = {"mesh", "meshes"}
-    known = set(model.model_fields) | FORM_EXTRA
-    unknown = sorted(k for k in data.keys() if k not in known and k not in files)
-    values = {name: form_text(data, name) for name in model.model_fields}
-    values = {k: v for k, v in values.items() if v not in (None, "")}
+def refuse_unknown(data: FormData, known: Iterable[str]) -> None:
+    """422 for form fields a route does not read, as for a JSON body's unknown members (the document says
+    ``additionalProperties: false``)."""
+    unknown = sorted(set(data.keys()) - set(known))
     if unknown:
         raise Problem(422, f"unknown form field(s): {', '.join(quoted(k) for k in unknown[:10])}",
                       "/problems/validation")
+
+
+def form_model(data: FormData, model: type[M]) -> M:
+    """``model`` validated from the form's text fields (a 422 like a JSON body's: unknown fields included)."""
+    refuse_unknown(data, {*model.model_fields, *FORM_EXTRA, "mesh", "meshes"})
+    values = {name: form_text(data, name) for name in model.model_fields}
+    values = {k: v for k, v in values.items() if v not in (None, "")}
     return cast(M, parse(model, values))
 
 

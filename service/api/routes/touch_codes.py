@@ -8,7 +8,7 @@ from typing import Any
 from fastapi import APIRouter, Request
 
 from ccfg.service.api.deps import SettingsDep, WorkerDep
-from ccfg.service.api.dispatch import call_worker, form_files, form_text, read_body
+from ccfg.service.api.dispatch import call_worker, form_files, form_text, read_body, refuse_unknown
 from ccfg.service.api.openapi import body, merge, problems
 from ccfg.service.api.schemas import PointCloud, parse
 from ccfg.service.api.subjects import discard, mesh_subject, points_subject
@@ -41,6 +41,7 @@ async def subject_of(request: Request, settings: Settings) -> MeshUpload | Point
         pc = parse(PointCloud, data)
         check_size(len(pc.points), settings.max_points, "points")
         return points_subject(pc, settings)
+    refuse_unknown(data, MESH_FORM)
     files = form_files(data, "mesh")
     if len(files) != 1:
         raise Problem(422, "send one mesh file in the form field 'mesh'", "/problems/validation")

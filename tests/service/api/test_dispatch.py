@@ -7,7 +7,7 @@ import asyncio
 import pytest
 from starlette.datastructures import FormData
 
-from ccfg.service.api.dispatch import call_worker, form_model, form_schema
+from ccfg.service.api.dispatch import call_worker, form_model, form_schema, refuse_unknown
 from ccfg.service.api.schemas import GraspOptionsIn
 from ccfg.service.problems import Problem
 from ccfg.service.settings import Settings
@@ -65,3 +65,10 @@ def test_worker_refusals_become_problems(outcome, status, kind, tmp_path):
 def test_an_answer_comes_back_as_it_is(tmp_path):
     out = asyncio.run(call_worker(Backend({"ok": 1}), Settings(home=tmp_path), "grasps", {}))  # type: ignore[arg-type]
     assert out == {"ok": 1}
+
+
+def test_unknown_form_fields_are_refused_by_name():
+    refuse_unknown(FormData([("units", "m"), ("mesh", "x")]), {"mesh", "units", "format"})
+    with pytest.raises(Problem) as exc:
+        refuse_unknown(FormData([("units", "m"), ("kk", "5")]), {"mesh", "units", "format"})
+    assert exc.value.status == 422 and "'kk'" in exc.value.detail
