@@ -40,6 +40,7 @@ from collections import Counter
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -150,24 +151,25 @@ class Server:
         self.proc.wait(timeout=30)
 
 
-def serve_env(home: Path, url: str, admin_key: str) -> dict[str, str]:
-    """The server's environment: the home, its store, the admin key, few optimiser steps, the models loaded at
-    the first task that needs them (not at start: the crash trials start many servers). No orphan age is set:
-    the start-up sweep must clear what a killed writer left with its own defaults."""
+def serve_env(home: Path, url: str, admin_key: str, warm_up: bool = True) -> dict[str, str]:
+    """The server's environment: the home, its store, the admin key, few optimiser steps; without ``warm_up``
+    the models load at the first task that needs them (the crash trials start many servers). No orphan age is
+    set: the start-up sweep must clear what a killed writer left with its own defaults."""
     env = {k: v for k, v in os.environ.items() if not k.startswith("CCFG_")}
     return env | {"CCFG_HOME": str(home), "CCFG_DATABASE_URL": url, "CCFG_ADMIN_KEYS": admin_key,
                   "CCFG_SYNTHESIS_STEPS": STEPS, "CCFG_WORKER": "inprocess", "CCFG_QUEUE_SIZE": "64",
-                  "CCFG_WARM_UP": "false"}
+                  "CCFG_WARM_UP": str(warm_up).lower()}
 
 
 @contextlib.contextmanager
-def serve(home: Path, url: str, log: Path, timeout_s: float = 240.0) -> Iterator[Server]:
-    """Serve ``home`` over ``url`` until the worker has started; the process group is stopped at the end."""
+def serve(home: Path, url: str, log: Path, warm_up: bool = True, timeout_s: float = 240.0) -> Iterator[Server]:
+    """Serve ``home`` over ``url`` until the worker has started (with ``warm_up``: its models loaded); the process
+    group is stopped at the end."""
     key = "bench-" + secrets.token_hex(12)
     port = free_port()
     with open(log, "a") as out:
         proc = subprocess.Popen([sys.executable, "-m", "ccfg.service.cli", "serve", "--port", str(port)],
-                                env=serve_env(home, url, key), stdout=out, stderr=subprocess.STDOUT,
+                                env=serve_env(home, url, key, warm_up), stdout=out, stderr=subprocess.STDOUT,
                                 start_new_session=True)
     server = Server(proc, httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=120), {"X-API-Key": key})
     try:
@@ -260,6 +262,11 @@ def send(server: Server, op: Op, meshes: Callable[[int], bytes]) -> Record:
             body = {k: parsed[k] for k in ("key", "id", "deleted", "kg_version", "type") if isinstance(parsed, dict)
                     and k in parsed}
     return Record(op, r.status_code, body)
+
+
+def _constant(data: bytes) -> Callable[[int], bytes]:
+    """``meshes`` of :func:`send` that give ``data`` whatever the seed."""
+    return lambda seed: data
 
 
 def run_burst(server: Server, ops: Sequence[Op], meshes: Callable[[int], bytes]) -> list[Record]:
@@ -360,11 +367,12 @@ def store_state(url: str) -> StoreState:
             keys = dict(c.execute(sa.select(store.Object.id, store.Object.key)).all())
             cats = dict(c.execute(sa.select(store.Category.id, store.Category.name)).all())
             link = store.SimilarityLink
-            links = {}
+            links: dict[int, tuple[str, frozenset[str]]] = {}
             for lid, kind, oa, ob, ca, cb in c.execute(sa.select(link.id, link.kind, link.object_a_id, link.object_b_id,
                                                                  link.category_a_id, link.category_b_id)):
-                ends = frozenset({keys[oa], keys[ob]}) if oa is not None else frozenset({cats[ca], cats[cb]})
-                links[int(lid)] = (str(kind), ends)
+                ids, names_of = ((oa, ob), keys) if oa is not None else ((ca, cb), cats)
+                names = tuple(names_of[x] for x in ids if x is not None)
+                links[int(lid)] = (str(kind), frozenset(names))
             versions = list(c.scalars(sa.select(store.KgChange.version).order_by(store.KgChange.version)))
     finally:
         engine.dispose()
@@ -452,6 +460,8 @@ def tally(records: Sequence[Record], before: StoreState, after: StoreState) -> J
     anon = [r for r in records if not r.admin]
     return {"admin_operations": len(admin), "anonymous_requests": len(anon),
             "server_errors": sum(r.status >= 500 for r in records),
+            "server_error_requests": sorted({f"{r.status} {r.op.kind} {r.op.target}" for r in records
+                                             if r.status >= 500})[:20],
             "no_answer": sum(r.status == 0 for r in records),
             "admin_statuses": _statuses(admin), "anonymous_statuses": _statuses(anon),
             "lost_accepted_writes": len(lost), "lost": sorted(lost)[:20],
@@ -471,11 +481,11 @@ def _statuses(records: Sequence[Record]) -> dict[str, dict[str, int]]:
 def probe_anonymous(server: Server, keys: Sequence[str]) -> JsonObject:
     """Every anonymous GET route for every object ``keys`` names, one touch-code request and one grasp of an
     object of each kind of source: the statuses (a stored object whose files went must not make a 5xx)."""
-    records = [send(server, Op("read", p), lambda s: b"") for k in keys for p in anonymous_paths(k)]
+    records = [send(server, Op("read", p), _constant(b"")) for k in keys for p in anonymous_paths(k)]
     ply = mug_ply(1)
-    records.append(send(server, Op("touch", 0), lambda s: ply))
+    records.append(send(server, Op("touch", 0), _constant(ply)))
     for key in [min(keys)] + [k for k in sorted(keys) if "upload-" in k][:1]:
-        records.append(send(server, Op("grasp", key), lambda s: b""))
+        records.append(send(server, Op("grasp", key), _constant(b"")))
     bad = sorted({f"{r.status} {r.op.kind} {r.op.target}" for r in records if r.status >= 500 or r.status == 0})
     return {"requests": len(records), "statuses": dict(Counter(str(r.status) for r in records)),
             "server_errors": sum(r.status >= 500 or r.status == 0 for r in records), "bad": bad[:20]}
@@ -568,14 +578,14 @@ class _Chain:
         self.server = self.start()
 
     def start(self) -> Server:
-        return self.stack.enter_context(serve(self.home, self.url, self.log))
+        return self.stack.enter_context(serve(self.home, self.url, self.log, warm_up=False))
 
     def crash(self, trial: Crash, mesh: bytes) -> JsonObject:
         """Upload ``mesh``, kill the server ``trial.delay_s`` into it, start the next one and check the store."""
         answer: list[Record] = []
         server = self.server
         with write_lock(self.url) if trial.held else contextlib.nullcontext():
-            sender = threading.Thread(target=lambda: answer.append(send(server, Op("upload", 0), lambda s: mesh)),
+            sender = threading.Thread(target=lambda: answer.append(send(server, Op("upload", 0), _constant(mesh))),
                                       daemon=True)
             sender.start()
             time.sleep(trial.delay_s)
@@ -584,7 +594,7 @@ class _Chain:
         left = files_check(self.home, self.url)  # what the kill left, before the next start's sweep
         self.server = self.start()
         state = store_state(self.url)
-        statuses = [send(self.server, Op("read", p), lambda s: b"").status
+        statuses = [send(self.server, Op("read", p), _constant(b"")).status
                     for p in ("/v1/objects?limit=1000", "/health")]
         status = answer[0].status if answer else 0
         key = answer[0].body.get("key") if answer else None
@@ -599,12 +609,16 @@ class _Chain:
         took = 0.0
         for mesh in meshes:
             t0 = time.perf_counter()
-            r = send(self.server, Op("upload", 0), lambda s, m=mesh: m)
+            r = send(self.server, Op("upload", 0), _constant(mesh))
             took = time.perf_counter() - t0
             if r.status != 201:
                 raise ReliabilityError(f"the crash trials' upload got {r.status} without a crash")
             self.server.client.delete(f"/v1/admin/objects/{r.body['key']}", headers=self.server.admin)
         return took
+
+
+def _offset(meshes: Callable[[int], bytes], by: int, i: int) -> bytes:
+    return meshes(by + i)
 
 
 def crash_trials(home: Path, url: str, trials: Callable[[float], Sequence[Crash]], meshes: Callable[[int], bytes],
@@ -662,7 +676,7 @@ def bench_reliability(run: ReliabilityRun, *, progress: ProgressFn | None = None
                 n = len(range(i, run.crash_trials, len(run.databases)))
                 if n:
                     out[kind]["crash"] = crash_trials(home, url, random_crashes(rng, n),
-                                                      lambda j, i=i: large(100 * i + j), progress)
+                                                      partial(_offset, large, 100 * i), progress)
                     trials[kind] = out[kind]["crash"]["runs"]
     finally:
         shutil.rmtree(root, ignore_errors=True)
@@ -711,6 +725,8 @@ def report_md(result: JsonObject) -> str:
                      f"{c['inconsistent_rows']} | "
                      f"{c['orphans']} | {d['lost_accepted_writes']} | {d['change_log_entries']} / "
                      f"{d['effective_writes']} | {d['duplicate_link_rows']} | {c.get('db_check_clean', 'n/a')} |")
+    errors = [f"{k}: {e}" for k in dbs for e in result[k]["server_error_requests"] + result[k]["probe"]["bad"]]
+    lines += ["", "Server errors: " + ("; ".join(errors) if errors else "none")]
     lines += ["", "Admin statuses: " + "; ".join(f"{k}: {_fmt(result[k]['admin_statuses'])}" for k in dbs), ""]
     cr = result["crash"]
     lines += [f"Crash trials: {cr['trials']}, {cr['killed_before_answer']} killed before the answer, "
