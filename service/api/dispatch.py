@@ -9,6 +9,7 @@ from typing import Any, TypeVar, cast
 from fastapi import Request
 from pydantic import BaseModel
 from starlette.datastructures import FormData, UploadFile
+from starlette.requests import ClientDisconnect
 
 from ccfg.service.api.schemas import parse
 from ccfg.service.problems import STORE_ERRORS, Problem, clip, quoted, store_unavailable
@@ -43,7 +44,10 @@ async def read_body(request: Request, form: bool = True) -> tuple[str, Any]:
     """``("json", data)`` or ``("form", FormData)``; 415 for other content types, 400 for unreadable JSON."""
     media = request.headers.get("content-type", "").split(";")[0].strip().lower()
     if media in JSON_TYPES or media.endswith("+json"):
-        return "json", loads(await request.body())
+        try:
+            return "json", loads(await request.body())
+        except ClientDisconnect:  # a body that broke off (uvicorn answered it already): nothing to log
+            raise Problem(400, "the request body ended early", "/problems/bad-request") from None
     if form and media in FORM_TYPES:
         try:
             return "form", await request.form(max_files=64, max_fields=256)

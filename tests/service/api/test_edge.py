@@ -62,8 +62,11 @@ def assert_problem(status: int, headers: dict[str, str], body: bytes, expected: 
     (b"GET /v1/" + b"a" * 1_000_000 + b" HTTP/1.1\r\nHost: localhost\r\n\r\n", 414, "request line is more than"),
     (b"GET /health HTTP/1.1\r\nHost: localhost\r\nHost: evil.example\r\n\r\n", 400, "not valid HTTP/1.1"),
     (b"GARBAGE\r\n\r\n", 400, "not valid HTTP/1.1"),
+    (b"GET /health HTTP/1.1\r\n\r\n", 400, "not valid HTTP/1.1"),
+    (b"POST /v1/touch-codes HTTP/1.1\r\nHost: localhost\r\nContent-Type: application/json\r\n"
+     b"Transfer-Encoding: chunked\r\n\r\nZZZ\r\n", 400, "not valid HTTP/1.1"),
     (b"GET /health HTTP/1.1\r\n" + b"X-A: b\r\n" * 12_000 + b"Host: localhost\r\n\r\n", 431, "headers are"),
-], ids=["1MB-url", "duplicate-host", "malformed-line", "many-headers"])
+], ids=["1MB-url", "duplicate-host", "malformed-line", "no-host", "bad-chunk", "many-headers"])
 def test_refusals_below_the_app_are_problem_documents(served, request_bytes, status, words):
     doc = assert_problem(*raw(served, request_bytes), status)
     assert words in doc["detail"]
