@@ -39,7 +39,9 @@ MEANINGS = {
     403: "the admin API key is not valid",
     404: "no such resource",
     406: "none of the accepted media types can be produced",
-    409: "conflicts with what is stored (duplicate object, link or category)",
+    409: "conflicts with what is stored (duplicate object, link or category; a stored object whose files are "
+         "missing)",
+    410: "the grasp answer expired (its time to live or the total cap on stored answers; see expired_at)",
     413: "upload too large: bytes, faces or points over the configured limits",
     414: "the URL is longer than the configured limit",
     415: "unsupported content type or mesh format",

@@ -75,11 +75,6 @@ CATEGORY_RULES = Allowed(422, INVALID, "the ontology's rules across a category's
                          r"(duplicate part names|required part|every part is touched|size_m must satisfy|"
                          r"give a description)")
 
-# ------------------------------------------------------------------ not yet stated (a file this work does not own)
-UI_CODES_PENDING = Allowed(422, VALIDATION, "PENDING, a gap to close in service/api/routes/ui.py: its 'code' query "
-                                            "states no 0..65535 bounds per item nor its most codes",
-                           r"^(touch code must be an integer in|at most \d+ codes)")
-
 _MESH = (NOT_A_MESH, WRONG_FORMAT, MESH_LIMITS, IMPLAUSIBLE, MESH_CONTENT)
 _CLOUD = (IMPLAUSIBLE, ZERO_NORMAL, SAME_LENGTH, NORMALS_MATCH)
 _BY_KEY = ("DELETE /v1/admin/objects/{key}", "DELETE /v1/admin/similarity-links/{link_id}",
@@ -97,7 +92,6 @@ ALLOWED: dict[str, tuple[Allowed, ...]] = {
     "POST /v1/admin/objects": (UNKNOWN_NAME, *_MESH, BAD_LABELS, DUPLICATE),
     "POST /v1/admin/similarity-links": (UNKNOWN_KEY, DUPLICATE),
     "POST /v1/admin/categories": (UNKNOWN_NAME, DUPLICATE, CATEGORY_RULES),
-    "GET /ui/touch-code-colours": (UI_CODES_PENDING,),
 }
 
 

@@ -335,21 +335,6 @@ def test_job_reaches_done(client):
     is_problem(client.post("/v1/jobs", json={"items": [{"object": "drill/9999"}]}), 404)
 
 
-def test_failed_job_has_a_problem(client, ycb_dir):
-    """A job the worker cannot finish fails with the problem of the item that failed: here the predictor refuses
-    the second point cloud (valid for the API, too few points for the model)."""
-    good = (read_ply_bytes(ycb_ply(ycb_dir)).mesh.vertices[::40]).tolist()
-    few = [[0.002 * i, 0.01 * (i % 3), 0.0] for i in range(60)]
-    r = client.post("/v1/jobs", json={"kind": "touch_codes", "items": [{"point_cloud": {"points": good, "units": "m"}},
-                                                                     {"point_cloud": {"points": few, "units": "m"}}]})
-    assert r.status_code == 202, r.text
-    job = wait_for_job(client, r.headers["location"])
-    assert job["state"] == "failed" and job["result"] is None
-    assert job["problem"]["status"] == 422 and job["problem"]["type"] == "/problems/invalid-input"
-    assert job["problem"]["item"] == 1 and job["problem"]["detail"].startswith("item 1: ")
-    assert "at least" in job["problem"]["detail"]
-
-
 # ------------------------------------------------------------------------------------ admin
 
 

@@ -20,7 +20,7 @@ from ccfg.kg import store
 from ccfg.kg.store import edits
 from ccfg.kg.store.db import session_scope
 from ccfg.service.api.deps import AdminDep, EngineDep, OntologyCacheDep, OntologyDep, SettingsDep, WorkerDep
-from ccfg.service.api.dispatch import call_worker, form_files, form_json, form_text, read_body
+from ccfg.service.api.dispatch import call_worker, form_files, form_json, form_text, read_body, refuse_unknown
 from ccfg.service.api.openapi import body, merge, problems
 from ccfg.service.api.routes.ontology import category_out
 from ccfg.service.api.schemas import AdminObjectOut, CategoryOut, CategoryRequest, Deleted, LinkOut, LinkRequest, parse
@@ -75,6 +75,7 @@ async def add_object(request: Request, onto: OntologyDep, settings: SettingsDep,
     if kind != "form":
         raise Problem(415, "send multipart/form-data: mesh, category, labels, units",
                       "/problems/unsupported-media-type")
+    refuse_unknown(data, OBJECT_FORM)
     files = form_files(data, "mesh")
     category = form_text(data, "category")
     if len(files) != 1 or not category:

@@ -28,10 +28,11 @@ Offset = Annotated[int, Query(ge=0, le=MAX_OFFSET)]
 def neighbours(key: str, session: SessionDep, kind: KindQuery = None, limit: Limit = 100, offset: Offset = 0) -> dict:
     """Known objects joined to the object ``key``: a shared group of the kind, or an admin link (listed first)."""
     kinds = [kind] if kind else list(store.SIMILARITY_KINDS)
-    found = find_neighbours(session, key, kinds)
+    # the category first: an object deleted between two reads is a 404 either way, never a half answer
+    category = session.scalar(sa.select(store.Category.name).join(store.Object).where(store.Object.key == key))
+    found = find_neighbours(session, key, kinds) if category is not None else None
     if found is None:
         raise Problem(404, f"no object {quoted(key)}", "/problems/not-found")
-    category = session.scalar(sa.select(store.Category.name).join(store.Object).where(store.Object.key == key))
     page = found[offset:offset + limit]
     return {"key": key, "category": category, "kinds": kinds, "kg_version": store.current_version(session),
             "total": len(found),

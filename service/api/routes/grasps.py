@@ -93,7 +93,7 @@ async def _options_and_subject(request: Request, settings: Settings, engine: Eng
 
 @router.post("/grasps", status_code=201,
              responses=merge(json_answer("GraspAnswerOut", "The answer, stored under its id", 201),
-                             problems(400, 404, 413, 415, 422, 503, 504)),
+                             problems(400, 404, 409, 413, 415, 422, 503, 504)),
              openapi_extra=body(GraspRequest, GRASP_FORM, ("mesh",)))
 async def create_grasps(request: Request, settings: SettingsDep, engine: EngineDep, ontologies: OntologyCacheDep,
                         worker: WorkerDep) -> JSONResponse:

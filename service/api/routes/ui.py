@@ -18,6 +18,7 @@ from pydantic import BaseModel
 
 from ccfg.kg import touch_code as tc
 from ccfg.service.api.openapi import problems
+from ccfg.service.api.schemas import Code
 from ccfg.service.problems import Problem
 
 STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
@@ -53,13 +54,12 @@ def index() -> FileResponse:
 
 
 @router.get("/ui/touch-code-colours", response_model=list[CodeColour], responses=problems(422))
-def touch_code_colours(code: Annotated[list[int], Query(description="touch codes (0..65535), repeated")]
+def touch_code_colours(code: Annotated[list[Code], Query(max_length=MAX_CODES,
+                                                        description="touch codes (0..65535), repeated")]
                        ) -> list[dict]:
     """The renderer's colour of each touch code, with its text form, hand parts and short words."""
     from ccfg.kg.render.sheet import describe_code, touch_code_color
 
-    if len(code) > MAX_CODES:
-        raise Problem(422, f"at most {MAX_CODES} codes at once, not {len(code)}", "/problems/validation")
     out = []
     for c in dict.fromkeys(code):
         try:

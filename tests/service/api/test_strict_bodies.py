@@ -55,3 +55,13 @@ def test_a_link_names_exactly_one_pair(served):
 def test_an_unknown_form_field_is_refused_like_an_unknown_json_member(served):
     bad = _refused(served.post("/v1/touch-codes", files={"mesh": ("m.ply", b"ply")}, data={"kk": "5"}))
     assert bad["detail"] == "unknown form field(s): 'kk'"
+    admin = served.post("/v1/admin/objects", files={"mesh": ("m.ply", b"ply")},
+                        data={"category": "mug", "spilt": "test"}, headers={"X-API-Key": ADMIN_KEY})
+    assert _refused(admin)["detail"] == "unknown form field(s): 'spilt'"
+
+
+def test_touch_code_colours_state_their_bounds(served):
+    bad = _refused(served.get("/ui/touch-code-colours", params={"code": [3, -18]}))
+    assert bad["errors"][0]["loc"] == ["query", "code", 1]
+    assert _refused(served.get("/ui/touch-code-colours", params={"code": list(range(257))}))["errors"]
+    assert served.get("/ui/touch-code-colours", params={"code": [0, 65535]}).status_code == 200
