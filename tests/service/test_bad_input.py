@@ -44,7 +44,9 @@ def snapshot(home: Path) -> dict:
                     "answer_ids": set(s.scalars(sa.select(store.GraspAnswer.id)))}
     finally:
         engine.dispose()
-    files = {str(p.relative_to(home)) for p in (home / "catalog").rglob("*") if p.is_file()}
+    # the key locks (kg.store.files: at most 256 lock files, kept) are not data
+    files = {str(p.relative_to(home)) for p in (home / "catalog").rglob("*")
+             if p.is_file() and p.parent.name != "locks"}
     return rows | {"catalog": files, "uploads": sorted((home / "uploads").glob("*")),
                    "answers": {p.stem for p in (home / "answers").glob("*.ply")}}
 
