@@ -17,7 +17,7 @@ import sqlalchemy as sa
 
 from ccfg.kg import store
 from ccfg.kg.catalog.build import samples_path
-from ccfg.kg.catalog.io import export_dir, import_dir
+from ccfg.kg.catalog.io import export_dir, import_dir, read_labelled
 from ccfg.kg.mesh.sampling import load_samples
 from ccfg.kg.store import db
 from ccfg.models.transfer import checkpoint as ck
@@ -74,8 +74,11 @@ def test_the_predictor_skips_a_graph_object_and_a_drawn_object_whose_files_canno
     assert lost in predictor.skipped and "is missing" in predictor.skipped.snapshot()[lost]
     assert all(lost not in {n.key for n in row} for row in predictor.graph_nodes)
     # an imported flashlight (drawn from the store), its sample file then cut short
+    # (the shared tiny store may hold this import already: a test of the predictor's imports made it)
     export_dir(engine, home, tmp_path / "export", keys=["flashlight/0000"])
-    (cut,) = import_dir(engine, home, tmp_path / "export", split="train", source="import")
+    cut = f"flashlight/import-{read_labelled(tmp_path / 'export' / 'flashlight__0000.json').mesh.sha256()[:12]}"
+    import_dir(engine, home, tmp_path / "export", split="train", source="import")
+    assert samples_path(home, cut).is_file()
     src = samples_path(home, cut)
     src.write_bytes(src.read_bytes()[:200])
     s = load_samples(samples_path(home, "flashlight/0001"))
