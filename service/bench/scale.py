@@ -133,8 +133,8 @@ def _templates(engine: Engine, checkpoint: str) -> list[JsonObject]:
     with engine.connect() as c:
         objs = c.execute(
             sa.select(store.Object.id, store.Object.category_id, store.Object.mesh_path, store.Object.mesh_sha256,
-                      store.ObjectEmbedding.label_sha256, store.ObjectEmbedding.dim, store.ObjectEmbedding.z,
-                      store.ObjectEmbedding.z_prime)
+                      store.Object.key, store.ObjectEmbedding.label_sha256, store.ObjectEmbedding.dim,
+                      store.ObjectEmbedding.z, store.ObjectEmbedding.z_prime)
             .join(store.ObjectEmbedding, store.ObjectEmbedding.object_id == store.Object.id)
             .where(store.Object.source == "catalog", store.Object.split == "train",
                    store.ObjectEmbedding.checkpoint_sha256 == checkpoint)
@@ -145,13 +145,27 @@ def _templates(engine: Engine, checkpoint: str) -> list[JsonObject]:
     by_obj: dict[int, list[tuple]] = {}
     for p in parts:
         by_obj.setdefault(p[0], []).append(tuple(p[1:]))
-    return [{"id": o[0], "category_id": o[1], "mesh_path": o[2], "mesh_sha256": o[3], "label_sha256": o[4],
-             "dim": o[5], "z": np.frombuffer(o[6], "<f4"), "zp": np.frombuffer(o[7], "<f4"), "parts": by_obj[o[0]]}
-            for o in objs if o[0] in by_obj]
+    return [{"id": o[0], "category_id": o[1], "mesh_path": o[2], "mesh_sha256": o[3], "key": o[4],
+             "label_sha256": o[5], "dim": o[6], "z": np.frombuffer(o[7], "<f4"), "zp": np.frombuffer(o[8], "<f4"),
+             "parts": by_obj[o[0]]} for o in objs if o[0] in by_obj]
 
 
-def grow(engine: Engine, checkpoint: str, n: int, seed: int = 0, chunk: int = 5000) -> int:
-    """Add ``n`` synthetic known objects (see the module docstring) in one version bump; returns the count."""
+def _share_samples(home: Path, template: str, key: str) -> None:
+    """Give synthetic object ``key`` its template's sample cache (a hard link, a copy where links fail): every row
+    stands for readable files, or the predictor skips it (:mod:`ccfg.models.transfer.files`)."""
+    from ccfg.kg.catalog.build import samples_path
+
+    src, dst = samples_path(home, template), samples_path(home, key)
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        dst.hardlink_to(src)
+    except OSError:
+        shutil.copyfile(src, dst)
+
+
+def grow(engine: Engine, home: Path, checkpoint: str, n: int, seed: int = 0, chunk: int = 5000) -> int:
+    """Add ``n`` synthetic known objects (see the module docstring; their sample caches linked to their
+    templates' under ``home``) in one version bump; returns the count."""
     rng = np.random.default_rng(seed)
     temps = _templates(engine, checkpoint)
     if not temps:
@@ -167,7 +181,9 @@ def grow(engine: Engine, checkpoint: str, n: int, seed: int = 0, chunk: int = 50
             for i in range(first, min(n, first + chunk)):
                 t = temps[int(rng.integers(len(temps)))]
                 oid = start + i
-                objs.append({"id": oid, "key": f"{cats[t['category_id']]}/{SYNTHETIC_TAG}{oid:07d}",
+                key = f"{cats[t['category_id']]}/{SYNTHETIC_TAG}{oid:07d}"
+                _share_samples(home, t["key"], key)
+                objs.append({"id": oid, "key": key,
                              "category_id": t["category_id"], "source": SYNTHETIC_SOURCE, "split": "train",
                              "mesh_path": t["mesh_path"], "mesh_sha256": t["mesh_sha256"], "units": "m",
                              "generator_params": {"synthetic_from": t["id"]}, "created_at": now})
@@ -349,7 +365,7 @@ def bench_scale_one(src: Engine, home: Path, url: str, run: ScaleRun | None = No
         for n, size in enumerate(sizes):
             have = object_count(engine)
             t0 = time.perf_counter()
-            added = grow(engine, predictor.ae_ck.sha256, size - have, seed + n) if size > have else 0
+            added = grow(engine, home, predictor.ae_ck.sha256, size - have, seed + n) if size > have else 0
             grow_s = time.perf_counter() - t0
             rows.append(measure(engine, home, predictor, qs, range(n * adds, (n + 1) * adds), reference)
                         | {"target": size, "added": added, "grow_s": grow_s})
@@ -360,6 +376,10 @@ def bench_scale_one(src: Engine, home: Path, url: str, run: ScaleRun | None = No
         engine.dispose()
         if ref_engine is not None:
             ref_engine.dispose()
+        from ccfg.kg.catalog.build import catalog_dir
+
+        for linked in (catalog_dir(home) / "samples").glob(f"*/{SYNTHETIC_TAG}*.npz"):  # the run's store is gone
+            linked.unlink(missing_ok=True)
     base: JsonObject = rows[-1] if reference_url else rows[0]
     def ref(name: str) -> float:  # the reference copy's figure where it ran beside, else the store's own
         return float(base[f"reference_{name}" if f"reference_{name}" in base else name]["p50"])
