@@ -38,24 +38,9 @@ REDIS_ENV = "CCFG_TEST_REDIS_URL"
 @pytest.fixture(scope="session")
 def store_template(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A ``CCFG_HOME`` with a migrated SQLite store: the ontology and the catalog objects of :data:`CATEGORIES`."""
-    from ccfg.kg.catalog.build import insert_object, make, plan_tasks
-    from ccfg.kg.ontology import default_ontology
-    from ccfg.kg.ontology.sync import load_into
+    from ccfg.service.bench.reliability import build_home
 
-    home = tmp_path_factory.mktemp("service_template")
-    url = f"sqlite:///{home / 'ccfg.sqlite'}"
-    db.upgrade(url)
-    engine = db.make_engine(url)
-    try:
-        with db.session_scope(engine) as s:
-            load_into(s, default_ontology())
-        for t in [t for t in plan_tasks(default_ontology(), scale=0.02) if t.category in CATEGORIES]:
-            made = make(t, home)
-            with db.session_scope(engine) as s:
-                insert_object(s, made)
-    finally:
-        engine.dispose()
-    return home
+    return build_home(tmp_path_factory.mktemp("service_template"), CATEGORIES)
 
 
 def copy_rows(src_url: str, dst_url: str) -> None:
