@@ -28,6 +28,7 @@ import contextlib
 import json
 import os
 import random
+import re
 import secrets
 import shutil
 import signal
@@ -525,7 +526,15 @@ def operations_run(home: Path, url: str, operations: int, seed: int, progress: P
         after = store_state(url)
         probe = probe_anonymous(server, sorted(after.objects))
     return tally(records, before, after) | {"wall_s": round(wall, 1), "probe": probe,
-                                            "consistency": consistency(home, url)}
+                                            "consistency": consistency(home, url),
+                                            "server_log_errors": log_errors(home / "serve.log")}
+
+
+def log_errors(log: Path, most: int = 5) -> list[str]:
+    """The last lines of up to ``most`` tracebacks or ERROR records of a server log (what a 5xx came from)."""
+    text = log.read_text(errors="replace") if log.exists() else ""
+    blocks = [b for b in re.split(r"\n(?=\S)", text) if "Traceback" in b or " ERROR " in b or b.startswith("ERROR")]
+    return ["\n".join(b.splitlines()[-12:]) for b in blocks[-most:]]
 
 
 @contextlib.contextmanager
