@@ -284,8 +284,8 @@ def test_bad_uploads_get_problem_details(client, ycb_dir):
     bad = is_problem(client.post("/v1/touch-codes", json={"points": [[0, 0, 0]]}), 422)
     assert bad["errors"][0]["loc"][:2] == ["body", "points"]
     # a 50 m object is no size for a hand, in metres or millimetres
-    huge = is_problem(client.post("/v1/touch-codes", json={"points": [[50.0 * (i % 2), i * 0.01, 0] for i in range(128)],
-                                                            "units": "m"}), 422)
+    far = [[50.0 * (i % 2), i * 0.01, 0] for i in range(128)]
+    huge = is_problem(client.post("/v1/touch-codes", json={"points": far, "units": "m"}), 422)
     assert "declare units" in huge["detail"] or "grasps objects" in huge["detail"]
     # over the face limit (60000 in these tests): a 2x-subdivided scan
     import trimesh
