@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import sqlalchemy as sa
 from sqlalchemy.engine import Engine
-from sqlalchemy.orm import Session
+from sqlalchemy.orm import Session, aliased
 
 from ccfg.kg import store
 from ccfg.kg import touch_code as tc
@@ -49,6 +49,7 @@ __all__ = [
     "add_link",
     "delete_link",
     "link_record",
+    "link_records",
     "CategorySpec",
     "PartSpec",
     "add_category",
@@ -342,20 +343,31 @@ def delete_link(session: Session, link_id: int) -> int:
     return store.bump_version(session, f"delete {kind} link {link_id}")
 
 
+def link_records(session: Session, links: sa.Select[Any]) -> list[dict[str, Any]]:
+    """The links ``links`` selects (a ``select(SimilarityLink)``, filtered, limited) as plain data, newest first:
+    id, kind, its two ends (object keys or category names), note, time.
+
+    One statement reads each link with its ends' names (outer joins), so a link is never listed without them
+    (an object deleted between two reads of the listing took its links with it, cascading, in one snapshot).
+    """
+    link = links.subquery()
+    oa, ob, ca, cb = aliased(store.Object), aliased(store.Object), aliased(store.Category), aliased(store.Category)
+    q = (sa.select(link.c.id, link.c.kind, link.c.note, link.c.created_at, oa.key, ob.key, ca.name, cb.name)
+         .select_from(link).outerjoin(oa, oa.id == link.c.object_a_id).outerjoin(ob, ob.id == link.c.object_b_id)
+         .outerjoin(ca, ca.id == link.c.category_a_id).outerjoin(cb, cb.id == link.c.category_b_id))
+    out = []
+    for lid, kind, note, created, a, b, c, d in session.execute(q.order_by(link.c.id.desc())):
+        objects = [a, b] if a is not None and b is not None else None
+        categories = [c, d] if c is not None and d is not None else None
+        if objects or categories:
+            out.append({"id": lid, "kind": kind, "objects": objects, "categories": categories, "note": note,
+                        "created_at": created.isoformat()})
+    return out
+
+
 def link_record(session: Session, row: store.SimilarityLink) -> dict[str, Any]:
-    """A link as plain data: id, kind, its two ends (object keys or category names), note, time."""
-    if row.object_a_id is not None and row.object_b_id is not None:
-        a, b = row.object_a_id, row.object_b_id
-        names: dict[int, str] = {i: k for i, k in session.execute(
-            sa.select(store.Object.id, store.Object.key).where(store.Object.id.in_([a, b]))).all()}
-        ends: dict[str, Any] = {"objects": [names[a], names[b]], "categories": None}
-    else:
-        assert row.category_a_id is not None and row.category_b_id is not None
-        a, b = row.category_a_id, row.category_b_id
-        names = {i: n for i, n in session.execute(
-            sa.select(store.Category.id, store.Category.name).where(store.Category.id.in_([a, b]))).all()}
-        ends = {"objects": None, "categories": [names[a], names[b]]}
-    return {"id": row.id, "kind": row.kind, **ends, "note": row.note, "created_at": row.created_at.isoformat()}
+    """One link as :func:`link_records` gives it."""
+    return link_records(session, sa.select(store.SimilarityLink).where(store.SimilarityLink.id == row.id))[0]
 
 
 # ------------------------------------------------------------------------------------ categories

@@ -8,7 +8,7 @@ import sqlalchemy as sa
 from fastapi import APIRouter, Query
 
 from ccfg.kg import store
-from ccfg.kg.store.edits import link_record
+from ccfg.kg.store.edits import link_records
 from ccfg.kg.store.neighbours import neighbours as find_neighbours
 from ccfg.service.api.deps import SessionDep
 from ccfg.service.api.openapi import problems
@@ -57,8 +57,8 @@ def similarity_links(session: SessionDep, kind: KindQuery = None,
         cid = sa.select(store.Category.id).where(store.Category.name == category).scalar_subquery()
         q = q.where(sa.or_(link.category_a_id == cid, link.category_b_id == cid))
     total = session.scalar(sa.select(sa.func.count()).select_from(q.subquery())) or 0
-    rows = session.scalars(q.order_by(link.id.desc()).limit(limit).offset(offset)).all()
-    return {"total": total, "limit": limit, "offset": offset, "items": [link_record(session, r) for r in rows]}
+    items = link_records(session, q.order_by(link.id.desc()).limit(limit).offset(offset))
+    return {"total": total, "limit": limit, "offset": offset, "items": items}
 
 
 @router.get("/changes", response_model=ChangePage, responses=problems(422))

@@ -117,3 +117,32 @@ def test_parallel_row_deletes_without_the_file_lock_bump_once(engine, ccfg_home:
         assert kinds(results) == ["NotFoundError"] * (N - 1) + ["ok"]
     assert version(engine) == before + 2
     assert changes(engine, f"delete object {key}") == 1 and changes(engine, f"delete shape link {link_id}") == 1
+
+
+def test_links_are_listed_with_their_ends_in_one_read_while_objects_go(engine, ccfg_home: Path):
+    """The listing reads each link with its ends' names in one statement: deletes of linked objects running beside
+    it never give a link without names (they took it with them), and the page is newest first."""
+    keys = [edits.store_object(engine, ccfg_home, mug(s))[0] for s in range(1, 5)]
+    with db.session_scope(engine) as s:
+        for a, b in zip(keys, keys[1:]):
+            edits.add_link(s, "shape", edits.LinkEnds(objects=(b, a)))
+        edits.add_link(s, "layout", edits.LinkEnds(categories=("mug", "cup")))
+    link = store.SimilarityLink
+
+    def work(i: int) -> list[dict] | int:
+        if i >= len(keys):  # half of the workers delete the linked objects, the others list the links
+            return edits.remove_object(engine, ccfg_home, keys[i - len(keys)])
+        with db.session_scope(engine) as s:
+            return edits.link_records(s, sa.select(link).order_by(link.id.desc()).limit(10))
+
+    results = in_parallel(work, 2 * len(keys))
+    pages = [r for r in results if isinstance(r, list)]
+    assert len(pages) == len(keys) and all(isinstance(r, int) for r in results if not isinstance(r, list))
+    for page in pages:
+        assert [r["id"] for r in page] == sorted((r["id"] for r in page), reverse=True)
+        for r in page:
+            pair = r["objects"] or r["categories"]
+            assert (r["objects"] is None) != (r["categories"] is None) and None not in pair and len(set(pair)) == 2
+    with db.session_scope(engine) as s:
+        (last,) = edits.link_records(s, sa.select(link))
+    assert last["kind"] == "layout" and set(last["categories"]) == {"mug", "cup"} and last["objects"] is None
