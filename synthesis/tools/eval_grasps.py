@@ -249,57 +249,61 @@ def _grasp(item: Item, source: str, cfg: EvalConfig, cache: Cache, synth_fp: str
     return rec, mesh
 
 
-def _body(mesh, item: Item, mass: str, cfg: EvalConfig):
+def _body(mesh, item: Item, mass: str, density: float):
     """The object's rigid body at its real mass (the ontology's, a scan's own) or at the uniform density."""
     from ccfg.synthesis.physics.mass import real_mass_properties
     from ccfg.synthesis.physics.simulate import object_body
 
     if mass == "uniform":
-        return object_body(mesh, density=cfg.density)
+        return object_body(mesh, density=density)
     props, _ = real_mass_properties(mesh.mesh, item.category, labelled=mesh,
                                     scan=item.name if item.split == "ycb" else None)
     return object_body(mesh, props=props)
 
 
 @dataclass(frozen=True)
-class _Column:
-    """One simulated column of a row: the simulator, the gravity axes and the mass (``None``: the config's)."""
+class Column:
+    """One simulated column of a row: the simulator, the gravity axes and the mass (``"real"``: the ontology's,
+    a scan's own; ``"uniform"``: the context's density)."""
 
     simulator: Simulator
     axes: tuple[str, ...]
-    mass: str | None = None
+    mass: str = "real"
 
 
 @dataclass(frozen=True)
-class _EvalContext:
-    """What every trial of one evaluation shares: the config, the result cache and the last rigid body
-    (``{(mesh key, mass): body}``, one entry)."""
+class TrialContext:
+    """What every trial of one evaluation shares: the result cache, the disturbance seed, the uniform density
+    and the last rigid body (``{(mesh key, mass): body}``, one entry)."""
 
-    cfg: EvalConfig
     cache: Cache
-    bodies: dict
+    seed: int = 0
+    density: float = DEFAULT_DENSITY
+    bodies: dict = field(default_factory=dict)
 
 
-def _trial(grasp_json: dict, mesh, item: Item, column: _Column, ctx: _EvalContext) -> dict:
+def trial(grasp_json: dict, mesh, item: Item, column: Column, ctx: TrialContext) -> dict:
+    """Simulate one grasp of ``item`` under the protocol (``column``'s simulator, axes and mass), cached by
+    content: :meth:`~ccfg.synthesis.physics.simulate.SimResult.as_dict`, or ``{"error", "traceback"}``
+    (summarise with :func:`trial_summary`)."""
     from ccfg.synthesis.grasp import Grasp
     from ccfg.synthesis.physics.assets import mesh_key
     from ccfg.synthesis.physics.simulate import TrialSpec, simulate
 
-    simulator, axes, cfg, cache, body_cache = column.simulator, column.axes, ctx.cfg, ctx.cache, ctx.bodies
-    mass = column.mass or cfg.mass
+    simulator, axes, mass, cache, body_cache = column.simulator, column.axes, column.mass, ctx.cache, ctx.bodies
     mk = mesh_key(mesh.mesh.vertices, mesh.mesh.faces)
     g = Grasp.from_dict(grasp_json)
     # the uniform-density key is the one the Table 2 runs before real masses used
-    tag = cfg.density if mass == "uniform" else f"real:{item.category}:{item.name if item.split == 'ycb' else ''}"
-    key = "trial:" + _digest(g.joint_positions, g.palm_pose.matrix, mk, simulator, axes, cfg.seed, tag,
+    tag = ctx.density if mass == "uniform" else f"real:{item.category}:{item.name if item.split == 'ycb' else ''}"
+    key = "trial:" + _digest(g.joint_positions, g.palm_pose.matrix, mk, simulator, axes, ctx.seed, tag,
                              simulation_fingerprint(simulator))
     rec = cache.get(key)
     if rec is None:
         if (mk, mass) not in body_cache:
             body_cache.clear()
-            body_cache[(mk, mass)] = _body(mesh, item, mass, cfg)
+            body_cache[(mk, mass)] = _body(mesh, item, mass, ctx.density)
         try:
-            rec = simulate(g, mesh, simulator=simulator, trials=TrialSpec(gravity_axes=axes, seed=cfg.seed),
+            rec = simulate(g, mesh, simulator=simulator, trials=TrialSpec(gravity_axes=axes, seed=ctx.seed),
                            body=body_cache[(mk, mass)]).as_dict()
         except Exception as exc:  # noqa: BLE001
             rec = {"error": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc()[-2000:]}
@@ -322,7 +326,8 @@ def _mesh_penetration(grasp_json: dict, mesh, cache: Cache) -> dict:
     return rec
 
 
-def _trial_summary(rec: dict | None) -> dict | None:
+def trial_summary(rec: dict | None) -> dict | None:
+    """A :func:`trial` record in brief: verdict, reason, mass, pieces, wall time and each axis's motion."""
     if rec is None:
         return None
     if "error" in rec:
@@ -350,7 +355,7 @@ def iter_rows(cfg: EvalConfig, cache: Cache, progress: Callable[[int, int, str],
     # the Table 2 categories first, then the scans, then the other categories: a partial run has the headline
     first = [i for i in items if i.category in HEADLINE_SEEN + HEADLINE_UNSEEN]
     all_items = first + scans + [i for i in items if i not in first]
-    ctx = _EvalContext(cfg, cache, {})
+    ctx = TrialContext(cache, cfg.seed, cfg.density)
     grasp_types = {c: cat.grasp_type for c, cat in default_ontology().categories.items()}
     rank: dict[str, int] = defaultdict(int)
     for n, item in enumerate(all_items):
@@ -376,21 +381,21 @@ def iter_rows(cfg: EvalConfig, cache: Cache, progress: Callable[[int, int, str],
                             "synth_penetration_m": g["penetration_m"], "mesh_penetration_m": pen["max_m"],
                             "touch_satisfaction": g["touch_satisfaction"], "seconds": grec.get("seconds")}
             mujoco = cfg.mujoco_for(item.category, item.split)
-            def trial(simulator, axes, mass=None, g=g, mesh=mesh, item=item):
-                return _trial_summary(_trial(g, mesh, item, _Column(simulator, axes, mass), ctx))
+            def trial_of(simulator, axes, mass=None, g=g, mesh=mesh, item=item):
+                return trial_summary(trial(g, mesh, item, Column(simulator, axes, mass or cfg.mass), ctx))
 
             if item.split == "ycb":
-                row["six_axis"] = trial("pybullet", SIX_AXES)
+                row["six_axis"] = trial_of("pybullet", SIX_AXES)
                 if mujoco:
-                    row["six_axis_mujoco"] = trial("mujoco", SIX_AXES)
+                    row["six_axis_mujoco"] = trial_of("mujoco", SIX_AXES)
             else:
-                row["pybullet"] = trial("pybullet", DOWN)
+                row["pybullet"] = trial_of("pybullet", DOWN)
                 if cfg.mass == "real":
-                    row["pybullet_uniform"] = trial("pybullet", DOWN, "uniform")
+                    row["pybullet_uniform"] = trial_of("pybullet", DOWN, "uniform")
                 if mujoco:
-                    row["mujoco"] = trial("mujoco", DOWN)
+                    row["mujoco"] = trial_of("mujoco", DOWN)
                 if six_here:
-                    row["six_axis"] = trial("pybullet", SIX_AXES)
+                    row["six_axis"] = trial_of("pybullet", SIX_AXES)
             yield row
         if progress:
             progress(n + 1, len(all_items), item.name)

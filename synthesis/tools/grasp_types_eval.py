@@ -31,12 +31,17 @@ import numpy as np
 from ccfg.kg.machine import describe_text
 from ccfg.synthesis.physics.mass import DEFAULT_DENSITY
 from ccfg.synthesis.physics.protocol import DOWN, SIX_AXES
+from ccfg.synthesis.physics.runner import TrialSpec
 from ccfg.synthesis.tools.eval_grasps import (
     Cache,
+    Column,
+    Item,
+    TrialContext,
     _digest,
     _mesh_penetration,
-    simulation_fingerprint,
     synthesis_fingerprint,
+    trial,
+    trial_summary,
 )
 
 if TYPE_CHECKING:
@@ -133,22 +138,12 @@ def _criterion(g, lm, codes, frame, grasp_type: str, mass: float) -> dict:
     return {"criterion": a.criterion.as_dict(), "holding": a.holding.as_dict()}
 
 
-def _simulate(g, lm, axes, props, cache: Cache, tag: str) -> dict:
-    from ccfg.synthesis.physics.assets import mesh_key
-    from ccfg.synthesis.physics.simulate import TrialSpec, object_body, simulate
-
-    mk = mesh_key(lm.mesh.vertices, lm.mesh.faces)
-    key = "gt-trial:" + _digest(g.joint_positions, g.palm_pose.matrix, mk, axes, tag, props.mass,
-                                [float(v) for v in props.com], simulation_fingerprint("pybullet"))
-    rec = cache.get(key)
-    if rec is None:
-        try:
-            res = simulate(g, lm, trials=TrialSpec(gravity_axes=axes), body=object_body(lm, props=props))
-            rec = {"success": res.success, "reason": res.reason, "wall_s": res.timings["total"]}
-        except Exception as exc:  # noqa: BLE001 - a failed simulation is reported, never hidden
-            rec = {"error": f"{type(exc).__name__}: {exc}"}
-        cache.put(key, rec)
-    return rec
+def _simulated(grasp_json: dict, lm, item: Item, axes: tuple[str, ...], mass: str, ctx: TrialContext) -> dict:
+    """The pybullet trial of a grasp (:func:`~ccfg.synthesis.tools.eval_grasps.trial`) in brief: ``success``,
+    ``reason``, ``wall_s``, or ``error``."""
+    s = trial_summary(trial(grasp_json, lm, item, Column("pybullet", axes, mass), ctx))
+    assert s is not None  # a trial always leaves a record
+    return {"error": s["error"]} if "error" in s else {k: s[k] for k in ("success", "reason", "wall_s")}
 
 
 def iter_rows(cfg: TypesConfig, cache: Cache, progress: Callable[[int, int, str], None] | None = None
@@ -156,17 +151,19 @@ def iter_rows(cfg: TypesConfig, cache: Cache, progress: Callable[[int, int, str]
     from ccfg.synthesis.grasp import Grasp
     from ccfg.synthesis.options import GraspOptions
     from ccfg.synthesis.physics.assets import mesh_key
-    from ccfg.synthesis.physics.mass import mass_properties, real_mass_properties
+    from ccfg.synthesis.physics.mass import real_mass_properties
     from ccfg.synthesis.synthesize import GraspTarget, synthesize
 
     synth_fp = synthesis_fingerprint()
+    # the protocol's default disturbance seed (the grasps' ``cfg.seed`` seeds the synthesis only)
+    ctx = TrialContext(cache, seed=TrialSpec().seed, density=DEFAULT_DENSITY)
     items = select(cfg)
     i, n = cfg.shard
     mine = [it for j, it in enumerate(items) if j % n == i]
     for done, (name, cat, gtype, split) in enumerate(mine):
         lm, codes, frame = _load(name, split)
         real, minfo = real_mass_properties(lm.mesh, cat, labelled=lm, scan=name if split == "ycb" else None)
-        uniform = mass_properties(lm.mesh, density=DEFAULT_DENSITY)
+        item = Item(name, cat, split, load=lambda: None)
         axes = SIX_AXES if split == "ycb" else DOWN
         for variant in VARIANTS if split == "catalog" else ("after",):
             mode: SuccessChoice = "holding" if variant == "after" else "contact"
@@ -198,8 +195,9 @@ def iter_rows(cfg: TypesConfig, cache: Cache, progress: Callable[[int, int, str]
                     "criterion": crit["criterion"]["met"], "measures": crit["criterion"]["measures"],
                     "criterion_reason": crit["criterion"]["reason"], "holding": crit["holding"],
                     "mesh_penetration_m": pen["max_m"], "penetration_ok": pen["max_m"] <= PENETRATION_M,
-                    "sim_real": _simulate(g, lm, axes, real, cache, "real"),
-                    "sim_uniform": (_simulate(g, lm, axes, uniform, cache, "uniform") if split == "catalog" else None)}
+                    "sim_real": _simulated(rec["grasp"], lm, item, axes, "real", ctx),
+                    "sim_uniform": (_simulated(rec["grasp"], lm, item, axes, "uniform", ctx) if split == "catalog"
+                                    else None)}
             yield row
         if progress:
             progress(done + 1, len(mine), name)
