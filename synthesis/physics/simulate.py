@@ -18,6 +18,8 @@ reset between the gravity axes; the same inputs give the same result.
 from __future__ import annotations
 
 import time
+from collections import OrderedDict
+from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal, TypeAlias
@@ -124,6 +126,29 @@ def object_body(mesh, *, density: float | None = DEFAULT_DENSITY, mass: float | 
     props = props or mass_properties(tm, density=density, mass=mass, model=volume_model)
     path = convex_decomposition_file(tm, home)
     return ObjectBody(read_pieces(path), path, props)
+
+
+class BodyCache:
+    """The last few rigid bodies built (:func:`object_body`), least recently used dropped first.
+
+    Keyed by the caller (say, ``(mesh key, mass)``): an evaluation that tries one object at its real mass
+    and at a uniform density, in both simulators, builds each body once. ``built`` counts the bodies made.
+    """
+
+    def __init__(self, size: int = 4):
+        self.size, self.built = size, 0
+        self._bodies: OrderedDict[Hashable, ObjectBody] = OrderedDict()
+
+    def get(self, key: Hashable, build: Callable[[], ObjectBody]) -> ObjectBody:
+        """The body under ``key``, made by ``build()`` on a miss."""
+        if key in self._bodies:
+            self._bodies.move_to_end(key)
+            return self._bodies[key]
+        body = self._bodies[key] = build()
+        self.built += 1
+        while len(self._bodies) > self.size:
+            self._bodies.popitem(last=False)
+        return body
 
 
 def simulate(grasp, mesh, *, simulator: Simulator = "pybullet", trials: TrialSpec | None = None,

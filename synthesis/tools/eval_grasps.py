@@ -38,6 +38,7 @@ import numpy as np
 from ccfg.kg.machine import describe_text
 from ccfg.synthesis.physics.mass import DEFAULT_DENSITY
 from ccfg.synthesis.physics.protocol import DOWN, PROTOCOL, SIX_AXES
+from ccfg.synthesis.physics.simulate import BodyCache
 
 if TYPE_CHECKING:
     from ccfg.synthesis.physics.simulate import Simulator
@@ -274,12 +275,12 @@ class Column:
 @dataclass(frozen=True)
 class TrialContext:
     """What every trial of one evaluation shares: the result cache, the disturbance seed, the uniform density
-    and the last rigid body (``{(mesh key, mass): body}``, one entry)."""
+    and the last few rigid bodies (keyed by mesh and mass: an object's real-mass and uniform bodies both kept)."""
 
     cache: Cache
     seed: int = 0
     density: float = DEFAULT_DENSITY
-    bodies: dict = field(default_factory=dict)
+    bodies: BodyCache = field(default_factory=BodyCache)
 
 
 def trial(grasp_json: dict, mesh, item: Item, column: Column, ctx: TrialContext) -> dict:
@@ -299,12 +300,10 @@ def trial(grasp_json: dict, mesh, item: Item, column: Column, ctx: TrialContext)
                              simulation_fingerprint(simulator))
     rec = cache.get(key)
     if rec is None:
-        if (mk, mass) not in body_cache:
-            body_cache.clear()
-            body_cache[(mk, mass)] = _body(mesh, item, mass, ctx.density)
+        body = body_cache.get((mk, mass), lambda: _body(mesh, item, mass, ctx.density))
         try:
             rec = simulate(g, mesh, simulator=simulator, trials=TrialSpec(gravity_axes=axes, seed=ctx.seed),
-                           body=body_cache[(mk, mass)]).as_dict()
+                           body=body).as_dict()
         except Exception as exc:  # noqa: BLE001
             rec = {"error": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc()[-2000:]}
         cache.put(key, rec)

@@ -75,3 +75,49 @@ def test_uniform_density_row_beside_the_real_mass_rows():
     h = headline({"figures": {"ground_truth": fig, "predicted": None}})
     assert h["uniform_density"]["ground_truth"]["seen_avg"] == 0.0 and h["uniform_density"]["predicted"] is None
     assert "real masses" in h["masses"]
+
+
+def _two_rows_of_one_object(monkeypatch, tmp_path, bodies) -> list[str]:
+    """The trials ``iter_rows`` runs for one catalog object's two rows (ground-truth and predicted grasps):
+    pybullet at real mass, at uniform density, MuJoCo and six axes each; the simulation and the body are
+    stand-ins (this counts the bodies built, nothing else). Returns the masses of the bodies built."""
+    from types import SimpleNamespace
+
+    import trimesh
+
+    from ccfg.synthesis.grasp import Grasp
+    from ccfg.synthesis.physics import simulate as sim
+    from ccfg.synthesis.physics.protocol import DOWN, SIX_AXES
+    from ccfg.synthesis.tools import eval_grasps as ev
+
+    built: list[str] = []
+    monkeypatch.setattr(ev, "_body", lambda mesh, item, mass, density: built.append(mass) or mass)
+    monkeypatch.setattr(sim, "simulate", lambda g, mesh, **kw: SimpleNamespace(as_dict=lambda: {"body": kw["body"]}))
+    monkeypatch.setattr(Grasp, "from_dict", staticmethod(lambda d: SimpleNamespace(
+        joint_positions=d["q"], palm_pose=SimpleNamespace(matrix=[[1.0]]))))
+    mesh = SimpleNamespace(mesh=trimesh.creation.box())
+    item = ev.Item("box/0", "mug", "seen", load=lambda: None)
+    ctx = ev.TrialContext(Cache(tmp_path / "c.jsonl"), bodies=bodies)
+    for q in ([0.1], [0.2]):
+        for column in (ev.Column("pybullet", DOWN), ev.Column("pybullet", DOWN, "uniform"),
+                       ev.Column("mujoco", DOWN), ev.Column("pybullet", SIX_AXES)):
+            assert ev.trial({"q": q}, mesh, item, column, ctx) == {"body": column.mass}
+    return built
+
+
+def test_an_objects_real_and_uniform_bodies_are_each_built_once(monkeypatch, tmp_path):
+    from ccfg.synthesis.physics.simulate import BodyCache
+
+    assert _two_rows_of_one_object(monkeypatch, tmp_path, BodyCache()) == ["real", "uniform"]
+    # one entry (the old clear-on-miss cache): the real-mass body is built again after every uniform trial
+    assert _two_rows_of_one_object(monkeypatch, tmp_path / "one", BodyCache(size=1)) == [
+        "real", "uniform", "real", "uniform", "real"]
+
+
+def test_body_cache_drops_the_least_recently_used():
+    from ccfg.synthesis.physics.simulate import BodyCache
+
+    cache = BodyCache(size=2)
+    for key in ("a", "b", "a", "c", "a", "b"):
+        cache.get(key, lambda key=key: key.upper())
+    assert cache.built == 4  # a, b, c, then b again (dropped when c came: a was used after it)
