@@ -86,6 +86,7 @@ import torch
 from torch import Tensor
 
 from ccfg.models.rotation_prior.model import candidate_rotations
+from ccfg.synthesis.hand.kinematics import _points_matmul, limit_threads
 from ccfg.synthesis.hand.shadow_hand import ShadowHand
 from ccfg.synthesis.losses import (
     LINK_ATTRACTION_WEIGHTS,
@@ -243,6 +244,10 @@ class Evaluation:
         contact_ok: ``[B]`` every required link within :data:`CONTACT_TOL_M`.
         success: ``[B]`` contact_ok and penetration <= :data:`PENETRATION_TOL_M`.
         touch_satisfaction: ``[B]`` fraction of required links touching and forbidden links clear.
+        surface_points, surface_normals: ``[B, 16, P, 3]`` the touch links' surface points and outward
+            unit normals at the final pose, as ``hand.surface_points(..., with_normals=True)`` gives them
+            (from the same link transforms as the measured points; the points may differ from those by
+            float32 round-off), for the grasp-type assessment; ``None`` from :meth:`GraspOptimizer._measure`.
     """
 
     link_distance: np.ndarray
@@ -251,6 +256,8 @@ class Evaluation:
     contact_ok: np.ndarray
     success: np.ndarray
     touch_satisfaction: np.ndarray
+    surface_points: np.ndarray | None = None
+    surface_normals: np.ndarray | None = None
 
 
 # ---------------------------------------------------------------------------- optimiser
@@ -535,21 +542,23 @@ class GraspOptimizer:
     # -------------------------------------------------------------------------- measure
     def evaluate(self, q: Tensor, rotation: Tensor, translation: Tensor,
                  obj: Tensor | Sequence[int] | None = None) -> Evaluation:
-        """Exact contact, clearance and penetration figures of grasps (see :class:`Evaluation`);
-        ``obj [B]``: each row's object (needed with several objects)."""
+        """Exact contact, clearance and penetration figures of grasps (see :class:`Evaluation`), with the
+        touch links' surface points and normals; ``obj [B]``: each row's object (needed with several objects)."""
         hand = self.hand
         with torch.no_grad():
-            surf = hand.surface_points(q, translation, rotation).numpy().astype(np.float64)  # [B,16,P,3]
+            surf_t, pts_t, nrm_t = _surface(hand, q, translation, rotation)
+            surf = surf_t.numpy().astype(np.float64)  # [B,16,P,3]
             spheres = hand.sphere_points(q, translation, rotation).numpy().astype(np.float64)
         b = surf.shape[0]
         obj_t = self._obj_index(obj, b)
         parts = [(rows, self._measure(self.objects[o], surf if rows is None else surf[rows.numpy()],
                                       spheres if rows is None else spheres[rows.numpy()]))
                  for o, rows in self._groups(obj_t)]
+        normals = {"surface_points": pts_t.double().numpy(), "surface_normals": nrm_t.double().numpy()}
         if len(parts) == 1 and parts[0][0] is None:
-            return parts[0][1]
+            return replace(parts[0][1], **normals)
         out = Evaluation(np.full((b, 16), np.nan), np.full((b, 16), np.nan), np.zeros(b), np.zeros(b, bool),
-                         np.zeros(b, bool), np.zeros(b))
+                         np.zeros(b, bool), np.zeros(b), **normals)
         for rows, ev in parts:
             assert rows is not None
             r = rows.numpy()
@@ -587,6 +596,19 @@ class GraspOptimizer:
         contact_ok = touch.sum(1) == required.sum()
         sat = (touch.sum(1) + clear.sum(1)) / max(1, n_checked)
         return Evaluation(link_d, clear_d, depth, contact_ok, contact_ok & (depth <= PENETRATION_TOL_M), sat)
+
+
+def _surface(hand: ShadowHand, q: Tensor, translation: Tensor, rotation: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+    """The touch links' surface points ``[B, 16, P, 3]`` twice and their normals, from one FK pass: as
+    ``hand.surface_points(q, translation, rotation)`` gives the points (bit for bit: the same GEMM on the
+    same transforms, under the FK's thread limit) and as ``hand.surface_points(..., with_normals=True)``
+    gives points and normals (``R p + t``, ``R n``)."""
+    tf = hand.link_transforms(q, hand.touch_link_index, translation, rotation)  # [B, 16, 4, 4]
+    with limit_threads(hand.fk.max_threads):
+        surf = _points_matmul(hand._surface_h, tf)
+    rot = tf[..., :3, :3].transpose(-1, -2)
+    return (surf, torch.matmul(hand.surface_points_local, rot) + tf[..., None, :3, 3],
+            torch.matmul(hand.surface_normals_local, rot))
 
 
 #: The finger direction is pushed away from a handle axis closer than this (65 deg: 5 deg inside the

@@ -498,7 +498,7 @@ def _optimise(group: list[PreparedRequest]) -> list[list[Grasp]]:
                   seed=[p.options.seed for p in group])
     t3 = time.perf_counter()
     ev = opt.evaluate(res.q, res.rotation, res.translation, obj)
-    judged = _assess(group, hand, res, ev)
+    judged = _assess(group, res, ev)
     t4 = time.perf_counter()
     shared = {"stage1": res.timings["stage1"], "stage2": res.timings["stage2"], "evaluate": t4 - t3}
     if len(group) > 1:
@@ -526,23 +526,18 @@ def _across_rows(group: list[PreparedRequest]) -> torch.Tensor | None:
     return torch.tensor(np.stack(rows), dtype=torch.float32)
 
 
-def _assess(group: list[PreparedRequest], hand: ShadowHand, res, ev) -> list:
+def _assess(group: list[PreparedRequest], res, ev) -> list:
     """Each row's :class:`~ccfg.synthesis.grasp_types.Assessment`, for rows of ``success="holding"``
-    requests that pass contact and penetration (``None`` for the others: they fail anyway)."""
+    requests that pass contact and penetration (``None`` for the others: they fail anyway), from the
+    surface points and normals the evaluation ``ev`` computed."""
     from ccfg.synthesis.grasp_types import assess
 
     rows = [(b, p) for b, p in enumerate(p for p in group for _ in p.candidates)]
-    todo = [(b, p) for b, p in rows if p.options.success == "holding" and bool(ev.success[b])]
     out: list = [None] * len(rows)
-    if not todo:
-        return out
-    idx = torch.tensor([b for b, _ in todo])
-    with torch.no_grad():
-        pts_t, nrm_t = hand.surface_points(res.q[idx], res.translation[idx], res.rotation[idx], with_normals=True)
-    pts, nrm = pts_t.double().numpy(), nrm_t.double().numpy()
-    for i, (b, p) in enumerate(todo):
-        out[b] = assess(pts[i], nrm[i], res.rotation[b].double().numpy(), p.model, p.grasp_type,
-                        p.mass_kg)
+    for b, p in rows:
+        if p.options.success == "holding" and bool(ev.success[b]):
+            out[b] = assess(ev.surface_points[b], ev.surface_normals[b], res.rotation[b].double().numpy(), p.model,
+                            p.grasp_type, p.mass_kg)
     return out
 
 
