@@ -86,7 +86,6 @@ import torch
 from torch import Tensor
 
 from ccfg.models.rotation_prior.model import candidate_rotations
-from ccfg.synthesis.hand.kinematics import _points_matmul, limit_threads
 from ccfg.synthesis.hand.shadow_hand import ShadowHand
 from ccfg.synthesis.losses import (
     LINK_ATTRACTION_WEIGHTS,
@@ -546,7 +545,7 @@ class GraspOptimizer:
         touch links' surface points and normals; ``obj [B]``: each row's object (needed with several objects)."""
         hand = self.hand
         with torch.no_grad():
-            surf_t, pts_t, nrm_t = _surface(hand, q, translation, rotation)
+            surf_t, pts_t, nrm_t = hand.surface_points_twice(q, translation, rotation)
             surf = surf_t.numpy().astype(np.float64)  # [B,16,P,3]
             spheres = hand.sphere_points(q, translation, rotation).numpy().astype(np.float64)
         b = surf.shape[0]
@@ -596,19 +595,6 @@ class GraspOptimizer:
         contact_ok = touch.sum(1) == required.sum()
         sat = (touch.sum(1) + clear.sum(1)) / max(1, n_checked)
         return Evaluation(link_d, clear_d, depth, contact_ok, contact_ok & (depth <= PENETRATION_TOL_M), sat)
-
-
-def _surface(hand: ShadowHand, q: Tensor, translation: Tensor, rotation: Tensor) -> tuple[Tensor, Tensor, Tensor]:
-    """The touch links' surface points ``[B, 16, P, 3]`` twice and their normals, from one FK pass: as
-    ``hand.surface_points(q, translation, rotation)`` gives the points (bit for bit: the same GEMM on the
-    same transforms, under the FK's thread limit) and as ``hand.surface_points(..., with_normals=True)``
-    gives points and normals (``R p + t``, ``R n``)."""
-    tf = hand.link_transforms(q, hand.touch_link_index, translation, rotation)  # [B, 16, 4, 4]
-    with limit_threads(hand.fk.max_threads):
-        surf = _points_matmul(hand._surface_h, tf)
-    rot = tf[..., :3, :3].transpose(-1, -2)
-    return (surf, torch.matmul(hand.surface_points_local, rot) + tf[..., None, :3, 3],
-            torch.matmul(hand.surface_normals_local, rot))
 
 
 #: The finger direction is pushed away from a handle axis closer than this (65 deg: 5 deg inside the

@@ -381,6 +381,25 @@ class ShadowHand(torch.nn.Module):
         return (torch.matmul(self.surface_points_local, rot) + tf[..., None, :3, 3],
                 torch.matmul(self.surface_normals_local, rot))
 
+    def surface_points_twice(self, q: Tensor, translation: OptTensor = None, rotation: OptTensor = None
+                             ) -> tuple[Tensor, Tensor, Tensor]:
+        """From one forward-kinematics pass (no gradient): the touch links' surface points ``[B, 16, P, 3]``
+        as :meth:`surface_points` gives them plainly (bit for bit: the same GEMM on the same transforms,
+        under the FK's thread limit), and the points and outward unit normals as ``with_normals=True``
+        gives them (``R p + t``, ``R n``; the two point sets may differ by float32 round-off).
+
+        :meth:`ccfg.synthesis.optimizer.GraspOptimizer.evaluate` measures with the first and hands the other
+        two to the grasp-type assessment, instead of a second pass.
+        """
+        from ccfg.synthesis.hand.kinematics import _points_matmul, limit_threads
+
+        tf = self.link_transforms(q, self.touch_link_index, translation, rotation)  # [B, 16, 4, 4]
+        with limit_threads(self.fk.max_threads):
+            plain = _points_matmul(self._surface_h, tf)
+        rot = tf[..., :3, :3].transpose(-1, -2)
+        return (plain, torch.matmul(self.surface_points_local, rot) + tf[..., None, :3, 3],
+                torch.matmul(self.surface_normals_local, rot))
+
     def points(
         self, q: Tensor, points_local: Tensor, link_index: Tensor, translation: OptTensor = None,
         rotation: OptTensor = None,
