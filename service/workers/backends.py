@@ -294,7 +294,7 @@ class InProcessWorker:
             def begin(payload: JsonObject = item.payload) -> GraspWork:
                 return begin_grasps(ctx, payload)
 
-            begun = guarded("grasps", begin, ctx.home)
+            begun = guarded("grasps", begin)
             outs.append(begun)
             if "ok" in begun:
                 works.append((i, begun["ok"]))
@@ -316,7 +316,7 @@ class InProcessWorker:
                     raise answer
                 return finish_grasps(ctx, work, answer)
 
-            outs[i] = guarded("grasps", finish, ctx.home)
+            outs[i] = guarded("grasps", finish)
         return outs
 
     def _recover_jobs(self) -> None:

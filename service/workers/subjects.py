@@ -23,7 +23,7 @@ import numpy as np
 import sqlalchemy as sa
 
 from ccfg.kg import store
-from ccfg.service.problems import quoted
+from ccfg.service.problems import quoted, scrub
 from ccfg.service.subjects import (
     GivenCodes,
     GraspSubject,
@@ -137,17 +137,10 @@ def read_stored_mesh(ctx: WorkerContext, key: str, mesh_path: str, part_names: l
             return read_ply(ctx.home / mesh_path, part_names)
         except PlyError as exc:  # its text may name the server path: only its reason is kept
             cause = exc.__cause__
-            why = cause.strerror if isinstance(cause, OSError) and cause.strerror else without_home(str(exc), ctx.home)
+            why = cause.strerror if isinstance(cause, OSError) and cause.strerror else scrub(str(exc))
             reason = f"its mesh file {relative(ctx.home, ctx.home / mesh_path)} cannot be read ({why})"
     skipped_objects(ctx.home).add(key, reason)
     raise object_files_missing(key, reason)
-
-
-def without_home(text: str, home: Path) -> str:
-    """``text`` with every mention of the server's ``$CCFG_HOME`` made relative (``<home>/a/b`` -> ``a/b``)."""
-    for prefix in {str(home), str(Path(home).resolve())}:
-        text = text.replace(prefix.rstrip("/") + "/", "").replace(prefix, "$CCFG_HOME")
-    return text
 
 
 def _stored(ctx: WorkerContext, session: sa.orm.Session, subject: StoredObject, options: GraspOptions) -> Resolved:

@@ -36,7 +36,7 @@ from ccfg.kg.ontology import Ontology
 from ccfg.kg.ontology.stored import OntologyCache
 from ccfg.kg.store.db import session_scope
 from ccfg.service.engine import service_engine
-from ccfg.service.problems import STORE_ERRORS, STORE_RETRY_AFTER_S, quoted
+from ccfg.service.problems import STORE_ERRORS, STORE_RETRY_AFTER_S, hide_path, quoted, scrub
 from ccfg.service.settings import Settings
 from ccfg.service.subjects import (
     AnswerPicture,
@@ -55,7 +55,7 @@ from ccfg.service.types import JsonObject
 from ccfg.service.uploads import load_arrays
 from ccfg.service.workers.errors import TaskError, not_ready
 from ccfg.service.workers.inference import ModelNotReady, Prediction, PredictionError, TouchCodeModel
-from ccfg.service.workers.subjects import ObjectModels, answer_mesh, read_stored_mesh, resolve, without_home
+from ccfg.service.workers.subjects import ObjectModels, answer_mesh, read_stored_mesh, resolve
 
 if TYPE_CHECKING:
     from ccfg.synthesis.grasp import Grasp
@@ -78,6 +78,7 @@ class WorkerContext:
     def __init__(self, settings: Settings) -> None:
         self.settings = settings
         self.home = Path(settings.home)
+        hide_path(self.home, "$CCFG_HOME")  # in this process's problem texts too (a Celery worker has no app)
         self.engine = service_engine(settings.database_url)
         self.ontology = OntologyCache(self.engine)
         self.touch = TouchCodeModel(self.engine, self.home)
@@ -418,11 +419,11 @@ def worker_lost_problem() -> JsonObject:
                       "finished (killed or out of memory); it is not tried again"}
 
 
-def internal_problem(exc: BaseException, home: Path | None = None) -> JsonObject:
-    """The 500 problem of a bug (its text with no path under ``home``; the traceback goes to the log)."""
-    detail = f"{type(exc).__name__}: {exc}"
+def internal_problem(exc: BaseException) -> JsonObject:
+    """The 500 problem of a bug (its text scrubbed of server paths: :func:`ccfg.service.problems.scrub`; the
+    traceback goes to the log)."""
     return {"type": "/problems/internal", "title": "Internal Server Error", "status": 500,
-            "detail": without_home(detail, home) if home is not None else detail}
+            "detail": scrub(f"{type(exc).__name__}: {exc}")}
 
 
 @dataclass
@@ -462,7 +463,7 @@ def _run_item(ctx: WorkerContext, kind: str, spec: JobSpec, i: int) -> tuple[Jso
         raise
     except Exception as exc:  # noqa: BLE001 - a bug in one item: its problem, the others still run
         log.exception("job item %d (%s) failed", i, kind)
-        return None, internal_problem(exc, ctx.home)
+        return None, internal_problem(exc)
 
 
 def run_job(ctx: WorkerContext, job_id: str) -> str:
@@ -496,7 +497,7 @@ def run_job(ctx: WorkerContext, job_id: str) -> str:
         raise  # the store went away: the job stays running, to be requeued once it answers (the worker's loop)
     except Exception as exc:  # noqa: BLE001 - recorded as the job's problem
         log.exception("job %s failed", job_id)
-        problem = internal_problem(exc, ctx.home)
+        problem = internal_problem(exc)
     for item in spec.items if spec is not None else ():  # the uploads are done with
         if hasattr(item, "arrays"):
             (ctx.home / item.arrays).unlink(missing_ok=True)
@@ -525,9 +526,9 @@ TASKS: dict[str, Callable[[WorkerContext, JsonObject], JsonObject]] = {
 }
 
 
-def guarded(name: str, run: Callable[[], Any], home: Path | None = None) -> JsonObject:
+def guarded(name: str, run: Callable[[], Any]) -> JsonObject:
     """``{"ok": run()}`` or ``{"problem": problem document}`` for task ``name`` (never raises; a bug's text
-    names no path under ``home``)."""
+    names no server path)."""
     try:
         return {"ok": run()}
     except TaskError as exc:
@@ -539,9 +540,9 @@ def guarded(name: str, run: Callable[[], Any], home: Path | None = None) -> Json
                             "retry_after_s": STORE_RETRY_AFTER_S}}
     except Exception as exc:  # noqa: BLE001 - a bug: a 500 problem, the traceback in the worker's log
         log.error("task %s failed:\n%s", name, traceback.format_exc())
-        return {"problem": internal_problem(exc, home)}
+        return {"problem": internal_problem(exc)}
 
 
 def execute(ctx: WorkerContext, name: str, payload: JsonObject) -> JsonObject:
     """Run task ``name``: ``{"ok": result}`` or ``{"problem": problem document}`` (never raises)."""
-    return guarded(name, lambda: TASKS[name](ctx, payload), ctx.home)
+    return guarded(name, lambda: TASKS[name](ctx, payload))

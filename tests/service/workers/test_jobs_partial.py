@@ -16,6 +16,7 @@ import sqlalchemy as sa
 from ccfg.kg import store
 from ccfg.kg.store.db import session_scope
 from ccfg.service.api.routes.jobs import job_out
+from ccfg.service.problems import hide_path
 from ccfg.service.subjects import JobSpec, StoredObject
 from ccfg.service.workers import tasks
 from ccfg.service.workers.errors import TaskError
@@ -23,7 +24,9 @@ from ccfg.service.workers.errors import TaskError
 
 @pytest.fixture
 def ctx(make_store, tmp_path: Path):
-    """What ``run_job`` reads of a worker: the store and the home."""
+    """What ``run_job`` reads of a worker: the store and the home (hidden in problem texts, as a
+    :class:`~ccfg.service.workers.tasks.WorkerContext` hides its own)."""
+    hide_path(tmp_path, "$CCFG_HOME")
     engine = make_store(tmp_path)
     yield SimpleNamespace(engine=engine, home=tmp_path)
     engine.dispose()
