@@ -12,6 +12,7 @@ import os
 import secrets
 import shutil
 from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -206,21 +207,29 @@ def migrated_sqlite(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return path
 
 
+@contextmanager
+def _session_database(postgres_database: str, suffix: str, template: str | None = None) -> Iterator[tuple[str, str]]:
+    """A database ``<session database>_<suffix>`` (a copy of ``template`` when given) for the block:
+    ``(name, url)``; dropped at the end."""
+    url = sa.make_url(postgres_database)
+    name = f"{url.database}_{suffix}"
+    admin = _server_admin()
+    try:
+        with admin.connect() as conn:
+            conn.execute(sa.text(f'CREATE DATABASE "{name}"' + (f' TEMPLATE "{template}"' if template else "")))
+        yield name, url.set(database=name).render_as_string(hide_password=False)
+    finally:
+        _drop_database(admin, name)
+        admin.dispose()
+
+
 @pytest.fixture(scope="session")
 def migrated_postgres(postgres_database: str) -> Iterator[str]:
     """Name of a PostgreSQL database migrated to the newest schema, once a session: the template
     :func:`db_engine` makes the session's database from."""
-    url = sa.make_url(postgres_database)
-    name = f"{url.database}_migrated"
-    admin = _server_admin()
-    try:
-        with admin.connect() as conn:
-            conn.execute(sa.text(f'CREATE DATABASE "{name}"'))
-        db.upgrade(url.set(database=name).render_as_string(hide_password=False))
+    with _session_database(postgres_database, "migrated") as (name, url):
+        db.upgrade(url)
         yield name
-    finally:
-        _drop_database(admin, name)
-        admin.dispose()
 
 
 def _load_ontology(url: str) -> None:
@@ -247,17 +256,9 @@ def migrated_sqlite_ontology(migrated_sqlite: Path) -> Path:
 @pytest.fixture(scope="session")
 def migrated_postgres_ontology(postgres_database: str, migrated_postgres: str) -> Iterator[str]:
     """:func:`migrated_postgres` with the ontology loaded, a template too."""
-    url = sa.make_url(postgres_database)
-    name = f"{url.database}_ontology"
-    admin = _server_admin()
-    try:
-        with admin.connect() as conn:
-            conn.execute(sa.text(f'CREATE DATABASE "{name}" TEMPLATE "{migrated_postgres}"'))
-        _load_ontology(url.set(database=name).render_as_string(hide_password=False))
+    with _session_database(postgres_database, "ontology", template=migrated_postgres) as (name, url):
+        _load_ontology(url)
         yield name
-    finally:
-        _drop_database(admin, name)
-        admin.dispose()
 
 
 def _store_from_template(db_url: str, request: pytest.FixtureRequest, ontology: bool) -> Engine:
