@@ -174,6 +174,18 @@ def _stored(ctx: WorkerContext, session: sa.orm.Session, subject: StoredObject, 
     return Resolved(target, record)
 
 
+def api_cache(home: Path) -> Path:
+    """The folder of the service's cached renders: ``$CCFG_HOME/cache/api``."""
+    return Path(home, "cache", "api")
+
+
+def answer_renders(home: Path, answer_id: str | None = None) -> Path:
+    """The folder of an answer's cached scenes and pictures (the render task draws them there, the sweep removes
+    them with the answer), or with no ``answer_id`` the folder of them all."""
+    folder = api_cache(home) / "answers"
+    return folder / answer_id if answer_id else folder
+
+
 def answer_mesh(answer_id: str) -> str:
     """Where an answer's mesh lives, relative to ``$CCFG_HOME`` (written here, removed by the task if it fails)."""
     return f"answers/{answer_id}.ply"

@@ -34,7 +34,7 @@ from sqlalchemy.engine import Connection, Engine
 from ccfg.kg import store
 from ccfg.kg.store.edits import sweep_orphan_files
 from ccfg.service.settings import Settings
-from ccfg.service.workers.subjects import answer_mesh
+from ccfg.service.workers.subjects import answer_mesh, answer_renders
 
 log = logging.getLogger(__name__)
 
@@ -88,13 +88,6 @@ def _live(conn: Connection, ids: Sequence[str]) -> set[str]:
         return set()
     c = ANSWERS.c
     return set(conn.execute(sa.select(c.id).where(c.id.in_(ids), c.expired_at.is_(None))).scalars())
-
-
-def answer_renders(home: Path, answer_id: str | None = None) -> Path:
-    """The folder of an answer's cached scenes and pictures (``tasks._answer_pictures`` draws them there), or
-    with no ``answer_id`` the folder of them all."""
-    folder = Path(home, "cache", "api", "answers")
-    return folder / answer_id if answer_id else folder
 
 
 def _orphan_renders(engine: Engine, home: Path, now: float, min_age_s: float) -> int:

@@ -55,7 +55,14 @@ from ccfg.service.types import JsonObject
 from ccfg.service.uploads import load_arrays
 from ccfg.service.workers.errors import TaskError, not_ready
 from ccfg.service.workers.inference import ModelNotReady, Prediction, PredictionError, TouchCodeModel
-from ccfg.service.workers.subjects import ObjectModels, answer_mesh, read_stored_mesh, resolve
+from ccfg.service.workers.subjects import (
+    ObjectModels,
+    answer_mesh,
+    answer_renders,
+    api_cache,
+    read_stored_mesh,
+    resolve,
+)
 
 if TYPE_CHECKING:
     from ccfg.synthesis.grasp import Grasp
@@ -283,7 +290,7 @@ def encode_object(ctx: WorkerContext, payload: JsonObject) -> JsonObject:
 
 def cache_path(home: Path, *parts: str) -> Path:
     """A file under ``$CCFG_HOME/cache/api`` (parents made)."""
-    path = Path(home, "cache", "api", *parts)
+    path = api_cache(home).joinpath(*parts)
     path.parent.mkdir(parents=True, exist_ok=True)
     return path
 
@@ -305,7 +312,8 @@ def _answer_pictures(ctx: WorkerContext, answer_id: str, rank: int, fmt: str) ->
     if not subject.get("mesh_path"):
         raise TaskError(404, f"answer {answer_id} was made from a point cloud: there is no mesh to draw",
                         "/problems/no-mesh")
-    out = cache_path(ctx.home, "answers", answer_id, f"{rank}.{fmt}")
+    out = answer_renders(ctx.home, answer_id) / f"{rank}.{fmt}"
+    out.parent.mkdir(parents=True, exist_ok=True)
     if out.exists():
         return out
     g = Grasp.from_dict(candidates[rank])

@@ -15,7 +15,8 @@ from sqlalchemy.engine import Engine
 from ccfg.kg import store
 from ccfg.kg.store.db import session_scope
 from ccfg.service.workers import sweep as sweep_mod
-from ccfg.service.workers.sweep import AnswerLimits, answer_renders, stored_answers, sweep, sweep_answers
+from ccfg.service.workers.subjects import answer_renders
+from ccfg.service.workers.sweep import AnswerLimits, stored_answers, sweep, sweep_answers
 
 T0 = datetime(2030, 1, 1, tzinfo=UTC)
 DAY = 86_400.0
