@@ -193,13 +193,6 @@ def _legacy_temp(path: Path) -> bool:
     return path.name.endswith((".tmp", ".tmp.npz")) and files.parse_temp(path) is None
 
 
-def _file_age(path: Path, now: float) -> float:
-    try:
-        return now - path.stat().st_mtime
-    except FileNotFoundError:
-        return -1.0
-
-
 def sweep_orphan_files(engine: Engine, home: Path, min_age_s: float = 600.0,
                        sources: tuple[str, ...] = ("upload", "import"), stale_s: float | None = None) -> list[str]:
     """Remove the object files that a writer which is gone left without a row; returns their keys.
@@ -218,7 +211,8 @@ def sweep_orphan_files(engine: Engine, home: Path, min_age_s: float = 600.0,
         key, temp = file_key(path), files.parse_temp(path)
         in_sources = key.split("/", 1)[1].split("-", 1)[0] in sources
         if temp is not None or _legacy_temp(path):
-            gone = files.writer_gone(temp, stale_s, now) if temp else in_sources and _file_age(path, now) >= min_age_s
+            gone = (files.writer_gone(temp, stale_s, now) if temp
+                    else in_sources and files.older_than(path, min_age_s, now))
             if gone:
                 path.unlink(missing_ok=True)
                 removed.add(key)

@@ -33,6 +33,7 @@ __all__ = [
     "temp_path",
     "parse_temp",
     "writer_gone",
+    "older_than",
     "publish",
     "lock_path",
     "key_lock",
@@ -85,6 +86,15 @@ def writer_gone(name: TempName, stale_s: float, now: float | None = None) -> boo
     (a process id may be reused; no write takes longer than a request may)."""
     now = time.time() if now is None else now
     return not _alive(name.pid) or now - name.started >= stale_s
+
+
+def older_than(path: Path, age_s: float, now: float | None = None) -> bool:
+    """Whether ``path`` was last modified at least ``age_s`` ago (``False`` when it is gone)."""
+    now = time.time() if now is None else now
+    try:
+        return now - Path(path).stat().st_mtime >= age_s
+    except FileNotFoundError:
+        return False
 
 
 def publish(tmp: Path, final: Path) -> None:

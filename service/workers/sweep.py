@@ -33,6 +33,7 @@ from sqlalchemy.engine import Connection, Engine
 
 from ccfg.kg import store
 from ccfg.kg.store.edits import sweep_orphan_files
+from ccfg.kg.store.files import older_than
 from ccfg.service.settings import Settings
 from ccfg.service.workers.subjects import answer_mesh, answer_renders
 
@@ -46,13 +47,6 @@ ANSWERS = cast(sa.Table, store.GraspAnswer.__table__)
 TOMBSTONE = {"subject": {}, "grasps": [], "timings": {}, "size_bytes": 0}
 
 
-def _old(path: Path, now: float, min_age_s: float) -> bool:
-    try:
-        return now - path.stat().st_mtime >= min_age_s
-    except FileNotFoundError:
-        return False
-
-
 def sweep(engine: Engine, home: Path, min_age_s: float = 600.0, stale_s: float | None = None) -> dict[str, int]:
     """Remove orphaned files under ``home``; returns how many of each kind went.
 
@@ -61,8 +55,8 @@ def sweep(engine: Engine, home: Path, min_age_s: float = 600.0, stale_s: float |
     """
     home, now = Path(home), time.time()
     out = {"objects": len(sweep_orphan_files(engine, home, min_age_s, stale_s=stale_s))}
-    answers = [p for p in (home / "answers").glob("*.ply") if _old(p, now, min_age_s)]
-    uploads = [p for p in (home / "uploads").glob("*.npz") if _old(p, now, min_age_s)]
+    answers = [p for p in (home / "answers").glob("*.ply") if older_than(p, min_age_s, now)]
+    uploads = [p for p in (home / "uploads").glob("*.npz") if older_than(p, min_age_s, now)]
     with engine.connect() as conn:
         ids = [p.stem for p in answers]
         known = _live(conn, ids)
@@ -92,7 +86,7 @@ def _live(conn: Connection, ids: Sequence[str]) -> set[str]:
 
 def _orphan_renders(engine: Engine, home: Path, now: float, min_age_s: float) -> int:
     """Remove cached pictures of answers that are gone or expired (older than ``min_age_s``); how many folders."""
-    folders = [p for p in answer_renders(home).glob("*") if p.is_dir() and _old(p, now, min_age_s)]
+    folders = [p for p in answer_renders(home).glob("*") if p.is_dir() and older_than(p, min_age_s, now)]
     if not folders:
         return 0
     with engine.connect() as conn:
