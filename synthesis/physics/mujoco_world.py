@@ -13,24 +13,45 @@ their convex hulls), with the given mass and inertia.
 
 Settings (fixed; with the protocol they make the verdict): :data:`TIME_STEP` 2 ms, integrator
 ``implicitfast``, elliptic friction cones with :data:`IMPRATIO` 10 (MuJoCo's advice for grasping),
-actuator stiffness ``kp = force limit / close_rad`` (so the 0.1 rad closing step asks for each
-actuator's full force once its finger is blocked, as pybullet's velocity-level motors do), no
-extra actuator damping; friction: the protocol's coefficient on every hand and object geom (MuJoCo
-takes the larger of the two), the MJCF's torsional and rolling coefficients.
+actuator stiffness ``kp = force limit / KP_REFERENCE_RAD`` (so a 0.1 rad step past a blocked finger
+asks for each actuator's full force, as pybullet's velocity-level motors do), no extra actuator
+damping; friction: the protocol's coefficient on every hand and object geom (MuJoCo takes the larger of
+the two), the MJCF's torsional and rolling coefficients. The verify trial
+(:mod:`ccfg.synthesis.physics.verify`) builds its worlds inside :func:`time_step` with a coarser step.
+
+Compiled models are kept per thread (:func:`compiled_model`, a small LRU keyed by the object body, the
+friction, the hand switch and the time step): a world is then a fresh ``MjData`` on a cached model,
+which saves the ~30 ms ``MjSpec`` compile when one object is tried many times (the verify trial tries
+up to six axes of several candidates). A trial resets everything it changes in the model (gravity), so
+a reused model gives the same result as a new one.
 
 World frame: the palm at the origin at the start; quaternions wxyz (MuJoCo's).
 """
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
+import threading
+from collections import OrderedDict
+from collections.abc import Iterator
+from contextvars import ContextVar
+from typing import Any
+
 import numpy as np
 
-from ccfg.synthesis.physics.protocol import PROTOCOL
 from ccfg.synthesis.physics.scene import HandPose, ObjectBody
 from ccfg.synthesis.rotation import matrix_to_quat_wxyz, quat_wxyz_to_matrix
 
 TIME_STEP = 0.002
 IMPRATIO = 10.0
+#: Actuator stiffness ``kp = force limit / KP_REFERENCE_RAD`` (N m / rad): a finger blocked this far (rad)
+#: short of its target pushes with its actuator's full force (the former protocol's 0.1 rad closing step).
+KP_REFERENCE_RAD = 0.1
+#: Compiled models kept per thread (see the module docstring).
+MODEL_CACHE_SIZE = 4
+_STEP: ContextVar[float] = ContextVar("ccfg_mujoco_time_step", default=TIME_STEP)
+_LOCAL = threading.local()
 MOUNT, OBJECT, ANCHOR = "robot0:hand mount", "ccfg_object", "ccfg_anchor"
 #: Bodies of the MJCF that are not part of the simulated hand (rigid with the mount, no collision).
 NON_COLLIDING = ("robot0:hand mount", "robot0:forearm", "robot0:wrist")
@@ -38,9 +59,50 @@ NON_COLLIDING = ("robot0:hand mount", "robot0:forearm", "robot0:wrist")
 
 def settings() -> dict[str, object]:
     """The fixed MuJoCo settings (for reports)."""
-    return {"time_step_s": TIME_STEP, "integrator": "implicitfast", "cone": "elliptic", "impratio": IMPRATIO,
-            "actuator_kp": f"force limit / close_rad ({PROTOCOL.close_rad} rad)", "actuator_kv": 0.0,
+    return {"time_step_s": _STEP.get(), "integrator": "implicitfast", "cone": "elliptic", "impratio": IMPRATIO,
+            "actuator_kp": f"force limit / {KP_REFERENCE_RAD} rad", "actuator_kv": 0.0,
             "wrist": "removed (palm rigid on a mocap mount)", "forearm_and_wrist_collide": False}
+
+
+@contextlib.contextmanager
+def time_step(dt: float) -> Iterator[float]:
+    """Worlds built (and :func:`settings` read) inside this block step ``dt`` seconds (the verify trial's
+    coarser step); the protocol's phase lengths should be whole multiples of it."""
+    if not 0.0 < dt <= 0.01:
+        raise ValueError(f"a MuJoCo time step must be in (0, 0.01] s, got {dt!r}")
+    token = _STEP.set(float(dt))
+    try:
+        yield float(dt)
+    finally:
+        _STEP.reset(token)
+
+
+def _body_key(body: ObjectBody) -> str:
+    """sha256 of a body's convex pieces and mass properties (what its compiled model depends on)."""
+    h = hashlib.sha256()
+    for v in body.pieces:
+        h.update(np.ascontiguousarray(v, dtype="<f8").tobytes())
+    m = body.mass
+    h.update(np.asarray([m.mass, *m.com, *np.ravel(m.inertia)], dtype="<f8").tobytes())
+    return h.hexdigest()
+
+
+def compiled_model(body: ObjectBody, friction: float, dt: float | None = None, with_hand: bool = True) -> Any:
+    """The compiled ``MjModel`` of the hand and ``body`` (:func:`build_spec`), from this thread's cache.
+
+    Keyed by ``with_hand`` too: :class:`MujocoWorld` switches the hand's collisions off in the model
+    itself for the no-hand control (its edits are the same every time for one key)."""
+    dt = _STEP.get() if dt is None else dt
+    cache: OrderedDict[tuple, Any] = getattr(_LOCAL, "models", None) or OrderedDict()
+    _LOCAL.models = cache
+    key = (_body_key(body), float(friction), float(dt), bool(with_hand))
+    if key in cache:
+        cache.move_to_end(key)
+        return cache[key]
+    model = cache[key] = build_spec(body, friction, dt=dt)[1]
+    while len(cache) > MODEL_CACHE_SIZE:
+        cache.popitem(last=False)
+    return model
 
 
 def _pose(pos, quat_wxyz) -> np.ndarray:
@@ -49,14 +111,15 @@ def _pose(pos, quat_wxyz) -> np.ndarray:
     return out
 
 
-def build_spec(body: ObjectBody, friction: float, with_hand: bool = True):
-    """The ``MjSpec`` of the hand and the object (object body frame at the origin; placed at reset)."""
+def build_spec(body: ObjectBody, friction: float, with_hand: bool = True, dt: float = TIME_STEP):
+    """The ``MjSpec`` of the hand and the object (object body frame at the origin; placed at reset) and its
+    compiled model, stepping ``dt`` seconds (``with_hand`` is applied by :class:`MujocoWorld`)."""
     import mujoco
 
     from ccfg.synthesis.hand.shadow_hand import mjcf_xml
 
     spec = mujoco.MjSpec.from_string(mjcf_xml())
-    spec.option.timestep = TIME_STEP
+    spec.option.timestep = dt
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
     spec.option.impratio = IMPRATIO
@@ -76,7 +139,7 @@ def build_spec(body: ObjectBody, friction: float, with_hand: bool = True):
     spec.add_equality(type=mujoco.mjtEq.mjEQ_WELD, name1=ANCHOR, name2=MOUNT, objtype=mujoco.mjtObj.mjOBJ_BODY,
                       data=[0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 1, 0])
     for act in spec.actuators:
-        kp = float(np.abs(act.forcerange).max()) / PROTOCOL.close_rad
+        kp = float(np.abs(act.forcerange).max()) / KP_REFERENCE_RAD
         act.gainprm[0], act.biasprm[1], act.biasprm[2] = kp, -kp, 0.0
     for k, v in enumerate(body.pieces_in_body()):
         spec.add_mesh(name=f"ccfg_piece_{k}", uservert=np.asarray(v, dtype=np.float64).ravel().tolist())
@@ -95,7 +158,8 @@ def build_spec(body: ObjectBody, friction: float, with_hand: bool = True):
 
 
 class MujocoWorld:
-    """A MuJoCo world for one grasp (see the module docstring)."""
+    """A MuJoCo world for one grasp (see the module docstring); it steps :data:`TIME_STEP` seconds, or the
+    step of the enclosing :func:`time_step` block."""
 
     dt = TIME_STEP
 
@@ -104,7 +168,8 @@ class MujocoWorld:
         import mujoco
 
         self.mj, self.pose, self.with_hand = mujoco, pose, with_hand
-        _, m = build_spec(body, friction)
+        self.dt = _STEP.get()
+        m = compiled_model(body, friction, self.dt, with_hand)
         self.model = m
         self.data = mujoco.MjData(m)
         self.obj_body = m.body(OBJECT).id
