@@ -8,19 +8,35 @@ Poses are of the ``robot0:palm`` body frame (fingers +z, palm normal -y, thumb +
 in the caller's *original* object frame (the frame of the mesh or points passed in, with lengths
 converted to metres); ``palm_pose_normalised`` in the normalised frame the optimiser worked in;
 ``object_frame`` gives the map between the two (``x_norm = R @ (scale_to_m * x_orig - centre_m)``).
+
+Schema version 2 (:data:`SCHEMA_VERSION`) added ``execution`` (the pre-grasp, grasp and squeeze targets a
+position-controlled hand executes, :mod:`ccfg.synthesis.execution`), ``verified`` (the physics check's
+verdict, or ``None``) and ``fallback`` (how a grasp was found when the touch codes touch nothing, or
+``None``). Version-1 records are refused: they lack the execution targets.
 """
 
 from __future__ import annotations
 
 import json
-from typing import Any
+from typing import Any, Literal, TypeAlias
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, SerializerFunctionWrapHandler, ValidationError, model_serializer
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    SerializerFunctionWrapHandler,
+    ValidationError,
+    model_serializer,
+    model_validator,
+)
 
 from ccfg.synthesis.rotation import matrix_to_quat_wxyz
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+
+#: The execution stages, in the order a robot (and the physics protocol) executes them.
+Stage: TypeAlias = Literal["pregrasp", "grasp", "squeeze"]
+STAGES: tuple[str, ...] = ("pregrasp", "grasp", "squeeze")
 
 
 class GraspSchemaError(ValueError):
@@ -130,6 +146,60 @@ class HoldingRecord(_Record):
     units: str
 
 
+class StageTargets(_Record):
+    """One execution stage: the 22 joint angles (rad, ``Grasp.joint_names`` order) and the 20 MJCF actuator
+    position targets they make (``Grasp.actuator_names`` order; a coupled actuator drives its ``J1``)."""
+
+    joint_positions: list[float]
+    actuator_targets: list[float]
+
+
+class ExecutionRecord(_Record):
+    """What a position-controlled hand executes, in order, with the palm held at ``palm_pose``
+    (:func:`ccfg.synthesis.execution.execution_targets`).
+
+    Attributes:
+        pregrasp: where the fingers start: the grasp with its closing joints opened (away from contact).
+        grasp: the contact posture (``joint_positions`` equal the grasp's own).
+        squeeze: each closing joint driven ``squeeze_rad[finger]`` past contact (clipped to its limits),
+            so the position control presses on the object.
+        squeeze_rad: per finger (``thumb``, ``index``, ``middle``, ``ring``, ``little``): how far past
+            contact its closing joints are driven (rad; a coupled J0 by the tendon ratio times its J1's).
+        units: the units and orders, in words.
+    """
+
+    pregrasp: StageTargets
+    grasp: StageTargets
+    squeeze: StageTargets
+    squeeze_rad: dict[str, float]
+    units: str
+
+
+class VerifiedRecord(_Record):
+    """The physics check of a candidate (``ccfg.synthesis.physics.verify``): ``simulator``, the gravity axes
+    held and tried, ``held`` (all tried held), the worst ``drift_m`` (m) and ``rotation_deg`` over the axes
+    tried, the wall ``seconds`` it took and whether the verdict came from the physics cache."""
+
+    simulator: str
+    axes_held: list[str]
+    axes_tried: list[str]
+    held: bool
+    drift_m: float
+    rotation_deg: float
+    seconds: float
+    cached: bool
+
+
+class FallbackRecord(_Record):
+    """How a grasp was found when the normal path had nothing to grasp: ``level`` (``"grasp"``: the grasp
+    type's default touch pattern; ``"touch_codes"``: the touch-code predictor's fallback), ``method`` and a
+    ``detail`` in words."""
+
+    level: Literal["grasp", "touch_codes"]
+    method: str
+    detail: str
+
+
 class Grasp(_Record):
     """One synthesised grasp (see the module docstring for frames and units).
 
@@ -161,6 +231,10 @@ class Grasp(_Record):
         criterion: the grasp type's criterion (``None`` when not assessed: contact or penetration
             already failed, or ``success="contact"``); holding: the holding measure (likewise).
         timings: seconds (``total``, ``object``, ``rank``, ``stage1``, ``stage2``, ``evaluate``).
+        execution: the pre-grasp, grasp and squeeze targets (:class:`ExecutionRecord`).
+        verified: the physics check's verdict (:class:`VerifiedRecord`), ``None`` when not verified.
+        fallback: how the grasp was found when the touch codes touch nothing (:class:`FallbackRecord`),
+            ``None`` normally.
     """
 
     schema_version: int
@@ -187,8 +261,23 @@ class Grasp(_Record):
     penetration_m: float
     rotation_candidate: RotationCandidate
     timings: dict[str, float]
+    execution: ExecutionRecord
     criterion: CriterionRecord | None = None
     holding: HoldingRecord | None = None
+    verified: VerifiedRecord | None = None
+    fallback: FallbackRecord | None = None
+
+    @model_validator(mode="after")
+    def _stages_fit(self) -> Grasp:
+        """Every stage has one angle per joint and one target per actuator; the grasp stage is the grasp."""
+        for stage in STAGES:
+            t = getattr(self.execution, stage)
+            if len(t.joint_positions) != len(self.joint_names) or len(t.actuator_targets) != len(self.actuator_names):
+                raise ValueError(f"execution.{stage}: {len(t.joint_positions)} joints / {len(t.actuator_targets)} "
+                                 f"actuators, not {len(self.joint_names)} / {len(self.actuator_names)}")
+        if self.execution.grasp.joint_positions != self.joint_positions:
+            raise ValueError("execution.grasp.joint_positions differ from joint_positions")
+        return self
 
     # ------------------------------------------------------------------------------ JSON
     def to_dict(self) -> dict[str, Any]:
@@ -200,7 +289,11 @@ class Grasp(_Record):
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Grasp:
+        """The grasp of a version-2 JSON document; other versions and missing or unknown fields are refused."""
         version = data.get("schema_version")
+        if version == 1:
+            raise GraspSchemaError(f"grasp schema_version 1 is not {SCHEMA_VERSION}: version-1 records have no "
+                                   "execution targets (pre-grasp, grasp, squeeze); synthesise the grasp again")
         if version != SCHEMA_VERSION:
             raise GraspSchemaError(f"grasp schema_version {version!r} is not {SCHEMA_VERSION}")
         names = set(cls.model_fields)
@@ -222,6 +315,12 @@ class Grasp(_Record):
     def q(self) -> np.ndarray:
         """``[22]`` joint angles (rad) in ``joint_names`` order."""
         return np.asarray(self.joint_positions, dtype=np.float64)
+
+    def stage_q(self, stage: Stage) -> np.ndarray:
+        """``[22]`` joint angles (rad, ``joint_names`` order) of one execution stage."""
+        if stage not in STAGES:
+            raise GraspSchemaError(f"unknown execution stage {stage!r}; use one of {', '.join(STAGES)}")
+        return np.asarray(getattr(self.execution, stage).joint_positions, dtype=np.float64)
 
     def palm_matrix(self, normalised: bool = False) -> np.ndarray:
         """4x4 palm pose in the caller's frame (or the normalised one)."""

@@ -1,4 +1,4 @@
-"""The Grasp record: quaternions, pose dictionaries, exact JSON round trip, schema checks."""
+"""The Grasp record: quaternions, pose dictionaries, exact JSON round trip, schema checks (version 2)."""
 
 from __future__ import annotations
 
@@ -67,6 +67,11 @@ def make_grasp(**over) -> Grasp:
         rotation_candidate={"index": 14, "description": "approach -x, fingers -y (roll 180)",
                             "source": "heuristic", "score": 4.53},
         timings={"total": 0.61},
+        execution={"pregrasp": {"joint_positions": [0.1, 0.1], "actuator_targets": [0.1]},
+                   "grasp": {"joint_positions": [0.1, 1 / 3], "actuator_targets": [0.1]},
+                   "squeeze": {"joint_positions": [0.1, 1 / 3 + 0.15], "actuator_targets": [0.1]},
+                   "squeeze_rad": {"index": 0.15}, "units": "rad"},
+        verified=None, fallback=None,
     )
     data.update(over)
     return Grasp(**data)
@@ -82,10 +87,49 @@ def test_json_round_trip_is_exact():
     assert Grasp.from_dict(g.to_dict()) == g
 
 
+def test_version_2_records_round_trip_with_verdict_and_fallback():
+    verified = {"simulator": "mujoco", "axes_held": ["-z", "+x"], "axes_tried": ["-z", "+x", "-y"], "held": False,
+                "drift_m": 0.031, "rotation_deg": 4.5, "seconds": 0.42, "cached": False}
+    fallback = {"level": "grasp", "method": "default_touch_pattern", "detail": "codes touch nothing"}
+    g = make_grasp(verified=verified, fallback=fallback)
+    d = json.loads(g.to_json())
+    assert SCHEMA_VERSION == 2 and d["schema_version"] == 2
+    assert d["verified"] == verified and d["fallback"] == fallback
+    assert Grasp.from_json(g.to_json()) == g
+    plain = make_grasp().to_dict()
+    assert plain["verified"] is None and plain["fallback"] is None  # present as null, like criterion
+    assert Grasp.from_dict(plain).execution.squeeze_rad == {"index": 0.15}
+    np.testing.assert_allclose(g.stage_q("squeeze"), [0.1, 1 / 3 + 0.15])
+    np.testing.assert_array_equal(g.stage_q("grasp"), g.q())
+    with pytest.raises(GraspSchemaError, match="stage"):
+        g.stage_q("lift")  # type: ignore[arg-type]
+    with pytest.raises(GraspSchemaError, match="level"):
+        Grasp.from_dict({**plain, "fallback": {**fallback, "level": "guess"}})
+
+
+def test_version_1_and_inconsistent_stages_are_refused():
+    d = make_grasp().to_dict()
+    old = {k: v for k, v in d.items() if k not in ("execution", "verified", "fallback")}
+    with pytest.raises(GraspSchemaError, match="schema_version 1 is not 2: .*execution"):
+        Grasp.from_dict({**old, "schema_version": 1})
+    for stage, field, value in (("grasp", "joint_positions", [0.1, 0.5]), ("squeeze", "joint_positions", [0.1]),
+                                ("pregrasp", "actuator_targets", [])):
+        bad = json.loads(json.dumps(d))
+        bad["execution"][stage][field] = value
+        with pytest.raises(GraspSchemaError, match="execution"):
+            Grasp.from_dict(bad)
+    bad = json.loads(json.dumps(d))
+    bad["execution"]["squeeze"]["force"] = 1.0
+    with pytest.raises(GraspSchemaError, match="force"):
+        Grasp.from_dict(bad)
+
+
 def test_schema_is_checked():
     d = make_grasp().to_dict()
     with pytest.raises(GraspSchemaError, match="schema_version"):
         Grasp.from_dict({**d, "schema_version": SCHEMA_VERSION + 1})
+    with pytest.raises(GraspSchemaError, match="missing"):
+        Grasp.from_dict({k: v for k, v in d.items() if k != "execution"})
     with pytest.raises(GraspSchemaError, match="unknown"):
         Grasp.from_dict({**d, "extra": 1})
     d.pop("energy")
