@@ -15,7 +15,12 @@ that maps it back to the caller's frame. It holds
   that the optimiser finds the nearest sample of any subset in O(1) per query point and never forms
   a hand-by-object distance matrix. The grid covers the bounding box plus 3 cm; its cell is the
   thinnest touched wall / 1.5, clamped to 2-6 mm, and coarsened to at most 40 000 nodes. Built once
-  per object (30-120 ms with scipy's KD-tree) and cached;
+  per object with scipy's KD-tree and cached: one query of every node against all samples, then, per
+  channel, only the nodes whose nearest sample of all lies outside the channel's subset (where it lies
+  inside it is the subset's nearest too: the same table, entry for entry). Side by side in one run
+  (the build of commit fc025d7 vs this one, min of 3 builds each, 2048 samples, predicted codes; AMD EPYC, 2 cores shared with other jobs, load 3-6): train objects
+  hammer, glue_gun, key, pan, ladle, knife ``/0000`` median 132.6 -> 91.0 ms (glue_gun, 11 channels,
+  467 -> 259 ms), the YCB drill 142 -> 83 ms; tables identical on all of them;
 * :class:`FieldStack`: the fields of several objects as one look-up (flat buffers, per-object grid
   origins, cells, strides and offsets), for an optimiser batch whose rows belong to different objects.
 
@@ -415,13 +420,15 @@ class NearestField:
         # sample the all-samples neighbour (farther still from the set) gives the same zero penalty
         near = d_all <= exclusion + 2.0 * cell
         for c, m in enumerate(subsets[1:], start=1):
-            idx = np.flatnonzero(m)
-            tree = cKDTree(pts[idx])
+            # where a node's nearest sample of all is in the subset it is the subset's nearest too: only
+            # the other nodes need the subset's own tree (exact, and 20-95 % fewer queries per channel)
+            table[c] = table[0]
+            todo = ~m[table[0]]
             if names[c].startswith("repel"):
-                table[c] = table[0]
-                table[c, near] = idx[tree.query(nodes[near])[1]]
-            else:
-                table[c] = idx[tree.query(nodes)[1]]
+                todo &= near
+            if todo.any():
+                idx = np.flatnonzero(m)
+                table[c, todo] = idx[cKDTree(pts[idx]).query(nodes[todo])[1]]
         return cls(torch.as_tensor(lo, dtype=torch.float32), float(cell), dims, torch.as_tensor(table.reshape(-1)),
                    obj.points, obj.normals, obj.spacing, torch.as_tensor(a_ch), torch.as_tensor(r_ch), tuple(names))
 
