@@ -44,13 +44,38 @@ link, plus the self-collision spheres):
 * **joint_limits** ``sum relu(q - upper) + relu(lower - q)`` (rad).
 * **support_plane** ``sum relu(r - (n.x - offset))`` over the hand points (spheres of radius ``r``,
   surface points ``r = 0``): nothing below the plane ``n.x = offset`` the object rests on.
+* **wrench** (stage 2 only, needs the hand's surface normals): a force-closure residual in the spirit
+  of DexGraspNet's ``E_fc = ||G n||^2`` (``grasp_generation/utils/energy.py``: the grasp matrix of the
+  contact points times their normals, i.e. the net wrench of equal unit pushes), with friction slack.
+  Contact candidates are the required links, each at its point nearest its region (the attraction's
+  point); each pushes the object with a unit force (shared by the finger's required segments, see
+  :func:`contact_weights`) along the *hand's* outward surface normal there ``n_l`` - where the link
+  touches, the object's inward normal, and unlike the object's nearest-sample normal (piecewise
+  constant) it turns with the joints, so the term has a gradient. With ``F = sum w_l n_l``,
+  ``T = sum w_l (x_l - c) x n_l / rho`` (``c`` the samples' centroid, ``rho`` the object's radius),
+  ``S = sum w_l``, ``S_t = sum w_l |x_l - c| / rho``:
+  ``E = (relu(|F| - mu S)^2 + relu(|T| - mu S_t)^2) / S^2`` with a conservative ``mu`` =
+  :data:`WRENCH_MU` (0.3; the holding measure uses 0.5, the simulators 1.0): zero when friction of
+  ``mu`` can take up what the equal pushes leave unbalanced, and at most about 2 (every push one way).
+  Why not a QP over linearised friction cones re-solved every few steps (BODex's ``DFCEnergy`` /
+  grasp-matrix QP, the NumPy version in DexGraspBench): with the forces held, its gradient reaches the
+  hand only through the contact points' lever arms, because the cone directions (object normals) are
+  piecewise constant in the nearest-sample field; the pushes' directions, which decide whether the
+  fingers oppose, would get no gradient at all. The closed form costs a few tensor ops per step.
+* **pinch** (precision types; rows given pinch weights ``p_l`` on the thumb and its opposing links,
+  :data:`~ccfg.synthesis.optimizer.PINCH_WEIGHTS`): ``relu(|sum p_l n_l| - mu_p sum p_l)^2 / (sum p_l)^2``
+  (``mu_p`` = :data:`PINCH_MU`, 0.1) over the required pinch links - the thumb and the opposing
+  finger(s) each pushing with at least its minimum force ``p_l`` (BODex's minimum per-finger
+  pressure) must balance among themselves nearly without friction: thumb against index for a key,
+  thumb against index and middle for scissors, the three tripod pads 120 deg apart for a pen. Zero
+  for rows without it or whose thumb is not required.
 """
 
 from __future__ import annotations
 
 import weakref
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import Literal, TypeAlias, overload
 
 import torch
@@ -72,7 +97,15 @@ REPULSION_MARGIN_M = 0.01
 #: the palm gets a grid on its front face instead, see :meth:`HandLayout.from_hand`).
 POINTS_PER_LINK = 12
 #: The energy terms in report order.
-TERMS: tuple[str, ...] = ("attraction", "repulsion", "penetration", "self_collision", "joint_limits", "support_plane")
+TERMS: tuple[str, ...] = ("attraction", "repulsion", "penetration", "self_collision", "joint_limits", "support_plane",
+                          "wrench", "pinch")
+#: Friction coefficient of the wrench and pinch terms: conservative, below the holding measure's 0.5
+#: (:data:`~ccfg.synthesis.grasp_quality.MU`) and the simulators' 1.0.
+WRENCH_MU = 0.3
+#: Friction slack of the pinch term: the minimum pushes of the thumb and its opposing finger(s) must
+#: balance among themselves nearly without friction (the friction is kept for the load); with 0.3 a
+#: flat pinch's three equal pushes (thumb against index and middle side by side) would pass.
+PINCH_MU = 0.1
 _EPS = 1e-12
 
 
@@ -86,6 +119,8 @@ class EnergyWeights:
     self_collision: float = 5.0
     joint_limits: float = 10.0
     support_plane: float = 10.0
+    wrench: float = 0.0
+    pinch: float = 0.0
     attraction_scale: float = 0.001
     penetration_scale: float = 0.003
 
@@ -169,6 +204,74 @@ def support_plane(points: Tensor, normal: Tensor, offset: float, radius: Tensor 
     return torch.relu((0.0 if radius is None else radius) - height).sum(-1)
 
 
+#: Finger of each touch link (bit order): "thumb", ..., "little", "palm".
+LINK_FINGER: tuple[str, ...] = tuple(p.split(".")[0] for p in tc.HAND_PARTS)
+_FINGER_ID = {f: i for i, f in enumerate(dict.fromkeys(LINK_FINGER))}
+#: ``[16, 6]`` one-hot finger (5 fingers and the palm) of each touch link.
+_LINK_FINGER_ONEHOT = torch.nn.functional.one_hot(torch.tensor([_FINGER_ID[f] for f in LINK_FINGER]), 6)
+
+
+def contact_weights(active: Tensor) -> Tensor:
+    """``[B, 16]`` push of each required link (``active [B, 16]``, 1/0) in the wrench term: every finger
+    with a required link pushes with one unit in all, shared equally by its required segments (a
+    finger's torque is shared by the segments that touch), the palm with one unit."""
+    onehot = _LINK_FINGER_ONEHOT.to(active.dtype)  # [16, 6]
+    per_finger = active @ onehot  # [B, 6] required segments per finger
+    share = (per_finger.clamp_min(1.0).reciprocal() @ onehot.t())  # [B, 16]
+    return active * share
+
+
+def contact_pick(field: NearestField, link_points: Tensor) -> Tensor:
+    """``[B, 16]`` index (0..P-1) of each link's point nearest its required region (its contact
+    candidate in the wrench terms; 0 for links required nowhere)."""
+    ch = field.attract_channel
+    idx = field.nearest(link_points, ch.clamp_min(0)[:, None])
+    return torch.sqrt((link_points - field.points[idx]).square().sum(-1) + _EPS).argmin(-1)
+
+
+def _gather_links(t: Tensor, pick: Tensor) -> Tensor:
+    """``[B, 16, 3]`` the rows ``pick [B, 16]`` of ``t [B, 16, P, 3]``."""
+    return t.gather(2, pick[..., None, None].expand(-1, -1, 1, 3)).squeeze(2)
+
+
+def wrench(link_points: Tensor, link_normals: Tensor, pick: Tensor, weights: Tensor, com: Tensor, rho: Tensor,
+           mu: float = WRENCH_MU) -> Tensor:
+    """``[B]``: the wrench term (module docstring) of pushes ``weights [B, 16]`` at the points ``pick
+    [B, 16]`` of the links' points ``[B, 16, P, 3]`` along their outward unit normals ``[B, 16, P, 3]``,
+    torques about ``com [B, 3]`` over ``rho [B]`` (m)."""
+    x, n = _gather_links(link_points, pick), _gather_links(link_normals, pick)
+    r = x - com[:, None, :]
+    rho_ = rho[:, None]
+    force = (weights[..., None] * n).sum(1)
+    torque = (weights[..., None] * torch.cross(r, n, dim=-1)).sum(1) / rho_
+    s = weights.sum(-1)
+    s_t = (weights * torch.sqrt(r.square().sum(-1) + _EPS)).sum(-1) / rho_[:, 0]
+    fn = torch.sqrt(force.square().sum(-1) + _EPS)
+    tn = torch.sqrt(torque.square().sum(-1) + _EPS)
+    e = torch.relu(fn - mu * s).square() + torch.relu(tn - mu * s_t).square()
+    return torch.where(s > 0, e / s.clamp_min(_EPS).square(), torch.zeros_like(e))
+
+
+def pinch(link_normals: Tensor, pick: Tensor, weights: Tensor, mu: float = PINCH_MU) -> Tensor:
+    """``[B]``: the pinch term (module docstring) of minimum pushes ``weights [B, 16]`` (already masked to
+    the required pinch links) along the links' outward unit normals ``[B, 16, P, 3]`` at ``pick [B, 16]``."""
+    n = _gather_links(link_normals, pick)
+    force = (weights[..., None] * n).sum(1)
+    s = weights.sum(-1)
+    fn = torch.sqrt(force.square().sum(-1) + _EPS)
+    e = torch.relu(fn - mu * s).square()
+    return torch.where(s > 0, e / s.clamp_min(_EPS).square(), torch.zeros_like(e))
+
+
+def pinch_mask(pinch_weights: Tensor, active: Tensor) -> Tensor:
+    """``[B, 16]`` the pinch weights ``[B, 16]`` on the required links (``active``) of rows whose thumb is
+    required among them and that keep at least two pinch links; zero elsewhere."""
+    p = pinch_weights * active
+    thumb = torch.tensor([f == "thumb" for f in LINK_FINGER])
+    ok = (p[:, thumb].sum(-1) > 0) & ((p > 0).sum(-1) >= 2)
+    return p * ok[:, None].to(p.dtype)
+
+
 # ---------------------------------------------------------------------------- hand layout
 def palm_front_grid(hand: ShadowHand, n: int, inset: float = 0.005) -> Tensor:
     """``[n, 3]`` points on a regular grid over the palm's front face (palm frame, normal -y)."""
@@ -216,6 +319,8 @@ class HandLayout:
         radius: ``[H]`` 0 for surface points, the sphere radius for sphere centres.
         n_per_link: ``P``; the first ``16 P`` rows are the surface points, link-major in bit order.
         pairs: ``[K, 2]`` self-collision sphere pairs, indices into the sphere block.
+        normals_local: ``[16 P, 3]`` outward unit normals (link frames) of the surface points, for the
+            wrench terms (``None``: not known; the terms are then not computed).
     """
 
     points_local: Tensor
@@ -223,6 +328,7 @@ class HandLayout:
     radius: Tensor
     n_per_link: int
     pairs: Tensor
+    normals_local: Tensor | None = None
 
     @classmethod
     def from_hand(cls, hand: ShadowHand, n_per_link: int = POINTS_PER_LINK) -> HandLayout:
@@ -231,15 +337,42 @@ class HandLayout:
         whole box are mostly edges and corners), inset 5 mm from its edges."""
         surf = hand.surface_points_local[:, :n_per_link].clone()
         surf[-1] = palm_front_grid(hand, n_per_link)
+        nrm = hand.surface_normals_local[:, :n_per_link].clone()
+        nrm[-1] = nrm.new_tensor([0.0, -1.0, 0.0])  # the palm's front face
         n_links = surf.shape[0]
         points = torch.cat((surf.reshape(-1, 3), hand.sphere_centres_local))
         link = torch.cat((hand.touch_link_index.repeat_interleave(n_per_link), hand.sphere_link))
         radius = torch.cat((surf.new_zeros(n_links * n_per_link), hand.sphere_radii))
-        return cls(points, link, radius, n_per_link, reachable_pairs(hand))
+        return cls(points, link, radius, n_per_link, reachable_pairs(hand), nrm.reshape(-1, 3))
 
     @property
     def n_surface(self) -> int:
         return 16 * self.n_per_link
+
+    def with_normal_tips(self) -> tuple[Tensor, Tensor]:
+        """``(points_local [H + 16 P, 3], link [H + 16 P])``: the layout's points followed by a *tip* one
+        metre out along each surface point's outward normal, on the same link. Forward kinematics of
+        these gives the world normals as ``tip - point`` exactly (the transform is rigid), with their
+        gradient through the same kinematics pass (:meth:`normals_from`, :meth:`tip_grad`)."""
+        if self.normals_local is None:
+            raise ValueError("this HandLayout has no surface normals")
+        n_s = self.n_surface
+        tips = self.points_local[:n_s] + self.normals_local
+        return torch.cat((self.points_local, tips)), torch.cat((self.link, self.link[:n_s]))
+
+    def normals_from(self, world_tips: Tensor) -> tuple[Tensor, Tensor]:
+        """``(world [B, H, 3], normals [B, 16 P, 3])`` from the world positions of :meth:`with_normal_tips`."""
+        h, n_s = self.points_local.shape[0], self.n_surface
+        return world_tips[:, :h], world_tips[:, h:] - world_tips[:, :n_s]
+
+    def tip_grad(self, grad: Tensor) -> Tensor:
+        """``[B, H + 16 P, 3]``: the gradient w.r.t. the points of :meth:`with_normal_tips` of an energy
+        whose gradient :meth:`GraspEnergy.evaluate` gave w.r.t. ``(world, normals)`` (``[B, H + 16 P, 3]``)."""
+        h, n_s = self.points_local.shape[0], self.n_surface
+        g_n = grad[:, h:]
+        out = grad.clone()
+        out[:, :n_s] -= g_n
+        return out
 
     def split(self, world: Tensor) -> tuple[Tensor, Tensor]:
         """``(link points [B, 16, P, 3], sphere centres [B, S, 3])`` of world points ``[B, H, 3]``."""
@@ -268,6 +401,10 @@ class EnergyRows:
         rep_active: ``[B, 16 P]`` point's link has a repulsion set (1/0).
         plane_normal ``[B, 1, 3]``, plane_offset ``[B, 1]``: the support plane (``None``: no row has one).
         plane_on: ``[B, 1]`` 1 where the row's object has a plane (``None``: every row has).
+        w_contact: ``[B, 16]`` each required link's push in the wrench term (:func:`contact_weights`).
+        com ``[B, 3]``, rho ``[B]``: the object's sample centroid and radius about it (m).
+        pinch: ``[B, 16]`` the rows' pinch weights on their required pinch links (:func:`pinch_mask`;
+            ``None``: no row has one); set with :meth:`GraspEnergy.with_pinch`.
     """
 
     grid: GridRows
@@ -281,6 +418,10 @@ class EnergyRows:
     plane_normal: Tensor | None
     plane_offset: Tensor | None
     plane_on: Tensor | None
+    w_contact: Tensor | None = None
+    com: Tensor | None = None
+    rho: Tensor | None = None
+    pinch: Tensor | None = None
 
 
 class GraspEnergy:
@@ -333,6 +474,12 @@ class GraspEnergy:
         self.pairs = layout.pairs + n_s
         self.pair_radius = layout.radius[self.pairs].sum(-1)
         self._arange_p = torch.arange(p)
+        self._link_base = torch.arange(16) * p  # first surface point of each link
+        self.com = torch.stack([f.points.mean(0) for f in stack.fields])  # [O, 3]
+        self.rho = torch.stack([(f.points - c).norm(dim=-1).amax() for f, c in zip(stack.fields, self.com,
+                                                                                      strict=True)])  # [O]
+        self.w_contact = contact_weights(self.att_active)  # [O, 16]
+        self.mu, self.pinch_mu = WRENCH_MU, PINCH_MU
         self._rows1 = self.rows(None) if n_obj == 1 else None
         self.last_terms: dict[str, Tensor] = {}
 
@@ -366,22 +513,34 @@ class GraspEnergy:
             on = None if bool(on_rows.all()) else on_rows[:, None]
         return EnergyRows(f.grid_rows(obj), sel(self.att_off), sel(self.rep_off), all_off,
                           sel(f.spacing)[:, None], sel(self.att_active), sel(self.w_att), sel(self.rep_active),
-                          normal, offset, on)
+                          normal, offset, on, sel(self.w_contact), sel(self.com), sel(self.rho))
+
+    def with_pinch(self, rows: EnergyRows, pinch_weights: Tensor | None) -> EnergyRows:
+        """``rows`` with the pinch weights ``[B, 16]`` of each row (``None`` or all zero: none), kept on
+        the required links of rows whose thumb is required (:func:`pinch_mask`)."""
+        if pinch_weights is None or not bool(pinch_weights.any()):
+            return replace(rows, pinch=None)
+        active = rows.att_active.expand(pinch_weights.shape[0], -1)
+        return replace(rows, pinch=pinch_mask(pinch_weights.to(active.dtype), active))
 
     @overload
     def evaluate(self, world: Tensor, hand_terms: bool = ..., need_grad: Literal[True] = ...,
-                 rows: EnergyRows | None = ...) -> tuple[dict[str, Tensor], Tensor]: ...
+                 rows: EnergyRows | None = ..., normals: Tensor | None = ...,
+                 offset: float = ...) -> tuple[dict[str, Tensor], Tensor]: ...
 
     @overload
     def evaluate(self, world: Tensor, hand_terms: bool = ..., *, need_grad: Literal[False],
-                 rows: EnergyRows | None = ...) -> tuple[dict[str, Tensor], None]: ...
+                 rows: EnergyRows | None = ..., normals: Tensor | None = ...,
+                 offset: float = ...) -> tuple[dict[str, Tensor], None]: ...
 
     @overload
     def evaluate(self, world: Tensor, hand_terms: bool = ..., need_grad: bool = ...,
-                 rows: EnergyRows | None = ...) -> tuple[dict[str, Tensor], Tensor | None]: ...
+                 rows: EnergyRows | None = ..., normals: Tensor | None = ...,
+                 offset: float = ...) -> tuple[dict[str, Tensor], Tensor | None]: ...
 
     def evaluate(self, world: Tensor, hand_terms: bool = True, need_grad: bool = True,
-                 rows: EnergyRows | None = None) -> tuple[dict[str, Tensor], Tensor | None]:
+                 rows: EnergyRows | None = None, normals: Tensor | None = None,
+                 offset: float = 0.0) -> tuple[dict[str, Tensor], Tensor | None]:
         """``(terms, grad)``: the unweighted terms ``{name: [B]}`` (plus ``"link_distance" [B, 16]``
         and ``"depth" [B]``, the deepest penetration) for hand points ``world [B, H, 3]`` in layout
         order, and the gradient ``[B, H, 3]`` of the weighted total (``None`` without ``need_grad``).
@@ -389,16 +548,22 @@ class GraspEnergy:
         ``rows``: the batch's per-row state (:meth:`rows`; needed with several objects).
         ``hand_terms=False`` skips self-collision (constant while the fingers are fixed).
         ``joint_limits`` is reported as 0 (see the class docstring).
+
+        ``normals``: ``[B, 16 P, 3]`` the outward unit normals of the surface points; with them the
+        ``wrench`` and ``pinch`` terms are computed (else reported as 0) and the gradient is ``[B, H +
+        16 P, 3]``: w.r.t. ``world`` and then w.r.t. ``normals`` (:meth:`HandLayout.tip_grad`).
+        ``offset`` (m): the staged contact distance - the surface counts as ``offset`` further out for
+        penetration, and the attraction forgives ``offset`` more, so the hand settles that far off it.
         """
         if rows is None:
             if self._rows1 is None:
                 raise ValueError(f"an energy of {self.n_objects} objects needs rows=energy.rows(object index)")
             rows = self._rows1
         with torch.no_grad():
-            return self._evaluate(world, hand_terms, need_grad, rows)
+            return self._evaluate(world, hand_terms, need_grad, rows, normals, float(offset))
 
-    def _evaluate(self, world: Tensor, hand_terms: bool, need_grad: bool, rows: EnergyRows
-                  ) -> tuple[dict[str, Tensor], Tensor | None]:
+    def _evaluate(self, world: Tensor, hand_terms: bool, need_grad: bool, rows: EnergyRows,
+                  normals: Tensor | None = None, offset: float = 0.0) -> tuple[dict[str, Tensor], Tensor | None]:
         f, w = self.field, self.weights
         b, n_s, p = world.shape[0], self.layout.n_surface, self.layout.n_per_link
         node = rows.grid.node(world)  # [B, H] within each row's grid
@@ -415,7 +580,7 @@ class GraspEnergy:
 
         # attraction: per link, min over its points of relu(|x - q| - spacing) to the region
         ra = r[:, :n_s]
-        da = (ra - rows.spacing).clamp_min(0.0)
+        da = (ra - (rows.spacing + offset if offset else rows.spacing)).clamp_min(0.0)
         d, arg = da.view(b, 16, p).min(-1)
         d = d * rows.att_active
         sa = w.attraction_scale
@@ -429,9 +594,9 @@ class GraspEnergy:
         dpen = diff[:, 2 * n_s :]
         nrm = f.normals.index_select(0, idx[:, 2 * n_s :].reshape(-1)).view(b, -1, 3)
         dn = (dpen * nrm).sum(-1)
-        depth_s = (-dn[:, :n_s]).clamp_min(0.0)
+        depth_s = (offset - dn[:, :n_s]).clamp_min(0.0)
         rc = r[:, 2 * n_s + n_s :]
-        depth_c = (self.sphere_radius - torch.copysign(rc, dn[:, n_s:])).clamp_min(0.0)
+        depth_c = (self.sphere_radius + offset - torch.copysign(rc, dn[:, n_s:])).clamp_min(0.0)
         sp = w.penetration_scale
         pen = depth_s.sum(-1) + depth_c.sum(-1)
         if sp:
@@ -476,7 +641,57 @@ class GraspEnergy:
                 flat = grad.view(-1, 3)
                 rows_ = bi * world.shape[1]
                 flat.index_add_(0, rows_ + self.pairs[k, 0], g).index_add_(0, rows_ + self.pairs[k, 1], -g)
+        if normals is not None:
+            grad = self._wrench(world[:, :n_s], normals, ra.view(b, 16, p), rows, terms, grad)
         return terms, grad
+
+    def _wrench(self, surf: Tensor, normals: Tensor, ra: Tensor, rows: EnergyRows, terms: dict[str, Tensor],
+                grad: Tensor | None) -> Tensor | None:
+        """The wrench and pinch terms (module docstring) into ``terms``; their gradient added to ``grad``
+        w.r.t. the surface points and appended w.r.t. ``normals`` (``[B, H + 16 P, 3]``)."""
+        w, mu = self.weights, self.mu
+        b = surf.shape[0]
+        if rows.w_contact is None or rows.com is None or rows.rho is None:
+            raise ValueError("these EnergyRows carry no contact weights: make them with GraspEnergy.rows")
+        flat = (ra.argmin(-1) + self._link_base)[..., None].expand(-1, -1, 3)
+        x, n = surf.gather(1, flat), normals.gather(1, flat)  # [B, 16, 3] contact candidates
+        wc = rows.w_contact.expand(b, -1)
+        inv_rho = rows.rho.reciprocal()[:, None].expand(b, 1)
+        r = x - rows.com[:, None, :]
+        rn = torch.sqrt(r.square().sum(-1) + _EPS)
+        force = (wc[..., None] * n).sum(1)
+        torque = (wc[..., None] * torch.linalg.cross(r, n)).sum(1) * inv_rho
+        s = wc.sum(-1)
+        s_t = (wc * rn).sum(-1) * inv_rho[:, 0]
+        fn = torch.sqrt(force.square().sum(-1) + _EPS)
+        tn = torch.sqrt(torque.square().sum(-1) + _EPS)
+        ef, et = (fn - mu * s).clamp_min(0.0), (tn - mu * s_t).clamp_min(0.0)
+        inv_s2 = torch.where(s > 0, s.clamp_min(_EPS).square().reciprocal(), torch.zeros_like(s))
+        terms["wrench"] = (ef.square() + et.square()) * inv_s2
+        pw = rows.pinch
+        if pw is not None:
+            pw = pw.expand(b, -1)
+            fp = (pw[..., None] * n).sum(1)
+            sp = pw.sum(-1)
+            fpn = torch.sqrt(fp.square().sum(-1) + _EPS)
+            ep = (fpn - self.pinch_mu * sp).clamp_min(0.0)
+            inv_sp2 = torch.where(sp > 0, sp.clamp_min(_EPS).square().reciprocal(), torch.zeros_like(sp))
+            terms["pinch"] = ep.square() * inv_sp2
+        if grad is None:
+            return None
+        g_f = (w.wrench * 2.0 * ef * inv_s2 / fn)[:, None] * force  # dE/dF [B, 3]
+        c_t = w.wrench * 2.0 * et * inv_s2
+        g_t = (c_t / tn)[:, None] * torque  # dE/dT [B, 3]
+        g_t_rho = g_t * inv_rho
+        g_n = wc[..., None] * (g_f[:, None, :] + torch.linalg.cross(g_t_rho[:, None, :].expand_as(r), r))
+        g_x = wc[..., None] * (torch.linalg.cross(n, g_t_rho[:, None, :].expand_as(n))
+                               - (c_t[:, None] * mu * inv_rho / rn)[..., None] * r)
+        if pw is not None:
+            g_p = (w.pinch * 2.0 * ep * inv_sp2 / fpn)[:, None] * fp
+            g_n = g_n + pw[..., None] * g_p[:, None, :]
+        grad[:, : surf.shape[1]].scatter_add_(1, flat, g_x)
+        grad_n = grad.new_zeros(normals.shape).scatter_add_(1, flat, g_n)
+        return torch.cat((grad, grad_n), 1)
 
     def total(self, terms: dict[str, Tensor]) -> Tensor:
         """``[B]`` weighted sum of the terms."""
