@@ -141,6 +141,16 @@ class OptimizerConfig:
     jitter_joints: float = 0.04
     jitter_rotation: float = 0.06
     jitter_translation: float = 0.005
+    contact_offset_m: float = 0.0
+    contact_offset_until: float = 0.6
+
+    def offset_at(self, i: int) -> float:
+        """The staged contact distance (m) at stage-2 step ``i``: :attr:`contact_offset_m` at the first
+        step, falling linearly to 0 at :attr:`contact_offset_until` of the stage, 0 after."""
+        end = self.contact_offset_until * self.steps2
+        if not self.contact_offset_m or i >= end:
+            return 0.0
+        return self.contact_offset_m * (1.0 - i / end)
 
     def with_steps(self, steps: int | tuple[int, int] | None) -> OptimizerConfig:
         """``steps``: ``(stage1, stage2)``, or a total split 1:2 like the paper's 100 + 200."""
@@ -192,6 +202,8 @@ class OptimRows:
         obj: ``[B]`` each row's object (needed with several objects).
         across: ``[B, 3]`` a handle axis per row (zero rows: none) that the palm's finger direction
             is kept across, by :func:`across_grad` (wrap grasp types, :mod:`ccfg.synthesis.grasp_types`).
+        pinch: ``[B, 16]`` pinch weights per row (zero rows: none) for the pinch term of the precision
+            types (:func:`pinch_rows`, :class:`~ccfg.synthesis.losses.GraspEnergy`).
     """
 
     q_start: Tensor
@@ -199,6 +211,7 @@ class OptimRows:
     jitter: Tensor | None = None
     obj: Tensor | Sequence[int] | None = None
     across: Tensor | None = None
+    pinch: Tensor | None = None
 
 
 # ------------------------------------------------------------------------------ results
@@ -476,7 +489,7 @@ class GraspOptimizer:
         q_start = self._q(u)
         rot, centre, pivot, local = self.start(q_start, candidates, gens, jitter, obj_t)
         rot_start, trans_start = rot.clone(), centre - torch.bmm(rot, pivot[:, :, None])[..., 0]
-        rows = energy.rows(obj_t)  # each row's object state, gathered once
+        rows = energy.with_pinch(energy.rows(obj_t), batch.pinch)  # each row's object state, gathered once
         history: list[Tensor] = []
         t1 = time.perf_counter()
 
@@ -506,14 +519,22 @@ class GraspOptimizer:
         x = torch.cat((torch.zeros(n, 6), u), 1)
         lr = torch.tensor([cfg.lr_translation2] * 3 + [cfg.lr_rotation2] * 3 + [cfg.lr_joints2] * u.shape[1])
         opt = _Adam(x, lr, cfg.betas)
-        pts, link = self.layout.points_local, self.layout.link
+        layout = self.layout
+        wrench_on = bool(cfg.weights.wrench or (cfg.weights.pinch and rows.pinch is not None))
+        pts_n, link_n = layout.with_normal_tips()
+        pts, link = (pts_n, link_n) if wrench_on else (layout.points_local, layout.link)
         for i in range(cfg.steps2):
             q = self._q(x[:, 6:])
             trans = centre - torch.bmm(rot, pivot[:, :, None])[..., 0]
             with torch.enable_grad():
                 q_, r_, t_ = (v.detach().requires_grad_(True) for v in (q, rot, trans))
                 world = hand.points(q_, pts, link, t_, r_)
-                terms, g = energy.evaluate(world.detach(), rows=rows)
+                if wrench_on:
+                    w_pts, nrm = layout.normals_from(world.detach())
+                    terms, g = energy.evaluate(w_pts, rows=rows, normals=nrm, offset=cfg.offset_at(i))
+                    g = layout.tip_grad(g)
+                else:
+                    terms, g = energy.evaluate(world.detach(), rows=rows, offset=cfg.offset_at(i))
                 g_q, g_r, g_t = torch.autograd.grad(world, (q_, r_, t_), g)
             g_r = g_r - g_t[:, :, None] * pivot[:, None, :]  # T = c - R pivot
             if across is not None:
@@ -528,8 +549,8 @@ class GraspOptimizer:
                 history.append(energy.total(terms))
         q = hand.project_coupling(hand.clamp(self._q(x[:, 6:])))
         trans = centre - torch.bmm(rot, pivot[:, :, None])[..., 0]
-        world = hand.points(q, pts, link, trans, rot)
-        terms, _ = energy.evaluate(world, need_grad=False, rows=rows)
+        w_pts, nrm = layout.normals_from(hand.points(q, pts_n, link_n, trans, rot))
+        terms, _ = energy.evaluate(w_pts, need_grad=False, rows=rows, normals=nrm)
         terms["joint_limits"] = joint_limits(q, hand.lower, hand.upper)
         total = energy.total(terms)
         t3 = time.perf_counter()
@@ -613,6 +634,37 @@ def across_grad(rot: Tensor, axis: Tensor) -> Tensor:
     g = torch.zeros_like(rot)
     g[:, :, 2] = (ACROSS_WEIGHT * 2.0 * active * dot)[:, None] * axis
     return g
+
+
+#: Pinch weights (the minimum push of each link, :class:`~ccfg.synthesis.losses.GraspEnergy`'s pinch
+#: term) of the precision grasp types: the thumb pad against the opposing finger(s) - a key's lateral
+#: pinch (thumb pad against the index's middle segment), scissors (thumb against index and middle,
+#: sharing one push), a pen's tripod (thumb, index and middle pads, equal pushes: balanced they lie
+#: 120 deg apart round the shaft, where a flat pinch leaves a 180 deg gap). Only the links the touch
+#: codes require count (:func:`~ccfg.synthesis.losses.pinch_mask`).
+PINCH_WEIGHTS: dict[str, dict[str, float]] = {
+    "key": {"thumb.distal": 1.0, "index.middle": 1.0},
+    "scissors": {"thumb.distal": 1.0, "index.distal": 0.5, "middle.distal": 0.5},
+    "pen": {"thumb.distal": 1.0, "index.distal": 1.0, "middle.distal": 1.0},
+}
+
+
+def pinch_weights(grasp_type: str) -> Tensor:
+    """``[16]`` the pinch weights of ``grasp_type`` in bit order (zero for the other types)."""
+    from ccfg.kg import touch_code as tc
+
+    out = torch.zeros(16)
+    for part, weight in PINCH_WEIGHTS.get(grasp_type, {}).items():
+        out[tc.HAND_PARTS.index(part)] = weight
+    return out
+
+
+def pinch_rows(grasp_types: Sequence[str]) -> Tensor | None:
+    """``[B, 16]`` the pinch weights of each row's grasp type (:data:`PINCH_WEIGHTS`), or ``None`` when no
+    row is of a precision type (:attr:`OptimRows.pinch`)."""
+    if not any(t in PINCH_WEIGHTS for t in grasp_types):
+        return None
+    return torch.stack([pinch_weights(t) for t in grasp_types])
 
 
 def _plane_list(plane: PlaneInput | Sequence[PlaneInput | None] | None, n_obj: int) -> list[PlaneInput | None]:
