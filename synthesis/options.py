@@ -46,6 +46,11 @@ MAX_K = 1024
 MAX_MASS_KG = 50.0
 #: Palm-rotation candidates (the 24 axis-aligned rotations).
 N_CANDIDATES = 24
+#: The physics check's time budget (s) per request when neither the options nor ``$CCFG_VERIFY_BUDGET_S``
+#: give one, and the largest allowed (:func:`verify_budget_s`; see :mod:`ccfg.synthesis.physics.verify`).
+DEFAULT_VERIFY_BUDGET_S, MAX_VERIFY_BUDGET_S = 1.5, 60.0
+#: The environment variable of the default verify budget (s).
+VERIFY_BUDGET_ENV = "CCFG_VERIFY_BUDGET_S"
 
 
 class OptionsError(CcfgError, ValueError):
@@ -70,6 +75,11 @@ class GraspOptions:
         penetration: a :data:`PenetrationChoice`.
         success: a :data:`SuccessChoice`.
         candidates: explicit rotation candidates (0..23) instead of the ranked top ``k`` (library only).
+        verify: check the ranked candidates in simulation before answering
+            (:func:`~ccfg.synthesis.physics.verify.verify_grasps`: held ones first, ``verified`` set); needs
+            a mesh (a point set's grasps say so and stay unverified).
+        verify_budget_s: the check's wall-time budget (s), in ``(0, MAX_VERIFY_BUDGET_S]``; ``None``:
+            ``$CCFG_VERIFY_BUDGET_S``, else :data:`DEFAULT_VERIFY_BUDGET_S` (:func:`verify_budget_s`).
     """
 
     k: int = 1
@@ -81,6 +91,8 @@ class GraspOptions:
     penetration: PenetrationChoice = "estimate"
     success: SuccessChoice = "holding"
     candidates: tuple[int, ...] | None = None
+    verify: bool = False
+    verify_budget_s: float | None = None
 
     def __post_init__(self) -> None:
         _check_int("k", self.k, 1, MAX_K)
@@ -105,6 +117,10 @@ class GraspOptions:
                                 for c in cands):
                 raise OptionsError(f"candidates must be indices 0..{N_CANDIDATES - 1}")
             object.__setattr__(self, "candidates", cands)
+        if not isinstance(self.verify, bool):
+            raise OptionsError(f"verify must be true or false, got {self.verify!r}")
+        if self.verify_budget_s is not None:
+            object.__setattr__(self, "verify_budget_s", _checked_budget(self.verify_budget_s))
 
     def replace(self, **changes: Any) -> GraspOptions:
         """A copy with ``changes`` (checked like a new one)."""
@@ -173,6 +189,30 @@ def _checked_steps(steps: Any) -> int | tuple[int, int]:
     if isinstance(steps, tuple | list) and len(steps) == 2 and all(whole(s) for s in steps):
         return int(steps[0]), int(steps[1])
     raise OptionsError(f"steps must be a whole number or (stage1, stage2) >= 0, got {steps!r}")
+
+
+def verify_budget_s(options: GraspOptions | None = None) -> float:
+    """The verify budget (s) a request gets: its ``verify_budget_s``, else ``$CCFG_VERIFY_BUDGET_S``, else
+    :data:`DEFAULT_VERIFY_BUDGET_S` (an environment value out of range is an :class:`OptionsError`)."""
+    import os
+
+    if options is not None and options.verify_budget_s is not None:
+        return options.verify_budget_s
+    raw = os.environ.get(VERIFY_BUDGET_ENV, "").strip()
+    if not raw:
+        return DEFAULT_VERIFY_BUDGET_S
+    try:
+        value = float(raw)
+    except ValueError:
+        raise OptionsError(f"{VERIFY_BUDGET_ENV} must be a number of seconds, got {raw!r}") from None
+    return _checked_budget(value, VERIFY_BUDGET_ENV)
+
+
+def _checked_budget(value: Any, name: str = "verify_budget_s") -> float:
+    budget = _finite(name, value)
+    if not 0 < budget <= MAX_VERIFY_BUDGET_S:
+        raise OptionsError(f"{name} must be in (0, {MAX_VERIFY_BUDGET_S:g}] s, got {value!r}")
+    return budget
 
 
 def _check_int(name: str, value: Any, lo: int, hi: int) -> None:

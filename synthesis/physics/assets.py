@@ -296,3 +296,81 @@ def convex_decomposition_file(mesh, home: Path | None = None) -> Path:
             shutil.copyfile(out, staged)
             _publish(staged, final)
     return final
+
+
+def _hull_volume(points: np.ndarray) -> float:
+    """Volume (m^3) of the convex hull of ``points`` (0 for flat or too few points)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        return float(ConvexHull(points).volume) if len(points) >= 4 else 0.0
+    except (QhullError, ValueError):
+        return 0.0
+
+
+def _fewer_vertices(piece: np.ndarray, max_vertices: int) -> np.ndarray:
+    """A piece's hull with at most ``max_vertices`` vertices: farthest-point samples of its hull vertices
+    (from the one farthest from the centroid; deterministic), whose hull lies inside the original."""
+    v = _hull_vertices(piece)
+    v = np.asarray(piece if v is None else v, dtype=np.float64)
+    if len(v) <= max_vertices:
+        return v
+    chosen = [int(np.argmax(np.linalg.norm(v - v.mean(0), axis=1)))]
+    dist = np.linalg.norm(v - v[chosen[0]], axis=1)
+    while len(chosen) < max_vertices:
+        k = int(np.argmax(dist))
+        chosen.append(k)
+        dist = np.minimum(dist, np.linalg.norm(v - v[k], axis=1))
+    out = _hull_vertices(v[chosen])
+    return v[chosen] if out is None else out
+
+
+def coarse_pieces(pieces: list[np.ndarray], max_pieces: int, max_vertices: int) -> list[np.ndarray]:
+    """Fewer, simpler convex pieces for a fast trial (the verify trial's collision shape).
+
+    While there are more than ``max_pieces``, the two pieces whose joint convex hull adds the least volume
+    beyond theirs are merged into that hull (greedy agglomeration, as approximate decompositions merge
+    their clusters: V-HACD's and CoACD's merge step); then each hull keeps at most ``max_vertices``
+    vertices (:func:`_fewer_vertices`). Merging can only grow the shape (never uncovering a surface the
+    hand touches), vertex reduction only shrinks a hull within its own vertices. Mesh frame, metres.
+    """
+    if max_pieces < 1 or max_vertices < 4:
+        raise ValueError("coarse pieces need max_pieces >= 1 and max_vertices >= 4")
+    groups = [np.asarray(p, dtype=np.float64) for p in pieces if len(p) >= 4]
+    vols = [_hull_volume(g) for g in groups]
+    cost: dict[tuple[int, int], float] = {}
+
+    def merged_cost(a: int, b: int) -> float:
+        return _hull_volume(np.concatenate([groups[a], groups[b]])) - vols[a] - vols[b]
+
+    alive = set(range(len(groups)))
+    for a in alive:
+        for b in alive:
+            if a < b:
+                cost[a, b] = merged_cost(a, b)
+    while len(alive) > max_pieces:
+        a, b = min((k for k in cost if k[0] in alive and k[1] in alive), key=lambda k: (cost[k], k))
+        joined = np.concatenate([groups[a], groups[b]])
+        hull = _hull_vertices(joined)
+        groups.append(joined if hull is None else hull)
+        vols.append(_hull_volume(groups[-1]))
+        alive -= {a, b}
+        new = len(groups) - 1
+        for c in alive:
+            cost[c, new] = merged_cost(c, new)
+        alive.add(new)
+    return [_fewer_vertices(groups[k], max_vertices) for k in sorted(alive)]
+
+
+def coarse_decomposition_file(mesh, max_pieces: int, max_vertices: int, home: Path | None = None) -> Path:
+    """The cached OBJ of :func:`coarse_pieces` of ``mesh``'s convex decomposition
+    (:func:`convex_decomposition_file`), keyed by that file's content and the two caps."""
+    fine = convex_decomposition_file(mesh, home)
+    key = hashlib.sha256(fine.read_bytes() + f"coarse:{max_pieces}:{max_vertices}".encode()).hexdigest()
+    folder = cache_dir("vhacd", home)
+    final = folder / f"coarse-{key[:32]}.obj"
+    if not final.is_file():
+        staged = folder / f".{final.name}.{os.getpid()}"
+        write_pieces(staged, coarse_pieces(read_pieces(fine), max_pieces, max_vertices))
+        _publish(staged, final)
+    return final
