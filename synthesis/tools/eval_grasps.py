@@ -1,78 +1,119 @@
 """Table 2: simulated success of the best synthesised grasp per object, catalog test split and YCB scans.
 
 For every selected catalog test object (``per_category`` per category, all 49 test categories) the best
-of ``k`` grasps (:meth:`~ccfg.synthesis.inputs.GraspInput.synthesize`, ``rotation_prior="default"``) is
-simulated under :data:`~ccfg.synthesis.physics.protocol.PROTOCOL`: gravity along the object's -z in
-pybullet (the Table 2 row), the same trial in MuJoCo (the cross-check), and, for the categories chosen
-by ``six_axis``, gravity along each of the six axes in pybullet (the stricter row). YCB scans (arbitrary
-frames) get the six-axis row in both simulators. Touch codes come from the ontology's part labels
-(``ground_truth``, the upper bound) or from the touch-code predictor (``predicted``, the full pipeline:
-:func:`predicted_input`: ``ccfg.models.transfer.TouchCodePredictor``, groups predicted, no category given).
+of ``k`` grasps (:func:`~ccfg.synthesis.synthesize.synthesize`, ``rotation_prior="default"``) is simulated
+under the protocol (:mod:`ccfg.synthesis.physics.protocol`): gravity along the object's -z in pybullet (the
+Table 2 row) and in MuJoCo, at the real mass and at a uniform density, and, for the first
+``six_axis_per_category`` objects of the categories chosen by ``six_axis``, gravity along each of the six
+axes in both (the stricter row). YCB scans (arbitrary frames) get the six-axis row in both simulators.
+Touch codes come from the ontology's part labels (``ground_truth``, the upper bound) or from the touch-code
+predictor (``predicted``, the full pipeline: :func:`predicted_input`); a predicted-code grasp is also
+measured against the ground-truth labels (:func:`functional`: is it a grasp of the right part?).
 
-Everything is cached in a JSONL file keyed by content (object mesh, codes, synthesis sources, grasp,
-protocol, simulator settings), so an interrupted run resumes where it stopped and a changed input is
-recomputed. Rates are fractions 0-1; a row's ``seen_avg`` / ``unseen_avg`` is the mean of its
-per-category rates (the paper's per-category table), ``objects`` rates are over objects.
+Each object is evaluated in up to three variants (``EvalConfig.variants``): ``verify_off`` (the default
+answer), ``verify_on`` (``GraspOptions(verify=True)``: candidates simulated with the verify trial before
+the answer; the best grasp is rank 0) and ``before`` (``success="holding"`` without verify: the synthesiser
+before this issue, simulated under the new execution targets and under the old +0.1 rad closing,
+:func:`legacy_protocol`). The figures are :mod:`ccfg.synthesis.tools.eval_figures`'.
 
-Over 500 lines because the Table 2 evaluation (selection, the resumable cache, both simulators, the six-
-axis and YCB rows and the report) is one tool run end to end; the simulation itself lives in
-:mod:`ccfg.synthesis.physics`.
+Everything is cached in one JSONL file keyed by content (object mesh, codes, synthesis sources and options,
+grasp, protocol, simulator settings), so an interrupted run resumes where it stopped and a changed input is
+recomputed. ``shard=(i, n)`` takes every n-th category (disjoint categories; two processes append to the
+same cache under a file lock); each finished row is cached too, so :func:`evaluate` with ``merge=True``
+builds the whole report from the cache alone.
+
+Over 500 lines because the Table 2 evaluation (selection, sharding, the resumable cache, both simulators,
+the variants and the functional check) is one tool run end to end; the figures live in
+:mod:`~ccfg.synthesis.tools.eval_figures`, the simulation in :mod:`ccfg.synthesis.physics`.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import fcntl
 import hashlib
+import importlib
 import inspect
 import json
-import statistics
+import os
 import time
 import traceback
-from collections import Counter, defaultdict
 from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, field
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
+from ccfg.kg.errors import CcfgError
 from ccfg.kg.machine import describe_text
 from ccfg.synthesis.physics.mass import DEFAULT_DENSITY
-from ccfg.synthesis.physics.protocol import DOWN, PROTOCOL, SIX_AXES
+from ccfg.synthesis.physics.protocol import DOWN, PROTOCOL, SIX_AXES, Protocol
 from ccfg.synthesis.physics.simulate import BodyCache
+from ccfg.synthesis.tools.eval_figures import (  # noqa: F401 - re-exported: the figures of this evaluation
+    HEADLINE_SEEN,
+    HEADLINE_UNSEEN,
+    SOURCES,
+    VARIANTS,
+    figures,
+    headline,
+    summarise,
+    top_level,
+)
 
 if TYPE_CHECKING:
+    from ccfg.synthesis.options import GraspOptions
     from ccfg.synthesis.physics.simulate import Simulator
 
-#: The categories of the paper's Table 2.
-HEADLINE_SEEN = ("bottle", "knife", "mouse", "gun")
-HEADLINE_UNSEEN = ("drill", "electric_teapot", "trigger_sprayer", "flashlight")
-SOURCES = ("ground_truth", "predicted")
 #: Modules whose source decides the synthesised grasps (their hash, with the rotation prior's weights,
-#: keys the grasp cache).
+#: keys the grasp cache). The verify step and the execution targets count where they exist.
 SYNTHESIS_MODULES = ("synthesis.synthesize", "synthesis.optimizer", "synthesis.losses", "synthesis.object_model",
                      "synthesis.pregrasp", "synthesis.inputs", "synthesis.grasp", "synthesis.rotation",
                      "synthesis.grasp_types", "synthesis.grasp_quality", "synthesis.options",
                      "synthesis.hand.shadow_hand", "synthesis.hand.kinematics", "models.rotation_prior.model",
                      "kg.mesh.frame", "kg.mesh.labelled")
+OPTIONAL_SYNTHESIS_MODULES = ("synthesis.execution", "synthesis.physics.verify", "synthesis.fallback")
+#: What the ``uniform`` setting runs the uniform-density columns for.
+UNIFORM_CHOICES = ("verify_off", "all", "none")
+#: The distance (m) within which a link counts as touching its part (the synthesiser's contact test).
+FUNCTIONAL_M = 0.01
+
+
+class EvalError(CcfgError):
+    """An evaluation that cannot run as configured (unknown variant, a shard out of range, missing rows)."""
 
 
 @dataclass
 class EvalConfig:
-    """What to evaluate (see the module docstring)."""
+    """What to evaluate (see the module docstring); the defaults are issue 20's measurement."""
 
     per_category: int = 10
     seed: int = 0
     k: int = 8
     rotation_prior: str = "default"
-    six_axis: str = "headline"  # "headline", "all" or "none"
-    six_axis_per_category: int | None = None  # the six-axis row on the first n objects of a category (None: all)
-    mujoco: str = "all"  # MuJoCo cross-check for "all", "headline" (Table 2 categories and scans) or "none"
+    six_axis: str = "all"  # "headline", "all" or "none"
+    six_axis_per_category: int | None = 3  # the six-axis row on the first n objects of a category (None: all)
+    mujoco: str = "all"  # MuJoCo for "all", "headline" (Table 2 categories and scans) or "none"
     ycb: bool = True
     catalog: bool = True
     sources: tuple[str, ...] = SOURCES
     density: float = DEFAULT_DENSITY
-    categories: list[str] | None = None
-    mass: str = "real"  # "real": the ontology's masses (and a uniform-density pybullet row beside); "uniform"
+    categories: list[str] | None = None  # also restricts the YCB scans to these categories
+    mass: str = "real"  # "real": the ontology's masses (and a uniform-density row beside); "uniform"
+    variants: tuple[str, ...] = VARIANTS
+    uniform: str = "verify_off"  # the variants with uniform-density columns: "verify_off", "all" or "none"
+    verify_budget_s: float | None = None  # GraspOptions.verify_budget_s of the verify-on grasps
+    steps: tuple[int, int] | None = None  # optimiser steps (default the synthesiser's; tests use fewer)
+    shard: tuple[int, int] = (0, 1)
+
+    def __post_init__(self) -> None:
+        bad = [v for v in self.variants if v not in VARIANTS]
+        if bad:
+            raise EvalError(f"unknown variants {bad}; use {', '.join(VARIANTS)}")
+        if self.uniform not in UNIFORM_CHOICES:
+            raise EvalError(f"uniform must be one of {', '.join(UNIFORM_CHOICES)}, got {self.uniform!r}")
+        i, n = self.shard
+        if not 0 <= i < n:
+            raise EvalError(f"shard must be i/n with 0 <= i < n, got {i}/{n}")
 
     def mujoco_for(self, category: str, split: str) -> bool:
         if self.mujoco == "all" or (self.mujoco == "headline" and split == "ycb"):
@@ -86,17 +127,34 @@ class EvalConfig:
             return set(HEADLINE_SEEN + HEADLINE_UNSEEN)
         return set()
 
+    def uniform_for(self, variant: str) -> bool:
+        return self.mass == "real" and (self.uniform == "all" or (self.uniform == variant == "verify_off"))
+
+    def digest(self) -> str:
+        """What decides the rows (not which part of them this process takes): keys the row records."""
+        d = asdict(self)
+        for k in ("shard", "categories", "ycb", "catalog", "sources", "variants"):
+            d.pop(k)
+        return _digest(d)
+
 
 # ------------------------------------------------------------------------------ cache
 class Cache:
-    """An append-only JSONL file of ``{"key": ..., "value": ...}`` records (last one wins)."""
+    """An append-only JSONL file of ``{"key": ..., "value": ...}`` records (last one wins). Appends take an
+    exclusive lock and write each record in one call, so that processes can share one file."""
 
     def __init__(self, path: Path):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.data: dict[str, Any] = {}
-        if self.path.exists():
-            for line in self.path.read_text().splitlines():
+        self.reload()
+
+    def reload(self) -> None:
+        """Read the file again (the records other processes appended since)."""
+        if not self.path.exists():
+            return
+        with open(self.path, "rb") as f:
+            for line in f.read().splitlines():
                 try:
                     rec = json.loads(line)
                 except json.JSONDecodeError:  # a line cut by a crash
@@ -108,9 +166,19 @@ class Cache:
 
     def put(self, key: str, value: Any) -> Any:
         self.data[key] = value
-        with open(self.path, "a") as f:
-            f.write(json.dumps({"key": key, "value": value}) + "\n")
+        line = (json.dumps({"key": key, "value": value}) + "\n").encode()
+        fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX)
+            view = memoryview(line)
+            while view:
+                view = view[os.write(fd, view):]
+        finally:
+            os.close(fd)  # releases the lock
         return value
+
+    def keys(self, prefix: str) -> list[str]:
+        return [k for k in self.data if k.startswith(prefix)]
 
 
 def _digest(*parts: Any) -> str:
@@ -122,23 +190,68 @@ def _digest(*parts: Any) -> str:
 
 def synthesis_fingerprint() -> str:
     """Hash of the source of the modules that decide grasps (a change recomputes cached grasps)."""
-    import importlib
-
     from ccfg.models.weights import weight_path
 
     src = [inspect.getsource(importlib.import_module(f"ccfg.{m}")) for m in SYNTHESIS_MODULES]
+    for m in OPTIONAL_SYNTHESIS_MODULES:
+        try:
+            src.append(inspect.getsource(importlib.import_module(f"ccfg.{m}")))
+        except ImportError:
+            src.append(f"no {m}")
     prior = weight_path("rotation_prior.pt")
     return _digest(*src, prior.read_bytes() if prior.is_file() else b"no prior")
 
 
-def simulation_fingerprint(simulator: str) -> str:
+#: The protocol before execution targets (``PHYSICS_VERSION`` 1): from the contact posture each closing joint
+#: stepped this much further (rad) and held for ``LEGACY_CLOSE_S`` (s), gravity off.
+LEGACY_CLOSE_RAD, LEGACY_CLOSE_S = 0.1, 0.5
+
+
+def _executes_targets() -> bool:
+    """Whether the protocol executes the grasps' execution targets (else it still closes by ``close_rad``)."""
+    return "close_rad" not in {f.name for f in dataclasses.fields(Protocol)}
+
+
+def legacy_protocol() -> Protocol:
+    """The protocol of the ``before`` row's old column: today's constants with no grasp phase and a squeeze
+    phase of :data:`LEGACY_CLOSE_S` (the old closing phase), run on :func:`legacy_pose`'s targets; while the
+    protocol itself still closes by ``close_rad``, that protocol."""
+    if not _executes_targets():
+        return PROTOCOL
+    return PROTOCOL.replace(grasp_s=0.0, squeeze_s=LEGACY_CLOSE_S)
+
+
+def legacy_pose(grasp_json: dict) -> Any:
+    """The grasp as the old protocol ran it: a :class:`~ccfg.synthesis.physics.scene.HandPose` (palm pose in the
+    caller's frame, metres) starting at the contact posture ``q`` whose targets step at once to the old closing
+    targets (each closing joint :data:`LEGACY_CLOSE_RAD` further, coupled J0 by the tendon ratio, clipped:
+    :func:`~ccfg.synthesis.execution.execution_targets` with that squeeze and no opening) and stay there."""
+    import numpy as np
+
+    from ccfg.synthesis.execution import execution_targets
+    from ccfg.synthesis.physics.scene import HandPose
+    from ccfg.synthesis.synthesize import default_hand
+
+    q = np.asarray(grasp_json["joint_positions"], dtype=np.float64)
+    rec = execution_targets(q, default_hand(), squeeze_rad=LEGACY_CLOSE_RAD, open_rad=0.0)
+    closed = rec.model_copy(update={"grasp": rec.squeeze})  # stepped, not ramped: the grasp phase is 0 s long
+    return HandPose(q, np.asarray(grasp_json["palm_pose"]["matrix"], dtype=np.float64), closed)
+
+
+def protocol_of(name: str) -> Protocol:
+    """``"current"``: :data:`PROTOCOL`; ``"legacy"``: :func:`legacy_protocol`."""
+    return PROTOCOL if name == "current" else legacy_protocol()
+
+
+def simulation_fingerprint(simulator: str, protocol: str = "current") -> str:
     """Hash of what decides a verdict besides the grasp and the object: the physics version, the protocol,
     the simulator's settings and the decomposition parameters (a change recomputes cached trials)."""
     from ccfg.synthesis.physics.assets import VHACD_PARAMS, refine_params
     from ccfg.synthesis.physics.simulate import PHYSICS_VERSION, simulator_settings
 
-    return _digest(PHYSICS_VERSION, simulator, PROTOCOL.as_dict(), simulator_settings(simulator), VHACD_PARAMS,
-                   refine_params())
+    legacy = protocol == "legacy" and _executes_targets()
+    return _digest(PHYSICS_VERSION, simulator, protocol_of(protocol).as_dict(), simulator_settings(simulator),
+                   VHACD_PARAMS, refine_params(), [LEGACY_CLOSE_RAD, inspect.getsource(legacy_pose)] if legacy else [])
 
 
 # ------------------------------------------------------------------------------ items
@@ -166,7 +279,7 @@ def catalog_items(cfg: EvalConfig) -> list[Item]:
             first_objects("test", cfg.per_category, cfg.categories)]
 
 
-def ycb_items() -> list[Item]:
+def ycb_items(categories: list[str] | None = None) -> list[Item]:
     from ccfg.kg.ontology import default_ontology
     from ccfg.kg.scans.ycb import labelled_names, labelled_scan
 
@@ -178,17 +291,36 @@ def ycb_items() -> list[Item]:
             return scan.mesh, list(scan.touch_codes), onto.categories[scan.category].grasp_type, "pca"
         return load
 
-    items = []
-    for name in labelled_names():
-        cat = _scan_category(name)
-        items.append(Item(name, cat, "ycb", loader(name)))
-    return items
+    items = [Item(name, _scan_category(name), "ycb", loader(name)) for name in labelled_names()]
+    return [i for i in items if categories is None or i.category in categories]
 
 
 def _scan_category(name: str) -> str:
     from ccfg.kg.scans.ycb import scan_specs
 
     return str(scan_specs()[name]["category"])
+
+
+def select(cfg: EvalConfig) -> list[Item]:
+    """Every item of the run (all shards), in order: the Table 2 categories first, then the scans, then the
+    other categories (a partial run has the headline)."""
+    items = catalog_items(cfg) if cfg.catalog else []
+    scans = ycb_items(cfg.categories) if cfg.ycb else []
+    first = [i for i in items if i.category in HEADLINE_SEEN + HEADLINE_UNSEEN]
+    return first + scans + [i for i in items if i not in first]
+
+
+def shard_categories(categories: list[str], n: int) -> list[list[str]]:
+    """The categories of each of ``n`` shards: sorted, dealt in turn (disjoint, together all of them)."""
+    cats = sorted(set(categories))
+    return [cats[i::n] for i in range(n)]
+
+
+def shard_items(items: list[Item], shard: tuple[int, int]) -> list[Item]:
+    """The items of shard ``i`` of ``n`` (all items of a category, catalog and scans, in one shard)."""
+    i, n = shard
+    mine = set(shard_categories([it.category for it in items], n)[i])
+    return [it for it in items if it.category in mine]
 
 
 _PREDICTOR: list = []
@@ -219,35 +351,79 @@ def predicted_input(mesh, seed: int):
 
 
 # ------------------------------------------------------------------------------ work
-def _grasp(item: Item, source: str, cfg: EvalConfig, cache: Cache, synth_fp: str):
-    """``(grasp record, mesh)``; the record holds the grasp JSON or an error."""
+@dataclass
+class Loaded:
+    """An item's object, read once for all its rows: the labelled mesh (metres), the ground-truth codes, grasp
+    type and frame, and each code source's synthesis input (memoised)."""
+
+    item: Item
+    mesh: Any
+    codes: list
+    grasp_type: str
+    frame: Any
+    seed: int
+    inputs: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def of(cls, item: Item, seed: int) -> Loaded:
+        mesh, codes, grasp_type, frame = item.load()
+        return cls(item, mesh, codes, grasp_type, frame, seed)
+
+    def input(self, source: str) -> tuple[Any, Any, str, dict] | dict:
+        """``(object, frame, grasp_type, identity)`` of a code source, or ``{"error"}`` (a failed prediction)."""
+        if source not in self.inputs:
+            if source == "ground_truth":
+                self.inputs[source] = (self.mesh, self.frame, self.grasp_type, {"codes": self.codes})
+            else:
+                predictor()  # loaded outside the try: a predictor that cannot load is no failed prediction
+                try:
+                    self.inputs[source] = predicted_input(self.mesh, self.seed)
+                except Exception as exc:  # noqa: BLE001 - a failed prediction is a failed pipeline, reported
+                    self.inputs[source] = {"error": f"prediction: {type(exc).__name__}: {exc}"}
+        return self.inputs[source]
+
+
+def grasp_options(cfg: EvalConfig, variant: str) -> GraspOptions:
+    """The synthesis options of a variant: the service's defaults at ``k``; ``verify_on`` with
+    ``verify=True``; ``before`` with ``success="holding"`` and no verify."""
     from ccfg.synthesis.options import GraspOptions, parse_rotation_prior
+
+    base: dict[str, Any] = {"k": cfg.k, "seed": cfg.seed, "rotation_prior": parse_rotation_prior(cfg.rotation_prior),
+                            "steps": cfg.steps}
+    if variant == "verify_on":
+        base |= {"verify": True, "verify_budget_s": cfg.verify_budget_s}
+    elif variant == "before":
+        base |= {"success": "holding"}
+    try:
+        return GraspOptions(**base)
+    except TypeError as exc:
+        raise EvalError(f"the {variant} variant needs GraspOptions({', '.join(base)}): {exc}") from None
+
+
+def _grasp(loaded: Loaded, source: str, opts: GraspOptions, cache: Cache, synth_fp: str) -> dict:
+    """The best grasp of a code source under ``opts``: ``{"grasp", "seconds", "grasp_type"}`` or ``{"error"}``."""
     from ccfg.synthesis.physics.assets import mesh_key
     from ccfg.synthesis.synthesize import GraspTarget, synthesize
 
-    mesh, codes, grasp_type, frame = item.load()
-    obj, ident = mesh, {"codes": codes}
-    if source == "predicted":
-        predictor()  # loaded outside the try: a predictor that cannot load is no failed prediction
-        try:
-            obj, frame, grasp_type, ident = predicted_input(mesh, cfg.seed)
-        except Exception as exc:  # noqa: BLE001 - a failed prediction is a failed pipeline, reported
-            return {"error": f"prediction: {type(exc).__name__}: {exc}"}, mesh
-    key = "grasp:" + _digest(item.name, source, ident, grasp_type, repr(frame), cfg.seed, cfg.k, cfg.rotation_prior,
-                             synth_fp, mesh_key(mesh.mesh.vertices, mesh.mesh.faces))
+    inp = loaded.input(source)
+    if isinstance(inp, dict):
+        return inp
+    obj, frame, grasp_type, ident = inp
+    mesh = loaded.mesh
+    key = "grasp:" + _digest(loaded.item.name, source, ident, grasp_type, repr(frame), repr(opts), synth_fp,
+                             mesh_key(mesh.mesh.vertices, mesh.mesh.faces))
     rec = cache.get(key)
     if rec is None:
         t0 = time.perf_counter()
         try:
-            target = GraspTarget(obj=obj, touch_codes=codes if source == "ground_truth" else None,
+            target = GraspTarget(obj=obj, touch_codes=loaded.codes if source == "ground_truth" else None,
                                  grasp_type=grasp_type, frame=frame, units="m")
-            opts = GraspOptions(k=cfg.k, seed=cfg.seed, rotation_prior=parse_rotation_prior(cfg.rotation_prior))
             g = synthesize(target, opts)[0]
             rec = {"grasp": g.to_dict(), "seconds": time.perf_counter() - t0, "grasp_type": grasp_type}
         except Exception as exc:  # noqa: BLE001 - recorded and reported, never hidden
             rec = {"error": f"{type(exc).__name__}: {exc}"}
         cache.put(key, rec)
-    return rec, mesh
+    return rec
 
 
 def _body(mesh, item: Item, mass: str, density: float):
@@ -264,12 +440,13 @@ def _body(mesh, item: Item, mass: str, density: float):
 
 @dataclass(frozen=True)
 class Column:
-    """One simulated column of a row: the simulator, the gravity axes and the mass (``"real"``: the ontology's,
-    a scan's own; ``"uniform"``: the context's density)."""
+    """One simulated column of a row: the simulator, the gravity axes, the mass (``"real"``: the ontology's,
+    a scan's own; ``"uniform"``: the context's density) and the protocol (``"current"`` or ``"legacy"``)."""
 
     simulator: Simulator
     axes: tuple[str, ...]
     mass: str = "real"
+    protocol: str = "current"
 
 
 @dataclass(frozen=True)
@@ -284,9 +461,9 @@ class TrialContext:
 
 
 def trial(grasp_json: dict, mesh, item: Item, column: Column, ctx: TrialContext) -> dict:
-    """Simulate one grasp of ``item`` under the protocol (``column``'s simulator, axes and mass), cached by
-    content: :meth:`~ccfg.synthesis.physics.simulate.SimResult.as_dict`, or ``{"error", "traceback"}``
-    (summarise with :func:`trial_summary`)."""
+    """Simulate one grasp of ``item`` under the protocol (``column``'s simulator, axes, mass and protocol),
+    cached by content: :meth:`~ccfg.synthesis.physics.simulate.SimResult.as_dict`, or ``{"error",
+    "traceback"}`` (summarise with :func:`trial_summary`)."""
     from ccfg.synthesis.grasp import Grasp
     from ccfg.synthesis.physics.assets import mesh_key
     from ccfg.synthesis.physics.simulate import TrialSpec, simulate
@@ -296,13 +473,18 @@ def trial(grasp_json: dict, mesh, item: Item, column: Column, ctx: TrialContext)
     g = Grasp.from_dict(grasp_json)
     # the uniform-density key is the one the Table 2 runs before real masses used
     tag = ctx.density if mass == "uniform" else f"real:{item.category}:{item.name if item.split == 'ycb' else ''}"
-    key = "trial:" + _digest(g.joint_positions, g.palm_pose.matrix, mk, simulator, axes, ctx.seed, tag,
-                             simulation_fingerprint(simulator))
+    parts: list[Any] = [g.joint_positions, g.palm_pose.matrix, mk, simulator, axes, ctx.seed, tag,
+                        simulation_fingerprint(simulator, column.protocol)]
+    legacy = column.protocol == "legacy" and _executes_targets()
+    if grasp_json.get("execution") is not None and not legacy:  # the targets the trial executes
+        parts.append(grasp_json["execution"])
+    key = "trial:" + _digest(*parts)
     rec = cache.get(key)
     if rec is None:
         body = body_cache.get((mk, mass), lambda: _body(mesh, item, mass, ctx.density))
         try:
-            rec = simulate(g, mesh, simulator=simulator, trials=TrialSpec(gravity_axes=axes, seed=ctx.seed),
+            spec = TrialSpec(gravity_axes=axes, seed=ctx.seed, protocol=protocol_of(column.protocol))
+            rec = simulate(legacy_pose(grasp_json) if legacy else g, mesh, simulator=simulator, trials=spec,
                            body=body).as_dict()
         except Exception as exc:  # noqa: BLE001
             rec = {"error": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc()[-2000:]}
@@ -325,222 +507,230 @@ def _mesh_penetration(grasp_json: dict, mesh, cache: Cache) -> dict:
     return rec
 
 
+def ground_truth_link_distances(grasp_json: dict, mesh, codes, frame) -> dict[str, Any]:
+    """The links a grasp's ground-truth codes require and how far each is from its ground-truth part.
+
+    The grasp (palm pose in the mesh's frame, metres) is measured on the object model the synthesiser builds
+    from the labelled ``mesh`` and its ground-truth ``codes`` (:func:`~ccfg.synthesis.synthesize.object_model`)
+    by the optimiser's own evaluation (:meth:`~ccfg.synthesis.optimizer.GraspOptimizer.evaluate`: nearest
+    distance of each link's surface points to its required region), as a ground-truth grasp's
+    ``link_distances`` are. Returns ``{"required": [link], "distance_m": {link: m}, "functional": bool}``.
+    """
+    import numpy as np
+    import torch
+
+    from ccfg.synthesis.hand.shadow_hand import TOUCH_LINKS
+    from ccfg.synthesis.optimizer import GraspOptimizer, OptimizerConfig
+    from ccfg.synthesis.synthesize import default_hand, object_model
+
+    model = object_model(mesh, codes, frame=frame, units="m")
+    fr = model.frame
+    pose = np.asarray(grasp_json["palm_pose"]["matrix"], dtype=np.float64)  # caller frame (the mesh's), metres
+    rot_n = fr.rotation @ pose[:3, :3]
+    trans_n = fr.to_normalised(pose[:3, 3][None])[0]
+    q = np.asarray(grasp_json["joint_positions"], dtype=np.float64)
+    opt = GraspOptimizer(default_hand(), model, OptimizerConfig(), None)
+    ev = opt.evaluate(torch.tensor(q[None], dtype=torch.float32), torch.tensor(rot_n[None], dtype=torch.float32),
+                      torch.tensor(trans_n[None], dtype=torch.float32))
+    required = [int(lk) for lk in np.flatnonzero(model.required.numpy())]
+    dist = {TOUCH_LINKS[lk]: float(ev.link_distance[0, lk]) for lk in required}
+    return {"required": [TOUCH_LINKS[lk] for lk in required], "distance_m": dist,
+            "functional": bool(required) and all(d <= FUNCTIONAL_M for d in dist.values())}
+
+
+def functional(grasp_json: dict, loaded: Loaded, cache: Cache) -> dict[str, Any]:
+    """:func:`ground_truth_link_distances` of a grasp on ``loaded``'s ground truth, cached by content."""
+    from ccfg.synthesis.physics.assets import mesh_key
+
+    mesh = loaded.mesh
+    key = "functional:" + _digest(grasp_json["joint_positions"], grasp_json["palm_pose"]["matrix"], loaded.codes,
+                                  repr(loaded.frame), mesh_key(mesh.mesh.vertices, mesh.mesh.faces), FUNCTIONAL_M,
+                                  inspect.getsource(ground_truth_link_distances))
+    rec = cache.get(key)
+    if rec is None:
+        try:
+            rec = ground_truth_link_distances(grasp_json, mesh, loaded.codes, loaded.frame)
+        except Exception as exc:  # noqa: BLE001 - recorded; the row's functional is then unknown
+            rec = {"error": f"{type(exc).__name__}: {exc}"}
+        cache.put(key, rec)
+    return rec
+
+
 def trial_summary(rec: dict | None) -> dict | None:
     """A :func:`trial` record in brief: verdict, reason, mass, pieces, wall time and each axis's motion."""
     if rec is None:
         return None
     if "error" in rec:
         return {"error": rec["error"]}
-    trials = rec["trials"]
+    keep = ("success", "reason", "translation_m", "rotation_deg", "translation_after_close_m",
+            "rotation_after_close_deg", "start_penetration_m", "self_penetration_m", "dropped_at_s", "wall_s")
     return {"success": rec["success"], "reason": rec["reason"], "mass_kg": rec["mass"]["mass_kg"],
             "volume_source": rec["mass"]["volume_source"], "pieces": rec["pieces"],
             "wall_s": rec["timings"]["total"],
-            "trials": {t["axis"]: {k: t[k] for k in (
-                "success", "reason", "translation_m", "rotation_deg", "translation_after_close_m",
-                "rotation_after_close_deg", "start_penetration_m", "self_penetration_m", "dropped_at_s", "wall_s")}
-                | {"links_closed": len(t["contact_links_closed"])} for t in trials}}
+            "trials": {t["axis"]: {k: t.get(k) for k in keep}
+                       | {"links_closed": len(t.get("contact_links_closed") or ())} for t in rec["trials"]}}
+
+
+# ------------------------------------------------------------------------------ rows
+def columns_for(item: Item, variant: str, cfg: EvalConfig, six_here: bool) -> dict[str, Column]:
+    """The simulated columns of one row, by field name (see :mod:`~ccfg.synthesis.tools.eval_figures`)."""
+    mj = cfg.mujoco_for(item.category, item.split)
+    sims: list[tuple[str, Simulator]] = [("pybullet", "pybullet")] + ([("mujoco", "mujoco")] if mj else [])
+    cols: dict[str, Column] = {}
+    if item.split == "ycb":
+        cols["six_axis"] = Column("pybullet", SIX_AXES)
+        if mj:
+            cols["six_axis_mujoco"] = Column("mujoco", SIX_AXES)
+        if variant == "before":
+            cols["six_axis_legacy"] = Column("pybullet", SIX_AXES, protocol="legacy")
+        return cols
+    for name, sim in sims:
+        cols[name] = Column(sim, DOWN, cfg.mass)
+    if variant == "before":
+        for name, sim in sims:
+            cols[f"{name}_legacy"] = Column(sim, DOWN, cfg.mass, "legacy")
+        return cols
+    if cfg.uniform_for(variant):
+        for name, sim in sims:
+            cols[f"{name}_uniform"] = Column(sim, DOWN, "uniform")
+    if six_here:
+        cols["six_axis"] = Column("pybullet", SIX_AXES, cfg.mass)
+        if mj:
+            cols["six_axis_mujoco"] = Column("mujoco", SIX_AXES, cfg.mass)
+    return cols
+
+
+@dataclass(frozen=True)
+class RowPlan:
+    """One row to evaluate: an item, a code source, a variant and its columns."""
+
+    item: Item
+    source: str
+    variant: str
+    columns: dict[str, Column]
+
+    def key(self, run_fp: str) -> str:
+        cols = {k: asdict(c) for k, c in sorted(self.columns.items())}
+        return "row:" + _digest(run_fp, self.item.name, self.item.split, self.source, self.variant, cols)
+
+
+def plan(cfg: EvalConfig, items: list[Item]) -> list[RowPlan]:
+    """Every row of ``items`` (per item: each source, each variant)."""
+    from collections import defaultdict
+
+    six = cfg.six_axis_categories(sorted({i.category for i in items if i.split != "ycb"}))
+    rank: dict[str, int] = defaultdict(int)
+    out = []
+    for item in items:
+        if item.split != "ycb":
+            rank[item.category] += 1
+        six_here = item.split != "ycb" and item.category in six and (
+            cfg.six_axis_per_category is None or rank[item.category] <= cfg.six_axis_per_category)
+        out += [RowPlan(item, source, variant, columns_for(item, variant, cfg, six_here))
+                for source in cfg.sources for variant in cfg.variants]
+    return out
+
+
+def run_fingerprint(cfg: EvalConfig) -> str:
+    """What decides every row: the configuration, the synthesis sources, each simulator's settings under both
+    protocols and the catalog (its fingerprint)."""
+    sims = {f"{s}:{p}": simulation_fingerprint(s, p) for s in ("pybullet", "mujoco") for p in ("current", "legacy")}
+    return _digest(cfg.digest(), synthesis_fingerprint(), sims, catalog_fingerprint())
+
+
+def _verified(grasp_json: dict) -> dict | None:
+    v = grasp_json.get("verified")
+    if not v:
+        return None
+    return {k: v.get(k) for k in ("simulator", "held", "axes_held", "axes_tried", "drift_m", "rotation_deg",
+                                  "seconds", "cached")}
+
+
+def evaluate_row(p: RowPlan, loaded: Loaded, cfg: EvalConfig, ctx: TrialContext, synth_fp: str) -> dict:
+    """One row: the variant's best grasp of the source's codes, simulated in each column."""
+    from ccfg.kg.ontology import default_ontology
+
+    item, cache = p.item, ctx.cache
+    row: dict[str, Any] = {"name": item.name, "category": item.category, "split": item.split,
+                           "grasp_type": default_ontology().categories[item.category].grasp_type,
+                           "source": p.source, "variant": p.variant}
+    grec = _grasp(loaded, p.source, grasp_options(cfg, p.variant), cache, synth_fp)
+    if "error" in grec:  # no grasp (say, predicted codes that touch nothing): a failure of every trial
+        return row | {"error": grec["error"], "no_grasp_for": sorted(p.columns),
+                      **({"functional": None} if p.source == "predicted" else {})}
+    g = grec["grasp"]
+    pen = _mesh_penetration(g, loaded.mesh, cache)
+    row["grasp"] = {"synth_success": g["success"], "synth_reason": g["reason"],
+                    "synth_penetration_m": g["penetration_m"], "mesh_penetration_m": pen["max_m"],
+                    "touch_satisfaction": g["touch_satisfaction"], "seconds": grec.get("seconds"),
+                    "rank": g.get("rank"), "grasp_type": grec.get("grasp_type"),
+                    "fallback": g.get("fallback")}
+    if p.variant == "verify_on":
+        row["verified"] = _verified(g)
+    if p.source == "predicted":
+        fn = functional(g, loaded, cache)
+        row["functional"] = fn.get("functional")
+        row["functional_detail"] = fn
+    for name, column in p.columns.items():
+        row[name] = trial_summary(trial(g, loaded.mesh, item, column, ctx))
+    return row
 
 
 def iter_rows(cfg: EvalConfig, cache: Cache, progress: Callable[[int, int, str], None] | None = None
               ) -> Iterator[dict]:
-    """Evaluate every item (catalog first, then YCB) and yield one row per (item, code source)."""
-    from ccfg.kg.ontology import default_ontology
-
-    synth_fp = synthesis_fingerprint()
-    items = catalog_items(cfg) if cfg.catalog else []
-    cats = sorted({i.category for i in items})
-    six = cfg.six_axis_categories(cats)
-    scans = ycb_items() if cfg.ycb else []
-    # the Table 2 categories first, then the scans, then the other categories: a partial run has the headline
-    first = [i for i in items if i.category in HEADLINE_SEEN + HEADLINE_UNSEEN]
-    all_items = first + scans + [i for i in items if i not in first]
+    """Evaluate this shard's items (catalog headline categories first, then the scans, the others) and yield
+    one row per (item, code source, variant); finished rows are cached (``row:`` records)."""
+    synth_fp, run_fp = synthesis_fingerprint(), run_fingerprint(cfg)
+    items = shard_items(select(cfg), cfg.shard)
+    plans = plan(cfg, items)
     ctx = TrialContext(cache, cfg.seed, cfg.density)
-    grasp_types = {c: cat.grasp_type for c, cat in default_ontology().categories.items()}
-    rank: dict[str, int] = defaultdict(int)
-    for n, item in enumerate(all_items):
-        rank[item.category] += 1
-        six_here = item.category in six and (cfg.six_axis_per_category is None
-                                             or rank[item.category] <= cfg.six_axis_per_category)
-        for source in cfg.sources:
-            row: dict[str, Any] = {"name": item.name, "category": item.category, "split": item.split,
-                                   "grasp_type": grasp_types.get(item.category), "source": source}
-            grec, mesh = _grasp(item, source, cfg, cache, synth_fp)
-            if "error" in grec:  # no grasp (say, predicted codes that touch nothing): a failure of every trial
-                row["error"] = grec["error"]
-                mj = cfg.mujoco_for(item.category, item.split)
-                row["no_grasp_for"] = (["six_axis"] + (["six_axis_mujoco"] if mj else []) if item.split == "ycb"
-                                       else ["pybullet"] + (["mujoco"] if mj else []) + (["six_axis"] if six_here
-                                                                                          else [])
-                                       + (["pybullet_uniform"] if cfg.mass == "real" else []))
-                yield row
-                continue
-            g = grec["grasp"]
-            pen = _mesh_penetration(g, mesh, cache)
-            row["grasp"] = {"synth_success": g["success"], "synth_reason": g["reason"],
-                            "synth_penetration_m": g["penetration_m"], "mesh_penetration_m": pen["max_m"],
-                            "touch_satisfaction": g["touch_satisfaction"], "seconds": grec.get("seconds")}
-            mujoco = cfg.mujoco_for(item.category, item.split)
-            def trial_of(simulator, axes, mass=None, g=g, mesh=mesh, item=item):
-                return trial_summary(trial(g, mesh, item, Column(simulator, axes, mass or cfg.mass), ctx))
-
-            if item.split == "ycb":
-                row["six_axis"] = trial_of("pybullet", SIX_AXES)
-                if mujoco:
-                    row["six_axis_mujoco"] = trial_of("mujoco", SIX_AXES)
-            else:
-                row["pybullet"] = trial_of("pybullet", DOWN)
-                if cfg.mass == "real":
-                    row["pybullet_uniform"] = trial_of("pybullet", DOWN, "uniform")
-                if mujoco:
-                    row["mujoco"] = trial_of("mujoco", DOWN)
-                if six_here:
-                    row["six_axis"] = trial_of("pybullet", SIX_AXES)
+    by_item: dict[str, list[RowPlan]] = {}
+    for p in plans:
+        by_item.setdefault(p.item.name, []).append(p)
+    for n, item in enumerate(items):
+        loaded: Loaded | None = None
+        for p in by_item[item.name]:
+            key = p.key(run_fp)
+            row = cache.get(key)
+            if row is None:
+                t0 = time.perf_counter()
+                loaded = loaded or Loaded.of(item, cfg.seed)
+                row = evaluate_row(p, loaded, cfg, ctx, synth_fp)
+                row["seconds"] = time.perf_counter() - t0
+                cache.put(key, row)
             yield row
         if progress:
-            progress(n + 1, len(all_items), item.name)
+            progress(n + 1, len(items), item.name)
 
 
-# ------------------------------------------------------------------------------ summaries
-def _ok(summary: dict | None) -> bool | None:
-    if summary is None or "error" in summary:
-        return None
-    return bool(summary["success"])
+def merge_rows(cfg: EvalConfig, cache: Cache) -> tuple[list[dict], list[str]]:
+    """Every shard's rows from the cache alone: ``(rows, missing)`` (``missing``: ``name source variant`` of the
+    rows no shard has finished)."""
+    run_fp = run_fingerprint(cfg)
+    rows, missing = [], []
+    for p in plan(cfg, select(cfg)):
+        row = cache.get(p.key(run_fp))
+        if row is None:
+            missing.append(f"{p.item.name} {p.source} {p.variant}")
+        else:
+            rows.append(row)
+    return rows, missing
 
 
-def _verdict(row: dict, field_: str) -> bool | None:
-    """A row's verdict for ``field_``: the trial's, ``False`` where the pipeline gave no grasp to try."""
-    if field_ in row.get("no_grasp_for", ()):
-        return False
-    return _ok(row.get(field_))
-
-
-def _rates(rows: list[dict], field_: str) -> dict[str, Any] | None:
-    """Per-category success of ``field_`` (pybullet / mujoco / six_axis) and the seen / unseen means."""
-    by_cat: dict[str, list[bool]] = defaultdict(list)
-    split: dict[str, str] = {}
-    for r in rows:
-        ok = _verdict(r, field_)
-        if ok is not None:
-            by_cat[r["category"]].append(ok)
-            split[r["category"]] = r["split"]
-    if not by_cat:
-        return None
-    per = {c: sum(v) / len(v) for c, v in sorted(by_cat.items())}
-    out: dict[str, Any] = {"per_category": per, "objects_per_category": {c: len(v) for c, v in sorted(by_cat.items())}}
-    for s in ("seen", "unseen"):
-        cs = [c for c in per if split[c] == s]
-        out[f"{s}_avg"] = statistics.fmean(per[c] for c in cs) if cs else None
-        flat = [x for c in cs for x in by_cat[c]]
-        out[f"{s}_objects"] = {"n": len(flat), "rate": sum(flat) / len(flat) if flat else None}
-    for name, headline in (("headline_seen", HEADLINE_SEEN), ("headline_unseen", HEADLINE_UNSEEN)):
-        have = [c for c in headline if c in per]
-        out[f"{name}_avg"] = statistics.fmean(per[c] for c in have) if have else None
-    return out
-
-
-def _reasons(rows: list[dict], field_: str) -> dict[str, int]:
-    c: Counter = Counter()
-    for r in rows:
-        if field_ in r.get("no_grasp_for", ()):
-            c["no_grasp"] += 1
-        s = r.get(field_)
-        if s and "error" not in s and not s["success"]:
-            c[s["reason"]] += 1
-    return dict(c.most_common())
-
-
-def _agreement(rows: list[dict]) -> dict[str, Any] | None:
-    pairs = [(_ok(r.get("pybullet")), _ok(r.get("mujoco"))) for r in rows]
-    known = [(a, b) for a, b in pairs if a is not None and b is not None]
-    if not known:
-        return None
-    table = Counter(f"pybullet_{'ok' if a else 'fail'}/mujoco_{'ok' if b else 'fail'}" for a, b in known)
-    return {"rate": sum(a == b for a, b in known) / len(known), "n": len(known), "table": dict(table),
-            "mujoco_rate": sum(b for _, b in known) / len(known)}
-
-
-def _brief(summary: dict, axis: str = "-z") -> dict[str, Any]:
-    t = summary["trials"][axis]
-    return {"success": t["success"], "reason": t["reason"], "translation_mm": round(1000 * t["translation_m"], 1),
-            "rotation_deg": round(t["rotation_deg"], 1),
-            "start_penetration_mm": round(1000 * t["start_penetration_m"], 1), "dropped_at_s": t["dropped_at_s"]}
-
-
-def _disagreements(rows: list[dict]) -> dict[str, Any]:
-    """The grasps on which pybullet and MuJoCo disagree, and how many are near the thresholds.
-
-    A disagreement is *borderline* when the failing simulator kept the object (not dropped) within 1.5x
-    the translation and rotation limits: a small difference of physics flips the verdict.
-    """
-    out = []
-    for r in rows:
-        pb, mj = r.get("pybullet"), r.get("mujoco")
-        if _ok(pb) is None or _ok(mj) is None or _ok(pb) == _ok(mj):
-            continue
-        assert pb is not None and mj is not None  # _ok(None) is None
-        a, b = _brief(pb), _brief(mj)
-        failed = a if not a["success"] else b
-        borderline = (failed["dropped_at_s"] is None and failed["translation_mm"] < 1500 * PROTOCOL.max_translation_m
-                      and failed["rotation_deg"] < 1.5 * PROTOCOL.max_rotation_deg)
-        out.append({"name": r["name"], "category": r["category"], "pybullet": a, "mujoco": b,
-                    "borderline": borderline})
-    return {"n": len(out), "borderline": sum(d["borderline"] for d in out),
-            "pybullet_only_fails": sum(not d["pybullet"]["success"] for d in out), "cases": out}
-
-
-def _penetration(rows: list[dict]) -> dict[str, Any] | None:
-    g = [r["grasp"] for r in rows if "grasp" in r]
-    if not g:
-        return None
-    mesh = np.array([x["mesh_penetration_m"] for x in g])
-    est = np.array([x["synth_penetration_m"] for x in g])
-    return {"n": len(g), "mesh_median_mm": float(np.median(mesh) * 1000), "mesh_max_mm": float(mesh.max() * 1000),
-            "mesh_le_5mm": float(np.mean(mesh <= 0.005)), "estimate_le_5mm": float(np.mean(est <= 0.005)),
-            "estimate_ok_mesh_over_5mm": int(np.sum((est <= 0.005) & (mesh > 0.005))),
-            "synth_success_rate": float(np.mean([x["synth_success"] for x in g]))}
-
-
-def _closed_reference(rows: list[dict], field_: str = "pybullet", axis: str = "-z") -> float | None:
-    """Success rate if the motion were measured from the end of closing (diagnostic)."""
-    ok = []
-    for r in rows:
-        s = r.get(field_)
-        if s and "error" not in s:
-            t = s["trials"][axis]
-            ok.append(t["dropped_at_s"] is None and t["translation_after_close_m"] < PROTOCOL.max_translation_m
-                      and t["rotation_after_close_deg"] < PROTOCOL.max_rotation_deg)
-    return sum(ok) / len(ok) if ok else None
-
-
-def summarise(rows: list[dict]) -> dict[str, Any]:
-    """The report's figures from the rows (see the module docstring)."""
-    out: dict[str, Any] = {}
-    for source in SOURCES:
-        rs = [r for r in rows if r["source"] == source and r["split"] != "ycb"]
-        ycb = [r for r in rows if r["source"] == source and r["split"] == "ycb"]
-        if not rs and not ycb:
-            out[source] = None
-            continue
-        block: dict[str, Any] = {"pybullet": _rates(rs, "pybullet"), "mujoco": _rates(rs, "mujoco"),
-                                 "uniform_density": _rates(rs, "pybullet_uniform"),
-                                 "six_axis": _rates(rs, "six_axis"), "agreement_mujoco": _agreement(rs),
-                                 "failure_reasons": _reasons(rs, "pybullet"),
-                                 "failure_reasons_mujoco": _reasons(rs, "mujoco"),
-                                 "failure_reasons_six_axis": _reasons(rs, "six_axis"),
-                                 "penetration": _penetration(rs), "success_from_closed": _closed_reference(rs),
-                                 "disagreements": _disagreements(rs),
-                                 "errors": [{"name": r["name"], "error": r["error"]} for r in rs if "error" in r]}
-        per_obj = {r["name"]: _verdict(r, "six_axis") for r in ycb if "grasp" in r or "no_grasp_for" in r}
-        per_obj_mj = {r["name"]: _verdict(r, "six_axis_mujoco") for r in ycb if "grasp" in r or "no_grasp_for" in r}
-        vals = [v for v in per_obj.values() if v is not None]
-        vals_mj = [v for v in per_obj_mj.values() if v is not None]
-        block["ycb"] = {"avg": sum(vals) / len(vals) if vals else None, "per_object": per_obj,
-                        "mujoco_avg": sum(vals_mj) / len(vals_mj) if vals_mj else None,
-                        "mujoco_per_object": per_obj_mj, "failure_reasons": _reasons(ycb, "six_axis"),
-                        "penetration": _penetration(ycb),
-                        "errors": [{"name": r["name"], "error": r["error"]} for r in ycb if "error" in r]}
-        out[source] = block
-    return out
+def shard_runs(cfg: EvalConfig, cache: Cache) -> dict[str, Any]:
+    """The wall time of every shard run of this configuration (``run:`` records): per shard the runs and their
+    seconds, and the span from the first start to the last end."""
+    runs = [cache.get(k) for k in cache.keys(f"run:{cfg.digest()}:")]
+    if not runs:
+        return {"runs": [], "span_s": None}
+    runs.sort(key=lambda r: r["started"])
+    start = min(datetime.fromisoformat(r["started"]) for r in runs)
+    end = max(datetime.fromisoformat(r["finished"]) for r in runs)
+    per: dict[str, float] = {}
+    for r in runs:
+        per[r["shard"]] = per.get(r["shard"], 0.0) + r["seconds"]
+    return {"runs": runs, "per_shard_s": per, "span_s": (end - start).total_seconds(),
+            "objects": sum(r["items"] for r in runs if r.get("complete"))}
 
 
 def catalog_fingerprint() -> dict[str, Any] | None:
@@ -557,55 +747,39 @@ def catalog_fingerprint() -> dict[str, Any] | None:
 
 
 def evaluate(cfg: EvalConfig, cache_path: Path, progress: Callable[[int, int, str], None] | None = None,
-             command: str = "") -> dict[str, Any]:
-    """Run (or resume) the evaluation; returns the full report (figures, settings, rows)."""
+             command: str = "", merge: bool = False) -> dict[str, Any]:
+    """Run (or resume) this shard of the evaluation, or with ``merge`` build the report of every shard from the
+    cache alone (:class:`EvalError` if a row is missing); returns the full report (figures, settings, rows,
+    the shards' wall time)."""
     from ccfg.kg.settings import get_settings
     from ccfg.synthesis.physics.assets import VHACD_PARAMS
     from ccfg.synthesis.physics.simulate import simulator_settings
 
     t0 = time.perf_counter()
     cache = Cache(cache_path)
-    rows = list(iter_rows(cfg, cache, progress))
-    figures = summarise(rows)
+    if merge:
+        rows, missing = merge_rows(cfg, cache)
+        if missing:
+            raise EvalError(f"{len(missing)} rows not in the cache yet (run the shards first), e.g. {missing[0]}")
+    else:
+        started = datetime.now(UTC).isoformat()
+        rows = list(iter_rows(cfg, cache, progress))
+        names = {r["name"] for r in rows}
+        cache.put(f"run:{cfg.digest()}:{cfg.shard[0]}/{cfg.shard[1]}:{started}",
+                  {"shard": f"{cfg.shard[0]}/{cfg.shard[1]}", "started": started,
+                   "finished": datetime.now(UTC).isoformat(), "seconds": time.perf_counter() - t0,
+                   "items": len(names), "rows": len(rows), "complete": True, "command": command,
+                   "machine": describe_text()})
+    legacy = legacy_protocol()
+    wall = shard_runs(cfg, cache)
     return {
         "command": command, "seed": cfg.seed, "config": asdict(cfg), "machine": describe_text(),
         "ccfg_home": str(get_settings().home), "catalog_fingerprint": catalog_fingerprint(),
         "simulator": "pybullet (Table 2 rows), mujoco (cross-check)",
-        "protocol": PROTOCOL.as_dict(), "settings": {"pybullet": simulator_settings("pybullet"),
-                                                     "mujoco": simulator_settings("mujoco"),
-                                                     "vhacd": VHACD_PARAMS, "density_kg_m3": cfg.density},
-        "figures": figures, "rows": rows, "seconds": time.perf_counter() - t0,
+        "protocol": PROTOCOL.as_dict(),
+        "legacy_protocol": legacy.as_dict() | ({"legacy_close_rad": LEGACY_CLOSE_RAD} if _executes_targets() else {}),
+        "settings": {"pybullet": simulator_settings("pybullet"), "mujoco": simulator_settings("mujoco"),
+                     "vhacd": VHACD_PARAMS, "density_kg_m3": cfg.density},
+        "figures": figures(rows), "rows": rows, "seconds": time.perf_counter() - t0, "wall": wall,
+        "merged": merge,
     }
-
-
-def headline(report: dict[str, Any]) -> dict[str, Any]:
-    """What `ccfg eval grasps` prints: ``predicted``, ``ground_truth``, ``six_axis``, ``ycb``, ``agreement_mujoco``."""
-    f = report["figures"]
-
-    def row(block):
-        if not block or not block.get("pybullet"):
-            return None
-        r = block["pybullet"]
-        return {"seen_avg": r["seen_avg"], "unseen_avg": r["unseen_avg"], "per_category": r["per_category"],
-                "headline_seen_avg": r["headline_seen_avg"], "headline_unseen_avg": r["headline_unseen_avg"]}
-
-    best = f.get("predicted") or f.get("ground_truth") or {}
-    src = "predicted" if f.get("predicted") else "ground_truth"
-    six = (best.get("six_axis") or {})
-    ycb = best.get("ycb") or {}
-    agree = best.get("agreement_mujoco") or {}
-    def uniform(block):
-        r = (block or {}).get("uniform_density")
-        return None if not r else {k: r[k] for k in ("seen_avg", "unseen_avg", "headline_seen_avg",
-                                                     "headline_unseen_avg", "per_category")}
-
-    return {"predicted": row(f.get("predicted")), "ground_truth": row(f.get("ground_truth")),
-            "uniform_density": {"predicted": uniform(f.get("predicted")),
-                                "ground_truth": uniform(f.get("ground_truth"))},
-            "masses": "predicted and ground_truth rows: real masses (the ontology's masses section; a YCB scan's "
-                      f"own); uniform_density: the same grasps at "
-                      f"{report.get('settings', {}).get('density_kg_m3', DEFAULT_DENSITY):.0f} kg/m^3",
-            "six_axis": {"seen_avg": six.get("seen_avg"), "unseen_avg": six.get("unseen_avg"), "codes": src,
-                         "per_category": six.get("per_category")},
-            "ycb": {"avg": ycb.get("avg"), "per_object": ycb.get("per_object"), "codes": src},
-            "agreement_mujoco": agree.get("rate")}

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from ccfg.synthesis.tools.eval_grasps import HEADLINE_SEEN, HEADLINE_UNSEEN
+from ccfg.synthesis.tools.eval_figures import HEADLINE_SEEN, HEADLINE_UNSEEN, judging
 
 PAPER = {"bottle": 0.679, "knife": 0.818, "mouse": 0.700, "gun": 0.632, "drill": 0.857, "electric_teapot": 0.667,
          "trigger_sprayer": 0.706, "flashlight": 0.833}
@@ -47,11 +47,128 @@ def _per_category(block: dict[str, Any]) -> list[str]:
     return lines
 
 
+def _rate_row(name: str, r: dict[str, Any] | None, extra: str = "") -> str:
+    if not r:
+        return f"| {name} | - | - | - | - |{extra}"
+    return (f"| {name} | {_pct(r['seen_avg'])} | {_pct(r['unseen_avg'])} | {_pct(r['headline_seen_avg'])} | "
+            f"{_pct(r['headline_unseen_avg'])} |{extra}")
+
+
+def _verify_on(report: dict[str, Any]) -> list[str]:
+    """Verify off and on side by side, judged by each simulator; the verify simulator's own figure marked."""
+    f, j = report["figures"], judging(report)
+    if not any((f.get("verify_on") or {}).values()):
+        return []
+    same = j["verify_simulator"]
+    lines = ["## Verify on (`GraspOptions(verify=True)`)", "",
+             f"Verify simulated the candidates in {same or '(no verify record)'}; the verify-on goals are judged by "
+             f"**{j['verify_on_goals_judged_by']}**, the other simulator. Rows marked *same simulator* use the "
+             "simulator verify itself used: shown for comparison, they meet no goal.", "",
+             "| codes, variant, judged by | seen avg | unseen avg | headline seen | headline unseen | six axes "
+             "(seen / unseen) | YCB six axes |", "|---|---|---|---|---|---|---|"]
+    for source in ("ground_truth", "predicted"):
+        for variant in ("verify_off", "verify_on"):
+            block = (f if variant == "verify_off" else f["verify_on"]).get(source)
+            if not block:
+                continue
+            for sim, down, six, ycb in (("pybullet", "pybullet", "six_axis", "avg"),
+                                        ("mujoco", "mujoco", "six_axis_mujoco", "mujoco_avg")):
+                mark = " (*same simulator*)" if variant == "verify_on" and sim == same else ""
+                sx = block.get(six) or {}
+                lines.append(_rate_row(f"{source}, {variant}, {sim}{mark}", block.get(down),
+                                       f" {_pct(sx.get('seen_avg'))} / {_pct(sx.get('unseen_avg'))} | "
+                                       f"{_pct((block.get('ycb') or {}).get(ycb))} |"))
+                if source == "predicted":
+                    fh = block.get("functional_held" if sim == "pybullet" else "functional_held_mujoco")
+                    lines.append(_rate_row(f"predicted, {variant}, {sim}{mark}: functional_held", fh, " | |"))
+    lines.append("")
+    for source in ("ground_truth", "predicted"):
+        v = (f["verify_on"].get(source) or {}).get("verified")
+        if v:
+            lines += [f"Verify ({source} codes): {v['n']} answers, best grasp verified held in "
+                      f"{_pct(v['verified_held'])} ({v['none_held']} answers say none held); the evaluation's "
+                      f"pybullet trial agrees with the verify verdict on {_pct(v['agrees_with_pybullet'])}; verify "
+                      f"seconds p50 {v['seconds_p50']:.2f}, max {v['seconds_max']:.2f}.", ""]
+    lines += ["`functional_held`: held and every link the ground-truth codes require within 1 cm of its "
+              "ground-truth part (the predicted-code grasp measured on the ground-truth labelled mesh).", ""]
+    return lines
+
+
+def _grasp_types(report: dict[str, Any]) -> list[str]:
+    """Held per grasp type (verify off, pybullet -z) with the failure reasons: where the failures are."""
+    f = report["figures"]
+    lines = ["## Per grasp type (pybullet -z, verify off; failure reasons say where)", "",
+             "| grasp type | codes | n | held | rate | failure reasons |", "|---|---|---|---|---|---|"]
+    have = False
+    for variant, blocks in (("verify off", f), ("verify on", f.get("verify_on") or {})):
+        for source in ("ground_truth", "predicted"):
+            for t, v in ((blocks.get(source) or {}).get("per_grasp_type") or {}).items():
+                have = True
+                lines.append(f"| {t} | {source}, {variant} | {v['n']} | {v['held']} | {_pct(v['rate'])} | "
+                             f"{_counts(v['failure_reasons'])} |")
+    return lines + [""] if have else []
+
+
+def _before(report: dict[str, Any]) -> list[str]:
+    """The synthesiser before this issue under the old +0.1 rad closing and under the new execution targets."""
+    before = report["figures"].get("before") or {}
+    if not any(before.values()):
+        return []
+    lines = ["## Before (`success=\"holding\"`, no verify, on the same objects)", "",
+             "| codes, protocol | seen avg | unseen avg | headline seen | headline unseen | MuJoCo seen / unseen "
+             "| YCB six axes | failure reasons |", "|---|---|---|---|---|---|---|---|"]
+    for source, block in before.items():
+        if not block:
+            continue
+        for name, label in (("legacy_close", "old protocol (+0.1 rad close)"),
+                            ("execution_targets", "new execution targets")):
+            b = block[name]
+            mj = b.get("mujoco") or {}
+            lines.append(_rate_row(f"{source}, {label}", b["pybullet"],
+                                   f" {_pct(mj.get('seen_avg'))} / {_pct(mj.get('unseen_avg'))} | "
+                                   f"{_pct(b['ycb_six_axis'])} | {_counts(b['failure_reasons'])} |"))
+    legacy = report.get("legacy_protocol")
+    lines += ["", "Old protocol: " + ("the protocol's constants with " + ", ".join(
+        f"{k} {v}" for k, v in sorted(legacy.items()) if k not in (report.get("protocol") or {})
+        or report["protocol"][k] != v) if legacy else "not available in this physics version") + ".", ""]
+    return lines
+
+
+def _protocol(report: dict[str, Any]) -> list[str]:
+    p = report["protocol"]
+    return ["## Protocol (fixed)", "",
+            "Every constant of `synthesis/physics/protocol.py` (metres, seconds, radians; degrees where named): "
+            + ", ".join(f"{k} {v}" for k, v in p.items()) + ". "
+            + (f"A trial sets the synthesised joints, closes each finger {p['close_rad']} rad further, "
+               if "close_rad" in p else "A trial starts at the grasp's pre-grasp joints, drives its grasp then its "
+               "squeeze targets (`execution`), ")
+            + "lifts against gravity and disturbs; success: "
+            f"the centre of mass moved < {p['max_translation_m'] * 100:.0f} cm and the object turned < "
+            f"{p['max_rotation_deg']:.0f}° relative to the palm. Failure reasons, first that applies: "
+            "penetration_at_start, self_collision, missed_contact, slip; no_grasp: the pipeline gave no grasp to "
+            "try, counted as a failed trial in every rate.", "",
+            "Object: real masses (the `masses` section of the ontology; a YCB scan's own published mass) in every "
+            f"row but the uniform-density ones (mass = {report['settings']['density_kg_m3']:.0f} kg/m³ × volume); "
+            f"collision shape = V-HACD pieces {report['settings']['vhacd']}.", "",
+            f"pybullet: {report['settings']['pybullet']}.", "", f"MuJoCo: {report['settings']['mujoco']}.", ""]
+
+
+def _wall(report: dict[str, Any]) -> list[str]:
+    w = report.get("wall") or {}
+    if not w.get("runs"):
+        return []
+    per = ", ".join(f"shard {k}: {v / 60:.1f} min" for k, v in sorted(w["per_shard_s"].items()))
+    n = max(w.get("objects") or 0, 1)
+    return ["## Wall time", "",
+            f"{len(w['runs'])} shard runs ({per}); from the first start to the last end {w['span_s'] / 60:.1f} min "
+            f"for {w.get('objects')} objects ({w['span_s'] / n:.0f} s of wall time per object with the shards in "
+            f"parallel); {report['machine']}.", ""]
+
+
 def report_markdown(report: dict[str, Any], bench: dict[str, Any] | None = None,
                     notes: list[str] | None = None) -> str:
     """The Markdown page: Table 2, every category, six axes, YCB, MuJoCo agreement, reasons, settings."""
     f = report["figures"]
-    p = report["protocol"]
     fp = str((report.get("catalog_fingerprint") or {}).get("sha256", ""))[:16]
     lines = ["# Simulated grasp success (Table 2)", "",
              f"Made by `{report['command']}` (seed {report['seed']}) on {report['machine']}; catalog at "
@@ -102,26 +219,7 @@ def report_markdown(report: dict[str, Any], bench: dict[str, Any] | None = None,
             lines += ["", "YCB failure reasons (pybullet): " + _counts(y["failure_reasons"]) + ".", ""]
         if block.get("errors"):
             lines += ["Errors: " + "; ".join(f"{e['name']}: {e['error']}" for e in block["errors"]), ""]
-    lines += ["## Protocol (fixed)", "",
-              f"Set the synthesised joints, palm held by a fixed constraint at the synthesised pose; close each finger "
-              f"{p['close_rad']} rad further under position control for {p['close_s']} s (no gravity); gravity on "
-              f"({p['gravity']} m/s²) and lift {p['lift_m']} m against it over {p['lift_ramp_s']} s (minimum jerk), "
-              f"{p['lift_s']} s in all; then {p['disturb_s']} s of a force of {p['disturb_force_g']} × m·g on the "
-              f"centre of mass, direction redrawn uniformly every {p['disturb_period_s']} s (seeded by seed and axis); "
-              f"friction {p['friction']}. Success: the centre of mass moved < {p['max_translation_m'] * 100:.0f} cm "
-              f"and the object turned < {p['max_rotation_deg']:.0f}° relative to the palm, from the start. A trial "
-              f"stops as dropped when the object is {p['drop_m']} m away and untouched. Failure reasons, first that "
-              f"applies: penetration_at_start (simulator shapes > {p['start_penetration_m'] * 1000:.0f} mm), "
-              f"self_collision (> {p['self_collision_m'] * 1000:.0f} mm), missed_contact "
-              f"(< {p['min_contact_links']} links touching after closing), slip; no_grasp: the pipeline gave no "
-              "grasp to try (say, predicted codes that touch nothing), counted as a failed trial in every rate.", "",
-              "Object: real masses (the `masses` section of the ontology: the category's range read off by the "
-              "object's size, solid or thin-walled shell, heavy parts such as a hammer's head by their fraction; "
-              "a YCB scan's own published mass) in every row but the uniform-density one, which is mass = "
-              f"{report['settings']['density_kg_m3']:.0f} kg/m³ × volume (mesh volume if watertight, "
-              "else convex hull), uniform; collision shape = pybullet V-HACD pieces (cached by mesh sha256) "
-              f"{report['settings']['vhacd']}.", "",
-              f"pybullet: {report['settings']['pybullet']}.", "", f"MuJoCo: {report['settings']['mujoco']}.", ""]
+    lines += _verify_on(report) + _grasp_types(report) + _before(report) + _protocol(report) + _wall(report)
     if bench:
         lines += ["## Speed (`ccfg bench simulate`)", "",
                   f"One trial (gravity -z, 10.5 s simulated) p50: pybullet {bench['pybullet']['p50_s']:.2f} s wall "
