@@ -18,9 +18,10 @@ that maps it back to the caller's frame. It holds
   per object with scipy's KD-tree and cached: one query of every node against all samples, then, per
   channel, only the nodes whose nearest sample of all lies outside the channel's subset (where it lies
   inside it is the subset's nearest too: the same table, entry for entry). Side by side in one run
-  (the build of commit fc025d7 vs this one, min of 3 builds each, 2048 samples, predicted codes; AMD EPYC, 2 cores shared with other jobs, load 3-6): train objects
-  hammer, glue_gun, key, pan, ladle, knife ``/0000`` median 132.6 -> 91.0 ms (glue_gun, 11 channels,
-  467 -> 259 ms), the YCB drill 142 -> 83 ms; tables identical on all of them;
+  (the build of commit fc025d7 vs this one, min of 3 builds each, 2048 samples, predicted codes; AMD
+  EPYC, 2 cores shared with other jobs, load 3-6): train objects hammer, glue_gun, key, pan, ladle,
+  knife ``/0000`` median 132.6 -> 91.0 ms (glue_gun, 11 channels, 467 -> 259 ms), the YCB drill
+  142 -> 83 ms; tables identical on all of them;
 * :class:`FieldStack`: the fields of several objects as one look-up (flat buffers, per-object grid
   origins, cells, strides and offsets), for an optimiser batch whose rows belong to different objects.
 
@@ -99,6 +100,11 @@ class ObjectModel:
         frame: caller frame -> normalised frame.
         mesh: the labelled mesh in the normalised frame, when built from one (used for exact
             penetration checks in evaluation only).
+        fallback: ``{level, method, detail}`` when the codes are not the caller's but a fallback's
+            (:func:`ccfg.synthesis.fallback.apply_fallback`: the caller's touched nothing), else ``None``.
+
+    A model whose codes touch nothing (:attr:`touches_nothing`) can be built; grasping one goes through
+    the fallback (:func:`~ccfg.synthesis.synthesize.prepare`).
     """
 
     points: Tensor
@@ -109,6 +115,7 @@ class ObjectModel:
     part_codes: tuple[int, ...]
     frame: ObjectFrame = field(default_factory=ObjectFrame.identity)
     mesh: LabelledMesh | None = None
+    fallback: dict[str, str] | None = None
 
     def __post_init__(self) -> None:
         n = self.points.shape[0]
@@ -120,8 +127,11 @@ class ObjectModel:
             raise ObjectModelError(f"need at least 16 surface points, got {n}")
         if len(self.part_names) != len(self.part_codes):
             raise ObjectModelError("one touch code per part is needed")
-        if not int(self.codes.max()) and not any(self.part_codes):
-            raise ObjectModelError("no point carries a touch bit (every touch code is 0): nothing to grasp")
+
+    @property
+    def touches_nothing(self) -> bool:
+        """No point carries a touch bit (every touch code is 0): the codes give the hand nothing to touch."""
+        return not int(self.codes.max())
 
     # ------------------------------------------------------------------------------ builders
     @classmethod
@@ -230,8 +240,8 @@ class ObjectModel:
 
     @cached_property
     def touched_centroid(self) -> Tensor:
-        """``[3]`` centroid of every point carrying some bit."""
-        return self.points[self.codes != 0].mean(0)
+        """``[3]`` centroid of every point carrying some bit (of every point when none does)."""
+        return self.points.mean(0) if self.touches_nothing else self.points[self.codes != 0].mean(0)
 
     @property
     def extent(self) -> float:
