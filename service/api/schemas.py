@@ -17,7 +17,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 from ccfg.service.api.openapi import ProblemDetail
 from ccfg.service.problems import Problem, validation_errors
 from ccfg.service.types import JsonObject
-from ccfg.synthesis.options import MAX_K, MAX_MASS_KG, MAX_SEED, GraspOptions
+from ccfg.synthesis.options import MAX_K, MAX_MASS_KG, MAX_SEED, MAX_VERIFY_BUDGET_S, GraspOptions
 
 Units = Literal["m", "mm", "auto"]
 Kind = Literal["shape", "layout", "grasp_type"]
@@ -120,6 +120,14 @@ class GraspOptionsIn(_In):
         description="the object's mass (kg) the holding measure of the success flag uses; default: a stored or "
                     "labelled object's category mass by its size (the ontology's masses), else the grasp type's "
                     "typical mass")
+    verify: bool = Field(
+        _DEFAULT["verify"], description="check the ranked candidates in simulation before answering (MuJoCo's "
+                                        "verify trial on all six gravity axes, in rank order, until one holds or the "
+                                        "budget is spent): held ones first, each simulated candidate's `verified` "
+                                        "set; needs a mesh (a stored object or a mesh upload)")
+    verify_budget_s: float | None = Field(
+        _DEFAULT["verify_budget_s"], gt=0, le=MAX_VERIFY_BUDGET_S,
+        description="the physics check's wall-time budget (s); default: the server's CCFG_VERIFY_BUDGET_S, else 1.5")
 
     def grasp_options(self, steps: tuple[int, int] | None = None) -> GraspOptions:
         """The library's options: these, with the server's optimiser ``steps``."""

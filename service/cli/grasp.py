@@ -16,7 +16,7 @@ if TYPE_CHECKING:
 
 
 #: The flag of each grasp option whose name differs from the option's.
-FLAGS = {"k": "candidates", "support_plane_z": "support-plane"}
+FLAGS = {"k": "candidates", "support_plane_z": "support-plane", "verify_budget_s": "verify-budget"}
 
 
 def grasp_document(gi: GraspInput, grasps: list[Grasp], prediction: JsonObject | None = None) -> JsonObject:
@@ -84,6 +84,12 @@ def grasp(
     mass_kg: Annotated[float | None, typer.Option(min=0.0001, max=50.0, help="the object's mass (kg) for the "
                                                   "holding measure (default: its category's by size, else its "
                                                   "grasp type's typical mass)")] = None,
+    verify: Annotated[bool, typer.Option(
+        "--verify/--no-verify", help="check the candidates in simulation before answering (MuJoCo's verify "
+                                     "trial on all six gravity axes, in rank order, until one holds or the "
+                                     "budget is spent): held ones first, each with its verdict")] = False,
+    verify_budget: Annotated[float | None, typer.Option(
+        help="the check's wall-time budget in seconds (default: $CCFG_VERIFY_BUDGET_S, else 1.5)")] = None,
     as_json: JsonOpt = False,
     render: Annotated[Path | None, typer.Option("--render", help="PNG of the best grasp")] = None,
     scene: Annotated[Path | None, typer.Option("--scene", help="GLB scene of the best grasp")] = None,
@@ -93,7 +99,7 @@ def grasp(
 
     from ccfg.kg.mesh.labelled import UNIT_SCALE
     from ccfg.synthesis.inputs import GraspInputError, from_mesh_file, from_store, from_unlabelled_mesh
-    from ccfg.synthesis.options import GraspOptions, OptionsError, parse_rotation_prior
+    from ccfg.synthesis.options import GraspOptions, OptionsError, parse_rotation_prior, verify_budget_s
     from ccfg.synthesis.scene import write_grasp_outputs
     from ccfg.synthesis.synthesize import synthesize
 
@@ -104,10 +110,13 @@ def grasp(
     try:
         options = GraspOptions(k=candidates, seed=seed, rotation_prior=parse_rotation_prior(rotation_prior),
                                support_plane_z=parse_support_plane(support_plane), mass_kg=mass_kg,
-                               penetration=penetration)  # type: ignore[arg-type]  # checked by GraspOptions
+                               penetration=penetration,  # type: ignore[arg-type]  # checked by GraspOptions
+                               verify=verify, verify_budget_s=verify_budget)
     except OptionsError as exc:  # named as the flag the user typed
         field, _, rest = str(exc).partition(" ")
         raise GraspInputError(f"--{FLAGS.get(field, field.replace('_', '-'))} {rest}") from None
+    if verify:
+        verify_budget_s(options)  # a bad $CCFG_VERIFY_BUDGET_S is refused before any work (one line)
     prediction = None
     if object_key:
         gi = from_store(object_key)
@@ -131,3 +140,19 @@ def grasp(
     typer.echo(f"{gi.name}: {gi.grasp_type} grasp{' (predicted)' if prediction else ''}, {verdict}; "
                f"touch satisfaction {best.touch_satisfaction:.2f}, penetration {best.penetration_m * 1000:.1f} mm, "
                f"palm at {pos} m, {best.timings['total']:.2f} s")
+    if verify:
+        typer.echo(verified_line(grasps))
+
+
+def verified_line(grasps: list[Grasp]) -> str:
+    """One line on the physics check of an answer's best grasp (``ccfg grasp --verify``)."""
+    best, tried = grasps[0], sum(g.verified is not None for g in grasps)
+    seconds = best.timings.get("verify", 0.0)
+    v = best.verified
+    if v is not None and v.held:
+        return (f"verified: held on all {len(v.axes_held)} gravity axes in {v.simulator} "
+                f"(drift {v.drift_m * 1000:.1f} mm, turn {v.rotation_deg:.1f} deg; {tried} candidate(s) simulated, "
+                f"{seconds:.2f} s{', cached' if v.cached else ''})")
+    if tried == 0 and best.reason and "verify needs a mesh" in best.reason:
+        return "not verified: verify needs a mesh (a point set has none)"
+    return f"not verified: no candidate held on all six gravity axes ({tried} simulated, {seconds:.2f} s)"

@@ -167,7 +167,7 @@ def _stored(ctx: WorkerContext, session: sa.orm.Session, subject: StoredObject, 
         return StoredModel(model, category_mass(model.points.numpy(), category))
 
     held = ctx.models.get((key, sha, tuple(cat.part_names), tuple(codes), frame, options.seed), build)
-    mesh = read() if options.penetration == "mesh" else None
+    mesh = read() if options.penetration == "mesh" or options.verify else None
     target = GraspTarget(obj=held.model, grasp_type=cat.grasp_type, mass_kg=held.mass_kg, mesh=mesh)
     record = SubjectRecord(name=key, object=key, category=category, mesh_path=mesh_path, grasp_type=cat.grasp_type,
                            units_in="m", part_names=list(cat.part_names), touch_codes=codes)
