@@ -243,14 +243,15 @@ def bench_simulate_cmd(
     as_json: Annotated[bool, typer.Option("--json", help="print JSON")] = False,
     out: OutOpt = None,
 ) -> None:
-    """p50 wall time of one simulated trial (gravity -z, 10.5 s simulated), pybullet and MuJoCo."""
+    """p50 wall time of one simulated trial (gravity -z): the full protocol in pybullet and MuJoCo, and the
+    verify trial (MuJoCo, short protocol, coarse body)."""
     from ccfg.synthesis.tools.bench_simulate import bench_simulate
 
     result: JsonObject = bench_simulate(runs)
     emit_json(result, out=out, echo=as_json)
     if not as_json:
         typer.echo(f"one trial p50: pybullet {result['pybullet']['p50_s']:.2f} s, "
-                   f"mujoco {result['mujoco']['p50_s']:.2f} s")
+                   f"mujoco {result['mujoco']['p50_s']:.2f} s, verify trial {result['verify']['p50_s']:.3f} s")
 
 
 def register(app: typer.Typer, eval_app: typer.Typer, bench_app: typer.Typer) -> None:
