@@ -642,56 +642,71 @@ class GraspEnergy:
                 rows_ = bi * world.shape[1]
                 flat.index_add_(0, rows_ + self.pairs[k, 0], g).index_add_(0, rows_ + self.pairs[k, 1], -g)
         if normals is not None:
-            grad = self._wrench(world[:, :n_s], normals, ra.view(b, 16, p), rows, terms, grad)
+            wt, g_x, g_n = self.wrench_terms(world[:, :n_s], normals, rows, need_grad, ra.view(b, 16, p))
+            terms.update(wt)
+            if grad is not None and g_x is not None and g_n is not None:
+                grad[:, :n_s] += g_x
+                grad = torch.cat((grad, g_n), 1)
         return terms, grad
 
-    def _wrench(self, surf: Tensor, normals: Tensor, ra: Tensor, rows: EnergyRows, terms: dict[str, Tensor],
-                grad: Tensor | None) -> Tensor | None:
-        """The wrench and pinch terms (module docstring) into ``terms``; their gradient added to ``grad``
-        w.r.t. the surface points and appended w.r.t. ``normals`` (``[B, H + 16 P, 3]``)."""
-        w, mu = self.weights, self.mu
-        b = surf.shape[0]
+    def wrench_terms(self, surf: Tensor, normals: Tensor, rows: EnergyRows | None = None, need_grad: bool = True,
+                     region_distance: Tensor | None = None
+                     ) -> tuple[dict[str, Tensor], Tensor | None, Tensor | None]:
+        """``(terms, grad_points, grad_normals)``: the wrench and pinch terms (module docstring) ``{name:
+        [B]}`` of the surface points ``surf [B, 16 P, 3]`` with outward unit normals ``normals [B, 16 P, 3]``,
+        and the gradient of their weighted sum w.r.t. both (``[B, 16 P, 3]`` each; ``None`` without
+        ``need_grad``). ``region_distance [B, 16, P]``: each point's distance to its link's region (as
+        :meth:`evaluate` has it; else looked up here), which picks each link's contact candidate."""
+        if rows is None:
+            if self._rows1 is None:
+                raise ValueError(f"an energy of {self.n_objects} objects needs rows=energy.rows(object index)")
+            rows = self._rows1
         if rows.w_contact is None or rows.com is None or rows.rho is None:
             raise ValueError("these EnergyRows carry no contact weights: make them with GraspEnergy.rows")
-        flat = (ra.argmin(-1) + self._link_base)[..., None].expand(-1, -1, 3)
-        x, n = surf.gather(1, flat), normals.gather(1, flat)  # [B, 16, 3] contact candidates
-        wc = rows.w_contact.expand(b, -1)
-        inv_rho = rows.rho.reciprocal()[:, None].expand(b, 1)
-        r = x - rows.com[:, None, :]
-        rn = torch.sqrt(r.square().sum(-1) + _EPS)
-        force = (wc[..., None] * n).sum(1)
-        torque = (wc[..., None] * torch.linalg.cross(r, n)).sum(1) * inv_rho
-        s = wc.sum(-1)
-        s_t = (wc * rn).sum(-1) * inv_rho[:, 0]
-        fn = torch.sqrt(force.square().sum(-1) + _EPS)
-        tn = torch.sqrt(torque.square().sum(-1) + _EPS)
-        ef, et = (fn - mu * s).clamp_min(0.0), (tn - mu * s_t).clamp_min(0.0)
-        inv_s2 = torch.where(s > 0, s.clamp_min(_EPS).square().reciprocal(), torch.zeros_like(s))
-        terms["wrench"] = (ef.square() + et.square()) * inv_s2
-        pw = rows.pinch
-        if pw is not None:
-            pw = pw.expand(b, -1)
-            fp = (pw[..., None] * n).sum(1)
-            sp = pw.sum(-1)
-            fpn = torch.sqrt(fp.square().sum(-1) + _EPS)
-            ep = (fpn - self.pinch_mu * sp).clamp_min(0.0)
-            inv_sp2 = torch.where(sp > 0, sp.clamp_min(_EPS).square().reciprocal(), torch.zeros_like(sp))
-            terms["pinch"] = ep.square() * inv_sp2
-        if grad is None:
-            return None
-        g_f = (w.wrench * 2.0 * ef * inv_s2 / fn)[:, None] * force  # dE/dF [B, 3]
-        c_t = w.wrench * 2.0 * et * inv_s2
-        g_t = (c_t / tn)[:, None] * torque  # dE/dT [B, 3]
-        g_t_rho = g_t * inv_rho
-        g_n = wc[..., None] * (g_f[:, None, :] + torch.linalg.cross(g_t_rho[:, None, :].expand_as(r), r))
-        g_x = wc[..., None] * (torch.linalg.cross(n, g_t_rho[:, None, :].expand_as(n))
-                               - (c_t[:, None] * mu * inv_rho / rn)[..., None] * r)
-        if pw is not None:
-            g_p = (w.pinch * 2.0 * ep * inv_sp2 / fpn)[:, None] * fp
-            g_n = g_n + pw[..., None] * g_p[:, None, :]
-        grad[:, : surf.shape[1]].scatter_add_(1, flat, g_x)
-        grad_n = grad.new_zeros(normals.shape).scatter_add_(1, flat, g_n)
-        return torch.cat((grad, grad_n), 1)
+        with torch.no_grad():
+            b, p = surf.shape[0], self.layout.n_per_link
+            if region_distance is None:
+                f = self.field
+                node = rows.grid.node(surf)
+                q = f.points.index_select(0, f.table.index_select(0, (node + rows.att_off).view(-1))).view(b, -1, 3)
+                region_distance = (surf - q).square().sum(-1).view(b, 16, p)  # squared: same argmin
+            w, mu = self.weights, self.mu
+            flat = (region_distance.argmin(-1) + self._link_base)[..., None].expand(-1, -1, 3)
+            x, n = surf.gather(1, flat), normals.gather(1, flat)  # [B, 16, 3] contact candidates
+            wc = rows.w_contact.expand(b, -1)
+            inv_rho = rows.rho.reciprocal()[:, None].expand(b, 1)
+            r = x - rows.com[:, None, :]
+            rn = torch.sqrt(r.square().sum(-1) + _EPS)
+            force = (wc[..., None] * n).sum(1)
+            torque = (wc[..., None] * torch.linalg.cross(r, n)).sum(1) * inv_rho
+            s = wc.sum(-1)
+            s_t = (wc * rn).sum(-1) * inv_rho[:, 0]
+            fn = torch.sqrt(force.square().sum(-1) + _EPS)
+            tn = torch.sqrt(torque.square().sum(-1) + _EPS)
+            ef, et = (fn - mu * s).clamp_min(0.0), (tn - mu * s_t).clamp_min(0.0)
+            inv_s2 = torch.where(s > 0, s.clamp_min(_EPS).square().reciprocal(), torch.zeros_like(s))
+            terms = {"wrench": (ef.square() + et.square()) * inv_s2, "pinch": surf.new_zeros(b)}
+            pw = rows.pinch
+            if pw is not None:
+                pw = pw.expand(b, -1)
+                fp = (pw[..., None] * n).sum(1)
+                sp = pw.sum(-1)
+                fpn = torch.sqrt(fp.square().sum(-1) + _EPS)
+                ep = (fpn - self.pinch_mu * sp).clamp_min(0.0)
+                inv_sp2 = torch.where(sp > 0, sp.clamp_min(_EPS).square().reciprocal(), torch.zeros_like(sp))
+                terms["pinch"] = ep.square() * inv_sp2
+            if not need_grad:
+                return terms, None, None
+            g_f = (w.wrench * 2.0 * ef * inv_s2 / fn)[:, None] * force  # dE/dF [B, 3]
+            c_t = w.wrench * 2.0 * et * inv_s2
+            g_t_rho = ((c_t / tn)[:, None] * torque * inv_rho)[:, None, :].expand_as(r)  # dE/dT / rho
+            g_n = wc[..., None] * (g_f[:, None, :] + torch.linalg.cross(g_t_rho, r))
+            g_x = wc[..., None] * (torch.linalg.cross(n, g_t_rho) - (c_t[:, None] * mu * inv_rho / rn)[..., None] * r)
+            if pw is not None:
+                g_p = (w.pinch * 2.0 * ep * inv_sp2 / fpn)[:, None] * fp
+                g_n = g_n + pw[..., None] * g_p[:, None, :]
+            return terms, surf.new_zeros(surf.shape).scatter_(1, flat, g_x), normals.new_zeros(normals.shape).scatter_(
+                1, flat, g_n)
 
     def total(self, terms: dict[str, Tensor]) -> Tensor:
         """``[B]`` weighted sum of the terms."""

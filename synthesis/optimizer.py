@@ -143,14 +143,18 @@ class OptimizerConfig:
     jitter_translation: float = 0.005
     contact_offset_m: float = 0.0
     contact_offset_until: float = 0.6
+    contact_offset_final_m: float = 0.0
+    wrench_every: int = 4
 
     def offset_at(self, i: int) -> float:
         """The staged contact distance (m) at stage-2 step ``i``: :attr:`contact_offset_m` at the first
-        step, falling linearly to 0 at :attr:`contact_offset_until` of the stage, 0 after."""
+        step, going linearly to :attr:`contact_offset_final_m` at :attr:`contact_offset_until` of the
+        stage, that after (the final one keeps the sparse optimiser points a little off the surface, so
+        the dense surface between them does not reach into the mesh)."""
         end = self.contact_offset_until * self.steps2
-        if not self.contact_offset_m or i >= end:
-            return 0.0
-        return self.contact_offset_m * (1.0 - i / end)
+        if i >= end:
+            return self.contact_offset_final_m
+        return self.contact_offset_final_m + (self.contact_offset_m - self.contact_offset_final_m) * (1.0 - i / end)
 
     def with_steps(self, steps: int | tuple[int, int] | None) -> OptimizerConfig:
         """``steps``: ``(stage1, stage2)``, or a total split 1:2 like the paper's 100 + 200."""
@@ -523,6 +527,8 @@ class GraspOptimizer:
         wrench_on = bool(cfg.weights.wrench or (cfg.weights.pinch and rows.pinch is not None))
         pts_n, link_n = layout.with_normal_tips()
         pts, link = (pts_n, link_n) if wrench_on else (layout.points_local, layout.link)
+        n_s = layout.n_surface
+        held: tuple[dict[str, Tensor], Tensor, Tensor] | None = None
         for i in range(cfg.steps2):
             q = self._q(x[:, 6:])
             trans = centre - torch.bmm(rot, pivot[:, :, None])[..., 0]
@@ -530,9 +536,17 @@ class GraspOptimizer:
                 q_, r_, t_ = (v.detach().requires_grad_(True) for v in (q, rot, trans))
                 world = hand.points(q_, pts, link, t_, r_)
                 if wrench_on:
+                    # the wrench terms' gradient w.r.t. the contact points and normals is re-evaluated
+                    # every few steps and held in between; the normal tips carry it to the joints
                     w_pts, nrm = layout.normals_from(world.detach())
-                    terms, g = energy.evaluate(w_pts, rows=rows, normals=nrm, offset=cfg.offset_at(i))
-                    g = layout.tip_grad(g)
+                    terms, g = energy.evaluate(w_pts, rows=rows, offset=cfg.offset_at(i))
+                    if held is None or i % max(1, cfg.wrench_every) == 0:
+                        wt, g_x, g_n = energy.wrench_terms(w_pts[:, :n_s], nrm, rows)
+                        assert g_x is not None and g_n is not None
+                        held = (wt, g_x - g_n, g_n)
+                    terms.update(held[0])
+                    g[:, :n_s] += held[1]  # d/d(tip - point): minus at the point
+                    g = torch.cat((g, held[2]), 1)
                 else:
                     terms, g = energy.evaluate(world.detach(), rows=rows, offset=cfg.offset_at(i))
                 g_q, g_r, g_t = torch.autograd.grad(world, (q_, r_, t_), g)
