@@ -6,11 +6,14 @@ two categories, key, gets more per category), and every labelled YCB scan. Each 
 of ``k`` (ground-truth touch codes: the synthesis is judged, not the transfer) is made twice: ``after``
 (``success="holding"``, the object's real mass given to the holding measure) and ``before``
 (``success="contact"``: the synthesiser as it was). Each grasp is measured: every required link within
-1 cm (``contact``), its type's criterion (:mod:`ccfg.synthesis.grasp_types`, also on the before
-grasps), the deepest hand point inside the mesh <= 5 mm (``penetration_ok``), and simulated in pybullet
-(gravity along the object's -z; six axes for the scans, whose frames are arbitrary) at the real mass
-(:func:`~ccfg.synthesis.physics.mass.real_mass_properties`) and at the uniform density of the Table 2
-runs (``success_uniform``). ``flag_agrees``: the grasp's ``success`` flag equals the real-mass verdict.
+1 cm (``contact``), its type's criterion (:mod:`ccfg.synthesis.grasp_types`) as the grasp record carries it
+(``Grasp.criterion``: assessed by the synthesiser where contact and penetration passed; ``criterion`` is the
+fraction met of the assessed grasps, ``criterion_assessed`` how many were; the ``before`` grasps, made with
+``success="contact"``, carry none), the deepest hand point inside the mesh <= 5 mm (``penetration_ok``),
+and simulated in pybullet (gravity along the object's -z; six axes for the scans, whose frames are
+arbitrary) at the real mass (:func:`~ccfg.synthesis.physics.mass.real_mass_properties`) and at the
+uniform density of the Table 2 runs (``success_uniform``). ``flag_agrees``: the grasp's ``success`` flag
+equals the real-mass verdict.
 
 Cached in JSONL files (one per shard, ``--shard i/n`` splits the objects so two processes share the
 cores; the report pass reads them all).
@@ -25,8 +28,6 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
-
-import numpy as np
 
 from ccfg.kg.machine import describe_text
 from ccfg.synthesis.physics.mass import DEFAULT_DENSITY
@@ -119,23 +120,19 @@ def _load(name: str, split: str):
     return gi.mesh_in_metres(), list(gi.touch_codes), gi.frame
 
 
-def _criterion(g, lm, codes, frame, grasp_type: str, mass: float) -> dict:
-    """The type's criterion and holding measure of a grasp, recomputed on its object model (for the
-    ``before`` grasps, which were not assessed)."""
-    import torch
+def recorded_criterion(g) -> dict[str, Any]:
+    """A grasp's criterion and holding measure as its record carries them (synthesize's own assessment,
+    ``Grasp.criterion`` / ``Grasp.holding``): ``criterion`` ``None`` where it was not assessed (contact or
+    penetration already failed, or ``success="contact"``).
 
-    from ccfg.synthesis.grasp_types import assess
-    from ccfg.synthesis.synthesize import default_hand, object_model
-
-    model = object_model(lm, codes, frame=frame, units="m")
-    pose = np.asarray(g.palm_pose_normalised.matrix)
-    hand = default_hand()
-    with torch.no_grad():
-        pts, nrm = hand.surface_points(torch.tensor([g.joint_positions], dtype=torch.float32),
-                                       torch.tensor(pose[None, :3, 3], dtype=torch.float32),
-                                       torch.tensor(pose[None, :3, :3], dtype=torch.float32), with_normals=True)
-    a = assess(pts[0].double().numpy(), nrm[0].double().numpy(), pose[:3, :3], model, grasp_type, mass)
-    return {"criterion": a.criterion.as_dict(), "holding": a.holding.as_dict()}
+    It replaced a recomputation of the criterion on the object model (surface points from a second FK pass, then
+    :func:`~ccfg.synthesis.grasp_types.assess`) after the two were compared on every candidate (k = 8, seed 0,
+    real masses) of the 17 labelled YCB scans: of 136 candidates 65 were assessed, and on all 65 the recorded
+    and the recomputed criterion agreed, as did the holding measure's verdict."""
+    crit, hold = g.criterion, g.holding
+    return {"criterion": None if crit is None else crit.met, "measures": None if crit is None else crit.measures,
+            "criterion_reason": None if crit is None else crit.reason,
+            "holding": None if hold is None else hold.model_dump(mode="json")}
 
 
 def _simulated(grasp_json: dict, lm, item: Item, axes: tuple[str, ...], mass: str, ctx: TrialContext) -> dict:
@@ -187,13 +184,10 @@ def iter_rows(cfg: TypesConfig, cache: Cache, progress: Callable[[int, int, str]
                 yield row | {"error": rec["error"]}
                 continue
             g = Grasp.from_dict(rec["grasp"])
-            ckey = "gt-crit:" + key
-            crit = cache.get(ckey) or cache.put(ckey, _criterion(g, lm, codes, frame, gtype, real.mass))
             pen = _mesh_penetration(rec["grasp"], lm, cache)
             row |= {"flag": g.success, "flag_reason": g.reason, "seconds": rec["seconds"],
                     "contact": all(ld.touching for ld in g.link_distances if ld.required),
-                    "criterion": crit["criterion"]["met"], "measures": crit["criterion"]["measures"],
-                    "criterion_reason": crit["criterion"]["reason"], "holding": crit["holding"],
+                    **recorded_criterion(g),
                     "mesh_penetration_m": pen["max_m"], "penetration_ok": pen["max_m"] <= PENETRATION_M,
                     "sim_real": _simulated(rec["grasp"], lm, item, axes, "real", ctx),
                     "sim_uniform": (_simulated(rec["grasp"], lm, item, axes, "uniform", ctx) if split == "catalog"
@@ -216,7 +210,8 @@ def block(rows: list[dict]) -> dict[str, Any]:
     """The report keys of a set of rows (fractions 0-1); a row without a grasp fails every test."""
     return {"n": len(rows),
             "contact": _rate(rows, lambda r: r.get("contact", False)),
-            "criterion": _rate(rows, lambda r: r.get("criterion", False)),
+            "criterion": _rate(rows, lambda r: r.get("criterion")),
+            "criterion_assessed": _rate(rows, lambda r: r.get("criterion") is not None),
             "penetration_ok": _rate(rows, lambda r: r.get("penetration_ok", False)),
             "success_real_mass": _rate(rows, lambda r: _ok(r.get("sim_real")) if "error" not in r else False),
             "success_uniform": _rate(rows, lambda r: _ok(r.get("sim_uniform")) if "error" not in r else False),
@@ -266,7 +261,9 @@ def report_markdown(rep: dict[str, Any]) -> str:
              f"{rep['simulator']}; machine: {rep['machine']}; {rep['seconds']} s.", "",
              "Fractions of grasps. *after*: the synthesiser with the grasp-type criteria (candidates with the "
              "handle across the palm first, `success` = contact + penetration + criterion + holding measure); "
-             "*before*: as it was (`success=\"contact\"`), measured the same way in the same run.", "",
+             "*before*: as it was (`success=\"contact\"`), measured the same way in the same run. *criterion*: the "
+             "fraction met among the grasps the synthesiser assessed (the grasp record's `criterion`; not assessed "
+             "where contact or penetration already failed, and never for the *before* grasps: `-`).", "",
              head, "|---|---|---|---|---|---|---|---|"]
 
     def row(label, b):

@@ -67,7 +67,13 @@ def test_grasp_types_eval_small(small_store, tmp_path):
         assert r["sim_real"]["success"] in (True, False) and r["sim_uniform"]["success"] in (True, False)
         lo, hi = default_ontology().masses[r["category"]].kg
         assert lo <= r["mass"]["mass_kg"] <= hi and "source" in r["mass"]
-        assert isinstance(r["criterion"], bool) and r["measures"]
+        if r["variant"] == "before":  # success="contact" grasps carry no criterion: not assessed
+            assert r["criterion"] is None and r["measures"] is None
+        elif r["criterion"] is not None:  # read off the grasp record (assessed where contact and penetration passed)
+            assert isinstance(r["criterion"], bool) and r["measures"]
+        else:
+            assert not (r["contact"] and r["flag"])
+    assert rep["before"]["criterion"] is None and rep["before"]["criterion_assessed"] == 0.0
     after = [r for r in rows if r["variant"] == "after"]
     for r in after:  # the flag says yes only where contact, criterion and holding all do
         assert not r["flag"] or (r["contact"] and r["criterion"] and r["holding"]["holds"])
@@ -75,3 +81,15 @@ def test_grasp_types_eval_small(small_store, tmp_path):
     assert "| **after, all** | 2 |" in md and "hammer (before)" in md
     again = types_eval(cfg, tmp_path / "cache")  # everything from the cache
     assert again["rows"] == rows and again["seconds"] < rep["seconds"]
+
+
+def test_grasp_types_criterion_rate_is_over_the_assessed_grasps():
+    from ccfg.synthesis.tools.grasp_types_eval import block
+
+    sim = {"success": True, "reason": None, "wall_s": 1.0}
+    rows = [{"criterion": True, "contact": True, "penetration_ok": True, "sim_real": sim, "flag": True},
+            {"criterion": False, "contact": True, "penetration_ok": True, "sim_real": sim, "flag": False},
+            {"criterion": None, "contact": False, "penetration_ok": True, "sim_real": sim, "flag": False}]
+    b = block(rows)
+    assert b["n"] == 3 and b["criterion"] == 0.5 and b["criterion_assessed"] == round(2 / 3, 4)
+    assert b["flag_agrees"] == round(1 / 3, 4) and b["contact"] == round(2 / 3, 4)
