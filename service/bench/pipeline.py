@@ -21,7 +21,18 @@ the paper configuration per stage (below 1: ours is faster); its ``end_to_end`` 
 data + transfer + grasp, as the paper configuration is not a setting of the service.
 
 Headline figures are for ``K = 1`` (one candidate per request); ``k8`` holds the same with ``K = 8``. The
-paper's published per-stage times (RTX 2080 Ti) are in :data:`PAPER_S`.
+paper's published per-stage times (RTX 2080 Ti) are in :data:`PAPER_S`. Every HTTP row above is sent with
+``verify`` false (when the service has the option), so that they stay the figures without physics.
+
+**verify off and on, side by side** (``verify``): the same mesh uploads, ``K = 8``, end to end, each object
+posted with ``verify`` false and then true in the same pass (:func:`verify_rows`); each pass uses its own
+seed (``seed + pass``), so that its candidates are new and the physics cache's verdicts cold (the rows
+count the cached ones). Goals (issue 20): verify off, the grasp stage p50 <= 0.5 s; verify on, end to end
+p50 <= 2.0 s and p90 <= 4 s on two cores (:data:`VERIFY_GOALS_S`). Without the option (a service before
+``GraspOptions.verify``) the block says so and holds no figures.
+
+Where a request's predicted codes touch nothing, the synthesiser grasps by its fallback
+(:mod:`ccfg.synthesis.fallback`); ``fallback`` counts those rows (they used to be ``not_graspable``).
 """
 
 from __future__ import annotations
@@ -48,6 +59,17 @@ DEFAULT_CATEGORIES = ("bottle", "knife", "mouse", "gun", "drill", "electric_teap
 DEFAULT_SCANS = ("035_power_drill", "048_hammer", "042_adjustable_wrench", "025_mug", "021_bleach_cleanser",
                  "044_flat_screwdriver", "019_pitcher_base", "033_spatula")
 STAGES = ("data", "transfer", "grasp", "end_to_end")
+#: Issue 20's goals: verify off, the grasp stage p50; verify on, end to end (``K = 8``) p50 and p90 (s).
+VERIFY_GOALS_S = {"grasp_verify_off_p50": 0.5, "end_to_end_verify_on_p50": 2.0, "end_to_end_verify_on_p90": 4.0}
+
+
+def has_verify() -> bool:
+    """Whether the synthesiser has the ``verify`` option (:class:`~ccfg.synthesis.options.GraspOptions`)."""
+    import dataclasses
+
+    from ccfg.synthesis.options import GraspOptions
+
+    return any(f.name == "verify" for f in dataclasses.fields(GraspOptions))
 
 
 @dataclass(frozen=True)
@@ -101,7 +123,8 @@ def _timed(fn: Callable[[], Any]) -> tuple[Any, float]:
 
 def _timed_grasp(fn: Callable[[], Any]) -> tuple[float | None, dict[str, float]]:
     """Seconds of a synthesis and its own stage timings (object model, candidate ranking, the two optimiser
-    stages, evaluation), or ``(None, {})`` when the object cannot be grasped (say, every predicted code 0)."""
+    stages, evaluation; ``fallback`` 1.0 when the grasp came from the fallback), or ``(None, {})`` when the
+    object cannot be grasped."""
     from ccfg.synthesis.object_model import ObjectModelError
     from ccfg.synthesis.synthesize import SynthesisError
 
@@ -109,7 +132,10 @@ def _timed_grasp(fn: Callable[[], Any]) -> tuple[float | None, dict[str, float]]
         grasps, dt = _timed(fn)
     except (ObjectModelError, SynthesisError):
         return None, {}
-    return dt, {k: float(v) for k, v in grasps[0].timings.items() if k != "total"}
+    parts = {k: float(v) for k, v in grasps[0].timings.items() if k != "total"}
+    if getattr(grasps[0], "fallback", None) is not None:
+        parts["fallback"] = 1.0
+    return dt, parts
 
 
 class PipelineRunner:
@@ -159,28 +185,90 @@ class PipelineRunner:
         res_p, transfer_p = _timed(lambda: self.transfer(pts, nrm, paper=True))
         grasp_p, _ = _timed_grasp(lambda: self.grasp(res_p, 1, paper=True))
         parts = {f"transfer.{k}": float(v) for k, v in res.timings.items() if k != "total"}
+        fallback = {"fallback": True} if grasp_parts.pop("fallback", None) else {}
         return {"data": data_s, "transfer": transfer_s, "grasp": grasp_s, "grasp_k": grasp_k_s,
                 "paper_transfer": transfer_p, "paper_grasp": grasp_p} | parts | {
-                    f"grasp.{k}": v for k, v in grasp_parts.items()}
+                    f"grasp.{k}": v for k, v in grasp_parts.items()} | fallback
 
 
 def post_grasp(client: Any, url: str, obj: BenchObject, k: int, seed: int = 0,
-               parts: dict[str, float] | None = None) -> float | None:
+               parts: dict[str, float] | None = None, verify: bool | None = None,
+               answer: dict[str, Any] | None = None) -> float | None:
     """Seconds of one ``POST /v1/grasps`` of ``obj``'s mesh file (no category: codes predicted); ``None``
-    when the service answers 422 (the predicted codes leave nothing to grasp). ``parts`` receives the
-    answer's own timings (``http.queue``, ``http.synthesis``, ``http.worker_total``, ``http.request_total``)."""
+    when the service answers 422. ``parts`` receives the answer's own timings (``http.queue``,
+    ``http.synthesis``, ``http.worker_total``, ``http.request_total``); ``verify`` is sent when given;
+    ``answer`` receives the answer document."""
+    data = {"k": str(k), "seed": str(seed), "units": "m"}
+    if verify is not None:
+        data["verify"] = "true" if verify else "false"
     t0 = time.perf_counter()
     with open(obj.path, "rb") as f:
         r = client.post(f"{url}/v1/grasps", files={"mesh": (obj.path.name, f, "application/octet-stream")},
-                        data={"k": str(k), "seed": str(seed), "units": "m"}, timeout=300.0)
+                        data=data, timeout=300.0)
     dt = time.perf_counter() - t0
     if r.status_code == 422:
         return None
     if r.status_code != 201:
         raise RuntimeError(f"POST /v1/grasps {obj.name}: {r.status_code} {r.text[:300]}")
+    doc = r.json()
     if parts is not None:
-        parts.update({f"http.{k}": float(v) for k, v in (r.json().get("timings") or {}).items()})
+        parts.update({f"http.{k}": float(v) for k, v in (doc.get("timings") or {}).items()})
+    if answer is not None:
+        answer.update(doc)
     return dt
+
+
+def verdicts(doc: dict[str, Any]) -> JsonObject:
+    """What an answer's candidates say about verify: ``verified`` (candidates simulated), ``cached`` (of
+    those, verdicts from the physics cache), ``held_best`` (rank 0 held on every axis), ``fallback``."""
+    cands = doc.get("grasps") or doc.get("candidates") or []
+    rec = [g.get("verified") for g in cands if g.get("verified")]
+    best = cands[0].get("verified") if cands else None
+    return {"verified": len(rec), "cached": sum(bool(v.get("cached")) for v in rec),
+            "held_best": bool(best and best.get("held")),
+            "fallback": bool(cands and cands[0].get("fallback"))}
+
+
+def verify_rows(client: Any, url: str, objects: Sequence[BenchObject], repeats: int, k: int, seed: int = 0,
+                progress: Callable[[str], None] | None = None) -> list[JsonObject]:
+    """Each object posted with ``verify`` false, then true, ``K = k``, one seed per pass (see the module
+    docstring): a row per object and pass with ``off`` / ``on`` seconds and :func:`verdicts` of the answer."""
+    rows: list[JsonObject] = []
+    for r in range(repeats):
+        for obj in objects:
+            row: JsonObject = {"object": obj.name, "group": obj.group, "seed": seed + r}
+            for key, flag in (("off", False), ("on", True)):
+                doc: dict[str, Any] = {}
+                row[key] = post_grasp(client, url, obj, k, seed + r, verify=flag, answer=doc)
+                row[f"{key}_answer"] = verdicts(doc) if doc else None
+            rows.append(row)
+            if progress:
+                progress(obj.name)
+    return rows
+
+
+def verify_block(rows: list[JsonObject], k: int, grasp_s: JsonObject | None) -> JsonObject:
+    """The verify-off / verify-on figures of :func:`verify_rows` (all groups together and per group)."""
+    def one(sub: list[JsonObject]) -> JsonObject:
+        on = [r["on_answer"] for r in sub if r.get("on_answer")]
+        return {"end_to_end_verify_off_s": _q(sub, "off"), "end_to_end_verify_on_s": _q(sub, "on"),
+                "verify_on_held_best": sum(a["held_best"] for a in on), "verify_on_answers": len(on),
+                "verify_on_candidates_verified": sum(a["verified"] for a in on),
+                "verify_on_cached_verdicts": sum(a["cached"] for a in on),
+                "fallback": sum(bool(a["fallback"]) for a in on)}
+
+    out = one(rows) | {"k": k}
+    on = out["end_to_end_verify_on_s"]
+    out["goals_s"] = dict(VERIFY_GOALS_S)
+    def met(q: JsonObject | None, pct: str, goal: str) -> bool | None:
+        return None if not q or q.get(pct) is None else bool(q[pct] <= VERIFY_GOALS_S[goal])
+
+    out["goals_met"] = {"grasp_verify_off_p50": met(grasp_s, "p50", "grasp_verify_off_p50"),
+                        "end_to_end_verify_on_p50": met(on, "p50", "end_to_end_verify_on_p50"),
+                        "end_to_end_verify_on_p90": met(on, "p90", "end_to_end_verify_on_p90")}
+    out["groups"] = {g: one([r for r in rows if r["group"] == g]) for g in sorted({r["group"] for r in rows})}
+    out["rows"] = rows
+    return out
 
 
 def _q(rows: list[JsonObject], *keys: str) -> JsonObject:
@@ -202,6 +290,7 @@ def _block(rows: list[JsonObject]) -> JsonObject:
     out["paper_config_ratio"] = {k: a["p50"] / b["p50"] if a["p50"] and b["p50"] else None for k, a, b in pairs}
     sub = sorted({k for r in rows for k in r if k.startswith(("transfer.", "grasp.", "http."))})
     out["stage_parts_p50_s"] = {k: _q(rows, k)["p50"] for k in sub}  # where each stage's time goes
+    out["fallback"] = sum(bool(r.get("fallback")) for r in rows)
     out["k8"] = {"grasp_s": _q(rows, "grasp_k")}
     if any("end_to_end_k" in r for r in rows):
         out["k8"]["end_to_end_s"] = _q(rows, "end_to_end_k")
@@ -209,8 +298,9 @@ def _block(rows: list[JsonObject]) -> JsonObject:
 
 
 def bench_pipeline(objects: Sequence[BenchObject], repeats: int = 3, k_beside: int = 8, http: bool = True,
-                   seed: int = 0, progress: ProgressFn | None = None) -> JsonObject:
-    """Per-stage p50/p90 over ``objects`` × ``repeats`` (one warm-up pass first, not counted).
+                   seed: int = 0, progress: ProgressFn | None = None, verify: bool = True) -> JsonObject:
+    """Per-stage p50/p90 over ``objects`` × ``repeats`` (one warm-up pass first, not counted), and, with
+    ``http`` and ``verify``, the verify-off / verify-on block (``K = k_beside``; see the module docstring).
 
     The top-level stage figures are the worse (higher p50) of the catalog and YCB groups.
     """
@@ -221,26 +311,40 @@ def bench_pipeline(objects: Sequence[BenchObject], repeats: int = 3, k_beside: i
     runner = PipelineRunner(seed)
     rows: list[JsonObject] = []
     runner.run(objects[0], k_beside)  # warm-up: caches of the graph, the hand, the rotation prior
+    with_verify = http and verify and has_verify()
     total = len(objects) * repeats
+    steps = (3 if with_verify else 2) * total if http else total
     for r in range(repeats):
         for i, obj in enumerate(objects):
             rows.append({"object": obj.name, "group": obj.group} | runner.run(obj, k_beside))
             if progress:
-                progress(r * len(objects) + i + 1, 2 * total if http else total, f"in process: {obj.name}")
+                progress(r * len(objects) + i + 1, steps, f"in process: {obj.name}")
+    off = False if has_verify() else None  # the rows without physics say so
+    verify_out: list[JsonObject] = []
     if http:
         with running_service() as url, httpx.Client() as client:
-            post_grasp(client, url, objects[0], 1, seed)  # warm-up
+            post_grasp(client, url, objects[0], 1, seed, verify=off)  # warm-up
             n = 0
             for _ in range(repeats):
                 for obj in objects:
                     row = next(x for x in rows if x["object"] == obj.name and "end_to_end" not in x)
                     server: dict[str, float] = {}
-                    row["end_to_end"] = post_grasp(client, url, obj, 1, seed, server)
+                    row["end_to_end"] = post_grasp(client, url, obj, 1, seed, server, verify=off)
                     row.update(server)
-                    row["end_to_end_k"] = post_grasp(client, url, obj, k_beside, seed)
+                    row["end_to_end_k"] = post_grasp(client, url, obj, k_beside, seed, verify=off)
                     n += 1
                     if progress:
-                        progress(total + n, 2 * total, f"HTTP: {obj.name}")
+                        progress(total + n, steps, f"HTTP: {obj.name}")
+            if with_verify:
+                post_grasp(client, url, objects[0], k_beside, seed + repeats, verify=True)  # warm-up: the simulator
+                done = [2 * total]
+
+                def step(name: str) -> None:
+                    done[0] += 1
+                    if progress:
+                        progress(done[0], steps, f"HTTP verify off / on: {name}")
+
+                verify_out = verify_rows(client, url, objects, repeats, k_beside, seed, step)
     groups = {g: _block([x for x in rows if x["group"] == g]) for g in ("catalog", "ycb")
               if any(x["group"] == g for x in rows)}
     out: JsonObject = {}
@@ -251,6 +355,11 @@ def bench_pipeline(objects: Sequence[BenchObject], repeats: int = 3, k_beside: i
     out["paper_config_ratio"] = {k: max((v for g in groups if (v := groups[g]["paper_config_ratio"][k]) is not None),
                                         default=None) for k in ("transfer", "grasp", "end_to_end")}
     out |= groups
+    if with_verify:
+        out["verify"] = verify_block(verify_out, k_beside, out.get("grasp_s"))
+    else:
+        out["verify"] = {"skipped": "no HTTP run" if not http else "verify not asked" if not verify else
+                         "the synthesiser has no verify option (GraspOptions.verify)"}
     out["paper_s"] = dict(PAPER_S)
     out["goals_s"] = {"data": 0.05, "transfer": 0.03, "grasp": 0.3, "end_to_end": 0.5}
     out["k"] = 1

@@ -45,7 +45,7 @@ def pipeline_run(bench_home: Path, ycb_dir: Path) -> tuple[list, dict]:
     """One short pipeline benchmark (a catalog mug and a YCB mug, once each, over HTTP): its objects and result."""
     with bench_env(bench_home):
         objects = pipeline.catalog_objects(bench_home, ("mug",), 1) + pipeline.scan_objects(("025_mug",))
-        return objects, pipeline.bench_pipeline(objects, repeats=1, k_beside=2, http=True)
+        return objects, pipeline.bench_pipeline(objects, repeats=1, k_beside=2, http=True, verify=False)
 
 
 @pytest.fixture(scope="module")
@@ -118,6 +118,7 @@ def test_pipeline_stages_ours_and_paper_config(pipeline_run: tuple[list, dict]) 
     # two stages measured apart can come in either order on a loaded machine)
     assert r["catalog"]["end_to_end_s"]["n"] == 1
     assert r["paper_s"] == pipeline.PAPER_S and "cpu" in r["machine"]
+    assert r["verify"] == {"skipped": "verify not asked"}  # verify rows: tests/service/bench/test_pipeline_verify.py
 
 
 def test_load_batching_on_and_off(load_run: dict) -> None:
