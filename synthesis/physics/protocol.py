@@ -1,15 +1,22 @@
-"""The grasp success protocol: its constants, the closing motion, the disturbances and the verdict.
+"""The grasp success protocol: its constants, the execution phases, the disturbances and the verdict.
 
 The protocol is fixed here, once, so that it cannot be tuned to pass (Wu et al. 2024, Sec. IV-B, made
-precise): the hand is set to the synthesised joints and held by a constraint at the synthesised palm
-pose; each finger closes :attr:`Protocol.close_rad` further under position control (gravity off,
-:attr:`Protocol.close_s`); gravity is switched on and the hand lifts :attr:`Protocol.lift_m` against it
+precise). It executes the grasp's own execution targets (:mod:`ccfg.synthesis.execution`, the
+``execution`` of every grasp record), in order, as a position-controlled robot would (the pre-grasp ->
+grasp -> squeeze sequence of BODex and DexGraspBench, which warn that merging the stages costs success):
+the hand is held by a constraint at the synthesised palm pose with its joints at the **pre-grasp**
+targets (the closing joints opened); its joints are driven to the **grasp** targets (the contact
+posture) for :attr:`Protocol.grasp_s`, then to the **squeeze** targets (each closing joint a stated
+amount past contact) for :attr:`Protocol.squeeze_s`, gravity off throughout; gravity is switched on and
+the hand lifts :attr:`Protocol.lift_m` against it
 (over :attr:`Protocol.lift_ramp_s`, then holds; :attr:`Protocol.lift_s` in all); then for
 :attr:`Protocol.disturb_s` a force of magnitude ``m g`` acts on the object's centre of mass, its
 direction redrawn uniformly on the sphere every :attr:`Protocol.disturb_period_s` from a seeded
 generator. Success: at the end the object's centre of mass has moved less than
 :attr:`Protocol.max_translation_m` and the object has turned less than :attr:`Protocol.max_rotation_deg`
-relative to the palm, compared with the synthesised grasp (before closing).
+relative to the palm, compared with the synthesised grasp (before the pre-grasp is driven). The protocol
+adds nothing of its own to the targets (the +0.1 rad closing step of ``PHYSICS_VERSION`` 1 is gone: what
+is simulated is what a robot user is given).
 
 Frames and units: metres, seconds, radians (degrees only where the name says so); gravity directions
 are named axes of the object's frame (``"-z"``: the object's -z, its down for catalog objects).
@@ -61,8 +68,8 @@ class Protocol:
     """The constants of the success test (see the module docstring).
 
     Attributes:
-        close_rad: how much further each closing joint is commanded beyond the grasp (rad).
-        close_s: closing phase, gravity off (s).
+        grasp_s: the phase driving the joints from the pre-grasp to the grasp targets, gravity off (s).
+        squeeze_s: the phase driving them on to the squeeze targets, gravity off (s).
         lift_s: lift-and-hold phase with gravity on (s).
         lift_m: how far the hand lifts against gravity (m), over ``lift_ramp_s`` (min-jerk profile).
         lift_ramp_s: duration of the lift motion (s).
@@ -79,11 +86,11 @@ class Protocol:
             hand-object penetration exceeds this.
         self_collision_m: ... on self-collision when two hand links start this deep in each other.
         min_contact_links: ... on a missed contact when fewer hand links than this touch the object
-            after closing.
+            after the squeeze.
     """
 
-    close_rad: float = 0.1
-    close_s: float = 0.5
+    grasp_s: float = 0.3
+    squeeze_s: float = 0.5
     lift_s: float = 5.0
     lift_m: float = 0.1
     lift_ramp_s: float = 1.0
@@ -102,7 +109,12 @@ class Protocol:
     @property
     def duration_s(self) -> float:
         """Simulated time of a full trial (s)."""
-        return self.close_s + self.lift_s + self.disturb_s
+        return self.grasp_s + self.squeeze_s + self.lift_s + self.disturb_s
+
+    @property
+    def closed_s(self) -> float:
+        """Simulated time at which the squeeze phase ends and gravity comes on (s)."""
+        return self.grasp_s + self.squeeze_s
 
     def replace(self, **changes: float) -> Protocol:
         """A copy with some constants changed (for tests and ablations; reports state every constant)."""
@@ -123,27 +135,29 @@ def gravity_vector(axis: str, protocol: Protocol = PROTOCOL) -> np.ndarray:
     return protocol.gravity * np.asarray(AXES[axis], dtype=np.float64)
 
 
-def closing_targets(q: np.ndarray, joint_names: tuple[str, ...] | list[str], lower: np.ndarray,
-                    upper: np.ndarray, protocol: Protocol = PROTOCOL) -> np.ndarray:
-    """Position targets ``[22]`` (rad): the grasp's joints with each closing joint ``close_rad`` further.
-
-    A coupled J0 moves ``COUPLING_RATIO * close_rad`` (its J1's step through the tendon); targets are
-    clipped to the joint limits.
-    """
-    target = np.asarray(q, dtype=np.float64).copy()
+def closing_direction(joint_names: tuple[str, ...] | list[str]) -> np.ndarray:
+    """``[J]``: per joint, how far it moves per radian a finger closes (rad/rad): :data:`CLOSING_SIGN` on
+    the closing joints, a coupled finger J0 ``COUPLING_RATIO`` times its J1's sign (the tendon's ratio),
+    0 on the spread joints."""
+    out = np.zeros(len(joint_names))
     for k, name in enumerate(joint_names):
         sign = CLOSING_SIGN.get(name)
-        if sign is None:
-            continue
-        ratio = COUPLING_RATIO if name.endswith("J0") and not name.startswith("robot0:TH") else 1.0
-        target[k] += sign * ratio * protocol.close_rad
-    return np.clip(target, lower, upper)
+        if sign is not None:
+            ratio = COUPLING_RATIO if name.endswith("J0") and not name.startswith("robot0:TH") else 1.0
+            out[k] = sign * ratio
+    return out
+
+
+def min_jerk(s: float) -> float:
+    """The minimum-jerk (quintic) profile ``10 s^3 - 15 s^4 + 6 s^5`` of a motion ``s`` (0..1, clipped) of
+    the way through its duration: 0 -> 1 with zero velocity and acceleration at both ends."""
+    s = min(max(s, 0.0), 1.0)
+    return 10 * s**3 - 15 * s**4 + 6 * s**5
 
 
 def lift_offset(t: float, protocol: Protocol = PROTOCOL) -> float:
     """How far (m) the hand has lifted ``t`` seconds into the lift phase (minimum-jerk ramp, then held)."""
-    s = min(max(t / protocol.lift_ramp_s, 0.0), 1.0)
-    return protocol.lift_m * (10 * s**3 - 15 * s**4 + 6 * s**5)
+    return protocol.lift_m * min_jerk(t / protocol.lift_ramp_s)
 
 
 def disturbance_directions(seed: int, axis: str, protocol: Protocol = PROTOCOL) -> np.ndarray:

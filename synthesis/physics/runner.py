@@ -15,15 +15,16 @@ from typing import TYPE_CHECKING, TypedDict
 
 import numpy as np
 
+from ccfg.synthesis.execution import StageJoints, stage_joints
 from ccfg.synthesis.physics.protocol import (
     DOWN,
     PROTOCOL,
     Protocol,
-    closing_targets,
     disturbance_directions,
     failure_reason,
     gravity_vector,
     lift_offset,
+    min_jerk,
     pose_change,
     verdict,
 )
@@ -91,14 +92,14 @@ class TrialResult:
         success: the verdict.
         translation_m: centre-of-mass displacement relative to the palm at the end, from the start (m).
         rotation_deg: rotation relative to the palm at the end, from the start (degrees).
-        translation_after_close_m, rotation_after_close_deg: the same from the end of the closing
-            phase (a diagnostic: how much of the motion the closing itself caused is left out).
+        translation_after_close_m, rotation_after_close_deg: the same from the end of the squeeze
+            phase (a diagnostic: how much of the motion the grasp and squeeze caused is left out).
         reason: why it failed (``None`` on success): penetration_at_start, self_collision,
             missed_contact or slip.
         start_penetration_m: deepest hand-object penetration of the simulator's shapes at the start.
         self_penetration_m: deepest hand-hand penetration at the start.
         contact_links_start / contact_links_closed / contact_links_end: hand links touching the object
-            at the start, after closing and at the end.
+            at the start (the pre-grasp), after the squeeze and at the end.
         dropped_at_s: simulated time the trial stopped as dropped (``None`` if it ran to the end).
         simulated_s, steps, wall_s: simulated seconds, steps and wall-clock seconds.
     """
@@ -140,13 +141,18 @@ def _steps(seconds: float, dt: float) -> int:
     return int(round(seconds / dt))
 
 
-def run_trial(world: World, q: np.ndarray, joints: HandJoints, props: MassProperties, axis: str,
+def run_trial(world: World, stages: StageJoints | np.ndarray, joints: HandJoints, props: MassProperties, axis: str,
               spec: TrialSpec | None = None) -> TrialResult:
     """Run the protocol once with gravity along ``axis`` of the object frame.
 
+    The world starts where it was built (:meth:`~ccfg.synthesis.physics.scene.HandPose.at_start`: the
+    pre-grasp joints); the trial drives the grasp targets for ``grasp_s``, the squeeze targets for
+    ``squeeze_s``, then lifts and disturbs.
+
     Args:
-        world: a built simulator world (it is reset first).
-        q: ``[22]`` grasp joint angles (rad); the closing targets are made from it.
+        world: a built simulator world (it is reset first), built at the pre-grasp.
+        stages: the execution's joints ``[22]`` per stage (rad; :meth:`HandPose.stages`), or a bare grasp
+            posture ``q [22]``, whose stages :func:`~ccfg.synthesis.execution.stage_joints` makes.
         joints: the hand's joint names and limits (rad).
         props: the object's mass properties: its centre of mass (object frame, m) and its mass (kg),
             for the disturbance force ``m g``.
@@ -157,7 +163,8 @@ def run_trial(world: World, q: np.ndarray, joints: HandJoints, props: MassProper
     """
     spec = TrialSpec() if spec is None else spec
     seed, protocol, snapshot_times = spec.seed, spec.protocol, spec.snapshot_times
-    joint_names, lower, upper = joints.names, joints.lower, joints.upper
+    if not isinstance(stages, StageJoints):
+        stages = stage_joints(stages, joints.names, joints.lower, joints.upper)
     com, mass = props.com, props.mass
     t_wall = time.perf_counter()
     g_obj = gravity_vector(axis, protocol)
@@ -193,9 +200,18 @@ def run_trial(world: World, q: np.ndarray, joints: HandJoints, props: MassProper
         return moved > protocol.drop_m and not world.hand_object_contacts()
 
     snap("start")
-    world.set_targets(closing_targets(q, joint_names, lower, upper, protocol))
-    for _ in range(_steps(protocol.close_s, dt)):
-        advance(1, "close")
+    # each stage's targets move from the last stage's over its phase on a minimum-jerk (quintic) profile,
+    # stage by stage (DexGraspBench's eval: pre-grasp -> grasp, then grasp -> squeeze, never merged), so
+    # the fingers reach the contact posture slowly instead of striking the free object
+    previous = stages.pregrasp
+    for target, seconds, phase in ((stages.grasp, protocol.grasp_s, "grasp"),
+                                   (stages.squeeze, protocol.squeeze_s, "squeeze")):
+        n = _steps(seconds, dt)
+        for i in range(n):
+            world.set_targets(previous + (target - previous) * min_jerk((i + 1) / n))
+            advance(1, phase)
+        world.set_targets(target)
+        previous = target
     closed = sorted(world.hand_object_contacts())
     closed_rel = np.linalg.inv(world.palm_pose()) @ world.object_pose()
     world.set_gravity(rot @ g_obj)

@@ -11,14 +11,20 @@ order of :attr:`ccfg.synthesis.hand.shadow_hand.ShadowHand.joint_names`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 from typing import Protocol as TypingProtocol
 
 import numpy as np
 
 from ccfg.synthesis.physics.mass import MassProperties
 from ccfg.synthesis.physics.protocol import ProtocolError
+
+if TYPE_CHECKING:
+    from ccfg.synthesis.execution import StageJoints
+    from ccfg.synthesis.grasp import ExecutionRecord
+    from ccfg.synthesis.hand.shadow_hand import ShadowHand
 
 N_JOINTS = 22
 
@@ -28,12 +34,16 @@ class HandPose:
     """A grasp as the simulator needs it.
 
     Attributes:
-        q: ``[22]`` finger joint angles (rad), MJCF order.
+        q: ``[22]`` finger joint angles of the grasp (the contact posture; rad), MJCF order.
         palm: 4x4 pose of ``robot0:palm`` in the object frame (m).
+        execution: the pre-grasp, grasp and squeeze targets the trial executes
+            (:class:`~ccfg.synthesis.grasp.ExecutionRecord`); ``None``: made from ``q`` by
+            :func:`~ccfg.synthesis.execution.execution_targets` (:meth:`with_execution`).
     """
 
     q: np.ndarray
     palm: np.ndarray
+    execution: ExecutionRecord | None = None
 
     def __post_init__(self) -> None:
         q, palm = np.asarray(self.q, dtype=np.float64), np.asarray(self.palm, dtype=np.float64)
@@ -46,12 +56,33 @@ class HandPose:
 
     @classmethod
     def from_grasp(cls, grasp) -> HandPose:
-        """From a :class:`~ccfg.synthesis.grasp.Grasp` (its caller-frame palm pose)."""
-        return cls(grasp.q(), grasp.palm_matrix())
+        """From a :class:`~ccfg.synthesis.grasp.Grasp` (its caller-frame palm pose and its execution)."""
+        return cls(grasp.q(), grasp.palm_matrix(), grasp.execution)
 
     def opened(self) -> HandPose:
-        """The same palm pose with every joint at 0: the MJCF's open hand (fingers straight, thumb flat)."""
+        """The same palm pose with every joint at 0: the MJCF's open hand (fingers straight, thumb flat);
+        its execution is made afresh from that posture."""
         return HandPose(np.zeros(N_JOINTS), self.palm)
+
+    def with_execution(self, hand: ShadowHand) -> HandPose:
+        """This pose with its execution targets filled (kept if already given)."""
+        if self.execution is not None:
+            return self
+        from ccfg.synthesis.execution import execution_targets
+
+        return replace(self, execution=execution_targets(self.q, hand))
+
+    def stages(self) -> StageJoints:
+        """The three stages' joints ``[22]`` each (rad); needs :attr:`execution` (see :meth:`with_execution`)."""
+        from ccfg.synthesis.execution import record_stages
+
+        if self.execution is None:
+            raise ProtocolError("this hand pose has no execution targets yet: use with_execution(hand)")
+        return record_stages(self.execution)
+
+    def at_start(self) -> HandPose:
+        """The pose a world is built and reset at: the palm, joints at the pre-grasp stage."""
+        return replace(self, q=self.stages().pregrasp)
 
 
 @dataclass(frozen=True)
@@ -90,7 +121,8 @@ class World(TypingProtocol):
     dt: float
 
     def reset(self) -> None:
-        """Back to the start: joints at the grasp, targets at the grasp, object at rest, no gravity or force."""
+        """Back to the start: joints and targets at the world's pose (:meth:`HandPose.at_start`: the
+        pre-grasp), object at rest, no gravity or force."""
 
     def set_gravity(self, g: np.ndarray) -> None: ...
 

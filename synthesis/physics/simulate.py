@@ -30,15 +30,18 @@ from ccfg.synthesis.physics.runner import HandJoints, TrialResult, TrialSpec, ru
 from ccfg.synthesis.physics.scene import HandPose, ObjectBody
 
 #: Bumped whenever the simulation's behaviour changes (worlds, runner, assets): keys cached verdicts.
-PHYSICS_VERSION = 1
+PHYSICS_VERSION = 2  # 2: the execution targets (pre-grasp, grasp, squeeze) replace the +0.1 rad close
 Simulator: TypeAlias = Literal["pybullet", "mujoco"]
 SIMULATORS: tuple[str, ...] = ("pybullet", "mujoco")
 
 
 def frame_times(protocol: Protocol = PROTOCOL) -> tuple[float, ...]:
-    """Snapshot times (s) for frames: start, closed, lift done, lift phase over, mid-disturbance, end."""
-    c, lift = protocol.close_s, protocol.close_s + protocol.lift_s
-    times = (0.0, c, c + protocol.lift_ramp_s, lift, lift + protocol.disturb_s / 2, protocol.duration_s)
+    """Snapshot times (s) for frames: start (pre-grasp), grasp reached, squeezed, lift done, lift phase over,
+    mid-disturbance, end."""
+    c = protocol.closed_s
+    lift = c + protocol.lift_s
+    times = (0.0, protocol.grasp_s, c, c + protocol.lift_ramp_s, lift, lift + protocol.disturb_s / 2,
+             protocol.duration_s)
     return tuple(sorted({round(min(t, protocol.duration_s), 6) for t in times}))
 
 
@@ -103,7 +106,13 @@ def simulator_settings(simulator: str) -> dict[str, Any]:
 
 def make_world(simulator: str, pose: HandPose, body: ObjectBody, joint_names: tuple[str, ...], *,
                friction: float, with_hand: bool = True):
-    """A :class:`~ccfg.synthesis.physics.scene.World` of the named simulator."""
+    """A :class:`~ccfg.synthesis.physics.scene.World` of the named simulator, built (and reset) at the
+    pose's start: its palm, the joints at its pre-grasp stage (execution targets made if it has none)."""
+    if pose.execution is None:
+        from ccfg.synthesis.synthesize import default_hand
+
+        pose = pose.with_execution(default_hand())
+    pose = pose.at_start()
     if simulator == "pybullet":
         from ccfg.synthesis.physics.bullet_world import BulletWorld
 
@@ -156,7 +165,9 @@ def simulate(grasp, mesh, *, simulator: Simulator = "pybullet", trials: TrialSpe
     """Run the success protocol on one grasp (see the module docstring).
 
     Args:
-        grasp: a :class:`~ccfg.synthesis.grasp.Grasp` or a :class:`HandPose` (object frame, metres).
+        grasp: a :class:`~ccfg.synthesis.grasp.Grasp` (its ``execution`` is executed) or a
+            :class:`HandPose` (object frame, metres; without execution targets they are made from its ``q``
+            by :func:`~ccfg.synthesis.execution.execution_targets`).
         mesh: the object (trimesh or LabelledMesh) in the grasp's frame, metres.
         simulator: ``"pybullet"`` or ``"mujoco"``.
         trials: gravity axes (one trial each), disturbance seed, protocol, snapshot times and the
@@ -179,6 +190,7 @@ def simulate(grasp, mesh, *, simulator: Simulator = "pybullet", trials: TrialSpe
         raise ProtocolError(f"gravity axes must be among {', '.join(AXES)}, got {list(gravity_axes)}")
     pose = grasp if isinstance(grasp, HandPose) else HandPose.from_grasp(grasp)
     hand = default_hand()
+    pose = pose.with_execution(hand)
     joints = HandJoints(tuple(hand.joint_names), hand.lower.double().numpy(), hand.upper.double().numpy())
     body = body or object_body(mesh)
     world = make_world(simulator, pose, body, joints.names, friction=protocol.friction, with_hand=spec.with_hand)
@@ -187,7 +199,8 @@ def simulate(grasp, mesh, *, simulator: Simulator = "pybullet", trials: TrialSpe
     try:
         for k, axis in enumerate(gravity_axes):
             times = (snapshot_times or frame_times(protocol)) if (frames_dir or snapshot_times) and k == 0 else ()
-            results.append(run_trial(world, pose.q, joints, body.mass, axis, replace(spec, snapshot_times=times)))
+            results.append(run_trial(world, pose.stages(), joints, body.mass, axis,
+                                     replace(spec, snapshot_times=times)))
     finally:
         world.close()
     t2 = time.perf_counter()

@@ -1,16 +1,17 @@
-"""Protocol pieces: closing targets, disturbance directions, pose change, verdict and failure reasons."""
+"""Protocol pieces: closing direction, disturbance directions, pose change, verdict and failure reasons."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
+from ccfg.synthesis.execution import stage_joints
 from ccfg.synthesis.physics.protocol import (
     AXES,
     COUPLING_RATIO,
     PROTOCOL,
     ProtocolError,
-    closing_targets,
+    closing_direction,
     disturbance_directions,
     failure_reason,
     gravity_vector,
@@ -22,19 +23,16 @@ from ccfg.synthesis.rotation import quat_wxyz_to_matrix
 from ccfg.synthesis.synthesize import default_hand
 
 
-def test_closing_targets_close_flexion_only():
-    hand = default_hand()
-    names = tuple(hand.joint_names)
-    lo, hi = hand.lower.double().numpy(), hand.upper.double().numpy()
-    q = np.clip(np.full(22, 0.3), lo, hi)
-    t = closing_targets(q, names, lo, hi)
-    step = dict(zip(names, t - q))
-    assert step["robot0:FFJ2"] == pytest.approx(0.1) and step["robot0:FFJ1"] == pytest.approx(0.1)
-    assert step["robot0:FFJ0"] == pytest.approx(0.1 * COUPLING_RATIO)
+def test_closing_direction_is_flexion_only():
+    names = tuple(default_hand().joint_names)
+    step = dict(zip(names, closing_direction(names)))
+    assert step["robot0:FFJ2"] == 1.0 and step["robot0:FFJ1"] == 1.0
+    assert step["robot0:FFJ0"] == pytest.approx(COUPLING_RATIO)
     assert step["robot0:FFJ3"] == 0.0 and step["robot0:LFJ4"] == 0.0 and step["robot0:THJ4"] == 0.0
-    assert step["robot0:THJ3"] == pytest.approx(0.1) and step["robot0:THJ1"] == pytest.approx(-0.1)
-    top = closing_targets(hi, names, lo, hi)
-    assert (top <= hi).all()
+    assert step["robot0:THJ3"] == 1.0 and step["robot0:THJ1"] == -1.0 and step["robot0:THJ0"] == -1.0
+    assert PROTOCOL.duration_s == pytest.approx(PROTOCOL.grasp_s + PROTOCOL.squeeze_s + PROTOCOL.lift_s
+                                                + PROTOCOL.disturb_s)
+    assert not hasattr(PROTOCOL, "close_rad")  # the protocol adds no closing step of its own
 
 
 def test_closing_moves_fingertips_toward_the_palm_side():
@@ -47,7 +45,7 @@ def test_closing_moves_fingertips_toward_the_palm_side():
     q[names.index("robot0:THJ0")] = -0.4
     q[names.index("robot0:THJ1")] = 0.0
     tips = [hand.fingertips(torch.as_tensor(v, dtype=hand.lower.dtype)[None])[0].numpy()
-            for v in (q, closing_targets(q, names, lo, hi))]
+            for v in (q, stage_joints(q, names, lo, hi).squeeze)]
     assert (tips[1][1:, 1] < tips[0][1:, 1]).all()  # the four fingers move along the palm normal (-y)
 
 
