@@ -23,14 +23,21 @@ the output as ``<stem>.LICENSE.md``.
 
 What is drawn is one :class:`GraspScene` (hand, joints, palm pose, object, part codes); how the hand
 is drawn a :class:`~ccfg.synthesis.hand.meshes.HandStyle`; a picture's tiles a :class:`SheetLayout`.
+
+Execution stages: a scene made from a grasp record (:meth:`GraspScene.of_grasp`) also carries the
+pre-grasp and squeeze joints of its ``execution``. Pictures show the grasp posture only; the GLB adds
+the other two stages as translucent hands (:data:`GHOST_ALPHA`) whose nodes are named
+``pregrasp/hand/<link>`` and ``squeeze/hand/<link>`` beside the opaque grasp hand's ``hand/<link>``: any
+glTF viewer opens it (one scene, the grasp solid, the approach and the squeeze as ghosts), and the page
+plays pre-grasp -> grasp -> squeeze by showing one group at a time.
 """
 
 from __future__ import annotations
 
 import os
 import shutil
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, cast
 
@@ -60,7 +67,9 @@ if TYPE_CHECKING:
 
 __all__ = [
     "DEFAULT_VIEWS",
+    "GHOST_ALPHA",
     "HAND_VIEWS",
+    "STAGE_PREFIXES",
     "GraspScene",
     "SheetLayout",
     "export_grasp_glb",
@@ -81,6 +90,11 @@ HAND_VIEWS: dict[str, tuple[float, float, float]] = {
 DEFAULT_VIEWS: tuple[str, ...] = ("palm", "iso", "front", "side")
 #: Prefixes of piece (GLB node) names.
 OBJECT_PREFIX, HAND_PREFIX = "object/", "hand/"
+#: GLB node prefix of each execution stage's hand (the grasp's is the plain ``hand/``).
+STAGE_PREFIXES: dict[str, str] = {"pregrasp": f"pregrasp/{HAND_PREFIX}", "grasp": HAND_PREFIX,
+                                  "squeeze": f"squeeze/{HAND_PREFIX}"}
+#: Opacity of the pre-grasp and squeeze hands in the GLB (the grasp hand is opaque).
+GHOST_ALPHA = 0.35
 
 
 def _pose(palm_pose) -> np.ndarray:
@@ -116,6 +130,8 @@ class GraspScene:
         palm_pose: 4x4 palm pose in the object frame, metres (``None``: identity).
         object_lm: the object, in its object frame.
         part_codes: one touch code per entry of ``object_lm.part_names``.
+        stages: joint angles ``[22]`` (rad) of the other execution stages to draw in the GLB, by stage
+            (``"pregrasp"``, ``"squeeze"``; empty: the grasp alone).
     """
 
     hand: ShadowHand
@@ -123,6 +139,15 @@ class GraspScene:
     palm_pose: np.ndarray | None
     object_lm: LabelledMesh
     part_codes: Sequence[int]
+    stages: Mapping[str, np.ndarray] = field(default_factory=dict)
+
+    @classmethod
+    def of_grasp(cls, hand: ShadowHand, grasp: Grasp, object_lm: LabelledMesh, part_codes: Sequence[int]
+                 ) -> GraspScene:
+        """The scene of a grasp record in its caller frame: its grasp posture and palm pose, and the
+        pre-grasp and squeeze stages of its ``execution``."""
+        return cls(hand, grasp.q(), grasp.palm_matrix(), object_lm, part_codes,
+                   {stage: grasp.stage_q(stage) for stage in ("pregrasp", "squeeze")})
 
 
 @dataclass(frozen=True)
@@ -221,7 +246,8 @@ def export_grasp_glb(
     license_copy: bool = False,
 ) -> Path:
     """Write the grasp as a GLB: one named node per object part (``object/<part>``) and per hand link
-    (``hand/<link>``), in the object frame (metres; ``y_up`` turns it to glTF's y-up).
+    (``hand/<link>``), in the object frame (metres; ``y_up`` turns it to glTF's y-up); each stage of
+    ``scene.stages`` adds a translucent hand (``pregrasp/hand/<link>``, ``squeeze/hand/<link>``).
 
     Args:
         scene, style: as :func:`grasp_pieces`.
@@ -233,10 +259,24 @@ def export_grasp_glb(
         The GLB path.
     """
     pieces = grasp_pieces(scene, style)
+    base = HandStyle(highlight=touch_highlight([int(c) for c in scene.part_codes])) if style is None else style
+    for stage, q in scene.stages.items():
+        if stage not in STAGE_PREFIXES or stage == "grasp":
+            raise ValueError(f"unknown extra stage {stage!r}; use pregrasp or squeeze")
+        pieces += hand_pieces(scene.hand, q, _pose(scene.palm_pose), _ghost(base), prefix=STAGE_PREFIXES[stage])
     path = export_glb(pieces, out, y_up=y_up)
     if license_copy:
         _copy_license(path)
     return path
+
+
+def _ghost(style: HandStyle) -> HandStyle:
+    """The same style at :data:`GHOST_ALPHA` opacity."""
+    def faded(rgba: Sequence[float]) -> tuple[float, ...]:
+        return (*[float(v) for v in rgba][:3], GHOST_ALPHA)
+
+    highlight = None if style.highlight is None else {k: faded(v) for k, v in style.highlight.items()}
+    return HandStyle(color=faded(style.color), highlight=highlight, source=style.source, wrist=style.wrist)
 
 
 def load_glb_nodes(path: str | os.PathLike[str]) -> list[str]:
@@ -252,7 +292,7 @@ def write_grasp_outputs(gi: GraspInput, grasp: Grasp, png: Path | None = None, g
     """
     from ccfg.synthesis.synthesize import default_hand
 
-    scene = GraspScene(default_hand(), grasp.q(), grasp.palm_matrix(), gi.mesh_in_metres(), gi.touch_codes)
+    scene = GraspScene.of_grasp(default_hand(), grasp, gi.mesh_in_metres(), gi.touch_codes)
     what = gi.category or "touch codes predicted"
     title = f"{gi.name} ({what}, {gi.grasp_type} grasp): " + (
         "success" if grasp.success else f"FAILED: {grasp.reason}")
