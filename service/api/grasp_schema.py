@@ -27,7 +27,10 @@ class GraspSubjectOut(BaseModel):
 
 
 class GraspAnswerOut(BaseModel):
-    """An answer of ``POST /v1/grasps``: candidates best first (successes first, then by energy)."""
+    """An answer of ``POST /v1/grasps``: candidates best first (held by the physics check first when verified,
+    then successes, then by energy). Each candidate (grasp record ``schema_version`` 2) carries its execution
+    targets (``execution``: pre-grasp, grasp, squeeze), the physics check's verdict (``verified``, null when
+    not checked) and how it was found when the touch codes touch nothing (``fallback``, null normally)."""
 
     id: str
     kg_version: int
