@@ -63,6 +63,7 @@ from ccfg.synthesis.tools.eval_figures import (  # noqa: F401 - re-exported: the
 if TYPE_CHECKING:
     from ccfg.synthesis.options import GraspOptions
     from ccfg.synthesis.physics.simulate import Simulator
+    from ccfg.synthesis.synthesize import Tuning
 
 #: Modules whose source decides the synthesised grasps (their hash, with the rotation prior's weights,
 #: keys the grasp cache). The verify step and the execution targets count where they exist.
@@ -400,8 +401,29 @@ def grasp_options(cfg: EvalConfig, variant: str) -> GraspOptions:
         raise EvalError(f"the {variant} variant needs GraspOptions({', '.join(base)}): {exc}") from None
 
 
-def _grasp(loaded: Loaded, source: str, opts: GraspOptions, cache: Cache, synth_fp: str) -> dict:
-    """The best grasp of a code source under ``opts``: ``{"grasp", "seconds", "grasp_type"}`` or ``{"error"}``."""
+#: The optimiser settings issue 20 added, at the values that switch them off: the ``before`` synthesiser
+#: (the wrench and pinch terms unweighted, no staged contact offset); settings the optimiser lacks are skipped.
+BEFORE_WEIGHTS: dict[str, float] = {"wrench": 0.0, "pinch": 0.0}
+BEFORE_CONFIG: dict[str, float] = {"contact_offset_m": 0.0, "contact_offset_final_m": 0.0}
+
+
+def before_tuning() -> Tuning | None:
+    """The :class:`~ccfg.synthesis.synthesize.Tuning` of the ``before`` synthesiser: the optimiser's defaults
+    with :data:`BEFORE_WEIGHTS` and :data:`BEFORE_CONFIG`; ``None`` while those are the defaults (its grasps are
+    then the verify-off grasps, simulated once)."""
+    from ccfg.synthesis.optimizer import OptimizerConfig
+    from ccfg.synthesis.synthesize import Tuning
+
+    cfg = OptimizerConfig()
+    weights = dataclasses.replace(cfg.weights, **{k: v for k, v in BEFORE_WEIGHTS.items() if hasattr(cfg.weights, k)})
+    off = dataclasses.replace(cfg, weights=weights, **{k: v for k, v in BEFORE_CONFIG.items() if hasattr(cfg, k)})
+    return None if off == cfg else Tuning(config=off)
+
+
+def _grasp(loaded: Loaded, source: str, opts: GraspOptions, cache: Cache, synth_fp: str,
+           tuning: Tuning | None = None) -> dict:
+    """The best grasp of a code source under ``opts`` (and ``tuning``): ``{"grasp", "seconds", "grasp_type"}``
+    or ``{"error"}``."""
     from ccfg.synthesis.physics.assets import mesh_key
     from ccfg.synthesis.synthesize import GraspTarget, synthesize
 
@@ -411,14 +433,15 @@ def _grasp(loaded: Loaded, source: str, opts: GraspOptions, cache: Cache, synth_
     obj, frame, grasp_type, ident = inp
     mesh = loaded.mesh
     key = "grasp:" + _digest(loaded.item.name, source, ident, grasp_type, repr(frame), repr(opts), synth_fp,
-                             mesh_key(mesh.mesh.vertices, mesh.mesh.faces))
+                             mesh_key(mesh.mesh.vertices, mesh.mesh.faces),
+                             *([] if tuning is None else [repr(tuning.config)]))
     rec = cache.get(key)
     if rec is None:
         t0 = time.perf_counter()
         try:
             target = GraspTarget(obj=obj, touch_codes=loaded.codes if source == "ground_truth" else None,
                                  grasp_type=grasp_type, frame=frame, units="m")
-            g = synthesize(target, opts)[0]
+            g = synthesize(target, opts, tuning)[0]
             rec = {"grasp": g.to_dict(), "seconds": time.perf_counter() - t0, "grasp_type": grasp_type}
         except Exception as exc:  # noqa: BLE001 - recorded and reported, never hidden
             rec = {"error": f"{type(exc).__name__}: {exc}"}
@@ -633,9 +656,12 @@ def plan(cfg: EvalConfig, items: list[Item]) -> list[RowPlan]:
 
 def run_fingerprint(cfg: EvalConfig) -> str:
     """What decides every row: the configuration, the synthesis sources, each simulator's settings under both
-    protocols and the catalog (its fingerprint)."""
+    protocols, the catalog (its fingerprint) and this tool's own source."""
+    import sys
+
     sims = {f"{s}:{p}": simulation_fingerprint(s, p) for s in ("pybullet", "mujoco") for p in ("current", "legacy")}
-    return _digest(cfg.digest(), synthesis_fingerprint(), sims, catalog_fingerprint())
+    return _digest(cfg.digest(), synthesis_fingerprint(), sims, catalog_fingerprint(),
+                   inspect.getsource(sys.modules[__name__]))
 
 
 def _verified(grasp_json: dict) -> dict | None:
@@ -654,7 +680,8 @@ def evaluate_row(p: RowPlan, loaded: Loaded, cfg: EvalConfig, ctx: TrialContext,
     row: dict[str, Any] = {"name": item.name, "category": item.category, "split": item.split,
                            "grasp_type": default_ontology().categories[item.category].grasp_type,
                            "source": p.source, "variant": p.variant}
-    grec = _grasp(loaded, p.source, grasp_options(cfg, p.variant), cache, synth_fp)
+    grec = _grasp(loaded, p.source, grasp_options(cfg, p.variant), cache, synth_fp,
+                  before_tuning() if p.variant == "before" else None)
     if "error" in grec:  # no grasp (say, predicted codes that touch nothing): a failure of every trial
         return row | {"error": grec["error"], "no_grasp_for": sorted(p.columns),
                       **({"functional": None} if p.source == "predicted" else {})}

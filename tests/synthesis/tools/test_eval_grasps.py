@@ -247,3 +247,20 @@ def test_the_old_protocol_steps_the_closing_joints_0_1_rad_from_the_contact_post
     assert (closed != q).sum() >= 10  # the flexion joints of five fingers moved
     proto = ev.legacy_protocol()
     assert proto.grasp_s == 0.0 and proto.squeeze_s == ev.LEGACY_CLOSE_S
+
+
+def test_the_before_synthesiser_switches_off_this_issues_optimiser_terms(monkeypatch):
+    from ccfg.synthesis import optimizer
+
+    real = optimizer.OptimizerConfig
+    on = dataclasses.replace(real(), weights=dataclasses.replace(real().weights, wrench=2.0, pinch=1.0),
+                             contact_offset_m=0.002)
+    monkeypatch.setattr(optimizer, "OptimizerConfig", lambda: on)
+    cfg = ev.before_tuning().config
+    assert cfg.weights.wrench == 0.0 and cfg.weights.pinch == 0.0 and cfg.contact_offset_m == 0.0
+    assert cfg.weights.attraction == on.weights.attraction and cfg.steps2 == on.steps2
+    monkeypatch.setattr(optimizer, "OptimizerConfig", real)
+    d = real()
+    if all(getattr(d.weights, k) == v for k, v in ev.BEFORE_WEIGHTS.items()) and all(
+            getattr(d, k) == v for k, v in ev.BEFORE_CONFIG.items()):  # off by default: the verify-off grasps
+        assert ev.before_tuning() is None
