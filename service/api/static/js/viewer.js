@@ -167,6 +167,40 @@ export class Viewer {
     return nodes;
   }
 
+  /**
+   * Show one execution stage of a grasp scene ('pregrasp', 'grasp' or 'squeeze'): the scene's hand nodes are
+   * ``hand/<link>`` (the grasp) and ``pregrasp/hand/<link>``, ``squeeze/hand/<link>`` (three.js drops the '/'
+   * and ':' of node names); the shown stage's hand is drawn opaque, the other hands hidden, the object kept.
+   * Returns how many hand nodes the stage has (0: the scene carries no such stage; the grasp hand stays).
+   */
+  showStage(stage) {
+    if (!this.content) return 0;
+    const stageOf = (name) => {
+      if (name.startsWith('pregrasp')) return 'pregrasp';
+      if (name.startsWith('squeeze')) return 'squeeze';
+      return name.startsWith('hand') ? 'grasp' : null;
+    };
+    let shown = 0;
+    const present = new Set();
+    this.content.traverse((o) => { if (o.isMesh) present.add(stageOf(o.name)); });
+    const target = present.has(stage) ? stage : 'grasp';
+    this.content.traverse((o) => {
+      if (!o.isMesh) return;
+      const s = stageOf(o.name);
+      if (s === null) return;
+      o.visible = s === target;
+      if (o.visible) {
+        o.material.opacity = 1;
+        o.material.transparent = false;
+        if (s === stage) shown += 1;
+      }
+    });
+    this.container.dataset.stage = stage;
+    this.container.dataset.stageNodes = String(shown);
+    this.render();
+    return shown;
+  }
+
   /** Show points (n x 3, metres) with a colour per point (hex strings). */
   async showPoints(points, colours) {
     await this.ready;
