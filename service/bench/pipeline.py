@@ -239,7 +239,10 @@ def verify_rows(client: Any, url: str, objects: Sequence[BenchObject], repeats: 
             row: JsonObject = {"object": obj.name, "group": obj.group, "seed": seed + r}
             for key, flag in (("off", False), ("on", True)):
                 doc: dict[str, Any] = {}
-                row[key] = post_grasp(client, url, obj, k, seed + r, verify=flag, answer=doc)
+                try:
+                    row[key] = post_grasp(client, url, obj, k, seed + r, verify=flag, answer=doc)
+                except RuntimeError as exc:  # a 5xx or an unexpected status: kept in the row, the run goes on
+                    row[key], row[f"{key}_error"] = None, str(exc)[:300]
                 row[f"{key}_answer"] = verdicts(doc) if doc else None
             rows.append(row)
             if progress:
@@ -255,7 +258,8 @@ def verify_block(rows: list[JsonObject], k: int, grasp_s: JsonObject | None) -> 
                 "verify_on_held_best": sum(a["held_best"] for a in on), "verify_on_answers": len(on),
                 "verify_on_candidates_verified": sum(a["verified"] for a in on),
                 "verify_on_cached_verdicts": sum(a["cached"] for a in on),
-                "fallback": sum(bool(a["fallback"]) for a in on)}
+                "fallback": sum(bool(a["fallback"]) for a in on),
+                "errors": sum(bool(r.get("off_error")) + bool(r.get("on_error")) for r in sub)}
 
     out = one(rows) | {"k": k}
     on = out["end_to_end_verify_on_s"]

@@ -73,3 +73,21 @@ def test_verify_block_quantiles_goals_and_groups(objects):
 
 def test_an_answer_without_candidates_counts_nothing():
     assert pipeline.verdicts({}) == {"verified": 0, "cached": 0, "held_best": False, "fallback": False}
+
+
+class FailingVerify(FakeClient):
+    """A service whose verify step fails (a 500): the row keeps the error, the run goes on."""
+
+    def post(self, url: str, files: Any, data: dict[str, str], timeout: float) -> FakeResponse:
+        if data.get("verify") == "true":
+            self.sent.append(dict(data))
+            return FakeResponse(500, {"title": "internal"})
+        return super().post(url, files, data, timeout)
+
+
+def test_a_failing_verify_request_is_kept_as_an_error(objects):
+    rows = pipeline.verify_rows(FailingVerify(), "http://x", objects[:1], repeats=1, k=8)
+    assert rows[0]["on"] is None and "500" in rows[0]["on_error"] and rows[0]["off"] > 0
+    block = pipeline.verify_block(rows, 8, None)
+    assert block["errors"] == 1 and block["end_to_end_verify_on_s"]["n"] == 0
+    assert block["end_to_end_verify_on_s"]["not_graspable"] == 1
