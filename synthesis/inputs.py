@@ -168,8 +168,11 @@ def from_unlabelled_mesh(path: Path, units: str = "m", predictor: Any = None, se
     checkpoints unless ``predictor`` is given) codes 2048 surface points; each face takes the code of its
     nearest point and the faces of one code form one part, so the answer's parts are the predicted
     touch-code regions. Returns the grasp input (category ``None``, grasp type predicted) and the
-    prediction (a ``TouchCodeResult``). Refused with a one-line :class:`GraspInputError`: a file that
-    cannot be read, no surface, non-finite coordinates, a missing or stale model.
+    prediction (a ``TouchCodeResult``). Predicted codes that touch nothing (every one 0: one part, code 0)
+    are kept as they are: the synthesiser grasps such an object by its fallback
+    (:mod:`ccfg.synthesis.fallback`, flagged in every candidate), not a refusal. Refused with a one-line
+    :class:`GraspInputError`: a file that cannot be read, no surface, non-finite coordinates, a missing or
+    stale model.
     """
     from ccfg.models.transfer.predictor import PredictorError, TouchCodePredictor, read_mesh
 
