@@ -20,6 +20,11 @@ object model instead
   whole object shorter than the window is one window; when none fits, the narrowest (and the answer's
   detail says so).
 
+Why not the whole object: a task-agnostic synthesiser such as DexGraspNet
+(``grasp_generation/utils/initializations.py``, ``initialize_convex_hull``) starts hands anywhere round the
+object's inflated convex hull and lets contacts fall anywhere; for one functional grasp of a given type the
+hand needs a place its posture can close on, so the region is sized by the type's own training grasps.
+
 The model keeps its points, normals and frame; the region's points take the default code and form one
 more part, ``grasp_region``; the model's ``fallback`` names the level (``"grasp"``), the method and the
 detail (code, region, sizes), and every grasp made from it carries that record (``Grasp.fallback``).
