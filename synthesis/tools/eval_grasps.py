@@ -311,16 +311,30 @@ def select(cfg: EvalConfig) -> list[Item]:
     return first + scans + [i for i in items if i not in first]
 
 
-def shard_categories(categories: list[str], n: int) -> list[list[str]]:
-    """The categories of each of ``n`` shards: sorted, dealt in turn (disjoint, together all of them)."""
-    cats = sorted(set(categories))
-    return [cats[i::n] for i in range(n)]
+#: The cost of a YCB scan's rows relative to a catalog object's (six axes in every column), for balancing shards.
+SCAN_WEIGHT = 2.0
+
+
+def shard_categories(items: list[Item], n: int) -> list[list[str]]:
+    """The categories of each of ``n`` shards: disjoint, together all of them, balanced by their items' cost
+    (a catalog object 1, a scan :data:`SCAN_WEIGHT`): heaviest first, each to the lightest shard so far
+    (ties by name: the same on every process)."""
+    weight: dict[str, float] = {}
+    for it in items:
+        weight[it.category] = weight.get(it.category, 0.0) + (SCAN_WEIGHT if it.split == "ycb" else 1.0)
+    shards: list[list[str]] = [[] for _ in range(n)]
+    load = [0.0] * n
+    for cat in sorted(weight, key=lambda c: (-weight[c], c)):
+        i = min(range(n), key=lambda j: (load[j], j))
+        shards[i].append(cat)
+        load[i] += weight[cat]
+    return [sorted(s) for s in shards]
 
 
 def shard_items(items: list[Item], shard: tuple[int, int]) -> list[Item]:
     """The items of shard ``i`` of ``n`` (all items of a category, catalog and scans, in one shard)."""
     i, n = shard
-    mine = set(shard_categories([it.category for it in items], n)[i])
+    mine = set(shard_categories(items, n)[i])
     return [it for it in items if it.category in mine]
 
 

@@ -91,6 +91,8 @@ def test_shards_take_disjoint_categories_and_all_of_them():
     assert not cats[0] & cats[1] and cats[0] | cats[1] == {"mug", "hammer", "pen", "key", "drill"}
     assert sorted(it.name for p in parts for it in p) == sorted(it.name for it in items)
     assert any(it.name == "025_mug" for it in parts[0 if "mug" in cats[0] else 1])  # a scan goes with its category
+    weights = sorted(sum(2.0 if it.split == "ycb" else 1.0 for it in p) for p in parts)
+    assert weights == [8.0, 9.0]  # 17 in all (mug: 3 objects and a scan of weight 2): as even as it gets
     with pytest.raises(ev.EvalError):
         ev.EvalConfig(shard=(2, 2))
 
@@ -135,12 +137,12 @@ def _fake_world(monkeypatch, store_grasps: dict) -> list[tuple]:
     real = synth.synthesize
     ran: list[tuple] = []
 
-    def synthesize(target, opts):
+    def synthesize(target, opts, tuning=None):
         verify = bool(getattr(opts, "verify", False)) or opts.seed == 7
         key = (target.grasp_type, target.obj.mesh.vertices.shape[0])
         if key not in store_grasps:  # the plain options: the real verify step is not what this tests
             plain = dataclasses.replace(opts, seed=0, **({"verify": False} if hasattr(opts, "verify") else {}))
-            store_grasps[key] = real(target, plain)[0].to_dict()
+            store_grasps[key] = real(target, plain, tuning)[0].to_dict()
         d = copy.deepcopy(store_grasps[key])
         if verify:
             d["verified"] = {"simulator": "mujoco", "held": True, "axes_held": ["-z"], "axes_tried": ["-z"],
@@ -193,6 +195,7 @@ def test_shards_then_merge_on_the_tiny_catalog(small_store, monkeypatch, tmp_pat
     assert sorted(rows, key=str) == sorted(reps[0]["rows"] + reps[1]["rows"], key=str)
     assert merged["wall"]["per_shard_s"].keys() == {"0/2", "1/2"} and merged["wall"]["span_s"] > 0
     top = top_level(merged)
+    assert not [r["error"] for r in rows if "error" in r]
     assert top["ground_truth"]["seen_avg"] == 0.0  # verify off: the stand-in drops unverified grasps
     assert top["verify_on"]["ground_truth"]["seen_avg"] == 1.0  # the verified grasp of the verify-on answer
     assert top["before"]["ground_truth"]["legacy_close"]["seen_avg"] == 1.0
