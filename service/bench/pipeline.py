@@ -295,6 +295,7 @@ def _block(rows: list[JsonObject]) -> JsonObject:
     sub = sorted({k for r in rows for k in r if k.startswith(("transfer.", "grasp.", "http."))})
     out["stage_parts_p50_s"] = {k: _q(rows, k)["p50"] for k in sub}  # where each stage's time goes
     out["fallback"] = sum(bool(r.get("fallback")) for r in rows)
+    out["http_errors"] = sum(bool(r.get("end_to_end_error")) + bool(r.get("end_to_end_k_error")) for r in rows)
     out["k8"] = {"grasp_s": _q(rows, "grasp_k")}
     if any("end_to_end_k" in r for r in rows):
         out["k8"]["end_to_end_s"] = _q(rows, "end_to_end_k")
@@ -333,9 +334,12 @@ def bench_pipeline(objects: Sequence[BenchObject], repeats: int = 3, k_beside: i
                 for obj in objects:
                     row = next(x for x in rows if x["object"] == obj.name and "end_to_end" not in x)
                     server: dict[str, float] = {}
-                    row["end_to_end"] = post_grasp(client, url, obj, 1, seed, server, verify=off)
+                    for key, k in (("end_to_end", 1), ("end_to_end_k", k_beside)):
+                        try:
+                            row[key] = post_grasp(client, url, obj, k, seed, server if k == 1 else None, verify=off)
+                        except RuntimeError as exc:  # a 5xx: kept in the row and counted, the run goes on
+                            row[key], row[f"{key}_error"] = None, str(exc)[:300]
                     row.update(server)
-                    row["end_to_end_k"] = post_grasp(client, url, obj, k_beside, seed, verify=off)
                     n += 1
                     if progress:
                         progress(total + n, steps, f"HTTP: {obj.name}")
