@@ -21,7 +21,28 @@ MJCF order of :attr:`ShadowHand.joint_names`) and the 20 MJCF actuator targets t
 executes exactly these targets, so what is simulated is what the user gets.
 
 The constants were chosen once on **training** objects (never the test split or the YCB scans) by
-``reports/execution/squeeze_sweep.py`` (``reports/execution/squeeze_sweep.json``): SWEEP_SUMMARY.
+``reports/execution/squeeze_sweep.py`` (``reports/execution/squeeze_sweep.json``; AMD EPYC, 2 cores): the
+best of 8 grasps of 14 training objects (one category per grasp type, then a second), real masses, gravity
+-z, held in pybullet / MuJoCo of 14:
+
+=====================  ======  ======  ======  ======  ======
+squeeze (rad)          0       0.1     0.15    0.2     0.3
+=====================  ======  ======  ======  ======  ======
+pre-grasp open 0.05    6 / 3   8 / 6   7 / 6   4 / 3   3 / 4
+pre-grasp open 0.10    5 / 3   4 / 4   3 / 4   3 / 3   2 / 3
+=====================  ======  ======  ======  ======  ======
+
+(pre-grasp open 0.2, squeeze 0.15: 2 / 2; starting at the contact posture with 0.1 rad, as
+``PHYSICS_VERSION`` 1 did: 8 / 7.) A squeeze is needed (0 rad: 3 held in MuJoCo instead of 6, more
+"missed contact"), and more than 0.15 rad loses grasps to slip and turn (the fingers press the free object
+round before it is lifted); 0.1 rad is best or tied in every column, so :data:`SQUEEZE_RAD` is 0.1 for
+every finger. Opening the pre-grasp further costs grasps: with the palm already at the grasp pose, fingers
+that come from further away push the free object round on their way in, and opening along the closing
+direction moves a link that touches with its side or back *into* the object (measured: start
+penetration up to 9 mm at 0.1 rad); so :data:`PREGRASP_OPEN_RAD` is 0.05 rad (the fingertips a few
+millimetres off contact). The farther approach (palm backed off, the grasp type's pre-grasp joints) is the
+record's ``approach_pose``; an object-aware pre-grasp (open each finger as far as it stays clear) is left
+for later.
 """
 
 from __future__ import annotations
@@ -40,9 +61,9 @@ if TYPE_CHECKING:
 #: The fingers by the prefix of their MJCF joints (``robot0:FFJ2`` ... -> ``index``).
 FINGERS: dict[str, str] = {"TH": "thumb", "FF": "index", "MF": "middle", "RF": "ring", "LF": "little"}
 #: How far past contact each finger's closing joints are driven in the squeeze stage (rad).
-SQUEEZE_RAD: dict[str, float] = {finger: 0.15 for finger in FINGERS.values()}
+SQUEEZE_RAD: dict[str, float] = {finger: 0.1 for finger in FINGERS.values()}
 #: How far each closing joint is opened from the grasp for the pre-grasp (rad; J0 by the tendon ratio).
-PREGRASP_OPEN_RAD = 0.2
+PREGRASP_OPEN_RAD = 0.05
 UNITS = ("radians; joint_positions in joint_names order (22 MJCF finger joints), actuator_targets in "
          "actuator_names order (20 MJCF position actuators); the palm held at palm_pose throughout; "
          "squeeze_rad per finger, past contact")

@@ -1,7 +1,8 @@
 """The success protocol end to end on a cylinder with a known-good grasp: holds; controls fail; deterministic.
 
-The grasp (``data/cylinder_grasp.json``) was synthesised once by ``ccfg.synthesis`` and is kept fixed
-so that this test checks the simulator, not the optimiser.
+The trials execute the grasp's execution targets (pre-grasp, grasp, squeeze). The grasp
+(``data/cylinder_grasp.json``) was synthesised once by ``ccfg.synthesis`` and is kept fixed so that this test
+checks the simulator, not the optimiser.
 """
 
 from __future__ import annotations
@@ -97,7 +98,8 @@ def test_frames(pose, cylinder, body, tmp_path, monkeypatch):
     monkeypatch.setattr(frames, "FRAME_PX", 96)
     res = simulate(pose, cylinder, body=body, simulator="mujoco", frames_dir=tmp_path,
                    trials=TrialSpec(protocol=PROTOCOL.replace(lift_s=1.0, disturb_s=0.5)))
-    assert len(res.frames) == 5 and all(Path(f).stat().st_size > 1000 for f in res.frames)  # 0, .5, 1.5, 1.75, 2 s
+    assert len(res.frames) == 6 and all(Path(f).stat().st_size > 1000 for f in res.frames)  # 0 .3 .8 1.8 2.05 2.3 s
+    assert [Path(f).name.split("_")[3] for f in res.frames][:3] == ["start", "grasp", "squeeze"]
 
 
 def test_bad_requests(pose, cylinder, body):
@@ -107,3 +109,67 @@ def test_bad_requests(pose, cylinder, body):
         simulate(pose, cylinder, simulator="isaac", body=body)  # type: ignore[arg-type]
     with pytest.raises(ProtocolError):
         HandPose(np.zeros(21), np.eye(4))
+
+
+#: A tiny trial: the grasp and squeeze phases in full, lift and disturbances cut to a few steps.
+TINY = PROTOCOL.replace(lift_s=0.05, lift_ramp_s=0.02, disturb_s=0.05, disturb_period_s=0.05)
+
+
+@pytest.mark.parametrize("simulator", ["pybullet", "mujoco"])
+def test_trial_executes_the_stages_in_order(simulator, pose, cylinder, body):
+    """Hand far from the object (nothing blocks the fingers): it starts at the pre-grasp, reaches the grasp at the
+    end of the grasp phase and the squeeze at the end of the squeeze phase; a given execution is executed as given."""
+    from ccfg.synthesis.execution import execution_targets
+    from ccfg.synthesis.grasp import StageTargets
+    from ccfg.synthesis.synthesize import default_hand
+
+    hand = default_hand()
+    away = pose.palm.copy()
+    away[:3, 3] += (0.0, 0.0, 1.0)  # a metre above the cylinder
+    ex = execution_targets(pose.q, hand)
+    names = list(hand.joint_names)
+    k = names.index("robot0:MFJ2")
+    custom = list(ex.squeeze.joint_positions)
+    custom[k] = ex.grasp.joint_positions[k] + 0.3  # the record's own squeeze, not one the protocol makes
+    ex = ex.model_copy(update={"squeeze": StageTargets(joint_positions=custom,
+                                                       actuator_targets=ex.squeeze.actuator_targets)})
+    times = (0.0, TINY.grasp_s, TINY.closed_s)
+    res = simulate(HandPose(pose.q, away, ex), cylinder, simulator=simulator, body=body,
+                   trials=TrialSpec(protocol=TINY, snapshot_times=times))
+    snaps = res.trials[0].snapshots
+    assert [s.phase for s in snaps] == ["start", "grasp", "squeeze"]
+    stages = [np.asarray(ex.pregrasp.joint_positions), pose.q, np.asarray(custom)]
+    np.testing.assert_allclose(snaps[0].q, stages[0], atol=1e-6)  # built and reset at the pre-grasp
+    free = [names.index(n) for n in ("robot0:FFJ2", "robot0:MFJ2", "robot0:RFJ2", "robot0:LFJ2", "robot0:THJ3")]
+    # actuated joints track within a few degrees (the ring finger lags most under the squeeze; a finger's J0
+    # follows its tendon's band in MuJoCo and is not checked)
+    for snap, want, tol in zip(snaps[1:], stages[1:], (0.05, 0.1), strict=True):
+        assert np.abs(np.asarray(snap.q)[free] - want[free]).max() < tol, (snap.phase, simulator)
+    assert snaps[2].q[k] - snaps[1].q[k] > 0.2  # the custom squeeze was driven
+    assert not res.success and res.trials[0].contact_links_start == []
+
+
+def test_simulate_a_grasp_record_uses_its_execution(pose, cylinder, body, monkeypatch):
+    """``simulate(grasp)`` hands the world and the trial the record's own stages (not ones made afresh)."""
+    from types import SimpleNamespace
+
+    from ccfg.synthesis.execution import execution_targets, record_stages
+    from ccfg.synthesis.physics import simulate as sim_module
+    from ccfg.synthesis.synthesize import default_hand
+
+    ex = execution_targets(pose.q, default_hand(), squeeze_rad=0.05, open_rad=0.02)
+    grasp = SimpleNamespace(q=lambda: pose.q, palm_matrix=lambda: pose.palm, execution=ex)
+    seen = {}
+
+    def fake_trial(world, stages, joints, props, axis, spec):
+        world.reset()
+        seen["stages"], seen["start"] = stages, world.joint_positions()
+        raise RuntimeError("stop")
+
+    monkeypatch.setattr(sim_module, "run_trial", fake_trial)
+    with pytest.raises(RuntimeError, match="stop"):
+        simulate(grasp, cylinder, body=body)
+    want = record_stages(ex)
+    for got, w in zip(seen["stages"], want, strict=True):
+        np.testing.assert_array_equal(got, w)
+    np.testing.assert_allclose(seen["start"], want.pregrasp, atol=1e-9)
