@@ -448,13 +448,14 @@ def _grasp(loaded: Loaded, source: str, opts: GraspOptions, cache: Cache, synth_
     mesh = loaded.mesh
     key = "grasp:" + _digest(loaded.item.name, source, ident, grasp_type, repr(frame), repr(opts), synth_fp,
                              mesh_key(mesh.mesh.vertices, mesh.mesh.faces),
-                             *([] if tuning is None else [repr(tuning.config)]))
+                             "mesh given", *([] if tuning is None else [repr(tuning.config)]))
     rec = cache.get(key)
     if rec is None:
         t0 = time.perf_counter()
         try:
+            # the mesh beside the predicted point set, as the service's mesh upload gives it (verify simulates it)
             target = GraspTarget(obj=obj, touch_codes=loaded.codes if source == "ground_truth" else None,
-                                 grasp_type=grasp_type, frame=frame, units="m")
+                                 grasp_type=grasp_type, frame=frame, units="m", mesh=mesh)
             g = synthesize(target, opts, tuning)[0]
             rec = {"grasp": g.to_dict(), "seconds": time.perf_counter() - t0, "grasp_type": grasp_type}
         except Exception as exc:  # noqa: BLE001 - recorded and reported, never hidden

@@ -138,8 +138,9 @@ def _fake_world(monkeypatch, store_grasps: dict) -> list[tuple]:
     ran: list[tuple] = []
 
     def synthesize(target, opts, tuning=None):
+        ran.append(("synthesize", target.mesh is not None))
         verify = bool(getattr(opts, "verify", False)) or opts.seed == 7
-        key = (target.grasp_type, target.obj.mesh.vertices.shape[0])
+        key = target.obj.mesh.vertices.shape[0]  # the object's (the predicted stand-in's is its ground truth's)
         if key not in store_grasps:  # the plain options: the real verify step is not what this tests
             plain = dataclasses.replace(opts, seed=0, **({"verify": False} if hasattr(opts, "verify") else {}))
             store_grasps[key] = real(target, plain, tuning)[0].to_dict()
@@ -179,19 +180,25 @@ def test_shards_then_merge_on_the_tiny_catalog(small_store, monkeypatch, tmp_pat
     monkeypatch.setattr(ev, "synthesis_fingerprint", lambda: "synth")
     monkeypatch.setattr(ev, "simulation_fingerprint", lambda simulator, protocol="current": simulator + protocol)
     cache = tmp_path / "cache.jsonl"
-    cfg = dict(per_category=1, k=1, steps=(5, 10), ycb=False, sources=("ground_truth",),
-               six_axis_per_category=1)
+    # the predicted codes stand-in: the labelled mesh itself (the ground truth's grasp then measured on its own
+    # ground truth; the stand-in synthesiser makes the ground-truth rows first)
+    monkeypatch.setattr(ev, "predictor", lambda: None)
+    monkeypatch.setattr(ev, "predicted_input", lambda mesh, seed: (mesh, "pca", "mug", {"codes": "predicted"}))
+    cfg = dict(per_category=1, k=1, steps=(5, 10), ycb=False, six_axis_per_category=1)
     with pytest.raises(ev.EvalError, match="not in the cache"):
         ev.evaluate(ev.EvalConfig(**cfg), cache, merge=True)
     reps = [ev.evaluate(ev.EvalConfig(**cfg, shard=(i, 2)), cache) for i in range(2)]
     cats = [{r["category"] for r in rep["rows"]} for rep in reps]
     assert not cats[0] & cats[1] and cats[0] | cats[1] == {"mug", "hammer"}
+    assert all(t[1] for t in ran if t[0] == "synthesize")  # verify has the mesh to simulate
     n_trials = len(ran)
     merged = ev.evaluate(ev.EvalConfig(**cfg), cache, merge=True)
     assert len(ran) == n_trials  # the merge simulates nothing
     rows = merged["rows"]
-    assert {(r["name"].split("/")[0], r["variant"]) for r in rows} == {
-        (c, v) for c in ("mug", "hammer") for v in ("verify_off", "verify_on", "before")}
+    assert {(r["name"].split("/")[0], r["source"], r["variant"]) for r in rows} == {
+        (c, s, v) for c in ("mug", "hammer") for s in ("ground_truth", "predicted")
+        for v in ("verify_off", "verify_on", "before")}
+    assert all(isinstance(r["functional"], bool) for r in rows if r["source"] == "predicted")
     assert sorted(rows, key=str) == sorted(reps[0]["rows"] + reps[1]["rows"], key=str)
     assert merged["wall"]["per_shard_s"].keys() == {"0/2", "1/2"} and merged["wall"]["span_s"] > 0
     top = top_level(merged)
@@ -199,9 +206,12 @@ def test_shards_then_merge_on_the_tiny_catalog(small_store, monkeypatch, tmp_pat
     assert top["ground_truth"]["seen_avg"] == 0.0  # verify off: the stand-in drops unverified grasps
     assert top["verify_on"]["ground_truth"]["seen_avg"] == 1.0  # the verified grasp of the verify-on answer
     assert top["before"]["ground_truth"]["legacy_close"]["seen_avg"] == 1.0
+    fh = top["verify_on"]["predicted"]["functional_held"]
+    assert fh["per_category"].keys() == {"mug", "hammer"}
+    assert all(fh["per_category"][c] <= 1.0 for c in fh["per_category"])
     on = [r for r in rows if r["variant"] == "verify_on"]
     assert all(r["verified"]["held"] and r["verified"]["simulator"] == "mujoco" for r in on)
-    assert {(m, a) for _, s, a, m, p in ran if s == "pybullet" and p == "current"} >= {
+    assert {(t[3], t[2]) for t in ran if len(t) == 5 and t[1] == "pybullet" and t[4] == "current"} >= {
         ("real", ("-z",)), ("uniform", ("-z",)), ("real", ev.SIX_AXES)}
     again = ev.evaluate(ev.EvalConfig(**cfg, shard=(0, 2)), cache)  # resumed: rows from the cache
     assert len(ran) == n_trials and again["rows"] == reps[0]["rows"]
