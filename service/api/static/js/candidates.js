@@ -77,9 +77,9 @@ export function showCandidates(box, answer, idPrefix) {
   const problem = el('div', { class: 'problem', role: 'alert', hidden: true });
   const facts = el('dl', { class: 'facts' });
   const jsonPre = el('pre', { class: 'json', id: `${idPrefix}-json`, tabindex: '0',
-    'aria-label': 'joint angles and palm pose as JSON' });
+    'aria-label': 'joint angles, execution targets and palm pose as JSON' });
   const copy = el('button', { type: 'button', onclick: () => copyText(jsonPre.textContent, copy) },
-    'Copy joint angles and palm pose (JSON)');
+    'Copy joint angles, execution targets and palm pose (JSON)');
   const full = el('pre', { class: 'json small' });
   const stageButtons = STAGES.map(([stage, name]) => el('button', { type: 'button', role: 'radio',
     dataset: { stage }, 'aria-checked': String(stage === 'grasp'), onclick: () => showStage(stage, true) }, name));
