@@ -2,8 +2,9 @@
 
 Each named catalog object gets its best-of-8 ground-truth-code grasp (seed 0, as in
 :mod:`ccfg.synthesis.tools.eval_grasps`), simulated under the fixed protocol with gravity along -z; the
-row shows the start, the closed hand, the lift done, the end of the lift phase, mid-disturbance and
-the end, with the verdict on the last frame. The hand meshes are gymnasium-robotics' (its
+row shows the frames of :func:`~ccfg.synthesis.physics.simulate.frame_times` (the pre-grasp at the start,
+the grasp reached, squeezed, the lift done, the end of the lift phase, mid-disturbance and the end), with
+the verdict on the last frame. The hand meshes are gymnasium-robotics' (its
 ``LICENSE.md`` is written beside the picture).
 """
 
