@@ -374,3 +374,59 @@ def coarse_decomposition_file(mesh, max_pieces: int, max_vertices: int, home: Pa
         write_pieces(staged, coarse_pieces(read_pieces(fine), max_pieces, max_vertices))
         _publish(staged, final)
     return final
+
+
+#: Surface samples :func:`cluster_pieces` clusters (seeded).
+CLUSTER_SAMPLES = 3000
+
+
+def cluster_pieces(mesh, n_pieces: int, max_vertices: int, seed: int = 0, oversample: int = 1) -> list[np.ndarray]:
+    """A fast approximate convex decomposition: the mesh's surface cut into ``n_pieces`` chunks, each chunk's
+    convex hull a piece (at most ``max_vertices`` vertices, :func:`_fewer_vertices`).
+
+    The vertices and :data:`CLUSTER_SAMPLES` area-uniform surface samples are clustered by position
+    (k-means, ``scipy.cluster.vq.kmeans2``, k-means++ seeding from ``seed``), so that each chunk spans the
+    object's cross-section where it is thinner than a chunk (a handle's slab, a wall's arc) and its hull is a
+    convex part of the solid -- the clustering step of approximate convex decompositions (V-HACD's voxel
+    clusters, CoACD's cuts) without their search; milliseconds instead of seconds, for a trial that needs a
+    collision shape at once (the verify trial of a just-uploaded mesh). With ``oversample > 1`` the surface
+    is cut into ``oversample * n_pieces`` chunks first, then merged back to ``n_pieces`` by
+    :func:`coarse_pieces` (the pair whose joint hull adds least volume first: merges across a concavity,
+    a handle's loop, cost volume and come last). Mesh frame, metres.
+    """
+    import trimesh
+    from scipy.cluster.vq import kmeans2
+
+    if n_pieces < 1 or max_vertices < 4:
+        raise ValueError("cluster pieces need n_pieces >= 1 and max_vertices >= 4")
+    tm = getattr(mesh, "mesh", mesh)
+    samples, _ = trimesh.sample.sample_surface(tm, CLUSTER_SAMPLES, seed=seed)
+    pts = np.concatenate([np.asarray(tm.vertices, dtype=np.float64), np.asarray(samples, dtype=np.float64)])
+    k = min(n_pieces * max(1, oversample), max(1, len(pts) // 8))
+    rng = np.random.default_rng(seed)
+    _, label = kmeans2(pts, k, minit="++", seed=rng)
+    out = []
+    for c in range(k):
+        own = pts[label == c]
+        hull = _hull_vertices(own)
+        if hull is not None:
+            out.append(_fewer_vertices(hull, max_vertices))
+    if not out:
+        out = [_fewer_vertices(pts, max_vertices)]
+    return coarse_pieces(out, n_pieces, max_vertices) if len(out) > n_pieces else out
+
+
+def cluster_decomposition_file(mesh, n_pieces: int, max_vertices: int, home: Path | None = None,
+                               oversample: int = 1) -> Path:
+    """The cached OBJ of :func:`cluster_pieces` of ``mesh``, keyed by :func:`mesh_key`, the caps,
+    ``oversample`` and :data:`CLUSTER_SAMPLES`."""
+    tm = getattr(mesh, "mesh", mesh)
+    key = hashlib.sha256((mesh_key(np.asarray(tm.vertices), np.asarray(tm.faces))
+                          + f"cluster:{n_pieces}:{max_vertices}:{CLUSTER_SAMPLES}:{oversample}").encode()).hexdigest()
+    folder = cache_dir("vhacd", home)
+    final = folder / f"cluster-{key[:32]}.obj"
+    if not final.is_file():
+        staged = folder / f".{final.name}.{os.getpid()}"
+        write_pieces(staged, cluster_pieces(tm, n_pieces, max_vertices, oversample=oversample))
+        _publish(staged, final)
+    return final

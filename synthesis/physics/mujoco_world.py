@@ -49,7 +49,7 @@ IMPRATIO = 10.0
 #: short of its target pushes with its actuator's full force (the former protocol's 0.1 rad closing step).
 KP_REFERENCE_RAD = 0.1
 #: Compiled models kept per thread (see the module docstring).
-MODEL_CACHE_SIZE = 4
+MODEL_CACHE_SIZE = 8
 _STEP: ContextVar[float] = ContextVar("ccfg_mujoco_time_step", default=TIME_STEP)
 _LOCAL = threading.local()
 MOUNT, OBJECT, ANCHOR = "robot0:hand mount", "ccfg_object", "ccfg_anchor"

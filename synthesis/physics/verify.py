@@ -18,9 +18,10 @@ made cheap, chosen on training objects against the full protocol (``reports/veri
 * a shorter protocol, :data:`VERIFY_PROTOCOL` (the lift and disturbance phases cut short, the
   disturbance direction redrawn more often), with its own disturbance seed :data:`VERIFY_SEED` (the
   evaluation's is 0: a grasp is never checked and then judged on the same pushes);
-* a coarser collision shape (:func:`verify_body`): the object's cached convex decomposition merged to
-  at most :data:`MAX_PIECES` hulls of at most :data:`MAX_VERTICES` vertices
-  (:func:`~ccfg.synthesis.physics.assets.coarse_pieces`), at the request's mass (uniform solid).
+* a coarser collision shape made at once (:func:`verify_body`): the surface clustered into at most
+  :data:`MAX_PIECES` convex hulls of at most :data:`MAX_VERTICES` vertices
+  (:func:`~ccfg.synthesis.physics.assets.cluster_pieces`, ~0.1 s, where the full decomposition takes 1-15 s
+  per new mesh), at the request's mass (uniform solid).
 
 Verdicts are cached on disk under ``$CCFG_HOME/cache/physics/verify`` (the physics cache), one small
 JSON file per grasp and axis, keyed by the grasp's joints, palm pose and execution targets, the mesh,
@@ -51,15 +52,23 @@ if TYPE_CHECKING:
 #: The simulator of the verify trial (the evaluation's Table 2 row is pybullet's: verify-on figures are
 #: judged by pybullet, the simulator verify does not use).
 SIMULATOR = "mujoco"
-#: The verify trial's MuJoCo time step (s); every phase of :data:`VERIFY_PROTOCOL` is a whole number of steps.
-TIME_STEP_S = 0.004
-#: The verify trial: the full protocol's closing phases, then a 0.8 s lift (0.4 s ramp) and 1.0 s of
-#: disturbances redrawn every 0.2 s (the full protocol: 5 s lift, 5 s of disturbances every 0.5 s).
-VERIFY_PROTOCOL = PROTOCOL.replace(lift_s=0.8, lift_ramp_s=0.4, disturb_s=1.0, disturb_period_s=0.2)
+#: The verify trial's MuJoCo time step (s); every phase of :data:`VERIFY_PROTOCOL` is a whole number of steps
+#: (2, 4 and 5 ms gave the same verdicts on 96 of 96 training grasps: ``reports/verify/agreement.json``).
+TIME_STEP_S = 0.005
+#: The verify trial: the full protocol's grasp and squeeze phases, then a 0.8 s lift (0.4 s ramp) and 1.0 s of
+#: disturbances redrawn every 0.2 s (the full protocol: 5 s lift, 5 s of disturbances every 0.5 s), judged
+#: stricter -- held if the object moved less than 1 cm and turned less than 15 deg (the full protocol: 2 cm,
+#: 20 deg): a grasp that creeps in the short trial fails in the long one. Chosen on training grasps.
+VERIFY_PROTOCOL = PROTOCOL.replace(lift_s=0.8, lift_ramp_s=0.4, disturb_s=1.0, disturb_period_s=0.2,
+                                   max_translation_m=0.01, max_rotation_deg=15.0)
 #: The verify trial's disturbance seed (the evaluation uses 0).
 VERIFY_SEED = 1
-#: The verify trial's collision shape: at most this many convex pieces, each of at most this many vertices.
-MAX_PIECES, MAX_VERTICES = 8, 32
+#: The verify trial's collision shape: at most this many convex pieces, each of at most this many vertices,
+#: made by :func:`~ccfg.synthesis.physics.assets.coarse_pieces` from the full decomposition (``"coarse"``) or by
+#: clustering the surface at once (``"cluster"``: no V-HACD, whose 5-30 s per new mesh no request can wait for).
+MAX_PIECES, MAX_VERTICES, SHAPE = 12, 32, "cluster"
+#: ``"cluster"``: the surface is cut into this many times :data:`MAX_PIECES` chunks, merged back by added volume.
+OVERSAMPLE = 1
 #: The axes a candidate must hold, in the order tried.
 AXES: tuple[str, ...] = SIX_AXES
 #: What a verified answer says when it has no mesh to simulate (a bare point cloud).
@@ -70,13 +79,15 @@ def settings() -> dict[str, Any]:
     """Everything that decides a verify verdict besides the grasp, the object and its mass (for reports
     and the cache key)."""
     from ccfg.synthesis.physics import mujoco_world
-    from ccfg.synthesis.physics.assets import VHACD_PARAMS, refine_params
+    from ccfg.synthesis.physics.assets import CLUSTER_SAMPLES, VHACD_PARAMS, refine_params
     from ccfg.synthesis.physics.simulate import PHYSICS_VERSION
 
     with mujoco_world.time_step(TIME_STEP_S):
         sim = mujoco_world.settings()
     return {"simulator": SIMULATOR, "physics_version": PHYSICS_VERSION, "protocol": VERIFY_PROTOCOL.as_dict(),
-            "seed": VERIFY_SEED, "max_pieces": MAX_PIECES, "max_vertices": MAX_VERTICES, "mujoco": sim,
+            "seed": VERIFY_SEED, "shape": SHAPE, "oversample": OVERSAMPLE, "max_pieces": MAX_PIECES,
+            "max_vertices": MAX_VERTICES,
+            "cluster_samples": CLUSTER_SAMPLES, "mujoco": sim,
             "vhacd": VHACD_PARAMS, "refine": refine_params()}
 
 
@@ -85,16 +96,23 @@ def _trimesh(mesh: Any) -> Any:
 
 
 def verify_body(mesh: Any, mass_kg: float | None, home: Path | None = None, *, max_pieces: int = MAX_PIECES,
-                max_vertices: int = MAX_VERTICES) -> ObjectBody:
-    """The verify trial's rigid body: the coarse pieces (cached) and a uniform solid of ``mass_kg`` kg
-    (``None``: the default density). ``mesh``: trimesh or LabelledMesh, caller frame, metres."""
-    from ccfg.synthesis.physics.assets import coarse_decomposition_file, read_pieces
+                max_vertices: int = MAX_VERTICES, shape: str = SHAPE, oversample: int = OVERSAMPLE) -> ObjectBody:
+    """The verify trial's rigid body: its convex pieces (cached; ``shape``: ``"cluster"``,
+    :func:`~ccfg.synthesis.physics.assets.cluster_pieces`, or ``"coarse"``, the full decomposition merged
+    by :func:`~ccfg.synthesis.physics.assets.coarse_pieces`) and a uniform solid of ``mass_kg`` kg (``None``:
+    the default density). ``mesh``: trimesh or LabelledMesh, caller frame, metres."""
+    from ccfg.synthesis.physics.assets import cluster_decomposition_file, coarse_decomposition_file, read_pieces
     from ccfg.synthesis.physics.mass import mass_properties
     from ccfg.synthesis.physics.scene import ObjectBody
 
     tm = _trimesh(mesh)
     props = mass_properties(tm, mass=mass_kg) if mass_kg is not None else mass_properties(tm)
-    path = coarse_decomposition_file(tm, max_pieces, max_vertices, home)
+    if shape == "cluster":
+        path = cluster_decomposition_file(tm, max_pieces, max_vertices, home, oversample)
+    elif shape == "coarse":
+        path = coarse_decomposition_file(tm, max_pieces, max_vertices, home)
+    else:
+        raise ValueError(f"unknown verify shape {shape!r}; use cluster or coarse")
     return ObjectBody(read_pieces(path), path, props)
 
 

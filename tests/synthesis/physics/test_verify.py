@@ -16,7 +16,7 @@ import trimesh
 from ccfg.synthesis.grasp import Grasp, pose_dict
 from ccfg.synthesis.options import OptionsError
 from ccfg.synthesis.physics import verify
-from ccfg.synthesis.physics.assets import coarse_pieces
+from ccfg.synthesis.physics.assets import cluster_pieces, coarse_pieces
 from ccfg.synthesis.physics.protocol import PROTOCOL, SIX_AXES
 from ccfg.synthesis.physics.verify import AxisVerdict, verify_grasps
 
@@ -184,6 +184,17 @@ def test_coarse_pieces_cap_pieces_and_vertices():
     assert np.all(np.max([p.max(0) for p in out], 0) <= hi + 1e-12)
     kept = coarse_pieces(pieces[:2], max_pieces=8, max_vertices=1000)
     assert len(kept) == 2  # under the cap: nothing merged
+
+
+def test_cluster_pieces_cover_an_elongated_object_in_slabs():
+    box = trimesh.creation.box((0.2, 0.03, 0.02))
+    out = cluster_pieces(box, n_pieces=4, max_vertices=32)
+    assert len(out) == 4 and all(len(p) <= 32 for p in out)
+    lo, hi = np.min([p.min(0) for p in out], 0), np.max([p.max(0) for p in out], 0)
+    assert np.allclose(lo, box.bounds[0], atol=0.004) and np.allclose(hi, box.bounds[1], atol=0.004)
+    for p in out:  # each chunk spans the cross-section (a slab), not one face of it
+        assert np.ptp(p[:, 1]) > 0.025 and np.ptp(p[:, 2]) > 0.015
+    assert [q.tolist() for q in cluster_pieces(box, 4, 32)] == [q.tolist() for q in out]  # seeded
 
 
 # ------------------------------------------------------------------------------ real MuJoCo
