@@ -48,7 +48,11 @@ MAX_MASS_KG = 50.0
 N_CANDIDATES = 24
 #: The physics check's time budget (s) per request when neither the options nor ``$CCFG_VERIFY_BUDGET_S``
 #: give one, and the largest allowed (:func:`verify_budget_s`; see :mod:`ccfg.synthesis.physics.verify`).
-DEFAULT_VERIFY_BUDGET_S, MAX_VERIFY_BUDGET_S = 1.5, 60.0
+#: Chosen on 12 training objects, 8 candidates each (``reports/verify/budget.json``, AMD EPYC, 2 shared
+#: cores): every check ended within 1.6 s (a held candidate found after 0.5-1.6 s, or all 8 failed after
+#: 0.2-0.9 s; p50 0.6 s), so 2 s loses none of them and bounds a request's check at 2 s plus one trial,
+#: inside the 4 s p90 the service allows an answer with verify.
+DEFAULT_VERIFY_BUDGET_S, MAX_VERIFY_BUDGET_S = 2.0, 60.0
 #: The environment variable of the default verify budget (s).
 VERIFY_BUDGET_ENV = "CCFG_VERIFY_BUDGET_S"
 

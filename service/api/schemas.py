@@ -17,7 +17,14 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 from ccfg.service.api.openapi import ProblemDetail
 from ccfg.service.problems import Problem, validation_errors
 from ccfg.service.types import JsonObject
-from ccfg.synthesis.options import MAX_K, MAX_MASS_KG, MAX_SEED, MAX_VERIFY_BUDGET_S, GraspOptions
+from ccfg.synthesis.options import (
+    DEFAULT_VERIFY_BUDGET_S,
+    MAX_K,
+    MAX_MASS_KG,
+    MAX_SEED,
+    MAX_VERIFY_BUDGET_S,
+    GraspOptions,
+)
 
 Units = Literal["m", "mm", "auto"]
 Kind = Literal["shape", "layout", "grasp_type"]
@@ -127,7 +134,8 @@ class GraspOptionsIn(_In):
                                         "set; needs a mesh (a stored object or a mesh upload)")
     verify_budget_s: float | None = Field(
         _DEFAULT["verify_budget_s"], gt=0, le=MAX_VERIFY_BUDGET_S,
-        description="the physics check's wall-time budget (s); default: the server's CCFG_VERIFY_BUDGET_S, else 1.5")
+        description=f"the physics check's wall-time budget (s); default: the server's CCFG_VERIFY_BUDGET_S, else "
+                    f"{DEFAULT_VERIFY_BUDGET_S:g}")
 
     def grasp_options(self, steps: tuple[int, int] | None = None) -> GraspOptions:
         """The library's options: these, with the server's optimiser ``steps``."""

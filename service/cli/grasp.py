@@ -89,7 +89,7 @@ def grasp(
                                      "trial on all six gravity axes, in rank order, until one holds or the "
                                      "budget is spent): held ones first, each with its verdict")] = False,
     verify_budget: Annotated[float | None, typer.Option(
-        help="the check's wall-time budget in seconds (default: $CCFG_VERIFY_BUDGET_S, else 1.5)")] = None,
+        help="the check's wall-time budget in seconds (default: $CCFG_VERIFY_BUDGET_S, else 2)")] = None,
     as_json: JsonOpt = False,
     render: Annotated[Path | None, typer.Option("--render", help="PNG of the best grasp")] = None,
     scene: Annotated[Path | None, typer.Option("--scene", help="GLB scene of the best grasp")] = None,

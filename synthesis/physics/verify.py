@@ -53,7 +53,8 @@ if TYPE_CHECKING:
 #: judged by pybullet, the simulator verify does not use).
 SIMULATOR = "mujoco"
 #: The verify trial's MuJoCo time step (s); every phase of :data:`VERIFY_PROTOCOL` is a whole number of steps
-#: (2, 4 and 5 ms gave the same verdicts on 96 of 96 training grasps: ``reports/verify/agreement.json``).
+#: (on the 96 training grasps of ``reports/verify/agreement.json`` 2 ms agreed with the full protocols one
+#: grasp more often, at twice the cost).
 TIME_STEP_S = 0.005
 #: The verify trial: the full protocol's grasp and squeeze phases, then a 0.8 s lift (0.4 s ramp) and 1.0 s of
 #: disturbances redrawn every 0.2 s (the full protocol: 5 s lift, 5 s of disturbances every 0.5 s), judged
@@ -64,8 +65,9 @@ VERIFY_PROTOCOL = PROTOCOL.replace(lift_s=0.8, lift_ramp_s=0.4, disturb_s=1.0, d
 #: The verify trial's disturbance seed (the evaluation uses 0).
 VERIFY_SEED = 1
 #: The verify trial's collision shape: at most this many convex pieces, each of at most this many vertices,
-#: made by :func:`~ccfg.synthesis.physics.assets.coarse_pieces` from the full decomposition (``"coarse"``) or by
-#: clustering the surface at once (``"cluster"``: no V-HACD, whose 5-30 s per new mesh no request can wait for).
+#: made by clustering the surface at once (``"cluster"``) or by :func:`~ccfg.synthesis.physics.assets.coarse_pieces`
+#: from the full decomposition (``"coarse"``: agrees better, 90.6 % with MuJoCo's full protocol on the training
+#: grasps against 85.4 %, but its V-HACD and refinement take 1-15 s per new mesh, more than a request's budget).
 MAX_PIECES, MAX_VERTICES, SHAPE = 12, 32, "cluster"
 #: ``"cluster"``: the surface is cut into this many times :data:`MAX_PIECES` chunks, merged back by added volume.
 OVERSAMPLE = 1
