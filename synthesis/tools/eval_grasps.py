@@ -647,9 +647,11 @@ class RowPlan:
     variant: str
     columns: dict[str, Column]
 
-    def key(self, run_fp: str) -> str:
+    def key(self, cfg_digest: str) -> str:
+        """The row record's key: the configuration and the row (the code that made it is in the row's
+        ``fingerprint``: a shard recomputes a row of other code, the merge takes rows of one code)."""
         cols = {k: asdict(c) for k, c in sorted(self.columns.items())}
-        return "row:" + _digest(run_fp, self.item.name, self.item.split, self.source, self.variant, cols)
+        return "row:" + _digest(cfg_digest, self.item.name, self.item.split, self.source, self.variant, cols)
 
 
 def plan(cfg: EvalConfig, items: list[Item]) -> list[RowPlan]:
@@ -732,13 +734,14 @@ def iter_rows(cfg: EvalConfig, cache: Cache, progress: Callable[[int, int, str],
     for n, item in enumerate(items):
         loaded: Loaded | None = None
         for p in by_item[item.name]:
-            key = p.key(run_fp)
+            key = p.key(cfg.digest())
             row = cache.get(key)
-            if row is None:
+            if row is None or row.get("fingerprint") != run_fp:
                 t0 = time.perf_counter()
                 loaded = loaded or Loaded.of(item, cfg.seed)
                 row = evaluate_row(p, loaded, cfg, ctx, synth_fp)
                 row["seconds"] = time.perf_counter() - t0
+                row["fingerprint"] = run_fp
                 cache.put(key, row)
             yield row
         if progress:
@@ -747,15 +750,18 @@ def iter_rows(cfg: EvalConfig, cache: Cache, progress: Callable[[int, int, str],
 
 def merge_rows(cfg: EvalConfig, cache: Cache) -> tuple[list[dict], list[str]]:
     """Every shard's rows from the cache alone: ``(rows, missing)`` (``missing``: ``name source variant`` of the
-    rows no shard has finished)."""
-    run_fp = run_fingerprint(cfg)
+    rows no shard has finished). The rows must come from one code version (:func:`run_fingerprint`), not
+    necessarily today's: the working tree may change after the shards ran."""
     rows, missing = [], []
     for p in plan(cfg, select(cfg)):
-        row = cache.get(p.key(run_fp))
+        row = cache.get(p.key(cfg.digest()))
         if row is None:
             missing.append(f"{p.item.name} {p.source} {p.variant}")
         else:
             rows.append(row)
+    versions = {r.get("fingerprint") for r in rows}
+    if len(versions) > 1:
+        raise EvalError(f"the cached rows come from {len(versions)} code versions: run the shards again on one")
     return rows, missing
 
 
@@ -823,5 +829,6 @@ def evaluate(cfg: EvalConfig, cache_path: Path, progress: Callable[[int, int, st
         "settings": {"pybullet": simulator_settings("pybullet"), "mujoco": simulator_settings("mujoco"),
                      "vhacd": VHACD_PARAMS, "density_kg_m3": cfg.density},
         "figures": figures(rows), "rows": rows, "seconds": time.perf_counter() - t0, "wall": wall,
-        "merged": merge,
+        "merged": merge, "code_fingerprint": rows[0].get("fingerprint") if rows else None,
+        "code_changed_since": bool(rows) and rows[0].get("fingerprint") != run_fingerprint(cfg),
     }

@@ -214,7 +214,15 @@ def test_shards_then_merge_on_the_tiny_catalog(small_store, monkeypatch, tmp_pat
     assert {(t[3], t[2]) for t in ran if len(t) == 5 and t[1] == "pybullet" and t[4] == "current"} >= {
         ("real", ("-z",)), ("uniform", ("-z",)), ("real", ev.SIX_AXES)}
     again = ev.evaluate(ev.EvalConfig(**cfg, shard=(0, 2)), cache)  # resumed: rows from the cache
-    assert len(ran) == n_trials and again["rows"] == reps[0]["rows"]
+    assert len(ran) == n_trials and again["rows"] == reps[0]["rows"] and not merged["code_changed_since"]
+    # the code changes after the shards ran: the merge still takes their rows (of one version), and says so
+    monkeypatch.setattr(ev, "synthesis_fingerprint", lambda: "synth, changed")
+    later = ev.evaluate(ev.EvalConfig(**cfg), cache, merge=True)
+    assert later["code_changed_since"] and sorted(later["rows"], key=str) == sorted(rows, key=str)
+    ev.evaluate(ev.EvalConfig(**cfg, shard=(0, 2)), cache)  # one shard again, on the new code: recomputed
+    assert len(ran) > n_trials
+    with pytest.raises(ev.EvalError, match="2 code versions"):
+        ev.evaluate(ev.EvalConfig(**cfg), cache, merge=True)
 
 
 def test_ground_truth_link_distances_reproduce_the_grasps_own(small_store):
