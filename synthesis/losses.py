@@ -111,7 +111,8 @@ _EPS = 1e-12
 
 @dataclass(frozen=True)
 class EnergyWeights:
-    """Weights of the terms in the total energy, and the scales of the two quadratic terms (m)."""
+    """Weights of the terms in the total energy, the scales of the two quadratic terms (m), and the
+    wrench term's friction slack ``wrench_mu`` (:data:`WRENCH_MU`)."""
 
     attraction: float = 1.0
     repulsion: float = 0.5
@@ -121,6 +122,7 @@ class EnergyWeights:
     support_plane: float = 10.0
     wrench: float = 0.0
     pinch: float = 0.0
+    wrench_mu: float = WRENCH_MU
     attraction_scale: float = 0.001
     penetration_scale: float = 0.003
 
@@ -349,29 +351,47 @@ class HandLayout:
     def n_surface(self) -> int:
         return 16 * self.n_per_link
 
-    def with_normal_tips(self) -> tuple[Tensor, Tensor]:
-        """``(points_local [H + 16 P, 3], link [H + 16 P])``: the layout's points followed by a *tip* one
-        metre out along each surface point's outward normal, on the same link. Forward kinematics of
-        these gives the world normals as ``tip - point`` exactly (the transform is rigid), with their
-        gradient through the same kinematics pass (:meth:`normals_from`, :meth:`tip_grad`)."""
+    def _tip_index(self, links: Tensor | None) -> Tensor:
+        """``[T]`` the surface points (layout order) that get a normal tip: those of ``links [16]`` (bool;
+        ``None``: every link)."""
+        n_s = self.n_surface
+        if links is None:
+            return torch.arange(n_s)
+        return torch.nonzero(torch.as_tensor(links, dtype=torch.bool).repeat_interleave(self.n_per_link))[:, 0]
+
+    def with_normal_tips(self, links: Tensor | None = None) -> tuple[Tensor, Tensor]:
+        """``(points_local [H + T, 3], link [H + T])``: the layout's points followed by a *tip* one metre
+        out along the outward normal of each surface point of ``links [16]`` (bool; ``None``: all, ``T =
+        16 P``), on the same link. Forward kinematics of these gives the world normals as ``tip - point``
+        exactly (the transform is rigid), with their gradient through the same kinematics pass
+        (:meth:`normals_from`, :meth:`tip_grad`); tips only on the links the wrench terms can use (the
+        required ones) keep that pass small."""
         if self.normals_local is None:
             raise ValueError("this HandLayout has no surface normals")
-        n_s = self.n_surface
-        tips = self.points_local[:n_s] + self.normals_local
-        return torch.cat((self.points_local, tips)), torch.cat((self.link, self.link[:n_s]))
+        sel = self._tip_index(links)
+        tips = self.points_local[sel] + self.normals_local[sel]
+        return torch.cat((self.points_local, tips)), torch.cat((self.link, self.link[sel]))
 
-    def normals_from(self, world_tips: Tensor) -> tuple[Tensor, Tensor]:
-        """``(world [B, H, 3], normals [B, 16 P, 3])`` from the world positions of :meth:`with_normal_tips`."""
-        h, n_s = self.points_local.shape[0], self.n_surface
-        return world_tips[:, :h], world_tips[:, h:] - world_tips[:, :n_s]
+    def normals_from(self, world_tips: Tensor, links: Tensor | None = None) -> tuple[Tensor, Tensor]:
+        """``(world [B, H, 3], normals [B, 16 P, 3])`` from the world positions of :meth:`with_normal_tips`
+        (zero normals on the links without tips)."""
+        h = self.points_local.shape[0]
+        sel = self._tip_index(links)
+        world = world_tips[:, :h]
+        if links is None:
+            return world, world_tips[:, h:] - world[:, : self.n_surface]
+        normals = world.new_zeros(world.shape[0], self.n_surface, 3)
+        normals[:, sel] = world_tips[:, h:] - world[:, sel]
+        return world, normals
 
-    def tip_grad(self, grad: Tensor) -> Tensor:
-        """``[B, H + 16 P, 3]``: the gradient w.r.t. the points of :meth:`with_normal_tips` of an energy
+    def tip_grad(self, grad: Tensor, links: Tensor | None = None) -> Tensor:
+        """``[B, H + T, 3]``: the gradient w.r.t. the points of :meth:`with_normal_tips` of an energy
         whose gradient :meth:`GraspEnergy.evaluate` gave w.r.t. ``(world, normals)`` (``[B, H + 16 P, 3]``)."""
-        h, n_s = self.points_local.shape[0], self.n_surface
-        g_n = grad[:, h:]
-        out = grad.clone()
-        out[:, :n_s] -= g_n
+        h = self.points_local.shape[0]
+        sel = self._tip_index(links)
+        g_n = grad[:, h:][:, sel]
+        out = torch.cat((grad[:, :h], g_n), 1)
+        out[:, sel] -= g_n
         return out
 
     def split(self, world: Tensor) -> tuple[Tensor, Tensor]:
@@ -479,7 +499,7 @@ class GraspEnergy:
         self.rho = torch.stack([(f.points - c).norm(dim=-1).amax() for f, c in zip(stack.fields, self.com,
                                                                                       strict=True)])  # [O]
         self.w_contact = contact_weights(self.att_active)  # [O, 16]
-        self.mu, self.pinch_mu = WRENCH_MU, PINCH_MU
+        self.mu, self.pinch_mu = self.weights.wrench_mu, PINCH_MU
         self._rows1 = self.rows(None) if n_obj == 1 else None
         self.last_terms: dict[str, Tensor] = {}
 

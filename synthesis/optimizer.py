@@ -61,6 +61,28 @@ index 0.8, middle 0.5, ring 0.2, little 0.2, palm 0.5; ``d + d^2 / 1 mm``), repu
 margin), penetration 5 (``p + p^2 / 3 mm``), self-collision 5, support plane 10; joint limits 10
 (reported; the projection keeps them at 0).
 
+Wrench-aware stage 2
+--------------------
+Stage 2 also minimises the wrench (force-closure) term and, for the precision types, the pinch term
+(:mod:`ccfg.synthesis.losses`; :data:`PINCH_WEIGHTS`, given per row as :attr:`OptimRows.pinch`). Both
+need the hand's outward surface normals and their gradient: each surface point of the links required
+somewhere in the batch gets a *normal tip* one metre out along its link-frame normal, carried through
+the same forward-kinematics pass (``normal = tip - point``; :meth:`HandLayout.with_normal_tips`). Like
+a friction-cone QP re-solved every few iterations with its forces held (BODex), the terms and their
+gradient w.r.t. the contact points and normals are evaluated every :attr:`OptimizerConfig.wrench_every`
+(4) steps and held in between; the tips carry the held gradient to the joints and pose at every step.
+The staged contact distance (:meth:`OptimizerConfig.offset_at`) keeps the hand
+:attr:`~OptimizerConfig.contact_offset_m` off the surface at the start of stage 2, going linearly to
+:attr:`~OptimizerConfig.contact_offset_final_m` at :attr:`~OptimizerConfig.contact_offset_until` of the
+stage: the penetration term counts the surface that much further out and the attraction forgives it,
+so the sparse optimiser points (12 per link) stay a little off the surface and the dense one between
+them (the mesh measure's 256 points per link) does not reach into the mesh.
+
+Cost (K = 8, generated hammer, pen and key, 5 interleaved repeats, ``reports/wrench/stage2_time.py``, 2
+shared AMD EPYC cores): stage 2 p50 0.410 s without the terms, 0.494 s with the wrench term held
+every 4 steps (0.473 s with the pinch term too; 0.561 s re-evaluated every step); the tips' larger
+kinematics pass is most of it.
+
 Candidates
 ----------
 ``K`` candidates run as one batch: the top-``K`` rotations, the first unjittered, the others with
@@ -525,7 +547,9 @@ class GraspOptimizer:
         opt = _Adam(x, lr, cfg.betas)
         layout = self.layout
         wrench_on = bool(cfg.weights.wrench or (cfg.weights.pinch and rows.pinch is not None))
-        pts_n, link_n = layout.with_normal_tips()
+        tip_links = rows.att_active.amax(0) > 0  # [16] links required in some row: only they push
+        pts_n, link_n = layout.with_normal_tips(tip_links)
+        tip_sel = layout._tip_index(tip_links)
         pts, link = (pts_n, link_n) if wrench_on else (layout.points_local, layout.link)
         n_s = layout.n_surface
         held: tuple[dict[str, Tensor], Tensor, Tensor] | None = None
@@ -538,14 +562,16 @@ class GraspOptimizer:
                 if wrench_on:
                     # the wrench terms' gradient w.r.t. the contact points and normals is re-evaluated
                     # every few steps and held in between; the normal tips carry it to the joints
-                    w_pts, nrm = layout.normals_from(world.detach())
+                    w_pts, nrm = layout.normals_from(world.detach(), tip_links)
                     terms, g = energy.evaluate(w_pts, rows=rows, offset=cfg.offset_at(i))
                     if held is None or i % max(1, cfg.wrench_every) == 0:
                         wt, g_x, g_n = energy.wrench_terms(w_pts[:, :n_s], nrm, rows)
                         assert g_x is not None and g_n is not None
-                        held = (wt, g_x - g_n, g_n)
+                        g_n = g_n[:, tip_sel]
+                        g_x[:, tip_sel] -= g_n  # d/d(tip - point): minus at the point
+                        held = (wt, g_x, g_n)
                     terms.update(held[0])
-                    g[:, :n_s] += held[1]  # d/d(tip - point): minus at the point
+                    g[:, :n_s] += held[1]
                     g = torch.cat((g, held[2]), 1)
                 else:
                     terms, g = energy.evaluate(world.detach(), rows=rows, offset=cfg.offset_at(i))
@@ -563,7 +589,7 @@ class GraspOptimizer:
                 history.append(energy.total(terms))
         q = hand.project_coupling(hand.clamp(self._q(x[:, 6:])))
         trans = centre - torch.bmm(rot, pivot[:, :, None])[..., 0]
-        w_pts, nrm = layout.normals_from(hand.points(q, pts_n, link_n, trans, rot))
+        w_pts, nrm = layout.normals_from(hand.points(q, pts_n, link_n, trans, rot), tip_links)
         terms, _ = energy.evaluate(w_pts, need_grad=False, rows=rows, normals=nrm)
         terms["joint_limits"] = joint_limits(q, hand.lower, hand.upper)
         total = energy.total(terms)

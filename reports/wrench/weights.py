@@ -12,15 +12,21 @@ catalog store (``CCFG_HOME``), ground-truth touch codes, K = 8, seed 0; for ever
 
 The pinch rows (precision types) are given to the optimiser by wrapping :meth:`GraspOptimizer.run` here,
 until ``synthesize._optimise`` passes ``pinch=pinch_rows(...)`` itself. Results are appended to
-``runs.jsonl`` beside this file (resumable: a (variant, object) already there is not redone) and
+``runs_<TAG>.jsonl`` beside this file (resumable: a (variant, object) already there is not redone) and
 summarised in ``weights.json``.
 
-Run: ``CCFG_HOME=/work/home nice -n 5 .venv/bin/python reports/wrench/weights.py [variant ...]``
+Run: ``CCFG_HOME=/work/home nice -n 5 .venv/bin/python reports/wrench/weights.py TAG [VARIANT ...]``
+(run1: base wrench0.05 wrench0.2 wrench1 wrench0.2+pinch0.5 wrench0.2+pinch0.5+offset2mm; run2: base wrench1
+wrench3 wrench10 wrench1+pinch1 wrench3+pinch1 wrench3+clear1mm; run3: base clear1mm wrench1+clear1mm
+wrench1+clear0.5mm wrench1mu0+clear1mm wrench1+pinch5+clear1mm; run4, ``WRENCH_PER_CATEGORY=2``: base wrench1
+wrench10 wrench1+clear1mm wrench10+clear1mm wrench10+pinch5+clear1mm). The simulator code changed under the
+runs (other work in the same tree): compare variants within one run only.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import statistics
 import sys
 import time
@@ -50,7 +56,28 @@ VARIANTS: dict[str, tuple[OptimizerConfig, bool]] = {
     "wrench0.2+pinch0.5+offset2mm": (OptimizerConfig(weights=EnergyWeights(wrench=0.2, pinch=0.5),
                                                      contact_offset_m=0.002), True),
     "offset2mm": (OptimizerConfig(contact_offset_m=0.002), False),
+    "wrench3": (OptimizerConfig(weights=EnergyWeights(wrench=3.0)), False),
+    "wrench10": (OptimizerConfig(weights=EnergyWeights(wrench=10.0)), False),
+    "wrench1+pinch1": (OptimizerConfig(weights=EnergyWeights(wrench=1.0, pinch=1.0)), True),
+    "wrench3+pinch1": (OptimizerConfig(weights=EnergyWeights(wrench=3.0, pinch=1.0)), True),
+    "wrench3+clear1mm": (OptimizerConfig(weights=EnergyWeights(wrench=3.0), contact_offset_m=0.001,
+                                         contact_offset_final_m=0.001), False),
+    "clear1mm": (OptimizerConfig(contact_offset_m=0.001, contact_offset_final_m=0.001), False),
+    "wrench1+clear1mm": (OptimizerConfig(weights=EnergyWeights(wrench=1.0), contact_offset_m=0.001,
+                                         contact_offset_final_m=0.001), False),
+    "wrench1+clear0.5mm": (OptimizerConfig(weights=EnergyWeights(wrench=1.0), contact_offset_m=0.0005,
+                                           contact_offset_final_m=0.0005), False),
+    "wrench1mu0+clear1mm": (OptimizerConfig(weights=EnergyWeights(wrench=1.0, wrench_mu=0.0), contact_offset_m=0.001,
+                                            contact_offset_final_m=0.001), False),
+    "wrench1+pinch5+clear1mm": (OptimizerConfig(weights=EnergyWeights(wrench=1.0, pinch=5.0), contact_offset_m=0.001,
+                                                contact_offset_final_m=0.001), True),
+    "wrench10+clear1mm": (OptimizerConfig(weights=EnergyWeights(wrench=10.0), contact_offset_m=0.001,
+                                          contact_offset_final_m=0.001), False),
+    "wrench10+pinch5+clear1mm": (OptimizerConfig(weights=EnergyWeights(wrench=10.0, pinch=5.0), contact_offset_m=0.001,
+                                                 contact_offset_final_m=0.001), True),
 }
+#: Training objects per category (``WRENCH_PER_CATEGORY``; run1-run3: 1, run4: 2).
+PER_CATEGORY = int(os.environ.get("WRENCH_PER_CATEGORY", "1"))
 
 _CURRENT: dict[str, Any] = {"type": "", "pinch": False}
 _RUN = GraspOptimizer.run
@@ -96,6 +123,9 @@ def one(key: str, category: str, variant: str) -> dict[str, Any]:
         "stage2_s": float(g.timings.get("stage2", float("nan"))), "synth_s": t_synth, "sim_s": t_sim,
         "wrench_term": float(g.energy_terms.get("wrench", 0.0)), "pinch_term": float(g.energy_terms.get("pinch", 0.0)),
         "reason": g.reason,
+        "sim_trials": [{"success": bool(t.success), "translation_m": float(t.translation_m),
+                        "rotation_deg": float(t.rotation_deg), "reason": getattr(t, "reason", None)}
+                       for t in sim.trials],
     }
 
 
@@ -123,10 +153,11 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
-def main(variants: list[str]) -> None:
+def main(tag: str, variants: list[str]) -> None:
+    """Run ``variants`` on the objects into ``runs_<tag>.jsonl`` and rewrite ``weights.json`` (every run)."""
     from ccfg.kg.catalog.build import first_objects
 
-    runs = HERE / "runs.jsonl"
+    runs = HERE / f"runs_{tag}.jsonl"
     done = set()
     records: list[dict[str, Any]] = []
     if runs.exists():
@@ -134,7 +165,7 @@ def main(variants: list[str]) -> None:
             r = json.loads(line)
             records.append(r)
             done.add((r["variant"], r["key"]))
-    items = first_objects("train", 1, list(CATEGORIES))
+    items = first_objects("train", PER_CATEGORY, list(CATEGORIES))
     for key, cat, _ in items:
         for v in variants:
             if (v, key) in done:
@@ -149,13 +180,18 @@ def main(variants: list[str]) -> None:
                 f.write(json.dumps(rec) + "\n")
             print(json.dumps({k: rec.get(k) for k in ("variant", "category", "held", "success", "margin",
                                                          "penetration_mesh_m", "stage2_s", "error")}), flush=True)
-    summary = {"machine": "AMD EPYC, 2 shared cores", "objects": [k for k, _, _ in items],
-               "command": "CCFG_HOME=/work/home nice -n 5 .venv/bin/python reports/wrench/weights.py",
-               "variants": {v: {"weights": VARIANTS[v][0].weights.as_dict(), "pinch_rows": VARIANTS[v][1],
-                                "contact_offset_m": VARIANTS[v][0].contact_offset_m} for v in VARIANTS},
-               "results": summarise(records)}
-    (HERE / "weights.json").write_text(json.dumps(summary, indent=1) + "\n")
+    out = HERE / "weights.json"
+    summary = json.loads(out.read_text()) if out.exists() else {}
+    summary.update({"machine": "AMD EPYC, 2 shared cores (other jobs running)", "objects": [k for k, _, _ in items],
+                    "command": "CCFG_HOME=/work/home nice -n 5 .venv/bin/python reports/wrench/weights.py TAG VARIANT",
+                    "variants": {v: {"weights": VARIANTS[v][0].weights.as_dict(), "pinch_rows": VARIANTS[v][1],
+                                     "contact_offset_m": VARIANTS[v][0].contact_offset_m,
+                                     "contact_offset_final_m": VARIANTS[v][0].contact_offset_final_m}
+                                 for v in VARIANTS}})
+    summary.setdefault("runs", {})[tag] = summarise(records)
+    out.write_text(json.dumps(summary, indent=1) + "\n")
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:] or list(VARIANTS))
+    # "TAG summary": only re-summarise the run's records
+    main(sys.argv[1], [] if sys.argv[2:] == ["summary"] else sys.argv[2:] or list(VARIANTS))

@@ -183,3 +183,31 @@ def test_normal_tips_give_the_hands_normals_and_their_gradient():
     w_all2 = hand.points(q2, pts_n, link_n)
     (g_tip,) = torch.autograd.grad(w_all2, q2, layout.tip_grad(torch.cat((a, c), 1)))
     torch.testing.assert_close(g_tip, g_ref, atol=1e-4, rtol=1e-4)
+
+
+def test_normal_tips_on_some_links_only():
+    from ccfg.synthesis.hand.shadow_hand import ShadowHand
+
+    hand = ShadowHand()
+    layout = L.HandLayout.from_hand(hand)
+    p = layout.n_per_link
+    links = torch.zeros(16, dtype=torch.bool)
+    links[[0, 4, 15]] = True
+    q = hand.random_q(2, generator=torch.Generator().manual_seed(1))
+    all_pts, all_link = layout.with_normal_tips()
+    _, ref = layout.normals_from(hand.points(q, all_pts, all_link))
+    pts, link = layout.with_normal_tips(links)
+    assert pts.shape[0] == layout.points_local.shape[0] + 3 * p
+    _, nrm = layout.normals_from(hand.points(q, pts, link), links)
+    mask = links.repeat_interleave(p)
+    torch.testing.assert_close(nrm[:, mask], ref[:, mask], atol=1e-6, rtol=1e-6)
+    assert nrm[:, ~mask].abs().sum() == 0
+    gen = torch.Generator().manual_seed(2)
+    a = torch.randn(2, layout.points_local.shape[0], 3, generator=gen)
+    c = torch.randn(2, 16 * p, 3, generator=gen) * mask[None, :, None]
+    q_ = q.clone().requires_grad_(True)
+    w_, n_ = layout.normals_from(hand.points(q_, pts, link), links)
+    (g_ref,) = torch.autograd.grad((a * w_).sum() + (c * n_).sum(), q_)
+    q2 = q.clone().requires_grad_(True)
+    (g_tip,) = torch.autograd.grad(hand.points(q2, pts, link), q2, layout.tip_grad(torch.cat((a, c), 1), links))
+    torch.testing.assert_close(g_tip, g_ref, atol=1e-4, rtol=1e-4)
