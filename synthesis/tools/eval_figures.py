@@ -218,6 +218,14 @@ def verified(rows: list[dict]) -> dict[str, Any] | None:
             "seconds_max": float(max(secs)) if secs else None}
 
 
+def no_grasp(rows: list[dict]) -> dict[str, Any]:
+    """The goal "zero nothing to grasp": rows the pipeline gave no grasp (``errors``, by name) and rows whose grasp
+    came from the fallback (``fallback``: the touch codes touched nothing)."""
+    return {"errors": sum("error" in r for r in rows),
+            "nothing_to_grasp": sorted(r["name"] for r in rows if "nothing to grasp" in str(r.get("error", ""))),
+            "fallback": sorted(r["name"] for r in rows if (r.get("grasp") or {}).get("fallback"))}
+
+
 def _ycb(ycb: list[dict]) -> dict[str, Any]:
     def per(field_: str) -> dict[str, bool | None]:
         return {r["name"]: _verdict(r, field_) for r in ycb if "grasp" in r or "no_grasp_for" in r}
@@ -255,6 +263,7 @@ def summarise(rows: list[dict], variant: str = "verify_off") -> dict[str, Any]:
                                  "failure_reasons_six_axis": reasons(rs, "six_axis"),
                                  "penetration": penetration(rs), "success_from_closed": closed_reference(rs),
                                  "disagreements": disagreements(rs), "verified": verified(rs + ycb),
+                                 "no_grasp": no_grasp(rs + ycb),
                                  "errors": [{"name": r["name"], "error": r["error"]} for r in rs if "error" in r]}
         if source == "predicted":
             block["functional_held"] = rates(rs, functional_held("pybullet"))

@@ -217,6 +217,11 @@ def report_markdown(report: dict[str, Any], bench: dict[str, Any] | None = None,
                 lines.append(f"| {name} | {'held' if ok else 'failed' if ok is not None else '-'} | "
                              f"{'held' if mj else 'failed' if mj is not None else '-'} |")
             lines += ["", "YCB failure reasons (pybullet): " + _counts(y["failure_reasons"]) + ".", ""]
+        ng = block.get("no_grasp")
+        if ng:
+            lines += [f"No grasp: {ng['errors']} rows without a grasp (\"nothing to grasp\": "
+                      f"{', '.join(ng['nothing_to_grasp']) or 'none'}); fallback grasps (codes touching nothing): "
+                      f"{', '.join(ng['fallback']) or 'none'}.", ""]
         if block.get("errors"):
             lines += ["Errors: " + "; ".join(f"{e['name']}: {e['error']}" for e in block["errors"]), ""]
     lines += _verify_on(report) + _grasp_types(report) + _before(report) + _protocol(report) + _wall(report)

@@ -44,6 +44,7 @@ def test_functional_held_needs_held_and_the_right_part():
     assert block["pybullet"]["per_category"] == {"mug": pytest.approx(0.5)}
     assert block["functional_held"]["per_category"] == {"mug": 0.25}  # only mug/1; no grasp is a failure
     assert block["functional"] == {"n": 3, "rate": pytest.approx(2 / 3)}
+    assert block["no_grasp"] == {"errors": 1, "nothing_to_grasp": ["mug/4"], "fallback": []}
     assert top_level({"figures": figures(rows)})["predicted"]["functional_held"]["seen_avg"] == 0.25
 
 
