@@ -59,6 +59,7 @@ from ccfg.kg.mesh.frame import ObjectFrame, ObjectFrameError, pca_frame
 from ccfg.kg.mesh.labelled import UNIT_SCALE, LabelledMesh
 from ccfg.models.rotation_prior.model import RotationPrior, candidate_rotations, describe_candidate
 from ccfg.models.weights import weight_path
+from ccfg.synthesis.execution import execution_targets
 from ccfg.synthesis.grasp import SCHEMA_VERSION, Grasp, pose_dict
 from ccfg.synthesis.hand.shadow_hand import TOUCH_LINKS, ShadowHand
 from ccfg.synthesis.object_model import N_MODEL_POINTS, ObjectModel, ObjectModelError
@@ -390,7 +391,10 @@ def across_first(order: list[int], axis: np.ndarray | None) -> list[int]:
 
 def prepare(request: SynthesisRequest) -> PreparedRequest:
     """Check a request, build its object model and rank its rotation candidates (its input errors
-    raise here: :class:`SynthesisError` and the other ``ValueError`` subclasses)."""
+    raise here: :class:`SynthesisError` and the other ``ValueError`` subclasses). Codes that touch nothing
+    (every one 0) are replaced by the grasp type's default code on the object's largest graspable region
+    (:func:`~ccfg.synthesis.fallback.apply_fallback`; the model's ``fallback`` record says so)."""
+    from ccfg.synthesis.fallback import apply_fallback
     from ccfg.synthesis.grasp_types import grip_axis, typical_mass
 
     target, opts, tuning = request.target, request.options, request.tuning
@@ -403,8 +407,8 @@ def prepare(request: SynthesisRequest) -> PreparedRequest:
         raise SynthesisError("penetration=mesh needs a mesh; this request gives points only")
     hand = default_hand() if tuning.hand is None else tuning.hand
     model = object_model(target.obj, target.touch_codes, frame=target.frame, units=target.units, seed=opts.seed)
-    if not bool(model.required.any()):
-        raise SynthesisError("no hand part touches the object: every touch code is 0")
+    if not bool(model.required.any()):  # the codes touch nothing: the grasp type's default code on a region
+        model = apply_fallback(model, target.grasp_type)
     plane = _support_plane(model, opts.support_plane_z)
     cfg = (tuning.config or OptimizerConfig()).with_steps(opts.steps)
     opt = GraspOptimizer(hand, model, cfg, plane)
@@ -438,7 +442,8 @@ def synthesize_prepared(prepared: Sequence[PreparedRequest]) -> list[list[Grasp]
     """Optimise prepared requests together: one optimiser batch (both stages) and one evaluation for
     all their candidates (per hand model and optimiser config; requests that differ there run as
     separate batches). Returns each request's grasps, ranked as :func:`synthesize` ranks them, judged
-    by the mesh too where ``options.penetration == "mesh"``."""
+    by the mesh too where ``options.penetration == "mesh"``, and checked in simulation where
+    ``options.verify`` (:func:`~ccfg.synthesis.physics.verify.verify_grasps`: held ones first)."""
     out: list[list[Grasp]] = [[] for _ in prepared]
     groups: dict[tuple[int, OptimizerConfig], list[int]] = {}
     for i, p in enumerate(prepared):
@@ -451,6 +456,13 @@ def synthesize_prepared(prepared: Sequence[PreparedRequest]) -> list[list[Grasp]
             from ccfg.synthesis.physics.penetration import judge_by_mesh
 
             out[i] = judge_by_mesh(out[i], p.judge_mesh)
+        if p.options.verify:  # physics in the loop (H3): held candidates first, `verified` set
+            from ccfg.synthesis.options import verify_budget_s
+            from ccfg.synthesis.physics.verify import mark_no_mesh, verify_grasps
+
+            mesh = p.judge_mesh if p.judge_mesh is not None else p.request.target.judge_mesh()
+            out[i] = (mark_no_mesh(out[i]) if mesh is None else
+                      verify_grasps(out[i], mesh, mass_kg=p.mass_kg, budget_s=verify_budget_s(p.options)))
     return out
 
 
@@ -649,4 +661,6 @@ def _grasp(p: PreparedRequest, batch: _Batch, b: int, judged: Any = None) -> Gra
         criterion=None if judged is None else judged.criterion.as_dict(),
         holding=None if judged is None else judged.holding.as_dict(),
         timings={},
+        execution=execution_targets(res.q[b].double().numpy(), hand),
+        fallback=obj.fallback,
     ))

@@ -297,7 +297,7 @@ def cache_path(home: Path, *parts: str) -> Path:
 
 def _answer_pictures(ctx: WorkerContext, answer_id: str, rank: int, fmt: str) -> Path:
     from ccfg.kg.mesh.labelled import read_ply
-    from ccfg.synthesis.grasp import Grasp
+    from ccfg.synthesis.grasp import Grasp, GraspSchemaError
     from ccfg.synthesis.scene import GraspScene, SheetLayout, export_grasp_glb, render_grasp_png
     from ccfg.synthesis.synthesize import default_hand
 
@@ -316,9 +316,13 @@ def _answer_pictures(ctx: WorkerContext, answer_id: str, rank: int, fmt: str) ->
     out.parent.mkdir(parents=True, exist_ok=True)
     if out.exists():
         return out
-    g = Grasp.from_dict(candidates[rank])
+    try:
+        g = Grasp.from_dict(candidates[rank])
+    except GraspSchemaError as exc:  # an answer stored by an older version (grasp schema 1): ask again
+        raise TaskError(410, f"answer {answer_id} was made by an older version of the service ({exc}); "
+                             "ask for the grasp again", "/problems/answer-outdated") from None
     lm = read_ply(ctx.home / subject["mesh_path"], subject["part_names"])
-    scene = GraspScene(default_hand(), g.q(), g.palm_matrix(), lm, subject["touch_codes"])
+    scene = GraspScene.of_grasp(default_hand(), g, lm, subject["touch_codes"])
     tmp = out.with_name(f".{uuid.uuid4().hex}.{fmt}")
     if fmt == "png":
         title = f"{subject['name']} ({subject.get('category') or 'predicted'}, {subject['grasp_type']} grasp): " + (

@@ -211,8 +211,7 @@ def test_input_errors(hand, hammer):
         synthesize(_target(lm, codes[:1], frame="canonical"))
     with pytest.raises(ValueError, match="across"):  # metres given as millimetres
         synthesize(_target(lm, codes, units="mm"))
-    with pytest.raises(ValueError, match="every touch code is 0"):
-        synthesize(_target(lm, [0] * len(codes), frame="canonical"))
+    # codes that touch nothing are grasped by the fallback (tests/synthesis/test_fallback.py), not refused
     with pytest.raises(SynthesisError, match="penetration=mesh needs a mesh"):  # points only
         pts = sample_surface(lm, codes, 256, seed=0)
         synthesize(_target(PointSet(pts["xyz"], pts["normal"], pts["touch_code"])), GraspOptions(penetration="mesh"))
