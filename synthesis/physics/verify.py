@@ -4,7 +4,8 @@
 axes (:data:`~ccfg.synthesis.physics.protocol.SIX_AXES`; a candidate stops at its first axis that fails)
 until one holds on all six or the time budget is spent. Every candidate simulated carries
 ``verified`` (:class:`~ccfg.synthesis.grasp.VerifiedRecord`), the others ``None``; the held ones rank
-first (then the old order) and ``rank`` is renumbered. Many candidates filtered in simulation is how the
+first, then those held on some axes (more first), then those not simulated, then those that failed
+on the first axis (:func:`_standing`), and ``rank`` is renumbered. Many candidates filtered in simulation is how the
 field's synthesisers get grasps that hold (DexGraspNet validates its candidates in Isaac Gym, each of
 six gravity directions held for a while; Get a Grip keeps the grasps that survive its simulated shakes;
 DexGraspBench runs pregrasp -> grasp -> squeeze then six external-force directions): here the check runs
@@ -240,6 +241,18 @@ def _with_note(reason: str | None, note: str) -> str:
     return note if not reason else f"{reason}; {note}"
 
 
+def _standing(record: tuple[dict[str, Any], list[AxisVerdict]] | None) -> tuple[int, int]:
+    """Sort key of a candidate after the check (a stable sort keeps the old order within a class): held on
+    every axis; held on some (more axes first: the axes are tried -z first, so these at least hold under
+    the usual gravity); not simulated (the budget ran out: unknown); failed on the first axis (known bad)."""
+    if record is None:
+        return (2, 0)
+    n = len(record[0]["axes_held"])
+    if record[0]["held"]:
+        return (0, 0)
+    return (1, -n) if n else (3, 0)
+
+
 def verify_grasps(grasps: list[Grasp], mesh_m: Any, *, mass_kg: float | None, budget_s: float,
                   seed: int = VERIFY_SEED, home: Path | None = None, trial: Any = None) -> list[Grasp]:
     """Check ranked candidates in simulation (see the module docstring); returns them re-ranked.
@@ -254,11 +267,12 @@ def verify_grasps(grasps: list[Grasp], mesh_m: Any, *, mass_kg: float | None, bu
         trial: ``trial(grasp, mesh, body, axis, seed) -> AxisVerdict`` (default :func:`verify_trial`; tests).
 
     Returns:
-        The same grasps: those held on all six axes first, then the others in their old order, ``rank``
-        renumbered; each simulated one with ``verified`` set (and, when it did not hold, a note appended
-        to its ``reason``), the others ``verified=None``; ``timings["verify"]``: the check's seconds. When
-        none held, the first grasp's ``reason`` says so plainly (``"verify: none of the N candidates
-        simulated held ..."``).
+        The same grasps: those held on all six axes first, then those held on some (more axes first),
+        then those not simulated, then those that failed on the first axis (each class in its old
+        order; :func:`_standing`), ``rank`` renumbered; each simulated one with ``verified`` set (and,
+        when it did not hold, a note appended to its ``reason``), the others ``verified=None``;
+        ``timings["verify"]``: the check's seconds. When none held, the first grasp's ``reason`` says so
+        plainly (``"verify: none of the N candidates simulated held ..."``).
     """
     from ccfg.synthesis.grasp import VerifiedRecord
 
@@ -306,7 +320,7 @@ def verify_grasps(grasps: list[Grasp], mesh_m: Any, *, mass_kg: float | None, bu
     for g in grasps:
         g.timings["verify"] = spent
     held = [g for i, g in enumerate(grasps) if i in records and records[i][0]["held"]]
-    ranked = held + [g for g in grasps if not any(g is h for h in held)]
+    ranked = [grasps[i] for i in sorted(range(len(grasps)), key=lambda i: _standing(records.get(i)))]
     for rank, g in enumerate(ranked):
         g.rank = rank
     if not held and ranked:

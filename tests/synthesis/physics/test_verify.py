@@ -102,7 +102,8 @@ def test_a_later_candidate_that_holds_ranks_first(good, cylinder, scripted_home)
     trial = Scripted(["-z", "+x", None, None])
     out = verify_grasps(grasps, cylinder, mass_kg=0.2, budget_s=30.0, home=scripted_home, trial=trial)
     assert [g.rank for g in out] == [0, 1, 2, 3]
-    assert out[0] is grasps[2] and out[1:] == [grasps[0], grasps[1], grasps[3]]  # held first, then the old order
+    # held first; then held on some axes (grasp 1: -z, +z, -x); then not simulated (3); then failed on -z (0)
+    assert [next(k for k, g in enumerate(grasps) if g is o) for o in out] == [2, 1, 3, 0]
     held = out[0].verified
     assert held is not None and held.held and held.axes_held == list(SIX_AXES) == held.axes_tried
     assert held.simulator == "mujoco" and held.drift_m == pytest.approx(0.004) and not held.cached
@@ -121,7 +122,9 @@ def test_none_held_says_so_plainly(good, cylinder, scripted_home):
     grasps = _candidates(good, 3)
     out = verify_grasps(grasps, cylinder, mass_kg=0.2, budget_s=30.0, home=scripted_home,
                         trial=Scripted(["-z", "-y", "+z"]))
-    assert out == grasps and [g.rank for g in out] == [0, 1, 2]  # the old order
+    # none held: the most axes held first (-y fails after 4 axes, +z after 1), the -z failure last
+    assert [next(k for k, g in enumerate(grasps) if g is o) for o in out] == [1, 2, 0]
+    assert [g.rank for g in out] == [0, 1, 2]
     assert all(g.verified is not None and not g.verified.held for g in out)
     assert "verify: none of the 3 candidates simulated held on all 6 gravity axes" in out[0].reason
 
