@@ -231,7 +231,8 @@ def run_trial(world: World, stages: StageJoints | np.ndarray, joints: HandJoints
         n_dist = _steps(protocol.disturb_s, dt)
         for i in range(n_dist):
             if i % per == 0:
-                state["force"] = protocol.disturb_force_g * mass * protocol.gravity * (rot @ directions[i // per])
+                d = directions[min(i // per, len(directions) - 1)]
+                state["force"] = protocol.disturb_force_g * mass * protocol.gravity * (rot @ d)
                 world.set_object_force(state["force"])
             advance(1, "disturb")
             if (i + 1) % check == 0 and dropped():
