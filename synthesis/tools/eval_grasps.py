@@ -720,11 +720,12 @@ def evaluate_row(p: RowPlan, loaded: Loaded, cfg: EvalConfig, ctx: TrialContext,
     return row
 
 
-def iter_rows(cfg: EvalConfig, cache: Cache, progress: Callable[[int, int, str], None] | None = None
-              ) -> Iterator[dict]:
+def iter_rows(cfg: EvalConfig, cache: Cache, progress: Callable[[int, int, str], None] | None = None,
+              run_fp: str | None = None) -> Iterator[dict]:
     """Evaluate this shard's items (catalog headline categories first, then the scans, the others) and yield
-    one row per (item, code source, variant); finished rows are cached (``row:`` records)."""
-    synth_fp, run_fp = synthesis_fingerprint(), run_fingerprint(cfg)
+    one row per (item, code source, variant); finished rows are cached (``row:`` records, stamped with
+    ``run_fp``, default :func:`run_fingerprint`)."""
+    synth_fp, run_fp = synthesis_fingerprint(), run_fp or run_fingerprint(cfg)
     items = shard_items(select(cfg), cfg.shard)
     plans = plan(cfg, items)
     ctx = TrialContext(cache, cfg.seed, cfg.density)
@@ -765,10 +766,12 @@ def merge_rows(cfg: EvalConfig, cache: Cache) -> tuple[list[dict], list[str]]:
     return rows, missing
 
 
-def shard_runs(cfg: EvalConfig, cache: Cache) -> dict[str, Any]:
-    """The wall time of every shard run of this configuration (``run:`` records): per shard the runs and their
-    seconds, and the span from the first start to the last end."""
-    runs = [cache.get(k) for k in cache.keys(f"run:{cfg.digest()}:")]
+def shard_runs(cfg: EvalConfig, cache: Cache, fingerprint: str | None = None) -> dict[str, Any]:
+    """The wall time of the shard runs of this configuration and code version (``run:`` records): per shard the
+    runs and their seconds, and the span from the first start to the last end (what earlier runs of other code
+    left in the cache, and saved these runs, is not counted)."""
+    runs = [r for r in (cache.get(k) for k in cache.keys(f"run:{cfg.digest()}:"))
+            if fingerprint is None or r.get("fingerprint") == fingerprint]
     if not runs:
         return {"runs": [], "span_s": None}
     runs.sort(key=lambda r: r["started"])
@@ -810,16 +813,16 @@ def evaluate(cfg: EvalConfig, cache_path: Path, progress: Callable[[int, int, st
         if missing:
             raise EvalError(f"{len(missing)} rows not in the cache yet (run the shards first), e.g. {missing[0]}")
     else:
-        started = datetime.now(UTC).isoformat()
-        rows = list(iter_rows(cfg, cache, progress))
+        started, run_fp = datetime.now(UTC).isoformat(), run_fingerprint(cfg)
+        rows = list(iter_rows(cfg, cache, progress, run_fp))
         names = {r["name"] for r in rows}
         cache.put(f"run:{cfg.digest()}:{cfg.shard[0]}/{cfg.shard[1]}:{started}",
                   {"shard": f"{cfg.shard[0]}/{cfg.shard[1]}", "started": started,
                    "finished": datetime.now(UTC).isoformat(), "seconds": time.perf_counter() - t0,
                    "items": len(names), "rows": len(rows), "complete": True, "command": command,
-                   "machine": describe_text()})
+                   "machine": describe_text(), "fingerprint": run_fp})
     legacy = legacy_protocol()
-    wall = shard_runs(cfg, cache)
+    wall = shard_runs(cfg, cache, rows[0].get("fingerprint") if rows else None)
     return {
         "command": command, "seed": cfg.seed, "config": asdict(cfg), "machine": describe_text(),
         "ccfg_home": str(get_settings().home), "catalog_fingerprint": catalog_fingerprint(),
