@@ -127,10 +127,17 @@ def _before(report: dict[str, Any]) -> list[str]:
             lines.append(_rate_row(f"{source}, {label}", b["pybullet"],
                                    f" {_pct(mj.get('seen_avg'))} / {_pct(mj.get('unseen_avg'))} | "
                                    f"{_pct(b['ycb_six_axis'])} | {_counts(b['failure_reasons'])} |"))
-    legacy = report.get("legacy_protocol")
-    lines += ["", "Old protocol: " + ("the protocol's constants with " + ", ".join(
-        f"{k} {v}" for k, v in sorted(legacy.items()) if k not in (report.get("protocol") or {})
-        or report["protocol"][k] != v) if legacy else "not available in this physics version") + ".", ""]
+    legacy = report.get("legacy_protocol") or {}
+    if "legacy_close_rad" in legacy:
+        text = (f"from the contact posture each closing joint stepped {legacy['legacy_close_rad']} rad further "
+                f"(coupled J0 by the tendon ratio) and held {legacy['squeeze_s']} s, gravity off (grasp_s "
+                f"{legacy['grasp_s']}, squeeze_s {legacy['squeeze_s']} on those targets), then the same lift and "
+                "disturbances")
+    else:
+        text = "the protocol itself (it still closes by close_rad)" if legacy else "not available"
+    lines += ["", f"Old protocol (PHYSICS_VERSION 1's +0.1 rad close, no execution targets): {text}. The synthesiser "
+              "is today's with this issue's optimiser terms switched off (eval_grasps.before_tuning); where they are "
+              "off by default its grasps are the verify-off grasps.", ""]
     return lines
 
 
