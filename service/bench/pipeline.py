@@ -31,6 +31,13 @@ count the cached ones). Goals (issue 20): verify off, the grasp stage p50 <= 0.5
 p50 <= 2.0 s and p90 <= 4 s on two cores (:data:`VERIFY_GOALS_S`). Without the option (a service before
 ``GraspOptions.verify``) the block says so and holds no figures.
 
+Measured (AMD EPYC, 2 cores shared with other jobs, default objects, 3 passes): ``--no-http`` at load
+2.4, grasp stage p50 0.504 s catalog / 0.531 s YCB (object model 0.110 / 0.135 s, stage 2 0.300 /
+0.296 s), against 0.628 / 0.688 s (object model 0.167 / 0.236 s, stage 2 0.341 / 0.388 s) in the
+run before issue 20 (``reports/bench_pipeline.json`` of commit fc025d7); the full run at load 6-9 (2.7
+at its end): verify off / on end to end, ``K = 8``, p50 1.15 / 1.72 s, p90 2.66 / 3.83 s, 29 of 48
+best candidates held on all six axes, 15 of 197 verdicts from the (shared) physics cache.
+
 Where a request's predicted codes touch nothing, the synthesiser grasps by its fallback
 (:mod:`ccfg.synthesis.fallback`); ``fallback`` counts those rows (they used to be ``not_graspable``).
 """
