@@ -137,6 +137,8 @@ def grasp(
         return
     pos = np.round(best.palm_pose.position, 4).tolist()
     verdict = "success" if best.success else f"no success: {best.reason}"
+    if best.fallback is not None:
+        verdict += f" (fallback: {best.fallback.detail})"
     typer.echo(f"{gi.name}: {gi.grasp_type} grasp{' (predicted)' if prediction else ''}, {verdict}; "
                f"touch satisfaction {best.touch_satisfaction:.2f}, penetration {best.penetration_m * 1000:.1f} mm, "
                f"palm at {pos} m, {best.timings['total']:.2f} s")
