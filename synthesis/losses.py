@@ -120,7 +120,14 @@ class EnergyWeights:
     self_collision: float = 5.0
     joint_limits: float = 10.0
     support_plane: float = 10.0
-    wrench: float = 0.0
+    #: 1.0, chosen on training objects (``reports/wrench/weights.json``): best grasp held in MuJoCo
+    #: 19 / 36 (2 per category of 18, run4) and 30 / 54 (3 per category, run5) against 16 / 36 and 26 / 54
+    #: with 0 (penetration on the mesh <= 1 mm for 46 % of them against 50 %; a 1 mm clearance gets 87 % but
+    #: holds 24 / 54);
+    #: 10 was no better (19 / 36), 0.05-0.2 gained less (run1).
+    wrench: float = 1.0
+    #: 0: the pinch term added nothing held on the training objects (wrench 1 + pinch 1: 7 / 18 as
+    #: wrench 1 alone, run2; + pinch 5 with 1 mm clearance: 8 / 18 as without, run3).
     pinch: float = 0.0
     wrench_mu: float = WRENCH_MU
     attraction_scale: float = 0.001

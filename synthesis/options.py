@@ -30,7 +30,8 @@ ROTATION_PRIOR_NAMES: tuple[str, ...] = ("default", "prior", "none")
 #: What ``success`` means (:mod:`ccfg.synthesis.grasp_types`): ``"holding"`` (every required link within
 #: 1 cm, penetration <= 5 mm, the grasp type's criterion and the holding measure, wrap types' candidates
 #: with the handle across the palm first) or ``"contact"`` (contact and penetration only, candidates by the
-#: heuristic alone: the synthesiser before grasp types, kept for comparisons).
+#: heuristic alone, no wrench term unless a tuning's optimiser settings say otherwise: the synthesiser
+#: before grasp types, kept for comparisons).
 SuccessChoice: TypeAlias = Literal["holding", "contact"]
 SUCCESS_CHOICES: tuple[str, ...] = ("holding", "contact")
 #: How the success flag judges penetration: the optimiser's estimate, or the mesh measure as well

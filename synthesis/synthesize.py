@@ -47,7 +47,7 @@ from __future__ import annotations
 import functools
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal, TypeAlias
 
@@ -187,6 +187,13 @@ class Tuning:
     hand: ShadowHand | None = None
     pregrasp: torch.Tensor | None = None
     config: OptimizerConfig | None = None
+
+
+def _default_config(success: str) -> OptimizerConfig:
+    """The optimiser's settings when a request's tuning gives none: its defaults; for ``success="contact"``
+    (the synthesiser before grasp types) without the wrench term, which came later."""
+    cfg = OptimizerConfig()
+    return replace(cfg, weights=replace(cfg.weights, wrench=0.0)) if success == "contact" else cfg
 
 
 @dataclass(frozen=True, eq=False)
@@ -410,7 +417,7 @@ def prepare(request: SynthesisRequest) -> PreparedRequest:
     if not bool(model.required.any()):  # the codes touch nothing: the grasp type's default code on a region
         model = apply_fallback(model, target.grasp_type)
     plane = _support_plane(model, opts.support_plane_z)
-    cfg = (tuning.config or OptimizerConfig()).with_steps(opts.steps)
+    cfg = (tuning.config or _default_config(opts.success)).with_steps(opts.steps)
     opt = GraspOptimizer(hand, model, cfg, plane)
     q_pre = (_pregrasp(hand, target.grasp_type) if tuning.pregrasp is None
              else torch.as_tensor(tuning.pregrasp)).to(hand.lower.dtype)

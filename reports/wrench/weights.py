@@ -19,7 +19,8 @@ Run: ``CCFG_HOME=/work/home nice -n 5 .venv/bin/python reports/wrench/weights.py
 (run1: base wrench0.05 wrench0.2 wrench1 wrench0.2+pinch0.5 wrench0.2+pinch0.5+offset2mm; run2: base wrench1
 wrench3 wrench10 wrench1+pinch1 wrench3+pinch1 wrench3+clear1mm; run3: base clear1mm wrench1+clear1mm
 wrench1+clear0.5mm wrench1mu0+clear1mm wrench1+pinch5+clear1mm; run4, ``WRENCH_PER_CATEGORY=2``: base wrench1
-wrench10 wrench1+clear1mm wrench10+clear1mm wrench10+pinch5+clear1mm). The simulator code changed under the
+wrench10 wrench1+clear1mm wrench10+clear1mm wrench10+pinch5+clear1mm; run5, ``WRENCH_PER_CATEGORY=3``: base wrench1
+wrench10+clear1mm wrench1+clear0.5mm). The simulator code changed under the
 runs (other work in the same tree): compare variants within one run only.
 """
 
@@ -45,24 +46,27 @@ HERE = Path(__file__).resolve().parent
 CATEGORIES = ("hammer", "knife", "bottle", "cup", "scissors", "regular_pliers", "glue_gun", "gun",
               "electric_shaver", "remote_control", "key", "usb_drive", "mug", "pen", "spoon", "spray_can",
               "mouse", "stapler")
+#: The weights before the wrench term (its default is 1.0 since these runs chose it).
+_NO_WRENCH = EnergyWeights(wrench=0.0)
 #: name -> (optimiser config, pinch rows given).
 VARIANTS: dict[str, tuple[OptimizerConfig, bool]] = {
-    "base": (OptimizerConfig(), False),
+    "base": (OptimizerConfig(weights=_NO_WRENCH), False),
     "wrench0.05": (OptimizerConfig(weights=EnergyWeights(wrench=0.05)), False),
     "wrench0.2": (OptimizerConfig(weights=EnergyWeights(wrench=0.2)), False),
     "wrench1": (OptimizerConfig(weights=EnergyWeights(wrench=1.0)), False),
     "wrench0.2+pinch0.5": (OptimizerConfig(weights=EnergyWeights(wrench=0.2, pinch=0.5)), True),
-    "pinch0.5": (OptimizerConfig(weights=EnergyWeights(pinch=0.5)), True),
+    "pinch0.5": (OptimizerConfig(weights=EnergyWeights(wrench=0.0, pinch=0.5)), True),
     "wrench0.2+pinch0.5+offset2mm": (OptimizerConfig(weights=EnergyWeights(wrench=0.2, pinch=0.5),
                                                      contact_offset_m=0.002), True),
-    "offset2mm": (OptimizerConfig(contact_offset_m=0.002), False),
+    "offset2mm": (OptimizerConfig(weights=_NO_WRENCH, contact_offset_m=0.002), False),
     "wrench3": (OptimizerConfig(weights=EnergyWeights(wrench=3.0)), False),
     "wrench10": (OptimizerConfig(weights=EnergyWeights(wrench=10.0)), False),
     "wrench1+pinch1": (OptimizerConfig(weights=EnergyWeights(wrench=1.0, pinch=1.0)), True),
     "wrench3+pinch1": (OptimizerConfig(weights=EnergyWeights(wrench=3.0, pinch=1.0)), True),
     "wrench3+clear1mm": (OptimizerConfig(weights=EnergyWeights(wrench=3.0), contact_offset_m=0.001,
                                          contact_offset_final_m=0.001), False),
-    "clear1mm": (OptimizerConfig(contact_offset_m=0.001, contact_offset_final_m=0.001), False),
+    "clear1mm": (OptimizerConfig(weights=_NO_WRENCH, contact_offset_m=0.001, contact_offset_final_m=0.001),
+                 False),
     "wrench1+clear1mm": (OptimizerConfig(weights=EnergyWeights(wrench=1.0), contact_offset_m=0.001,
                                          contact_offset_final_m=0.001), False),
     "wrench1+clear0.5mm": (OptimizerConfig(weights=EnergyWeights(wrench=1.0), contact_offset_m=0.0005,
@@ -76,7 +80,7 @@ VARIANTS: dict[str, tuple[OptimizerConfig, bool]] = {
     "wrench10+pinch5+clear1mm": (OptimizerConfig(weights=EnergyWeights(wrench=10.0, pinch=5.0), contact_offset_m=0.001,
                                                  contact_offset_final_m=0.001), True),
 }
-#: Training objects per category (``WRENCH_PER_CATEGORY``; run1-run3: 1, run4: 2).
+#: Training objects per category (``WRENCH_PER_CATEGORY``; run1-run3: 1, run4: 2, run5: 3).
 PER_CATEGORY = int(os.environ.get("WRENCH_PER_CATEGORY", "1"))
 
 _CURRENT: dict[str, Any] = {"type": "", "pinch": False}

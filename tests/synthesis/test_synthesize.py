@@ -247,9 +247,9 @@ def test_success_means_holding(hand, canonical, hammer):
     lm, codes = hammer
     old = _run(hand, lm, codes, frame="canonical", success="contact", k=1)
     assert old[0].criterion is None and old[0].holding is None
-    heavy = _run(hand, lm, codes, frame="canonical", k=1, mass_kg=40.0)
-    assert heavy[0].holding is not None and not heavy[0].holding.holds and not heavy[0].success
-    assert "holding: resists" in heavy[0].reason
+    heavy = [g for g in _run(hand, lm, codes, frame="canonical", k=4, mass_kg=40.0) if g.holding is not None]
+    assert heavy and not any(g.holding.holds or g.success for g in heavy)  # assessed and none holds 40 kg
+    assert all("holding: resists" in g.reason for g in heavy if g.criterion.met)
 
 
 def test_wrap_candidates_put_the_handle_across_the_palm(hand, hammer):
@@ -275,7 +275,8 @@ def test_wrap_candidates_put_the_handle_across_the_palm(hand, hammer):
     across = new.candidates[0]
     (g_along,) = synthesize(_target(model, grasp_type="hammer"),
                             GraspOptions(candidates=(along,), steps=STEPS, success="contact"))
-    (g_across,) = synthesize(_target(model, grasp_type="hammer"), GraspOptions(candidates=(across,), steps=STEPS))
+    # the optimiser's own steps: with the wrench term the shortened run leaves the palm at the 1 cm edge
+    (g_across,) = synthesize(_target(model, grasp_type="hammer"), GraspOptions(candidates=(across,)))
 
     def judged(g):
         m = np.asarray(g.palm_pose_normalised.matrix)

@@ -93,9 +93,12 @@ def test_judge_by_mesh_fails_a_deep_success_and_reranks():
         from ccfg.synthesis.grasp import pose_dict
 
         d = pose_dict(pose, link="robot0:palm", units="m", frame="caller")
+        stage = {"joint_positions": [0.0] * 22, "actuator_targets": [0.1]}
         return make_grasp(success=success, reason=None if success else "far", joint_names=names,
                           joint_positions=[0.0] * 22, palm_pose=d, palm_pose_normalised=d,
-                          energy={"total": energy})
+                          energy={"total": energy},
+                          execution={"pregrasp": stage, "grasp": stage, "squeeze": stage,
+                                     "squeeze_rad": {"index": 0.1}, "units": "rad"})
 
     deep, clear, failed = grasp(-0.185, 0.0, 0.1), grasp(-0.185, 0.5, 0.2), grasp(-0.185, 0.0, 0.05, False)
     out = judge_by_mesh([deep, clear, failed], box)
