@@ -1,4 +1,4 @@
-"""``ccfg simulate``, ``ccfg eval grasps`` and ``ccfg bench simulate``: the physics check of grasps.
+"""``ccfg simulate``, ``ccfg eval grasp-types`` and ``ccfg bench simulate``: the physics check of grasps.
 
 Registered by :func:`register` (from ``ccfg.service.cli``). Module level imports only the standard
 library and typer; pybullet, MuJoCo, trimesh and torch are imported by the commands.
@@ -154,49 +154,6 @@ def simulate_cmd(
                + (f"; frames in {frames}" if frames else ""))
 
 
-def eval_grasps_cmd(
-    per_category: Annotated[int, typer.Option(min=1, help="test objects per category")] = 10,
-    six_axis: Annotated[str, typer.Option(help="six-axis row for: headline, all or none")] = "headline",
-    six_axis_per_category: Annotated[int | None, typer.Option(min=1, help="six-axis row on the first N objects of "
-                                                                          "a category (default all)")] = None,
-    mujoco: Annotated[str, typer.Option(help="MuJoCo cross-check for: all, headline (Table 2 categories and "
-                                             "the scans) or none")] = "all",
-    ycb: Annotated[bool, typer.Option(help="also the YCB scans")] = True,
-    catalog: Annotated[bool, typer.Option(help="the catalog test objects")] = True,
-    categories: Annotated[str | None, typer.Option(help="comma-separated categories (default all)")] = None,
-    seed: Annotated[int, typer.Option(help="synthesis and disturbance seed")] = 0,
-    cache: Annotated[Path, typer.Option(help="JSONL cache of grasps and verdicts (resumable)")] = Path(
-        "var/grasp_success_cache.jsonl"),
-    out: Annotated[Path | None, typer.Option(help="report JSON (a .md is written beside it)")] = None,
-    bench_json: Annotated[Path | None, typer.Option("--bench", help="a `ccfg bench simulate` JSON to include")
-                          ] = None,
-    as_json: JsonOpt = False,
-) -> None:
-    """Table 2: simulated success of the best grasp per test object (and YCB scans), JSONL-cached."""
-    from ccfg.kg.progress import progress_bar
-    from ccfg.synthesis.tools.eval_grasps import EvalConfig, evaluate, headline
-    from ccfg.synthesis.tools.success_report import report_markdown
-
-    for name, value in (("--six-axis", six_axis), ("--mujoco", mujoco)):
-        if value not in ("headline", "all", "none"):
-            raise _error(f"{name} must be headline, all or none, got {value!r}")
-    cfg = EvalConfig(per_category=per_category, seed=seed, six_axis=six_axis, mujoco=mujoco, ycb=ycb, catalog=catalog,
-                     six_axis_per_category=six_axis_per_category,
-                     categories=[c.strip() for c in categories.split(",")] if categories else None)
-    command = "ccfg " + " ".join(shlex.quote(a) for a in sys.argv[1:])
-    with progress_bar("eval grasps") as progress:
-        report = evaluate(cfg, cache, progress, command=command)
-    bench = json.loads(bench_json.read_text()) if bench_json else None
-    summary = headline(report) | ({"bench": {"p50_s": bench["p50_s"]}} if bench else {})
-    if out:
-        write_text(out, json.dumps(summary | {"report": report} | ({"bench": bench} if bench else {}), indent=1))
-        write_text(out.with_suffix(".md"), report_markdown(report, bench))
-    typer.echo(json.dumps(summary, indent=2) if as_json else
-               f"ground truth: seen {summary['ground_truth'] and summary['ground_truth']['seen_avg']}, "
-               f"unseen {summary['ground_truth'] and summary['ground_truth']['unseen_avg']}; "
-               f"agreement with MuJoCo {summary['agreement_mujoco']}")
-
-
 def eval_grasp_types_cmd(
     per_type: Annotated[int, typer.Option(min=1, help="catalog test objects per grasp type")] = 10,
     ycb: Annotated[bool, typer.Option(help="also the YCB scans")] = True,
@@ -255,8 +212,8 @@ def bench_simulate_cmd(
 
 
 def register(app: typer.Typer, eval_app: typer.Typer, bench_app: typer.Typer) -> None:
-    """Add ``ccfg simulate``, ``ccfg eval grasps`` and ``ccfg bench simulate``."""
+    """Add ``ccfg simulate``, ``ccfg eval grasp-types`` and ``ccfg bench simulate`` (``ccfg eval grasps`` is in
+    :mod:`ccfg.service.cli.evaluate`)."""
     app.command("simulate")(simulate_cmd)
-    eval_app.command("grasps")(eval_grasps_cmd)
     eval_app.command("grasp-types")(eval_grasp_types_cmd)
     bench_app.command("simulate")(bench_simulate_cmd)
