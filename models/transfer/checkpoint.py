@@ -142,18 +142,27 @@ def build(ckpt: Checkpoint) -> nn.Module:
 
 
 def register(session: Session, name: str, ckpt: Checkpoint) -> store.ModelCheckpoint:
-    """Record ``ckpt`` under ``name`` in the checkpoint registry (idempotent per name and SHA-256)."""
-    row = session.scalar(sa.select(store.ModelCheckpoint).where(store.ModelCheckpoint.name == name,
-                                                                store.ModelCheckpoint.sha256 == ckpt.sha256))
-    if row is not None:
+    """Record ``ckpt`` under ``name`` in the checkpoint registry (idempotent per name and SHA-256).
+
+    Safe when two processes register at once (two ``ccfg eval grasps`` shards starting together): the
+    insert runs in a savepoint, and the one that loses the unique (name, version) race reads the winner's
+    row, or takes the next version when the winner recorded another checkpoint."""
+    for _ in range(3):
+        row = session.scalar(sa.select(store.ModelCheckpoint).where(store.ModelCheckpoint.name == name,
+                                                                    store.ModelCheckpoint.sha256 == ckpt.sha256))
+        if row is not None:
+            return row
+        version = (session.scalar(sa.select(sa.func.max(store.ModelCheckpoint.version))
+                                  .where(store.ModelCheckpoint.name == name)) or 0) + 1
+        row = store.ModelCheckpoint(name=name, version=version, sha256=ckpt.sha256, metrics=_jsonable(ckpt.metrics),
+                                    catalog_fingerprint=ckpt.catalog_fingerprint, path=str(ckpt.path))
+        try:
+            with session.begin_nested():
+                session.add(row)
+        except sa.exc.IntegrityError:
+            continue  # another process registered this version first: look again
         return row
-    version = (session.scalar(sa.select(sa.func.max(store.ModelCheckpoint.version))
-                              .where(store.ModelCheckpoint.name == name)) or 0) + 1
-    row = store.ModelCheckpoint(name=name, version=version, sha256=ckpt.sha256, metrics=_jsonable(ckpt.metrics),
-                                catalog_fingerprint=ckpt.catalog_fingerprint, path=str(ckpt.path))
-    session.add(row)
-    session.flush()
-    return row
+    raise RuntimeError(f"could not register checkpoint {name!r}: the registry kept changing under it")
 
 
 def _jsonable(d: Any) -> Any:
