@@ -16,11 +16,12 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import time
 from pathlib import Path
 
 import numpy as np
+
+from ccfg.kg.machine import cpu_model
 
 HERE = Path(__file__).parent
 #: (label, squeeze_rad, pregrasp open_rad, grasp_s)
@@ -127,7 +128,7 @@ def main() -> None:
         "settings": [{"label": s[0], "squeeze_rad": s[1], "pregrasp_open_rad": s[2], "grasp_s": s[3]}
                      for s in settings],
         "protocol": PROTOCOL.as_dict(), "rows": rows,
-        "machine": f"{_cpu()}, {len(os.sched_getaffinity(0))} cores",
+        "machine": f"{cpu_model()}, {len(os.sched_getaffinity(0))} cores",
         "wall_s": round(time.perf_counter() - t0, 1),
         "command": "CCFG_HOME=/work/home nice -n 5 .venv/bin/python reports/execution/squeeze_sweep.py "
                    f"--objects {args.objects}" + (f" --only {args.only}" if args.only else "")
@@ -135,16 +136,6 @@ def main() -> None:
     }
     args.out.write_text(json.dumps(report, indent=1) + "\n")
     print(json.dumps(report["summary"], indent=1))
-
-
-def _cpu() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def _constants() -> dict:

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import statistics
 from collections import Counter, defaultdict
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import numpy as np
@@ -240,16 +240,20 @@ def _ycb(ycb: list[dict]) -> dict[str, Any]:
             "errors": [{"name": r["name"], "error": r["error"]} for r in ycb if "error" in r]}
 
 
-def summarise(rows: list[dict], variant: str = "verify_off") -> dict[str, Any]:
-    """The figures of one variant's rows, per code source (``None`` for a source not measured)."""
-    out: dict[str, Any] = {}
+def _by_source(rows: list[dict], variant: str) -> Iterator[tuple[str, list[dict], list[dict]]]:
+    """``(source, catalog rows, scan rows)`` of one variant, for each code source that has rows."""
     mine = [r for r in rows if variant_of(r) == variant]
     for source in SOURCES:
         rs = [r for r in mine if r["source"] == source and r["split"] != "ycb"]
         ycb = [r for r in mine if r["source"] == source and r["split"] == "ycb"]
-        if not rs and not ycb:
-            out[source] = None
-            continue
+        if rs or ycb:
+            yield source, rs, ycb
+
+
+def summarise(rows: list[dict], variant: str = "verify_off") -> dict[str, Any]:
+    """The figures of one variant's rows, per code source (``None`` for a source not measured)."""
+    out: dict[str, Any] = dict.fromkeys(SOURCES)
+    for source, rs, ycb in _by_source(rows, variant):
         block: dict[str, Any] = {"pybullet": rates(rs, "pybullet"), "mujoco": rates(rs, "mujoco"),
                                  "uniform_density": rates(rs, "pybullet_uniform"),
                                  "mujoco_uniform": rates(rs, "mujoco_uniform"),
@@ -278,14 +282,8 @@ def summarise(rows: list[dict], variant: str = "verify_off") -> dict[str, Any]:
 def summarise_before(rows: list[dict]) -> dict[str, Any]:
     """The ``before`` rows: the synthesiser without this issue's additions, under the new execution targets
     (``execution_targets``) and under the old +0.1 rad closing (``legacy_close``), per code source."""
-    out: dict[str, Any] = {}
-    mine = [r for r in rows if variant_of(r) == "before"]
-    for source in SOURCES:
-        rs = [r for r in mine if r["source"] == source and r["split"] != "ycb"]
-        ycb = [r for r in mine if r["source"] == source and r["split"] == "ycb"]
-        if not rs and not ycb:
-            out[source] = None
-            continue
+    out: dict[str, Any] = dict.fromkeys(SOURCES)
+    for source, rs, ycb in _by_source(rows, "before"):
         block: dict[str, Any] = {}
         for name, (down, six) in (("execution_targets", ("pybullet", "six_axis")),
                                   ("legacy_close", ("pybullet_legacy", "six_axis_legacy"))):
