@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 import trimesh
 
+#: The standing cylinder and a known-good grasp of it (``joint_positions``, ``palm_matrix``).
+CYLINDER_GRASP = json.loads((Path(__file__).parent / "data" / "cylinder_grasp.json").read_text())
 #: The cup: outer radius, wall thickness, height, bottom thickness (m).
 CUP_R, CUP_WALL, CUP_H, CUP_BOTTOM = 0.04, 0.0025, 0.1, 0.003
 
@@ -32,3 +37,10 @@ def holed_cup(cup) -> trimesh.Trimesh:
     open_cup = trimesh.Trimesh(cup.vertices, cup.faces[keep], process=False)
     assert not open_cup.is_watertight
     return open_cup
+
+
+@pytest.fixture(scope="session")
+def cylinder() -> trimesh.Trimesh:
+    """The standing cylinder of :data:`CYLINDER_GRASP`."""
+    o = CYLINDER_GRASP["object"]
+    return trimesh.creation.cylinder(radius=o["radius_m"], height=o["height_m"], sections=o["sections"])

@@ -12,7 +12,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import trimesh
 
 from ccfg.synthesis.physics.protocol import PROTOCOL, ProtocolError
 from ccfg.synthesis.physics.scene import HandPose
@@ -24,12 +23,6 @@ DATA = json.loads((Path(__file__).parent / "data" / "cylinder_grasp.json").read_
 @pytest.fixture(scope="module")
 def home(tmp_path_factory) -> Path:
     return tmp_path_factory.mktemp("ccfg_home")
-
-
-@pytest.fixture(scope="module")
-def cylinder() -> trimesh.Trimesh:
-    o = DATA["object"]
-    return trimesh.creation.cylinder(radius=o["radius_m"], height=o["height_m"], sections=o["sections"])
 
 
 @pytest.fixture(scope="module")

@@ -47,12 +47,6 @@ def grasp_of(q: np.ndarray, palm: np.ndarray, reason: str | None = None) -> Gras
 
 
 @pytest.fixture(scope="module")
-def cylinder() -> trimesh.Trimesh:
-    o = DATA["object"]
-    return trimesh.creation.cylinder(radius=o["radius_m"], height=o["height_m"], sections=o["sections"])
-
-
-@pytest.fixture(scope="module")
 def good() -> Grasp:
     return grasp_of(np.array(DATA["joint_positions"]), np.array(DATA["palm_matrix"]))
 
