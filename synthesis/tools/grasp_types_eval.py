@@ -258,7 +258,8 @@ def report_markdown(rep: dict[str, Any]) -> str:
     head = "| | n | contact | criterion | penetration ≤ 5 mm | success, real mass | success, uniform | flag agrees |"
     lines = ["# Grasp types at real masses", "",
              f"Command: `{rep['command']}`; seed {rep['seed']}, best of k={rep['k']}, {rep['codes']}; "
-             f"{rep['simulator']}; machine: {rep['machine']}; {rep['seconds']} s.", "",
+             f"{rep['simulator']}; machine: {rep['machine']}; this run {rep['seconds']} s (rows read from the "
+             "shard caches cost none: a merge of shard runs takes seconds).", "",
              "Fractions of grasps. *after*: the synthesiser with the grasp-type criteria (candidates with the "
              "handle across the palm first, `success` = contact + penetration + criterion + holding measure); "
              "*before*: as it was (`success=\"contact\"`), measured the same way in the same run. *criterion*: the "
