@@ -49,10 +49,11 @@ from ccfg.synthesis.physics.protocol import PROTOCOL, SIX_AXES, Protocol
 if TYPE_CHECKING:
     from ccfg.synthesis.grasp import Grasp
     from ccfg.synthesis.physics.scene import ObjectBody
+    from ccfg.synthesis.physics.simulate import Simulator
 
 #: The simulator of the verify trial (the evaluation's Table 2 row is pybullet's: verify-on figures are
 #: judged by pybullet, the simulator verify does not use).
-SIMULATOR = "mujoco"
+SIMULATOR: Simulator = "mujoco"
 #: The verify trial's MuJoCo time step (s); every phase of :data:`VERIFY_PROTOCOL` is a whole number of steps
 #: (on the 96 training grasps of ``reports/verify/agreement.json`` 2 ms agreed with the full protocols one
 #: grasp more often, at twice the cost).

@@ -429,8 +429,9 @@ def before_tuning() -> Tuning | None:
     from ccfg.synthesis.synthesize import Tuning
 
     cfg = OptimizerConfig()
-    weights = dataclasses.replace(cfg.weights, **{k: v for k, v in BEFORE_WEIGHTS.items() if hasattr(cfg.weights, k)})
-    off = dataclasses.replace(cfg, weights=weights, **{k: v for k, v in BEFORE_CONFIG.items() if hasattr(cfg, k)})
+    weight_kw: dict[str, Any] = {k: v for k, v in BEFORE_WEIGHTS.items() if hasattr(cfg.weights, k)}
+    config_kw: dict[str, Any] = {k: v for k, v in BEFORE_CONFIG.items() if hasattr(cfg, k)}
+    off = dataclasses.replace(cfg, weights=dataclasses.replace(cfg.weights, **weight_kw), **config_kw)
     return None if off == cfg else Tuning(config=off)
 
 
@@ -613,7 +614,9 @@ def trial_summary(rec: dict | None) -> dict | None:
 def columns_for(item: Item, variant: str, cfg: EvalConfig, six_here: bool) -> dict[str, Column]:
     """The simulated columns of one row, by field name (see :mod:`~ccfg.synthesis.tools.eval_figures`)."""
     mj = cfg.mujoco_for(item.category, item.split)
-    sims: list[tuple[str, Simulator]] = [("pybullet", "pybullet")] + ([("mujoco", "mujoco")] if mj else [])
+    sims: list[tuple[str, Simulator]] = [("pybullet", "pybullet")]
+    if mj:
+        sims.append(("mujoco", "mujoco"))
     cols: dict[str, Column] = {}
     if item.split == "ycb":
         cols["six_axis"] = Column("pybullet", SIX_AXES)

@@ -55,6 +55,9 @@ MESH_LIMITS = Allowed(413, "/problems/too-large", "the file holds more faces (or
 MESH_CONTENT = Allowed(422, INVALID, "the mesh has no surface or non-finite coordinates",
                        r"(non-finite coordinates|is degenerate \(zero area\))")
 BAD_LABELS = Allowed(422, "/problems/invalid-labels", "the mesh's part labels do not fit it or its category")
+LABELS_JSON = Allowed(422, VALIDATION, "a form field declared as JSON text (contentMediaType application/json) "
+                                       "is not JSON: a string's content is beyond what the schema constrains",
+                      r"^form field 'labels' must hold JSON")
 
 # ------------------------------------------------------------------ what the numbers mean together
 IMPLAUSIBLE = Allowed(422, "/problems/implausible-size", "the mesh's or points' extent (from all coordinates "
@@ -86,10 +89,10 @@ _BY_KEY = ("DELETE /v1/admin/objects/{key}", "DELETE /v1/admin/similarity-links/
 #: Operation label -> the refusals of schema-valid requests it may answer.
 ALLOWED: dict[str, tuple[Allowed, ...]] = {
     **{label: (UNKNOWN_KEY,) for label in _BY_KEY},
-    "POST /v1/grasps": (UNKNOWN_KEY, UNKNOWN_NAME, *_MESH, BAD_LABELS, *_CLOUD),
+    "POST /v1/grasps": (UNKNOWN_KEY, UNKNOWN_NAME, *_MESH, BAD_LABELS, LABELS_JSON, *_CLOUD),
     "POST /v1/touch-codes": (*_MESH, *_CLOUD),
     "POST /v1/jobs": (UNKNOWN_KEY, *_MESH, *_CLOUD, JOB_ITEMS, CODE_JOB),
-    "POST /v1/admin/objects": (UNKNOWN_NAME, *_MESH, BAD_LABELS, DUPLICATE),
+    "POST /v1/admin/objects": (UNKNOWN_NAME, *_MESH, BAD_LABELS, LABELS_JSON, DUPLICATE),
     "POST /v1/admin/similarity-links": (UNKNOWN_KEY, DUPLICATE),
     "POST /v1/admin/categories": (UNKNOWN_NAME, DUPLICATE, CATEGORY_RULES),
 }

@@ -38,8 +38,9 @@ AUTH = problems(401, 403)
 OBJECT_FORM = {
     "mesh": {"type": "string", "format": "binary", "description": "OBJ, STL, PLY, GLB or OFF"},
     "category": {"type": "string"},
-    "labels": {"type": "string", "description": 'JSON {"face_labels": [part per face]} or {"vertex_labels": '
-                                                '[part per vertex]}; a PLY may carry a face property "part" instead'},
+    "labels": {"type": "string", "contentMediaType": "application/json",
+               "description": 'JSON {"face_labels": [part per face]} or {"vertex_labels": [part per vertex]}; a PLY '
+                              'may carry a face property "part" instead'},
     "units": {"type": "string", "enum": ["m", "mm"], "default": "m"},
     "split": {"type": "string", "enum": ["train", "test"], "default": "train",
               "description": "train: a known object the predictor transfers from"},

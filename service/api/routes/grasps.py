@@ -40,7 +40,8 @@ GRASP_FORM = {
     "mesh": {"type": "string", "format": "binary", "description": "OBJ, STL, PLY, GLB or OFF"},
     "category": {"type": "string", "description": "the mesh's category, when it comes with part labels (a PLY "
                                                   "face property 'part', or 'labels'); else codes are predicted"},
-    "labels": {"type": "string", "description": 'JSON {"face_labels": [...]} or {"vertex_labels": [...]}'},
+    "labels": {"type": "string", "contentMediaType": "application/json",
+               "description": 'JSON {"face_labels": [...]} or {"vertex_labels": [...]}'},
     "units": {"type": "string", "enum": ["m", "mm", "auto"], "default": "auto"},
     "format": {"type": "string", "enum": ["ply", "obj", "stl", "glb", "off"]},
     **form_schema(GraspOptionsIn),
