@@ -46,6 +46,7 @@ from ccfg.kg.graph.assemble import build_graph
 from ccfg.kg.graph.attach import Neighbour, StoreDraw, attach_to_graph, store_neighbours
 from ccfg.kg.graph.nodes import GraphNode, LinkSet, load_links, load_nodes
 from ccfg.kg.graph.relations import KINDS
+from ccfg.kg.mesh.frame import ObjectFrame
 from ccfg.kg.mesh.labelled import LabelledMesh, read_ply_bytes
 from ccfg.kg.ontology import default_ontology
 from ccfg.kg.store.db import session_scope
@@ -83,6 +84,8 @@ class PredictOptions:
         category: a known category (its groups are used; admin category links apply).
         graphs: training graphs to attach to; several form an ensemble.
         object_id: the stored object this is, if any (never its own neighbour).
+        frame: the object frame to normalise in instead of the points' PCA frame (one of its ambiguity
+            candidates: :func:`~ccfg.models.transfer.geometry.normalise.frame_candidates`); ``None``: PCA.
     """
 
     ordered: bool = False
@@ -90,6 +93,7 @@ class PredictOptions:
     category: str | None = None
     graphs: Sequence[int] = (0,)
     object_id: int | None = None
+    frame: ObjectFrame | None = None
 
 
 @dataclass(frozen=True)
@@ -128,9 +132,10 @@ class QueryCloud:
 
 
 def prepare_cloud(points: np.ndarray, normals: np.ndarray | None, units: str = "m", ordered: bool = False,
-                  seed: int = 0) -> QueryCloud:
+                  seed: int = 0, frame: ObjectFrame | None = None) -> QueryCloud:
     """Normalise and index a query (see the module docstring); ``ordered``: points already in
-    farthest-point order (as the catalog's and :func:`~ccfg.kg.mesh.sampling.sample_surface`'s are)."""
+    farthest-point order (as the catalog's and :func:`~ccfg.kg.mesh.sampling.sample_surface`'s are);
+    ``frame``: normalise in this frame instead of the PCA frame."""
     pts = np.asarray(points, dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] != 3:
         raise PredictorError(f"points must have shape (N, 3), got {pts.shape}")
@@ -138,7 +143,7 @@ def prepare_cloud(points: np.ndarray, normals: np.ndarray | None, units: str = "
         raise PredictorError(f"need at least {MIN_POINTS} points, got {len(pts)}")
     if normals is not None and np.shape(normals) != pts.shape:
         raise PredictorError(f"normals must have the points' shape {pts.shape}, got {np.shape(normals)}")
-    cloud = normalise(pts, normals, units)
+    cloud = normalise(pts, normals, units, frame)
     xyz = torch.from_numpy(cloud.xyz)
     n = len(pts)
     if ordered:
@@ -462,7 +467,7 @@ class TouchCodePredictor:
             raise PredictorError("give points or a mesh")
         if not graphs:
             raise PredictorError("give at least one graph index")
-        q = prepare_cloud(points, normals, units, ordered, seed)
+        q = prepare_cloud(points, normals, units, ordered, seed, options.frame)
         t1 = time.perf_counter()
         z, feats = self.encode(q)
         t2 = time.perf_counter()

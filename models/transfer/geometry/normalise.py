@@ -97,6 +97,32 @@ def normalise(points: np.ndarray, normals: np.ndarray | None = None, units: str 
     return NormalisedCloud(fr, xyz, n, radius, float((hi - lo).max()), xyz.var(0).astype(np.float32))
 
 
+def signed_permutations() -> np.ndarray:
+    """``(24, 3, 3)``: the proper rotations that permute and flip the axes (the cube's rotation group), the
+    identity first, then the sign flips of PCA's own axis order (:func:`augment` trains on those), then the
+    axis orders PCA did not choose."""
+    import itertools
+
+    out = []
+    for perm in itertools.permutations(range(3)):
+        for signs in itertools.product((1, -1), repeat=3):
+            m = np.zeros((3, 3))
+            m[range(3), perm] = signs
+            if np.linalg.det(m) > 0:
+                out.append(m)
+    same = [m for m in out if np.array_equal(np.abs(m), np.eye(3))]
+    rest = [m for m in out if not np.array_equal(np.abs(m), np.eye(3))]
+    return np.stack(same + rest)
+
+
+def frame_candidates(points: np.ndarray, units: str = "m") -> list[ObjectFrame]:
+    """The 24 ambiguity candidates of the PCA frame of ``points``: its axes permuted and flipped as proper
+    rotations (:func:`signed_permutations`; the first is the PCA frame itself). Normalising in one of them
+    (``normalise(..., frame=c)``) shows the models the object as another axis order or sign would."""
+    fr = pca_frame(points, units)
+    return [ObjectFrame(fr.scale, s @ fr.rotation, fr.centre) for s in signed_permutations()]
+
+
 def _axis_rotation(axis: int, angle: torch.Tensor) -> torch.Tensor:
     """(B, 3, 3) rotations by ``angle`` (B,) about coordinate ``axis``."""
     c, s = torch.cos(angle), torch.sin(angle)

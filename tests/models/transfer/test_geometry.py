@@ -104,3 +104,18 @@ def test_take_and_interpolate_match_plain_indexing():
     assert torch.allclose(take(v, idx), torch.stack([v[0][idx[0]], v[1][idx[1]]]))
     expected = torch.stack([(v[b][idx[b]] * w[b][..., None]).sum(-2) for b in range(2)])
     assert torch.allclose(interpolate(v, idx, w), expected)
+
+
+def test_frame_candidates_are_the_pca_frames_24_proper_axis_permutations():
+    from ccfg.kg.mesh.frame import pca_frame
+    from ccfg.models.transfer.geometry.normalise import frame_candidates, signed_permutations
+
+    s = signed_permutations()
+    assert s.shape == (24, 3, 3) and np.allclose(s[0], np.eye(3)) and len({m.tobytes() for m in s}) == 24
+    assert all(np.isclose(np.linalg.det(m), 1.0) and np.allclose(m @ m.T, np.eye(3)) for m in s)
+    assert all(np.allclose(np.abs(m), np.eye(3)) for m in s[:4]) and not np.allclose(np.abs(s[4]), np.eye(3))
+    pts = np.random.default_rng(0).normal(size=(500, 3)) * [0.01, 0.03, 0.08]
+    fr, cands = pca_frame(pts), frame_candidates(pts)
+    assert np.allclose(cands[0].rotation, fr.rotation)
+    for k in (0, 5, 17):
+        assert np.allclose(cands[k].to_normalised(pts), fr.to_normalised(pts) @ s[k].T)

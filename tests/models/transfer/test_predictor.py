@@ -157,3 +157,23 @@ def test_an_unlabelled_mesh_becomes_a_grasp_input(tiny, predictor, tmp_path):
     with pytest.raises(GraspInputError, match="cannot read mesh"):
         (tmp_path / "bad.obj").write_text("v 1 2\nf 1 2 3\n")
         from_unlabelled_mesh(tmp_path / "bad.obj", "m", predictor)
+
+
+def test_a_given_frame_candidate_is_the_frame_the_models_see(tiny, predictor):
+    """``PredictOptions.frame``: candidate 0 is the PCA frame (the same answer as none given); another
+    candidate shows the models the object turned (the normalised points are the PCA ones permuted and
+    flipped), and the codes come back on the caller's points either way."""
+    from ccfg.models.transfer.geometry.normalise import frame_candidates, signed_permutations
+
+    _, home = tiny
+    s = _sample(home, "mug/0003")
+    pts, nrm = s["xyz"].astype(np.float64), s["normal"].astype(np.float64)
+    cands = frame_candidates(pts)
+    plain = predictor.predict(points=pts, normals=nrm, options=PredictOptions(ordered=True))
+    same = predictor.predict(points=pts, normals=nrm, options=PredictOptions(ordered=True, frame=cands[0]))
+    assert same.codes == plain.codes
+    turned = predictor.predict(points=pts, normals=nrm, options=PredictOptions(ordered=True, frame=cands[9]))
+    s9 = signed_permutations()[9]
+    assert np.allclose(np.asarray(turned.points_normalised_m), np.asarray(plain.points_normalised_m) @ s9.T,
+                       atol=1e-6)
+    assert np.allclose(np.asarray(turned.points_m), pts, atol=1e-6) and len(turned.codes) == len(pts)
