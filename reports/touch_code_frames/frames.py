@@ -11,7 +11,9 @@ candidate 0 loses to the frame; one whose best candidate is low loses to the sha
 
 This is a diagnosis with the labels (it picks the best candidate by mIoU): it says where the loss is, it is not
 a method. Run: ``CCFG_HOME=/work/home .venv/bin/python reports/touch_code_frames/frames.py`` (writes
-``frames.json`` and ``frames.md`` beside it; about 2 min on 2 cores).
+``frames.json`` and ``frames.md`` beside it; about 3 min on 2 cores). It also asks whether the group
+classifiers' confidence could choose the frame, on training objects (one per seen category): where a rule would
+be chosen, never on the scans.
 """
 
 from __future__ import annotations
@@ -39,15 +41,33 @@ SHAPE_FLOOR = 0.4
 def scores(predictor: TouchCodePredictor, xyz: np.ndarray, normal: np.ndarray, labels: np.ndarray,
            seed: int = 0) -> dict[str, Any]:
     """mIoU and predicted groups under each of the 24 candidates of the points' PCA frame."""
-    per, groups = [], []
+    per, groups, conf = [], [], []
     for fr in frame_candidates(xyz):
         r = predictor.predict(points=xyz, normals=normal, units="m", seed=seed,
                               options=PredictOptions(ordered=True, frame=fr))
         per.append(object_miou(labels, np.asarray(r.codes)))
         groups.append({k: g.group for k, g in r.groups.items()})
+        conf.append(float(np.prod([g.probability for g in r.groups.values()])))
     best = int(np.argmax(per))
-    return {"miou": per, "pca": per[0], "pca_sign_flips_best": max(per[:4]), "best": per[best],
-            "best_candidate": best, "groups_pca": groups[0], "groups_best": groups[best]}
+    by_conf, by_conf4 = int(np.argmax(conf)), int(np.argmax(conf[:4]))
+    return {"miou": per, "group_confidence": conf, "pca": per[0], "pca_sign_flips_best": max(per[:4]),
+            "best": per[best], "best_candidate": best, "groups_pca": groups[0], "groups_best": groups[best],
+            "by_confidence": per[by_conf], "by_confidence_candidate": by_conf,
+            "by_confidence_sign_flips": per[by_conf4]}
+
+
+def _selection(rows: dict[str, Any]) -> dict[str, Any]:
+    """On training objects: the PCA frame, the best candidate (with labels) and the candidate the group
+    classifiers are surest of (the product of the three groups' probabilities; among all 24 and among the
+    4 sign flips), mean mIoU, and how often confidence picks a candidate other than the PCA frame."""
+    if not rows:
+        return {}
+    v = list(rows.values())
+    return {"objects": len(v), "avg_pca": float(np.mean([r["pca"] for r in v])),
+            "avg_best_of_24": float(np.mean([r["best"] for r in v])),
+            "avg_by_confidence_24": float(np.mean([r["by_confidence"] for r in v])),
+            "avg_by_confidence_sign_flips": float(np.mean([r["by_confidence_sign_flips"] for r in v])),
+            "confidence_leaves_pca": sum(r["by_confidence_candidate"] != 0 for r in v)}
 
 
 def verdict(s: dict[str, Any]) -> str:
@@ -61,6 +81,7 @@ def verdict(s: dict[str, Any]) -> str:
 
 def main() -> None:
     from ccfg.kg.catalog.build import first_objects
+    from ccfg.kg.ontology import default_ontology
     from ccfg.kg.scans import labelled_scans
     from ccfg.synthesis.inputs import from_store
 
@@ -85,6 +106,13 @@ def main() -> None:
             catalog[scan.category] = crec | {"key": key, "split": split, "verdict": verdict(crec)}
         print(f"{scan.name}: pca {rec['pca']:.3f} best {rec['best']:.3f} (candidate {rec['best_candidate']}) "
               f"-> {rec['verdict']}", flush=True)
+    validation: dict[str, Any] = {}
+    seen = sorted(c.name for c in default_ontology().categories.values() if c.split == "seen")
+    for key, cat, _split in first_objects("train", 1, seen):
+        gi = from_store(key)
+        c = sample_surface(gi.mesh_in_metres(), list(gi.touch_codes), n=2048, seed=0)
+        validation[key] = scores(predictor, c["xyz"].astype(np.float64), c["normal"].astype(np.float64),
+                                 c["touch_code"].astype(np.int64)) | {"category": cat}
     n = len(scans)
     summary = {
         "scans": n,
@@ -95,11 +123,12 @@ def main() -> None:
                                                                                           "neither")},
         "catalog_avg_pca": float(np.mean([c["pca"] for c in catalog.values()])),
         "catalog_avg_best_of_24": float(np.mean([c["best"] for c in catalog.values()])),
+        "validation": _selection(validation),
     }
     report = {"command": "CCFG_HOME=... .venv/bin/python reports/touch_code_frames/frames.py",
               "machine": describe_text(), "seconds": round(time.perf_counter() - t0, 1),
               "thresholds": {"frame_gain": FRAME_GAIN, "shape_floor": SHAPE_FLOOR}, "summary": summary,
-              "scans": scans, "catalog": catalog}
+              "scans": scans, "catalog": catalog, "validation": validation}
     (HERE / "frames.json").write_text(json.dumps(report, indent=1) + "\n")
     (HERE / "frames.md").write_text(markdown(report))
     print(json.dumps(summary, indent=1))
@@ -117,6 +146,7 @@ def markdown(rep: dict[str, Any]) -> str:
              f"{100 * s['avg_pca_sign_flips_best']:.1f} %, best of 24 {100 * s['avg_best_of_24']:.1f} %; one catalog "
              f"object per category: PCA {100 * s['catalog_avg_pca']:.1f} %, best of 24 "
              f"{100 * s['catalog_avg_best_of_24']:.1f} %.", "",
+             _validation_line(s["validation"]), "",
              f"Verdict (frame: best − PCA ≥ {rep['thresholds']['frame_gain']}; shape: best < "
              f"{rep['thresholds']['shape_floor']}): " + "; ".join(f"{v} {len(k)} ({', '.join(k) or '-'})"
                                                                   for v, k in s["verdicts"].items()), "",
@@ -129,6 +159,16 @@ def markdown(rep: dict[str, Any]) -> str:
                      f"{100 * c['best']:.1f} % | {' / '.join(r['groups_pca'].values())} | "
                      f"{' / '.join(r['groups_best'].values())} |")
     return "\n".join(lines) + "\n"
+
+
+def _validation_line(v: dict[str, Any]) -> str:
+    if not v:
+        return ""
+    return (f"Can the models' confidence choose the frame? On {v['objects']} training objects (one per seen "
+            f"category; the place to choose a rule, never the scans): PCA frame {100 * v['avg_pca']:.1f} %, best of "
+            f"24 {100 * v['avg_best_of_24']:.1f} %, the candidate the group classifiers are surest of "
+            f"{100 * v['avg_by_confidence_24']:.1f} % (of 24) / {100 * v['avg_by_confidence_sign_flips']:.1f} % (of "
+            f"the 4 sign flips); confidence leaves the PCA frame on {v['confidence_leaves_pca']} objects.")
 
 
 if __name__ == "__main__":
