@@ -41,11 +41,12 @@ SHAPE_FLOOR = 0.4
 def scores(predictor: TouchCodePredictor, xyz: np.ndarray, normal: np.ndarray, labels: np.ndarray,
            seed: int = 0) -> dict[str, Any]:
     """mIoU and predicted groups under each of the 24 candidates of the points' PCA frame."""
-    per, groups, conf = [], [], []
+    per, groups, conf, codes = [], [], [], []
     for fr in frame_candidates(xyz):
         r = predictor.predict(points=xyz, normals=normal, units="m", seed=seed,
                               options=PredictOptions(ordered=True, frame=fr))
-        per.append(object_miou(labels, np.asarray(r.codes)))
+        codes.append(np.asarray(r.codes))
+        per.append(object_miou(labels, codes[-1]))
         groups.append({k: g.group for k, g in r.groups.items()})
         conf.append(float(np.prod([g.probability for g in r.groups.values()])))
     best = int(np.argmax(per))
@@ -53,7 +54,20 @@ def scores(predictor: TouchCodePredictor, xyz: np.ndarray, normal: np.ndarray, l
     return {"miou": per, "group_confidence": conf, "pca": per[0], "pca_sign_flips_best": max(per[:4]),
             "best": per[best], "best_candidate": best, "groups_pca": groups[0], "groups_best": groups[best],
             "by_confidence": per[by_conf], "by_confidence_candidate": by_conf,
-            "by_confidence_sign_flips": per[by_conf4]}
+            "by_confidence_sign_flips": per[by_conf4],
+            "vote_sign_flips": object_miou(labels, _vote(codes[:4])), "vote_24": object_miou(labels, _vote(codes))}
+
+
+def _vote(codes: list[np.ndarray]) -> np.ndarray:
+    """Per point, the code most candidates gave (ties: the earliest candidate's, so the PCA frame's)."""
+    stack = np.stack(codes)  # (C, N)
+    out = stack[0].copy()
+    best = np.zeros(stack.shape[1], dtype=np.int64)
+    for c in stack:
+        n = (stack == c).sum(0)
+        better = n > best
+        out[better], best[better] = c[better], n[better]
+    return out
 
 
 def _selection(rows: dict[str, Any]) -> dict[str, Any]:
@@ -67,7 +81,9 @@ def _selection(rows: dict[str, Any]) -> dict[str, Any]:
             "avg_best_of_24": float(np.mean([r["best"] for r in v])),
             "avg_by_confidence_24": float(np.mean([r["by_confidence"] for r in v])),
             "avg_by_confidence_sign_flips": float(np.mean([r["by_confidence_sign_flips"] for r in v])),
-            "confidence_leaves_pca": sum(r["by_confidence_candidate"] != 0 for r in v)}
+            "confidence_leaves_pca": sum(r["by_confidence_candidate"] != 0 for r in v),
+            "avg_vote_sign_flips": float(np.mean([r["vote_sign_flips"] for r in v])),
+            "avg_vote_24": float(np.mean([r["vote_24"] for r in v]))}
 
 
 def verdict(s: dict[str, Any]) -> str:
@@ -124,6 +140,8 @@ def main() -> None:
         "catalog_avg_pca": float(np.mean([c["pca"] for c in catalog.values()])),
         "catalog_avg_best_of_24": float(np.mean([c["best"] for c in catalog.values()])),
         "validation": _selection(validation),
+        # the one rule that beat the PCA frame on the training objects, measured once on the scans
+        "scans_vote_sign_flips": float(np.mean([s["vote_sign_flips"] for s in scans.values()])),
     }
     report = {"command": "CCFG_HOME=... .venv/bin/python reports/touch_code_frames/frames.py",
               "machine": describe_text(), "seconds": round(time.perf_counter() - t0, 1),
@@ -147,6 +165,8 @@ def markdown(rep: dict[str, Any]) -> str:
              f"object per category: PCA {100 * s['catalog_avg_pca']:.1f} %, best of 24 "
              f"{100 * s['catalog_avg_best_of_24']:.1f} %.", "",
              _validation_line(s["validation"]), "",
+             f"The one rule that beat the PCA frame there, the vote of the 4 sign flips, measured once on the scans: "
+             f"{100 * s['scans_vote_sign_flips']:.1f} % (PCA frame {100 * s['avg_pca']:.1f} %).", "",
              f"Verdict (frame: best − PCA ≥ {rep['thresholds']['frame_gain']}; shape: best < "
              f"{rep['thresholds']['shape_floor']}): " + "; ".join(f"{v} {len(k)} ({', '.join(k) or '-'})"
                                                                   for v, k in s["verdicts"].items()), "",
@@ -168,7 +188,9 @@ def _validation_line(v: dict[str, Any]) -> str:
             f"category; the place to choose a rule, never the scans): PCA frame {100 * v['avg_pca']:.1f} %, best of "
             f"24 {100 * v['avg_best_of_24']:.1f} %, the candidate the group classifiers are surest of "
             f"{100 * v['avg_by_confidence_24']:.1f} % (of 24) / {100 * v['avg_by_confidence_sign_flips']:.1f} % (of "
-            f"the 4 sign flips); confidence leaves the PCA frame on {v['confidence_leaves_pca']} objects.")
+            f"the 4 sign flips); confidence leaves the PCA frame on {v['confidence_leaves_pca']} objects. A per-point "
+            f"vote instead of a choice: of the 4 sign flips {100 * v['avg_vote_sign_flips']:.1f} %, of all 24 "
+            f"{100 * v['avg_vote_24']:.1f} %.")
 
 
 if __name__ == "__main__":
