@@ -155,3 +155,16 @@ def parse_support_plane(text: str | None) -> float | None:
         return float(value)
     except ValueError:
         raise CcfgError(f"--support-plane must look like z=0.0, got {text!r}") from None
+
+
+def parse_shard(text: str) -> tuple[int, int]:
+    """``"i/n"`` -> ``(i, n)`` with ``0 <= i < n`` (a one-line error otherwise)."""
+    from ccfg.kg.errors import CcfgError
+
+    try:
+        i, n = (int(v) for v in text.split("/"))
+        if not 0 <= i < n:
+            raise ValueError
+    except ValueError:
+        raise CcfgError(f"--shard must be i/n with 0 <= i < n, got {text!r}") from None
+    return i, n

@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from ccfg.service.cli.common import JsonOpt, RotationPriorOpt, emit_json, new_app, write_text
+from ccfg.service.cli.common import JsonOpt, RotationPriorOpt, emit_json, new_app, parse_shard, write_text
 
 eval_app = new_app("Evaluations (JSON and Markdown reports).")
 
@@ -33,19 +33,6 @@ def synthesis(
     if out:
         write_report(out, report, bench)
     emit_json(report["overall"])
-
-
-def parse_shard(text: str) -> tuple[int, int]:
-    """``"i/n"`` -> ``(i, n)`` with ``0 <= i < n`` (a one-line error otherwise)."""
-    from ccfg.kg.errors import CcfgError
-
-    try:
-        i, n = (int(v) for v in text.split("/"))
-        if not 0 <= i < n:
-            raise ValueError
-    except ValueError:
-        raise CcfgError(f"--shard must be i/n with 0 <= i < n, got {text!r}") from None
-    return i, n
 
 
 def _choice(name: str, value: str, choices: tuple[str, ...]) -> str:

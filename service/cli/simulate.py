@@ -14,7 +14,7 @@ from typing import Annotated, cast
 
 import typer
 
-from ccfg.service.cli.common import JsonOpt, OutOpt, emit_json, write_text
+from ccfg.service.cli.common import JsonOpt, OutOpt, emit_json, parse_shard, write_text
 from ccfg.service.types import JsonObject
 
 AXES_HELP = "gravity axes: 'down' (-z, catalog objects), 'six' (all six axes), or a list like '-z,+x'"
@@ -169,12 +169,7 @@ def eval_grasp_types_cmd(
     from ccfg.kg.progress import progress_bar
     from ccfg.synthesis.tools.grasp_types_eval import TypesConfig, evaluate, report_markdown
 
-    try:
-        i, n = (int(v) for v in shard.split("/"))
-        if not 0 <= i < n:
-            raise ValueError
-    except ValueError:
-        raise _error(f"--shard must be i/n with 0 <= i < n, got {shard!r}") from None
+    i, n = parse_shard(shard)
     from ccfg.synthesis.pregrasp import GRASP_TYPES_ORDER
 
     types = [t.strip() for t in grasp_types.split(",")] if grasp_types else None
