@@ -551,7 +551,7 @@ class GraspOptimizer:
         pts_n, link_n = layout.with_normal_tips(tip_links)
         tip_sel = layout._tip_index(tip_links)
         pts, link = (pts_n, link_n) if wrench_on else (layout.points_local, layout.link)
-        n_s = layout.n_surface
+        n_s, n_h = layout.n_surface, layout.points_local.shape[0]
         held: tuple[dict[str, Tensor], Tensor, Tensor] | None = None
         for i in range(cfg.steps2):
             q = self._q(x[:, 6:])
@@ -562,9 +562,10 @@ class GraspOptimizer:
                 if wrench_on:
                     # the wrench terms' gradient w.r.t. the contact points and normals is re-evaluated
                     # every few steps and held in between; the normal tips carry it to the joints
-                    w_pts, nrm = layout.normals_from(world.detach(), tip_links)
+                    w_pts = world.detach()[:, :n_h]  # the hand points; the tips after them
                     terms, g = energy.evaluate(w_pts, rows=rows, offset=cfg.offset_at(i))
-                    if held is None or i % max(1, cfg.wrench_every) == 0:
+                    if held is None or i % max(1, cfg.wrench_every) == 0:  # normals only when used
+                        _, nrm = layout.normals_from(world.detach(), tip_links)
                         wt, g_x, g_n = energy.wrench_terms(w_pts[:, :n_s], nrm, rows)
                         assert g_x is not None and g_n is not None
                         g_n = g_n[:, tip_sel]
