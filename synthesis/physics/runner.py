@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, TypedDict
 
 import numpy as np
 
-from ccfg.synthesis.execution import StageJoints, stage_joints
+from ccfg.synthesis.execution import StageJoints
 from ccfg.synthesis.physics.protocol import (
     DOWN,
     PROTOCOL,
@@ -141,7 +141,7 @@ def _steps(seconds: float, dt: float) -> int:
     return int(round(seconds / dt))
 
 
-def run_trial(world: World, stages: StageJoints | np.ndarray, joints: HandJoints, props: MassProperties, axis: str,
+def run_trial(world: World, stages: StageJoints, joints: HandJoints, props: MassProperties, axis: str,
               spec: TrialSpec | None = None) -> TrialResult:
     """Run the protocol once with gravity along ``axis`` of the object frame.
 
@@ -151,8 +151,7 @@ def run_trial(world: World, stages: StageJoints | np.ndarray, joints: HandJoints
 
     Args:
         world: a built simulator world (it is reset first), built at the pre-grasp.
-        stages: the execution's joints ``[22]`` per stage (rad; :meth:`HandPose.stages`), or a bare grasp
-            posture ``q [22]``, whose stages :func:`~ccfg.synthesis.execution.stage_joints` makes.
+        stages: the execution's joints ``[22]`` per stage (rad; :meth:`HandPose.stages`).
         joints: the hand's joint names and limits (rad).
         props: the object's mass properties: its centre of mass (object frame, m) and its mass (kg),
             for the disturbance force ``m g``.
@@ -163,8 +162,6 @@ def run_trial(world: World, stages: StageJoints | np.ndarray, joints: HandJoints
     """
     spec = TrialSpec() if spec is None else spec
     seed, protocol, snapshot_times = spec.seed, spec.protocol, spec.snapshot_times
-    if not isinstance(stages, StageJoints):
-        stages = stage_joints(stages, joints.names, joints.lower, joints.upper)
     com, mass = props.com, props.mass
     t_wall = time.perf_counter()
     g_obj = gravity_vector(axis, protocol)

@@ -107,11 +107,8 @@ def simulator_settings(simulator: str) -> dict[str, Any]:
 def make_world(simulator: str, pose: HandPose, body: ObjectBody, joint_names: tuple[str, ...], *,
                friction: float, with_hand: bool = True):
     """A :class:`~ccfg.synthesis.physics.scene.World` of the named simulator, built (and reset) at the
-    pose's start: its palm, the joints at its pre-grasp stage (execution targets made if it has none)."""
-    if pose.execution is None:
-        from ccfg.synthesis.synthesize import default_hand
-
-        pose = pose.with_execution(default_hand())
+    pose's start: its palm, the joints at its pre-grasp stage (the pose carries its execution targets:
+    :meth:`~ccfg.synthesis.physics.scene.HandPose.with_execution`)."""
     pose = pose.at_start()
     if simulator == "pybullet":
         from ccfg.synthesis.physics.bullet_world import BulletWorld

@@ -165,15 +165,13 @@ def grasp_digest(grasp: Any) -> str:
     execution targets (pre-grasp, grasp, squeeze)."""
     from ccfg.synthesis.physics.scene import HandPose
 
-    h = hashlib.sha256()
     if isinstance(grasp, HandPose):
-        h.update(np.asarray(grasp.q, dtype="<f8").tobytes() + np.asarray(grasp.palm, dtype="<f8").tobytes())
+        q, palm, execution = grasp.q, grasp.palm, grasp.execution
     else:
-        h.update(np.asarray(grasp.joint_positions, dtype="<f8").tobytes())
-        h.update(np.asarray(grasp.palm_pose.matrix, dtype="<f8").tobytes())
-        execution = getattr(grasp, "execution", None)
-        if execution is not None:
-            h.update(json.dumps(execution.model_dump(), sort_keys=True).encode())
+        q, palm, execution = grasp.joint_positions, grasp.palm_pose.matrix, grasp.execution
+    h = hashlib.sha256(np.asarray(q, dtype="<f8").tobytes() + np.asarray(palm, dtype="<f8").tobytes())
+    if execution is not None:
+        h.update(json.dumps(execution.model_dump(), sort_keys=True).encode())
     return h.hexdigest()
 
 
