@@ -355,7 +355,8 @@ class PreparedRequest:
         grip_axis: ``[3]`` the handle axis of a ``success="holding"`` wrap-type request, in the normalised
             frame (:func:`~ccfg.synthesis.grasp_types.grip_axis`), else ``None``; computed once, used to
             order the candidates and by the across-the-palm term.
-        judge_mesh: the mesh (metres) the mesh judge measures, for ``penetration="mesh"`` (else ``None``).
+        judge_mesh: the mesh (metres) the mesh judge measures and verify simulates, for ``penetration="mesh"``
+            or ``verify`` (else ``None``; ``None`` too for a target of points only).
     """
 
     request: SynthesisRequest
@@ -409,12 +410,12 @@ def prepare(request: SynthesisRequest) -> PreparedRequest:
     torch.set_num_threads(1)
     if not target.grasp_type:
         raise SynthesisError("grasp_type is required (one of the nine grasp types)")
-    judge_mesh = target.judge_mesh() if opts.penetration == "mesh" else None
+    judge_mesh = target.judge_mesh() if opts.penetration == "mesh" or opts.verify else None
     if opts.penetration == "mesh" and judge_mesh is None:
         raise SynthesisError("penetration=mesh needs a mesh; this request gives points only")
     hand = default_hand() if tuning.hand is None else tuning.hand
     model = object_model(target.obj, target.touch_codes, frame=target.frame, units=target.units, seed=opts.seed)
-    if not bool(model.required.any()):  # the codes touch nothing: the grasp type's default code on a region
+    if model.touches_nothing:  # the codes touch nothing: the grasp type's default code on a region
         model = apply_fallback(model, target.grasp_type)
     plane = _support_plane(model, opts.support_plane_z)
     cfg = (tuning.config or _default_config(opts.success)).with_steps(opts.steps)
@@ -463,13 +464,12 @@ def synthesize_prepared(prepared: Sequence[PreparedRequest]) -> list[list[Grasp]
             from ccfg.synthesis.physics.penetration import judge_by_mesh
 
             out[i] = judge_by_mesh(out[i], p.judge_mesh)
-        if p.options.verify:  # physics in the loop (H3): held candidates first, `verified` set
+        if p.options.verify:  # physics in the loop: held candidates first, `verified` set
             from ccfg.synthesis.options import verify_budget_s
             from ccfg.synthesis.physics.verify import mark_no_mesh, verify_grasps
 
-            mesh = p.judge_mesh if p.judge_mesh is not None else p.request.target.judge_mesh()
-            out[i] = (mark_no_mesh(out[i]) if mesh is None else
-                      verify_grasps(out[i], mesh, mass_kg=p.mass_kg, budget_s=verify_budget_s(p.options)))
+            out[i] = (mark_no_mesh(out[i]) if p.judge_mesh is None else
+                      verify_grasps(out[i], p.judge_mesh, mass_kg=p.mass_kg, budget_s=verify_budget_s(p.options)))
     return out
 
 
