@@ -3,22 +3,16 @@
 from __future__ import annotations
 
 import json
-import shlex
-import sys
 from pathlib import Path
 from typing import Annotated, cast
 
 import typer
 
-from ccfg.service.cli.common import JsonOpt, OutOpt, RotationPriorOpt, emit_json, new_app
+from ccfg.service.cli.common import JsonOpt, OutOpt, RotationPriorOpt, command_line, emit_json, new_app
 from ccfg.service.types import JsonObject
 
 bench_app = new_app("Speed benchmarks (JSON out).")
 
-
-def _command() -> str:
-    """The command line that made a result (recorded in its JSON)."""
-    return "ccfg " + " ".join(shlex.quote(a) for a in sys.argv[1:])
 
 
 @bench_app.command("grasp")
@@ -107,7 +101,7 @@ def pipeline(
     if not objects:
         raise CcfgError("no objects to run: give --catalog N or --ycb (with the scans in place)")
     with progress_bar("bench pipeline", disable=as_json) as progress:
-        result: JsonObject = {"command": _command()}
+        result: JsonObject = {"command": command_line()}
         result |= bench_pipeline(objects, repeats, k_beside, http, progress=progress)
     emit_json(result, out=out, echo=as_json)
     if not as_json:
@@ -127,7 +121,7 @@ def load(
     """Concurrent grasp requests against a service on loopback, micro-batching on and off."""
     from ccfg.service.bench.load import bench_load
 
-    result: JsonObject = {"command": _command()} | bench_load(clients=clients, seconds=seconds)
+    result: JsonObject = {"command": command_line()} | bench_load(clients=clients, seconds=seconds)
     emit_json(result, out=out, echo=as_json)
     if not as_json:
         for mode in ("batching_on", "batching_off"):
@@ -163,7 +157,7 @@ def scale(
     engine = make_engine()
     try:
         with progress_bar("bench scale", disable=as_json) as progress:
-            result: JsonObject = {"command": _command()}
+            result: JsonObject = {"command": command_line()}
             result |= bench_scale(engine, get_settings().home, postgres, ScaleRun(ns, queries, adds), progress=progress)
     finally:
         engine.dispose()
@@ -199,7 +193,7 @@ def reliability(
         typer.echo(f"bench reliability: {done}/{total} {what}", err=True)
 
     run = ReliabilityRun(operations, crash_trials, dbs, postgres, seed)
-    result: JsonObject = {"command": _command()} | bench_reliability(run, progress=progress)
+    result: JsonObject = {"command": command_line()} | bench_reliability(run, progress=progress)
     emit_json(result, out=out, echo=as_json)
     if out is not None:
         write_text(out.with_suffix(".md"), report_md(result))

@@ -168,3 +168,10 @@ def parse_shard(text: str) -> tuple[int, int]:
     except ValueError:
         raise CcfgError(f"--shard must be i/n with 0 <= i < n, got {text!r}") from None
     return i, n
+
+
+def command_line() -> str:
+    """The command line that made a result (recorded in its report or JSON)."""
+    import shlex
+
+    return "ccfg " + " ".join(shlex.quote(a) for a in sys.argv[1:])

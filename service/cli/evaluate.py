@@ -8,7 +8,15 @@ from typing import Annotated
 
 import typer
 
-from ccfg.service.cli.common import JsonOpt, RotationPriorOpt, emit_json, new_app, parse_shard, write_text
+from ccfg.service.cli.common import (
+    JsonOpt,
+    RotationPriorOpt,
+    command_line,
+    emit_json,
+    new_app,
+    parse_shard,
+    write_text,
+)
 
 eval_app = new_app("Evaluations (JSON and Markdown reports).")
 
@@ -73,8 +81,6 @@ def grasps(
 ) -> None:
     """Table 2: simulated success of the best grasp per test object and YCB scan (verify off and on, the
     before row), JSONL-cached; shard it with --shard i/n, then --merge."""
-    import shlex
-    import sys
 
     from ccfg.kg.progress import progress_bar
     from ccfg.synthesis.tools.eval_grasps import UNIFORM_CHOICES, VARIANTS, EvalConfig, evaluate, top_level
@@ -90,7 +96,7 @@ def grasps(
                      uniform=_choice("--uniform", uniform, UNIFORM_CHOICES), verify_budget_s=verify_budget_s,
                      shard=parse_shard(shard),
                      categories=[c.strip() for c in categories.split(",")] if categories else None)
-    command = "ccfg " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    command = command_line()
     with progress_bar("eval grasps") as progress:
         report = evaluate(cfg, cache, progress, command=command, merge=merge)
     bench = json.loads(bench_json.read_text()) if bench_json else None

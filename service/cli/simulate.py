@@ -7,14 +7,12 @@ library and typer; pybullet, MuJoCo, trimesh and torch are imported by the comma
 from __future__ import annotations
 
 import json
-import shlex
-import sys
 from pathlib import Path
 from typing import Annotated, cast
 
 import typer
 
-from ccfg.service.cli.common import JsonOpt, OutOpt, emit_json, parse_shard, write_text
+from ccfg.service.cli.common import JsonOpt, OutOpt, command_line, emit_json, parse_shard, write_text
 from ccfg.service.types import JsonObject
 
 AXES_HELP = "gravity axes: 'down' (-z, catalog objects), 'six' (all six axes), or a list like '-z,+x'"
@@ -177,7 +175,7 @@ def eval_grasp_types_cmd(
     if bad:
         raise _error(f"unknown grasp types {bad}; known: {', '.join(GRASP_TYPES_ORDER)}")
     cfg = TypesConfig(per_type=per_type, seed=seed, ycb=ycb, shard=(i, n), grasp_types=types)
-    command = "ccfg " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    command = command_line()
     with progress_bar("eval grasp types") as progress:
         rep = evaluate(cfg, cache_dir, progress, command=command)
     if out:

@@ -7,21 +7,16 @@ them into the ``ccfg`` app and its ``train``/``eval``/``bench`` groups.
 
 from __future__ import annotations
 
-import shlex
-import sys
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from ccfg.service.cli.common import JsonOpt, OutOpt, emit_json
+from ccfg.service.cli.common import JsonOpt, OutOpt, command_line, emit_json
 
 WeightsOpt = Annotated[Path | None, typer.Option("--weights", help="folder of the served checkpoints "
                                                                    "(default: the committed models/weights)")]
 
-
-def _command() -> str:
-    return "ccfg " + " ".join(shlex.quote(a) for a in sys.argv[1:])
 
 
 def touch_code(
@@ -126,7 +121,7 @@ def train_touch_codes(
     variants_dir = variants_dir or home / "transfer" / "variants"
     engine = db.make_engine()
     opts = TrainOptions(out_dir=out_dir, variants_dir=variants_dir, quick=quick, table1=table1, seed=seed,
-                        command=_command(), threads=threads)
+                        command=command_line(), threads=threads)
     summary = train_all(engine, home, opts, progress_bar)
     summary.pop("metrics", None)
     if as_json:
@@ -172,7 +167,7 @@ def eval_touch_codes(
                        variants_dir=variants_dir or home / "transfer" / "variants", seed=seed, ensemble=ensemble,
                        per_category=per_category, live_category=live_category, bench_runs=bench_runs)
     files = ReportFiles(out, out.with_suffix(".md"), figure)
-    report = run_evaluation(db.make_engine(), home, opts, progress_bar, files, _command())
+    report = run_evaluation(db.make_engine(), home, opts, progress_bar, files, command_line())
     if as_json:
         typer.echo(json.dumps(report, indent=2))
         return
