@@ -37,7 +37,7 @@ from __future__ import annotations
 import os
 import shutil
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, cast
 
@@ -181,12 +181,15 @@ def grasp_pieces(scene: GraspScene, style: HandStyle | None = None) -> list[Piec
     Returns:
         Pieces named ``object/<part>`` (parts with faces, in part order) then ``hand/<link>``.
     """
-    codes = [int(c) for c in scene.part_codes]
-    obj = pieces_from_labelled(scene.object_lm, codes)
+    obj = pieces_from_labelled(scene.object_lm, [int(c) for c in scene.part_codes])
     for pc in obj:
         pc.name = f"{OBJECT_PREFIX}{pc.name}"
-    style = HandStyle(highlight=touch_highlight(codes)) if style is None else style
-    return obj + hand_pieces(scene.hand, scene.q, _pose(scene.palm_pose), style, prefix=HAND_PREFIX)
+    return obj + hand_pieces(scene.hand, scene.q, _pose(scene.palm_pose), _hand_style(scene, style), prefix=HAND_PREFIX)
+
+
+def _hand_style(scene: GraspScene, style: HandStyle | None) -> HandStyle:
+    """``style``, or the default: grey, the links the scene's touch codes name highlighted."""
+    return HandStyle(highlight=touch_highlight([int(c) for c in scene.part_codes])) if style is None else style
 
 
 def _copy_license(out: Path) -> None:
@@ -259,7 +262,7 @@ def export_grasp_glb(
         The GLB path.
     """
     pieces = grasp_pieces(scene, style)
-    base = HandStyle(highlight=touch_highlight([int(c) for c in scene.part_codes])) if style is None else style
+    base = _hand_style(scene, style)
     for stage, q in scene.stages.items():
         if stage not in STAGE_PREFIXES or stage == "grasp":
             raise ValueError(f"unknown extra stage {stage!r}; use pregrasp or squeeze")
@@ -276,7 +279,7 @@ def _ghost(style: HandStyle) -> HandStyle:
         return (*[float(v) for v in rgba][:3], GHOST_ALPHA)
 
     highlight = None if style.highlight is None else {k: faded(v) for k, v in style.highlight.items()}
-    return HandStyle(color=faded(style.color), highlight=highlight, source=style.source, wrist=style.wrist)
+    return replace(style, color=faded(style.color), highlight=highlight)
 
 
 def load_glb_nodes(path: str | os.PathLike[str]) -> list[str]:
