@@ -24,6 +24,7 @@ import shutil
 import sys
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -154,11 +155,16 @@ REFINE_MIN_FILL, REFINE_MAX_PIECES, REFINE_MC_POINTS = 0.7, 32, 800
 REFINE_MIN_POINTS = 24
 
 
-def surface_points(mesh) -> np.ndarray:
-    """The mesh's vertices and :data:`TIGHTEN_SAMPLES` area-uniform surface samples (seed 0), ``[N, 3]``."""
+def as_trimesh(mesh: Any) -> Any:
+    """The trimesh of a :class:`~ccfg.kg.mesh.labelled.LabelledMesh` (its ``mesh``), or ``mesh`` itself."""
+    return getattr(mesh, "mesh", mesh)
+
+
+def surface_points(mesh, n: int = TIGHTEN_SAMPLES, seed: int = 0) -> np.ndarray:
+    """The mesh's vertices and ``n`` area-uniform surface samples (seeded), ``[N, 3]``."""
     import trimesh
 
-    samples, _ = trimesh.sample.sample_surface(mesh, TIGHTEN_SAMPLES, seed=0)
+    samples, _ = trimesh.sample.sample_surface(mesh, n, seed=seed)
     return np.concatenate([np.asarray(mesh.vertices, dtype=np.float64), np.asarray(samples, dtype=np.float64)])
 
 
@@ -394,14 +400,11 @@ def cluster_pieces(mesh, n_pieces: int, max_vertices: int, seed: int = 0, oversa
     :func:`coarse_pieces` (the pair whose joint hull adds least volume first: merges across a concavity,
     a handle's loop, cost volume and come last). Mesh frame, metres.
     """
-    import trimesh
     from scipy.cluster.vq import kmeans2
 
     if n_pieces < 1 or max_vertices < 4:
         raise ValueError("cluster pieces need n_pieces >= 1 and max_vertices >= 4")
-    tm = getattr(mesh, "mesh", mesh)
-    samples, _ = trimesh.sample.sample_surface(tm, CLUSTER_SAMPLES, seed=seed)
-    pts = np.concatenate([np.asarray(tm.vertices, dtype=np.float64), np.asarray(samples, dtype=np.float64)])
+    pts = surface_points(as_trimesh(mesh), CLUSTER_SAMPLES, seed)
     k = min(n_pieces * max(1, oversample), max(1, len(pts) // 8))
     rng = np.random.default_rng(seed)
     _, label = kmeans2(pts, k, minit="++", seed=rng)
@@ -420,7 +423,7 @@ def cluster_decomposition_file(mesh, n_pieces: int, max_vertices: int, home: Pat
                                oversample: int = 1) -> Path:
     """The cached OBJ of :func:`cluster_pieces` of ``mesh``, keyed by :func:`mesh_key`, the caps,
     ``oversample`` and :data:`CLUSTER_SAMPLES`."""
-    tm = getattr(mesh, "mesh", mesh)
+    tm = as_trimesh(mesh)
     key = hashlib.sha256((mesh_key(np.asarray(tm.vertices), np.asarray(tm.faces))
                           + f"cluster:{n_pieces}:{max_vertices}:{CLUSTER_SAMPLES}:{oversample}").encode()).hexdigest()
     folder = cache_dir("vhacd", home)

@@ -86,10 +86,6 @@ class SimResult:
                 "units": "metres, seconds, degrees for rotation_deg; poses in the object frame"}
 
 
-def _trimesh(mesh):
-    return getattr(mesh, "mesh", mesh)
-
-
 def simulator_settings(simulator: str) -> dict[str, Any]:
     """The fixed settings of a simulator (for reports)."""
     if simulator == "pybullet":
@@ -126,9 +122,9 @@ def object_body(mesh, *, density: float | None = DEFAULT_DENSITY, mass: float | 
                 props: MassProperties | None = None) -> ObjectBody:
     """The object's rigid body: cached convex pieces and mass properties (object frame, SI); ``props``
     (say, :func:`~ccfg.synthesis.physics.mass.real_mass_properties`) overrides density and mass."""
-    from ccfg.synthesis.physics.assets import convex_decomposition_file, read_pieces
+    from ccfg.synthesis.physics.assets import as_trimesh, convex_decomposition_file, read_pieces
 
-    tm = _trimesh(mesh)
+    tm = as_trimesh(mesh)
     props = props or mass_properties(tm, density=density, mass=mass, model=volume_model)
     path = convex_decomposition_file(tm, home)
     return ObjectBody(read_pieces(path), path, props)
@@ -203,9 +199,10 @@ def simulate(grasp, mesh, *, simulator: Simulator = "pybullet", trials: TrialSpe
     t2 = time.perf_counter()
     frames: list[str] = []
     if frames_dir:
+        from ccfg.synthesis.physics.assets import as_trimesh
         from ccfg.synthesis.physics.frames import write_frames
 
-        frames = [str(f) for f in write_frames(results[0], _trimesh(mesh), Path(frames_dir), hand, simulator,
+        frames = [str(f) for f in write_frames(results[0], as_trimesh(mesh), Path(frames_dir), hand, simulator,
                                                 body.mass)]
     return SimResult(simulator=simulator, success=all(t.success for t in results), trials=results, mass=body.mass,
                      pieces=len(body.pieces), seed=spec.seed, protocol=protocol,

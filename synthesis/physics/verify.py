@@ -95,21 +95,22 @@ def settings() -> dict[str, Any]:
             "vhacd": VHACD_PARAMS, "refine": refine_params()}
 
 
-def _trimesh(mesh: Any) -> Any:
-    return getattr(mesh, "mesh", mesh)
-
-
 def verify_body(mesh: Any, mass_kg: float | None, home: Path | None = None, *, max_pieces: int = MAX_PIECES,
                 max_vertices: int = MAX_VERTICES, shape: str = SHAPE, oversample: int = OVERSAMPLE) -> ObjectBody:
     """The verify trial's rigid body: its convex pieces (cached; ``shape``: ``"cluster"``,
     :func:`~ccfg.synthesis.physics.assets.cluster_pieces`, or ``"coarse"``, the full decomposition merged
     by :func:`~ccfg.synthesis.physics.assets.coarse_pieces`) and a uniform solid of ``mass_kg`` kg (``None``:
     the default density). ``mesh``: trimesh or LabelledMesh, caller frame, metres."""
-    from ccfg.synthesis.physics.assets import cluster_decomposition_file, coarse_decomposition_file, read_pieces
+    from ccfg.synthesis.physics.assets import (
+        as_trimesh,
+        cluster_decomposition_file,
+        coarse_decomposition_file,
+        read_pieces,
+    )
     from ccfg.synthesis.physics.mass import mass_properties
     from ccfg.synthesis.physics.scene import ObjectBody
 
-    tm = _trimesh(mesh)
+    tm = as_trimesh(mesh)
     props = mass_properties(tm, mass=mass_kg) if mass_kg is not None else mass_properties(tm)
     if shape == "cluster":
         path = cluster_decomposition_file(tm, max_pieces, max_vertices, home, oversample)
@@ -154,9 +155,9 @@ def verify_trial(grasp: Any, mesh: Any, body: ObjectBody, axis: str, seed: int =
 # ------------------------------------------------------------------------------ the cache
 def mesh_digest(mesh: Any) -> str:
     """sha256 of the mesh's vertices and faces (:func:`~ccfg.synthesis.physics.assets.mesh_key`)."""
-    from ccfg.synthesis.physics.assets import mesh_key
+    from ccfg.synthesis.physics.assets import as_trimesh, mesh_key
 
-    tm = _trimesh(mesh)
+    tm = as_trimesh(mesh)
     return mesh_key(np.asarray(tm.vertices), np.asarray(tm.faces))
 
 
