@@ -445,9 +445,9 @@ class EnergyRows:
     plane_normal: Tensor | None
     plane_offset: Tensor | None
     plane_on: Tensor | None
-    w_contact: Tensor | None = None
-    com: Tensor | None = None
-    rho: Tensor | None = None
+    w_contact: Tensor
+    com: Tensor
+    rho: Tensor
     pinch: Tensor | None = None
 
 
@@ -688,8 +688,6 @@ class GraspEnergy:
             if self._rows1 is None:
                 raise ValueError(f"an energy of {self.n_objects} objects needs rows=energy.rows(object index)")
             rows = self._rows1
-        if rows.w_contact is None or rows.com is None or rows.rho is None:
-            raise ValueError("these EnergyRows carry no contact weights: make them with GraspEnergy.rows")
         with torch.no_grad():
             b, p = surf.shape[0], self.layout.n_per_link
             if region_distance is None:
