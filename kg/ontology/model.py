@@ -106,6 +106,9 @@ class Category:
     layout: str
     size_m: tuple[float, float]
     parts: tuple[PartTemplate, ...]
+    #: Pairs of parts a user could swap without the grasp being wrong (pliers' two handles): a prediction
+    #: that swaps their codes is a mirror choice, which ``symmetric`` mIoU forgives.
+    interchangeable: tuple[tuple[str, str], ...] = ()
 
     @property
     def seen(self) -> bool:
@@ -236,6 +239,7 @@ def parse_ontology(raw: dict[str, Any]) -> Ontology:
             categories[name] = Category(
                 name=name, parent=c["parent"], split=c["split"], grasp_type=c["grasp_type"],
                 shape=c["shape"], layout=c["layout"], size_m=(float(lo), float(hi)), parts=parts,
+                interchangeable=tuple((str(a), str(b)) for a, b in c.get("interchangeable", ())),
             )
         groups = {
             "shape": dict(raw["shape_groups"]),
@@ -366,4 +370,9 @@ def _check_category(onto: Ontology, c: Category) -> list[str]:
     lo, hi = c.size_m
     if not 0.01 <= lo < hi <= 1.0:
         errors.append(f"{where}: size_m must satisfy 0.01 <= lo < hi <= 1.0 m, got {c.size_m}")
+    for a, b in c.interchangeable:
+        if a not in names or b not in names or a == b:
+            errors.append(f"{where}: interchangeable parts must be two of its parts, got {a!r} and {b!r}")
+        elif c.part(a).touch_code == c.part(b).touch_code:
+            errors.append(f"{where}: interchangeable parts {a!r} and {b!r} have the same code: nothing to swap")
     return errors

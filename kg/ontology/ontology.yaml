@@ -3,7 +3,8 @@
 # Reviewed data, loaded by ccfg.kg.ontology (which checks every rule) and rendered to
 # docs/ontology.md by `ccfg ontology doc`. Touch codes are written as hand-part names:
 # "index.distal" is one bit, "index" the finger's three segments, "palm" bit 15, and an alias below.
-# size_m is the range of an object's longest bounding-box extent, in metres.
+# size_m is the range of an object's longest bounding-box extent, in metres. interchangeable names pairs of
+# parts a user could swap (pliers' two handles): the touch-code report forgives predictions that swap them.
 version: 1
 
 touch_aliases:
@@ -185,6 +186,7 @@ categories:
     shape: pivot_levers
     layout: two_levers
     size_m: [0.15, 0.25]
+    interchangeable: [[handle_a, handle_b]]
     parts:
       - {name: jaws, touch: []}
       - {name: handle_a, touch: [thumb.distal, thumb.middle, palm]}
@@ -196,6 +198,7 @@ categories:
     shape: pivot_levers
     layout: two_levers
     size_m: [0.12, 0.20]
+    interchangeable: [[handle_a, handle_b]]
     parts:
       - {name: jaws, touch: []}
       - {name: handle_a, touch: [thumb.distal, thumb.middle, palm]}
@@ -208,6 +211,7 @@ categories:
     shape: pivot_levers
     layout: two_levers
     size_m: [0.15, 0.25]
+    interchangeable: [[thumb_ring, finger_ring]]
     parts:
       - {name: blades, touch: []}
       - {name: thumb_ring, touch: [thumb.distal, thumb.middle]}

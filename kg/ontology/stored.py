@@ -37,11 +37,13 @@ def stored_ontology(session: Session) -> Ontology:
                  selectinload(store.Category.shape_group), selectinload(store.Category.layout_group))
         .order_by(store.Category.origin != "ontology", store.Category.position, store.Category.id)
     )
+    swaps = meta.get("interchangeable", {})
     categories = {
         c.name: Category(
             name=c.name, parent=c.parent, split=c.split, grasp_type=c.grasp_type.name, shape=c.shape_group.name,
             layout=c.layout_group.name, size_m=(c.size_min_m, c.size_max_m),
             parts=tuple(PartTemplate(p.name, p.touch_code, p.required) for p in c.part_templates),
+            interchangeable=tuple((str(x), str(y)) for x, y in swaps.get(c.name, ())),
         )
         for c in rows
     }

@@ -142,7 +142,9 @@ class _Loader:
 
     def _store_meta(self) -> None:
         existed = self.session.get(store.Meta, META_KEY) is not None
-        meta = {"version": self.onto.version, "parents": dict(self.onto.parents)}
+        meta = {"version": self.onto.version, "parents": dict(self.onto.parents),
+                "interchangeable": {c.name: [list(pair) for pair in c.interchangeable]
+                                    for c in self.onto.categories.values() if c.interchangeable}}
         if store.set_meta(self.session, META_KEY, meta):
             (self.report.updated if existed else self.report.inserted)["meta"] += 1
 

@@ -34,6 +34,26 @@ def object_miou(label: np.ndarray, pred: np.ndarray) -> float:
     return float(np.mean(ious))
 
 
+def swapped_codes(category: str) -> list[tuple[int, int]]:
+    """The code pairs of the category's interchangeable parts (ontology ``interchangeable``)."""
+    cats = default_ontology().categories
+    if category not in cats:
+        return []
+    c = cats[category]
+    return [(c.part(x).touch_code, c.part(y).touch_code) for x, y in c.interchangeable]
+
+
+def symmetric_miou(label: np.ndarray, pred: np.ndarray, category: str) -> float:
+    """:func:`object_miou` up to the swap of the category's interchangeable parts: the better of the prediction
+    as it is and with each pair's codes exchanged (a mirror choice is not counted as an error)."""
+    best = object_miou(label, pred)
+    p = np.asarray(pred).ravel()
+    for a, b in swapped_codes(category):
+        swapped = np.where(p == a, b, np.where(p == b, a, p))
+        best = max(best, object_miou(label, swapped))
+    return best
+
+
 def aggregate(per_object: Iterable[tuple[str, float]]) -> dict[str, Any]:
     """``{"seen_avg", "unseen_avg", "per_category"}`` from ``(category, object mIoU)`` pairs."""
     onto = default_ontology()
