@@ -55,13 +55,22 @@ from ccfg.models.transfer.autoencoder import QueryPoints, TouchAutoEncoder
 from ccfg.models.transfer.checkpoint import REGISTRY_PREFIX, SERVED
 from ccfg.models.transfer.classifiers import GroupClassifier, group_names
 from ccfg.models.transfer.codebook import Codebook, knn_graph, segment, smooth_decode
+from ccfg.models.transfer.data import label_digests, load_batch
 from ccfg.models.transfer.embeddings import ensure_embeddings
 from ccfg.models.transfer.engine import Embeddings, GraphEngine, Query, QueryOutput
 from ccfg.models.transfer.files import ObjectFilesError, files_problem, skipped_objects
 from ccfg.models.transfer.gat import TransferGAT
 from ccfg.models.transfer.geometry.neighbours import S1, S2, PointIndex, build_index, fps_reorder, three_nn
 from ccfg.models.transfer.geometry.normalise import NormalisedCloud, normalise
-from ccfg.models.transfer.result import Contributor, Groups, Part, TouchCodeResult
+from ccfg.models.transfer.result import (
+    Contributor,
+    Groups,
+    Part,
+    RetrievedObject,
+    TouchCodeFallback,
+    TouchCodeResult,
+)
+from ccfg.models.transfer.retrieval import KnownLibrary, RetrievalConfig, Retrieved, fuse, library_from_batch, retrieve
 
 #: Known objects drawn from the store per relation kind.
 DEFAULT_M = 8
@@ -72,6 +81,16 @@ MIN_POINTS = S1
 EXPLAIN_TOP = 8
 #: Store draws tried per query when drawn objects have lost their files (each try excludes those found).
 MAX_DRAWS = 4
+#: How codes are made (:attr:`PredictOptions.method`): the GAT's transfer over the graph, retrieval and
+#: alignment of the nearest known objects (:mod:`.retrieval`), or both fused per point.
+METHODS = ("gat", "retrieval", "fused")
+#: The method ``ccfg up`` serves, and the retrieval's share of a fused vote (chosen on the validation split:
+#: ``reports/touch_codes.json`` ``validation``).
+SERVED_METHOD = "retrieval"
+FUSION_WEIGHT = 0.75
+#: A mesh counts as of graspable size when its longest extent is within the ``size_m`` range of the categories
+#: of its predicted grasp type, widened by this factor either way.
+SIZE_SLACK = 1.5
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -86,6 +105,7 @@ class PredictOptions:
         object_id: the stored object this is, if any (never its own neighbour).
         frame: the object frame to normalise in instead of the points' PCA frame (one of its ambiguity
             candidates: :func:`~ccfg.models.transfer.geometry.normalise.frame_candidates`); ``None``: PCA.
+        method: one of :data:`METHODS`; ``None``: the predictor's own (:data:`SERVED_METHOD` unless told).
     """
 
     ordered: bool = False
@@ -94,6 +114,7 @@ class PredictOptions:
     graphs: Sequence[int] = (0,)
     object_id: int | None = None
     frame: ObjectFrame | None = None
+    method: str | None = None
 
 
 @dataclass(frozen=True)
@@ -106,6 +127,9 @@ class _Decoded:
     groups: dict[str, str]
     info: dict[str, Groups]
     outs: list[QueryOutput]
+    method: str = "gat"
+    retrieved: tuple[Retrieved, KnownLibrary] | None = None
+    fallback: TouchCodeFallback | None = None
 
 
 class PredictorError(CcfgError, ValueError):
@@ -223,14 +247,23 @@ class TouchCodePredictor:
         gat_path: another GAT checkpoint (a Table 1 variant) instead of the served one.
         classifier: ``"pointnet2"`` (served) or ``"pointnet"``.
         m_per_kind: known objects drawn from the store per relation kind.
+        method: how codes are made when a prediction does not say (:data:`METHODS`).
+        retrieval: shortlist, alignment and voting constants of the retrieval.
+        register: record the checkpoints in the store's registry (not for a validation run's models).
     """
 
     def __init__(self, engine: Engine, home: Path, weights_dir: Path | None = None, gat_path: Path | None = None,
-                 classifier: str = "pointnet2", m_per_kind: int = DEFAULT_M) -> None:
+                 classifier: str = "pointnet2", m_per_kind: int = DEFAULT_M, method: str = SERVED_METHOD,
+                 retrieval: RetrievalConfig | None = None, register: bool = True) -> None:
         from ccfg.models.weights import weight_path
 
+        if method not in METHODS:
+            raise PredictorError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
         wdir = Path(weights_dir) if weights_dir is not None else weight_path(SERVED["autoencoder"]).parent
         self.engine, self.home, self.m_per_kind = engine, Path(home), m_per_kind
+        self.method, self.retrieval = method, retrieval or RetrievalConfig()
+        self._library: KnownLibrary | None = None
+        self._stale_library: KnownLibrary | None = None
         self.skipped = skipped_objects(self.home)
         self.ae_ck = ck.load(wdir / SERVED["autoencoder"], "autoencoder")
         self.gat_ck = ck.load(Path(gat_path) if gat_path else wdir / SERVED["gat"], "gat")
@@ -251,7 +284,8 @@ class TouchCodePredictor:
         self.embeddings: dict[int, tuple[torch.Tensor, torch.Tensor]] = {}
         self.kg_version = -1
         with session_scope(engine) as s:
-            self.register(s)
+            if register:
+                self.register(s)
             self.refresh(s)
 
     def register(self, session: Session) -> None:
@@ -313,6 +347,8 @@ class TouchCodePredictor:
                    or not torch.equal(self.embeddings[i][1], v[1]) or not torch.equal(self.embeddings[i][0], v[0])}
         self.embeddings.update(emb)
         self._graphs.clear()
+        if self._library is not None:  # brought up to date on the next retrieval
+            self._stale_library, self._library = self._library, None
         self._engines = {g: e for g, e in self._engines.items()  # kept while the graph's nodes are the same
                          if g < len(before) and before[g] == (ids := {n.object_id for n in self.graph_nodes[g]})
                          and not changed & ids}
@@ -339,6 +375,28 @@ class TouchCodePredictor:
         if i not in self._graphs:
             self._graphs[i] = build_graph(self.graph_nodes[i], self.kinds, self.links)
         return self._graphs[i]
+
+    def known_library(self, session: Session) -> KnownLibrary:
+        """Every known object of the store (train split, any source: imports join at once) for retrieval, brought
+        up to date on first use after each knowledge-graph version change: objects whose label digest is
+        unchanged are kept, new and relabelled ones read (the whole catalog once: about 4 s on 2 cores)."""
+        if self._library is None:
+            nodes = [n for n in load_nodes(session, split="train") if self._readable(n)]
+            emb = self._embed(session, nodes)
+            nodes = [n for n in nodes if n.object_id in emb]
+            digests = label_digests(session, [n.object_id for n in nodes])
+            old = self._stale_library
+            at = {} if old is None else {(o, d): i for i, (o, d) in enumerate(zip(old.object_ids, old.digests))}
+            keep = [at[(n.object_id, digests[n.object_id])] for n in nodes if (n.object_id, digests[n.object_id]) in at]
+            todo = [n for n in nodes if (n.object_id, digests[n.object_id]) not in at]
+            parts = [old.subset(keep)] if old is not None and keep else []
+            if todo:
+                z = torch.stack([emb[n.object_id][0] for n in todo])
+                parts.append(library_from_batch(load_batch(session, self.home, todo), z, self.codebook.codes))
+            if not parts:
+                raise PredictorError("no known object to retrieve from: the store has no labelled training object")
+            self._library, self._stale_library = KnownLibrary.concat(parts, self.codebook.codes), None
+        return self._library
 
     def engine_for(self, i: int) -> GraphEngine:
         if not 0 <= i < self.n_graphs:
@@ -458,6 +516,9 @@ class TouchCodePredictor:
         """
         ordered, groups, category = options.ordered, options.groups, options.category
         graphs, object_id = options.graphs, options.object_id
+        method = options.method or self.method
+        if method not in METHODS:
+            raise PredictorError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
         t0 = time.perf_counter()
         if mesh is not None:
             points, normals = (load_mesh(Path(mesh), seed=seed) if isinstance(mesh, str | Path)
@@ -478,14 +539,84 @@ class TouchCodePredictor:
             per_graph = [self.neighbours(s, g, chosen, category, object_id) for g in graphs]
             t4 = time.perf_counter()
             outs = [self.transfer(s, g, [Query(z, nbs)])[0] for g, nbs in zip(graphs, per_graph)]
-        t5 = time.perf_counter()
-        logits = self.decode(feats, [o.z_prime for o in outs])
-        codes = smooth_decode(self.codebook, logits, q.knn)
+            t5 = time.perf_counter()
+            logits = self.decode(feats, [o.z_prime for o in outs])
+            found: tuple[Retrieved, KnownLibrary] | None = None
+            if method == "gat":
+                codes = smooth_decode(self.codebook, logits, q.knn)
+            else:
+                lib = self._library_for(s, object_id)
+                found = (self._retrieve(lib, q, z, allowed=self._scope(lib, group_info["grasp_type"])), lib)
+                probs = torch.softmax(self.codebook.scores(logits), -1).numpy()
+                weight = 1.0 if method == "retrieval" else FUSION_WEIGHT
+                codes = self.decode_probabilities(fuse(probs, found[0].votes, weight), q.knn)
+            t6 = time.perf_counter()
+            fallback = None
+            if not codes.any() and self.graspable(q.cloud.extent_m, chosen["grasp_type"]):
+                codes, r, lib, fallback = self._never_empty(s, q, z, outs, object_id)
+                found = (r, lib)
         codes, part, part_codes = segment(codes, q.knn)
-        t6 = time.perf_counter()
+        t7 = time.perf_counter()
         timings = {"normalise": t1 - t0, "encode": t2 - t1, "classify": t3 - t2, "attach": t4 - t3,
-                   "gat": t5 - t4, "decode": t6 - t5, "total": t6 - t0}
-        return self._result(q, _Decoded(codes, part, part_codes, chosen, group_info, outs), graphs, units, timings)
+                   "gat": t5 - t4, "retrieval": t6 - t5, "decode": t7 - t6, "total": t7 - t0}
+        decoded = _Decoded(codes, part, part_codes, chosen, group_info, outs, method, found, fallback)
+        return self._result(q, decoded, graphs, units, timings)
+
+    # ------------------------------------------------------------------------------ retrieval, fallback
+    def _library_for(self, session: Session, object_id: int | None) -> KnownLibrary:
+        """The known library without the query itself (a stored object is never its own neighbour)."""
+        lib = self.known_library(session)
+        return lib.without(object_ids=[object_id]) if object_id is not None and object_id in lib.object_ids else lib
+
+    def _retrieve(self, lib: KnownLibrary, q: QueryCloud, z: torch.Tensor | None,
+                  rows: Sequence[int] | None = None, allowed: np.ndarray | None = None) -> Retrieved:
+        return retrieve(lib, q.cloud.xyz, None if z is None else z.numpy(), q.cloud.extent_m, self.retrieval,
+                        order=q.enc_rows.numpy(), rows=rows, allowed=allowed)
+
+    def _scope(self, lib: KnownLibrary, grasp_type: Groups) -> np.ndarray | None:
+        """The library rows the retrieval's ``scope`` allows for a query with these grasp-type probabilities."""
+        n = {"all": 0, "gt1": 1, "gt2": 2}[self.retrieval.scope]
+        if not n:
+            return None
+        ranked = sorted(grasp_type.probabilities, key=lambda g: -grasp_type.probabilities[g])
+        if grasp_type.source == "given":  # a given group is certain
+            ranked = [grasp_type.group]
+        return lib.in_groups("grasp_type", ranked[:n])
+
+    def decode_probabilities(self, probs: np.ndarray, knn: np.ndarray) -> np.ndarray:
+        """Codes (N,) from per-point codebook probabilities, averaged over the k-NN neighbourhoods."""
+        return self.codebook.codes[probs[knn].mean(1).argmax(-1)]
+
+    @staticmethod
+    def graspable(extent_m: float, grasp_type: str) -> bool:
+        """Whether an object this long is of graspable size for its grasp type (:data:`SIZE_SLACK`)."""
+        sizes = [c.size_m for c in default_ontology().categories.values() if c.group("grasp_type") == grasp_type]
+        if not sizes:
+            return True
+        return min(lo for lo, _ in sizes) / SIZE_SLACK <= extent_m <= max(hi for _, hi in sizes) * SIZE_SLACK
+
+    def _never_empty(self, session: Session, q: QueryCloud, z: torch.Tensor, outs: Sequence[QueryOutput],
+                     object_id: int | None) -> tuple[np.ndarray, Retrieved, KnownLibrary, TouchCodeFallback]:
+        """Codes that touch something when decoding gave none: the GAT's most attended neighbours (else the
+        nearest known objects) aligned to the query vote, code 0 left out where another code has any vote."""
+        attended: dict[int, float] = {}
+        for o in outs:
+            for nb, w in o.attention:
+                attended[nb.node.object_id] = attended.get(nb.node.object_id, 0.0) + w
+        lib = self._library_for(session, object_id)
+        pos = {oid: i for i, oid in enumerate(lib.object_ids)}
+        top = [pos[i] for i, _ in sorted(attended.items(), key=lambda t: -t[1]) if i in pos][: self.retrieval.shortlist]
+        found = self._retrieve(lib, q, z, rows=top or None)
+        votes = found.votes.copy()
+        zero = int(np.searchsorted(self.codebook.codes, 0))
+        touching = votes.sum(1) - votes[:, zero] > 0
+        votes[touching, zero] = 0.0
+        names = ", ".join(sorted({lib.categories[a.row] for a in found.alignments}))
+        source = "the most attended neighbours" if top else "the nearest known objects"
+        detail = (f"decoding gave no touched point; codes voted by {len(found.alignments)} of {source} "
+                  f"({names}) aligned to the object")
+        return (self.decode_probabilities(votes, q.knn), found, lib,
+                TouchCodeFallback(method="aligned_neighbours", detail=detail))
 
     def resolve_groups(self, q: QueryCloud, groups: Mapping[str, str] | None, category: str | None
                        ) -> tuple[dict[str, str], dict[str, Groups]]:
@@ -533,6 +664,11 @@ class TouchCodePredictor:
         top = sorted(agg.values(), key=lambda t: -t[1])[:EXPLAIN_TOP]
         explanation = [Contributor(key=nb.node.key, category=nb.node.category, relation_kinds=list(nb.kinds),
                                    admin_link=nb.link, attention=w, in_training_graph=nb.in_graph) for nb, w in top]
+        retrieved = []
+        if d.retrieved is not None:
+            r, lib = d.retrieved
+            retrieved = [RetrievedObject(key=lib.keys[a.row], category=lib.categories[a.row], fit_distance=a.distance,
+                                         weight=float(w)) for a, w in zip(r.alignments, r.weights)]
         return TouchCodeResult(
             units=units, n_points=len(codes), points_m=pts.tolist(), normals=nrm.tolist(),
             points_normalised_m=pts_n.tolist(), normals_normalised=c.normals.astype(np.float64).tolist(),
@@ -543,6 +679,7 @@ class TouchCodePredictor:
             model={"autoencoder": self.ae_ck.sha256, "gat": self.gat_ck.sha256, "classifier": self.cls_ck.sha256},
             graph={"kg_version": self.kg_version, "graphs": list(graphs), "relations": list(self.kinds),
                    "neighbours": int(np.mean([len(o.attention) for o in outs])), "m_per_kind": self.m_per_kind},
+            method=d.method, retrieved=retrieved, fallback=d.fallback,
         )
 
 

@@ -12,7 +12,7 @@ needs comes straight out of :meth:`TouchCodeResult.synthesis_inputs`::
 from __future__ import annotations
 
 import json
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -60,6 +60,28 @@ class Contributor(BaseModel):
     in_training_graph: bool
 
 
+class RetrievedObject(BaseModel):
+    """A known object aligned to the query whose codes voted (retrieval and alignment)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    key: str
+    category: str
+    fit_distance: float = Field(description="symmetric chamfer distance after alignment, normalised units "
+                                            "(the object's radius is 1)")
+    weight: float = Field(description="share of the votes (sums to 1 over the retrieved objects)")
+
+
+class TouchCodeFallback(BaseModel):
+    """Why the codes are not the method's own: ``level`` ``"touch_codes"``, ``method``, ``detail`` in words."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    level: Literal["touch_codes"] = "touch_codes"
+    method: str
+    detail: str
+
+
 class TouchCodeResult(BaseModel):
     """See the module docstring."""
 
@@ -83,6 +105,10 @@ class TouchCodeResult(BaseModel):
     timings: dict[str, float]
     model: dict[str, str]
     graph: dict[str, Any]
+    method: str = Field("gat", description="how the codes were made: 'gat' (the paper's transfer over the "
+                                           "graph), 'retrieval' (aligned nearest known objects) or 'fused'")
+    retrieved: list[RetrievedObject] = Field(default_factory=list)
+    fallback: TouchCodeFallback | None = None
 
     def to_dict(self, points: bool = True) -> dict[str, Any]:
         """Plain data; ``points=False`` leaves out the per-point arrays (a summary)."""

@@ -28,6 +28,7 @@ def touch_code(
     = None,
     ensemble: Annotated[int, typer.Option(min=1, help="training graphs to average over")] = 1,
     seed: Annotated[int, typer.Option(help="seeds surface sampling")] = 0,
+    method: Annotated[str | None, typer.Option(help="gat, retrieval or fused (default: the served one)")] = None,
     weights: WeightsOpt = None,
     out: OutOpt = None,
 ) -> None:
@@ -37,13 +38,17 @@ def touch_code(
     from ccfg.models.transfer.predictor import PredictOptions, TouchCodePredictor, sample_mesh
 
     torch.set_num_threads(1)
+    from ccfg.models.transfer.predictor import METHODS
+
     if units not in ("m", "mm"):
         raise typer.BadParameter("must be m or mm", param_hint="--units")
+    if method is not None and method not in METHODS:
+        raise typer.BadParameter(f"must be one of {', '.join(METHODS)}", param_hint="--method")
     points, normals = sample_mesh(read_checked(mesh), seed=seed)
     predictor = TouchCodePredictor.from_settings(weights_dir=weights)
     graphs = list(range(min(ensemble, predictor.n_graphs)))
     result = predictor.predict(points, normals, units=units, seed=seed,
-                               options=PredictOptions(ordered=True, category=category, graphs=graphs))
+                               options=PredictOptions(ordered=True, category=category, graphs=graphs, method=method))
     if render is not None:
         _render(mesh, units, result, render)
     if as_json or out is not None:
@@ -55,9 +60,14 @@ def touch_code(
                    f"{1000 * result.timings['total']:.0f} ms")
         for p in result.parts:
             typer.echo(f"  part {p.id}: {p.code_text}  {', '.join(p.hand_parts) or '(none)'}  ({p.points} points)")
-        if result.explanation:
+        if result.retrieved:
+            top = ", ".join(f"{o.key} ({100 * o.weight:.0f} %)" for o in result.retrieved)
+            typer.echo(f"  {result.method}: aligned {top}")
+        if result.explanation and result.method != "retrieval":
             top = ", ".join(f"{c.key} [{'+'.join(c.relation_kinds) or 'link'}]" for c in result.explanation[:3])
             typer.echo(f"  from: {top}")
+        if result.fallback is not None:
+            typer.echo(f"  fallback: {result.fallback.detail}")
 
 
 def read_checked(path: Path):  # -> trimesh.Trimesh (trimesh is imported when it runs)

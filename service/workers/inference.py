@@ -76,7 +76,11 @@ class TouchCodeModel:
             from ccfg.models.transfer.predictor import TouchCodePredictor
 
             try:
-                self._predictor = TouchCodePredictor(self.engine, self.home)
+                predictor = TouchCodePredictor(self.engine, self.home)
+                if predictor.method != "gat":  # the retrieval library is read now, not on the first request
+                    with session_scope(self.engine) as s:
+                        predictor.known_library(s)
+                self._predictor = predictor
             except Exception as exc:  # noqa: BLE001 - missing or stale checkpoints: reported, not fatal
                 self.reason = f"the touch-code model cannot be loaded: {exc}"
                 log.warning("touch-code model not ready: %s", exc)

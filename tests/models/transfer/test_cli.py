@@ -41,6 +41,10 @@ def test_touch_code_of_a_mesh_file(app: typer.Typer, env, tiny_weights, tmp_path
     assert (tmp_path / "f.png").stat().st_size > 1000
     res = CliRunner().invoke(app, ["touch-code", str(mesh), "--weights", str(tiny_weights[0])])
     assert res.exit_code == 0 and "grasp type" in res.stdout and "part 0:" in res.stdout
+    assert doc["method"] == "retrieval" and doc["retrieved"] and "retrieval: aligned" in res.stdout
+    res = CliRunner().invoke(app, ["touch-code", str(mesh), "--json", "--method", "gat", "--weights",
+                                   str(tiny_weights[0])])
+    assert res.exit_code == 0 and json.loads(res.stdout)["method"] == "gat"
 
 
 def test_user_errors_are_one_line(app: typer.Typer, env, tiny_weights, tmp_path):
@@ -51,6 +55,8 @@ def test_user_errors_are_one_line(app: typer.Typer, env, tiny_weights, tmp_path)
     assert res.exit_code == 1 and res.output.startswith("error: no checkpoint") and "ccfg train" in res.output
     res = CliRunner().invoke(app, ["touch-code", str(mesh), "--units", "km", "--weights", str(tiny_weights[0])])
     assert res.exit_code == 2 and "m or mm" in res.output
+    res = CliRunner().invoke(app, ["touch-code", str(mesh), "--method", "magic", "--weights", str(tiny_weights[0])])
+    assert res.exit_code == 2 and "gat, retrieval, fused" in res.output
 
 
 def test_bench_json(app: typer.Typer, env, tiny_weights):

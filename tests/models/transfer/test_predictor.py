@@ -177,3 +177,93 @@ def test_a_given_frame_candidate_is_the_frame_the_models_see(tiny, predictor):
     assert np.allclose(np.asarray(turned.points_normalised_m), np.asarray(plain.points_normalised_m) @ s9.T,
                        atol=1e-6)
     assert np.allclose(np.asarray(turned.points_m), pts, atol=1e-6) and len(turned.codes) == len(pts)
+
+
+def test_every_method_answers_and_retrieval_names_the_known_objects_it_aligned(tiny, predictor):
+    """``PredictOptions.method``: the GAT alone, retrieval and alignment, and both fused. Retrieval lists the
+    known (train-split) objects whose codes voted, best fit first, weights summing to 1; a bad name is refused."""
+    engine, home = tiny
+    s = _sample(home, "hammer/0003")
+    answers = {m: predictor.predict(points=s["xyz"], normals=s["normal"],
+                                    options=PredictOptions(ordered=True, method=m))
+               for m in ("gat", "retrieval", "fused")}
+    assert {m: a.method for m, a in answers.items()} == {m: m for m in answers}
+    assert answers["gat"].retrieved == [] and "retrieval" in answers["gat"].timings
+    got = answers["retrieval"].retrieved
+    assert got and sum(o.weight for o in got) == pytest.approx(1.0)
+    assert [o.fit_distance for o in got] == sorted(o.fit_distance for o in got)
+    with db.session_scope(engine) as sess:
+        split = dict(sess.execute(sa.select(store.Object.key, store.Object.split)).all())
+    assert all(split[o.key] == "train" for o in got)
+    # a stored hammer predicted as itself is never its own neighbour
+    with db.session_scope(engine) as sess:
+        oid = sess.scalar(sa.select(store.Object.id).where(store.Object.key == got[0].key))
+    s0 = _sample(home, got[0].key)
+    again = predictor.predict(points=s0["xyz"], normals=s0["normal"],
+                              options=PredictOptions(ordered=True, method="retrieval", object_id=oid))
+    assert got[0].key not in {o.key for o in again.retrieved}
+    with pytest.raises(PredictorError, match="method must be one of"):
+        predictor.predict(points=s["xyz"], options=PredictOptions(method="oracle"))
+
+
+def test_decoding_that_touches_nothing_falls_back_to_aligned_neighbours(tiny, tiny_weights, monkeypatch):
+    """Never empty: when decoding gives code 0 everywhere for an object of graspable size, the GAT's most
+    attended neighbours aligned to it vote, and the answer says so; an object far too large stays untouched."""
+    import torch
+
+    engine, home = tiny
+    predictor = TouchCodePredictor(engine, home, tiny_weights[0], method="gat")
+    zero = int(np.searchsorted(predictor.codebook.codes, 0))
+    bits = predictor.codebook.bits
+
+    def nothing(feats, z_primes):  # every bit strongly off: code 0 wins everywhere
+        return torch.full((feats.shape[0], bits.shape[1]), -20.0)
+
+    monkeypatch.setattr(predictor, "decode", nothing)
+    s = _sample(home, "hammer/0003")
+    r = predictor.predict(points=s["xyz"], normals=s["normal"], options=PredictOptions(ordered=True))
+    assert any(r.codes) and r.fallback is not None
+    assert r.fallback.level == "touch_codes" and r.fallback.method == "aligned_neighbours"
+    assert "attended" in r.fallback.detail and r.retrieved
+    assert predictor.codebook.codes[zero] == 0
+    tiny_one = predictor.predict(points=s["xyz"] * 0.05, normals=s["normal"], options=PredictOptions(ordered=True))
+    extent = float(np.ptp(s["xyz"] * 0.05, axis=0).max())
+    assert (tiny_one.fallback is None) == (not TouchCodePredictor.graspable(extent, tiny_one.grasp_type))
+    assert (tiny_one.fallback is None) == (not any(tiny_one.codes))
+
+
+def test_graspable_size_is_the_grasp_types_size_range_widened_by_half():
+    hammer = [c.size_m for c in default_ontology().categories.values() if c.grasp_type == "hammer"]
+    lo, hi = min(a for a, _ in hammer), max(b for _, b in hammer)
+    assert TouchCodePredictor.graspable(lo, "hammer") and TouchCodePredictor.graspable(hi * 1.4, "hammer")
+    assert not TouchCodePredictor.graspable(lo / 1.6, "hammer") and not TouchCodePredictor.graspable(hi * 1.6, "hammer")
+
+
+def test_an_imported_object_joins_the_retrieval_library_at_once(tiny, tiny_weights, tmp_path):
+    """Imported labelled objects are known at once; with every known object in scope (not only those of the
+    query's likely grasp types, which the tiny store's quick classifier gets wrong), the same shape fits best."""
+    from ccfg.models.transfer.retrieval import RetrievalConfig
+
+    engine, home = tiny
+    predictor = TouchCodePredictor(engine, home, tiny_weights[0], retrieval=RetrievalConfig(scope="all"))
+    with db.session_scope(engine) as sess:
+        before = set(predictor.known_library(sess).keys)
+    export_dir(engine, home, tmp_path / "export", keys=["flashlight/0001"])
+    (key,) = import_dir(engine, home, tmp_path / "export", split="train", source="import")
+    s = _sample(home, "flashlight/0001")
+    r = predictor.predict(points=s["xyz"], normals=s["normal"], options=PredictOptions(ordered=True))
+    with db.session_scope(engine) as sess:
+        after = set(predictor.known_library(sess).keys)
+    assert after - before == {key}
+    assert r.retrieved[0].key == key  # the same shape fits best
+    # relabelled: the library reads that object again (the others are kept as they were)
+    with db.session_scope(engine) as sess:
+        oid = sess.scalar(sa.select(store.Object.id).where(store.Object.key == key))
+        for part in sess.scalars(sa.select(store.ObjectPart).where(store.ObjectPart.object_id == oid)):
+            part.touch_code = tc.from_parts(["palm"])
+        store.bump_version(sess, f"relabel {key}")
+    relabelled = predictor.predict(points=s["xyz"], normals=s["normal"], options=PredictOptions(ordered=True))
+    with db.session_scope(engine) as sess:
+        lib = predictor.known_library(sess)
+    assert set(lib.codes[lib.keys.index(key)].tolist()) == {tc.from_parts(["palm"])}
+    assert relabelled.retrieved[0].key == key and tc.from_parts(["palm"]) in relabelled.codes
