@@ -3,9 +3,10 @@
 The measurement runs on a scratch copy of a SQLite store (the real one is not touched): some test objects
 of the category are exported (mesh + face labels, as ``ccfg catalog export`` writes them) and imported
 again as known objects (``ccfg catalog import``: split ``train``, source ``import``); the category's
-*other* test objects are predicted before and after with the served model and PointNet++ groups. The
-imported objects join the inference graphs through the store draws (objects added after training come
-first) and their ``z``/``z'`` are encoded on first use.
+*other* test objects are predicted before and after, as the predictor serves them (its method, through
+``predict``) and with the GAT alone (PointNet++ groups). The imported objects join the retrieval library at
+once (it is rebuilt on the knowledge-graph version change) and the inference graphs through the store draws
+(objects added after training come first); their ``z``/``z'`` are encoded on first use.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from sqlalchemy.engine import Engine
 from ccfg.kg.catalog.io import export_dir, import_dir
 from ccfg.kg.errors import CcfgError
 from ccfg.kg.store.db import make_engine, session_scope
-from ccfg.models.transfer.evaluate.metrics import aggregate
+from ccfg.models.transfer.evaluate.served import predict_objects
 from ccfg.models.transfer.evaluate.table1 import load_classifiers, test_nodes
 from ccfg.models.transfer.evaluate.testset import QueryPlan, encode_test_set, predict_rows
 from ccfg.models.transfer.predictor import TouchCodePredictor
@@ -78,13 +79,17 @@ def live_import(engine: Engine, home: Path, weights_dir: Path, category: str, n_
             rows = list(range(len(rest)))
             with session_scope(eng) as s:
                 before = predict_rows(predictor, s, test, rows, QueryPlan("pointnet2", graph_of))
+            served_before = predict_objects(predictor, test, rows, graph_of, predictor.method)
             imported = import_dir(eng, scratch_home, tmp / "export", split="train", source="import")
             with session_scope(eng) as s:
                 after = predict_rows(predictor, s, test, rows, QueryPlan("pointnet2", graph_of))
                 n_known = s.scalar(sa.text("SELECT count(*) FROM object_embeddings"))
+            served_after = predict_objects(predictor, test, rows, graph_of, predictor.method)
         finally:
             eng.dispose()
-    agg_b = aggregate((category, v[1]) for v in before.values())
-    agg_a = aggregate((category, v[1]) for v in after.values())
-    return {"category": category, "before": agg_b["per_category"][category], "after": agg_a["per_category"][category],
+    def mean(scores: Any) -> float:
+        return float(np.mean([v[1] if isinstance(v, tuple) else v.miou for v in scores.values()]))
+
+    return {"category": category, "before": mean(served_before), "after": mean(served_after),
+            "method": predictor.method, "gat_before": mean(before), "gat_after": mean(after),
             "imported": imported, "evaluated": len(rest), "groups": "PointNet++", "embeddings_in_store": n_known}

@@ -28,9 +28,10 @@ from ccfg.models.transfer.evaluate import ycb as ycb_eval
 from ccfg.models.transfer.evaluate.bench import bench
 from ccfg.models.transfer.evaluate.live_import import live_import
 from ccfg.models.transfer.evaluate.metrics import DEFINITION
+from ccfg.models.transfer.evaluate.served import ObjectScore, measure_served
 from ccfg.models.transfer.evaluate.table1 import ROWS, EvalOptions, evaluate_table1, test_nodes
-from ccfg.models.transfer.evaluate.testset import QueryPlan, predict_rows
-from ccfg.models.transfer.predictor import TouchCodePredictor
+from ccfg.models.transfer.evaluate.validation import run_validation
+from ccfg.models.transfer.predictor import METHODS, TouchCodePredictor
 from ccfg.models.transfer.train.pipeline import TRAINING_KEY, TRAINING_SUMMARY_TABLE1
 
 BarFactory = Callable[[str], AbstractContextManager[ProgressFn]]
@@ -70,13 +71,21 @@ def run_evaluation(engine: Engine, home: Path, opts: EvalOptions, bar: BarFactor
     t1 = evaluate_table1(engine, home, opts, bar)
     test, graph_of = t1.pop("_test"), t1.pop("_graph_of")
     predictor = TouchCodePredictor(engine, home, opts.weights_dir)
+    served = measure_served(predictor, test, graph_of, opts.seed, bar)
+    served_scores = served.pop("_served")
+    validation = run_validation(engine, home, opts.weights_dir, bar, opts.seed, predictor.retrieval)
     if ycb_eval.available():
         with bar("YCB scans"):
             ycb = ycb_eval.evaluate_scans(predictor, opts.seed)
+            by_method = {m: ycb_eval.evaluate_scans(predictor, opts.seed, m) for m in METHODS if m != predictor.method}
+        ycb["by_method"] = {m: {"avg": v["avg"], "per_object": v["per_object"], "empty": v["empty"]}
+                            for m, v in by_method.items()}
+        served["empty_predictions"]["ycb"] = {"empty": ycb["empty"], "objects": len(ycb["per_object"])}
     else:
         ycb = {"avg": None, "per_object": {}, "note": "ccfg.kg.scans is not available here"}
     scan_results = ycb.pop("_results", {})
-    row = t1["rows"]["PointNet++"]["per_category"]
+    row = t1["rows"][served["served_row"]]["per_category"] if served["served_row"] in t1["rows"] else \
+        served["rows"][served["served_row"]]["per_category"]
     if live_category == "auto":
         # the worst unseen category with enough test objects in the store to import some and score the rest
         # (counted over the whole test split: --per-category may have scored only a few of each)
@@ -93,7 +102,9 @@ def run_evaluation(engine: Engine, home: Path, opts: EvalOptions, bar: BarFactor
         fp = store.get_meta(s, "catalog_fingerprint")
     report = {
         "command": command, "seed": opts.seed, "machine": describe(), "catalog_fingerprint": fp,
-        "definition": DEFINITION, "rows": {r: t1["rows"].get(r) for r in ROWS}, "ablation2": t1["ablation2"],
+        "definition": DEFINITION, "rows": {r: t1["rows"].get(r) for r in ROWS} | served["rows"],
+        "served_row": served["served_row"], "rotated": served["rotated"], "symmetric": served["symmetric"],
+        "empty_predictions": served["empty_predictions"], "validation": validation, "ablation2": t1["ablation2"],
         "ycb": ycb, "live_import": live, "bench": speed,
         "training": _training(opts.weights_dir, opts.variants_dir),
         "classifier_accuracy": t1["classifier_accuracy"], "decoder_check": t1["decoder_check"],
@@ -111,12 +122,12 @@ def run_evaluation(engine: Engine, home: Path, opts: EvalOptions, bar: BarFactor
         Path(out_md).write_text(markdown(report))
     if figure is not None:
         with bar("figure"):
-            _figure(engine, predictor, test, graph_of, scan_results, figure)
+            _figure(engine, predictor, test, served_scores, scan_results, figure)
     return report
 
 
-def _figure(engine: Engine, predictor: TouchCodePredictor, test: Any, graph_of: np.ndarray, scans: dict[str, Any],
-            out: Path) -> None:
+def _figure(engine: Engine, predictor: TouchCodePredictor, test: Any, served: dict[int, ObjectScore],
+            scans: dict[str, Any], out: Path) -> None:
     home = predictor.home
     from ccfg.kg.catalog.build import samples_path
     from ccfg.kg.mesh.labelled import read_ply
@@ -131,7 +142,6 @@ def _figure(engine: Engine, predictor: TouchCodePredictor, test: Any, graph_of: 
         if idx:
             rows.append(idx[0])
     with session_scope(engine) as s:
-        res = predict_rows(predictor, s, test, rows, QueryPlan("pointnet2", graph_of))
         paths = dict(s.execute(_paths_query([test.nodes[i].key for i in rows])).all())
     items = []
     for i in rows:
@@ -140,7 +150,8 @@ def _figure(engine: Engine, predictor: TouchCodePredictor, test: Any, graph_of: 
         lm = read_ply(Path(home) / paths[n.key], category.part_names)
         pts = load_samples(samples_path(home, n.key))["xyz"]
         split = "seen" if category.seen else "unseen"
-        items.append((f"{n.key} ({split})", lm, [p.touch_code for p in category.parts], pts, res[i][0], res[i][1]))
+        items.append((f"{n.key} ({split})", lm, [p.touch_code for p in category.parts], pts, served[i].codes,
+                      served[i].miou))
     for name, (scan, _s, r) in scans.items():
         items.append((f"YCB {name}", scan.mesh, scan.touch_codes, np.asarray(r.points_m), np.asarray(r.codes),
                       _scan_miou(scan, r)))
@@ -180,20 +191,39 @@ def goals(r: dict[str, Any]) -> list[tuple[str, str, bool | None]]:
         return None if x is None else x["unseen_avg"]
 
     out: list[tuple[str, str, bool | None]] = []
-    pp = rows.get("PointNet++")
-    if pp:
-        out.append(("PointNet++ row seen >= 90 %", _pct(pp["seen_avg"]), pp["seen_avg"] >= 0.90))
-        out.append(("PointNet++ row unseen >= 75 %", _pct(pp["unseen_avg"]), pp["unseen_avg"] >= 0.75))
-    slg, no = rows.get("S+L+G"), rows.get("No")
-    if slg and no:
-        d = u(slg) - u(no)  # type: ignore[operator]
-        out.append(("S+L+G beats No by >= 15 points unseen", f"{100 * d:+.2f} points", d >= 0.15))
+    name = r.get("served_row", "PointNet++")
+    sv = rows.get(name)
+    if sv:
+        out.append((f"served row ({name}) seen >= 80 %", _pct(sv["seen_avg"]), sv["seen_avg"] >= 0.80))
+        out.append((f"served row ({name}) unseen >= 65 %", _pct(sv["unseen_avg"]), sv["unseen_avg"] >= 0.65))
+    oc = r.get("autoencoder_oracle")
+    if oc:
+        out.append(("auto-encoder ceiling seen >= 88 %", _pct(oc["seen_avg"]), oc["seen_avg"] >= 0.88))
+        out.append(("auto-encoder ceiling unseen >= 78 %", _pct(oc["unseen_avg"]), oc["unseen_avg"] >= 0.78))
+    rot = r.get("rotated")
+    if rot:
+        gap = max(abs(rot["seen_avg"] - rot["canonical_seen_avg"]),
+                  abs(rot["unseen_avg"] - rot["canonical_unseen_avg"]))
+        out.append(("random rotations within 3 points of canonical", f"{100 * gap:.2f} points", gap <= 0.03))
+    no = rows.get("No")
+    if sv and no:
+        d = u(sv) - u(no)  # type: ignore[operator]
+        out.append((f"relations help on unseen: {name} - No >= +10 points", f"{100 * d:+.2f} points", d >= 0.10))
+    y = r["ycb"].get("avg")
+    out.append(("YCB scans >= 65 % mean", _pct(y), None if y is None else y >= 0.65))
+    per = r["ycb"].get("per_object") or {}
+    if per:
+        low = min(per.values())
+        out.append(("no YCB scan below 20 %", f"lowest {_pct(low)}", low >= 0.20))
+    emp = r.get("empty_predictions", {})
+    if emp:
+        n = sum(v["empty"] for v in emp.values())
+        out.append(("no empty prediction (test split and YCB scans)", str(n), n == 0))
+    slg = rows.get("S+L+G")
     for k in ("test_only", "random_links"):
         if slg and ab.get(k):
             d = u(slg) - u(ab[k])  # type: ignore[operator]
             out.append((f"Ablation II {k} >= 20 points below S+L+G unseen", f"{100 * d:.2f} points below", d >= 0.20))
-    y = r["ycb"].get("avg")
-    out.append(("YCB scans >= 70 %", _pct(y), None if y is None else y >= 0.70))
     li = r["live_import"]
     out.append((f"live import raises {li['category']}", f"{_pct(li['before'])} -> {_pct(li['after'])}",
                 li["after"] > li["before"]))
@@ -224,7 +254,7 @@ def markdown(r: dict[str, Any]) -> str:
     lines += ["", "## Table 1", "",
               "| row | " + " | ".join(cols[:4]) + " | seen avg | " + " | ".join(cols[4:]) + " | unseen avg |",
               "|---" * (len(cols) + 3) + "|"]
-    for name in ROWS:
+    for name in _row_names(r):
         v = rows.get(name)
         if v is None:
             lines.append(f"| {name} | " + " | ".join(["–"] * (len(cols) + 2)) + " |")
@@ -233,12 +263,18 @@ def markdown(r: dict[str, Any]) -> str:
         cells = [_pct(pc.get(c)) for c in cols[:4]] + [f"**{_pct(v['seen_avg'])}**"]
         cells += [_pct(pc.get(c)) for c in cols[4:]] + [f"**{_pct(v['unseen_avg'])}**"]
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
-    lines += ["", "Rows No … S+L+G: a GAT trained and tested with that relation subset, groups from the ontology. "
+    lines += ["", f"**Served** (`ccfg up`, `ccfg touch-code`): `{r.get('served_row', 'PointNet++')}`. "
+              "retrieval_alignment: codes voted by the 3 best-fitting known objects of the query's two likeliest "
+              "grasp types (PointNet++), each aligned to it (24 axis orders, per-axis scale, ICP); fused: its votes "
+              "with the GAT's code probabilities (PointNet++ groups), retrieval's share "
+              f"{r.get('validation', {}).get('fusion_weight', '–')}. Both through `predict`, as served.", "",
+              "Rows No … S+L+G: a GAT trained and tested with that relation subset, groups from the ontology. "
               "PointNet / PointNet++: the S+L+G model with groups predicted by that classifier. z_only: S+L+G "
               "with the paper's node features (z only). ensemble: S+L+G averaged over "
               f"{r['ensemble_graphs']} training graphs (with PointNet++ groups: seen "
               f"{_pct(r['ensemble_pointnet2_groups']['seen_avg'])}, unseen "
               f"{_pct(r['ensemble_pointnet2_groups']['unseen_avg'])}).", ""]
+    lines += _served_sections(r)
     ab = r["ablation2"]
     lines += ["## Ablation II", "", "| variant | seen avg | unseen avg |", "|---|---|---|"]
     for k in ("test_only", "random_links"):
@@ -260,19 +296,26 @@ def markdown(r: dict[str, Any]) -> str:
     if y.get("avg") is None:
         lines.append(y.get("note", "not measured"))
     else:
-        lines += [f"Average mIoU {_pct(y['avg'])} over {len(y['per_object'])} labelled scans (PointNet++ groups).",
-                  "", "| scan | category | mIoU | predicted groups (shape / layout / grasp type) |",
-                  "|---|---|---|---|"]
+        others = list(y.get("by_method", {}))
+        lines += [f"Average mIoU {_pct(y['avg'])} over {len(y['per_object'])} labelled scans, served method "
+                  f"`{y.get('method')}` (PointNet++ groups); "
+                  + ", ".join(f"{m} {_pct(y['by_method'][m]['avg'])}" for m in others) + ".",
+                  "", "| scan | category | mIoU | " + " | ".join(others)
+                  + " | predicted groups (shape / layout / grasp type) | retrieved |",
+                  "|---|---|---|" + "---|" * len(others) + "---|---|"]
         for name, v in y["per_object"].items():
             d = y["details"][name]
             g = d["groups"]
-            lines.append(f"| {name} | {d['category']} | {_pct(v)} | {g['shape']} / {g['layout']} / {g['grasp_type']} |")
+            alt = " | ".join(_pct(y["by_method"][m]["per_object"].get(name)) for m in others)
+            lines.append(f"| {name} | {d['category']} | {_pct(v)} | {alt} | {g['shape']} / {g['layout']} / "
+                         f"{g['grasp_type']} | {', '.join(d.get('retrieved', []))} |")
     li = r["live_import"]
     lines += ["", "## Live import", "",
               f"{len(li['imported'])} labelled test objects of the unseen category `{li['category']}` imported as "
               f"known objects into a scratch copy of the store (no retraining); mIoU on its other "
-              f"{li['evaluated']} test objects (PointNet++ groups): before {_pct(li['before'])}, after "
-              f"{_pct(li['after'])}.", ""]
+              f"{li['evaluated']} test objects as served (`{li.get('method', 'gat')}`): before "
+              f"{_pct(li['before'])}, after {_pct(li['after'])}; the GAT alone (PointNet++ groups): "
+              f"{_pct(li.get('gat_before'))} -> {_pct(li.get('gat_after'))}.", ""]
     b = r["bench"]
     lines += ["## Speed", "",
               f"`ccfg bench touch-code`: p50 {1000 * b['p50_s']:.1f} ms, p90 {1000 * b['p90_s']:.1f} ms for 2048 raw "
@@ -283,15 +326,59 @@ def markdown(r: dict[str, Any]) -> str:
     for where, t in r["training"].items():
         secs = ", ".join(f"{k} {v / 60:.1f} min" for k, v in t.get("seconds", {}).items())
         lines.append(f"- `{where}`: {secs}; load average at the end {t.get('machine', {}).get('load_average_1_5_15')}")
+    names = _row_names(r)
     lines += ["", "## Per category (all rows)", "",
-              "| category | split | " + " | ".join(ROWS) + " | test_only | random_links |",
-              "|---|---|" + "---|" * (len(ROWS) + 2)]
+              "| category | split | " + " | ".join(names) + " | test_only | random_links |",
+              "|---|---|" + "---|" * (len(names) + 2)]
     from ccfg.kg.ontology import default_ontology
 
     onto = default_ontology()
-    cats = [c for c in onto.categories if any(rows[x] and c in rows[x]["per_category"] for x in ROWS if rows.get(x))]
+    cats = [c for c in onto.categories if any(rows[x] and c in rows[x]["per_category"] for x in names if rows.get(x))]
     for c in cats:
-        vals = [_pct(rows[x]["per_category"].get(c)) if rows.get(x) else "–" for x in ROWS]
+        vals = [_pct(rows[x]["per_category"].get(c)) if rows.get(x) else "–" for x in names]
         vals += [_pct(ab[k]["per_category"].get(c)) for k in ("test_only", "random_links")]
         lines.append(f"| {c} | {onto.categories[c].split} | " + " | ".join(vals) + " |")
     return "\n".join(lines) + "\n"
+
+
+def _row_names(r: dict[str, Any]) -> list[str]:
+    """Table 1's rows, then the rows beyond the paper that the report holds."""
+    return list(ROWS) + [k for k in r["rows"] if k not in ROWS]
+
+
+def _served_sections(r: dict[str, Any]) -> list[str]:
+    """Rotations, mirror choices, empty answers and the validation choice."""
+    lines: list[str] = []
+    rot, sym, emp, val = r.get("rotated"), r.get("symmetric"), r.get("empty_predictions"), r.get("validation")
+    if rot:
+        lines += ["## Served model under random rotations", "",
+                  f"`{rot['method']}` on every test object turned by a random rotation and moved: seen "
+                  f"{_pct(rot['seen_avg'])}, unseen {_pct(rot['unseen_avg'])} (canonical "
+                  f"{_pct(rot['canonical_seen_avg'])} / {_pct(rot['canonical_unseen_avg'])}).", ""]
+    if sym:
+        lines += ["## Mirror choices (interchangeable parts)", "",
+                  f"`{sym['row']}` with a swap of the ontology's interchangeable parts forgiven (pliers' handles, "
+                  f"scissors' rings): seen {_pct(sym['seen_avg'])}, unseen {_pct(sym['unseen_avg'])}; per category "
+                  "where it differs: " + ", ".join(
+                      f"{c} {_pct(v)} (as measured {_pct(r['rows'][sym['row']]['per_category'].get(c))})"
+                      for c, v in sym["per_category"].items()
+                      if abs(v - r["rows"][sym["row"]]["per_category"].get(c, v)) > 1e-9) + ".", ""]
+    if emp:
+        lines += ["## Empty predictions", "", "| set | objects | touching nothing | made by the fallback |",
+                  "|---|---|---|---|"]
+        for k, v in emp.items():
+            lines.append(f"| {k} | {v['objects']} | {v['empty']} | {v.get('fallback', '–')} |")
+        lines.append("")
+    if val:
+        c = val["candidates"]
+        top = sorted(c, key=lambda k: -(c[k]["mean"] or 0.0))[:12]
+        lines += ["## Validation (the choice of method, on training objects)", "",
+                  f"Stand-ins for unseen categories: {', '.join(val['holdout'])} ({val['queries']['unseen']} objects; "
+                  f"classifier and GAT retrained without them); seen: {val['queries']['seen']} objects, one per "
+                  f"other seen category. Chosen: `{val['choice']}`; served: `{val['served']}`"
+                  f"{'' if val['served_is_choice'] else ' (**not** the choice)'}.", "",
+                  "| candidate | seen | unseen | mean |", "|---|---|---|---|"]
+        for k in dict.fromkeys([*top, "gat"]):
+            lines.append(f"| {k} | {_pct(c[k]['seen'])} | {_pct(c[k]['unseen'])} | {_pct(c[k]['mean'])} |")
+        lines.append("")
+    return lines

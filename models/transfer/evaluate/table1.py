@@ -72,9 +72,10 @@ def test_nodes(engine: Engine, per_category: int | None = None) -> list:
     return nodes
 
 
-def load_classifiers(weights_dir: Path) -> dict[str, GroupClassifier]:
+def load_classifiers(weights_dir: Path, names: Sequence[str] = ("pointnet2", "pointnet")
+                     ) -> dict[str, GroupClassifier]:
     out = {}
-    for name in ("pointnet2", "pointnet"):
+    for name in names:
         m = ck.build(ck.load(weights_dir / ck.SERVED[name], "classifier"))
         assert isinstance(m, GroupClassifier)
         out[name] = m

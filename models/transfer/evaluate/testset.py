@@ -126,6 +126,14 @@ def predict_rows(predictor: TouchCodePredictor, session: Session, test: TestSet,
         plan: the groups' source and the graphs each object attaches to.
         progress: called after each graph.
     """
+    zps = transfer_rows(predictor, session, test, rows, plan, progress)
+    return {i: score_row(predictor, test, i, zps[i]) for i in rows}
+
+
+def transfer_rows(predictor: TouchCodePredictor, session: Session, test: TestSet, rows: Sequence[int],
+                  plan: QueryPlan, progress: ProgressFn | None = None) -> dict[int, list[torch.Tensor]]:
+    """``{row: [z' per graph]}`` of test objects ``rows`` (arguments as :func:`predict_rows`): every query of a
+    graph answered in one GAT batch."""
     source, graph_of, ensemble = plan.source, plan.graph_of, plan.ensemble
     random_links, seed = plan.random_links, plan.seed
     rng = np.random.default_rng(seed)
@@ -147,7 +155,7 @@ def predict_rows(predictor: TouchCodePredictor, session: Session, test: TestSet,
             zps[i].append(o.z_prime)
         if progress:
             progress(done + 1, len(by_graph), f"graph {g}")
-    return {i: score_row(predictor, test, i, zps[i]) for i in rows}
+    return zps
 
 
 def score_row(predictor: TouchCodePredictor, test: TestSet, i: int, z_primes: Sequence[torch.Tensor]

@@ -25,21 +25,25 @@ def available() -> bool:
     return True
 
 
-def evaluate_scans(predictor: TouchCodePredictor, seed: int = 0) -> dict[str, Any]:
-    """``{"avg", "per_object": {name: mIoU}, "details": {...}}`` over the labelled scans."""
+def evaluate_scans(predictor: TouchCodePredictor, seed: int = 0, method: str | None = None) -> dict[str, Any]:
+    """``{"avg", "per_object": {name: mIoU}, "details": {...}, "empty"}`` over the labelled scans, predicted with
+    ``method`` (``None``: the predictor's own)."""
     from ccfg.kg.scans import labelled_scans
 
     per, details, results = {}, {}, {}
     for scan in labelled_scans():
         s = sample_surface(scan.mesh, scan.touch_codes, n=2048, seed=seed)
         r = predictor.predict(points=s["xyz"].astype(np.float64), normals=s["normal"].astype(np.float64),
-                              units="m", seed=seed, options=PredictOptions(ordered=True))
+                              units="m", seed=seed, options=PredictOptions(ordered=True, method=method))
         v = object_miou(s["touch_code"].astype(np.int64), np.asarray(r.codes))
         per[scan.name] = v
         details[scan.name] = {"category": scan.category, "groups": {k: g.group for k, g in r.groups.items()},
-                              "true_groups": _true_groups(scan.category), "parts": len(r.parts)}
+                              "true_groups": _true_groups(scan.category), "parts": len(r.parts),
+                              "empty": not any(r.codes), "fallback": r.fallback is not None,
+                              "retrieved": [o.category for o in r.retrieved]}
         results[scan.name] = (scan, s, r)
     return {"avg": float(np.mean(list(per.values()))) if per else None, "per_object": per, "details": details,
+            "method": method or predictor.method, "empty": sum(d["empty"] for d in details.values()),
             "_results": results}
 
 

@@ -78,6 +78,13 @@ class TrainOptions:
     gat: GATTrainConfig = field(default_factory=GATTrainConfig)
     graphs: GraphSpec = field(default_factory=GraphSpec)
     quick_per_category: int = 4
+    #: Served-model run only: categories left out of training (the validation split's stand-ins for unseen
+    #: categories), an auto-encoder to reuse instead of training one (copied into ``out_dir``), the group
+    #: classifiers to train, and whether the checkpoints enter the store's registry (not a validation run's).
+    exclude_categories: tuple[str, ...] = ()
+    autoencoder: Path | None = None
+    backbones: tuple[str, ...] = ("pointnet2", "pointnet")
+    register: bool = True
 
     def effective(self) -> TrainOptions:
         """The options with ``quick`` applied (few epochs, small graphs)."""
@@ -88,7 +95,7 @@ class TrainOptions:
             AETrainConfig(epochs=2, batch=8, decode_points=128, seed=self.seed),
             ClassifierTrainConfig(epochs=2, batch=16, seed=self.seed),
             GATTrainConfig(epochs=2, seed=self.seed), GraphSpec(n_graphs=4, n_nodes=60, seed=self.seed),
-            self.quick_per_category)
+            self.quick_per_category, self.exclude_categories, self.autoencoder, self.backbones, self.register)
     # (kept explicit rather than dataclasses.replace so the quick settings read in one place)
 
 
@@ -116,7 +123,9 @@ def _fingerprint(engine: Engine) -> str | None:
     return fp.get("sha256") if isinstance(fp, dict) else None
 
 
-def _register(engine: Engine, name: str, c: ck.Checkpoint) -> None:
+def _register(engine: Engine, name: str, c: ck.Checkpoint, register: bool = True) -> None:
+    if not register:
+        return
     with session_scope(engine) as s:
         ck.register(s, REGISTRY_PREFIX + name, c)
 
@@ -139,7 +148,8 @@ def train_all(engine: Engine, home: Path, options: TrainOptions, bar: BarFactory
     metrics: dict[str, Any] = {}
     fp = _fingerprint(engine)
     t = time.perf_counter()
-    nodes = training_nodes(engine, o.quick_per_category if o.quick else None)
+    nodes = [n for n in training_nodes(engine, o.quick_per_category if o.quick else None)
+             if n.category not in set(o.exclude_categories)]
     with session_scope(engine) as s, bar("objects") as p:
         data = load_batch(s, home, nodes, progress=p)
         codebook = Codebook.from_store(s)
@@ -156,12 +166,22 @@ def train_all(engine: Engine, home: Path, options: TrainOptions, bar: BarFactory
         by_key = {n.key: n for n in nodes}
         keys = served.extra["graph_keys"]
         node_sets = [[by_key[keys[i]] for i in row if keys[i] in by_key] for row in served.extra["graphs"].tolist()]
+    elif o.autoencoder is not None:  # reused as it is (a validation run): copied beside what is trained
+        import shutil
+
+        o.out_dir.mkdir(parents=True, exist_ok=True)
+        for src in (o.autoencoder, o.autoencoder.with_suffix(".json")):
+            shutil.copyfile(src, o.out_dir / (SERVED["autoencoder"] if src.suffix == ".pt" else src.name))
+        ae_ck = ck.load(o.out_dir / SERVED["autoencoder"], "autoencoder")
+        ae = ck.build(ae_ck)
+        assert isinstance(ae, TouchAutoEncoder)
+        node_sets = draw_graphs(nodes, o.graphs)
     else:
         with bar("auto-encoder") as p:
             ae, m = train_autoencoder(data, codebook.codes, o.ae, AEConfig(), p)
         ae_ck = ck.save(o.out_dir / SERVED["autoencoder"], "autoencoder", ae.config.to_dict(), ae,
                         ck.Provenance(m | common, fp, {"train": o.ae.to_dict()}, o.command))
-        _register(engine, "autoencoder", ae_ck)
+        _register(engine, "autoencoder", ae_ck, o.register)
         files["autoencoder"] = str(ae_ck.path)
         seconds["autoencoder"] = time.perf_counter() - t
         node_sets = draw_graphs(nodes, o.graphs)
@@ -175,14 +195,14 @@ def train_all(engine: Engine, home: Path, options: TrainOptions, bar: BarFactory
     seconds["embeddings"] = time.perf_counter() - t
 
     if not o.table1:
-        for backbone in ("pointnet2", "pointnet"):
+        for backbone in o.backbones:
             t = time.perf_counter()
             with bar(f"classifier {backbone}") as p:
                 init = ae.backbone.state_dict() if backbone == "pointnet2" else None
                 cls, m = train_classifier(data, ClassifierConfig(backbone=backbone), o.classifier, p, init)
             c = ck.save(o.out_dir / SERVED[backbone], "classifier", cls.config.to_dict(), cls,
                         ck.Provenance(m | common, fp, {"train": o.classifier.to_dict()}, o.command))
-            _register(engine, f"classifier.{backbone}", c)
+            _register(engine, f"classifier.{backbone}", c, o.register)
             files[backbone] = str(c.path)
             seconds[f"classifier_{backbone}"] = time.perf_counter() - t
 
@@ -203,7 +223,7 @@ def train_all(engine: Engine, home: Path, options: TrainOptions, bar: BarFactory
         where = o.variants_dir if o.table1 else o.out_dir
         provenance = ck.Provenance(m | common, fp, extra, o.command)
         c = ck.save(where / variant_file(row), "gat", config.to_dict(), gat, provenance)
-        _register(engine, f"gat.{row}", c)
+        _register(engine, f"gat.{row}", c, o.register)
         files[f"gat {row}"] = str(c.path)
         seconds[f"gat {row}"] = time.perf_counter() - t
         metrics[row] = m

@@ -1,0 +1,138 @@
+"""Choosing how codes are made on a validation split of training objects, never on the test split.
+
+The split: :data:`HOLDOUT_CATEGORIES` seen categories, drawn with the seed, stand in for unseen ones. The
+group classifier and the S+L+G GAT are trained again without them (``ccfg train``'s own code and settings on
+the served auto-encoder, cached under ``$CCFG_HOME/transfer/validation/``: about 5 minutes once), and their
+retrieval library leaves them out. Queries: up to :data:`PER_HOLDOUT` training objects of each held-out
+category (``unseen``), and one training object of every other seen category (``seen``, which retrieves from
+every known object but itself and is attached to the graph as a stranger, never its own neighbour).
+
+Every candidate is scored on the same queries: the GAT alone, retrieval alone and fused at several retrieval
+shares, each with ``k`` voting objects from :data:`K_GRID`. The choice maximises the mean of the ``seen``
+and ``unseen`` averages (per category first). A caveat the figures carry: the served auto-encoder was
+trained on every seen category, so its ``z`` and decoder know the held-out categories' shapes and codes,
+which flatters the GAT (its decoder) and the retrieval shortlist (``z``) alike; real unseen categories are
+harder for both.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Callable
+from contextlib import AbstractContextManager
+from dataclasses import asdict, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from sqlalchemy.engine import Engine
+
+from ccfg.kg.progress import ProgressFn
+from ccfg.kg.store.db import session_scope
+from ccfg.models.transfer.checkpoint import SERVED
+from ccfg.models.transfer.classifiers import group_names
+from ccfg.models.transfer.evaluate.metrics import aggregate
+from ccfg.models.transfer.evaluate.retrieval import code_probabilities, retrieve_row, score_probabilities
+from ccfg.models.transfer.evaluate.table1 import load_classifiers
+from ccfg.models.transfer.evaluate.testset import QueryPlan, TestSet, encode_test_set, score_row, transfer_rows
+from ccfg.models.transfer.predictor import FUSION_WEIGHT, SERVED_METHOD, TouchCodePredictor
+from ccfg.models.transfer.retrieval import KnownLibrary, RetrievalConfig, Retrieved, fuse, translate, vote
+from ccfg.models.transfer.train.pipeline import TrainOptions, train_all, training_nodes
+
+HOLDOUT_CATEGORIES = 8
+PER_HOLDOUT = 3
+SHARES = (0.25, 0.5, 0.75)
+K_GRID = (3, 5, 8)
+BarFactory = Callable[[str], AbstractContextManager[ProgressFn]]
+
+
+def holdout_categories(engine: Engine, seed: int = 0, n: int = HOLDOUT_CATEGORIES) -> list[str]:
+    """The seen categories that stand in for unseen ones (seeded, sorted)."""
+    seen = sorted({node.category for node in training_nodes(engine)})
+    return sorted(np.random.default_rng(seed).choice(seen, size=min(n, len(seen)), replace=False).tolist())
+
+
+def holdout_models(engine: Engine, home: Path, weights_dir: Path, categories: list[str], bar: BarFactory) -> Path:
+    """A folder of served-like checkpoints trained without ``categories`` (built once, then reused)."""
+    ae = Path(weights_dir) / SERVED["autoencoder"]
+    tag = hashlib.sha256(json.dumps([categories, hashlib.sha256(ae.read_bytes()).hexdigest()]).encode())
+    out = Path(home) / "transfer" / "validation" / tag.hexdigest()[:12]
+    if not (out / SERVED["gat"]).is_file():
+        opts = TrainOptions(out_dir=out, variants_dir=out, exclude_categories=tuple(categories), autoencoder=ae,
+                            backbones=("pointnet2",), register=False, command="ccfg eval touch-codes (validation)")
+        train_all(engine, home, opts, bar)
+    return out
+
+
+def _score(rows: dict[int, float], test: TestSet, unseen: set[int]) -> dict[str, Any]:
+    seen_part = aggregate((test.nodes[i].category, v) for i, v in rows.items() if i not in unseen)
+    unseen_part = aggregate((test.nodes[i].category, v) for i, v in rows.items() if i in unseen)
+    s, u = seen_part["seen_avg"], unseen_part["seen_avg"]  # every query is of a seen category
+    return {"seen": s, "unseen": u, "mean": (s + u) / 2 if s is not None and u is not None else None,
+            "unseen_per_category": unseen_part["per_category"]}
+
+
+def run_validation(engine: Engine, home: Path, weights_dir: Path, bar: BarFactory, seed: int = 0,
+                   config: RetrievalConfig | None = None) -> dict[str, Any]:
+    """Score every candidate on the validation split; ``{"holdout", "queries", "candidates", "choice",
+    "served", "served_is_choice"}`` (see the module docstring)."""
+    config = config or RetrievalConfig()
+    held = holdout_categories(engine, seed)
+    models = holdout_models(engine, home, weights_dir, held, bar)
+    predictor = TouchCodePredictor(engine, home, models, m_per_kind=0, register=False)
+    nodes = training_nodes(engine)
+    queries, count = [], {}  # type: ignore[var-annotated]
+    for n in nodes:
+        limit = PER_HOLDOUT if n.category in held else 1
+        if count.get(n.category, 0) < limit:
+            count[n.category] = count.get(n.category, 0) + 1
+            queries.append(n)
+    with session_scope(engine) as s, bar("validation queries") as p:
+        test = encode_test_set(predictor, s, queries, load_classifiers(models, ("pointnet2",)), progress=p)
+        library = predictor.known_library(s)
+        zps = transfer_rows(predictor, s, test, list(range(len(queries))), QueryPlan("pointnet2", np.zeros(
+            len(queries), dtype=np.int64)))
+    unseen = {i for i, n in enumerate(queries) if n.category in held}
+    without_held = library.without(categories=held)
+    scores: dict[str, dict[int, float]] = {"gat": {}}
+    big = replace(config, k=max(K_GRID))
+    names = group_names("grasp_type")
+    with bar("validation candidates") as p:
+        for i, n in enumerate(queries):
+            lib = without_held if i in unseen else library.without(object_ids=[n.object_id])
+            scores["gat"][i] = score_row(predictor, test, i, zps[i])[1]
+            probs = code_probabilities(predictor, test, i, zps[i])
+            ranked = [names[j] for j in np.argsort(-test.probs["pointnet2"]["grasp_type"][i])]
+            gp = test.probs["pointnet2"]["grasp_type"][i]
+            vocab = {"": None, " v1": {ranked[0]: 1.0},
+                     " v2": {g: float(gp[names.index(g)]) for g in ranked[:2]}}
+            for scope, allowed in (("all", None), ("gt1", lib.in_groups("grasp_type", ranked[:1])),
+                                   ("gt2", lib.in_groups("grasp_type", ranked[:2]))):
+                found = retrieve_row(test, i, lib, big, allowed)
+                for k in K_GRID:
+                    raw = _revote(lib, found, test, i, replace(config, k=k))
+                    for tag, types in vocab.items():
+                        votes = raw if types is None else translate(raw, lib, types)
+                        for w in (*SHARES, 1.0):
+                            name = (f"retrieval {scope}{tag} k{k}" if w == 1.0 else f"fused {w} {scope}{tag} k{k}")
+                            scores.setdefault(name, {})[i] = score_probabilities(predictor, test, i,
+                                                                                 fuse(probs, votes, w))[1]
+            p(i + 1, len(queries), n.key)
+    candidates = {name: _score(v, test, unseen) for name, v in scores.items()}
+    choice = max(candidates, key=lambda c: candidates[c]["mean"] or -1.0)
+    scope = config.scope
+    served = "gat" if SERVED_METHOD == "gat" else (f"retrieval {scope} k{config.k}" if SERVED_METHOD == "retrieval"
+                                                   else f"fused {FUSION_WEIGHT} {scope} k{config.k}")
+    accuracy = test.accuracy("pointnet2", sorted(unseen))
+    return {"holdout": held, "queries": {"seen": len(queries) - len(unseen), "unseen": len(unseen)},
+            "holdout_classifier_accuracy_unseen": accuracy,
+            "models": str(models.relative_to(home)) if models.is_relative_to(home) else str(models),
+            "gat_store_draws": 0, "fusion_weight": FUSION_WEIGHT, "retrieval": asdict(config),
+            "candidates": candidates, "choice": choice, "served": served,
+            "served_is_choice": served == choice}
+
+
+def _revote(library: KnownLibrary, found: Retrieved, test: TestSet, i: int, config: RetrievalConfig) -> np.ndarray:
+    """The votes of the ``config.k`` best-fitting objects of a retrieval made with more."""
+    return vote(library, found.alignments[: config.k], test.batch.xyz[i].numpy().astype(np.float64), config)[0]
