@@ -20,6 +20,7 @@ def _parts_cell(onto: Ontology, name: str) -> str:
     for p in onto.categories[name].parts:
         opt = " *(opt.)*" if not p.required else ""
         cells.append(f"{p.name}{opt} `{p.touch_text}`")
+    cells += [f"*{a} and {b} interchangeable*" for a, b in onto.categories[name].interchangeable]
     return "<br>".join(cells)
 
 
