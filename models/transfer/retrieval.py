@@ -59,7 +59,7 @@ class RetrievalConfig:
     refine: int = 12
     icp_iterations: int = 8
     temperature: float = 0.01
-    scope: str = "gt2"
+    scope: str = "all"
 
 
 @dataclass

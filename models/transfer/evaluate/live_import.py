@@ -30,7 +30,8 @@ from ccfg.models.transfer.predictor import TouchCodePredictor
 
 
 def _scratch_store(engine: Engine, home: Path, category: str, tmp: Path) -> tuple[Engine, Path]:
-    """A copy of a SQLite store in ``tmp``, with the category's sample files (others linked)."""
+    """A copy of a SQLite store in ``tmp``, with the category's sample and mesh files (the others' linked, so
+    that imports write into the copy only)."""
     url = engine.url
     if url.get_backend_name() != "sqlite" or not url.database:
         raise CcfgError("the live-import measurement copies the store and needs a SQLite file store")
@@ -43,14 +44,15 @@ def _scratch_store(engine: Engine, home: Path, category: str, tmp: Path) -> tupl
         dst = sqlite3.connect(db)
         raw.backup(dst)  # type: ignore[union-attr]
         dst.close()
-    src = Path(home) / "catalog" / "samples"
-    out = tmp / "catalog" / "samples"
-    out.mkdir(parents=True)
-    for d in src.iterdir():
-        if d.name == category:
-            shutil.copytree(d, out / d.name)
-        else:
-            (out / d.name).symlink_to(d.resolve(), target_is_directory=True)
+    for what in ("samples", "meshes"):
+        src = Path(home) / "catalog" / what
+        out = tmp / "catalog" / what
+        out.mkdir(parents=True)
+        for d in src.iterdir():
+            if d.name == category:
+                shutil.copytree(d, out / d.name)
+            elif d.is_dir():
+                (out / d.name).symlink_to(d.resolve(), target_is_directory=True)
     return make_engine(f"sqlite:///{db}"), tmp
 
 

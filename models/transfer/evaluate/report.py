@@ -264,8 +264,8 @@ def markdown(r: dict[str, Any]) -> str:
         cells += [_pct(pc.get(c)) for c in cols[4:]] + [f"**{_pct(v['unseen_avg'])}**"]
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     lines += ["", f"**Served** (`ccfg up`, `ccfg touch-code`): `{r.get('served_row', 'PointNet++')}`. "
-              "retrieval_alignment: codes voted by the 3 best-fitting known objects of the query's two likeliest "
-              "grasp types (PointNet++), each aligned to it (24 axis orders, per-axis scale, ICP); fused: its votes "
+              "retrieval_alignment: codes voted by the 3 best-fitting known objects (any category; shortlist by z "
+              "and shape signature), each aligned to it (24 axis orders, per-axis scale, ICP); fused: its votes "
               "with the GAT's code probabilities (PointNet++ groups), retrieval's share "
               f"{r.get('validation', {}).get('fusion_weight', '–')}. Both through `predict`, as served.", "",
               "Rows No … S+L+G: a GAT trained and tested with that relation subset, groups from the ontology. "
@@ -376,9 +376,13 @@ def _served_sections(r: dict[str, Any]) -> list[str]:
                   f"Stand-ins for unseen categories: {', '.join(val['holdout'])} ({val['queries']['unseen']} objects; "
                   f"classifier and GAT retrained without them); seen: {val['queries']['seen']} objects, one per "
                   f"other seen category. Chosen: `{val['choice']}`; served: `{val['served']}`"
-                  f"{'' if val['served_is_choice'] else ' (**not** the choice)'}.", "",
+                  f"{_not_choice(val)}.", "",
                   "| candidate | seen | unseen | mean |", "|---|---|---|---|"]
         for k in dict.fromkeys([*top, "gat"]):
             lines.append(f"| {k} | {_pct(c[k]['seen'])} | {_pct(c[k]['unseen'])} | {_pct(c[k]['mean'])} |")
         lines.append("")
     return lines
+
+
+def _not_choice(val: dict[str, Any]) -> str:
+    return "" if val["served_is_choice"] else f" (**not** the choice: {val.get('why_not_the_choice')})"

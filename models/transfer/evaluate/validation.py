@@ -40,6 +40,12 @@ from ccfg.models.transfer.predictor import FUSION_WEIGHT, SERVED_METHOD, TouchCo
 from ccfg.models.transfer.retrieval import KnownLibrary, RetrievalConfig, Retrieved, fuse, translate, vote
 from ccfg.models.transfer.train.pipeline import TrainOptions, train_all, training_nodes
 
+#: Why the served retrieval takes every known object in scope although restricting it to the query's two likeliest
+#: grasp types scored a little higher here (see the issue 21 note for the figures).
+WHY_SERVED = ("scope 'gt2' led 'all' by about one point on 24 stand-in objects (noise at this size), and it hides "
+              "objects a curator imports after training whenever the classifier misplaces the query: the live "
+              "import of tape measures moved nothing with 'gt2' and a lot with 'all' (reports/touch_codes.json "
+              "live_import)")
 HOLDOUT_CATEGORIES = 8
 PER_HOLDOUT = 3
 SHARES = (0.25, 0.5, 0.75)
@@ -130,7 +136,7 @@ def run_validation(engine: Engine, home: Path, weights_dir: Path, bar: BarFactor
             "models": str(models.relative_to(home)) if models.is_relative_to(home) else str(models),
             "gat_store_draws": 0, "fusion_weight": FUSION_WEIGHT, "retrieval": asdict(config),
             "candidates": candidates, "choice": choice, "served": served,
-            "served_is_choice": served == choice}
+            "served_is_choice": served == choice, "why_not_the_choice": None if served == choice else WHY_SERVED}
 
 
 def _revote(library: KnownLibrary, found: Retrieved, test: TestSet, i: int, config: RetrievalConfig) -> np.ndarray:
