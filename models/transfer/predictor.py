@@ -88,6 +88,8 @@ METHODS = ("gat", "retrieval", "fused")
 #: ``reports/touch_codes.json`` ``validation``).
 SERVED_METHOD = "retrieval"
 FUSION_WEIGHT = 0.75
+#: Objects added after training that the retrieval library holds (the newest), beside the catalog's.
+LIBRARY_ADDED = 5000
 #: A mesh counts as of graspable size when its longest extent is within the ``size_m`` range of the categories
 #: of its predicted grasp type, widened by this factor either way.
 SIZE_SLACK = 1.5
@@ -377,11 +379,18 @@ class TouchCodePredictor:
         return self._graphs[i]
 
     def known_library(self, session: Session) -> KnownLibrary:
-        """Every known object of the store (train split, any source: imports join at once) for retrieval, brought
-        up to date on first use after each knowledge-graph version change: objects whose label digest is
-        unchanged are kept, new and relabelled ones read (the whole catalog once: about 4 s on 2 cores)."""
+        """The known objects of the store for retrieval: the catalog's training objects and the newest
+        :data:`LIBRARY_ADDED` objects added after training (imports join at once; a larger store retrieves from
+        its newest ones, as the GAT's store draws prefer them). Brought up to date on first use after each
+        knowledge-graph version change: objects whose label digest is unchanged are kept, new and relabelled
+        ones read (the whole catalog once: about 4 s on 2 cores; memory 24 KB per object)."""
         if self._library is None:
-            nodes = [n for n in load_nodes(session, split="train") if self._readable(n)]
+            newest = list(session.scalars(
+                sa.select(store.Object.id).where(store.Object.split == "train", store.Object.source != "catalog")
+                .order_by(store.Object.id.desc()).limit(LIBRARY_ADDED)))
+            nodes = load_nodes(session, split="train", sources=["catalog"])
+            nodes += load_nodes(session, split="train", ids=newest) if newest else []
+            nodes = [n for n in nodes if self._readable(n)]
             emb = self._embed(session, nodes)
             nodes = [n for n in nodes if n.object_id in emb]
             digests = label_digests(session, [n.object_id for n in nodes])

@@ -267,3 +267,23 @@ def test_an_imported_object_joins_the_retrieval_library_at_once(tiny, tiny_weigh
         lib = predictor.known_library(sess)
     assert set(lib.codes[lib.keys.index(key)].tolist()) == {tc.from_parts(["palm"])}
     assert relabelled.retrieved[0].key == key and tc.from_parts(["palm"]) in relabelled.codes
+
+
+def test_the_library_holds_the_newest_added_objects_beside_the_catalog(tiny, tiny_weights, tmp_path, monkeypatch):
+    """A store grown past :data:`LIBRARY_ADDED` objects added after training retrieves from the newest ones."""
+    from ccfg.models.transfer import predictor as pmod
+
+    engine, home = tiny
+    monkeypatch.setattr(pmod, "LIBRARY_ADDED", 1)
+    export_dir(engine, home, tmp_path / "export", keys=["mug/0003", "hammer/0003"])
+    keys = import_dir(engine, home, tmp_path / "export", split="train", source="import")
+    predictor = TouchCodePredictor(engine, home, tiny_weights[0])
+    with db.session_scope(engine) as sess:
+        lib = predictor.known_library(sess)
+        newest = sess.scalar(sa.select(store.Object.key).where(store.Object.source != "catalog",
+                                                                store.Object.split == "train")
+                             .order_by(store.Object.id.desc()).limit(1))
+        catalog = set(sess.scalars(sa.select(store.Object.key).where(store.Object.source == "catalog",
+                                                                     store.Object.split == "train")))
+    added = set(lib.keys) - catalog
+    assert added == {newest} and newest in keys and catalog <= set(lib.keys)
