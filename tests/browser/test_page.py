@@ -182,6 +182,7 @@ def test_upload_ycb_scan_touch_codes_and_grasp(page: Any, ui_server: Server, con
     result.wait_for(timeout=150_000)
     assert int(page.locator("#try-viewer").get_attribute("data-points")) > 100
     assert page.locator("#try-explanation li").count() > 0
+    assert page.locator("#try-retrieved li").count() > 0  # the served retrieval names the objects that voted
     assert page.locator("#try-parts tbody tr").count() > 0
     assert canvas_colours(page, "#try-viewer canvas") > 4
     shot(page, shots, "try")

@@ -108,10 +108,18 @@ export class TryView {
       el('a', { href: `#/object/${c.key}` }, c.key), ` (${c.category}) — ${c.relation_kinds.map((k) => k.replace('_',
         ' ')).join(', ')}${c.admin_link ? ', admin link' : ''}; attention ${fmt(100 * c.attention, 1)} %`
       + `${c.in_training_graph ? '' : ' (added after training)'}`)));
+    const retrieved = el('ol', { id: 'try-retrieved', class: 'explanation' }, (a.retrieved || []).map((o) => el('li', {},
+      el('a', { href: `#/object/${o.key}` }, o.key), ` (${o.category}) — ${fmt(100 * o.weight, 0)} % of the votes; `
+      + `fit ${fmt(o.fit_distance, 3)} (chamfer, object radius 1)`)));
+    const voted = (a.retrieved || []).length ? [
+      el('p', {}, `Method ${a.method}: its codes were voted by these known objects, each aligned to it:`), retrieved,
+      el('p', {}, `The graph's attention (GAT, self attention ${fmt(100 * a.self_attention, 1)} %):`)]
+      : [el('p', {}, `It came from these known objects and relations (self attention ${fmt(100 * a.self_attention, 1)}`
+        + ' %):')];
     clear($('#try-explain-box', root)).append(
-      el('p', {}, el('strong', {}, `Grasp type: ${a.grasp_type}. `),
-        `It came from these known objects and relations (self attention ${fmt(100 * a.self_attention, 1)} %):`),
-      explanation, parts, groups,
+      el('p', {}, el('strong', {}, `Grasp type: ${a.grasp_type}. `)), ...voted,
+      explanation, ...(a.fallback ? [el('p', { id: 'try-fallback', class: 'muted' }, `Fallback: ${a.fallback.detail}`)]
+        : []), parts, groups,
       el('p', { class: 'muted' }, `model ${Object.entries(a.model || {}).map(([k, v]) => `${k} ${String(v).slice(0,
         12)}`).join(', ')}; graph version ${a.graph?.worker_kg_version ?? a.graph?.kg_version ?? '?'}`));
     result.dataset.state = 'ready';
