@@ -100,6 +100,7 @@ class CodeTask(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     subject: CodeSubject
+    method: Literal["gat", "retrieval", "fused"] | None = None
     queued_s: float = 0.0
 
 

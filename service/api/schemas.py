@@ -77,6 +77,18 @@ class PointCloud(_In):
     units: Units = Field("auto", description="m, mm, or auto (guessed from the size and reported)")
 
 
+#: How the predictor makes codes (``ccfg.models.transfer.predictor.METHODS``); ``None``: the served one.
+CodeMethod = Literal["gat", "retrieval", "fused"]
+
+
+class TouchCodesRequest(PointCloud):
+    """``POST /v1/touch-codes`` with a JSON point cloud, and how the codes are made."""
+
+    method: CodeMethod | None = Field(None, description="gat (the paper's transfer over the graph), retrieval "
+                                                        "(aligned nearest known objects) or fused; default the "
+                                                        "served one")
+
+
 class TouchCodesGiven(_In):
     """A touch-code answer given back for grasping: points with one code each and the grasp type."""
 

@@ -110,17 +110,19 @@ class TouchCodeModel:
             return bool(self._predictor.add_known(s, object_id))
 
     def predict(self, points: np.ndarray, normals: np.ndarray | None, units: str,
-                mesh: trimesh.Trimesh | None = None) -> Prediction:
-        """Touch codes of a point cloud (caller frame and ``units``), or of ``mesh`` (a trimesh, sampled)."""
+                mesh: trimesh.Trimesh | None = None, method: str | None = None) -> Prediction:
+        """Touch codes of a point cloud (caller frame and ``units``), or of ``mesh`` (a trimesh, sampled), made by
+        ``method`` (``None``: the served one)."""
         predictor = self._need()
-        from ccfg.models.transfer.predictor import PredictorError
+        from ccfg.models.transfer.predictor import PredictOptions, PredictorError
 
+        options = PredictOptions(method=method)
         try:
             with self._lock:
                 if mesh is not None:
-                    result = predictor.predict(mesh=mesh, units=units)
+                    result = predictor.predict(mesh=mesh, units=units, options=options)
                 else:
-                    result = predictor.predict(points, normals, units=units)
+                    result = predictor.predict(points, normals, units=units, options=options)
         except PredictorError as exc:
             raise PredictionError(str(exc)) from exc
         pts, nrm, codes, frame = result.synthesis_inputs()

@@ -130,8 +130,9 @@ class WorkerContext:
     def onto(self, session: sa.orm.Session) -> Ontology:
         return self.ontology.get(session)
 
-    def predict(self, subject: MeshUpload | PointsUpload) -> Prediction:
-        """The touch-code model on an uploaded mesh or point cloud (503 not ready, 422 refused)."""
+    def predict(self, subject: MeshUpload | PointsUpload, method: str | None = None) -> Prediction:
+        """The touch-code model on an uploaded mesh or point cloud (503 not ready, 422 refused); ``method``: how
+        codes are made (``None``: the served one)."""
         arrays = load_arrays(self.home, subject.arrays)
         mesh = None
         if "faces" in arrays:
@@ -142,7 +143,7 @@ class WorkerContext:
         else:
             points, normals = arrays["points"], arrays.get("normals")
         try:
-            return self.touch.predict(points, normals, subject.units, mesh=mesh)
+            return self.touch.predict(points, normals, subject.units, mesh=mesh, method=method)
         except ModelNotReady as exc:
             raise not_ready(str(exc)) from exc
         except PredictionError as exc:
@@ -173,7 +174,7 @@ def touch_codes(ctx: WorkerContext, payload: JsonObject) -> JsonObject:
         version = ctx.sync(s)
     if not ctx.touch.ready and not ctx.touch.load():
         raise not_ready(ctx.touch.reason or "not loaded")
-    pred = ctx.predict(task.subject)
+    pred = ctx.predict(task.subject, task.method)
     answer = dict(pred.answer)
     answer["graph"] = dict(answer.get("graph") or {}) | {"worker_kg_version": version}
     timings = dict(answer.get("timings") or {})

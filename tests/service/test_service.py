@@ -267,9 +267,14 @@ def test_touch_codes_of_ycb_scans(client, ycb_dir):
         assert doc["graph"]["kg_version"] >= 1 and "request_total" in doc["timings"] and doc["input"]["units"] == "m"
         assert len(doc["codes"]) == doc["n_points"] and doc["parts"] and doc["explanation"]
         assert set(doc["groups"]) == {"shape", "layout", "grasp_type"} and doc["model"]["gat"]
+        assert doc["method"] == "retrieval" and doc["retrieved"]  # the served method names what voted
     pts = read_ply_bytes(ycb_ply(ycb_dir)).mesh.vertices[::40]
     r = client.post("/v1/touch-codes", json={"points": (pts * 1000).tolist(), "units": "auto"})
     assert r.status_code == 200 and r.json()["input"]["units"] == "mm"
+    r = client.post("/v1/touch-codes", json={"points": (pts * 1000).tolist(), "units": "mm", "method": "gat"})
+    assert r.status_code == 200 and r.json()["method"] == "gat" and r.json()["retrieved"] == []
+    r = client.post("/v1/touch-codes", files={"mesh": (f"{DRILL}.ply", ycb_ply(ycb_dir))}, data={"method": "fused"})
+    assert r.status_code == 200 and r.json()["method"] == "fused"
     r = client.post("/v1/grasps", files={"mesh": (f"{DRILL}.ply", ycb_ply(ycb_dir))}, data={"k": "1"})
     assert r.status_code == 201, r.text
 
@@ -283,6 +288,9 @@ def test_bad_uploads_get_problem_details(client, ycb_dir):
                400)
     bad = is_problem(client.post("/v1/touch-codes", json={"points": [[0, 0, 0]]}), 422)
     assert bad["errors"][0]["loc"][:2] == ["body", "points"]
+    bad = is_problem(client.post("/v1/touch-codes", files={"mesh": ("drill.ply", ycb_ply(ycb_dir))},
+                                 data={"method": "oracle"}), 422)
+    assert "method must be one of gat, retrieval, fused" in bad["detail"]
     # a 50 m object is no size for a hand, in metres or millimetres
     far = [[50.0 * (i % 2), i * 0.01, 0] for i in range(128)]
     huge = is_problem(client.post("/v1/touch-codes", json={"points": far, "units": "m"}), 422)

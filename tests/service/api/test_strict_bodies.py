@@ -65,3 +65,12 @@ def test_touch_code_colours_state_their_bounds(served):
     assert bad["errors"][0]["loc"] == ["query", "code", 1]
     assert _refused(served.get("/ui/touch-code-colours", params={"code": list(range(257))}))["errors"]
     assert served.get("/ui/touch-code-colours", params={"code": [0, 65535]}).status_code == 200
+
+
+def test_the_apis_code_methods_are_the_predictors():
+    from typing import get_args
+
+    from ccfg.models.transfer.predictor import METHODS
+    from ccfg.service.api.schemas import CodeMethod
+
+    assert get_args(CodeMethod) == METHODS
