@@ -88,6 +88,8 @@ METHODS = ("gat", "retrieval", "fused")
 #: ``reports/touch_codes.json`` ``validation``).
 SERVED_METHOD = "retrieval"
 FUSION_WEIGHT = 0.75
+#: Points the never-empty fallback touches at least (the most voted-for touching points, if decoding gave fewer).
+FALLBACK_POINTS = 48
 #: Objects added after training that the retrieval library holds (the newest), beside the catalog's.
 LIBRARY_ADDED = 5000
 #: A mesh counts as of graspable size when its longest extent is within the ``size_m`` range of the categories
@@ -561,10 +563,11 @@ class TouchCodePredictor:
                 codes = self.decode_probabilities(fuse(probs, found[0].votes, weight), q.knn)
             t6 = time.perf_counter()
             fallback = None
+            codes, part, part_codes = segment(codes, q.knn)  # (small touched regions merge away here)
             if not codes.any() and self.graspable(q.cloud.extent_m, chosen["grasp_type"]):
                 codes, r, lib, fallback = self._never_empty(s, q, z, outs, object_id)
                 found = (r, lib)
-        codes, part, part_codes = segment(codes, q.knn)
+                codes, part, part_codes = segment(codes, q.knn, min_points=1)
         t7 = time.perf_counter()
         timings = {"normalise": t1 - t0, "encode": t2 - t1, "classify": t3 - t2, "attach": t4 - t3,
                    "gat": t5 - t4, "retrieval": t6 - t5, "decode": t7 - t6, "total": t7 - t0}
@@ -618,14 +621,19 @@ class TouchCodePredictor:
         found = self._retrieve(lib, q, z, rows=top or None)
         votes = found.votes.copy()
         zero = int(np.searchsorted(self.codebook.codes, 0))
-        touching = votes.sum(1) - votes[:, zero] > 0
-        votes[touching, zero] = 0.0
+        touch = votes.sum(1) - votes[:, zero]
+        votes[touch > 0, zero] = 0.0
+        codes = self.decode_probabilities(votes, q.knn)
+        region = np.argsort(-touch, kind="stable")[: FALLBACK_POINTS]  # at least a graspable patch touches
+        if np.count_nonzero(codes) < FALLBACK_POINTS and touch[region].max() > 0:
+            nonzero = votes[region].copy()
+            nonzero[:, zero] = -1.0
+            codes[region] = self.codebook.codes[nonzero.argmax(1)]
         names = ", ".join(sorted({lib.categories[a.row] for a in found.alignments}))
         source = "the most attended neighbours" if top else "the nearest known objects"
         detail = (f"decoding gave no touched point; codes voted by {len(found.alignments)} of {source} "
                   f"({names}) aligned to the object")
-        return (self.decode_probabilities(votes, q.knn), found, lib,
-                TouchCodeFallback(method="aligned_neighbours", detail=detail))
+        return codes, found, lib, TouchCodeFallback(method="aligned_neighbours", detail=detail)
 
     def resolve_groups(self, q: QueryCloud, groups: Mapping[str, str] | None, category: str | None
                        ) -> tuple[dict[str, str], dict[str, Groups]]:

@@ -65,10 +65,11 @@ def row(test: TestSet, scores: dict[int, ObjectScore], field: str = "miou") -> d
     return aggregate((test.nodes[i].category, getattr(s, field)) for i, s in scores.items())
 
 
-def empties(scores: dict[int, ObjectScore]) -> dict[str, int]:
-    """How many predictions touched nothing, and how many the never-empty fallback made."""
+def empties(test: TestSet, scores: dict[int, ObjectScore]) -> dict[str, Any]:
+    """How many predictions touched nothing, and how many the never-empty fallback made (with their keys)."""
     return {"empty": sum(s.empty for s in scores.values()), "fallback": sum(s.fallback for s in scores.values()),
-            "objects": len(scores)}
+            "objects": len(scores), "empty_keys": [test.nodes[i].key for i, s in scores.items() if s.empty],
+            "fallback_keys": [test.nodes[i].key for i, s in scores.items() if s.fallback]}
 
 
 #: The Table 1 row each method's predictions fill.
@@ -99,6 +100,6 @@ def measure_served(predictor: TouchCodePredictor, test: TestSet, graph_of: np.nd
         "rotated": rot | {"canonical_seen_avg": canon["seen_avg"], "canonical_unseen_avg": canon["unseen_avg"],
                           "method": served, "rotation": "scipy Rotation.random per object, seeded, then moved"},
         "symmetric": row(test, scores[served], "symmetric") | {"row": ROW_OF_METHOD[served]},
-        "empty_predictions": {"test": empties(scores[served])},
+        "empty_predictions": {"test": empties(test, scores[served])},
         "_served": scores[served],
     }

@@ -222,7 +222,7 @@ def test_decoding_that_touches_nothing_falls_back_to_aligned_neighbours(tiny, ti
     monkeypatch.setattr(predictor, "decode", nothing)
     s = _sample(home, "hammer/0003")
     r = predictor.predict(points=s["xyz"], normals=s["normal"], options=PredictOptions(ordered=True))
-    assert any(r.codes) and r.fallback is not None
+    assert np.count_nonzero(r.codes) >= 48 and r.fallback is not None  # a patch a hand can take
     assert r.fallback.level == "touch_codes" and r.fallback.method == "aligned_neighbours"
     assert "attended" in r.fallback.detail and r.retrieved
     assert predictor.codebook.codes[zero] == 0
