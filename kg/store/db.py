@@ -48,16 +48,23 @@ def _shown(url: URL) -> str:
     return url.render_as_string(hide_password=True)
 
 
+#: How long a SQLite connection waits for another process's write lock before "database is locked" (ms):
+#: sharded evaluations and the service write to one file at once (Python's default is 5 s).
+SQLITE_BUSY_TIMEOUT_MS = 30_000
+
+
 def _enable_sqlite_foreign_keys(dbapi_connection: Any, _record: Any) -> None:
     cursor = dbapi_connection.cursor()
     try:
         cursor.execute("PRAGMA foreign_keys=ON")
+        cursor.execute(f"PRAGMA busy_timeout={SQLITE_BUSY_TIMEOUT_MS}")
     finally:
         cursor.close()
 
 
 def make_engine(url: str | URL | None = None, **kwargs: Any) -> Engine:
-    """An engine for ``url`` (default: the settings' database); SQLite gets foreign keys on.
+    """An engine for ``url`` (default: the settings' database); SQLite gets foreign keys on and a 30 s busy
+    timeout.
 
     The parent folder of a SQLite file is created when missing. ``kwargs`` go to
     :func:`sqlalchemy.create_engine`.

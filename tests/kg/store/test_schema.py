@@ -157,3 +157,13 @@ def test_checkpoint_name_and_version_are_unique(session):
     session.add_all([checkpoint(1), checkpoint(2)])
     session.commit()
     rejects(session, checkpoint(1))
+
+
+def test_sqlite_waits_for_another_writer(tmp_path):
+    """A second process's write lock is waited for (30 s), not a "database is locked" after 5 s."""
+    from ccfg.kg.store.db import SQLITE_BUSY_TIMEOUT_MS, make_engine
+
+    engine = make_engine(f"sqlite:///{tmp_path / 'x.sqlite'}")
+    with engine.connect() as c:
+        assert c.exec_driver_sql("PRAGMA busy_timeout").scalar() == SQLITE_BUSY_TIMEOUT_MS == 30_000
+    engine.dispose()
