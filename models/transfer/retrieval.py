@@ -14,6 +14,11 @@ This is the retrieval-plus-correspondence route of Robo-ABC (RA-L 2024) and RAM 
 (nearest-point correspondence after a global alignment, no learned features): it needs no group
 classifier, so an object of a category nobody labelled takes its codes from whatever known shapes fit it best,
 and a frame PCA got "wrong" is found by the alignment. Everything is in the query's normalised frame.
+
+Measured (``reports/touch_codes.md``, 2-core AMD EPYC): served as the predictor's ``retrieval`` method it scores
+88.3 / 40.5 % mIoU on seen / unseen test categories where the paper's GAT transfer scores 66.9 / 28.1 %, and
+58.4 % on the YCB scans (32.1 %); it costs about 80 ms of a 130 ms prediction (shortlist of up to 24 objects,
+24 candidates each, 12 ICP refinements of 8 steps on 256 points, batched in torch).
 """
 
 from __future__ import annotations
@@ -123,7 +128,8 @@ class KnownLibrary:
 def shape_signature(xyz: np.ndarray, extent_m: float, seed: int = 0) -> np.ndarray:
     """A rotation-invariant shape descriptor of normalised points: the log metric extents along the PCA
     axes (sorted), the D2 histogram of pairwise distances (Osada et al. 2002) and the histogram of
-    distances from the centroid, each histogram a distribution (sums to 1)."""
+    distances from the centroid; each histogram is a distribution (sums to 1), weighted 4 and 2 against the
+    log extents in the Euclidean distance :func:`shortlist` uses."""
     p = np.asarray(xyz, dtype=np.float64)
     ext = np.sort(p.max(0) - p.min(0))
     ext = ext / max(ext[-1], 1e-9) * extent_m
