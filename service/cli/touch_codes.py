@@ -193,7 +193,8 @@ def bench_touch_code(
     as_json: JsonOpt = False,
     out: OutOpt = None,
 ) -> None:
-    """p50/p90 of one prediction for 2048 points (normalise, encode, classify, attach, GAT, decode)."""
+    """p50/p90 of one prediction for 2048 points (normalise, encode, classify, attach, GAT, retrieval, decode),
+    the served method and each method side by side."""
     import torch
 
     from ccfg.models.transfer.evaluate.bench import bench
@@ -207,8 +208,10 @@ def bench_touch_code(
     result = bench(predictor, keys, runs=runs, seed=seed)
     emit_json(result, out=out, echo=as_json)
     if not as_json:
-        typer.echo(f"touch code p50 {1000 * result['p50_s']:.1f} ms, p90 {1000 * result['p90_s']:.1f} ms "
-                   f"(2048 raw points); sample order p50 {1000 * result['sample_order']['p50_s']:.1f} ms")
+        typer.echo(f"touch code ({result['method']}) p50 {1000 * result['p50_s']:.1f} ms, p90 "
+                   f"{1000 * result['p90_s']:.1f} ms (2048 raw points); sample order p50 "
+                   f"{1000 * result['sample_order']['p50_s']:.1f} ms; p50 by method: "
+                   + ", ".join(f"{m} {1000 * v:.1f} ms" for m, v in result["by_method_p50_s"].items()))
 
 
 def register(app: typer.Typer, train_app: typer.Typer, eval_app: typer.Typer, bench_app: typer.Typer) -> None:

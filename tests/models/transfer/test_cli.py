@@ -64,6 +64,8 @@ def test_bench_json(app: typer.Typer, env, tiny_weights):
     assert res.exit_code == 0, res.output
     doc = json.loads(res.stdout)
     assert 0 < doc["p50_s"] <= doc["p90_s"] and doc["sample_order"]["runs"] == 2
+    assert doc["method"] == "retrieval" and set(doc["by_method_p50_s"]) == {"gat", "retrieval", "fused"}
+    assert "retrieval" in doc["raw_points"]["stages_p50_s"]
 
 
 def test_ccfg_train_alone_is_the_served_training(tmp_path, monkeypatch, make_store):
