@@ -552,15 +552,7 @@ class TouchCodePredictor:
             outs = [self.transfer(s, g, [Query(z, nbs)])[0] for g, nbs in zip(graphs, per_graph)]
             t5 = time.perf_counter()
             logits = self.decode(feats, [o.z_prime for o in outs])
-            found: tuple[Retrieved, KnownLibrary] | None = None
-            if method == "gat":
-                codes = smooth_decode(self.codebook, logits, q.knn)
-            else:
-                lib = self._library_for(s, object_id)
-                found = (self._retrieve(lib, q, z, allowed=self._scope(lib, group_info["grasp_type"])), lib)
-                probs = torch.softmax(self.codebook.scores(logits), -1).numpy()
-                weight = 1.0 if method == "retrieval" else FUSION_WEIGHT
-                codes = self.decode_probabilities(fuse(probs, found[0].votes, weight), q.knn)
+            codes, found = self._codes(s, q, z, logits, method, object_id, group_info["grasp_type"])
             t6 = time.perf_counter()
             fallback = None
             codes, part, part_codes = segment(codes, q.knn)  # (small touched regions merge away here)
@@ -575,6 +567,18 @@ class TouchCodePredictor:
         return self._result(q, decoded, graphs, units, timings)
 
     # ------------------------------------------------------------------------------ retrieval, fallback
+    def _codes(self, session: Session, q: QueryCloud, z: torch.Tensor, logits: torch.Tensor, method: str,
+               object_id: int | None, grasp_type: Groups) -> tuple[np.ndarray, tuple[Retrieved, KnownLibrary] | None]:
+        """Per-point codes by ``method`` from the GAT's bit logits and (but for ``gat``) the retrieval's votes,
+        and what was retrieved from which library."""
+        if method == "gat":
+            return smooth_decode(self.codebook, logits, q.knn), None
+        lib = self._library_for(session, object_id)
+        found = self._retrieve(lib, q, z, allowed=self._scope(lib, grasp_type))
+        probs = torch.softmax(self.codebook.scores(logits), -1).numpy()
+        weight = 1.0 if method == "retrieval" else FUSION_WEIGHT
+        return self.decode_probabilities(fuse(probs, found.votes, weight), q.knn), (found, lib)
+
     def _library_for(self, session: Session, object_id: int | None) -> KnownLibrary:
         """The known library without the query itself (a stored object is never its own neighbour)."""
         lib = self.known_library(session)
