@@ -49,6 +49,13 @@ def tiny(tmp_path_factory, make_store):
     return build_tiny_store(tmp_path_factory.mktemp("tiny_store"), make_store)
 
 
+@pytest.fixture
+def own_tiny(tmp_path, make_store):
+    """A tiny store of the test's own (the session's ``tiny`` takes other tests' imports); ``tiny_weights``
+    serve it, its objects being the same."""
+    return build_tiny_store(tmp_path / "own_tiny", make_store)
+
+
 @pytest.fixture(scope="session")
 def tiny_weights(tiny):
     """Checkpoints quick-trained on the tiny store (served set)."""

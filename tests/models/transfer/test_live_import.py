@@ -8,8 +8,10 @@ from ccfg.kg.store import db
 from ccfg.models.transfer.evaluate.live_import import live_import
 
 
-def test_importing_a_labelled_flashlight_raises_the_other_flashlights_miou(tiny, tiny_weights):
-    engine, home = tiny
+def test_importing_a_labelled_flashlight_raises_the_other_flashlights_miou(own_tiny, tiny_weights):
+    """On a tiny store of its own: other tests import flashlights into the shared one (an import of a mesh
+    already known imports nothing)."""
+    engine, home = own_tiny
     with db.session_scope(engine) as s:
         before_rows = s.scalar(sa.select(sa.func.count()).select_from(store.Object))
     r = live_import(engine, home, tiny_weights[0], "flashlight", n_import=1)
