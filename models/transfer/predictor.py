@@ -70,7 +70,15 @@ from ccfg.models.transfer.result import (
     TouchCodeFallback,
     TouchCodeResult,
 )
-from ccfg.models.transfer.retrieval import KnownLibrary, RetrievalConfig, Retrieved, fuse, library_from_batch, retrieve
+from ccfg.models.transfer.retrieval import (
+    KnownLibrary,
+    RetrievalConfig,
+    Retrieved,
+    fuse,
+    in_scope,
+    library_from_batch,
+    retrieve,
+)
 
 #: Known objects drawn from the store per relation kind.
 DEFAULT_M = 8
@@ -261,8 +269,7 @@ class TouchCodePredictor:
                  retrieval: RetrievalConfig | None = None, register: bool = True) -> None:
         from ccfg.models.weights import weight_path
 
-        if method not in METHODS:
-            raise PredictorError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+        _check_method(method)
         wdir = Path(weights_dir) if weights_dir is not None else weight_path(SERVED["autoencoder"]).parent
         self.engine, self.home, self.m_per_kind = engine, Path(home), m_per_kind
         self.method, self.retrieval = method, retrieval or RetrievalConfig()
@@ -527,9 +534,7 @@ class TouchCodePredictor:
         """
         ordered, groups, category = options.ordered, options.groups, options.category
         graphs, object_id = options.graphs, options.object_id
-        method = options.method or self.method
-        if method not in METHODS:
-            raise PredictorError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+        method = _check_method(options.method or self.method)
         t0 = time.perf_counter()
         if mesh is not None:
             points, normals = (load_mesh(Path(mesh), seed=seed) if isinstance(mesh, str | Path)
@@ -575,9 +580,9 @@ class TouchCodePredictor:
             return smooth_decode(self.codebook, logits, q.knn), None
         lib = self._library_for(session, object_id)
         found = self._retrieve(lib, q, z, allowed=self._scope(lib, grasp_type))
-        probs = torch.softmax(self.codebook.scores(logits), -1).numpy()
         weight = 1.0 if method == "retrieval" else FUSION_WEIGHT
-        return self.decode_probabilities(fuse(probs, found.votes, weight), q.knn), (found, lib)
+        probs = fuse(self.code_probabilities(logits), found.votes, weight)
+        return self.decode_probabilities(probs, q.knn), (found, lib)
 
     def _library_for(self, session: Session, object_id: int | None) -> KnownLibrary:
         """The known library without the query itself (a stored object is never its own neighbour)."""
@@ -591,13 +596,14 @@ class TouchCodePredictor:
 
     def _scope(self, lib: KnownLibrary, grasp_type: Groups) -> np.ndarray | None:
         """The library rows the retrieval's ``scope`` allows for a query with these grasp-type probabilities."""
-        n = {"all": 0, "gt1": 1, "gt2": 2}[self.retrieval.scope]
-        if not n:
-            return None
         ranked = sorted(grasp_type.probabilities, key=lambda g: -grasp_type.probabilities[g])
         if grasp_type.source == "given":  # a given group is certain
             ranked = [grasp_type.group]
-        return lib.in_groups("grasp_type", ranked[:n])
+        return in_scope(lib, self.retrieval.scope, ranked)
+
+    def code_probabilities(self, logits: torch.Tensor) -> np.ndarray:
+        """Per-point codebook probabilities (N, C) from bit logits (N, 16)."""
+        return torch.softmax(self.codebook.scores(logits), -1).numpy()
 
     def decode_probabilities(self, probs: np.ndarray, knn: np.ndarray) -> np.ndarray:
         """Codes (N,) from per-point codebook probabilities, averaged over the k-NN neighbourhoods."""
@@ -615,13 +621,9 @@ class TouchCodePredictor:
                      object_id: int | None) -> tuple[np.ndarray, Retrieved, KnownLibrary, TouchCodeFallback]:
         """Codes that touch something when decoding gave none: the GAT's most attended neighbours (else the
         nearest known objects) aligned to the query vote, code 0 left out where another code has any vote."""
-        attended: dict[int, float] = {}
-        for o in outs:
-            for nb, w in o.attention:
-                attended[nb.node.object_id] = attended.get(nb.node.object_id, 0.0) + w
         lib = self._library_for(session, object_id)
         pos = {oid: i for i, oid in enumerate(lib.object_ids)}
-        top = [pos[i] for i, _ in sorted(attended.items(), key=lambda t: -t[1]) if i in pos][: self.retrieval.shortlist]
+        top = [pos[oid] for oid in _attention(outs) if oid in pos][: self.retrieval.shortlist]
         found = self._retrieve(lib, q, z, rows=top or None)
         votes = found.votes.copy()
         zero = int(np.searchsorted(self.codebook.codes, 0))
@@ -677,12 +679,7 @@ class TouchCodePredictor:
             parts.append(Part(id=pid, code=int(code), code_text=tc.to_text(int(code)),
                               hand_parts=tc.to_parts(int(code)), points=int(m.sum()),
                               centroid_m=pts[m].mean(0).tolist(), centroid_normalised_m=pts_n[m].mean(0).tolist()))
-        agg: dict[int, tuple[Neighbour, float]] = {}
-        for o in outs:
-            for nb, w in o.attention:
-                prev = agg.get(nb.node.object_id)
-                agg[nb.node.object_id] = (nb, (prev[1] if prev else 0.0) + w / len(outs))
-        top = sorted(agg.values(), key=lambda t: -t[1])[:EXPLAIN_TOP]
+        top = list(_attention(outs).values())[:EXPLAIN_TOP]
         explanation = [Contributor(key=nb.node.key, category=nb.node.category, relation_kinds=list(nb.kinds),
                                    admin_link=nb.link, attention=w, in_training_graph=nb.in_graph) for nb, w in top]
         retrieved = []
@@ -702,6 +699,22 @@ class TouchCodePredictor:
                    "neighbours": int(np.mean([len(o.attention) for o in outs])), "m_per_kind": self.m_per_kind},
             method=d.method, retrieved=retrieved, fallback=d.fallback,
         )
+
+
+def _check_method(method: str) -> str:
+    if method not in METHODS:
+        raise PredictorError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    return method
+
+
+def _attention(outs: Sequence[QueryOutput]) -> dict[int, tuple[Neighbour, float]]:
+    """``{object id: (neighbour, attention)}`` over the graphs of an ensemble (their mean), most attended first."""
+    agg: dict[int, tuple[Neighbour, float]] = {}
+    for o in outs:
+        for nb, w in o.attention:
+            prev = agg.get(nb.node.object_id)
+            agg[nb.node.object_id] = (nb, (prev[1] if prev else 0.0) + w / len(outs))
+    return dict(sorted(agg.items(), key=lambda t: -t[1][1]))
 
 
 def _batched(index: PointIndex) -> PointIndex:

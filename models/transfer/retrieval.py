@@ -39,6 +39,10 @@ D2_BINS, RADIAL_BINS = 16, 8
 D2_PAIRS = 2048
 #: Per-axis scale fitted in an alignment, at most this factor either way.
 MAX_AXIS_SCALE = 1.6
+#: The 24 candidate rotations every known object is tried in (:func:`signed_permutations`), built once.
+_CANDIDATES = torch.from_numpy(signed_permutations()).float()
+#: How many of the query's likeliest grasp types a :attr:`RetrievalConfig.scope` admits (0: every object).
+SCOPES = {"all": 0, "gt1": 1, "gt2": 2}
 
 
 @dataclass(frozen=True)
@@ -180,8 +184,7 @@ def _extent(p: torch.Tensor) -> torch.Tensor:
 def _coarse(query: torch.Tensor, known: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Chamfer distance (J, 24) and per-axis scales (J, 24, 3) of each known object (J, P, 3) in each of the
     24 signed axis permutations, extents fitted to the query's (P', 3)."""
-    rots = torch.from_numpy(signed_permutations()).float()  # (24, 3, 3)
-    cand = torch.einsum("cij,mpj->mcpi", rots, known)  # (J, 24, P, 3)
+    cand = torch.einsum("cij,mpj->mcpi", _CANDIDATES, known)  # (J, 24, P, 3)
     scale = (_extent(query) / _extent(cand).clamp_min(1e-6)).clamp(1 / MAX_AXIS_SCALE, MAX_AXIS_SCALE)
     cand = cand * scale[:, :, None, :]
     cand = cand - (cand.max(-2).values + cand.min(-2).values)[:, :, None, :] / 2
@@ -205,11 +208,10 @@ def _icp(query: torch.Tensor, known: torch.Tensor, rotation: torch.Tensor, scale
     r, s = rotation, scale
     b = known.shape[0]
     q = query.expand(b, *query.shape)
-    src = torch.einsum("bij,bmj->bmi", r, known) * s[:, None]
+    src = _moved(known, r, s, torch.zeros(b, 3, dtype=known.dtype))
     t = -(src.max(1).values + src.min(1).values) / 2
     for _ in range(iterations):
-        moved = torch.einsum("bij,bmj->bmi", r, known) * s[:, None] + t[:, None]
-        d = torch.cdist(moved, q)  # (B, m, n)
+        d = torch.cdist(_moved(known, r, s, t), q)  # (B, m, n)
         to_q, to_k = d.argmin(2), d.argmin(1)
         a_pts = torch.cat([known, torch.gather(known, 1, to_k[..., None].expand(-1, -1, 3))], 1)
         b_pts = torch.cat([torch.gather(q, 1, to_q[..., None].expand(-1, -1, 3)), q], 1)
@@ -222,8 +224,12 @@ def _icp(query: torch.Tensor, known: torch.Tensor, rotation: torch.Tensor, scale
         ra = torch.einsum("bij,bmj->bmi", r, a_c)
         s = ((ra * b_c).sum(1) / (ra * ra).sum(1).clamp_min(1e-12)).clamp(1 / MAX_AXIS_SCALE, MAX_AXIS_SCALE)
         t = b_pts.mean(1) - torch.einsum("bij,bj->bi", r, a_pts.mean(1)) * s
-    moved = torch.einsum("bij,bmj->bmi", r, known) * s[:, None] + t[:, None]
-    return r, s, t, _chamfer(moved, q)
+    return r, s, t, _chamfer(_moved(known, r, s, t), q)
+
+
+def _moved(known: torch.Tensor, r: torch.Tensor, s: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+    """``(x @ R.T) * s + t`` of every point set: ``known`` (B, m, 3), ``r`` (B, 3, 3), ``s`` and ``t`` (B, 3)."""
+    return torch.einsum("bij,bmj->bmi", r, known) * s[:, None] + t[:, None]
 
 
 def shortlist(library: KnownLibrary, z: np.ndarray | None, signature: np.ndarray, n: int,
@@ -253,11 +259,10 @@ def align(library: KnownLibrary, rows: Sequence[int], query: np.ndarray, config:
     dist, scale = _coarse(qc, kc)
     flat = torch.argsort(dist.reshape(-1))[: config.refine]
     j, c = flat // dist.shape[1], flat % dist.shape[1]
-    rots = torch.from_numpy(signed_permutations()).float()
     rows_t = torch.as_tensor(list(rows), dtype=torch.long)[j]
     q_icp = torch.from_numpy(np.ascontiguousarray(query[: config.icp_points], dtype=np.float32))
     known = torch.from_numpy(np.ascontiguousarray(library.xyz[rows_t.numpy(), : config.icp_points]))
-    r, s, t, d = _icp(q_icp, known, rots[c], scale[j, c], config.icp_iterations)
+    r, s, t, d = _icp(q_icp, known, _CANDIDATES[c], scale[j, c], config.icp_iterations)
     fits: dict[int, Alignment] = {}
     for i, row in enumerate(rows_t.tolist()):
         if row not in fits or float(d[i]) < fits[row].distance:
@@ -269,7 +274,6 @@ def align(library: KnownLibrary, rows: Sequence[int], query: np.ndarray, config:
 def vote(library: KnownLibrary, alignments: Sequence[Alignment], points: np.ndarray, config: RetrievalConfig
          ) -> tuple[np.ndarray, np.ndarray]:
     """Per-point vote shares (N, C) of the codebook codes from the aligned objects, and the objects' weights."""
-    code_col = {int(c): i for i, c in enumerate(library.codebook)}
     votes = np.zeros((len(points), len(library.codebook)))
     if not alignments:
         return votes, np.zeros(0)
@@ -279,9 +283,22 @@ def vote(library: KnownLibrary, alignments: Sequence[Alignment], points: np.ndar
     for a, wj in zip(alignments, w):
         moved = library.xyz[a.row].astype(np.float64) @ a.rotation.T * a.scale + a.offset
         _, nn = cKDTree(moved).query(points)
-        cols = np.array([code_col.get(int(c), 0) for c in library.codes[a.row]])[nn]
-        np.add.at(votes, (np.arange(len(points)), cols), wj)
+        np.add.at(votes, (np.arange(len(points)), _columns(library, library.codes[a.row])[nn]), wj)
     return votes, w
+
+
+def _columns(library: KnownLibrary, codes: np.ndarray) -> np.ndarray:
+    """The codebook column of every code (a code the codebook lacks counts as column 0)."""
+    book = library.codebook
+    at = np.clip(np.searchsorted(book, codes), 0, len(book) - 1)
+    return np.where(book[at] == codes, at, 0)
+
+
+def in_scope(library: KnownLibrary, scope: str, ranked_grasp_types: Sequence[str]) -> np.ndarray | None:
+    """The library rows a :attr:`RetrievalConfig.scope` admits for a query whose grasp types, likeliest first, are
+    ``ranked_grasp_types`` (``None``: every row)."""
+    n = SCOPES[scope]
+    return library.in_groups("grasp_type", list(ranked_grasp_types)[:n]) if n else None
 
 
 def retrieve(library: KnownLibrary, points: np.ndarray, z: np.ndarray | None, extent_m: float,

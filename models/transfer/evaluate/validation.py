@@ -37,7 +37,16 @@ from ccfg.models.transfer.evaluate.retrieval import code_probabilities, retrieve
 from ccfg.models.transfer.evaluate.table1 import load_classifiers
 from ccfg.models.transfer.evaluate.testset import QueryPlan, TestSet, encode_test_set, score_row, transfer_rows
 from ccfg.models.transfer.predictor import FUSION_WEIGHT, SERVED_METHOD, TouchCodePredictor
-from ccfg.models.transfer.retrieval import KnownLibrary, RetrievalConfig, Retrieved, fuse, translate, vote
+from ccfg.models.transfer.retrieval import (
+    SCOPES,
+    KnownLibrary,
+    RetrievalConfig,
+    Retrieved,
+    fuse,
+    in_scope,
+    translate,
+    vote,
+)
 from ccfg.models.transfer.train.pipeline import TrainOptions, train_all, training_nodes
 
 #: Why the served retrieval takes every known object in scope although restricting it to the query's two likeliest
@@ -113,9 +122,8 @@ def run_validation(engine: Engine, home: Path, weights_dir: Path, bar: BarFactor
             gp = test.probs["pointnet2"]["grasp_type"][i]
             vocab = {"": None, " v1": {ranked[0]: 1.0},
                      " v2": {g: float(gp[names.index(g)]) for g in ranked[:2]}}
-            for scope, allowed in (("all", None), ("gt1", lib.in_groups("grasp_type", ranked[:1])),
-                                   ("gt2", lib.in_groups("grasp_type", ranked[:2]))):
-                found = retrieve_row(test, i, lib, big, allowed)
+            for scope in SCOPES:
+                found = retrieve_row(test, i, lib, big, in_scope(lib, scope, ranked))
                 for k in K_GRID:
                     raw = _revote(lib, found, test, i, replace(config, k=k))
                     for tag, types in vocab.items():
