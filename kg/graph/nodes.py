@@ -8,7 +8,7 @@ Training data of every stage must hold seen categories only: :func:`assert_seen_
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import sqlalchemy as sa
@@ -90,6 +90,18 @@ def load_nodes(session: Session, split: str | None = "train", sources: Sequence[
         q = q.where(store.Object.id.in_(list(ids)))
     return [GraphNode(i, k, c, cs, groups.get(c, {}), sp, src, mesh)
             for i, k, c, cs, sp, src, mesh in session.execute(q)]
+
+
+def first_per_category(nodes: Iterable[GraphNode], limit: int | Callable[[str], int]) -> list[GraphNode]:
+    """The first ``limit`` nodes of each category, in the given order (``limit``: a count, or one per category)."""
+    count: dict[str, int] = {}
+    keep = []
+    for n in nodes:
+        cap = limit(n.category) if callable(limit) else limit
+        if count.get(n.category, 0) < cap:
+            count[n.category] = count.get(n.category, 0) + 1
+            keep.append(n)
+    return keep
 
 
 def assert_seen_only(nodes: Iterable[GraphNode], what: str = "training data") -> None:

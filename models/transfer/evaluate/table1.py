@@ -22,7 +22,7 @@ import torch
 from sqlalchemy.engine import Engine
 
 from ccfg.kg.graph.assemble import build_graph
-from ccfg.kg.graph.nodes import load_nodes
+from ccfg.kg.graph.nodes import first_per_category, load_nodes
 from ccfg.kg.progress import ProgressFn
 from ccfg.kg.store.db import session_scope
 from ccfg.models.transfer import checkpoint as ck
@@ -61,15 +61,7 @@ def _rows_result(test: TestSet, res: dict[int, tuple[np.ndarray, float]]) -> dic
 def test_nodes(engine: Engine, per_category: int | None = None) -> list:
     with session_scope(engine) as s:
         nodes = load_nodes(s, split="test", sources=["catalog"])
-    if per_category:
-        count: dict[str, int] = {}
-        keep = []
-        for n in nodes:
-            if count.get(n.category, 0) < per_category:
-                count[n.category] = count.get(n.category, 0) + 1
-                keep.append(n)
-        nodes = keep
-    return nodes
+    return first_per_category(nodes, per_category) if per_category else nodes
 
 
 def load_classifiers(weights_dir: Path, names: Sequence[str] = ("pointnet2", "pointnet")

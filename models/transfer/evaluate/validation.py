@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 from sqlalchemy.engine import Engine
 
+from ccfg.kg.graph.nodes import first_per_category
 from ccfg.kg.progress import ProgressFn
 from ccfg.kg.store.db import session_scope
 from ccfg.models.transfer.checkpoint import SERVED
@@ -96,13 +97,7 @@ def run_validation(engine: Engine, home: Path, weights_dir: Path, bar: BarFactor
     held = holdout_categories(engine, seed)
     models = holdout_models(engine, home, weights_dir, held, bar)
     predictor = TouchCodePredictor(engine, home, models, m_per_kind=0, register=False)
-    nodes = training_nodes(engine)
-    queries, count = [], {}  # type: ignore[var-annotated]
-    for n in nodes:
-        limit = PER_HOLDOUT if n.category in held else 1
-        if count.get(n.category, 0) < limit:
-            count[n.category] = count.get(n.category, 0) + 1
-            queries.append(n)
+    queries = first_per_category(training_nodes(engine), lambda c: PER_HOLDOUT if c in held else 1)
     with session_scope(engine) as s, bar("validation queries") as p:
         test = encode_test_set(predictor, s, queries, load_classifiers(models, ("pointnet2",)), progress=p)
         library = predictor.known_library(s)

@@ -25,7 +25,7 @@ from sqlalchemy.engine import Engine
 
 from ccfg.kg import store
 from ccfg.kg.graph.assemble import GraphSpec, build_graph, draw_graphs
-from ccfg.kg.graph.nodes import GraphNode, assert_seen_only, load_links, load_nodes
+from ccfg.kg.graph.nodes import GraphNode, assert_seen_only, first_per_category, load_links, load_nodes
 from ccfg.kg.graph.relations import parse_relations
 from ccfg.kg.machine import describe
 from ccfg.kg.progress import ProgressFn
@@ -104,13 +104,7 @@ def training_nodes(engine: Engine, quick_per_category: int | None = None) -> lis
     with session_scope(engine) as s:
         nodes = load_nodes(s, split="train", sources=["catalog"])
     if quick_per_category:
-        per: dict[str, int] = {}
-        keep = []
-        for n in nodes:
-            if per.get(n.category, 0) < quick_per_category:
-                per[n.category] = per.get(n.category, 0) + 1
-                keep.append(n)
-        nodes = keep
+        nodes = first_per_category(nodes, quick_per_category)
     assert_seen_only(nodes, "touch-code training data")
     if not nodes:
         raise ck.CheckpointError("no catalog training objects in the store: run `ccfg catalog build` first")

@@ -76,3 +76,13 @@ def test_attach_uses_the_group_index_and_enabled_kinds(nodes):
     assert nbs == {"electric_shaver": ("layout", "grasp_type"), "microphone": ("layout", "grasp_type")}
     assert all(nb.in_graph for nb in attach_to_graph(g, groups))
     assert attach_to_graph(build_graph(nodes, ()), groups) == []
+
+
+def test_first_per_category_keeps_the_order_and_a_count_or_a_count_per_category(nodes):
+    from ccfg.kg.graph.nodes import first_per_category
+
+    two = first_per_category(nodes, 2)
+    assert two == [n for n in nodes if n.object_id % 10 < 2] and len(two) == 18  # the first two of each, in order
+    some = first_per_category(reversed(nodes), lambda c: 3 if c == "mug" else 1)
+    assert [n.category for n in some].count("mug") == 3 and len(some) == 8 + 3
+    assert some[0] is nodes[-1]
