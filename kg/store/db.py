@@ -53,7 +53,8 @@ def _shown(url: URL) -> str:
 SQLITE_BUSY_TIMEOUT_MS = 30_000
 
 
-def _enable_sqlite_foreign_keys(dbapi_connection: Any, _record: Any) -> None:
+def _sqlite_pragmas(dbapi_connection: Any, _record: Any) -> None:
+    """Foreign keys on and the busy timeout, on every new SQLite connection."""
     cursor = dbapi_connection.cursor()
     try:
         cursor.execute("PRAGMA foreign_keys=ON")
@@ -81,7 +82,7 @@ def make_engine(url: str | URL | None = None, **kwargs: Any) -> Engine:
     except exc.ArgumentError as err:  # includes NoSuchModuleError (unknown dialect or driver)
         raise DatabaseError(f"cannot use database URL {_shown(parsed)}: {err}") from err
     if is_sqlite:
-        event.listen(engine, "connect", _enable_sqlite_foreign_keys)
+        event.listen(engine, "connect", _sqlite_pragmas)
     return engine
 
 

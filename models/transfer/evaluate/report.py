@@ -76,16 +76,12 @@ def run_evaluation(engine: Engine, home: Path, opts: EvalOptions, bar: BarFactor
     validation = run_validation(engine, home, opts.weights_dir, bar, opts.seed, predictor.retrieval)
     if ycb_eval.available():
         with bar("YCB scans"):
-            ycb = ycb_eval.evaluate_scans(predictor, opts.seed)
-            by_method = {m: ycb_eval.evaluate_scans(predictor, opts.seed, m) for m in METHODS if m != predictor.method}
-        ycb["by_method"] = {m: {"avg": v["avg"], "per_object": v["per_object"], "empty": v["empty"]}
-                            for m, v in by_method.items()}
+            ycb = ycb_eval.evaluate_scans(predictor, opts.seed, others=METHODS)
         served["empty_predictions"]["ycb"] = {"empty": ycb["empty"], "objects": len(ycb["per_object"])}
     else:
         ycb = {"avg": None, "per_object": {}, "note": "ccfg.kg.scans is not available here"}
     scan_results = ycb.pop("_results", {})
-    row = t1["rows"][served["served_row"]]["per_category"] if served["served_row"] in t1["rows"] else \
-        served["rows"][served["served_row"]]["per_category"]
+    row = (t1["rows"] | served["rows"])[served["served_row"]]["per_category"]
     if live_category == "auto":
         # the worst unseen category with enough test objects in the store to import some and score the rest
         # (counted over the whole test split: --per-category may have scored only a few of each)
