@@ -35,12 +35,18 @@ class Neighbour:
         kinds: enabled relation kinds it shares with the query (groups or admin link).
         link: whether an admin link joins them.
         in_graph: whether the node belongs to the training graph (else drawn from the store).
+        similarity: the cosine of the two objects' ``z`` when the computed ``embedding`` relation (one of
+            ``kinds``, never stored) joins them, else 0.
+        weights: ``((kind, weight), ...)`` for kinds shared through a group the query is unsure of (its top two
+            groups, weighted by probability); a kind not listed weighs 1.
     """
 
     node: GraphNode
     kinds: tuple[str, ...]
     link: bool
     in_graph: bool
+    similarity: float = 0.0
+    weights: tuple[tuple[str, float], ...] = ()
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,7 @@ admin-link flag. A new kind or an edge weight is one more column here; self loop
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 
 from ccfg.kg.errors import CcfgError
 
@@ -52,7 +52,8 @@ def relation_name(kinds: Iterable[str]) -> str:
     return "+".join(short) if short else "No"
 
 
-def edge_vector(kinds: Iterable[str], link: bool = False) -> list[float]:
-    """The :data:`EDGE_DIM` edge features of an edge sharing ``kinds`` (admin-linked if ``link``)."""
-    ks = set(kinds)
-    return [1.0 if k in ks else 0.0 for k in KINDS] + [float(bool(link))]
+def edge_vector(kinds: Iterable[str], link: bool = False, weights: Mapping[str, float] | None = None) -> list[float]:
+    """The :data:`EDGE_DIM` edge features of an edge sharing ``kinds`` (admin-linked if ``link``); a kind in
+    ``weights`` carries that weight instead of 1 (a query's second-likeliest group, weighted by probability)."""
+    ks, w = set(kinds), weights or {}
+    return [float(w.get(k, 1.0)) if k in ks else 0.0 for k in KINDS] + [float(bool(link))]

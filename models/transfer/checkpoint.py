@@ -28,8 +28,13 @@ from ccfg.kg.errors import CcfgError
 FORMAT = "ccfg-transfer-checkpoint/1"
 KINDS = ("autoencoder", "gat", "classifier")
 #: Files of the served checkpoints (``models/weights`` ships them, ``ccfg train`` writes them).
-SERVED = {"autoencoder": "touch_ae.pt", "gat": "touch_gat.pt", "pointnet2": "touch_cls_pointnet2.pt",
-          "pointnet": "touch_cls_pointnet.pt"}
+#: ``gat`` is the S+L+G GAT of the paper's graph (Table 1's row), ``gat_embedding`` the same with the computed
+#: embedding relation; :data:`SERVED_GAT` names the one a predictor serves.
+SERVED = {"autoencoder": "touch_ae.pt", "gat": "touch_gat.pt", "gat_embedding": "touch_gat_embedding.pt",
+          "pointnet2": "touch_cls_pointnet2.pt", "pointnet": "touch_cls_pointnet.pt"}
+#: The served GAT (chosen on the validation split, ``reports/touch_codes.json`` ``validation``); a folder
+#: without it (checkpoints trained before the embedding relation) serves ``gat``.
+SERVED_GAT = "gat_embedding"
 #: Prefix of the touch-code models' names in the store's checkpoint registry.
 REGISTRY_PREFIX = "touch_code."
 

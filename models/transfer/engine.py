@@ -20,7 +20,7 @@ from torch_geometric.data import Data
 
 from ccfg.kg.graph.attach import Neighbour, attach_to_graph
 from ccfg.kg.graph.relations import EDGE_DIM, edge_vector
-from ccfg.models.transfer.gat import TransferGAT, conv_edges
+from ccfg.models.transfer.gat import EMBEDDING_COLUMN, TransferGAT, conv_edges
 from ccfg.models.transfer.graph import graph_data, node_rows
 
 Embeddings = Mapping[int, tuple[torch.Tensor, torch.Tensor]]
@@ -79,11 +79,13 @@ class GraphEngine:
         src: list[int] = []
         dst: list[int] = []
         attr: list[list[float]] = []
+        sim: list[float] = []
         for i, oid in enumerate(extra_ids):  # store-drawn known objects receive from the graph by their groups
             for nb in attach_to_graph(self.graph, extras[oid].node.groups, query_object_id=oid):
                 src.append(self.row[nb.node.object_id])
                 dst.append(i)
                 attr.append(edge_vector(nb.kinds, nb.link))
+                sim.append(0.0)
         edge_of: list[list[tuple[int, Neighbour]]] = []
         for qi, q in enumerate(queries):
             d = m_e + qi
@@ -94,11 +96,13 @@ class GraphEngine:
                 mine.append((len(src), nb))
                 src.append(s)
                 dst.append(d)
-                attr.append(edge_vector(nb.kinds, nb.link))
+                attr.append(edge_vector(nb.kinds, nb.link, dict(nb.weights)))
+                sim.append(nb.similarity)
             edge_of.append(mine)
         n_edges = len(src)  # then each new node's self loop, in node order
         ei, ea = conv_edges(torch.tensor([src, dst], dtype=torch.long).view(2, -1),
                             torch.tensor(attr, dtype=torch.float32).view(-1, EDGE_DIM), m_e + len(queries), n)
+        ea[:n_edges, EMBEDDING_COLUMN] = torch.tensor(sim, dtype=torch.float32)
         zq = torch.stack([q.z for q in queries]) if queries else torch.zeros(0, gat.config.z_dim)
         parts = [gat.node_input(zq, None, torch.zeros(len(queries)))]
         if m_e:

@@ -7,9 +7,14 @@ residual connection and layer norm, then a readout MLP on ``[h, z]`` gives ``z'`
 
 The GAT reads a graph as a PyG ``Data`` (:func:`ccfg.models.transfer.graph.graph_data`): ``edge_attr``
 holds the graph's :data:`~ccfg.kg.graph.relations.EDGE_COLUMNS` (shared shape/layout/grasp-type, admin
-link). The convolutions see :data:`CONV_EDGE_DIM` features: those and a self-loop flag, every node
-receiving from itself along a flagged loop that :func:`conv_edges` appends after the graph's edges (as
-PyG's ``add_self_loops`` does, with our own fill); the shipped checkpoints were trained so.
+link). The convolutions' edges carry :data:`CONV_EDGE_DIM` features: those, a self-loop flag (every node
+receiving from itself along a flagged loop that :func:`conv_edges` appends after the graph's edges, as
+PyG's ``add_self_loops`` does, with our own fill) and the **embedding** relation's column. That relation
+is computed, never stored or admin-linked: with ``GATConfig.embedding = k`` a query also receives from its
+``k`` nearest known objects by the cosine of their ``z`` (RAM / Robo-ABC-style retrieval as a graph
+relation), the similarity as the edge's feature; a known object it already shares a group with keeps the
+one edge, with the similarity added. A GAT without it (``k = 0``, the paper's graph and the Table 1 rows)
+reads the columns before it (:attr:`GATConfig.edge_dim`), so checkpoints trained before it load as they were.
 
 Every layer is written bipartite (:meth:`TransferGAT.layer`: sources and targets apart) so inference
 can run the layers for new nodes only, over cached states of a graph's known nodes; on a whole graph
@@ -33,14 +38,23 @@ if TYPE_CHECKING:
     from torch_geometric.data import Data
 
 NODE_FEATURES = ("z+z'", "z")
-#: The convolutions' edge features: the graph's, then the self-loop flag.
+#: The computed relation kind (see the module docstring), as named in explanations.
+EMBEDDING = "embedding"
+#: The convolutions' edge features: the graph's, then the self-loop flag, then the embedding similarity.
 SELF_COLUMN = EDGE_DIM
-CONV_EDGE_DIM = EDGE_DIM + 1
+EMBEDDING_COLUMN = EDGE_DIM + 1
+CONV_EDGE_DIM = EDGE_DIM + 2
 
 
 def conv_edge_attr(edge_attr: torch.Tensor) -> torch.Tensor:
-    """Graph edge features (E, EDGE_DIM) as the convolutions' (E, CONV_EDGE_DIM): self-loop flag 0."""
-    return F.pad(edge_attr, (0, 1))
+    """Graph edge features (E, EDGE_DIM) as the convolutions' (E, CONV_EDGE_DIM): self loop and similarity 0."""
+    return F.pad(edge_attr, (0, CONV_EDGE_DIM - EDGE_DIM))
+
+
+def embedding_feature(cosine: torch.Tensor) -> torch.Tensor:
+    """The embedding relation's edge feature from the cosine of two ``z``: the cosine, at least 0.001 (a joined
+    pair always marks its column)."""
+    return cosine.clamp_min(1e-3)
 
 
 def conv_edges(edge_index: torch.Tensor, edge_attr: torch.Tensor, n_dst: int, src_offset: int = 0
@@ -65,6 +79,7 @@ class GATConfig:
         layers: GATv2 layers.
         kinds: enabled relation kinds (a Table 1 row).
         node_features: ``"z+z'"`` (known nodes carry z') or ``"z"`` (the paper's nodes).
+        embedding: a query's nearest known objects by ``z`` joined by the embedding relation (0: none).
     """
 
     z_dim: int = 128
@@ -73,16 +88,24 @@ class GATConfig:
     layers: int = 2
     kinds: tuple[str, ...] = field(default=KINDS)
     node_features: str = "z+z'"
+    embedding: int = 0
 
     def __post_init__(self) -> None:
         if self.node_features not in NODE_FEATURES:
             raise ValueError(f"node_features must be one of {NODE_FEATURES}")
+        if self.embedding < 0:
+            raise ValueError("embedding must be >= 0")
         if self.hidden % self.heads:
             raise ValueError("hidden must be a multiple of heads")
 
     @property
     def uses_known(self) -> bool:
         return self.node_features == "z+z'"
+
+    @property
+    def edge_dim(self) -> int:
+        """Edge features the convolutions read: :data:`CONV_EDGE_DIM`, less the embedding column without it."""
+        return CONV_EDGE_DIM if self.embedding else EMBEDDING_COLUMN
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -103,7 +126,7 @@ class TransferGAT(nn.Module):
         in_dim = 2 * c.z_dim + 1 if c.uses_known else c.z_dim
         self.inp = mlp((in_dim, c.hidden))
         self.convs = nn.ModuleList(
-            GATv2Conv(c.hidden, c.hidden // c.heads, heads=c.heads, edge_dim=CONV_EDGE_DIM,
+            GATv2Conv(c.hidden, c.hidden // c.heads, heads=c.heads, edge_dim=c.edge_dim,
                       add_self_loops=False)
             for _ in range(c.layers)
         )
@@ -124,6 +147,7 @@ class TransferGAT(nn.Module):
         """Layer ``i`` for targets ``x_dst`` receiving from ``x_src`` along the convolutions' edges (2, E) (row 0
         into ``x_src``, row 1 into ``x_dst``); returns the new target states and, if asked, the attention (E, heads)."""
         alpha = None
+        edge_attr = edge_attr[:, : self.config.edge_dim]
         if attention:
             out, (_, alpha) = self.convs[i]((x_src, x_dst), edge_index, edge_attr, return_attention_weights=True)
         else:

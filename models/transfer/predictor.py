@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import networkx as nx
@@ -52,14 +52,14 @@ from ccfg.kg.ontology import default_ontology
 from ccfg.kg.store.db import session_scope
 from ccfg.models.transfer import checkpoint as ck
 from ccfg.models.transfer.autoencoder import QueryPoints, TouchAutoEncoder
-from ccfg.models.transfer.checkpoint import REGISTRY_PREFIX, SERVED
+from ccfg.models.transfer.checkpoint import REGISTRY_PREFIX, SERVED, SERVED_GAT
 from ccfg.models.transfer.classifiers import GroupClassifier, group_names
 from ccfg.models.transfer.codebook import Codebook, knn_graph, segment, smooth_decode
 from ccfg.models.transfer.data import label_digests, load_batch
 from ccfg.models.transfer.embeddings import ensure_embeddings
 from ccfg.models.transfer.engine import Embeddings, GraphEngine, Query, QueryOutput
 from ccfg.models.transfer.files import ObjectFilesError, files_problem, skipped_objects
-from ccfg.models.transfer.gat import TransferGAT
+from ccfg.models.transfer.gat import EMBEDDING, TransferGAT, embedding_feature
 from ccfg.models.transfer.geometry.neighbours import S1, S2, PointIndex, build_index, fps_reorder, three_nn
 from ccfg.models.transfer.geometry.normalise import NormalisedCloud, normalise
 from ccfg.models.transfer.result import (
@@ -96,6 +96,10 @@ METHODS = ("gat", "retrieval", "fused")
 #: ``reports/touch_codes.json`` ``validation``).
 SERVED_METHOD = "retrieval"
 FUSION_WEIGHT = 0.75
+#: A predicted group below this probability also attaches the query to the graph's nodes of its kind's
+#: second-likeliest group, the two weighted by probability (:func:`second_groups`); ``None``: the likeliest only.
+#: Measured on the validation split (``reports/touch_codes.json`` ``validation``).
+UNSURE: float | None = None
 #: Points the never-empty fallback touches at least (the most voted-for touching points, if decoding gave fewer).
 FALLBACK_POINTS = 48
 #: Objects added after training that the retrieval library holds (the newest), beside the catalog's.
@@ -277,7 +281,7 @@ class TouchCodePredictor:
         self._stale_library: KnownLibrary | None = None
         self.skipped = skipped_objects(self.home)
         self.ae_ck = ck.load(wdir / SERVED["autoencoder"], "autoencoder")
-        self.gat_ck = ck.load(Path(gat_path) if gat_path else wdir / SERVED["gat"], "gat")
+        self.gat_ck = ck.load(Path(gat_path) if gat_path else served_gat(wdir), "gat")
         self.cls_ck = ck.load(wdir / SERVED[classifier], "classifier")
         ae, gat, cls = ck.build(self.ae_ck), ck.build(self.gat_ck), ck.build(self.cls_ck)
         assert isinstance(ae, TouchAutoEncoder) and isinstance(gat, TransferGAT) and isinstance(cls, GroupClassifier)
@@ -288,6 +292,10 @@ class TouchCodePredictor:
                                      f"not {self.ae_ck.sha256[:12]}…")
         self.classifier_name = classifier
         self.kinds: tuple[str, ...] = tuple(gat.config.kinds)
+        #: Categories treated as unknown (a validation run's stand-ins): never joined by the embedding relation.
+        self.unknown_categories: frozenset[str] = frozenset()
+        #: A predicted group less likely than this also attaches through the second-likeliest (:data:`UNSURE`).
+        self.unsure: float | None = UNSURE
         self._keys: list[str] = list(self.gat_ck.extra["graph_keys"])
         self._sets: np.ndarray = self.gat_ck.extra["graphs"].numpy()
         self._graphs: dict[int, nx.Graph] = {}
@@ -424,10 +432,15 @@ class TouchCodePredictor:
         return self._engines[i]
 
     def neighbours(self, session: Session, graph: int, groups: Mapping[str, str | None], category: str | None = None,
-                   object_id: int | None = None, m: int | None = None) -> list[Neighbour]:
-        """The known objects a query with ``groups`` receives from: graph nodes and store draws."""
+                   object_id: int | None = None, m: int | None = None, z: torch.Tensor | None = None,
+                   second: Mapping[str, tuple[str, float]] | None = None) -> list[Neighbour]:
+        """The known objects a query with ``groups`` receives from: graph nodes sharing a group, store draws,
+        with ``second`` (:func:`second_groups`) graph nodes of a kind's second-likeliest group, and with ``z`` (a
+        GAT with the embedding relation) the nearest known objects by ``z``; one :class:`Neighbour` per object."""
         g = self.graph(graph)
         nbs = attach_to_graph(g, groups, self.links, category, object_id)
+        if second:
+            nbs = _join_second(g, nbs, second, object_id)
         extra: list[Neighbour] = []
         for _ in range(MAX_DRAWS):  # objects whose files are gone are excluded, and others drawn instead
             draw = StoreDraw(self.kinds, self.m_per_kind if m is None else m, exclude=set(g.nodes) | self.skipped.ids(),
@@ -437,7 +450,44 @@ class TouchCodePredictor:
             extra = [nb for nb in drawn if self._readable(nb.node)]
             if len(extra) == len(drawn):
                 break
-        return nbs + extra
+        nbs = nbs + extra
+        if self.gat.config.embedding and z is not None:
+            nbs = self._join_embedding(session, g, nbs, z, object_id)
+        return nbs
+
+    def embedding_neighbours(self, session: Session, z: torch.Tensor, object_id: int | None = None
+                             ) -> list[tuple[int, float]]:
+        """``[(object id, edge feature)]`` of the ``GATConfig.embedding`` known objects nearest to ``z`` (cosine)
+        in the retrieval library (catalog training objects and the newest imports), the query and
+        :attr:`unknown_categories` left out."""
+        lib = self._library_for(session, object_id)
+        if self.unknown_categories:
+            lib = lib.without(categories=sorted(self.unknown_categories))
+        if not len(lib.object_ids):
+            return []
+        zl = torch.nn.functional.normalize(torch.as_tensor(lib.z, dtype=torch.float32), dim=-1)
+        cos = zl @ torch.nn.functional.normalize(z.float(), dim=-1)
+        top = cos.topk(min(self.gat.config.embedding, len(cos)))
+        return [(int(lib.object_ids[r]), float(embedding_feature(c)))
+                for r, c in zip(top.indices.tolist(), top.values)]
+
+    def _join_embedding(self, session: Session, g: nx.Graph, nbs: list[Neighbour], z: torch.Tensor,
+                        object_id: int | None) -> list[Neighbour]:
+        """``nbs`` with the embedding relation's neighbours joined: a neighbour already there gains the kind and
+        its similarity, another object joins (from the graph, or drawn from the store)."""
+        near = self.embedding_neighbours(session, z, object_id)
+        by_id = {nb.node.object_id: i for i, nb in enumerate(nbs)}
+        out = list(nbs)
+        outside = [oid for oid, _ in near if oid not in by_id and oid not in g]
+        nodes = {n.object_id: n for n in load_nodes(session, split="train", ids=outside)} if outside else {}
+        for oid, sim in near:
+            if oid in by_id:
+                nb = out[by_id[oid]]
+                out[by_id[oid]] = replace(nb, kinds=(*nb.kinds, EMBEDDING), similarity=sim)
+            elif oid in g or oid in nodes:
+                node = g.nodes[oid]["node"] if oid in g else nodes[oid]
+                out.append(Neighbour(node, (EMBEDDING,), False, oid in g, sim))
+        return out
 
     def transfer(self, session: Session, graph: int, queries: Sequence[Query]) -> list[QueryOutput]:
         """Run the GAT for ``queries`` attached to graph ``graph`` (embeddings of store draws ensured; a drawn
@@ -552,7 +602,9 @@ class TouchCodePredictor:
         t3 = time.perf_counter()
         with session_scope(self.engine) as s:
             self.refresh(s)
-            per_graph = [self.neighbours(s, g, chosen, category, object_id) for g in graphs]
+            second = second_groups({k: v.probabilities for k, v in group_info.items() if v.source != "given"},
+                                   self.unsure)
+            per_graph = [self.neighbours(s, g, chosen, category, object_id, z=z, second=second) for g in graphs]
             t4 = time.perf_counter()
             outs = [self.transfer(s, g, [Query(z, nbs)])[0] for g, nbs in zip(graphs, per_graph)]
             t5 = time.perf_counter()
@@ -681,7 +733,8 @@ class TouchCodePredictor:
                               centroid_m=pts[m].mean(0).tolist(), centroid_normalised_m=pts_n[m].mean(0).tolist()))
         top = list(_attention(outs).values())[:EXPLAIN_TOP]
         explanation = [Contributor(key=nb.node.key, category=nb.node.category, relation_kinds=list(nb.kinds),
-                                   admin_link=nb.link, attention=w, in_training_graph=nb.in_graph) for nb, w in top]
+                                   admin_link=nb.link, attention=w, in_training_graph=nb.in_graph,
+                                   similarity=nb.similarity if EMBEDDING in nb.kinds else None) for nb, w in top]
         retrieved = []
         if d.retrieved is not None:
             r, lib = d.retrieved
@@ -699,6 +752,54 @@ class TouchCodePredictor:
                    "neighbours": int(np.mean([len(o.attention) for o in outs])), "m_per_kind": self.m_per_kind},
             method=d.method, retrieved=retrieved, fallback=d.fallback,
         )
+
+
+def second_groups(probabilities: Mapping[str, Mapping[str, float]], unsure: float | None
+                  ) -> dict[str, tuple[str, float]]:
+    """``{kind: (second-likeliest group, the likeliest's weight)}`` for each kind of ``probabilities`` (the
+    predicted ones: ``{kind: {group: p}}``) whose likeliest group has probability below ``unsure``; the two
+    weigh ``p1 / (p1 + p2)`` and ``p2 / (p1 + p2)``. ``unsure`` ``None``: none."""
+    out: dict[str, tuple[str, float]] = {}
+    for kind, probs in probabilities.items():
+        ranked = sorted(probs.items(), key=lambda t: -t[1])
+        if unsure is None or len(ranked) < 2 or ranked[0][1] >= unsure:
+            continue
+        (_, p1), (g2, p2) = ranked[:2]
+        out[kind] = (g2, p1 / max(p1 + p2, 1e-9))
+    return out
+
+
+def _join_second(g: nx.Graph, nbs: list[Neighbour], second: Mapping[str, tuple[str, float]],
+                 object_id: int | None) -> list[Neighbour]:
+    """``nbs`` (graph neighbours by the likeliest groups) with each unsure kind's edges weighted: the likeliest
+    group's by its weight, and graph nodes of the second group joined by the rest (admin links keep 1)."""
+    order = (*KINDS, EMBEDDING)
+    out = list(nbs)
+    by_id = {nb.node.object_id: i for i, nb in enumerate(out)}
+    for kind, (group, top) in second.items():
+        if kind not in g.graph["kinds"]:
+            continue
+        for i, nb in enumerate(out):
+            if kind in nb.kinds and not nb.link:
+                out[i] = replace(nb, weights=(*nb.weights, (kind, top)))
+        for oid in g.graph["index"][kind].get(group, ()):
+            if oid == object_id:
+                continue
+            if oid in by_id:
+                nb = out[by_id[oid]]
+                if kind not in nb.kinds:
+                    kinds = tuple(k for k in order if k in {*nb.kinds, kind})
+                    out[by_id[oid]] = replace(nb, kinds=kinds, weights=(*nb.weights, (kind, 1.0 - top)))
+            else:
+                by_id[oid] = len(out)
+                out.append(Neighbour(g.nodes[oid]["node"], (kind,), False, True, weights=((kind, 1.0 - top),)))
+    return out
+
+
+def served_gat(weights_dir: Path) -> Path:
+    """The served GAT checkpoint of a folder: :data:`SERVED_GAT`, or ``gat`` where the folder has no such file."""
+    path = Path(weights_dir) / SERVED[SERVED_GAT]
+    return path if path.is_file() else Path(weights_dir) / SERVED["gat"]
 
 
 def _check_method(method: str) -> str:

@@ -54,10 +54,13 @@ class Contributor(BaseModel):
 
     key: str
     category: str
-    relation_kinds: list[str]
+    relation_kinds: list[str] = Field(description="shared groups (shape, layout, grasp_type) and 'embedding' when "
+                                                  "it is among the query's nearest known objects by z (computed)")
     admin_link: bool
     attention: float
     in_training_graph: bool
+    similarity: float | None = Field(default=None, description="cosine of the two objects' z where the embedding "
+                                                               "relation joins them")
 
 
 class RetrievedObject(BaseModel):

@@ -116,6 +116,9 @@ def train_touch_codes(
                                                       "$CCFG_HOME/transfer/variants)")] = None,
     seed: Annotated[int, typer.Option(help="seeds everything")] = 0,
     threads: Annotated[int, typer.Option(min=1, help="torch threads (1 is fastest on a busy 2-core CPU)")] = 1,
+    gats: Annotated[list[str] | None, typer.Option("--gat", help="only this served GAT ('S+L+G' or "
+                                                   "'S+L+G+embedding'), on the served auto-encoder; repeatable")]
+    = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Train models. Alone: what `ccfg up` serves (touch-code auto-encoder, group classifiers, S+L+G GAT)."""
@@ -131,7 +134,7 @@ def train_touch_codes(
     variants_dir = variants_dir or home / "transfer" / "variants"
     engine = db.make_engine()
     opts = TrainOptions(out_dir=out_dir, variants_dir=variants_dir, quick=quick, table1=table1, seed=seed,
-                        command=command_line(), threads=threads)
+                        command=command_line(), threads=threads, only_gats=tuple(gats or ()))
     summary = train_all(engine, home, opts, progress_bar)
     summary.pop("metrics", None)
     if as_json:

@@ -32,7 +32,7 @@ from ccfg.models.transfer.evaluate.served import ObjectScore, measure_served
 from ccfg.models.transfer.evaluate.table1 import ROWS, EvalOptions, evaluate_table1, test_nodes
 from ccfg.models.transfer.evaluate.validation import run_validation
 from ccfg.models.transfer.predictor import METHODS, TouchCodePredictor
-from ccfg.models.transfer.train.pipeline import TRAINING_KEY, TRAINING_SUMMARY_TABLE1
+from ccfg.models.transfer.train.pipeline import EMBEDDING_K, TRAINING_KEY, TRAINING_SUMMARY_TABLE1
 
 BarFactory = Callable[[str], AbstractContextManager[ProgressFn]]
 PAPER_SEEN = ("hammer", "pan", "gun", "mug")
@@ -262,11 +262,14 @@ def markdown(r: dict[str, Any]) -> str:
     lines += ["", f"**Served** (`ccfg up`, `ccfg touch-code`): `{r.get('served_row', 'PointNet++')}`. "
               "retrieval_alignment: codes voted by the 3 best-fitting known objects (any category; shortlist by z "
               "and shape signature), each aligned to it (24 axis orders, per-axis scale, ICP); fused: its votes "
-              "with the GAT's code probabilities (PointNet++ groups), retrieval's share "
+              "with the served GAT's code probabilities (PointNet++ groups, embedding relation), retrieval's share "
               f"{r.get('validation', {}).get('fusion_weight', '–')}. Both through `predict`, as served.", "",
               "Rows No … S+L+G: a GAT trained and tested with that relation subset, groups from the ontology. "
               "PointNet / PointNet++: the S+L+G model with groups predicted by that classifier. z_only: S+L+G "
-              "with the paper's node features (z only). ensemble: S+L+G averaged over "
+              "with the paper's node features (z only). embedding_attach: S+L+G with the computed embedding "
+              f"relation (each query also joined to its {EMBEDDING_K} nearest known objects by the cosine of z, "
+              "the similarity as its edge feature; the GAT the service serves), groups by PointNet++. ensemble: "
+              "S+L+G averaged over "
               f"{r['ensemble_graphs']} training graphs (with PointNet++ groups: seen "
               f"{_pct(r['ensemble_pointnet2_groups']['seen_avg'])}, unseen "
               f"{_pct(r['ensemble_pointnet2_groups']['unseen_avg'])}).", ""]
@@ -370,11 +373,13 @@ def _served_sections(r: dict[str, Any]) -> list[str]:
         top = sorted(c, key=lambda k: -(c[k]["mean"] or 0.0))[:12]
         lines += ["## Validation (the choice of method, on training objects)", "",
                   f"Stand-ins for unseen categories: {', '.join(val['holdout'])} ({val['queries']['unseen']} objects; "
-                  f"classifier and GAT retrained without them); seen: {val['queries']['seen']} objects, one per "
+                  f"classifier and GATs retrained without them); seen: {val['queries']['seen']} objects, one per "
                   f"other seen category. Chosen: `{val['choice']}`; served: `{val['served']}`"
-                  f"{_not_choice(val)}.", "",
+                  f"{_not_choice(val)}. Among the GATs alone (the GAT of `fused`, of the never-empty fallback and "
+                  f"of the explanation) the best is `{val.get('gat_choice')}`; served: `{val.get('gat_served')}`.",
+                  "",
                   "| candidate | seen | unseen | mean |", "|---|---|---|---|"]
-        for k in dict.fromkeys([*top, "gat"]):
+        for k in dict.fromkeys([*top, *(k for k in c if k.startswith("gat"))]):
             lines.append(f"| {k} | {_pct(c[k]['seen'])} | {_pct(c[k]['unseen'])} | {_pct(c[k]['mean'])} |")
         lines.append("")
     return lines

@@ -1,12 +1,14 @@
 """Table 1 on our test split, the ensemble, the paper's z-only nodes, and Ablation II.
 
-Every GAT row is measured with its own checkpoint (trained with its relation subset) and groups from
-the ontology; ``PointNet``/``PointNet++`` are the served S+L+G model with groups predicted by those
-classifiers; ``z_only`` the S+L+G GAT trained with the paper's z-only nodes; ``ensemble`` the S+L+G model
-averaged over several training graphs. Each test object is attached to one training graph drawn at random
-(seeded), as in the paper. Ablation II: ``test_only`` predicts every test object in graphs of test objects
-alone (nobody labelled: every node enters without z'), ``random_links`` attaches each test object to as many
-random training-graph nodes as it would have had, with the same edge features.
+Every GAT row is measured with its own checkpoint (trained with its relation subset) and groups from the
+ontology; ``PointNet``/``PointNet++`` are the S+L+G model with groups predicted by those classifiers;
+``embedding_attach`` the S+L+G model with the computed embedding relation (a query also joined to its nearest
+known objects by ``z``), groups by PointNet++; ``z_only`` the S+L+G GAT trained with the paper's z-only nodes;
+``ensemble`` the S+L+G model averaged over several training graphs. Each test object is attached to one
+training graph drawn at random (seeded), as in the paper. Ablation II: ``test_only`` predicts every test
+object in graphs of test objects alone (nobody labelled: every node enters without z'), ``random_links``
+attaches each test object to as many random training-graph nodes as it would have had, with the same edge
+features.
 """
 
 from __future__ import annotations
@@ -76,7 +78,7 @@ def load_classifiers(weights_dir: Path, names: Sequence[str] = ("pointnet2", "po
 
 def evaluate_table1(engine: Engine, home: Path, opts: EvalOptions, bar: BarFactory) -> dict[str, Any]:
     """Every row of Table 1, Ablation II, classifier accuracies and the decoder check."""
-    predictor = TouchCodePredictor(engine, home, opts.weights_dir)
+    predictor = TouchCodePredictor(engine, home, opts.weights_dir, gat_path=Path(opts.weights_dir) / ck.SERVED["gat"])
     nodes = test_nodes(engine, opts.per_category)
     with session_scope(engine) as s, bar("test set") as p:
         test = encode_test_set(predictor, s, nodes, load_classifiers(opts.weights_dir), progress=p)
@@ -111,6 +113,15 @@ def evaluate_table1(engine: Engine, home: Path, opts: EvalOptions, bar: BarFacto
         with bar("ablation II: random links") as p:
             plan = QueryPlan("true", graph_of, random_links=True, seed=opts.seed)
             random_links = _rows_result(test, predict_rows(predictor, s, test, rows_all, plan, progress=p))
+    embedding = Path(opts.weights_dir) / ck.SERVED["gat_embedding"]
+    if embedding.is_file():  # the S+L+G GAT with the computed embedding relation, groups by PointNet++ (as served)
+        predictor.use_gat(embedding)
+        with session_scope(engine) as s, bar("row embedding_attach") as p:
+            plan = QueryPlan("pointnet2", graph_of)
+            rows["embedding_attach"] = _rows_result(test, predict_rows(predictor, s, test, rows_all, plan, progress=p))
+        predictor.use_gat(served_gat)
+    else:
+        missing.append("embedding_attach")
     ablation = {"test_only": test_only(predictor, test, opts.test_graph_nodes, opts.seed),
                 "random_links": random_links}
     seen_rows = [i for i, n in enumerate(test.nodes) if n.category_split == "seen"]

@@ -25,7 +25,7 @@ from ccfg.models.transfer.codebook import knn_graph, segment, smooth_decode
 from ccfg.models.transfer.data import ObjectBatch, load_batch
 from ccfg.models.transfer.engine import Query
 from ccfg.models.transfer.evaluate.metrics import object_miou
-from ccfg.models.transfer.predictor import TouchCodePredictor
+from ccfg.models.transfer.predictor import TouchCodePredictor, second_groups
 
 #: Where a query's groups come from: the ontology, or a classifier.
 GROUP_SOURCES = ("true", "pointnet2", "pointnet")
@@ -105,6 +105,8 @@ class QueryPlan:
         ensemble: graphs per object.
         random_links: attach to random graph nodes instead (Ablation II).
         seed: seeds the random links.
+        unsure: predicted groups below this probability also attach through the second-likeliest
+            (:func:`~ccfg.models.transfer.predictor.second_groups`); ``None``: the likeliest only.
     """
 
     source: str
@@ -112,6 +114,7 @@ class QueryPlan:
     ensemble: int = 1
     random_links: bool = False
     seed: int = 0
+    unsure: float | None = None
 
 
 def predict_rows(predictor: TouchCodePredictor, session: Session, test: TestSet, rows: Sequence[int],
@@ -142,9 +145,12 @@ def transfer_rows(predictor: TouchCodePredictor, session: Session, test: TestSet
     by_graph: dict[int, list[tuple[int, Query]]] = {}
     for i in rows:
         groups = test.groups(i, source)
+        second = {} if source == "true" else second_groups(
+            {k: dict(zip(group_names(k), test.probs[source][k][i].tolist())) for k in KINDS}, plan.unsure)
         for e in range(ensemble):
             g = int(graph_of[i] + e) % n
-            nbs = predictor.neighbours(session, g, groups, object_id=test.nodes[i].object_id)
+            nbs = predictor.neighbours(session, g, groups, object_id=test.nodes[i].object_id, z=test.z[i],
+                                       second=second)
             if random_links:
                 nbs = randomise(nbs, predictor.graph_nodes[g], rng)
             by_graph.setdefault(g, []).append((i, Query(test.z[i], nbs)))

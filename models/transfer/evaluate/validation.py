@@ -1,15 +1,17 @@
 """Choosing how codes are made on a validation split of training objects, never on the test split.
 
 The split: :data:`HOLDOUT_CATEGORIES` seen categories, drawn with the seed, stand in for unseen ones. The
-group classifier and the S+L+G GAT are trained again without them (``ccfg train``'s own code and settings on
-the served auto-encoder, cached under ``$CCFG_HOME/transfer/validation/``: about 5 minutes once), and their
-retrieval library leaves them out. Queries: up to :data:`PER_HOLDOUT` training objects of each held-out
-category (``unseen``), and one training object of every other seen category (``seen``, which retrieves from
-every known object but itself and is attached to the graph as a stranger, never its own neighbour).
+group classifier and the S+L+G GATs (with and without the embedding relation) are trained again without them
+(``ccfg train``'s own code and settings on the served auto-encoder, cached under
+``$CCFG_HOME/transfer/validation/``: about 8 minutes once), and their retrieval library leaves them out.
+Queries: up to :data:`PER_HOLDOUT` training objects of each held-out category (``unseen``), and one training
+object of every other seen category (``seen``, which retrieves from every known object but itself and is
+attached to the graph as a stranger, never its own neighbour).
 
-Every candidate is scored on the same queries: the GAT alone, retrieval alone and fused at several retrieval
-shares, each with ``k`` voting objects from :data:`K_GRID`. The choice maximises the mean of the ``seen``
-and ``unseen`` averages (per category first). A caveat the figures carry: the served auto-encoder was
+Every candidate is scored on the same queries: the GAT alone (the paper's graph, and with the embedding
+relation, whose neighbours leave the held-out categories out), retrieval alone and fused with either GAT at
+several retrieval shares, each with ``k`` voting objects from :data:`K_GRID`. The choice maximises the mean of
+the ``seen`` and ``unseen`` averages (per category first). A caveat the figures carry: the served auto-encoder was
 trained on every seen category, so its ``z`` and decoder know the held-out categories' shapes and codes,
 which flatters the GAT (its decoder) and the retrieval shortlist (``z``) alike; real unseen categories are
 harder for both.
@@ -31,13 +33,13 @@ from sqlalchemy.engine import Engine
 from ccfg.kg.graph.nodes import first_per_category
 from ccfg.kg.progress import ProgressFn
 from ccfg.kg.store.db import session_scope
-from ccfg.models.transfer.checkpoint import SERVED
+from ccfg.models.transfer.checkpoint import SERVED, SERVED_GAT
 from ccfg.models.transfer.classifiers import group_names
 from ccfg.models.transfer.evaluate.metrics import aggregate
 from ccfg.models.transfer.evaluate.retrieval import code_probabilities, retrieve_row, score_probabilities
 from ccfg.models.transfer.evaluate.table1 import load_classifiers
 from ccfg.models.transfer.evaluate.testset import QueryPlan, TestSet, encode_test_set, score_row, transfer_rows
-from ccfg.models.transfer.predictor import FUSION_WEIGHT, SERVED_METHOD, TouchCodePredictor
+from ccfg.models.transfer.predictor import FUSION_WEIGHT, SERVED_METHOD, UNSURE, TouchCodePredictor
 from ccfg.models.transfer.retrieval import (
     SCOPES,
     KnownLibrary,
@@ -59,6 +61,8 @@ WHY_SERVED = ("scope 'gt2' led 'all' by about one point on 24 stand-in objects (
 HOLDOUT_CATEGORIES = 8
 PER_HOLDOUT = 3
 SHARES = (0.25, 0.5, 0.75)
+#: Probabilities below which a predicted group also attaches through the second-likeliest (the served GAT).
+UNSURE_GRID = (0.5, 0.75, 0.9)
 K_GRID = (3, 5, 8)
 BarFactory = Callable[[str], AbstractContextManager[ProgressFn]]
 
@@ -74,7 +78,7 @@ def holdout_models(engine: Engine, home: Path, weights_dir: Path, categories: li
     ae = Path(weights_dir) / SERVED["autoencoder"]
     tag = hashlib.sha256(json.dumps([categories, hashlib.sha256(ae.read_bytes()).hexdigest()]).encode())
     out = Path(home) / "transfer" / "validation" / tag.hexdigest()[:12]
-    if not (out / SERVED["gat"]).is_file():
+    if not all((out / SERVED[g]).is_file() for g in ("gat", "gat_embedding")):
         opts = TrainOptions(out_dir=out, variants_dir=out, exclude_categories=tuple(categories), autoencoder=ae,
                             backbones=("pointnet2",), register=False, command="ccfg eval touch-codes (validation)")
         train_all(engine, home, opts, bar)
@@ -96,23 +100,35 @@ def run_validation(engine: Engine, home: Path, weights_dir: Path, bar: BarFactor
     config = config or RetrievalConfig()
     held = holdout_categories(engine, seed)
     models = holdout_models(engine, home, weights_dir, held, bar)
-    predictor = TouchCodePredictor(engine, home, models, m_per_kind=0, register=False)
+    predictor = TouchCodePredictor(engine, home, models, gat_path=models / SERVED["gat"], m_per_kind=0,
+                                   register=False)
+    predictor.unknown_categories = frozenset(held)
     queries = first_per_category(training_nodes(engine), lambda c: PER_HOLDOUT if c in held else 1)
+    plan = QueryPlan("pointnet2", np.zeros(len(queries), dtype=np.int64))
     with session_scope(engine) as s, bar("validation queries") as p:
         test = encode_test_set(predictor, s, queries, load_classifiers(models, ("pointnet2",)), progress=p)
         library = predictor.known_library(s)
-        zps = transfer_rows(predictor, s, test, list(range(len(queries))), QueryPlan("pointnet2", np.zeros(
-            len(queries), dtype=np.int64)))
+        zps = transfer_rows(predictor, s, test, list(range(len(queries))), plan)
+        predictor.use_gat(models / SERVED["gat_embedding"])
+        zps_embedding = transfer_rows(predictor, s, test, list(range(len(queries))), plan)
+        zps_top2 = {u: transfer_rows(predictor, s, test, list(range(len(queries))), replace(plan, unsure=u))
+                    for u in UNSURE_GRID}
     unseen = {i for i, n in enumerate(queries) if n.category in held}
     without_held = library.without(categories=held)
-    scores: dict[str, dict[int, float]] = {"gat": {}}
+    scores: dict[str, dict[int, float]] = {"gat": {}, "gat embedding": {}}
     big = replace(config, k=max(K_GRID))
     names = group_names("grasp_type")
     with bar("validation candidates") as p:
         for i, n in enumerate(queries):
             lib = without_held if i in unseen else library.without(object_ids=[n.object_id])
             scores["gat"][i] = score_row(predictor, test, i, zps[i])[1]
+            scores["gat embedding"][i] = score_row(predictor, test, i, zps_embedding[i])[1]
             probs = code_probabilities(predictor, test, i, zps[i])
+            probs_embedding = code_probabilities(predictor, test, i, zps_embedding[i])
+            probs_top2 = {}
+            for u, zp in zps_top2.items():
+                scores.setdefault(f"gat embedding top2 {u}", {})[i] = score_row(predictor, test, i, zp[i])[1]
+                probs_top2[u] = code_probabilities(predictor, test, i, zp[i])
             ranked = [names[j] for j in np.argsort(-test.probs["pointnet2"]["grasp_type"][i])]
             gp = test.probs["pointnet2"]["grasp_type"][i]
             vocab = {"": None, " v1": {ranked[0]: 1.0},
@@ -127,18 +143,28 @@ def run_validation(engine: Engine, home: Path, weights_dir: Path, bar: BarFactor
                             name = (f"retrieval {scope}{tag} k{k}" if w == 1.0 else f"fused {w} {scope}{tag} k{k}")
                             scores.setdefault(name, {})[i] = score_probabilities(predictor, test, i,
                                                                                  fuse(probs, votes, w))[1]
+                            if w < 1.0 and not tag:  # the fusion with the embedding GAT
+                                scores.setdefault(f"fused embedding {w} {scope} k{k}", {})[i] = score_probabilities(
+                                    predictor, test, i, fuse(probs_embedding, votes, w))[1]
+                            if w < 1.0 and not tag and scope == "all" and k == config.k:
+                                for u, pu in probs_top2.items():
+                                    scores.setdefault(f"fused embedding top2 {u} {w} all k{k}", {})[i] = \
+                                        score_probabilities(predictor, test, i, fuse(pu, votes, w))[1]
             p(i + 1, len(queries), n.key)
     candidates = {name: _score(v, test, unseen) for name, v in scores.items()}
     choice = max(candidates, key=lambda c: candidates[c]["mean"] or -1.0)
     scope = config.scope
-    served = "gat" if SERVED_METHOD == "gat" else (f"retrieval {scope} k{config.k}" if SERVED_METHOD == "retrieval"
-                                                   else f"fused {FUSION_WEIGHT} {scope} k{config.k}")
+    gat = ("gat embedding" if SERVED_GAT == "gat_embedding" else "gat") + (f" top2 {UNSURE}" if UNSURE else "")
+    served = {"gat": gat, "retrieval": f"retrieval {scope} k{config.k}",
+              "fused": f"fused{gat[3:]} {FUSION_WEIGHT} {scope} k{config.k}"}[SERVED_METHOD]
+    gats = [c for c in candidates if c.startswith("gat")]
+    gat_choice = max(gats, key=lambda c: candidates[c]["mean"] or -1.0)
     accuracy = test.accuracy("pointnet2", sorted(unseen))
     return {"holdout": held, "queries": {"seen": len(queries) - len(unseen), "unseen": len(unseen)},
             "holdout_classifier_accuracy_unseen": accuracy,
             "models": str(models.relative_to(home)) if models.is_relative_to(home) else str(models),
             "gat_store_draws": 0, "fusion_weight": FUSION_WEIGHT, "retrieval": asdict(config),
-            "candidates": candidates, "choice": choice, "served": served,
+            "candidates": candidates, "choice": choice, "served": served, "gat_choice": gat_choice, "gat_served": gat,
             "served_is_choice": served == choice, "why_not_the_choice": None if served == choice else WHY_SERVED}
 
 

@@ -10,7 +10,10 @@ the hidden nodes' own points (from cached decoder point parts) plus an MSE to th
 
 A query's groups are predicted at inference, and classifiers err, so a hidden node is attached like a
 query: its incoming edges are recomputed from its groups with each kind's group replaced by a wrong one
-with probability ``group_noise`` (the GAT learns to weigh agreeing relations over a single one).
+with probability ``group_noise`` (the GAT learns to weigh agreeing relations over a single one). With
+the embedding relation (``GATConfig.embedding = k``) it also receives from its ``k`` nearest known nodes
+of the graph by the cosine of their (noised) ``z``, as a query does from the known library at inference;
+under the category hold-out those come from other categories, the situation of an unseen query.
 """
 
 from __future__ import annotations
@@ -31,7 +34,15 @@ from ccfg.kg.progress import ProgressFn
 from ccfg.models.training import optimiser_step
 from ccfg.models.transfer.autoencoder import TouchAutoEncoder
 from ccfg.models.transfer.classifiers import group_names
-from ccfg.models.transfer.gat import SELF_COLUMN, GATConfig, TransferGAT, conv_edge_attr, conv_edges
+from ccfg.models.transfer.gat import (
+    EMBEDDING_COLUMN,
+    SELF_COLUMN,
+    GATConfig,
+    TransferGAT,
+    conv_edge_attr,
+    conv_edges,
+    embedding_feature,
+)
 from ccfg.models.transfer.graph import graph_data
 
 
@@ -122,7 +133,8 @@ def train_gat(table: NodeTable, graphs: Sequence[nx.Graph], ae: TouchAutoEncoder
                 present = np.unique(cats[gi])
                 held = rng.choice(present, size=min(cfg.holdout_categories, len(present)), replace=False)
                 hidden |= torch.from_numpy(np.isin(cats[gi], held))
-                ei, ea = attach_hidden((ei, ea), hidden, (group_ids[gi], sizes), cfg.group_noise, edge_table, gen)
+                ei, ea = attach_hidden((ei, ea), hidden, (group_ids[gi], sizes), cfg.group_noise, edge_table, gen,
+                                       (z, config.embedding))
                 known, loss_rows = (~hidden).float(), hidden
             else:
                 known = torch.zeros(n)
@@ -147,10 +159,11 @@ def train_gat(table: NodeTable, graphs: Sequence[nx.Graph], ae: TouchAutoEncoder
 
 
 def attach_hidden(edges: tuple[torch.Tensor, torch.Tensor], hidden: torch.Tensor,
-                  grouping: tuple[torch.Tensor, torch.Tensor], noise: float, table: torch.Tensor, gen: torch.Generator
-                  ) -> tuple[torch.Tensor, torch.Tensor]:
+                  grouping: tuple[torch.Tensor, torch.Tensor], noise: float, table: torch.Tensor, gen: torch.Generator,
+                  embedding: tuple[torch.Tensor, int] | None = None) -> tuple[torch.Tensor, torch.Tensor]:
     """The graph's edges with every hidden node turned into a query: it sends nothing, and receives from
-    the known nodes sharing its groups, each kind's group replaced by a wrong one with probability ``noise``.
+    the known nodes sharing its groups, each kind's group replaced by a wrong one with probability ``noise``,
+    and (with ``embedding``) from its nearest known nodes by ``z``.
 
     Args:
         edges: ``(edge_index, edge_attr)``, the convolutions' edges (:func:`~ccfg.models.transfer.gat.conv_edges`:
@@ -160,13 +173,16 @@ def attach_hidden(edges: tuple[torch.Tensor, torch.Tensor], hidden: torch.Tensor
         noise: probability of a wrong group per hidden node and kind.
         table: (2 ** n_kinds, CONV_EDGE_DIM) edge features by shared-kind bit mask.
         gen: random generator.
+        embedding: ``(z, k)``: the nodes' (n, z_dim) ``z`` and how many nearest known nodes join each hidden
+            one by the embedding relation (cosine similarity in its column; none when ``k`` is 0).
     """
     (edge_index, edge_attr), (groups, sizes) = edges, grouping
     is_self = edge_attr[:, SELF_COLUMN] > 0
     keep = is_self | (~hidden[edge_index[0]] & ~hidden[edge_index[1]])
     ei, ea = edge_index[:, keep], edge_attr[keep]
     h = torch.nonzero(hidden).flatten()
-    if not len(h) or groups.shape[1] == 0:
+    n_emb = 0 if embedding is None else min(embedding[1], int((~hidden).sum()))
+    if not len(h) or (groups.shape[1] == 0 and not n_emb):
         return ei, ea
     g = groups[h].clone()
     flip = torch.rand(g.shape, generator=gen) < noise
@@ -176,9 +192,16 @@ def attach_hidden(edges: tuple[torch.Tensor, torch.Tensor], hidden: torch.Tensor
     for k in range(groups.shape[1]):
         bits |= (g[:, k : k + 1] == groups[:, k].unsqueeze(0)).long() << k
     bits[:, hidden] = 0  # hidden nodes never send
-    dst, src = torch.nonzero(bits, as_tuple=True)
+    sim = torch.zeros(bits.shape)
+    if n_emb and embedding is not None:
+        zn = F.normalize(embedding[0], dim=-1)
+        top = (zn[h] @ zn.T).masked_fill(hidden.unsqueeze(0), -2.0).topk(n_emb, dim=1)
+        sim.scatter_(1, top.indices, embedding_feature(top.values))
+    dst, src = torch.nonzero((bits > 0) | (sim > 0), as_tuple=True)
     new_ei = torch.stack([src, h[dst]])
-    return torch.cat([ei, new_ei], 1), torch.cat([ea, table[bits[dst, src]]])
+    new_ea = table[bits[dst, src]].clone()
+    new_ea[:, EMBEDDING_COLUMN] = sim[dst, src]
+    return torch.cat([ei, new_ei], 1), torch.cat([ea, new_ea])
 
 
 @torch.no_grad()

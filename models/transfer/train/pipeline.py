@@ -2,7 +2,9 @@
 
 Stages, each timed: load the training objects (catalog ``train`` split; seen categories asserted),
 train the auto-encoder, cache every known object's ``z``/``z'`` in the store, train the PointNet++ and
-PointNet group classifiers, then the S+L+G GAT with ``z+z'`` nodes (served). ``table1=True`` adds the
+PointNet group classifiers, then the S+L+G GAT with ``z+z'`` nodes and the same GAT with the computed
+embedding relation (:data:`EMBEDDING_ROW`, ``embedding`` nearest known objects by ``z``; the served one,
+:data:`~ccfg.models.transfer.checkpoint.SERVED_GAT`), on the same graphs. ``table1=True`` adds the
 GATs of the other rows (No, S, L, G, S+L, S+G, L+G with ``z+z'`` nodes, and S+L+G with the paper's
 ``z``-only nodes). Served checkpoints go to ``out_dir`` (``models/weights`` ships them), the variants to
 ``variants_dir``; all are registered in the store's checkpoint registry with the catalog fingerprint.
@@ -50,6 +52,9 @@ VARIANTS: dict[str, tuple[str, str]] = {
 #: Where the training-time summaries go: the served run's into the auto-encoder's sidecar (key
 #: :data:`TRAINING_KEY`), the Table 1 run's into this file beside the variants.
 TRAINING_KEY = "training"
+#: The served run's GAT with the embedding relation, and how many nearest known objects it joins.
+EMBEDDING_ROW = "S+L+G+embedding"
+EMBEDDING_K = 8
 TRAINING_SUMMARY_TABLE1 = "touch_training_table1.json"
 
 BarFactory = Callable[[str], AbstractContextManager[ProgressFn]]
@@ -59,6 +64,8 @@ def variant_file(row: str) -> str:
     """Checkpoint file of a Table 1 GAT variant (``S+L+G`` is the served :data:`SERVED` ``gat``)."""
     if row == "S+L+G":
         return SERVED["gat"]
+    if row == EMBEDDING_ROW:
+        return SERVED["gat_embedding"]
     return "touch_gat_" + row.replace("+", "").replace("z_only", "zonly").lower() + ".pt"
 
 
@@ -85,6 +92,12 @@ class TrainOptions:
     autoencoder: Path | None = None
     backbones: tuple[str, ...] = ("pointnet2", "pointnet")
     register: bool = True
+    #: Served run only: the GATs trained (``S+L+G``, :data:`EMBEDDING_ROW`) and the embedding relation's size.
+    gat_rows: tuple[str, ...] = ("S+L+G", EMBEDDING_ROW)
+    embedding: int = EMBEDDING_K
+    #: Only these served GATs (of ``gat_rows``), on the served auto-encoder in ``out_dir`` and the served GAT's
+    #: graphs (``ccfg train --gat ROW``); the auto-encoder sidecar's training summary gains their times.
+    only_gats: tuple[str, ...] = ()
 
     def effective(self) -> TrainOptions:
         """The options with ``quick`` applied (few epochs, small graphs)."""
@@ -95,7 +108,8 @@ class TrainOptions:
             AETrainConfig(epochs=2, batch=8, decode_points=128, seed=self.seed),
             ClassifierTrainConfig(epochs=2, batch=16, seed=self.seed),
             GATTrainConfig(epochs=2, seed=self.seed), GraphSpec(n_graphs=4, n_nodes=60, seed=self.seed),
-            self.quick_per_category, self.exclude_categories, self.autoencoder, self.backbones, self.register)
+            self.quick_per_category, self.exclude_categories, self.autoencoder, self.backbones, self.register,
+            self.gat_rows, self.embedding, self.only_gats)
     # (kept explicit rather than dataclasses.replace so the quick settings read in one place)
 
 
@@ -133,9 +147,14 @@ def train_all(engine: Engine, home: Path, options: TrainOptions, bar: BarFactory
     """Run the stages (see the module docstring); returns ``{"seconds": {stage: s}, "files": {...}, ...}``.
 
     Without ``table1``: the served models. With ``table1``: only the other Table 1 GATs, on the served
-    auto-encoder in ``out_dir`` and the served GAT's training graphs (so every row shares them).
+    auto-encoder in ``out_dir`` and the served GAT's training graphs (so every row shares them); with
+    ``only_gats`` likewise those served GATs.
     """
     o = options.effective()
+    unknown = set(o.only_gats) - set(o.gat_rows)
+    if unknown:
+        raise ck.CheckpointError(f"no served GAT {sorted(unknown)}: choose from {', '.join(o.gat_rows)}")
+    reuse = o.table1 or bool(o.only_gats)
     torch.set_num_threads(max(1, o.threads))  # on a shared 2-core CPU a second thread mostly waits
     seconds: dict[str, float] = {}
     files: dict[str, str] = {}
@@ -152,7 +171,7 @@ def train_all(engine: Engine, home: Path, options: TrainOptions, bar: BarFactory
     common = {"seed": o.seed, "quick": o.quick, "training_objects": len(nodes)}
 
     t = time.perf_counter()
-    if o.table1:
+    if reuse:
         ae_ck = ck.load(o.out_dir / SERVED["autoencoder"], "autoencoder")
         ae = ck.build(ae_ck)
         assert isinstance(ae, TouchAutoEncoder)
@@ -188,7 +207,7 @@ def train_all(engine: Engine, home: Path, options: TrainOptions, bar: BarFactory
     table = build_node_table(ae, data, (z, zp), seed=o.seed)
     seconds["embeddings"] = time.perf_counter() - t
 
-    if not o.table1:
+    if not reuse:
         for backbone in o.backbones:
             t = time.perf_counter()
             with bar(f"classifier {backbone}") as p:
@@ -200,16 +219,17 @@ def train_all(engine: Engine, home: Path, options: TrainOptions, bar: BarFactory
             files[backbone] = str(c.path)
             seconds[f"classifier_{backbone}"] = time.perf_counter() - t
 
-    rows = [r for r in VARIANTS if r != "S+L+G"] if o.table1 else ["S+L+G"]
+    rows = [r for r in VARIANTS if r != "S+L+G"] if o.table1 else list(o.only_gats or o.gat_rows)
     key_list = sorted({n.key for ns in node_sets for n in ns})
     pos = {k: i for i, k in enumerate(key_list)}
     graph_index = torch.tensor(np.array([[pos[n.key] for n in ns] for ns in node_sets]), dtype=torch.int32)
     for row in rows:
         t = time.perf_counter()
-        rel, feats = VARIANTS[row]
+        rel, feats = VARIANTS["S+L+G" if row == EMBEDDING_ROW else row]
         kinds = parse_relations(rel)
         graphs = [build_graph(ns, kinds, links) for ns in node_sets]
-        config = GATConfig(z_dim=ae.config.z_dim, kinds=kinds, node_features=feats)
+        config = GATConfig(z_dim=ae.config.z_dim, kinds=kinds, node_features=feats,
+                           embedding=o.embedding if row == EMBEDDING_ROW else 0)
         with bar(f"GAT {row}") as p:
             gat, m = train_gat(table, graphs, ae, config, o.gat, p)
         extra = {"train": o.gat.to_dict(), "row": row, "autoencoder_sha256": ae_ck.sha256,
@@ -226,6 +246,13 @@ def train_all(engine: Engine, home: Path, options: TrainOptions, bar: BarFactory
                "threads": o.threads, "machine": describe()}
     if o.table1:
         _write_summary(o.variants_dir / TRAINING_SUMMARY_TABLE1, summary)
+    elif o.only_gats:
+        side = ck.sidecar_path(o.out_dir / SERVED["autoencoder"])
+        before = json.loads(side.read_text()).get(TRAINING_KEY, {}) if side.is_file() else {}
+        trained = {k: v for k, v in seconds.items() if k.startswith("gat")}
+        merged = before | {"seconds": before.get("seconds", {}) | trained}
+        merged["served_seconds"] = merged["total_seconds"] = sum(merged["seconds"].values())
+        ck.annotate_sidecar(o.out_dir / SERVED["autoencoder"], TRAINING_KEY, merged)
     else:
         summary["served_seconds"] = summary["total_seconds"]
         ck.annotate_sidecar(o.out_dir / SERVED["autoencoder"], TRAINING_KEY, summary)

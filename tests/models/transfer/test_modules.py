@@ -123,7 +123,7 @@ def test_the_gat_adds_flagged_self_loops_after_the_graph_edges():
     e = data.edge_index.shape[1]
     assert torch.equal(ei[:, :e], data.edge_index) and ei[:, e:].tolist() == [[0, 1, 2], [0, 1, 2]]
     assert ea.shape == (e + 3, CONV_EDGE_DIM) and torch.equal(ea[:e, :EDGE_DIM], data.edge_attr)
-    assert ea[:e, EDGE_DIM].sum() == 0 and ea[e:].tolist() == [[0.0] * EDGE_DIM + [1.0]] * 3
+    assert ea[:e, EDGE_DIM:].sum() == 0 and ea[e:].tolist() == [[0.0] * EDGE_DIM + [1.0, 0.0]] * 3
     ei, _ = conv_edges(data.edge_index, data.edge_attr, 2, src_offset=5)  # bipartite: targets 0, 1 are sources 5, 6
     assert ei[:, e:].tolist() == [[5, 6], [0, 1]]
 
@@ -154,3 +154,46 @@ def test_hidden_nodes_become_queries_in_gat_training():
     into_hammer = {(s, tuple(a)) for s, d, a in edges(ei, ea) if d == 0 and s != 0}
     assert all(not hidden[s] for s, _ in into_hammer)
     assert all(a[:3] != (1.0, 1.0, 1.0) for _, a in into_hammer)  # every group is wrong now
+
+
+def test_hidden_nodes_receive_from_their_nearest_known_nodes_by_the_embedding_relation():
+    from ccfg.models.transfer.gat import EMBEDDING_COLUMN
+    from ccfg.models.transfer.train.gat import attach_hidden
+
+    nodes = [_node(10 * j + i, c) for j, c in enumerate(["hammer", "axe", "mug", "pen"]) for i in range(3)]
+    data = graph_data(build_graph(nodes, KINDS))
+    n = data.num_nodes
+    groups = torch.zeros(n, 0, dtype=torch.long)  # no group relation: only the embedding joins
+    table = conv_edge_attr(torch.tensor([edge_vector([])]))
+    z = torch.randn(n, 8, generator=torch.Generator().manual_seed(3))
+    hidden = torch.zeros(n, dtype=torch.bool)
+    hidden[[0, 5]] = True
+    ei, ea = attach_hidden(conv_edges(data.edge_index, data.edge_attr, n), hidden, (groups, torch.zeros(0)), 0.0,
+                           table, torch.Generator().manual_seed(0), (z, 3))
+    zn = torch.nn.functional.normalize(z, dim=-1)
+    for h in (0, 5):
+        into = {int(s): ea[e] for e, (s, d) in enumerate(ei.T.tolist()) if d == h and s != h}
+        cos = (zn @ zn[h]).masked_fill(hidden, -2.0)
+        assert set(into) == set(cos.topk(3).indices.tolist())  # its three nearest known nodes, no hidden one
+        for s, attr in into.items():
+            assert attr[:EDGE_DIM].sum() == 0 and abs(float(attr[EMBEDDING_COLUMN]) - max(float(cos[s]), 1e-3)) < 1e-6
+
+
+def test_the_embedding_similarity_is_read_only_by_a_gat_with_the_relation():
+    torch.manual_seed(2)
+    nodes = [_node(10 * j + i, c) for j, c in enumerate(["hammer", "axe", "mug"]) for i in range(3)]
+    emb = {nd.object_id: (torch.randn(16), torch.randn(16)) for nd in nodes}
+    g = build_graph(nodes, KINDS)
+    zq = torch.randn(16)
+
+    def answer(gat, similarity):
+        nbs = [Neighbour(nodes[0], ("shape", "embedding"), False, True, similarity),
+               Neighbour(nodes[7], ("embedding",), False, True, similarity)]
+        return GraphEngine(gat, g, emb).run([Query(zq, nbs)], emb)[0].z_prime
+
+    with_relation = TransferGAT(GATConfig(z_dim=16, hidden=32, heads=4, embedding=2)).eval()
+    without = TransferGAT(GATConfig(z_dim=16, hidden=32, heads=4)).eval()
+    width = [m.convs[0].lin_edge.weight.shape[1] for m in (with_relation, without)]
+    assert width == [CONV_EDGE_DIM, CONV_EDGE_DIM - 1]
+    assert not torch.allclose(answer(with_relation, 0.9), answer(with_relation, 0.1))
+    assert torch.equal(answer(without, 0.9), answer(without, 0.1))  # checkpoints from before it load as they were

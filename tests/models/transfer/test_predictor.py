@@ -16,7 +16,7 @@ from ccfg.kg.mesh.sampling import load_samples
 from ccfg.kg.ontology import default_ontology
 from ccfg.kg.store import db
 from ccfg.models.transfer.classifiers import group_names
-from ccfg.models.transfer.predictor import PredictOptions, PredictorError, TouchCodePredictor
+from ccfg.models.transfer.predictor import PredictOptions, PredictorError, TouchCodePredictor, prepare_cloud
 from ccfg.models.transfer.result import TouchCodeResult
 
 
@@ -85,10 +85,49 @@ def test_explanation_names_real_known_neighbours(tiny, predictor):
     for c in r.explanation:
         assert known[c.key] == "train"
         cat = onto.categories[c.category]
-        assert c.relation_kinds == [k for k in KINDS if cat.group(k) == mallet.group(k)] != []
+        groups = [k for k in c.relation_kinds if k != "embedding"]
+        assert groups == [k for k in KINDS if cat.group(k) == mallet.group(k)]
+        assert groups or "embedding" in c.relation_kinds  # joined by a shared group or as one of the nearest by z
+        assert (c.similarity is not None) == ("embedding" in c.relation_kinds)
     # hammer and axe share all three kinds with mallet, the microphone its shape only
-    assert {c.category for c in r.explanation if c.relation_kinds == list(KINDS)} <= {"hammer", "axe"}
+    assert {c.category for c in r.explanation if c.relation_kinds[:3] == list(KINDS)} <= {"hammer", "axe"}
     assert [c.attention for c in r.explanation] == sorted((c.attention for c in r.explanation), reverse=True)
+
+
+def test_the_embedding_relation_joins_the_nearest_known_objects_by_z_and_imports_at_once(own_tiny, tiny_weights,
+                                                                                       tmp_path):
+    """The computed relation: a query receives from the known objects nearest to its ``z`` (cosine) whatever its
+    groups, an object imported after training among them at once; never an admin link kind, never the query."""
+    import torch
+
+    engine, home = own_tiny
+    predictor = TouchCodePredictor(engine, home, tiny_weights[0])
+    k = predictor.gat.config.embedding
+    assert k > 0 and predictor.gat_ck.path.name == "touch_gat_embedding.pt"
+    s = _sample(home, "flashlight/0000")
+    wrong = {"shape": "compact_box", "layout": "top_buttons_low_body", "grasp_type": "mouse"}  # a mouse's groups
+    opts = PredictOptions(ordered=True, groups=wrong)
+    r = predictor.predict(points=s["xyz"], normals=s["normal"], options=opts)
+    z, _ = predictor.encode(prepare_cloud(s["xyz"], s["normal"], ordered=True))
+    with db.session_scope(engine) as sess:
+        near = predictor.embedding_neighbours(sess, z)
+        lib = predictor.known_library(sess)
+        nbs = predictor.neighbours(sess, 0, wrong, z=z)
+    zl = torch.nn.functional.normalize(torch.as_tensor(lib.z), dim=-1)
+    best = torch.argsort(-(zl @ torch.nn.functional.normalize(z, dim=-1)))[:k].tolist()
+    assert [oid for oid, _ in near] == [int(lib.object_ids[i]) for i in best]
+    joined = {nb.node.object_id for nb in nbs if "embedding" in nb.kinds}
+    assert joined == {oid for oid, _ in near} and all(0 < nb.similarity <= 1 for nb in nbs if "embedding" in nb.kinds)
+    assert any(c.relation_kinds == ["embedding"] for c in r.explanation)
+    # a labelled copy of this very flashlight arrives (sampled anew): the nearest by z though no group joins it
+    export_dir(engine, home, tmp_path / "export", keys=["flashlight/0000"])
+    (key,) = import_dir(engine, home, tmp_path / "export", split="train", source="import")
+    after = predictor.predict(points=s["xyz"], normals=s["normal"], options=opts)
+    mine = [c for c in after.explanation if c.key == key]
+    assert mine and mine[0].relation_kinds == ["embedding"] and mine[0].similarity > 0.99
+    assert not mine[0].in_training_graph
+    with db.session_scope(engine) as sess:
+        assert predictor.embedding_neighbours(sess, z)[0][1] == pytest.approx(mine[0].similarity, abs=1e-6)
 
 
 def test_bad_input_is_a_user_error(predictor):
@@ -114,7 +153,7 @@ def test_an_imported_object_joins_the_graph_and_relabelling_changes_the_predicti
     after = predictor.predict(**query)
     assert after.graph["kg_version"] > before.graph["kg_version"]
     mine = [c for c in after.explanation if c.key == key]
-    assert mine and not mine[0].in_training_graph and mine[0].relation_kinds == list(KINDS)
+    assert mine and not mine[0].in_training_graph and mine[0].relation_kinds[:3] == list(KINDS)
     with db.session_scope(engine) as sess:
         oid = sess.scalar(sa.select(store.Object.id).where(store.Object.key == key))
         assert sess.scalar(sa.select(sa.func.count()).select_from(store.ObjectEmbedding)
@@ -188,7 +227,8 @@ def test_every_method_answers_and_retrieval_names_the_known_objects_it_aligned(t
                                     options=PredictOptions(ordered=True, method=m))
                for m in ("gat", "retrieval", "fused")}
     assert {m: a.method for m, a in answers.items()} == {m: m for m in answers}
-    assert answers["gat"].retrieved == [] and "retrieval" in answers["gat"].timings
+    gat = answers["gat"]  # the GAT lists no retrieval unless its decoding touched nothing (the fallback's votes)
+    assert (gat.retrieved == []) == (gat.fallback is None) and "retrieval" in gat.timings
     got = answers["retrieval"].retrieved
     assert got and sum(o.weight for o in got) == pytest.approx(1.0)
     assert [o.fit_distance for o in got] == sorted(o.fit_distance for o in got)
@@ -287,3 +327,33 @@ def test_the_library_holds_the_newest_added_objects_beside_the_catalog(tiny, tin
                                                                      store.Object.split == "train")))
     added = set(lib.keys) - catalog
     assert added == {newest} and newest in keys and catalog <= set(lib.keys)
+
+
+def test_an_unsure_group_also_attaches_through_the_second_likeliest_weighted_by_probability():
+    from ccfg.kg.graph.assemble import build_graph
+    from ccfg.kg.graph.attach import attach_to_graph
+    from ccfg.kg.graph.nodes import GraphNode
+    from ccfg.kg.graph.relations import edge_vector
+    from ccfg.models.transfer.predictor import _join_second, second_groups
+
+    onto = default_ontology()
+
+    def node(i, cat):
+        c = onto.categories[cat]
+        return GraphNode(i, f"{cat}/{i:04d}", cat, c.split, {k: c.group(k) for k in KINDS})
+
+    probs = {"shape": {"handle_head": 0.55, "pistol": 0.35, "bottle": 0.10}, "layout": {"two_levers": 0.95,
+                                                                                       "side_handle": 0.05}}
+    assert second_groups(probs, 0.9) == {"shape": ("pistol", pytest.approx(0.55 / 0.90))}
+    assert second_groups(probs, 0.5) == {} and second_groups(probs, None) == {}
+    g = build_graph([node(1, "hammer"), node(2, "gun"), node(3, "mug")], KINDS)
+    query = {k: onto.categories["hammer"].group(k) for k in KINDS}
+    top = 0.55 / 0.90
+    nbs = {nb.node.category: nb for nb in _join_second(g, attach_to_graph(g, query), {"shape": ("pistol", top)}, None)}
+    assert set(nbs) >= {"hammer", "gun"}
+    assert "mug" not in nbs or "shape" not in nbs["mug"].kinds  # neither of the two shape groups
+    assert dict(nbs["hammer"].weights)["shape"] == pytest.approx(top)
+    gun = nbs["gun"]  # joined through the second-likeliest shape group, weighted by the rest
+    assert "shape" in gun.kinds and dict(gun.weights)["shape"] == pytest.approx(1 - top)
+    vec = edge_vector(gun.kinds, gun.link, dict(gun.weights))
+    assert vec[0] == pytest.approx(1 - top) and all(v in (0.0, 1.0) for v in vec[1:])

@@ -79,3 +79,34 @@ def test_no_stage_trains_on_unseen_categories_or_test_objects(tiny, train_batch)
     with pytest.raises(TrainingDataError):
         train_gat(table, [build_graph(everything.nodes, KINDS)], ae, GATConfig(), GATTrainConfig(epochs=1))
     assert all(n.category_split == "seen" and n.split == "train" for n in train_batch.nodes)
+
+
+def test_one_served_gat_trains_again_on_the_served_autoencoder_alone(tiny, tiny_weights, tmp_path):
+    """``ccfg train --gat S+L+G+embedding``: only that checkpoint is written (on the served auto-encoder and the
+    served GAT's graphs), the others are left as they were, the training summary gains its time; a row that is
+    not a served GAT is refused."""
+    import json
+    import shutil
+    from contextlib import nullcontext
+
+    from ccfg.models.transfer.train.pipeline import EMBEDDING_ROW, TrainOptions, train_all
+
+    def no_bar(_label):
+        return nullcontext(lambda done, total, desc: None)
+
+    engine, home = tiny
+    out = tmp_path / "weights"
+    shutil.copytree(tiny_weights[0], out)
+    before = {p.name: p.read_bytes() for p in out.glob("*.pt")}
+    summary = train_all(engine, home, TrainOptions(out_dir=out, variants_dir=tmp_path / "v", quick=True,
+                                                   only_gats=(EMBEDDING_ROW,)), no_bar)
+    assert set(summary["files"]) == {f"gat {EMBEDDING_ROW}"}
+    after = {p.name: p.read_bytes() for p in out.glob("*.pt")}
+    assert {n for n in after if after[n] != before.get(n)} == {SERVED["gat_embedding"]}
+    new = ck.load(out / SERVED["gat_embedding"], "gat")
+    assert new.config["embedding"] > 0 and new.extra["graph_keys"] == ck.load(out / SERVED["gat"]).extra["graph_keys"]
+    training = json.loads(ck.sidecar_path(out / SERVED["autoencoder"]).read_text())["training"]
+    assert f"gat {EMBEDDING_ROW}" in training["seconds"] and "autoencoder" in training["seconds"]
+    with pytest.raises(ck.CheckpointError, match="no served GAT"):
+        train_all(engine, home, TrainOptions(out_dir=out, variants_dir=tmp_path / "v", quick=True, only_gats=("S",)),
+                  no_bar)

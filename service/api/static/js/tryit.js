@@ -105,8 +105,9 @@ export class TryView {
       kind.replace('_', ' '), g.group.replaceAll('_', ' '), `${fmt(100 * g.probability, 0)} %`, g.source]),
     'Predicted groups');
     const explanation = el('ol', { id: 'try-explanation', class: 'explanation' }, a.explanation.map((c) => el('li', {},
-      el('a', { href: `#/object/${c.key}` }, c.key), ` (${c.category}) — ${c.relation_kinds.map((k) => k.replace('_',
-        ' ')).join(', ')}${c.admin_link ? ', admin link' : ''}; attention ${fmt(100 * c.attention, 1)} %`
+      el('a', { href: `#/object/${c.key}` }, c.key), ` (${c.category}) — ${c.relation_kinds.map((k) => (k === 'embedding'
+        ? `embedding (z cosine ${fmt(c.similarity ?? 0, 2)})` : k.replace('_', ' '))).join(', ')}`
+      + `${c.admin_link ? ', admin link' : ''}; attention ${fmt(100 * c.attention, 1)} %`
       + `${c.in_training_graph ? '' : ' (added after training)'}`)));
     const retrieved = el('ol', { id: 'try-retrieved', class: 'explanation' }, (a.retrieved || []).map((o) => el('li', {},
       el('a', { href: `#/object/${o.key}` }, o.key), ` (${o.category}) — ${fmt(100 * o.weight, 0)} % of the votes; `
