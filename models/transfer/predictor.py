@@ -99,7 +99,7 @@ FUSION_WEIGHT = 0.75
 #: A predicted group below this probability also attaches the query to the graph's nodes of its kind's
 #: second-likeliest group, the two weighted by probability (:func:`second_groups`); ``None``: the likeliest only.
 #: Measured on the validation split (``reports/touch_codes.json`` ``validation``).
-UNSURE: float | None = None
+UNSURE: float | None = 0.75
 #: Points the never-empty fallback touches at least (the most voted-for touching points, if decoding gave fewer).
 FALLBACK_POINTS = 48
 #: Objects added after training that the retrieval library holds (the newest), beside the catalog's.

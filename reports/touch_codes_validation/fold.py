@@ -28,6 +28,9 @@ if __name__ == "__main__":
           "machine": describe_text(), "seed": seed}
     (HERE / f"fold{seed}.json").write_text(json.dumps(r, indent=1) + "\n")
     c = r["candidates"]
-    for k in ("gat", "retrieval all k3", "retrieval gt2 k3", "fused 0.75 all k3", "retrieval all v2 k3"):
+    for k in ("gat", "gat embedding", "gat z_only", "gat embedding + z_only", "retrieval all k3", "retrieval gt2 k3", "fused 0.75 all k3",
+              "fused embedding 0.75 all k3", "fused embedding 0.5 all k3", "retrieval all v2 k3",
+              *(f"gat embedding top2 {u}" for u in (0.5, 0.75, 0.9)),
+              *(f"fused embedding top2 {u} 0.75 all k3" for u in (0.5, 0.75, 0.9))):
         print(k, {m: round(100 * c[k][m], 1) for m in ("seen", "unseen", "mean")})
     print("choice", r["choice"], "served", r["served"])

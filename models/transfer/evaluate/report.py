@@ -379,8 +379,13 @@ def _served_sections(r: dict[str, Any]) -> list[str]:
                   f"of the explanation) the best is `{val.get('gat_choice')}`; served: `{val.get('gat_served')}`.",
                   "",
                   "| candidate | seen | unseen | mean |", "|---|---|---|---|"]
-        for k in dict.fromkeys([*top, *(k for k in c if k.startswith("gat"))]):
+        speeds = val.get("retrieval_p50_s", {})
+        fast = [k for k in c if any(k.endswith(" " + t) for t in speeds)]
+        for k in dict.fromkeys([*top, *(k for k in c if k.startswith("gat")), *fast]):
             lines.append(f"| {k} | {_pct(c[k]['seen'])} | {_pct(c[k]['unseen'])} | {_pct(c[k]['mean'])} |")
+        if speeds:
+            lines += ["", "Retrieval time per query (p50, the same queries, one after another): " + ", ".join(
+                f"{t} {1000 * v:.0f} ms" for t, v in speeds.items()) + "."]
         lines.append("")
     return lines
 

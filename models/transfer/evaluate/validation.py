@@ -1,15 +1,16 @@
 """Choosing how codes are made on a validation split of training objects, never on the test split.
 
 The split: :data:`HOLDOUT_CATEGORIES` seen categories, drawn with the seed, stand in for unseen ones. The
-group classifier and the S+L+G GATs (with and without the embedding relation) are trained again without them
+group classifier and the S+L+G GATs (:data:`GATS`) are trained again without them
 (``ccfg train``'s own code and settings on the served auto-encoder, cached under
 ``$CCFG_HOME/transfer/validation/``: about 8 minutes once), and their retrieval library leaves them out.
 Queries: up to :data:`PER_HOLDOUT` training objects of each held-out category (``unseen``), and one training
 object of every other seen category (``seen``, which retrieves from every known object but itself and is
 attached to the graph as a stranger, never its own neighbour).
 
-Every candidate is scored on the same queries: the GAT alone (the paper's graph, and with the embedding
-relation, whose neighbours leave the held-out categories out), retrieval alone and fused with either GAT at
+Every candidate is scored on the same queries: the GAT alone (the paper's graph; with the embedding
+relation, whose neighbours leave the held-out categories out, also with top-2 groups when unsure; the paper's
+z-only nodes; the embedding GAT and the z-only one as an ensemble), retrieval alone and fused with a GAT at
 several retrieval shares, each with ``k`` voting objects from :data:`K_GRID`. The choice maximises the mean of
 the ``seen`` and ``unseen`` averages (per category first). A caveat the figures carry: the served auto-encoder was
 trained on every seen category, so its ``z`` and decoder know the held-out categories' shapes and codes,
@@ -21,6 +22,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import time
 from collections.abc import Callable
 from contextlib import AbstractContextManager
 from dataclasses import asdict, replace
@@ -50,17 +52,25 @@ from ccfg.models.transfer.retrieval import (
     translate,
     vote,
 )
-from ccfg.models.transfer.train.pipeline import TrainOptions, train_all, training_nodes
+from ccfg.models.transfer.train.pipeline import EMBEDDING_ROW, TrainOptions, train_all, training_nodes, variant_file
 
-#: Why the served retrieval takes every known object in scope although restricting it to the query's two likeliest
-#: grasp types scored a little higher here (see the issue 21 note for the figures).
-WHY_SERVED = ("scope 'gt2' led 'all' by about one point on 24 stand-in objects (noise at this size), and it hides "
-              "objects a curator imports after training whenever the classifier misplaces the query: the live "
-              "import of tape measures moved nothing with 'gt2' and a lot with 'all' (reports/touch_codes.json "
-              "live_import)")
+#: Why the served retrieval (all known objects, not fused) is served where another candidate scored a little higher
+#: (see the issue 21 notes for the figures).
+WHY_SERVED = ("over two folds (reports/touch_codes_validation/fold0.json, fold1.json) every candidate that "
+              "retrieves from all known objects is within 0.4 points of the served retrieval on the mean of the "
+              "two (62.1; the best, fused 0.5 with the embedding GAT, 62.5; noise at 24 stand-in objects a fold); "
+              "the scopes by grasp type "
+              "('gt2', up to 62.9) hide objects a curator imports after training whenever the classifier misplaces "
+              "the query: the live import of tape measures moved nothing with 'gt2' and a lot with 'all' "
+              "(reports/touch_codes.json live_import)")
 HOLDOUT_CATEGORIES = 8
 PER_HOLDOUT = 3
 SHARES = (0.25, 0.5, 0.75)
+#: Cheaper alignments of the served retrieval, scored and timed (``served``: its own constants, timed alike).
+SPEEDS: dict[str, dict[str, Any]] = {"served": {}, "icp128x6": {"icp_points": 128, "icp_iterations": 6},
+                                     "icp128x4 refine8": {"icp_points": 128, "icp_iterations": 4, "refine": 8}}
+#: The GATs trained without the stand-ins: the paper's graph, with the embedding relation, the paper's z-only nodes.
+GATS = ("S+L+G", EMBEDDING_ROW, "z_only")
 #: Probabilities below which a predicted group also attaches through the second-likeliest (the served GAT).
 UNSURE_GRID = (0.5, 0.75, 0.9)
 K_GRID = (3, 5, 8)
@@ -74,13 +84,17 @@ def holdout_categories(engine: Engine, seed: int = 0, n: int = HOLDOUT_CATEGORIE
 
 
 def holdout_models(engine: Engine, home: Path, weights_dir: Path, categories: list[str], bar: BarFactory) -> Path:
-    """A folder of served-like checkpoints trained without ``categories`` (built once, then reused)."""
+    """A folder of served-like checkpoints trained without ``categories`` (built once, then reused; a GAT of
+    :data:`GATS` missing from an earlier folder is trained into it on its auto-encoder and graphs)."""
     ae = Path(weights_dir) / SERVED["autoencoder"]
     tag = hashlib.sha256(json.dumps([categories, hashlib.sha256(ae.read_bytes()).hexdigest()]).encode())
     out = Path(home) / "transfer" / "validation" / tag.hexdigest()[:12]
-    if not all((out / SERVED[g]).is_file() for g in ("gat", "gat_embedding")):
+    missing = tuple(r for r in GATS if not (out / variant_file(r)).is_file())
+    if missing:
+        first = not (out / SERVED["gat"]).is_file()
         opts = TrainOptions(out_dir=out, variants_dir=out, exclude_categories=tuple(categories), autoencoder=ae,
-                            backbones=("pointnet2",), register=False, command="ccfg eval touch-codes (validation)")
+                            backbones=("pointnet2",), register=False, command="ccfg eval touch-codes (validation)",
+                            gat_rows=GATS, only_gats=() if first else missing)
         train_all(engine, home, opts, bar)
     return out
 
@@ -113,16 +127,22 @@ def run_validation(engine: Engine, home: Path, weights_dir: Path, bar: BarFactor
         zps_embedding = transfer_rows(predictor, s, test, list(range(len(queries))), plan)
         zps_top2 = {u: transfer_rows(predictor, s, test, list(range(len(queries))), replace(plan, unsure=u))
                     for u in UNSURE_GRID}
+        predictor.use_gat(models / variant_file("z_only"))
+        zps_z = transfer_rows(predictor, s, test, list(range(len(queries))), plan)
     unseen = {i for i, n in enumerate(queries) if n.category in held}
     without_held = library.without(categories=held)
-    scores: dict[str, dict[int, float]] = {"gat": {}, "gat embedding": {}}
+    scores: dict[str, dict[int, float]] = {"gat": {}, "gat embedding": {}, "gat z_only": {},
+                                           "gat embedding + z_only": {}}
     big = replace(config, k=max(K_GRID))
     names = group_names("grasp_type")
+    seconds: dict[str, list[float]] = {}
     with bar("validation candidates") as p:
         for i, n in enumerate(queries):
             lib = without_held if i in unseen else library.without(object_ids=[n.object_id])
             scores["gat"][i] = score_row(predictor, test, i, zps[i])[1]
             scores["gat embedding"][i] = score_row(predictor, test, i, zps_embedding[i])[1]
+            scores["gat z_only"][i] = score_row(predictor, test, i, zps_z[i])[1]  # the paper's node features
+            scores["gat embedding + z_only"][i] = score_row(predictor, test, i, zps_embedding[i] + zps_z[i])[1]
             probs = code_probabilities(predictor, test, i, zps[i])
             probs_embedding = code_probabilities(predictor, test, i, zps_embedding[i])
             probs_top2 = {}
@@ -133,6 +153,12 @@ def run_validation(engine: Engine, home: Path, weights_dir: Path, bar: BarFactor
             gp = test.probs["pointnet2"]["grasp_type"][i]
             vocab = {"": None, " v1": {ranked[0]: 1.0},
                      " v2": {g: float(gp[names.index(g)]) for g in ranked[:2]}}
+            for tag, changes in SPEEDS.items():  # cheaper alignments (fewer ICP points and steps), timed
+                t0 = time.perf_counter()
+                found = retrieve_row(test, i, lib, replace(config, **changes), in_scope(lib, config.scope, ranked))
+                seconds.setdefault(tag, []).append(time.perf_counter() - t0)
+                scores.setdefault(f"retrieval {config.scope} k{config.k} {tag}", {})[i] = score_probabilities(
+                    predictor, test, i, found.votes)[1]
             for scope in SCOPES:
                 found = retrieve_row(test, i, lib, big, in_scope(lib, scope, ranked))
                 for k in K_GRID:
@@ -165,6 +191,7 @@ def run_validation(engine: Engine, home: Path, weights_dir: Path, bar: BarFactor
             "models": str(models.relative_to(home)) if models.is_relative_to(home) else str(models),
             "gat_store_draws": 0, "fusion_weight": FUSION_WEIGHT, "retrieval": asdict(config),
             "candidates": candidates, "choice": choice, "served": served, "gat_choice": gat_choice, "gat_served": gat,
+            "retrieval_p50_s": {tag: float(np.median(v)) for tag, v in seconds.items()},
             "served_is_choice": served == choice, "why_not_the_choice": None if served == choice else WHY_SERVED}
 
 
