@@ -116,8 +116,14 @@ def load_batch(session: Session, home: Path, nodes: Sequence[GraphNode],
                progress: ProgressFn | None = None) -> ObjectBatch:
     """Geometry (cached under ``home``) and store codes of ``nodes``, stacked."""
     nodes = list(nodes)
+    return stack_batch(session, nodes, object_geometries(home, [n.key for n in nodes], progress=progress))
+
+
+def stack_batch(session: Session, nodes: Sequence[GraphNode], geoms: Sequence[ObjectGeometry]) -> ObjectBatch:
+    """``nodes`` with their geometries ``geoms`` (cached, or made otherwise: corrupted copies) and store codes,
+    stacked; an object may come more than once."""
+    nodes, geoms = list(nodes), list(geoms)
     codes_by = part_codes(session, [n.object_id for n in nodes])
-    geoms = object_geometries(home, [n.key for n in nodes], progress=progress)
     codes = [point_codes(n, g.part, codes_by[n.object_id]) for n, g in zip(nodes, geoms)]
     by_id = label_digests(session, [n.object_id for n in nodes])
     digests = [by_id[n.object_id] for n in nodes]

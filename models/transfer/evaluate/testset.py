@@ -62,10 +62,10 @@ class TestSet:
 @torch.no_grad()
 def encode_test_set(predictor: TouchCodePredictor, session: Session, nodes: Sequence[GraphNode],
                     classifiers: Mapping[str, GroupClassifier], chunk: int = 16,
-                    progress: ProgressFn | None = None) -> TestSet:
-    """Encode ``nodes`` (their samples under the predictor's home) with the predictor's auto-encoder and run
-    ``classifiers`` on them."""
-    batch = load_batch(session, predictor.home, nodes)
+                    progress: ProgressFn | None = None, batch: ObjectBatch | None = None) -> TestSet:
+    """Encode ``nodes`` (their samples under the predictor's home, or ``batch``: other geometry of them) with the
+    predictor's auto-encoder and run ``classifiers`` on them."""
+    batch = load_batch(session, predictor.home, nodes) if batch is None else batch
     zs, feats = [], []
     probs: dict[str, dict[str, list[np.ndarray]]] = {name: {k: [] for k in KINDS} for name in classifiers}
     for s in range(0, len(batch), chunk):
