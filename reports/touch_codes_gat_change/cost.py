@@ -45,7 +45,9 @@ if __name__ == "__main__":
         for _ in range(3):
             for pts, nrm in clouds:
                 for name, p in (("old", old), ("new", new)):
-                    stages[name].append(p.predict(points=pts, normals=nrm, options=PredictOptions(method=method)).timings)
+                    stages[name].append(
+                        p.predict(points=pts, normals=nrm, options=PredictOptions(method=method)).timings
+                    )
         out[method] = {n: {k: 1000 * float(np.median([s[k] for s in v])) for k in v[0]} for n, v in stages.items()}
     out["units"] = "ms, p50 per stage"
     out["machine"] = describe_text()

@@ -2,7 +2,8 @@
 retrieval, whose codes do not read the GAT but for the never-empty fallback (the GAT's most attended neighbours);
 this predicts every object of ``ccfg eval grasps --per-category 2`` (98 catalog test objects and the YCB scans) as
 that evaluation does, with ``touch_gat.pt`` and with the served ``touch_gat_embedding.pt``, and lists those whose
-codes or grasp type differ. Run: ``CCFG_HOME=/work/home .venv/bin/python reports/touch_codes_gat_change/table2_codes.py``
+codes or grasp type differ. Run:
+``CCFG_HOME=/work/home .venv/bin/python reports/touch_codes_gat_change/table2_codes.py``
 (writes ``table2_codes.json`` beside it; about 3 minutes).
 """
 

@@ -96,9 +96,10 @@ def run_evaluation(engine: Engine, home: Path, opts: EvalOptions, bar: BarFactor
         speed = bench(predictor, keys, runs=bench_runs, seed=opts.seed)
     with session_scope(engine) as s:
         fp = store.get_meta(s, "catalog_fingerprint")
+    rows = {r: t1["rows"].get(r) for r in ROWS} | {r: v for r, v in t1["rows"].items() if r not in ROWS}
     report = {
         "command": command, "seed": opts.seed, "machine": describe(), "catalog_fingerprint": fp,
-        "definition": DEFINITION, "rows": {r: t1["rows"].get(r) for r in ROWS} | served["rows"],
+        "definition": DEFINITION, "rows": rows | served["rows"],
         "served_row": served["served_row"], "rotated": served["rotated"], "symmetric": served["symmetric"],
         "empty_predictions": served["empty_predictions"], "validation": validation, "ablation2": t1["ablation2"],
         "ycb": ycb, "live_import": live, "bench": speed,
@@ -268,7 +269,8 @@ def markdown(r: dict[str, Any]) -> str:
               "PointNet / PointNet++: the S+L+G model with groups predicted by that classifier. z_only: S+L+G "
               "with the paper's node features (z only). embedding_attach: S+L+G with the computed embedding "
               f"relation (each query also joined to its {EMBEDDING_K} nearest known objects by the cosine of z, "
-              "the similarity as its edge feature; the GAT the service serves), groups by PointNet++. ensemble: "
+              "the similarity as its edge feature; the served GAT, which also attaches an unsure group's second "
+              "choice), argmax groups by PointNet++. ensemble: "
               "S+L+G averaged over "
               f"{r['ensemble_graphs']} training graphs (with PointNet++ groups: seen "
               f"{_pct(r['ensemble_pointnet2_groups']['seen_avg'])}, unseen "
