@@ -463,6 +463,9 @@ class TouchCodePredictor:
         lib = self._library_for(session, object_id)
         if self.unknown_categories:
             lib = lib.without(categories=sorted(self.unknown_categories))
+        gone = self.skipped.ids() & {int(i) for i in lib.object_ids}
+        if gone:  # objects whose files went since the library was read
+            lib = lib.without(object_ids=sorted(gone))
         if not len(lib.object_ids):
             return []
         zl = torch.nn.functional.normalize(torch.as_tensor(lib.z, dtype=torch.float32), dim=-1)
@@ -479,7 +482,8 @@ class TouchCodePredictor:
         by_id = {nb.node.object_id: i for i, nb in enumerate(nbs)}
         out = list(nbs)
         outside = [oid for oid, _ in near if oid not in by_id and oid not in g]
-        nodes = {n.object_id: n for n in load_nodes(session, split="train", ids=outside)} if outside else {}
+        nodes = {n.object_id: n for n in load_nodes(session, split="train", ids=outside)
+                 if self._readable(n)} if outside else {}  # one whose files are gone is skipped
         for oid, sim in near:
             if oid in by_id:
                 nb = out[by_id[oid]]
