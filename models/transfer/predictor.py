@@ -77,6 +77,7 @@ from ccfg.models.transfer.retrieval import (
     fuse,
     in_scope,
     library_from_batch,
+    nearest_by_z,
     retrieve,
 )
 
@@ -468,11 +469,9 @@ class TouchCodePredictor:
             lib = lib.without(object_ids=sorted(gone))
         if not len(lib.object_ids):
             return []
-        zl = torch.nn.functional.normalize(torch.as_tensor(lib.z, dtype=torch.float32), dim=-1)
-        cos = zl @ torch.nn.functional.normalize(z.float(), dim=-1)
-        top = cos.topk(min(self.gat.config.embedding, len(cos)))
-        return [(int(lib.object_ids[r]), float(embedding_feature(c)))
-                for r, c in zip(top.indices.tolist(), top.values)]
+        rows, cos = nearest_by_z(lib, z.numpy(), self.gat.config.embedding)
+        feature = embedding_feature(torch.from_numpy(cos))
+        return [(int(lib.object_ids[r]), float(f)) for r, f in zip(rows.tolist(), feature)]
 
     def _join_embedding(self, session: Session, g: nx.Graph, nbs: list[Neighbour], z: torch.Tensor,
                         object_id: int | None) -> list[Neighbour]:

@@ -232,6 +232,17 @@ def _moved(known: torch.Tensor, r: torch.Tensor, s: torch.Tensor, t: torch.Tenso
     return torch.einsum("bij,bmj->bmi", r, known) * s[:, None] + t[:, None]
 
 
+def nearest_by_z(library: KnownLibrary, z: np.ndarray, n: int, allowed: np.ndarray | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """``(rows, cosines)`` of the ``n`` known objects nearest to ``z`` by cosine, nearest first, among the rows
+    where ``allowed`` (M,) is true (the shortlist's first half, and the GAT's embedding relation)."""
+    ok = np.ones(len(library), dtype=bool) if allowed is None else np.asarray(allowed, dtype=bool)
+    zn = library.z / np.maximum(np.linalg.norm(library.z, axis=1, keepdims=True), 1e-9)
+    cos = np.where(ok, zn @ (z / max(float(np.linalg.norm(z)), 1e-9)), -np.inf)
+    rows = np.argsort(-cos, kind="stable")[: min(n, int(ok.sum()))]
+    return rows, cos[rows]
+
+
 def shortlist(library: KnownLibrary, z: np.ndarray | None, signature: np.ndarray, n: int,
               allowed: np.ndarray | None = None) -> list[int]:
     """Rows of the ``n`` nearest known objects by ``z`` (cosine) and the ``n`` nearest by shape signature
@@ -241,9 +252,7 @@ def shortlist(library: KnownLibrary, z: np.ndarray | None, signature: np.ndarray
     if not ok.any():
         return rows
     if z is not None and len(library):
-        zn = library.z / np.maximum(np.linalg.norm(library.z, axis=1, keepdims=True), 1e-9)
-        cos = np.where(ok, zn @ (z / max(float(np.linalg.norm(z)), 1e-9)), -np.inf)
-        rows += np.argsort(-cos, kind="stable")[: min(n, int(ok.sum()))].tolist()
+        rows += nearest_by_z(library, z, n, ok)[0].tolist()
     d = np.where(ok, np.linalg.norm(library.signature - signature[None], axis=1), np.inf)
     rows += np.argsort(d, kind="stable")[: min(n, int(ok.sum()))].tolist()
     return list(dict.fromkeys(rows))
